@@ -1,0 +1,149 @@
+"""Design checks: overlaps against an independent oracle, support, stability, sizes."""
+
+import numpy as np
+import pytest
+import shapely
+from hypothesis import given
+from hypothesis import strategies as st
+
+from workbench.design import PRESETS, Column, generate_column, preset
+from workbench.design.checks import check_column, find_overlaps, rectangle_overlap_depth_m
+
+L, W, H = 0.10, 0.05, 0.025
+
+
+@pytest.mark.parametrize("name", sorted(PRESETS))
+def test_every_preset_passes_every_check(name):
+    c = generate_column(preset(name))
+    r = check_column(c)
+    assert r.passed, r.failures
+    assert r.overlaps == ()
+    assert r.min_support >= 0.5
+    assert r.stability_margin_m > 0.005
+    assert r.n_bricks == len(c) and r.n_layers == 17
+    assert r.height_m == pytest.approx(17 * H)
+    assert r.mass_kg == pytest.approx(len(c) * L * W * H * 1800)
+    assert r.footprint_area_m2 == pytest.approx(r.bricks_per_layer[0] * L * W)  # layer 0 has no overlaps
+    assert "PASSED" in str(r)
+
+
+def _oracle_overlapping_pairs(column, tol_area=1e-10):
+    polys = shapely.polygons(np.concatenate([column.footprints_xy(), column.footprints_xy()[:, :1]], 1))
+    out = set()
+    for k in range(column.n_layers):
+        ids = np.flatnonzero(column.layer == k)
+        for a in range(len(ids)):
+            for b in range(a + 1, len(ids)):
+                i, j = ids[a], ids[b]
+                if shapely.area(shapely.intersection(polys[i], polys[j], grid_size=1e-9)) > tol_area:
+                    out.add((int(i), int(j)))
+    return out
+
+
+@given(
+    family=st.sampled_from(["polygon", "star"]),
+    sides=st.integers(3, 9),
+    b=st.integers(1, 4),
+    gap=st.floats(0.0, 0.03),
+    ratio=st.floats(0.15, 0.95),
+    length=st.floats(0.04, 0.2),
+    width=st.floats(0.02, 0.12),
+)
+def test_overlap_check_agrees_with_exact_polygon_intersection(family, sides, b, gap, ratio, length, width):
+    name = "square" if family == "polygon" else "concave-decagon"
+    extra = {"sides": sides} if family == "polygon" else {"points": sides, "radius_ratio": ratio}
+    d = preset(name, layers=2, bricks_per_side=b, gap_m=gap, brick_length_m=length, brick_width_m=width, **extra)
+    c = generate_column(d)
+    found = {(o.brick_a, o.brick_b) for o in find_overlaps(c)}
+    assert found == _oracle_overlapping_pairs(c)
+    if family == "polygon":
+        assert found == set()  # corner setbacks make regular polygons overlap-free for any parameters
+
+
+@given(phi=st.floats(-45, 45), gap=st.floats(0, 0.02), kappa=st.floats(0, 0.04))
+def test_segment_and_polynomial_designs_overlap_exactly_when_the_oracle_says(phi, gap, kappa):
+    for name in ("parallel", "orthogonal", "polynomial"):
+        c = generate_column(preset(name, layers=2, phi_deg=phi, gap_m=gap, kappa_m=kappa))
+        assert {(o.brick_a, o.brick_b) for o in find_overlaps(c)} == _oracle_overlapping_pairs(c)
+
+
+def test_overlapping_design_is_reported_by_brick_and_layer():
+    # Two rows closer than a brick width must overlap brick by brick.
+    d = preset("parallel", layers=2).with_overrides({"segments.1.anchor_xy_m": "[0.0, 0.0]"})
+    r = check_column(generate_column(d))
+    assert not r.passed
+    assert len(r.overlaps) == 8  # 4 pairs per layer
+    assert {o.layer for o in r.overlaps} == {0, 1}
+    assert any("overlap: bricks 0 and 4 in layer 0" in f for f in r.failures)
+    assert "FAILED" in str(r)
+
+
+def test_rectangle_overlap_depth_known_answers():
+    c0 = np.zeros((3, 2))
+    c1 = np.array([[0.09, 0.0], [0.11, 0.0], [0.0, 0.05]])
+    yaw = np.zeros(3)
+    depth = rectangle_overlap_depth_m(c0, yaw, c1, yaw, L, W)
+    assert depth == pytest.approx([0.01, -0.01, 0.0], abs=1e-15)
+    # Crossed bricks on one centre: half length plus half width along either axis.
+    d = rectangle_overlap_depth_m(np.zeros((1, 2)), np.zeros(1), np.zeros((1, 2)), np.array([np.pi / 2]), L, W)
+    assert d[0] == pytest.approx((L + W) / 2)
+
+
+def _column(xy, yaw, layer):
+    n = len(yaw)
+    z = (np.asarray(layer) + 0.5) * H
+    return Column(
+        positions_m=np.column_stack([xy, z]), yaw_rad=np.asarray(yaw, float), layer=np.asarray(layer),
+        index=np.zeros(n, int), brick_dims_m=np.array([L, W, H]),
+    )
+
+
+def test_support_share_and_overhang_stability_known_answers():
+    # A brick on top shifted along its length by s rests (l - s)/l on the one below.
+    for s, stable in ((0.02, True), (0.049, True), (0.051, False), (0.07, False)):
+        c = _column([[0, 0], [s, 0]], [0, 0], [0, 1])
+        r = check_column(c, min_support=0.0)
+        assert r.support_share[1] == pytest.approx((L - s) / L)
+        assert r.brick_margin_m[1] == pytest.approx(min(L / 2 - s, W / 2), abs=1e-9)
+        assert (r.brick_margin_m[1] > 0) == stable
+        assert (1 in r.unstable_bricks) == (not stable)
+    floating = check_column(_column([[0, 0], [1.0, 0]], [0, 0], [0, 1]))
+    assert floating.support_share[1] == 0 and not floating.passed
+    assert any("brick 1 (layer 1, index 0) has nothing under it" in f for f in floating.failures)
+
+
+def test_interface_stability_catches_a_leaning_stack():
+    # Each brick overhangs the one below by 0.03 m: each one alone is stable (margin 0.02 m),
+    # but once three are up, the centre of mass above the first interface leaves its contact.
+    n = 5
+    c = _column(np.column_stack([0.03 * np.arange(n), np.zeros(n)]), np.zeros(n), np.arange(n))
+    r = check_column(c, min_support=0.0)
+    assert np.all(r.brick_margin_m > 0)
+    assert r.interface_margin_m[1] < 0
+    assert any("centre of mass of layers >= 1" in f for f in r.failures)
+    # With a 0.01 m lean the stack of 5 stands: COM above interface 1 moves 0.02 m of 0.05 m.
+    c = _column(np.column_stack([0.01 * np.arange(n), np.zeros(n)]), np.zeros(n), np.arange(n))
+    assert check_column(c, min_support=0.0).passed
+
+
+def test_identical_stacked_bricks_are_fully_supported():
+    # phi = 0 stacks every brick exactly on the one below: collinear edges everywhere.
+    r = check_column(generate_column(preset("square", phi_deg=0.0, layers=4)))
+    assert np.allclose(r.support_share, 1.0) and r.passed
+    # Touching end to end (gap 0) is not an overlap.
+    assert check_column(generate_column(preset("parallel", gap_m=0.0, layers=2))).overlaps == ()
+
+
+def test_low_support_threshold_names_bricks():
+    c = _column([[0, 0], [0.06, 0]], [0, 0], [0, 1])
+    r = check_column(c, min_support=0.5)
+    assert list(r.low_support_bricks) == [1]
+    assert any("rests 40.0 % of its footprint on layer 0" in f for f in r.failures)
+
+
+def test_check_rejects_bad_options():
+    c = generate_column(preset("square", layers=1))
+    with pytest.raises(ValueError, match="min_support must be in"):
+        check_column(c, min_support=1.5)
+    with pytest.raises(ValueError, match="density_kg_m3 must be a positive"):
+        check_column(c, density_kg_m3=-1)

@@ -1,0 +1,85 @@
+"""The workbench command: presets, design, check, and one-line errors on bad input."""
+
+import json
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from workbench.cli import main
+from workbench.io import read_poses_csv
+
+
+def run(capsys, *argv):
+    rc = main(list(argv))
+    out = capsys.readouterr()
+    return rc, out.out, out.err
+
+
+def test_presets_lists_all_six(capsys):
+    rc, out, _ = run(capsys, "presets")
+    assert rc == 0
+    for name in ("parallel", "orthogonal", "triangle", "square", "concave-decagon", "polynomial"):
+        assert name in out
+
+
+def test_design_writes_csv_mesh_and_json(tmp_path, capsys):
+    rc, out, err = run(
+        capsys, "design", "square", "--set", "sides=7", "--set", "layers=3",
+        "--out", str(tmp_path / "p.csv"), "--mesh", str(tmp_path / "c.glb"), "--json", str(tmp_path / "d.json"),
+    )
+    assert rc == 0, err
+    assert len(read_poses_csv(tmp_path / "p.csv")) == 7 * 2 * 3
+    assert (tmp_path / "c.glb").stat().st_size > 1000
+    d = json.loads((tmp_path / "d.json").read_text())
+    assert d["sides"] == 7 and d["layers"] == 3
+    # The JSON drives the same design again.
+    rc, _, err = run(capsys, "design", "--design", str(tmp_path / "d.json"), "--out", str(tmp_path / "q.csv"))
+    assert rc == 0, err
+    assert (tmp_path / "p.csv").read_bytes() == (tmp_path / "q.csv").read_bytes()
+
+
+def test_check_prints_report_and_exit_code(capsys):
+    rc, out, _ = run(capsys, "check", "concave-decagon")
+    assert rc == 0 and "PASSED" in out and "stability margin" in out
+    rc, out, _ = run(capsys, "check", "parallel", "--set", "segments.1.anchor_xy_m=[0,0]")
+    assert rc == 1 and "FAILED" in out and "overlap: bricks 0 and 4 in layer 0" in out
+    rc, out, _ = run(capsys, "check", "square", "--json-report")
+    assert rc == 0 and json.loads(out)["bricks"] == 136
+
+
+@pytest.mark.parametrize(
+    "args, fragment",
+    [
+        (["check", "square", "--set", "layers=-1"], "layers must be an integer in [1, 100000]"),
+        (["check", "square", "--set", "phi_deg=nan"], "phi_deg must be a finite number in [-180, 180]"),
+        (["check", "square", "--set", "bricks_per_side=0"], "bricks_per_side must be an integer in [1, 10000]"),
+        (["check", "square", "--set", "brick_width_m=-0.05"], "brick_width_m must be in (0, 2]"),
+        (["check", "square", "--set", "colour=red"], "unknown parameter 'colour'"),
+        (["check", "square", "--set", "layers"], "--set expects key=value"),
+        (["check", "hexagon"], "preset must be one of"),
+        (["check", "polynomial", "--set", "domain=-0.3,0.4"], "f(b) = f(0.4)"),
+        (["design", "square"], "the following arguments are required: --out"),
+        (["design", "square", "--out", "x.csv", "--mesh", "x.fbx"], "--mesh must end in one of"),
+        (["check", "--design", "/nonexistent/d.json"], "cannot be read"),
+        ([], "choose a command"),
+    ],
+)
+def test_bad_input_is_one_line_and_exit_2(capsys, args, fragment):
+    rc, out, err = run(capsys, *args)
+    assert rc == 2
+    assert fragment in err
+    assert len(err.strip().splitlines()) == 1
+    assert "Traceback" not in err
+
+
+def test_console_script_runs_in_a_subprocess(tmp_path):
+    exe = shutil.which("workbench", path=str(Path(sys.executable).parent))
+    assert exe, "the workbench console script is installed with the package"
+    res = subprocess.run([exe, "design", "polynomial", "--out", str(tmp_path / "p.csv")], capture_output=True, text=True)
+    assert res.returncode == 0, res.stderr
+    res = subprocess.run([exe, "check", "square", "--set", "gap_m=-1"], capture_output=True, text=True)
+    assert res.returncode == 2 and res.stderr.startswith("workbench: error: gap_m must be in [0, 1]")
+    assert "Traceback" not in res.stderr

@@ -1,0 +1,141 @@
+"""The ``workbench`` command: presets, design export, design checks (and simulation).
+
+Exit codes: 0 success; 1 the design check failed (``check``); 2 bad input (a one-line message
+naming the parameter and its allowed range).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from workbench.design import PRESET_DESCRIPTIONS, PRESETS, ColumnDesign, generate_column, preset
+
+
+class InputError(ValueError):
+    """Bad command-line input."""
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):  # one line, not usage + traceback-looking noise
+        raise InputError(message)
+
+
+def _parse_sets(pairs) -> dict[str, str]:
+    out: dict[str, str] = {}
+    for item in pairs or ():
+        key, sep, value = item.partition("=")
+        if not sep or not key.strip():
+            raise InputError(f"--set expects key=value, got {item!r}")
+        out[key.strip()] = value
+    return out
+
+
+def _load_design(args) -> ColumnDesign:
+    from workbench.io.design_json import read_design_json
+
+    if args.design and args.preset:
+        raise InputError("give a preset name or --design FILE.json, not both")
+    if args.design:
+        design = read_design_json(args.design)
+    elif args.preset:
+        if args.preset not in PRESETS:
+            raise InputError(f"preset must be one of {', '.join(PRESETS)}, got {args.preset!r}")
+        design = preset(args.preset)
+    else:
+        raise InputError(f"give a preset ({', '.join(PRESETS)}) or --design FILE.json")
+    sets = _parse_sets(args.set)
+    return design.with_overrides(sets) if sets else design
+
+
+def _add_design_args(p):
+    p.add_argument("preset", nargs="?", help=f"preset name: {', '.join(PRESETS)}")
+    p.add_argument("--design", metavar="FILE.json", help="a design JSON file instead of a preset")
+    p.add_argument(
+        "--set", action="append", metavar="KEY=VALUE",
+        help="override a parameter, e.g. --set layers=10 --set phi_deg=6 --set segments.0.bricks=3",
+    )
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = _Parser(prog="workbench", description="Spiral brick column workbench.")
+    sub = parser.add_subparsers(dest="command", parser_class=_Parser)
+    sub.add_parser("presets", help="list the preset designs")
+
+    p = sub.add_parser("design", help="generate a column and export brick poses, mesh and JSON")
+    _add_design_args(p)
+    p.add_argument("--out", required=True, metavar="poses.csv", help="brick-pose CSV to write")
+    p.add_argument("--mesh", metavar="column.glb", help="also write the column mesh (.glb, .stl or .obj)")
+    p.add_argument("--json", metavar="design.json", help="also write the design JSON")
+
+    p = sub.add_parser("check", help="run the design checks and print the report")
+    _add_design_args(p)
+    p.add_argument("--density", type=float, default=1800.0, help="brick density in kg/m^3 (default 1800)")
+    p.add_argument("--min-support", type=float, default=0.5, help="required support share in [0, 1]")
+    p.add_argument("--json-report", action="store_true", help="print the summary as JSON")
+    return parser
+
+
+def _cmd_presets(args) -> int:
+    width = max(map(len, PRESETS))
+    for name, design in PRESETS.items():
+        n = len(generate_column(design.replace(layers=1)))
+        print(f"{name:<{width}}  {design.family:<10}  {n:>2} bricks/layer  {PRESET_DESCRIPTIONS[name]}")
+    return 0
+
+
+def _cmd_design(args) -> int:
+    from workbench.io.design_json import write_design_json
+    from workbench.io.mesh import MESH_FORMATS, export_mesh
+    from workbench.io.poses_csv import write_poses_csv
+
+    design = _load_design(args)
+    if args.mesh and Path(args.mesh).suffix.lower().lstrip(".") not in MESH_FORMATS:
+        raise InputError(f"--mesh must end in one of {', '.join('.' + f for f in MESH_FORMATS)}, got {args.mesh!r}")
+    column = generate_column(design)
+    written = [write_poses_csv(args.out, column)]
+    if args.mesh:
+        written.append(export_mesh(column, args.mesh))
+    if args.json:
+        written.append(write_design_json(args.json, design))
+    print(f"{design.name}: {len(column)} bricks in {design.layers} layers")
+    for path in written:
+        print(f"wrote {path}")
+    return 0
+
+
+def _cmd_check(args) -> int:
+    from workbench.design.checks import check_column
+
+    design = _load_design(args)
+    report = check_column(generate_column(design), density_kg_m3=args.density, min_support=args.min_support)
+    if args.json_report:
+        print(json.dumps({"design": design.name, **report.summary(), "failures": list(report.failures)}, indent=2))
+    else:
+        print(f"{design.name} ({design.family})")
+        print(report)
+    return 0 if report.passed else 1
+
+
+COMMANDS = {"presets": _cmd_presets, "design": _cmd_design, "check": _cmd_check}
+
+
+def main(argv=None) -> int:
+    try:
+        args = build_parser().parse_args(argv)
+        if not args.command:
+            raise InputError(f"choose a command: {', '.join(COMMANDS)} (see workbench --help)")
+        return COMMANDS[args.command](args)
+    except (ValueError, OSError) as exc:  # DesignError, CsvFormatError, InputError are ValueErrors
+        msg = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        print(f"workbench: error: {msg}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("workbench: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

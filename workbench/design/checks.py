@@ -1,0 +1,374 @@
+"""Design checks: overlaps, support, static stability as built, size and mass.
+
+Everything works on a :class:`~workbench.design.column.Column` (designed, imported or as built),
+vectorised over bricks: candidate pairs come from a k-d tree over (x, y, layer), rectangle
+overlap is exact (separating axes), areas and hulls are shapely's vectorised operations.
+
+Stability model: rigid bricks, equal masses, friction enough to prevent sliding. A brick as
+placed is stable if its centre lies over the convex hull of its contact with the layer below.
+The structure above an interface (layer k on layer k-1, or layer 0 on the ground) is stable if
+its centre of mass lies inside the convex hull of the contact region; this is checked after
+every brick placement from the moment the interface's upper layer is complete (before that,
+the per-brick rule implies it: a centre of mass of bricks each over its own contact hull lies
+over the union's hull).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import shapely
+from scipy.spatial import cKDTree
+
+from workbench.design.column import Column
+
+#: Bricks closer than this (metres of penetration) count as touching, not overlapping.
+TOUCH_TOLERANCE_M = 1e-7
+#: Snap-rounding grid for shapely overlays. Without it GEOS can return a whole rectangle as the
+#: intersection of two rectangles that only touch along an edge (measured with shapely 2.2).
+GRID_M = 1e-9
+#: Budget of (state, hull edge) evaluations for the as-built interface check.
+STABILITY_BUDGET = 2e8
+
+
+@dataclass(frozen=True)
+class Overlap:
+    layer: int
+    brick_a: int
+    brick_b: int
+    depth_m: float
+
+
+@dataclass(frozen=True)
+class CheckReport:
+    """The outcome of :func:`check_column`. Brick ids are build-order indices.
+
+    support_share : (N,) float in [0, 1], share of each footprint resting on the layer below
+        (1 for layer 0, on the ground).
+    brick_margin_m : (N,) float, signed distance from each brick's centre to the boundary of its
+        contact hull as placed (positive inside).
+    interface_margin_m : (L,) float, worst signed distance, over every build state from the
+        interface's completion on, of the centre of mass above interface k to its contact hull.
+    interface_worst_brick : (L,) int, the brick whose placement gave that worst state.
+    """
+
+    n_bricks: int
+    n_layers: int
+    bricks_per_layer: tuple[int, ...]
+    overlaps: tuple[Overlap, ...]
+    support_share: np.ndarray
+    brick_margin_m: np.ndarray
+    interface_margin_m: np.ndarray
+    interface_worst_brick: np.ndarray
+    stability_window_layers: int
+    min_support_required: float
+    footprint_area_m2: float
+    height_m: float
+    bbox_min_m: tuple[float, float, float]
+    bbox_max_m: tuple[float, float, float]
+    mass_kg: float
+    density_kg_m3: float
+    failures: tuple[str, ...] = field(default=())
+
+    @property
+    def passed(self) -> bool:
+        return not self.failures
+
+    @property
+    def min_support(self) -> float:
+        return float(self.support_share.min()) if self.n_bricks else 1.0
+
+    @property
+    def stability_margin_m(self) -> float:
+        """Worst margin over every brick as placed and every interface as built."""
+        if not self.n_bricks:
+            return 0.0
+        return float(min(self.brick_margin_m.min(), self.interface_margin_m.min()))
+
+    @property
+    def low_support_bricks(self) -> np.ndarray:
+        return np.flatnonzero(self.support_share < self.min_support_required)
+
+    @property
+    def unstable_bricks(self) -> np.ndarray:
+        return np.flatnonzero(self.brick_margin_m <= 0)
+
+    @property
+    def unstable_interfaces(self) -> np.ndarray:
+        return np.flatnonzero(self.interface_margin_m <= 0)
+
+    @property
+    def flagged_bricks(self) -> np.ndarray:
+        """Bricks that fail support or stability, or take part in an overlap (for viewers)."""
+        ids = [self.low_support_bricks, self.unstable_bricks]
+        ids += [np.array([o.brick_a, o.brick_b]) for o in self.overlaps]
+        return np.unique(np.concatenate(ids)).astype(int) if ids else np.zeros(0, int)
+
+    def summary(self) -> dict:
+        """Headline figures, JSON-ready (what the designer panel shows)."""
+        return {
+            "passed": self.passed,
+            "bricks": self.n_bricks,
+            "layers": self.n_layers,
+            "overlaps": len(self.overlaps),
+            "min_support": round(self.min_support, 4),
+            "low_support_bricks": int(len(self.low_support_bricks)),
+            "stability_margin_mm": round(1e3 * self.stability_margin_m, 2),
+            "footprint_area_m2": round(self.footprint_area_m2, 5),
+            "height_m": round(self.height_m, 4),
+            "bbox_m": [list(np.round(self.bbox_min_m, 4)), list(np.round(self.bbox_max_m, 4))],
+            "mass_kg": round(self.mass_kg, 2),
+        }
+
+    def __str__(self) -> str:
+        lo, hi = np.asarray(self.bbox_min_m), np.asarray(self.bbox_max_m)
+        size = hi - lo
+        per_layer = sorted(set(self.bricks_per_layer))
+        lines = [
+            f"design check: {'PASSED' if self.passed else 'FAILED'}",
+            f"  bricks            {self.n_bricks} in {self.n_layers} layers "
+            f"({', '.join(map(str, per_layer))} per layer)",
+            f"  overlaps          {len(self.overlaps)}",
+            f"  min support       {100 * self.min_support:.1f} % of a footprint "
+            f"(required {100 * self.min_support_required:.0f} %)",
+            f"  stability margin  {1e3 * self.stability_margin_m:.1f} mm "
+            f"(bricks as placed {1e3 * self.brick_margin_m.min():.1f} mm, "
+            f"structure above each interface {1e3 * self.interface_margin_m.min():.1f} mm)",
+            f"  footprint         {self.footprint_area_m2:.4f} m^2 on the ground; plan "
+            f"{size[0]:.3f} x {size[1]:.3f} m",
+            f"  height            {self.height_m:.3f} m",
+            f"  bounding box      [{lo[0]:.3f}, {lo[1]:.3f}, {lo[2]:.3f}] to [{hi[0]:.3f}, {hi[1]:.3f}, {hi[2]:.3f}] m",
+            f"  mass              {self.mass_kg:.1f} kg at {self.density_kg_m3:g} kg/m^3",
+        ]
+        if self.stability_window_layers < self.n_layers:
+            lines.append(
+                f"  note              states above each interface checked brick by brick for "
+                f"{self.stability_window_layers} layers (budget), then not at all"
+            )
+        for f in self.failures:
+            lines.append(f"  FAIL {f}")
+        return "\n".join(lines)
+
+
+# ---------------------------------------------------------------------------------------------
+def rectangle_overlap_depth_m(ca, yaw_a, cb, yaw_b, length_m, width_m):
+    """Exact separating-axis overlap of pairs of equal rectangles.
+
+    ca, cb : (n, 2) float centres; yaw_a, yaw_b : (n,) float. Returns (n,) float: the smallest
+    interval overlap over the four candidate axes, i.e. the penetration depth when positive and
+    minus the separation along the best separating axis when negative.
+    """
+    hl, hw = 0.5 * length_m, 0.5 * width_m
+    ua = np.stack([np.cos(yaw_a), np.sin(yaw_a)], -1)
+    va = np.stack([-ua[:, 1], ua[:, 0]], -1)
+    ub = np.stack([np.cos(yaw_b), np.sin(yaw_b)], -1)
+    vb = np.stack([-ub[:, 1], ub[:, 0]], -1)
+    d = cb - ca
+    depth = np.full(len(d), np.inf)
+    for axis in (ua, va, ub, vb):
+        ra = hl * np.abs(np.einsum("ij,ij->i", ua, axis)) + hw * np.abs(np.einsum("ij,ij->i", va, axis))
+        rb = hl * np.abs(np.einsum("ij,ij->i", ub, axis)) + hw * np.abs(np.einsum("ij,ij->i", vb, axis))
+        depth = np.minimum(depth, ra + rb - np.abs(np.einsum("ij,ij->i", d, axis)))
+    return depth
+
+
+def _layer_lifted_points(column: Column, layer_offset: int = 0):
+    """(N, 3) points: xy plus the layer scaled far beyond any brick pair's reach."""
+    l, w, _ = column.brick_dims_m
+    reach = float(np.hypot(l, w))
+    p = np.empty((len(column), 3))
+    p[:, :2] = column.positions_m[:, :2]
+    p[:, 2] = (column.layer + layer_offset) * (4.0 * reach)
+    return p, reach
+
+
+def find_overlaps(column: Column, tolerance_m: float = TOUCH_TOLERANCE_M) -> tuple[Overlap, ...]:
+    """Every pair of bricks in one layer whose footprints overlap by more than ``tolerance_m``."""
+    if len(column) < 2:
+        return ()
+    pts, reach = _layer_lifted_points(column)
+    pairs = cKDTree(pts).query_pairs(r=reach * (1 + 1e-9), output_type="ndarray")
+    if len(pairs) == 0:
+        return ()
+    i, j = pairs[:, 0], pairs[:, 1]
+    l, w, _ = column.brick_dims_m
+    depth = rectangle_overlap_depth_m(
+        column.positions_m[i, :2], column.yaw_rad[i], column.positions_m[j, :2], column.yaw_rad[j], l, w
+    )
+    hit = np.flatnonzero(depth > tolerance_m)
+    order = np.lexsort((j[hit], i[hit]))
+    hit = hit[order]
+    return tuple(
+        Overlap(int(column.layer[i[h]]), int(min(i[h], j[h])), int(max(i[h], j[h])), float(depth[h])) for h in hit
+    )
+
+
+def _contact_pieces(column: Column, polys):
+    """Intersections of every brick (layer >= 1) with the bricks of the layer below.
+
+    Returns (upper (m,) int, pieces (m,) shapely polygons, nonempty only).
+    """
+    pts, reach = _layer_lifted_points(column)
+    below, _ = _layer_lifted_points(column, layer_offset=1)
+    # A brick of layer k-1 lifted by one layer sits where layer k's bricks are.
+    sdm = cKDTree(pts).sparse_distance_matrix(cKDTree(below), reach * (1 + 1e-9), output_type="ndarray")
+    upper, lower = sdm["i"].astype(np.int64), sdm["j"].astype(np.int64)
+    pieces = shapely.intersection(polys[upper], polys[lower], grid_size=GRID_M)
+    area = shapely.area(pieces)
+    keep = area > 1e-12
+    return upper[keep], pieces[keep]
+
+
+def _signed_distance_to_hulls(points_xy, hulls):
+    """(n,) signed distance from each point to the boundary of its convex hull (positive inside)."""
+    pts = shapely.points(points_xy)
+    dist = shapely.distance(pts, shapely.boundary(hulls))
+    inside = shapely.contains_properly(hulls, pts)
+    dist = np.where(inside, dist, -dist)
+    return np.where(shapely.is_empty(hulls), -np.inf, dist)
+
+
+def _hull_halfplanes(hull):
+    """Inward unit normals (k, 2) and offsets (k,) of a convex polygon: n.p - c >= 0 inside."""
+    if hull.geom_type != "Polygon":  # a degenerate contact (a line or a point) has no inside
+        return None
+    xy = shapely.get_coordinates(shapely.get_exterior_ring(hull))
+    if len(xy) < 4:
+        return None
+    xy = xy[:-1]
+    area2 = np.sum(xy[:, 0] * np.roll(xy[:, 1], -1) - np.roll(xy[:, 0], -1) * xy[:, 1])
+    e = np.roll(xy, -1, axis=0) - xy
+    n = np.stack([-e[:, 1], e[:, 0]], -1) * np.sign(area2)
+    n /= np.linalg.norm(n, axis=1, keepdims=True)
+    return n, np.einsum("ij,ij->i", n, xy)
+
+
+def check_column(
+    column: Column,
+    *,
+    density_kg_m3: float = 1800.0,
+    min_support: float = 0.5,
+) -> CheckReport:
+    """Run every design check on ``column``; see the module docstring for the models.
+
+    density_kg_m3 : brick density for the mass (clay brick about 1800).
+    min_support : share of a footprint that must rest on the layer below, in [0, 1].
+    """
+    if not (np.isfinite(density_kg_m3) and density_kg_m3 > 0):
+        raise ValueError(f"density_kg_m3 must be a positive finite number, got {density_kg_m3!r}")
+    if not (np.isfinite(min_support) and 0.0 <= min_support <= 1.0):
+        raise ValueError(f"min_support must be in [0, 1], got {min_support!r}")
+    n = len(column)
+    l, w, h = (float(v) for v in column.brick_dims_m)
+    bounds = column.layer_bounds()
+    n_layers = column.n_layers
+    per_layer = tuple(int(v) for v in np.diff(bounds))
+    overlaps = find_overlaps(column)
+
+    corners = column.footprints_xy()
+    polys = shapely.polygons(np.concatenate([corners, corners[:, :1]], axis=1))
+    upper, pieces = _contact_pieces(column, polys)
+    area = np.bincount(upper, weights=shapely.area(pieces), minlength=n)
+    support = np.where(column.layer == 0, 1.0, np.clip(area / (l * w), 0.0, 1.0))
+
+    # Per-brick contact hulls: layer 0 rests on its whole footprint, bricks above on their pieces.
+    order = np.argsort(upper, kind="stable")
+    upper, pieces = upper[order], pieces[order]
+    grouped = np.full(n, None, dtype=object)
+    if len(pieces):
+        shapely.multipolygons(pieces, indices=upper, out=grouped)
+    hulls = np.where(column.layer == 0, polys, shapely.convex_hull(grouped))
+    floating = (column.layer > 0) & (area <= 1e-12)
+    hulls[floating] = shapely.Polygon()
+    brick_margin = _signed_distance_to_hulls(column.positions_m[:, :2], hulls)
+
+    # Interfaces: contact region of layer k with layer k-1 (k = 0: layer 0 on the ground).
+    layer_of_piece = column.layer[upper]
+    interface_margin = np.full(n_layers, np.inf)
+    interface_worst = np.full(n_layers, -1, dtype=np.int64)
+    csum = np.concatenate([[[0.0, 0.0]], np.cumsum(column.positions_m[:, :2], axis=0)])
+    hull_per_layer = []
+    for k in range(n_layers):
+        region = polys[bounds[k]:bounds[k + 1]] if k == 0 else pieces[layer_of_piece == k]
+        hull_per_layer.append(shapely.convex_hull(shapely.multipolygons(region)) if len(region) else shapely.Polygon())
+    edges = [(_hull_halfplanes(hh) if not hh.is_empty else None) for hh in hull_per_layer]
+    work = sum((n - bounds[k + 1] + 1) * (len(e[1]) if e else 1) for k, e in enumerate(edges))
+    window = n_layers
+    if work > STABILITY_BUDGET:
+        mean_edges = np.mean([len(e[1]) if e else 1 for e in edges])
+        window = max(8, int(STABILITY_BUDGET / (n * mean_edges)))
+    for k in range(n_layers):
+        if edges[k] is None:
+            interface_margin[k], interface_worst[k] = -np.inf, bounds[k]
+            continue
+        normals, offsets = edges[k]
+        t = np.arange(bounds[k + 1] - 1, bounds[min(k + window, n_layers)])  # last brick placed
+        com = (csum[t + 1] - csum[bounds[k]]) / (t + 1 - bounds[k])[:, None]
+        margin = np.min(com @ normals.T - offsets[None, :], axis=1)
+        worst = int(np.argmin(margin))
+        interface_margin[k] = margin[worst]
+        interface_worst[k] = t[worst]
+        if margin[worst] < 0:  # outside: the half-plane value only bounds the distance
+            interface_margin[k] = float(_signed_distance_to_hulls(com[worst:worst + 1], np.array([hull_per_layer[k]]))[0])
+
+    failures: list[str] = []
+    for o in overlaps[:20]:
+        failures.append(
+            f"overlap: bricks {o.brick_a} and {o.brick_b} in layer {o.layer} overlap by {1e3 * o.depth_m:.2f} mm"
+        )
+    if len(overlaps) > 20:
+        failures.append(f"overlap: {len(overlaps) - 20} more overlapping pairs")
+    low = np.flatnonzero(support < min_support)
+    for b in low[:20]:
+        failures.append(
+            f"support: brick {b} (layer {column.layer[b]}, index {column.index[b]}) rests "
+            f"{100 * support[b]:.1f} % of its footprint on layer {column.layer[b] - 1} "
+            f"(required {100 * min_support:.0f} %)"
+        )
+    if len(low) > 20:
+        failures.append(f"support: {len(low) - 20} more bricks below the required support")
+    unstable = np.flatnonzero(brick_margin <= 0)
+    for b in unstable[:20]:
+        why = "has nothing under it" if floating[b] else (
+            f"has its centre {-1e3 * brick_margin[b]:.1f} mm outside its contact with layer {column.layer[b] - 1}"
+        )
+        failures.append(f"stability: brick {b} (layer {column.layer[b]}, index {column.index[b]}) {why}")
+    if len(unstable) > 20:
+        failures.append(f"stability: {len(unstable) - 20} more bricks unstable as placed")
+    for k in np.flatnonzero(interface_margin <= 0)[:20]:
+        below = "the ground" if k == 0 else f"layer {k - 1}"
+        failures.append(
+            f"stability: after brick {interface_worst[k]} is placed, the centre of mass of layers >= {k} "
+            f"lies {-1e3 * interface_margin[k]:.1f} mm outside their contact with {below}"
+        )
+
+    if n:
+        all_corners = corners.reshape(-1, 2)
+        bbox_min = (*all_corners.min(axis=0), float(column.positions_m[:, 2].min() - h / 2))
+        bbox_max = (*all_corners.max(axis=0), float(column.positions_m[:, 2].max() + h / 2))
+        footprint = float(shapely.area(shapely.union_all(polys[bounds[0]:bounds[1]])))
+    else:
+        bbox_min = bbox_max = (0.0, 0.0, 0.0)
+        footprint = 0.0
+    for a in (support, brick_margin, interface_margin, interface_worst):
+        a.setflags(write=False)
+    return CheckReport(
+        n_bricks=n,
+        n_layers=n_layers,
+        bricks_per_layer=per_layer,
+        overlaps=overlaps,
+        support_share=support,
+        brick_margin_m=brick_margin,
+        interface_margin_m=interface_margin,
+        interface_worst_brick=interface_worst,
+        stability_window_layers=window,
+        min_support_required=float(min_support),
+        footprint_area_m2=footprint,
+        height_m=float(bbox_max[2] - bbox_min[2]),
+        bbox_min_m=tuple(float(v) for v in bbox_min),
+        bbox_max_m=tuple(float(v) for v in bbox_max),
+        mass_kg=float(n * l * w * h * density_kg_m3),
+        density_kg_m3=float(density_kg_m3),
+        failures=tuple(failures),
+    )

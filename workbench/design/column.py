@@ -1,0 +1,108 @@
+"""The generated column: every brick's pose in build order, as a struct of numpy arrays."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Optional
+
+import numpy as np
+
+from workbench.design.geometry import rectangle_corners_xy, wrap_half_turn, yaw_to_quaternion_xyzw
+from workbench.design.spec import ColumnDesign
+
+
+def _readonly(a, dtype):
+    a = np.ascontiguousarray(a, dtype=dtype)
+    a.setflags(write=False)
+    return a
+
+
+@dataclass(frozen=True, eq=False)
+class Column:
+    """Bricks in build order (layer by layer, then along the layer).
+
+    positions_m : (N, 3) float, brick centres, metres, world frame (z = h/2 + k*h).
+    yaw_rad : (N,) float, long-axis heading about +z, in (-pi/2, pi/2].
+    layer : (N,) int, layer k of each brick. index : (N,) int, position within its layer.
+    brick_dims_m : (3,) float, (length, width, height).
+    design : the design it was generated from, or None for poses read from a file or a build.
+    """
+
+    positions_m: np.ndarray
+    yaw_rad: np.ndarray
+    layer: np.ndarray
+    index: np.ndarray
+    brick_dims_m: np.ndarray
+    design: Optional[ColumnDesign] = None
+
+    def __post_init__(self):
+        n = len(self.yaw_rad)
+        for name, value, dtype, shape in (
+            ("positions_m", self.positions_m, float, (n, 3)),
+            ("yaw_rad", self.yaw_rad, float, (n,)),
+            ("layer", self.layer, np.int64, (n,)),
+            ("index", self.index, np.int64, (n,)),
+            ("brick_dims_m", self.brick_dims_m, float, (3,)),
+        ):
+            arr = _readonly(value, dtype)
+            if arr.shape != shape:
+                raise ValueError(f"{name} must have shape {shape}, got {arr.shape}")
+            object.__setattr__(self, name, arr)
+
+    def __len__(self) -> int:
+        return len(self.yaw_rad)
+
+    @property
+    def n_layers(self) -> int:
+        return int(self.layer.max()) + 1 if len(self) else 0
+
+    def quaternions_xyzw(self) -> np.ndarray:
+        """(N, 4) float, scalar-last, rotation about +z by yaw."""
+        return yaw_to_quaternion_xyzw(self.yaw_rad)
+
+    def footprints_xy(self) -> np.ndarray:
+        """(N, 4, 2) float, metres, world frame: each brick's footprint corners (CCW)."""
+        l, w, _ = self.brick_dims_m
+        return rectangle_corners_xy(self.positions_m[:, :2], self.yaw_rad, l, w)
+
+    def layer_bounds(self) -> np.ndarray:
+        """(n_layers + 1,) int: bricks of layer k are ``slice(b[k], b[k + 1])`` (build order)."""
+        return np.searchsorted(self.layer, np.arange(self.n_layers + 1), side="left")
+
+
+def layer_zero(design: ColumnDesign):
+    """The family's layer 0 centred on its centroid: (centres (n, 2), yaw (n,))."""
+    from workbench.design.polygon import polygon_layer, star_layer
+    from workbench.design.polynomial import polynomial_layer
+    from workbench.design.segments import segments_layer
+
+    make = {
+        "segments": segments_layer,
+        "polygon": polygon_layer,
+        "star": star_layer,
+        "polynomial": polynomial_layer,
+    }[design.family]
+    centres, yaw = make(design)
+    # The layer turns about its centroid: the mean brick centre, i.e. the layer's centre of mass.
+    return centres - centres.mean(axis=0), yaw
+
+
+def generate_column(design: ColumnDesign) -> Column:
+    """All bricks of ``design``: layer k is layer 0 turned by k*phi about the axis, raised k*h."""
+    centres, yaw0 = layer_zero(design)
+    n, layers = len(yaw0), design.layers
+    k = np.arange(layers)
+    turn = np.deg2rad(design.phi_deg) * k + np.deg2rad(design.base_yaw_deg)
+    c, s = np.cos(turn)[:, None], np.sin(turn)[:, None]
+    pos = np.empty((layers, n, 3))
+    pos[..., 0] = c * centres[None, :, 0] - s * centres[None, :, 1] + design.base_xy_m[0]
+    pos[..., 1] = s * centres[None, :, 0] + c * centres[None, :, 1] + design.base_xy_m[1]
+    pos[..., 2] = (0.5 + k[:, None]) * design.brick_height_m
+    return Column(
+        positions_m=pos.reshape(-1, 3),
+        yaw_rad=wrap_half_turn(yaw0[None, :] + turn[:, None]).reshape(-1),
+        layer=np.repeat(k, n),
+        index=np.tile(np.arange(n), layers),
+        brick_dims_m=np.array(design.brick_dims_m),
+        design=design,
+    )

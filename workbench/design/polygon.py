@@ -1,0 +1,73 @@
+"""Closed polygon bases: regular convex polygons and concave star polygons.
+
+Bricks run along every side's centerline. A side holding B bricks has length
+``m = B*l + gap*(B - 1) + setback_start + setback_end`` with the corner setback
+``(w/2)*|cot(theta/2)|``; for a regular polygon this is the paper's ``m = B*l + tau*w + lambda*(B-1)``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from workbench.design.geometry import corner_setback_m, interior_angles_rad, wrap_half_turn
+
+
+def bricks_on_polygon(unit_vertices_xy, bricks_per_side, length_m, width_m, gap_m):
+    """Lay ``bricks_per_side`` bricks on each side of a polygon whose sides are all equal.
+
+    unit_vertices_xy : (n, 2) float, counter-clockwise, any scale: the polygon is scaled so that
+    each side has exactly the length its bricks and corner setbacks need.
+    Returns (centres (n*B, 2) float metres, yaw (n*B,) float radians, side_length_m float).
+    """
+    v = np.asarray(unit_vertices_xy, dtype=float)
+    theta = interior_angles_rad(v)
+    setback = corner_setback_m(theta, width_m)
+    side = np.linalg.norm(np.roll(v, -1, axis=0) - v, axis=1)
+    if not np.allclose(side, side[0], rtol=1e-9):
+        raise ValueError("bricks_on_polygon needs a polygon with equal sides")
+    setback_start, setback_end = setback, np.roll(setback, -1)
+    if not np.allclose(setback_start + setback_end, setback_start[0] + setback_end[0], rtol=1e-9):
+        raise ValueError("bricks_on_polygon needs the same corner setbacks on every side")
+    b = int(bricks_per_side)
+    side_m = b * length_m + gap_m * (b - 1) + setback_start[0] + setback_end[0]
+    v = v * (side_m / side[0])
+    d = np.roll(v, -1, axis=0) - v
+    u = d / np.linalg.norm(d, axis=1, keepdims=True)
+    along = setback_start[:, None] + 0.5 * length_m + np.arange(b)[None, :] * (length_m + gap_m)
+    centres = v[:, None, :] + along[:, :, None] * u[:, None, :]
+    heading = np.repeat(np.arctan2(u[:, 1], u[:, 0]), b)
+    return centres.reshape(-1, 2), wrap_half_turn(heading), float(side_m)
+
+
+def regular_polygon_vertices(sides):
+    """Unit-circumradius regular polygon, counter-clockwise, vertex 0 on +x. (n, 2) float."""
+    a = 2.0 * np.pi * np.arange(sides) / sides
+    return np.stack([np.cos(a), np.sin(a)], axis=1)
+
+
+def star_vertices(points, radius_ratio):
+    """Star polygon with ``points`` tips: 2p vertices alternating radius 1 and ``radius_ratio``.
+
+    Counter-clockwise, tip 0 on +x. (2p, 2) float.
+    """
+    a = np.pi * np.arange(2 * points) / points
+    r = np.where(np.arange(2 * points) % 2 == 0, 1.0, radius_ratio)
+    return np.stack([r * np.cos(a), r * np.sin(a)], axis=1)
+
+
+def polygon_layer(design):
+    """Layer 0 of the ``polygon`` family: (centres (n, 2), yaw (n,))."""
+    c, yaw, _ = bricks_on_polygon(
+        regular_polygon_vertices(design.sides), design.bricks_per_side,
+        design.brick_length_m, design.brick_width_m, design.gap_m,
+    )
+    return c, yaw
+
+
+def star_layer(design):
+    """Layer 0 of the ``star`` family: (centres (n, 2), yaw (n,))."""
+    c, yaw, _ = bricks_on_polygon(
+        star_vertices(design.points, design.radius_ratio), design.bricks_per_side,
+        design.brick_length_m, design.brick_width_m, design.gap_m,
+    )
+    return c, yaw

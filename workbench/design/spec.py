@@ -1,0 +1,332 @@
+"""The column design: one frozen, validated, JSON-serialisable description of a spiral column.
+
+A ``ColumnDesign`` holds every parameter of every family; the family decides which ones are
+read. Parameter names are the public vocabulary of the tool (JSON keys, ``--set key=value`` on
+the command line, widget names), so they are kept stable.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+from dataclasses import dataclass, field
+from typing import Any, Mapping
+
+FAMILIES = ("segments", "polygon", "star", "polynomial")
+
+#: Upper bounds that keep a design physically meaningful and its arrays a sane size.
+MAX_LAYERS = 100_000
+MAX_BRICKS_PER_SIDE = 10_000
+MAX_SIDES = 10_000
+MAX_BRICK_SIZE_M = 2.0
+MAX_MARGIN_M = 1.0
+MAX_COEFFICIENTS = 16
+MAX_DOMAIN_M = 100.0
+MAX_COORD_M = 1.0e4
+
+
+class DesignError(ValueError):
+    """A design parameter is invalid; the message names the parameter and its allowed range."""
+
+
+def _finite(name: str, value: Any, allowed: str = "") -> float:
+    where = f" {allowed}" if allowed else ""
+    if isinstance(value, bool):
+        raise DesignError(f"{name} must be a finite number{where}, got {value!r}")
+    try:
+        out = float(value)
+    except (TypeError, ValueError):
+        raise DesignError(f"{name} must be a finite number{where}, got {value!r}") from None
+    if not math.isfinite(out):
+        raise DesignError(f"{name} must be a finite number{where}, got {value!r}")
+    return out
+
+
+def _in_range(name: str, value: Any, lo: float, hi: float, *, lo_open=False, hi_open=False) -> float:
+    allowed = f"in {'(' if lo_open else '['}{lo:g}, {hi:g}{')' if hi_open else ']'}"
+    v = _finite(name, value, allowed)
+    lo_ok = v > lo if lo_open else v >= lo
+    hi_ok = v < hi if hi_open else v <= hi
+    if not (lo_ok and hi_ok):
+        raise DesignError(f"{name} must be {allowed}, got {value!r}")
+    return v
+
+
+def _int_in_range(name: str, value: Any, lo: int, hi: int) -> int:
+    if isinstance(value, bool):
+        raise DesignError(f"{name} must be an integer in [{lo}, {hi}], got {value!r}")
+    if isinstance(value, float) and value.is_integer():
+        value = int(value)
+    if not isinstance(value, int):
+        try:
+            value = int(str(value), 10)
+        except ValueError:
+            raise DesignError(f"{name} must be an integer in [{lo}, {hi}], got {value!r}") from None
+    if not lo <= value <= hi:
+        raise DesignError(f"{name} must be an integer in [{lo}, {hi}], got {value!r}")
+    return value
+
+
+def _pair(name: str, value: Any, lo: float, hi: float) -> tuple[float, float]:
+    if isinstance(value, str) or not hasattr(value, "__len__") or len(value) != 2:
+        raise DesignError(f"{name} must be a pair of numbers, got {value!r}")
+    return (_in_range(f"{name}[0]", value[0], lo, hi), _in_range(f"{name}[1]", value[1], lo, hi))
+
+
+def _joint(name: str, value: Any) -> float:
+    return _in_range(name, value, 0.0, 360.0, lo_open=True, hi_open=True)
+
+
+@dataclass(frozen=True)
+class Segment:
+    """One straight run of bricks in a segment-based layer.
+
+    Bricks are laid end to end along ``heading_deg`` from the segment's start, separated by the
+    design's ``gap_m``. At a joint of interior angle theta (degrees, 180 = free end) the first or
+    last brick is set back ``(w/2)*|cot(theta/2)| + gap_m`` so that it clears the brick it butts
+    against (see DESIGN.md section 3).
+
+    Attributes
+    ----------
+    bricks : int, number of bricks on the segment (B_i), >= 1.
+    anchor_xy_m : (2,) float, metres, layer frame: the segment's start, or its midpoint when
+        ``align == "center"``.
+    heading_deg : float, direction of the segment in the layer frame.
+    start_joint_deg, end_joint_deg : float in (0, 360), interior angle at each end.
+    align : "start" or "center".
+    """
+
+    bricks: int
+    anchor_xy_m: tuple[float, float] = (0.0, 0.0)
+    heading_deg: float = 0.0
+    start_joint_deg: float = 180.0
+    end_joint_deg: float = 180.0
+    align: str = "start"
+
+    def validated(self, prefix: str) -> "Segment":
+        if self.align not in ("start", "center"):
+            raise DesignError(f"{prefix}.align must be 'start' or 'center', got {self.align!r}")
+        return Segment(
+            bricks=_int_in_range(f"{prefix}.bricks", self.bricks, 1, MAX_BRICKS_PER_SIDE),
+            anchor_xy_m=_pair(f"{prefix}.anchor_xy_m", self.anchor_xy_m, -MAX_COORD_M, MAX_COORD_M),
+            heading_deg=_in_range(f"{prefix}.heading_deg", self.heading_deg, -360.0, 360.0),
+            start_joint_deg=_joint(f"{prefix}.start_joint_deg", self.start_joint_deg),
+            end_joint_deg=_joint(f"{prefix}.end_joint_deg", self.end_joint_deg),
+            align=self.align,
+        )
+
+    def to_dict(self) -> dict:
+        d = dataclasses.asdict(self)
+        d["anchor_xy_m"] = list(self.anchor_xy_m)
+        return d
+
+    @classmethod
+    def from_dict(cls, d: Mapping[str, Any], prefix: str = "segment") -> "Segment":
+        if not isinstance(d, Mapping):
+            raise DesignError(f"{prefix} must be an object with keys bricks, anchor_xy_m, ...")
+        known = {f.name for f in dataclasses.fields(cls)}
+        unknown = sorted(set(d) - known)
+        if unknown:
+            raise DesignError(f"{prefix}: unknown key {unknown[0]!r}; allowed: {', '.join(sorted(known))}")
+        if "bricks" not in d:
+            raise DesignError(f"{prefix}.bricks is required")
+        kw = dict(d)
+        if "anchor_xy_m" in kw and not isinstance(kw["anchor_xy_m"], str):
+            try:
+                kw["anchor_xy_m"] = tuple(kw["anchor_xy_m"])
+            except TypeError:
+                raise DesignError(f"{prefix}.anchor_xy_m must be a pair of numbers") from None
+        return cls(**kw).validated(prefix)
+
+
+@dataclass(frozen=True)
+class ColumnDesign:
+    """A spiral brick column: a layer family, its parameters, and the spiral.
+
+    Layer k is layer 0 rotated by ``k * phi_deg`` about the layer centroid (the mean of its brick
+    centres) and raised by ``k * brick_height_m``. The column's axis stands at ``base_xy_m`` and
+    layer 0 is turned by ``base_yaw_deg`` in the world frame.
+
+    Family parameters:
+
+    - ``segments``: ``segments`` (tuple of :class:`Segment`).
+    - ``polygon``: ``sides`` (n >= 3), ``bricks_per_side``.
+    - ``star``: ``points`` (p >= 3, the polygon has 2p sides), ``radius_ratio`` (inner/outer
+      radius, in (0, 1)), ``bricks_per_side``.
+    - ``polynomial``: ``coefficients`` (ascending powers, c0 + c1*x + ...), ``domain`` (a, b)
+      with f(a) = f(b) = 0; f and -f close the loop; ``kappa_m`` is the margin preference.
+
+    ``gap_m`` is the paper's lambda (between bricks of one side or segment), ``kappa_m`` its kappa.
+    """
+
+    family: str
+    name: str = "custom"
+    layers: int = 17
+    phi_deg: float = 4.0
+    brick_length_m: float = 0.10
+    brick_width_m: float = 0.05
+    brick_height_m: float = 0.025
+    gap_m: float = 0.01
+    kappa_m: float = 0.012
+    bricks_per_side: int = 2
+    sides: int = 4
+    points: int = 5
+    radius_ratio: float = 0.5
+    coefficients: tuple[float, ...] = (-0.09, 0.0, 1.0)
+    domain: tuple[float, float] = (-0.3, 0.3)
+    segments: tuple[Segment, ...] = ()
+    base_xy_m: tuple[float, float] = (0.0, 0.0)
+    base_yaw_deg: float = 0.0
+
+    def __post_init__(self) -> None:
+        # Normalise then validate; frozen, so write through object.__setattr__.
+        for key, value in self._validated_fields().items():
+            object.__setattr__(self, key, value)
+
+    def _validated_fields(self) -> dict[str, Any]:
+        if self.family not in FAMILIES:
+            raise DesignError(f"family must be one of {', '.join(FAMILIES)}, got {self.family!r}")
+        if not isinstance(self.name, str) or not self.name:
+            raise DesignError(f"name must be a non-empty string, got {self.name!r}")
+        out: dict[str, Any] = {
+            "layers": _int_in_range("layers", self.layers, 1, MAX_LAYERS),
+            "phi_deg": _in_range("phi_deg", self.phi_deg, -180.0, 180.0),
+            "brick_length_m": _in_range("brick_length_m", self.brick_length_m, 0.0, MAX_BRICK_SIZE_M, lo_open=True),
+            "brick_width_m": _in_range("brick_width_m", self.brick_width_m, 0.0, MAX_BRICK_SIZE_M, lo_open=True),
+            "brick_height_m": _in_range("brick_height_m", self.brick_height_m, 0.0, MAX_BRICK_SIZE_M, lo_open=True),
+            "gap_m": _in_range("gap_m", self.gap_m, 0.0, MAX_MARGIN_M),
+            "kappa_m": _in_range("kappa_m", self.kappa_m, 0.0, MAX_MARGIN_M),
+            "bricks_per_side": _int_in_range("bricks_per_side", self.bricks_per_side, 1, MAX_BRICKS_PER_SIDE),
+            "sides": _int_in_range("sides", self.sides, 3, MAX_SIDES),
+            "points": _int_in_range("points", self.points, 3, MAX_SIDES),
+            "radius_ratio": _in_range("radius_ratio", self.radius_ratio, 0.0, 1.0, lo_open=True, hi_open=True),
+            "domain": _pair("domain", self.domain, -MAX_DOMAIN_M, MAX_DOMAIN_M),
+            "base_xy_m": _pair("base_xy_m", self.base_xy_m, -MAX_COORD_M, MAX_COORD_M),
+            "base_yaw_deg": _in_range("base_yaw_deg", self.base_yaw_deg, -360.0, 360.0),
+        }
+        coeffs = self.coefficients
+        if isinstance(coeffs, str) or not hasattr(coeffs, "__len__") or not 1 <= len(coeffs) <= MAX_COEFFICIENTS:
+            raise DesignError(f"coefficients must be a list of 1 to {MAX_COEFFICIENTS} numbers, got {coeffs!r}")
+        out["coefficients"] = tuple(_finite(f"coefficients[{i}]", c) for i, c in enumerate(coeffs))
+        segs = self.segments
+        if isinstance(segs, (str, Mapping)) or not hasattr(segs, "__iter__"):
+            raise DesignError("segments must be a list of segment objects")
+        segs = tuple(
+            s.validated(f"segments[{i}]") if isinstance(s, Segment) else Segment.from_dict(s, f"segments[{i}]")
+            for i, s in enumerate(segs)
+        )
+        out["segments"] = segs
+        if self.family == "segments" and not segs:
+            raise DesignError("segments must hold at least one segment for the segments family")
+        if self.family == "polynomial":
+            a, b = out["domain"]
+            if not a < b:
+                raise DesignError(f"domain must satisfy a < b, got {self.domain!r}")
+            # Imported here: the family module depends on this one.
+            from workbench.design.polynomial import validate_polynomial
+
+            validate_polynomial(out["coefficients"], (a, b))
+        return out
+
+    # ----------------------------------------------------------------------------------------
+    @property
+    def brick_dims_m(self) -> tuple[float, float, float]:
+        return (self.brick_length_m, self.brick_width_m, self.brick_height_m)
+
+    def replace(self, **changes: Any) -> "ColumnDesign":
+        """A copy with ``changes`` applied and validated (unknown keys raise DesignError)."""
+        known = {f.name for f in dataclasses.fields(self)}
+        for key in changes:
+            if key not in known:
+                raise DesignError(f"unknown parameter {key!r}; allowed: {', '.join(sorted(known))}")
+        return dataclasses.replace(self, **changes)
+
+    def with_overrides(self, overrides: Mapping[str, Any]) -> "ColumnDesign":
+        """Apply ``key=value`` overrides, where values may be strings from a command line.
+
+        Keys are field names, or ``segments.N.field`` for one field of segment N.
+        """
+        changes: dict[str, Any] = {}
+        seg_changes: dict[int, dict[str, Any]] = {}
+        for key, raw in overrides.items():
+            if key.startswith("segments."):
+                parts = key.split(".")
+                if len(parts) != 3 or not parts[1].isdigit():
+                    raise DesignError(f"{key}: segment overrides are written segments.N.field")
+                i = int(parts[1])
+                if i >= len(self.segments):
+                    raise DesignError(f"{key}: segment index must be in [0, {len(self.segments) - 1}]")
+                seg_changes.setdefault(i, {})[parts[2]] = _parse_value(key, raw)
+            else:
+                changes[key] = _parse_value(key, raw)
+        if seg_changes:
+            segs = [s.to_dict() for s in self.segments]
+            for i, fields_ in seg_changes.items():
+                segs[i].update(fields_)
+            changes["segments"] = tuple(Segment.from_dict(s, f"segments[{i}]") for i, s in enumerate(segs))
+        return self.replace(**changes)
+
+    # ----------------------------------------------------------------------------------------
+    def to_dict(self) -> dict[str, Any]:
+        d = dataclasses.asdict(self)
+        d["coefficients"] = list(self.coefficients)
+        d["domain"] = list(self.domain)
+        d["base_xy_m"] = list(self.base_xy_m)
+        d["segments"] = [s.to_dict() for s in self.segments]
+        return d
+
+    def to_json(self, indent: int = 2) -> str:
+        return json.dumps(self.to_dict(), indent=indent)
+
+    @classmethod
+    def from_dict(cls, d: Mapping[str, Any]) -> "ColumnDesign":
+        if not isinstance(d, Mapping):
+            raise DesignError("a design must be a JSON object")
+        known = {f.name for f in dataclasses.fields(cls)}
+        unknown = sorted(set(d) - known)
+        if unknown:
+            raise DesignError(f"unknown parameter {unknown[0]!r}; allowed: {', '.join(sorted(known))}")
+        if "family" not in d:
+            raise DesignError(f"family is required: one of {', '.join(FAMILIES)}")
+        kw = dict(d)
+        for key in ("coefficients", "domain", "base_xy_m"):
+            if key in kw and isinstance(kw[key], list):
+                kw[key] = tuple(kw[key])
+        if "segments" in kw:
+            if not isinstance(kw["segments"], (list, tuple)):
+                raise DesignError("segments must be a list of segment objects")
+            kw["segments"] = tuple(
+                s if isinstance(s, Segment) else Segment.from_dict(s, f"segments[{i}]")
+                for i, s in enumerate(kw["segments"])
+            )
+        return cls(**kw)
+
+    @classmethod
+    def from_json(cls, text: str) -> "ColumnDesign":
+        try:
+            data = json.loads(text)
+        except json.JSONDecodeError as exc:
+            raise DesignError(f"design JSON is not valid JSON: {exc}") from None
+        return cls.from_dict(data)
+
+
+def _parse_value(key: str, raw: Any) -> Any:
+    """Command-line values arrive as strings: read them as JSON where they parse, else as text."""
+    if not isinstance(raw, str):
+        return raw
+    text = raw.strip()
+    if text.lower() in ("nan", "+nan", "-nan", "inf", "+inf", "-inf", "infinity", "-infinity"):
+        return float(text)  # rejected by validation with the parameter's range
+    try:
+        return json.loads(text)
+    except json.JSONDecodeError:
+        if "," in text:  # allow domain=-0.3,0.3 and coefficients=-0.09,0,1
+            try:
+                return [json.loads(p) for p in text.split(",")]
+            except json.JSONDecodeError:
+                pass
+        return text
+
+
+FIELD_NAMES = tuple(f.name for f in dataclasses.fields(ColumnDesign))

@@ -1,0 +1,185 @@
+"""Brick-pose CSV: one header row, one row per brick in build order (DESIGN.md section 6).
+
+``brick_id,layer,index,x_m,y_m,z_m,qx,qy,qz,qw,yaw_deg,length_m,width_m,height_m``
+
+Floats are written with ``repr`` (the shortest text that parses back to the same double), so a
+file read and written again is byte-identical. Extra columns are allowed and ignored on read.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from workbench.design.column import Column
+from workbench.io.atomic import atomic_write
+
+POSE_COLUMNS = (
+    "brick_id", "layer", "index", "x_m", "y_m", "z_m", "qx", "qy", "qz", "qw", "yaw_deg",
+    "length_m", "width_m", "height_m",
+)
+_INT_COLUMNS = ("brick_id", "layer", "index")
+#: A unit quaternion read from a file may be off by rounding, never by more.
+_QUAT_NORM_TOLERANCE = 1e-6
+_YAW_TOLERANCE_DEG = 1e-3
+
+
+class CsvFormatError(ValueError):
+    """A pose CSV is malformed; ``line`` is the 1-based line number of the first bad line."""
+
+    def __init__(self, path, line: int, message: str):
+        self.path, self.line = str(path), line
+        super().__init__(f"{Path(path).name} line {line}: {message}")
+
+
+@dataclass(frozen=True, eq=False)
+class PoseTable:
+    """The pose CSV's content as arrays, exactly as written.
+
+    positions_m : (N, 3) float, world frame. quaternions_xyzw : (N, 4) float, scalar-last.
+    yaw_deg : (N,) float, long-axis heading. dims_m : (N, 3) float, (length, width, height).
+    """
+
+    brick_id: np.ndarray
+    layer: np.ndarray
+    index: np.ndarray
+    positions_m: np.ndarray
+    quaternions_xyzw: np.ndarray
+    yaw_deg: np.ndarray
+    dims_m: np.ndarray
+
+    def __len__(self) -> int:
+        return len(self.brick_id)
+
+    def to_column(self) -> Column:
+        """A :class:`Column` of these poses (requires one brick size for all bricks)."""
+        if len(self) and not np.all(self.dims_m == self.dims_m[0]):
+            raise ValueError("pose table holds bricks of several sizes; a Column needs one size")
+        dims = self.dims_m[0] if len(self) else np.array([0.1, 0.05, 0.025])
+        return Column(
+            positions_m=self.positions_m,
+            yaw_rad=np.deg2rad(self.yaw_deg),
+            layer=self.layer,
+            index=self.index,
+            brick_dims_m=dims,
+        )
+
+
+def long_axis_yaw_deg(quaternions_xyzw) -> np.ndarray:
+    """Heading of each brick's long (local x) axis, degrees in (-90, 90]."""
+    q = np.asarray(quaternions_xyzw, dtype=float)
+    x, y, z, w = q[:, 0], q[:, 1], q[:, 2], q[:, 3]
+    ax = 1 - 2 * (y * y + z * z)
+    ay = 2 * (x * y + z * w)
+    yaw = np.degrees(np.arctan2(ay, ax))
+    return 90.0 - np.mod(90.0 - yaw, 180.0)
+
+
+def pose_table(column: Column) -> PoseTable:
+    n = len(column)
+    return PoseTable(
+        brick_id=np.arange(n),
+        layer=column.layer,
+        index=column.index,
+        positions_m=column.positions_m,
+        quaternions_xyzw=column.quaternions_xyzw(),
+        yaw_deg=np.degrees(column.yaw_rad),
+        dims_m=np.broadcast_to(column.brick_dims_m, (n, 3)),
+    )
+
+
+def format_poses_csv(table: PoseTable | Column) -> str:
+    if isinstance(table, Column):
+        table = pose_table(table)
+    out = io.StringIO()
+    out.write(",".join(POSE_COLUMNS) + "\n")
+    r = repr
+    for i in range(len(table)):
+        p, q, d = table.positions_m[i].tolist(), table.quaternions_xyzw[i].tolist(), table.dims_m[i].tolist()
+        out.write(
+            f"{int(table.brick_id[i])},{int(table.layer[i])},{int(table.index[i])},"
+            f"{r(p[0])},{r(p[1])},{r(p[2])},{r(q[0])},{r(q[1])},{r(q[2])},{r(q[3])},"
+            f"{r(float(table.yaw_deg[i]))},{r(d[0])},{r(d[1])},{r(d[2])}\n"
+        )
+    return out.getvalue()
+
+
+def write_poses_csv(path, table: PoseTable | Column) -> Path:
+    """Write a pose table (or a column) atomically."""
+    return atomic_write(path, format_poses_csv(table))
+
+
+def read_poses_csv(path) -> PoseTable:
+    """Read and validate a pose CSV; raise :class:`CsvFormatError` at the first bad line."""
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except OSError as exc:
+        raise ValueError(f"pose file {str(path)!r} cannot be read: {exc.strerror}") from None
+    rows = csv.reader(io.StringIO(text))
+    try:
+        header = next(rows)
+    except StopIteration:
+        raise CsvFormatError(path, 1, "file is empty; expected the header " + ",".join(POSE_COLUMNS)) from None
+    missing = [c for c in POSE_COLUMNS if c not in header]
+    if missing:
+        raise CsvFormatError(path, 1, f"header lacks column {missing[0]!r}; expected {','.join(POSE_COLUMNS)}")
+    col = {name: header.index(name) for name in POSE_COLUMNS}
+    values: dict[str, list] = {name: [] for name in POSE_COLUMNS}
+    prev_layer = 0
+    for row in rows:
+        line = rows.line_num
+        if not row:
+            continue
+        if len(row) != len(header):
+            raise CsvFormatError(path, line, f"has {len(row)} fields, the header has {len(header)}")
+        parsed = {}
+        for name in POSE_COLUMNS:
+            raw = row[col[name]].strip()
+            if name in _INT_COLUMNS:
+                try:
+                    v = int(raw, 10)
+                except ValueError:
+                    raise CsvFormatError(path, line, f"{name} must be an integer, got {raw!r}") from None
+                if v < 0:
+                    raise CsvFormatError(path, line, f"{name} must be >= 0, got {v}")
+            else:
+                try:
+                    v = float(raw)
+                except ValueError:
+                    raise CsvFormatError(path, line, f"{name} must be a number, got {raw!r}") from None
+                if not math.isfinite(v):
+                    raise CsvFormatError(path, line, f"{name} must be finite, got {raw!r}")
+            parsed[name] = v
+        n = len(values["brick_id"])
+        if parsed["brick_id"] != n:
+            raise CsvFormatError(path, line, f"brick_id must be {n} (ids run 0..N-1 in build order), got {parsed['brick_id']}")
+        if parsed["layer"] < prev_layer:
+            raise CsvFormatError(path, line, f"layer {parsed['layer']} follows layer {prev_layer}; rows must be in build order")
+        prev_layer = parsed["layer"]
+        for name in ("length_m", "width_m", "height_m"):
+            if parsed[name] <= 0:
+                raise CsvFormatError(path, line, f"{name} must be > 0, got {parsed[name]!r}")
+        q = np.array([parsed["qx"], parsed["qy"], parsed["qz"], parsed["qw"]])
+        if abs(np.linalg.norm(q) - 1.0) > _QUAT_NORM_TOLERANCE:
+            raise CsvFormatError(path, line, f"quaternion (qx, qy, qz, qw) must have unit norm, has {np.linalg.norm(q):.9g}")
+        yaw_q = float(long_axis_yaw_deg(q[None])[0])
+        dyaw = (parsed["yaw_deg"] - yaw_q + 90.0) % 180.0 - 90.0
+        if abs(dyaw) > _YAW_TOLERANCE_DEG:
+            raise CsvFormatError(path, line, f"yaw_deg {parsed['yaw_deg']!r} disagrees with the quaternion's yaw {yaw_q:.6f}")
+        for name, v in parsed.items():
+            values[name].append(v)
+    return PoseTable(
+        brick_id=np.array(values["brick_id"], dtype=np.int64),
+        layer=np.array(values["layer"], dtype=np.int64),
+        index=np.array(values["index"], dtype=np.int64),
+        positions_m=np.array([values["x_m"], values["y_m"], values["z_m"]], dtype=float).T.reshape(-1, 3),
+        quaternions_xyzw=np.array([values["qx"], values["qy"], values["qz"], values["qw"]], dtype=float).T.reshape(-1, 4),
+        yaw_deg=np.array(values["yaw_deg"], dtype=float),
+        dims_m=np.array([values["length_m"], values["width_m"], values["height_m"]], dtype=float).T.reshape(-1, 3),
+    )
