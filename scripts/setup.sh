@@ -5,8 +5,9 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 VENV=${VENV:-.venv}
 
-# --- OS packages (Debian): open3d needs libusb-1.0-0 at import time ---------------------------
-OS_PACKAGES="libusb-1.0-0"
+# --- OS packages (Debian): open3d needs libusb-1.0-0 at import time; the real-browser tests
+# drive Debian's chromium (never a browser download) ---------------------------------------------
+OS_PACKAGES="libusb-1.0-0 chromium"
 missing=""
 for pkg in $OS_PACKAGES; do
   dpkg-query -W -f='${Status}' "$pkg" 2>/dev/null | grep -q "install ok installed" || missing="$missing $pkg"

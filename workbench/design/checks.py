@@ -117,7 +117,7 @@ class CheckReport:
             "stability_margin_mm": round(1e3 * self.stability_margin_m, 2),
             "footprint_area_m2": round(self.footprint_area_m2, 5),
             "height_m": round(self.height_m, 4),
-            "bbox_m": [list(np.round(self.bbox_min_m, 4)), list(np.round(self.bbox_max_m, 4))],
+            "bbox_m": [[round(float(v), 4) for v in self.bbox_min_m], [round(float(v), 4) for v in self.bbox_max_m]],
             "mass_kg": round(self.mass_kg, 2),
         }
 

@@ -1,0 +1,153 @@
+"""Real browser: JupyterLab on 127.0.0.1 in headless Debian Chromium runs the design notebook.
+
+It moves the phi slider and checks that the meshcat canvas changed (screenshots before and after)
+and that the design-check summary shows. Needs the Debian package ``chromium`` (``make test``
+installs it where it has the rights); without it the test is skipped, saying why.
+"""
+
+import io
+import json
+import os
+import secrets
+import shutil
+import socket
+import subprocess
+import sys
+import time
+import urllib.request
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+CHROMIUM = shutil.which("chromium")
+REPO = Path(__file__).resolve().parents[2]
+pytestmark = [
+    pytest.mark.browser,
+    pytest.mark.skipif(CHROMIUM is None, reason="Debian chromium is not installed (apt-get install chromium)"),
+]
+CHROMIUM_ARGS = [
+    "--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking",
+    "--disable-component-update", "--disable-sync", "--no-first-run", "--disable-quic",
+]
+
+
+def _free_port():
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+@pytest.fixture(scope="module")
+def lab(tmp_path_factory):
+    root = tmp_path_factory.mktemp("lab")
+    for nb in (REPO / "notebooks").glob("*.ipynb"):
+        shutil.copy(nb, root / nb.name)
+    config = root / ".jupyter_config"
+    (config / "labconfig").mkdir(parents=True)
+    # No "Build Recommended" dialog and no news popup: they would steal focus.
+    (config / "labconfig" / "page_config.json").write_text(json.dumps({
+        "buildCheck": False, "buildAvailable": False,
+        "disabledExtensions": {"@jupyterlab/apputils-extension:announcements": True},
+    }))
+    # Lab 4 virtualises cells out of view; the test needs the panel's widgets in the DOM.
+    tracker = config / "lab" / "user-settings" / "@jupyterlab" / "notebook-extension"
+    tracker.mkdir(parents=True)
+    (tracker / "tracker.jupyterlab-settings").write_text(json.dumps({"windowingMode": "none"}))
+    port, token = _free_port(), secrets.token_hex(16)
+    env = dict(os.environ, JUPYTER_CONFIG_DIR=str(config), JUPYTER_RUNTIME_DIR=str(root / ".runtime"),
+               JUPYTERLAB_SETTINGS_DIR=str(config / "lab" / "user-settings"),
+               WORKBENCH_FAST="1")
+    cmd = [sys.executable, "-m", "jupyterlab", "--no-browser", "--ServerApp.ip=127.0.0.1", f"--ServerApp.port={port}",
+           f"--ServerApp.token={token}", f"--ServerApp.root_dir={root}", "--LabApp.expose_app_in_browser=True",
+           "--ServerApp.port_retries=0"]
+    if os.geteuid() == 0:
+        cmd.append("--allow-root")
+    log = open(root / "lab.log", "w")
+    proc = subprocess.Popen(cmd, cwd=root, env=env, stdout=log, stderr=subprocess.STDOUT)
+    base = f"http://127.0.0.1:{port}"
+    deadline = time.monotonic() + 90
+    while True:
+        try:
+            urllib.request.urlopen(f"{base}/api/status?token={token}", timeout=2)
+            break
+        except OSError:
+            if proc.poll() is not None or time.monotonic() > deadline:
+                proc.kill()
+                pytest.fail(f"JupyterLab did not start: {(root / 'lab.log').read_text()[-2000:]}")
+            time.sleep(0.3)
+    yield base, token, root
+    proc.terminate()
+    try:
+        proc.wait(timeout=20)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+    log.close()
+
+
+def _changed_share(png_a: bytes, png_b: bytes) -> float:
+    from PIL import Image
+
+    a = np.asarray(Image.open(io.BytesIO(png_a)).convert("RGB"), dtype=np.int16)
+    b = np.asarray(Image.open(io.BytesIO(png_b)).convert("RGB"), dtype=np.int16)
+    assert a.shape == b.shape
+    return float(np.mean(np.abs(a - b).sum(axis=2) > 30))
+
+
+def _content_share(png: bytes) -> float:
+    """Share of pixels that are not the viewer's plain background."""
+    from PIL import Image
+
+    a = np.asarray(Image.open(io.BytesIO(png)).convert("RGB"), dtype=np.int16)
+    bg = np.median(a.reshape(-1, 3), axis=0)
+    return float(np.mean(np.abs(a - bg).sum(axis=2) > 40))
+
+
+def test_design_notebook_in_jupyterlab(lab, tmp_path):
+    from playwright.sync_api import sync_playwright
+
+    base, token, root = lab
+    shots = Path(os.environ.get("WORKBENCH_SCREENSHOTS", tmp_path))
+    with sync_playwright() as pw:
+        browser = pw.chromium.launch(executable_path=CHROMIUM, headless=True, args=CHROMIUM_ARGS)
+        try:
+            page = browser.new_page(viewport={"width": 1500, "height": 1100})
+            page.goto(f"{base}/lab/tree/01_design_column.ipynb?reset&token={token}")
+            page.wait_for_function(
+                "() => { const w = window.jupyterapp && window.jupyterapp.shell.currentWidget;"
+                " return w && w.sessionContext && w.sessionContext.session && w.sessionContext.session.kernel; }",
+                timeout=120_000,
+            )
+            page.evaluate("window.jupyterapp.commands.execute('notebook:run-all-cells')")
+            summary = page.wait_for_selector(".wb-summary", timeout=180_000)
+            assert "design check: passed" in summary.inner_text()
+            assert "136 in 17 layers" in summary.inner_text()
+            viewer = page.wait_for_selector("iframe.wb-viewer", timeout=60_000)
+            viewer.scroll_into_view_if_needed()
+            viewer.content_frame().wait_for_selector("canvas", timeout=60_000)
+            page.wait_for_timeout(4000)  # WebGL (SwiftShader) draws the first frames
+            before = viewer.screenshot(path=str(shots / "viewer_before.png"))
+            assert _content_share(before) > 0.01, "the meshcat view shows no column"
+
+            slider = page.locator(".widget-slider", has_text="phi_deg").first
+            slider.scroll_into_view_if_needed()
+            handle = slider.locator(".noUi-handle").first
+            track = slider.locator(".noUi-target").first.bounding_box()
+            box = handle.bounding_box()
+            x, y = box["x"] + box["width"] / 2, box["y"] + box["height"] / 2
+            page.mouse.move(x, y)
+            page.mouse.down()
+            page.mouse.move(track["x"] + 0.85 * track["width"], y, steps=12)  # phi to about 14 deg
+            page.mouse.up()
+            page.wait_for_function(
+                "() => { const s = [...document.querySelectorAll('.widget-slider')].find(e => e.innerText.includes('phi_deg'));"
+                " const r = s && s.querySelector('.widget-readout'); return r && parseFloat(r.innerText || r.value) > 10; }",
+                timeout=30_000,
+            )
+            page.wait_for_timeout(3000)
+            after = viewer.screenshot(path=str(shots / "viewer_after.png"))
+            assert _changed_share(before, after) > 0.01, "moving phi did not change the meshcat canvas"
+            assert "design check" in page.inner_text(".wb-summary")
+        finally:
+            page.screenshot(path=str(shots / "lab.png"))
+            browser.close()

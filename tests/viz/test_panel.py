@@ -1,0 +1,114 @@
+"""Widget logic without a browser: values become designs, designs reach the scene."""
+
+import numpy as np
+import pytest
+
+from workbench.design import PRESETS, preset
+from workbench.io import read_poses_csv
+from workbench.viz.panel import DesignerPanel, design_from_values, values_from_design
+from workbench.viz.scene import BRICKS, ColumnScene
+
+
+@pytest.mark.parametrize("name", sorted(PRESETS))
+def test_values_round_trip_every_preset(name):
+    d = PRESETS[name]
+    assert design_from_values(values_from_design(d)) == d
+
+
+def _panel(fake_vis, name="square", **kw):
+    return DesignerPanel(ColumnScene(fake_vis).setup(), preset(name), out_dir=kw.pop("out_dir", "out"), **kw)
+
+
+def test_slider_change_updates_design_scene_and_summary(fake_vis):
+    p = _panel(fake_vis)
+    n_sent = len(fake_vis.objects(BRICKS))
+    p.controls["phi_deg"].value = 10.0
+    assert p.design.phi_deg == 10.0
+    assert len(fake_vis.objects(BRICKS)) == n_sent + 1
+    last = fake_vis.objects(BRICKS)[-1]
+    yaw_top = np.rad2deg(p.column.yaw_rad[-1] - p.column.yaw_rad[7])
+    assert yaw_top % 180 == pytest.approx((16 * 10.0) % 180)
+    assert last.vertices.shape[0] == 8 * len(p.column)
+    assert "design check: passed" in p.summary.value and "136 in 17 layers" in p.summary.value
+    p.controls["layers"].value = 3
+    assert len(p.column) == 24 and "24 in 3 layers" in p.summary.value
+
+
+def test_preset_and_family_switches(fake_vis):
+    p = _panel(fake_vis)
+    p.preset.value = "orthogonal"
+    assert p.design.name == "orthogonal" and len(p.column) == 153
+    assert len(p.segment_rows.children) == 3
+    p.segment_rows.children[0].children[0].value = 7  # the bar's brick count
+    assert p.design.segments[0].bricks == 7 and len(p.column) == 17 * 11
+    p.family.value = "star"
+    assert p.design.family == "star"
+    p.controls["points"].value = 7
+    assert len(p.column) == 17 * 14 * p.design.bricks_per_side
+    p.preset.value = "polynomial"
+    assert p.design.coefficients == (-0.09, 0.0, 1.0)
+
+
+def test_invalid_combination_keeps_last_valid_preview(fake_vis):
+    p = _panel(fake_vis, "polynomial")
+    good = p.design
+    n_sent = len(fake_vis.objects(BRICKS))
+    p.controls["domain_b"].value = 0.4  # f(0.4) != 0: the loop does not close
+    assert "Not applied" in p.message.value and "f(b) = f(0.4)" in p.message.value
+    assert p.design == good and len(fake_vis.objects(BRICKS)) == n_sent
+    p.controls["coefficients"].value = "a, b"
+    assert "coefficients must be numbers" in p.message.value
+    p.controls["coefficients"].value = "-0.16, 0, 1"
+    p.controls["domain_b"].value = 0.4
+    p.controls["domain_a"].value = -0.4
+    assert p.error is None and p.message.value == "" and p.design.domain == (-0.4, 0.4)
+
+
+def test_failing_design_shows_failures_and_red_bricks(fake_vis):
+    p = _panel(fake_vis, "square")
+    p.controls["brick_length_m"].value = 0.1
+    p.preset.value = "parallel"
+    # Drive the two rows onto each other: overlaps are reported and drawn in red.
+    row = p.segment_rows.children[1]
+    row.segment["anchor_xy_m"] = [0.0, 0.0]
+    p.refresh()
+    assert not p.report.passed and "FAILED" in p.summary.value and "overlap" in p.summary.value
+    colours = fake_vis.objects(BRICKS)[-1].color.reshape(-1, 8, 3)[:, 0]
+    assert np.any(np.all(np.isclose(colours, (0.86, 0.08, 0.08)), axis=1))
+
+
+def test_exports_write_files_and_show_paths(fake_vis, tmp_path):
+    p = _panel(fake_vis, "triangle", out_dir=tmp_path)
+    p.export_csv_button.click()
+    p.export_mesh_button.click()
+    assert len(read_poses_csv(tmp_path / "triangle_poses.csv")) == 102
+    assert (tmp_path / "triangle.glb").stat().st_size > 1000
+    assert "triangle.glb" in p.exported.value
+    assert p.export_csv(tmp_path) is None and "export failed" in p.exported.value  # a folder, not a file
+
+
+def test_segments_can_be_added_and_removed(fake_vis):
+    p = _panel(fake_vis, "parallel")
+    p.add_segment.click()
+    assert len(p.design.segments) == 3
+    p.remove_segment.click()
+    p.remove_segment.click()
+    assert len(p.design.segments) == 1
+    p.remove_segment.click()  # never below one
+    assert len(p.design.segments) == 1
+
+
+def test_robot_site_toggle(fake_vis):
+    p = _panel(fake_vis, robot_base_xy_m=(0.6, 0.0))
+    assert fake_vis.objects("workbench/robot_site/reach")
+    p.show_robot.value = False
+    assert fake_vis.log[-1][0] == "delete"
+
+
+def test_only_kappa_hides_outside_the_polynomial_family(fake_vis):
+    p = _panel(fake_vis, "square")
+    hidden = [name for name, c in p.controls.items() if c.layout.display == "none"]
+    assert hidden == ["kappa_m"]
+    assert p.preset.layout.display != "none" and p.family.layout.display != "none"
+    p.family.value = "polynomial"
+    assert all(c.layout.display != "none" for c in p.controls.values())

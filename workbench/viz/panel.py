@@ -1,0 +1,333 @@
+"""The designer panel: ipywidgets controls, a live meshcat preview, the design-check summary.
+
+The widget-free half (:func:`design_from_values`, :func:`values_from_design`,
+:func:`summary_html`) turns plain values into a design and back, so the callbacks are testable
+without a browser. An invalid combination shows a message in the panel and keeps the last valid
+preview; no traceback ever reaches the notebook.
+"""
+
+from __future__ import annotations
+
+import html
+import os
+import time
+from pathlib import Path
+from typing import Any
+
+from workbench.design import FAMILIES, PRESETS, ColumnDesign, DesignError, Segment, generate_column, preset
+from workbench.design.checks import check_column
+
+#: Shared parameters and their slider ranges (min, max, step); the design validates the rest.
+SLIDERS = {
+    "phi_deg": (-20.0, 20.0, 0.5),
+    "brick_length_m": (0.02, 0.40, 0.005),
+    "brick_width_m": (0.01, 0.20, 0.005),
+    "brick_height_m": (0.005, 0.10, 0.005),
+    "gap_m": (0.0, 0.05, 0.001),
+    "kappa_m": (0.0, 0.10, 0.001),
+    "radius_ratio": (0.10, 0.95, 0.01),
+}
+INT_SLIDERS = {"layers": (1, 60), "sides": (3, 16), "bricks_per_side": (1, 8), "points": (3, 12)}
+SEGMENT_FIELDS = ("bricks", "heading_deg", "start_joint_deg", "end_joint_deg")
+FAMILY_PARAMS = {
+    "segments": ("segments",),
+    "polygon": ("sides", "bricks_per_side"),
+    "star": ("points", "radius_ratio", "bricks_per_side"),
+    "polynomial": ("coefficients", "domain", "kappa_m"),
+}
+
+
+def values_from_design(design: ColumnDesign) -> dict[str, Any]:
+    """Plain widget values (numbers, strings, lists of segment dicts) of a design."""
+    v = design.to_dict()
+    v["coefficients"] = ", ".join(f"{c:g}" for c in design.coefficients)
+    return v
+
+
+def _parse_numbers(name: str, text: str) -> tuple[float, ...]:
+    parts = [p for p in str(text).replace(";", ",").split(",") if p.strip()]
+    try:
+        return tuple(float(p) for p in parts)
+    except ValueError:
+        raise DesignError(f"{name} must be numbers separated by commas, e.g. -0.09, 0, 1; got {text!r}") from None
+
+
+def design_from_values(values: dict[str, Any]) -> ColumnDesign:
+    """A validated design from plain values (the inverse of :func:`values_from_design`)."""
+    v = dict(values)
+    if isinstance(v.get("coefficients"), str):
+        v["coefficients"] = _parse_numbers("coefficients", v["coefficients"])
+    if "segments" in v:
+        v["segments"] = tuple(s if isinstance(s, Segment) else Segment.from_dict(s, f"segments[{i}]")
+                              for i, s in enumerate(v["segments"]))
+    return ColumnDesign.from_dict(v)
+
+
+def summary_html(report, elapsed_s: float | None = None) -> str:
+    s = report.summary()
+    ok = s["passed"]
+    colour = "#1a7f37" if ok else "#c62828"
+    rows = [
+        ("bricks", f"{s['bricks']} in {s['layers']} layers"),
+        ("overlaps", str(s["overlaps"])),
+        ("min support", f"{100 * s['min_support']:.1f} %"),
+        ("stability margin", f"{s['stability_margin_mm']:.1f} mm"),
+        ("footprint", f"{s['footprint_area_m2']:.4f} m²"),
+        ("height", f"{s['height_m']:.3f} m"),
+        ("mass", f"{s['mass_kg']:.1f} kg"),
+    ]
+    body = "".join(f"<tr><td style='padding-right:1em'>{k}</td><td><b>{val}</b></td></tr>" for k, val in rows)
+    fails = "".join(f"<li>{html.escape(f)}</li>" for f in report.failures[:8])
+    more = f"<li>… {len(report.failures) - 8} more</li>" if len(report.failures) > 8 else ""
+    timing = f"<div style='color:#777;font-size:85%'>updated in {1e3 * elapsed_s:.0f} ms</div>" if elapsed_s else ""
+    return (
+        f"<div class='wb-summary'><div style='color:{colour};font-weight:bold'>design check: "
+        f"{'passed' if ok else 'FAILED'}</div><table>{body}</table>"
+        + (f"<ul style='color:#c62828;margin:0.3em 0'>{fails}{more}</ul>" if fails else "")
+        + timing + "</div>"
+    )
+
+
+def error_html(message: str) -> str:
+    return (
+        "<div class='wb-error' style='color:#c62828'><b>Not applied:</b> "
+        f"{html.escape(message)}<br><span style='color:#777'>The preview shows the last valid design.</span></div>"
+    )
+
+
+class DesignerPanel:
+    """The interactive designer. ``panel.widget`` is the ipywidgets box to display.
+
+    scene : a :class:`~workbench.viz.scene.ColumnScene` (or anything with ``show_column``).
+    viewer_url : the meshcat page to embed, or None to show no viewer (tests).
+    """
+
+    def __init__(self, scene, design: ColumnDesign | None = None, *, viewer_url: str | None = None,
+                 out_dir="out", robot_base_xy_m=None, robot_reach_m: float = 0.855):
+        import ipywidgets as w
+
+        self._w = w
+        self.scene = scene
+        self.out_dir = Path(out_dir)
+        self.robot_base_xy_m = robot_base_xy_m
+        self.robot_reach_m = robot_reach_m
+        self.design = design or preset("square")
+        self.column = None
+        self.report = None
+        self.error: str | None = None
+        self.updates = 0
+        self._suspend = False
+
+        def lay():  # one Layout per widget: a shared one would hide them all with kappa_m
+            return w.Layout(width="340px")
+
+        style = {"description_width": "120px"}
+        self.controls: dict[str, Any] = {}
+        self.preset = w.Dropdown(options=list(PRESETS), description="preset", layout=lay(), style=style)
+        self.family = w.Dropdown(options=list(FAMILIES), description="family", layout=lay(), style=style)
+        for name, (lo, hi, step) in SLIDERS.items():
+            self.controls[name] = w.FloatSlider(min=lo, max=hi, step=step, description=name, readout_format=".3f",
+                                                layout=lay(), style=style, continuous_update=True)
+        for name, (lo, hi) in INT_SLIDERS.items():
+            self.controls[name] = w.IntSlider(min=lo, max=hi, description=name, layout=lay(), style=style)
+        self.controls["coefficients"] = w.Text(description="coefficients", layout=lay(), style=style,
+                                               placeholder="c0, c1, c2, ... (ascending powers)", continuous_update=False)
+        self.controls["domain_a"] = w.FloatText(description="domain a", layout=lay(), style=style)
+        self.controls["domain_b"] = w.FloatText(description="domain b", layout=lay(), style=style)
+        self.segment_rows = w.VBox()
+        self.add_segment = w.Button(description="add segment", layout=w.Layout(width="160px"))
+        self.remove_segment = w.Button(description="remove last", layout=w.Layout(width="160px"))
+        self.add_segment.on_click(lambda _: self._change_segments(+1))
+        self.remove_segment.on_click(lambda _: self._change_segments(-1))
+        self.show_robot = w.Checkbox(description="robot reach", value=robot_base_xy_m is not None, indent=False)
+
+        c = self.controls
+        self.family_boxes = {
+            "segments": w.VBox([w.HTML("<b>segments</b>: bricks, heading, joint angles (deg; 180 = free end)"),
+                                self.segment_rows, w.HBox([self.add_segment, self.remove_segment])]),
+            "polygon": w.VBox([c["sides"], c["bricks_per_side"]]),
+            "star": w.VBox([c["points"], c["radius_ratio"], c["bricks_per_side"]]),
+            "polynomial": w.VBox([c["coefficients"], c["domain_a"], c["domain_b"], c["kappa_m"]]),
+        }
+        self.family_area = w.VBox()
+        self.export_csv_button = w.Button(description="Export CSV", icon="table", button_style="primary")
+        self.export_mesh_button = w.Button(description="Export mesh", icon="cube")
+        self.export_csv_button.on_click(lambda _: self.export_csv())
+        self.export_mesh_button.on_click(lambda _: self.export_mesh())
+        self.exported = w.HTML()
+        self.summary = w.HTML()
+        self.message = w.HTML()
+        shared = [c[k] for k in ("phi_deg", "layers", "brick_length_m", "brick_width_m", "brick_height_m", "gap_m")]
+        left = w.VBox([self.preset, self.family, *shared, self.family_area, self.show_robot,
+                       w.HBox([self.export_csv_button, self.export_mesh_button]), self.exported],
+                      layout=w.Layout(width="360px"))
+        viewer = [w.HTML(
+            f"<iframe class='wb-viewer' src='{viewer_url}' style='width:100%;height:520px;border:0'></iframe>"
+        )] if viewer_url else []
+        right = w.VBox([*viewer, self.message, self.summary], layout=w.Layout(flex="1", min_width="420px"))
+        self.widget = w.HBox([left, right])
+
+        self.preset.observe(self._on_preset, names="value")
+        self.family.observe(self._on_family, names="value")
+        for ctrl in self.controls.values():
+            ctrl.observe(self._on_value, names="value")
+        self.show_robot.observe(lambda _: self._draw_robot(), names="value")
+        self.set_design(self.design)
+
+    # ----- values <-> widgets ----------------------------------------------------------------
+    def _segment_row(self, seg: dict):
+        w = self._w
+        cells = [w.BoundedIntText(value=int(seg["bricks"]), min=1, max=50, description="B", layout=w.Layout(width="110px"),
+                                  style={"description_width": "18px"})]
+        for key, label in (("heading_deg", "dir"), ("start_joint_deg", "θ₀"), ("end_joint_deg", "θ₁")):
+            cells.append(w.FloatText(value=float(seg[key]), description=label, layout=w.Layout(width="112px"),
+                                     style={"description_width": "28px"}))
+        for cell in cells:
+            cell.observe(self._on_value, names="value")
+        row = w.HBox(cells)
+        row.segment = dict(seg)  # anchor and align are kept from the design
+        return row
+
+    def values(self) -> dict[str, Any]:
+        """The widgets' current values as plain design parameters."""
+        c = self.controls
+        v = values_from_design(self.design)
+        v["family"] = self.family.value
+        for name in (*SLIDERS, *INT_SLIDERS):
+            v[name] = c[name].value
+        v["coefficients"] = c["coefficients"].value
+        v["domain"] = [c["domain_a"].value, c["domain_b"].value]
+        segs = []
+        for row in self.segment_rows.children:
+            seg = dict(row.segment)
+            for key, cell in zip(SEGMENT_FIELDS, row.children):
+                seg[key] = cell.value
+            segs.append(seg)
+        v["segments"] = segs
+        return v
+
+    def set_design(self, design: ColumnDesign) -> None:
+        """Show ``design`` in the widgets (without a cascade of updates) and refresh once."""
+        self._suspend = True
+        try:
+            v = values_from_design(design)
+            if design.name in PRESETS:
+                self.preset.value = design.name
+            self.family.value = design.family
+            for name, ctrl in self.controls.items():
+                if name in v:
+                    lo, hi = getattr(ctrl, "min", None), getattr(ctrl, "max", None)
+                    if lo is not None and not lo <= v[name] <= hi:  # keep the slider able to show it
+                        ctrl.min, ctrl.max = min(lo, v[name]), max(hi, v[name])
+                    ctrl.value = v[name]
+            self.controls["domain_a"].value, self.controls["domain_b"].value = design.domain
+            segs = [s.to_dict() for s in design.segments] or [s.to_dict() for s in PRESETS["parallel"].segments]
+            self.segment_rows.children = [self._segment_row(s) for s in segs]
+            self._show_family_box(design.family)
+            self.design = design
+        finally:
+            self._suspend = False
+        self.refresh()
+
+    def _show_family_box(self, family: str) -> None:
+        self.family_area.children = [self.family_boxes[family]]
+        self.controls["kappa_m"].layout.display = None if family == "polynomial" else "none"
+
+    # ----- callbacks ---------------------------------------------------------------------------
+    def _on_preset(self, change) -> None:
+        if not self._suspend:
+            self.set_design(PRESETS[change["new"]])
+
+    def _on_family(self, change) -> None:
+        if self._suspend:
+            return
+        self._show_family_box(change["new"])
+        self.refresh()
+
+    def _on_value(self, change) -> None:
+        if not self._suspend:
+            self.refresh()
+
+    def _change_segments(self, delta: int) -> None:
+        rows = list(self.segment_rows.children)
+        if delta > 0:
+            last = dict(rows[-1].segment) if rows else {"anchor_xy_m": [0.0, 0.0], "align": "start"}
+            for key, cell in zip(SEGMENT_FIELDS, rows[-1].children if rows else ()):
+                last[key] = cell.value
+            last.update(heading_deg=(last.get("heading_deg", 0.0) + 90.0) % 360.0, bricks=last.get("bricks", 2),
+                        start_joint_deg=90.0, end_joint_deg=180.0, anchor_xy_m=[0.0, 0.0], align="start")
+            rows.append(self._segment_row(last))
+        elif len(rows) > 1:
+            rows.pop()
+        self.segment_rows.children = rows
+        self.refresh()
+
+    def refresh(self) -> bool:
+        """Turn the widget values into a design, update the preview and the summary.
+
+        Returns False (and shows why in the panel) when the values do not make a valid design.
+        """
+        t0 = time.perf_counter()
+        try:
+            design = design_from_values(self.values())
+            column = generate_column(design)
+        except ValueError as exc:
+            self.error = str(exc)
+            self.message.value = error_html(self.error)
+            return False
+        # Geometry first, so the view follows the slider; the check then recolours failures.
+        self.scene.show_column(column)
+        report = check_column(column)
+        if len(report.flagged_bricks):
+            self.scene.show_column(column, report.flagged_bricks)
+        self.design, self.column, self.report, self.error = design, column, report, None
+        self.message.value = ""
+        self.summary.value = summary_html(report, time.perf_counter() - t0)
+        self.updates += 1
+        self._draw_robot()
+        return True
+
+    def _draw_robot(self) -> None:
+        if self.robot_base_xy_m is not None and hasattr(self.scene, "show_robot_site"):
+            self.scene.show_robot_site(self.robot_base_xy_m, self.robot_reach_m, visible=self.show_robot.value)
+
+    # ----- exports -------------------------------------------------------------------------------
+    def _stem(self) -> str:
+        return self.design.name if self.design.name != "custom" else self.design.family
+
+    def export_csv(self, path=None) -> Path | None:
+        from workbench.io import write_poses_csv
+
+        return self._export(lambda p: write_poses_csv(p, self.column), path or self.out_dir / f"{self._stem()}_poses.csv")
+
+    def export_mesh(self, path=None) -> Path | None:
+        from workbench.io.mesh import export_mesh
+
+        return self._export(lambda p: export_mesh(self.column, p), path or self.out_dir / f"{self._stem()}.glb")
+
+    def _export(self, write, path) -> Path | None:
+        try:
+            out = write(Path(path))
+        except (ValueError, OSError) as exc:
+            self.exported.value = error_html(f"export failed: {exc}")
+            return None
+        self.exported.value = f"<div class='wb-exported'>wrote <code>{html.escape(os.path.abspath(out))}</code></div>"
+        return out
+
+    def _ipython_display_(self):  # display(panel) shows the widget
+        from IPython.display import display
+
+        display(self.widget)
+
+
+def open_designer(design: ColumnDesign | str | None = None, **kwargs) -> DesignerPanel:
+    """The designer with a live meshcat view on the kernel's loopback meshcat server."""
+    from workbench.viz.scene import ColumnScene
+    from workbench.viz.server import shared_server
+
+    if isinstance(design, str):
+        design = preset(design)
+    server = shared_server()
+    scene = ColumnScene(server.visualizer()).setup()
+    kwargs.setdefault("robot_base_xy_m", None)
+    return DesignerPanel(scene, design, viewer_url=server.web_url, **kwargs)
