@@ -2,7 +2,9 @@
 
 Everything works on a :class:`~workbench.design.column.Column` (designed, imported or as built),
 vectorised over bricks: candidate pairs come from a k-d tree over (x, y, layer), rectangle
-overlap is exact (separating axes), areas and hulls are shapely's vectorised operations.
+overlap is exact (separating axes), contact areas come from vectorised convex clipping (GEOS
+overlays were 8x slower and, on rectangles touching along an edge, returned a whole rectangle
+as their intersection), hulls and distances from shapely's vectorised operations.
 
 Stability model: rigid bricks, equal masses, friction enough to prevent sliding. A brick as
 placed is stable if its centre lies over the convex hull of its contact with the layer below.
@@ -22,14 +24,10 @@ import shapely
 from scipy.spatial import cKDTree
 
 from workbench.design.column import Column
+from workbench.design.geometry import clip_convex_quads
 
 #: Bricks closer than this (metres of penetration) count as touching, not overlapping.
 TOUCH_TOLERANCE_M = 1e-7
-#: Snap-rounding grid for shapely overlays. Without it GEOS can return a whole rectangle as the
-#: intersection of two rectangles that only touch along an edge (measured with shapely 2.2).
-GRID_M = 1e-9
-#: Budget of (state, hull edge) evaluations for the as-built interface check.
-STABILITY_BUDGET = 2e8
 
 
 @dataclass(frozen=True)
@@ -61,7 +59,6 @@ class CheckReport:
     brick_margin_m: np.ndarray
     interface_margin_m: np.ndarray
     interface_worst_brick: np.ndarray
-    stability_window_layers: int
     min_support_required: float
     footprint_area_m2: float
     height_m: float
@@ -141,11 +138,6 @@ class CheckReport:
             f"  bounding box      [{lo[0]:.3f}, {lo[1]:.3f}, {lo[2]:.3f}] to [{hi[0]:.3f}, {hi[1]:.3f}, {hi[2]:.3f}] m",
             f"  mass              {self.mass_kg:.1f} kg at {self.density_kg_m3:g} kg/m^3",
         ]
-        if self.stability_window_layers < self.n_layers:
-            lines.append(
-                f"  note              states above each interface checked brick by brick for "
-                f"{self.stability_window_layers} layers (budget), then not at all"
-            )
         for f in self.failures:
             lines.append(f"  FAIL {f}")
         return "\n".join(lines)
@@ -204,20 +196,34 @@ def find_overlaps(column: Column, tolerance_m: float = TOUCH_TOLERANCE_M) -> tup
     )
 
 
-def _contact_pieces(column: Column, polys):
+def _contact_pieces(column: Column, corners):
     """Intersections of every brick (layer >= 1) with the bricks of the layer below.
 
-    Returns (upper (m,) int, pieces (m,) shapely polygons, nonempty only).
+    corners : (N, 4, 2) footprints. Returns (upper (m,) int, vertices (m, 8, 2), count (m,) int,
+    area (m,) float) for the nonempty intersections.
     """
     pts, reach = _layer_lifted_points(column)
     below, _ = _layer_lifted_points(column, layer_offset=1)
     # A brick of layer k-1 lifted by one layer sits where layer k's bricks are.
     sdm = cKDTree(pts).sparse_distance_matrix(cKDTree(below), reach * (1 + 1e-9), output_type="ndarray")
     upper, lower = sdm["i"].astype(np.int64), sdm["j"].astype(np.int64)
-    pieces = shapely.intersection(polys[upper], polys[lower], grid_size=GRID_M)
-    area = shapely.area(pieces)
+    vertices, count, area = clip_convex_quads(corners[upper], corners[lower])
     keep = area > 1e-12
-    return upper[keep], pieces[keep]
+    order = np.argsort(upper[keep], kind="stable")
+    return upper[keep][order], vertices[keep][order], count[keep][order], area[keep][order]
+
+
+def _grouped_hulls(vertices, count, owner, n_groups):
+    """Convex hull of the real vertices of all pieces owned by each group: (n_groups,) geometries."""
+    real = np.arange(vertices.shape[1])[None, :] < count[:, None]
+    pts = vertices[real]
+    who = np.broadcast_to(owner[:, None], real.shape)[real]
+    out = np.full(n_groups, None, dtype=object)
+    if len(pts):
+        order = np.argsort(who, kind="stable")
+        shapely.multipoints(pts[order], indices=who[order], out=out)
+    hulls = shapely.convex_hull(out)
+    return np.where(shapely.is_missing(hulls), shapely.Polygon(), hulls)
 
 
 def _signed_distance_to_hulls(points_xy, hulls):
@@ -244,6 +250,32 @@ def _hull_halfplanes(hull):
     return n, np.einsum("ij,ij->i", n, xy)
 
 
+def _min_halfplane_margin(points, normals, offsets, chunk: int = 8192):
+    """min over points of min over edges of (n . p - c): the worst margin and its point index.
+
+    Exact, but it evaluates only the points that can matter: every half-plane value is 1-Lipschitz,
+    so a point at distance r from a centre with margin m0 has a margin of at least m0 - r. The
+    point with the lowest bound is evaluated first; then only points whose bound is below it.
+    """
+    centre = points.mean(axis=0)
+    m0 = float(np.min(normals @ centre - offsets))
+    bound = m0 - np.linalg.norm(points - centre, axis=1)
+
+    def exact(idx):
+        return np.min(points[idx] @ normals.T - offsets[None, :], axis=1)
+
+    best_i = int(np.argmin(bound))
+    best = float(exact(np.array([best_i]))[0])
+    cand = np.flatnonzero(bound < best)
+    for start in range(0, len(cand), chunk):
+        idx = cand[start:start + chunk]
+        margin = exact(idx)
+        j = int(np.argmin(margin))
+        if margin[j] < best:
+            best, best_i = float(margin[j]), int(idx[j])
+    return best, best_i
+
+
 def check_column(
     column: Column,
     *,
@@ -267,49 +299,34 @@ def check_column(
     overlaps = find_overlaps(column)
 
     corners = column.footprints_xy()
-    polys = shapely.polygons(np.concatenate([corners, corners[:, :1]], axis=1))
-    upper, pieces = _contact_pieces(column, polys)
-    area = np.bincount(upper, weights=shapely.area(pieces), minlength=n)
+    upper, piece_xy, piece_count, piece_area = _contact_pieces(column, corners)
+    area = np.bincount(upper, weights=piece_area, minlength=n)
     support = np.where(column.layer == 0, 1.0, np.clip(area / (l * w), 0.0, 1.0))
 
     # Per-brick contact hulls: layer 0 rests on its whole footprint, bricks above on their pieces.
-    order = np.argsort(upper, kind="stable")
-    upper, pieces = upper[order], pieces[order]
-    grouped = np.full(n, None, dtype=object)
-    if len(pieces):
-        shapely.multipolygons(pieces, indices=upper, out=grouped)
-    hulls = np.where(column.layer == 0, polys, shapely.convex_hull(grouped))
+    on_ground = np.flatnonzero(column.layer == 0)
+    all_xy = np.concatenate([piece_xy, np.pad(corners[on_ground], ((0, 0), (0, 4), (0, 0)), mode="edge")])
+    all_count = np.concatenate([piece_count, np.full(len(on_ground), 4)])
+    all_owner = np.concatenate([upper, on_ground])
+    hulls = _grouped_hulls(all_xy, all_count, all_owner, n)
     floating = (column.layer > 0) & (area <= 1e-12)
-    hulls[floating] = shapely.Polygon()
     brick_margin = _signed_distance_to_hulls(column.positions_m[:, :2], hulls)
 
     # Interfaces: contact region of layer k with layer k-1 (k = 0: layer 0 on the ground).
-    layer_of_piece = column.layer[upper]
     interface_margin = np.full(n_layers, np.inf)
     interface_worst = np.full(n_layers, -1, dtype=np.int64)
     csum = np.concatenate([[[0.0, 0.0]], np.cumsum(column.positions_m[:, :2], axis=0)])
-    hull_per_layer = []
+    hull_per_layer = _grouped_hulls(all_xy, all_count, column.layer[all_owner], n_layers)
     for k in range(n_layers):
-        region = polys[bounds[k]:bounds[k + 1]] if k == 0 else pieces[layer_of_piece == k]
-        hull_per_layer.append(shapely.convex_hull(shapely.multipolygons(region)) if len(region) else shapely.Polygon())
-    edges = [(_hull_halfplanes(hh) if not hh.is_empty else None) for hh in hull_per_layer]
-    work = sum((n - bounds[k + 1] + 1) * (len(e[1]) if e else 1) for k, e in enumerate(edges))
-    window = n_layers
-    if work > STABILITY_BUDGET:
-        mean_edges = np.mean([len(e[1]) if e else 1 for e in edges])
-        window = max(8, int(STABILITY_BUDGET / (n * mean_edges)))
-    for k in range(n_layers):
-        if edges[k] is None:
+        planes = _hull_halfplanes(hull_per_layer[k]) if not hull_per_layer[k].is_empty else None
+        if planes is None:
             interface_margin[k], interface_worst[k] = -np.inf, bounds[k]
             continue
-        normals, offsets = edges[k]
-        t = np.arange(bounds[k + 1] - 1, bounds[min(k + window, n_layers)])  # last brick placed
+        t = np.arange(bounds[k + 1] - 1, n)  # states: the last brick placed, from layer k complete
         com = (csum[t + 1] - csum[bounds[k]]) / (t + 1 - bounds[k])[:, None]
-        margin = np.min(com @ normals.T - offsets[None, :], axis=1)
-        worst = int(np.argmin(margin))
-        interface_margin[k] = margin[worst]
-        interface_worst[k] = t[worst]
-        if margin[worst] < 0:  # outside: the half-plane value only bounds the distance
+        worst_margin, worst = _min_halfplane_margin(com, *planes)
+        interface_margin[k], interface_worst[k] = worst_margin, t[worst]
+        if worst_margin < 0:  # outside: the half-plane value only bounds the distance
             interface_margin[k] = float(_signed_distance_to_hulls(com[worst:worst + 1], np.array([hull_per_layer[k]]))[0])
 
     failures: list[str] = []
@@ -347,7 +364,8 @@ def check_column(
         all_corners = corners.reshape(-1, 2)
         bbox_min = (*all_corners.min(axis=0), float(column.positions_m[:, 2].min() - h / 2))
         bbox_max = (*all_corners.max(axis=0), float(column.positions_m[:, 2].max() + h / 2))
-        footprint = float(shapely.area(shapely.union_all(polys[bounds[0]:bounds[1]])))
+        ground = corners[bounds[0]:bounds[1]]
+        footprint = float(shapely.area(shapely.union_all(shapely.polygons(np.concatenate([ground, ground[:, :1]], 1)))))
     else:
         bbox_min = bbox_max = (0.0, 0.0, 0.0)
         footprint = 0.0
@@ -362,7 +380,6 @@ def check_column(
         brick_margin_m=brick_margin,
         interface_margin_m=interface_margin,
         interface_worst_brick=interface_worst,
-        stability_window_layers=window,
         min_support_required=float(min_support),
         footprint_area_m2=footprint,
         height_m=float(bbox_max[2] - bbox_min[2]),

@@ -57,3 +57,41 @@ def yaw_to_quaternion_xyzw(yaw_rad):
     q[..., 2] = np.sin(half)
     q[..., 3] = np.cos(half)
     return q
+
+
+def clip_convex_quads(subject_xy, clip_xy):
+    """Intersections of pairs of convex quadrilaterals (Sutherland-Hodgman, vectorised).
+
+    subject_xy, clip_xy : (P, 4, 2) float, counter-clockwise. Returns (vertices (P, 8, 2) float,
+    count (P,) int, area (P,) float): each intersection's vertices padded with its last vertex
+    (which adds nothing to the shoelace area), the number of real vertices and the area.
+    Exact up to rounding for convex inputs and free of the topology failures of general overlay
+    code on touching edges.
+    """
+    poly = np.zeros((len(subject_xy), 8, 2))
+    poly[:, :4] = subject_xy
+    count = np.full(len(subject_xy), 4)
+    slots = np.arange(8)
+    for e in range(4):
+        a = clip_xy[:, e]
+        b = clip_xy[:, (e + 1) % 4]
+        normal = np.stack([a[:, 1] - b[:, 1], b[:, 0] - a[:, 0]], axis=-1)  # inward for CCW
+        valid = slots[None, :] < count[:, None]
+        d = np.einsum("pmk,pk->pm", poly - a[:, None, :], normal)
+        nxt_idx = np.where(slots[None, :] + 1 < count[:, None], slots[None, :] + 1, 0)
+        nxt = np.take_along_axis(poly, nxt_idx[..., None], axis=1)
+        d_nxt = np.take_along_axis(d, nxt_idx, axis=1)
+        inside, inside_nxt = d >= 0, d_nxt >= 0
+        t = np.divide(d, d - d_nxt, out=np.zeros_like(d), where=(d - d_nxt) != 0)
+        cross = poly + t[..., None] * (nxt - poly)
+        cand = np.stack([poly, cross], axis=2).reshape(len(poly), 16, 2)
+        keep = np.stack([inside & valid, (inside != inside_nxt) & valid], axis=2).reshape(len(poly), 16)
+        order = np.argsort(~keep, axis=1, kind="stable")[:, :8]
+        poly = np.take_along_axis(cand, order[..., None], axis=1)
+        count = np.minimum(keep.sum(axis=1), 8)
+        last = np.take_along_axis(poly, np.maximum(count - 1, 0)[:, None, None].repeat(2, axis=2), axis=1)
+        poly = np.where(slots[None, :, None] < count[:, None, None], poly, last)
+    x, y = poly[..., 0], poly[..., 1]
+    area = 0.5 * np.sum(x * np.roll(y, -1, axis=1) - np.roll(x, -1, axis=1) * y, axis=1)
+    area = np.where(count >= 3, np.maximum(area, 0.0), 0.0)
+    return poly, count, area
