@@ -98,6 +98,10 @@ class _Loop:
     def chord_forward(self, s0: float, d: float) -> float:
         """Arc parameter s > s0 whose point lies at straight-line distance d from point(s0)."""
         x0, y0, _ = self.point(s0)
+        return self.chord(s0, d, x0, y0)[0]
+
+    def chord(self, s0: float, d: float, x0: float, y0: float) -> tuple[float, float, float]:
+        """(s, x, y): as :meth:`chord_forward` from the known point (x0, y0) = point(s0)."""
         xs, ys, ss, ux, uy, total = self.x, self.y, self.s, self.ux, self.uy, self.length
         last = len(ux) - 1
         # A chord is never longer than its arc, so s0 + d is at or short of the first crossing.
@@ -115,7 +119,7 @@ class _Loop:
             dist = math.hypot(dx, dy)
             f = dist - d
             if -1e-12 < f < 1e-12:
-                return s
+                return s, dx + x0, dy + y0
             if f < 0:
                 lo = s
             else:
@@ -128,7 +132,7 @@ class _Loop:
             else:
                 s = cand if cand is not None and lo < cand < hi else 0.5 * (lo + hi)
                 if hi - lo < 1e-13:
-                    return s
+                    return (s, *self.point(s)[:2])
             if s - s0 > total:
                 break
         from workbench.design.spec import DesignError
@@ -138,30 +142,35 @@ class _Loop:
         )
 
 
-def _next_brick(loop: _Loop, e0, d0, l, gap, direction):
-    """Start, end and direction of the brick after the one ending at arc e0 with direction d0.
+def _next_brick(loop: _Loop, e0, p0, d0, l, gap):
+    """(start, end, end point, direction) of the brick after the one ending at arc e0.
 
-    The gap rule depends on the next brick's direction, which depends on where it starts: a
-    fixed point s1 = F(s1), F(s) = chord_forward(e0, gap(d0, d1(s))). Iterating F from the
-    collinear guess contracts (about 20x a step) onto the nearest root; a spurious root across a
-    thin loop (a brick laid backwards on the other branch) is never reached. Aitken's
-    extrapolation of three iterates saves most of the steps.
+    p0 = point(e0), d0 the previous brick's direction. The gap rule depends on the next brick's
+    direction, which depends on where it starts: a fixed point s1 = F(s1),
+    F(s) = chord_forward(e0, gap(d0, d1(s))). Iterating F from the collinear guess contracts
+    (about 20x a step) onto the nearest root; a spurious root across a thin loop (a brick laid
+    backwards on the other branch) is never reached. Aitken's extrapolation of three iterates
+    saves most of the steps.
     """
+    total = loop.length
 
-    def F(s_prev_dir):
-        s1 = loop.chord_forward(e0, gap(d0, s_prev_dir))
-        if s1 >= loop.length:
-            return s1, 0.0, d0
-        e1 = loop.chord_forward(s1, l)
-        return s1, e1, direction(s1, e1)
+    def brick_from(s1, x1, y1):
+        e1, xe, ye = loop.chord(s1, l, x1, y1)
+        return s1, e1, (xe, ye), ((xe - x1) / l, (ye - y1) / l)
+
+    def F(prev_dir):
+        s1, x1, y1 = loop.chord(e0, gap(d0, prev_dir), *p0)
+        if s1 >= total:
+            return s1, 0.0, p0, d0
+        return brick_from(s1, x1, y1)
 
     history = []
     cur = F(d0)
     for _ in range(40):
-        if cur[0] >= loop.length:
+        if cur[0] >= total:
             return cur
-        nxt = F(cur[2])
-        if abs(nxt[0] - cur[0]) < 1e-10 or nxt[0] >= loop.length:
+        nxt = F(cur[3])
+        if abs(nxt[0] - cur[0]) < 1e-10 or nxt[0] >= total:
             return nxt
         history.append(cur[0])
         cur = nxt
@@ -171,8 +180,7 @@ def _next_brick(loop: _Loop, e0, d0, l, gap, direction):
             if denom != 0:
                 s_x = s_c - (s_c - s_b) ** 2 / denom
                 if abs(s_x - s_c) <= 2 * abs(s_c - s_b) and s_x > e0:
-                    e_x = loop.chord_forward(s_x, l)
-                    cur = (s_x, e_x, direction(s_x, e_x))
+                    cur = brick_from(s_x, *loop.point(s_x)[:2])
             history.clear()
     return cur
 
@@ -184,29 +192,24 @@ def _layout(loop: _Loop, l, w, kappa, delta, count=None):
     (>= 0 means the loop closes without overlap). With ``count`` None, lays as many as close.
     """
 
-    def direction(s, e):
-        x0, y0, _ = loop.point(s)
-        x1, y1, _ = loop.point(e)
-        return (x1 - x0) / l, (y1 - y0) / l
-
     def gap(d0, d1):
         turn = math.acos(max(-1.0, min(1.0, d0[0] * d1[0] + d0[1] * d1[1])))
         return w * math.sin(0.5 * turn) + kappa + delta
 
-    starts, ends = [0.0], [loop.chord_forward(0.0, l)]
-    dirs = [direction(starts[0], ends[0])]
+    x0, y0, _ = loop.point(0.0)
+    e, xe, ye = loop.chord(0.0, l, x0, y0)
+    starts, ends, end_points = [0.0], [e], [(xe, ye)]
+    dirs = [((xe - x0) / l, (ye - y0) / l)]
     first_dir = dirs[0]
 
     def closing_residual(e, d):
         if e >= loop.length:  # past the first brick's start: negative, and continuous in e
             return -(e - loop.length) - gap(d, first_dir)
         x, y, _ = loop.point(e)
-        x0, y0, _ = loop.point(0.0)
         return math.hypot(x0 - x, y0 - y) - gap(d, first_dir)
 
     while count is None or len(starts) < count:
-        d0, e0 = dirs[-1], ends[-1]
-        s1, e1, d1 = _next_brick(loop, e0, d0, l, gap, direction)
+        s1, e1, p1, d1 = _next_brick(loop, ends[-1], end_points[-1], dirs[-1], l, gap)
         if s1 >= loop.length:
             if count is None:
                 break
@@ -215,6 +218,7 @@ def _layout(loop: _Loop, l, w, kappa, delta, count=None):
             break
         starts.append(s1)
         ends.append(e1)
+        end_points.append(p1)
         dirs.append(d1)
     return starts, ends, closing_residual(ends[-1], dirs[-1])
 
