@@ -59,6 +59,9 @@ def test_panels_have_one_trace_per_run_and_mark_failures(tmp_path):
     assert {t.name for t in lines} == {"square", "triangle"}
     crosses = [t for t in fig.data if t.name == "triangle: failed"]
     assert len(crosses) == len(PANELS) and list(crosses[0].x) == [0, 5]
+    # The paper's typical band and worst line on each panel.
+    assert len(fig.layout.shapes) == 2 * len(PANELS)
+    assert len(paper_panels(runs, paper_bands=False).layout.shapes) == 0
     # Units: position in mm.
     sq = next(t for t in lines if t.name == "square")
     assert np.nanmax(sq.y) == pytest.approx(np.nanmax(runs[0].column("position_error_xy_m")) * 1e3)

@@ -22,6 +22,13 @@ PAPER_VALUES = {
     "trajectory_time_s": ("trajectory time", "s", 1.0, "3.5 to 5.5", "2.5 to 7 (range)"),
     "pose_estimation_time_s": ("pose estimation time", "ms", 1e3, "200", "420"),
 }
+#: The same, as numbers for drawing: (typical low, typical high, worst) in the panels' units.
+PAPER_BANDS = {
+    "position_error_xy_m": (4.0, 5.0, 16.0),
+    "yaw_error_deg": (0.6, 2.9, 7.2),
+    "trajectory_time_s": (3.5, 5.5, 7.0),
+    "pose_estimation_time_s": (150.0, 250.0, 420.0),
+}
 PANELS = (
     ("position_error_xy_m", "Position error (xy)", "mm", 1e3),
     ("yaw_error_deg", "Orientation difference", "deg", 1.0),
@@ -40,8 +47,12 @@ def _ids(run: RunData) -> np.ndarray:
     return np.asarray(run.metrics.get("brick_id", np.arange(len(run.placed))), dtype=float)
 
 
-def paper_panels(runs: list[RunData]):
-    """The paper's four per-brick panels, one trace per run; failed bricks marked on the axis."""
+def paper_panels(runs: list[RunData], paper_bands: bool = True):
+    """The paper's four per-brick panels, one trace per run; failed bricks marked on the axis.
+
+    paper_bands: shade the range the paper's Fig. 4 shows as typical and draw its worst value
+    dashed, so each panel reads against the paper's.
+    """
     import plotly.graph_objects as go
     from plotly.subplots import make_subplots
 
@@ -63,7 +74,16 @@ def paper_panels(runs: list[RunData]):
                                          marker=dict(symbol="x", size=9, color=colour)), row=row + 1, col=col + 1)
             fig.update_yaxes(title_text=unit, row=row + 1, col=col + 1)
             fig.update_xaxes(title_text="brick", row=row + 1, col=col + 1)
-    fig.update_layout(title="Per-brick performance (the paper's Fig. 4)", height=720, template="plotly_white")
+    if paper_bands:
+        for p, (name, *_rest) in enumerate(PANELS):
+            lo, hi, worst = PAPER_BANDS[name]
+            row, col = divmod(p, 2)
+            fig.add_hrect(y0=lo, y1=hi, fillcolor="#888", opacity=0.18, line_width=0, row=row + 1, col=col + 1,
+                          annotation_text="paper: typical", annotation_position="top left")
+            fig.add_hline(y=worst, line_dash="dash", line_color="#888", row=row + 1, col=col + 1,
+                          annotation_text="paper: worst", annotation_position="top left")
+    fig.update_layout(title="Per-brick performance (the paper's Fig. 4; grey: the paper's values)", height=720,
+                      template="plotly_white")
     return fig
 
 
