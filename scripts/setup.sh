@@ -42,5 +42,11 @@ fi
 "$VENV/bin/python" -m pip install -q -e ".[all,test]" 2>&1 | grep -v "^WARNING: Location" || true
 "$VENV/bin/python" -c "import workbench, numpy, shapely, trimesh, pybullet, open3d, meshcat, plotly, ipywidgets" \
   || { echo "setup: error: the environment is incomplete (see the messages above)" >&2; exit 1; }
+# open3d's dependency dash ships a JupyterLab extension that asks for a rebuild ("Build
+# Recommended" on every start); we never rebuild the lab, so turn the check off for this venv.
+mkdir -p "$VENV/etc/jupyter/labconfig"
+cat > "$VENV/etc/jupyter/labconfig/page_config.json" <<'JSON'
+{"buildCheck": false, "buildAvailable": false}
+JSON
 touch "$VENV/.installed"
 echo "setup: ready ($("$VENV/bin/python" --version))"

@@ -72,7 +72,7 @@ def load_run(folder, name: str | None = None) -> RunData:
     targets = read_poses_csv(folder / "poses.csv") if (folder / "poses.csv").exists() else None
     as_built = read_poses_csv(folder / "as_built.csv") if (folder / "as_built.csv").exists() else None
     design = summary.get("design")
-    run_name = design.get("name") if isinstance(design, dict) else summary.get("name")
+    run_name = design.get("name") if isinstance(design, dict) else design if isinstance(design, str) else None
     return RunData(
         name=name or run_name or folder.name,
         metrics=read_table_csv(metrics_path),
