@@ -80,6 +80,8 @@ def test_failing_design_shows_failures_and_red_bricks(fake_vis):
 def test_exports_write_files_and_show_paths(fake_vis, tmp_path):
     p = _panel(fake_vis, "triangle", out_dir=tmp_path)
     p.export_csv_button.click()
+    p.export_design_button.click()
+    assert (tmp_path / "design.json").exists() and "design.json" in p.exported.value
     p.export_mesh_button.click()
     assert len(read_poses_csv(tmp_path / "triangle_poses.csv")) == 102
     assert (tmp_path / "triangle.glb").stat().st_size > 1000

@@ -152,14 +152,19 @@ class DesignerPanel:
         self.family_area = w.VBox()
         self.export_csv_button = w.Button(description="Export CSV", icon="table", button_style="primary")
         self.export_mesh_button = w.Button(description="Export mesh", icon="cube")
+        self.export_design_button = w.Button(description="Export design", icon="file")
         self.export_csv_button.on_click(lambda _: self.export_csv())
         self.export_mesh_button.on_click(lambda _: self.export_mesh())
+        self.export_design_button.on_click(lambda _: self.export_design())
         self.exported = w.HTML()
         self.summary = w.HTML()
         self.message = w.HTML()
         shared = [c[k] for k in ("phi_deg", "layers", "brick_length_m", "brick_width_m", "brick_height_m", "gap_m")]
+        self.export_csv_button.layout.width = self.export_mesh_button.layout.width = "112px"
+        self.export_design_button.layout.width = "120px"
         left = w.VBox([self.preset, self.family, *shared, self.family_area, self.show_robot,
-                       w.HBox([self.export_csv_button, self.export_mesh_button]), self.exported],
+                       w.HBox([self.export_csv_button, self.export_mesh_button, self.export_design_button]),
+                       self.exported],
                       layout=w.Layout(width="360px"))
         viewer = [w.HTML(
             f"<iframe class='wb-viewer' src='{viewer_url}' style='width:100%;height:520px;border:0'></iframe>"
@@ -304,6 +309,12 @@ class DesignerPanel:
         from workbench.io.mesh import export_mesh
 
         return self._export(lambda p: export_mesh(self.column, p), path or self.out_dir / f"{self._stem()}.glb")
+
+    def export_design(self, path=None) -> Path | None:
+        """The design JSON; ``out/design.json`` is what the simulate notebook picks up."""
+        from workbench.io import write_design_json
+
+        return self._export(lambda p: write_design_json(p, self.design), path or self.out_dir / "design.json")
 
     def _export(self, write, path) -> Path | None:
         try:
