@@ -147,3 +147,23 @@ def test_check_rejects_bad_options():
         check_column(c, min_support=1.5)
     with pytest.raises(ValueError, match="density_kg_m3 must be a positive"):
         check_column(c, density_kg_m3=-1)
+
+
+@given(
+    segs=st.lists(
+        st.tuples(st.integers(1, 4), st.floats(-0.3, 0.3), st.floats(-0.3, 0.3), st.floats(-180, 180),
+                  st.sampled_from([180.0, 90.0, 60.0, 135.0])),
+        min_size=1, max_size=4,
+    )
+)
+def test_general_segment_layouts_overlap_exactly_when_the_oracle_says(segs):
+    from workbench.design import ColumnDesign, Segment
+
+    d = ColumnDesign(family="segments", layers=2, segments=tuple(
+        Segment(bricks=b, anchor_xy_m=(x, y), heading_deg=h, start_joint_deg=j) for b, x, y, h, j in segs))
+    c = generate_column(d)
+    assert len(c) == 2 * sum(s[0] for s in segs)
+    found = {(o.brick_a, o.brick_b) for o in find_overlaps(c)}
+    assert found == _oracle_overlapping_pairs(c)
+    r = check_column(c, min_support=0.0)
+    assert r.passed == (not found and not len(r.unstable_bricks) and not len(r.unstable_interfaces))
