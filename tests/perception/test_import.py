@@ -1,0 +1,18 @@
+"""Importing the package stays light: no simulator, viewer, plotting library or Open3D."""
+
+import subprocess
+import sys
+
+import pytest
+
+HEAVY = ("pybullet", "meshcat", "plotly", "open3d")
+
+
+@pytest.mark.parametrize("module", ["workbench", "workbench.perception"])
+def test_import_pulls_no_heavy_dependency(module):
+    code = (
+        f"import sys, {module}, workbench.perception.synthetic\n"
+        f"print(','.join(m for m in {HEAVY!r} if m in sys.modules))"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == ""

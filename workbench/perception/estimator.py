@@ -1,0 +1,435 @@
+"""Brick pose from one depth image: the public entry point of ``workbench.perception``.
+
+Pipeline (each stage timed):
+
+1. **filter**: region of interest, then the largest connected region raised above the belt by
+   about the brick height (:func:`~workbench.perception.filters.raised_component`); optionally
+   statistical outlier removal;
+2. **backproject**: the region's pixels through the pinhole model into world points;
+3. **plane_fit**: the top face by MLESAC (or MSAC/RANSAC) with the normal constrained near world
+   +z, refined by least squares on the inliers;
+4. **rectangle**: the inliers projected onto the plane (by default each inlier *pixel's ray* is
+   intersected with the fitted plane, which removes depth noise from the outline; ``"orthogonal"``
+   drops the points onto the plane instead), convex hull, minimum-area rectangle by rotating
+   calipers; then (``refine="profile"``, the default) each side of that rectangle is moved to
+   where the depth profile of all pixels across it puts the edge, sub-pixel and free of the
+   side-face bias (:mod:`~workbench.perception.edges`), and the yaw is corrected from the two
+   halves of the long sides. The centre is the rectangle's centre on the plane, moved down half
+   a brick height along the normal.
+
+Every check that could let a wrong pose through raises :class:`PerceptionError` instead: too few
+points, a plane with too little support or too much scatter, and a top face whose measured size
+is not the brick's.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from .camera import check_intrinsics, check_pose, pixel_rays_cam
+from .edges import locate_sides
+from .errors import PerceptionError
+from .filters import raised_component, statistical_outlier_mask
+from .plane_fit import METHODS, fit_plane
+from .rectangle import Rectangle, min_area_rectangle, refine_rectangle_edges
+
+__all__ = ["StageTimes", "BrickPoseEstimate", "estimate_brick_pose", "wrap_yaw_deg"]
+
+PROJECTIONS = ("ray", "orthogonal")
+REFINEMENTS = ("profile", "outline", None)
+_UP = np.array([0.0, 0.0, 1.0])
+_OUTLINE_SIGMAS = 0.5
+_SIDE_BAND_PX = 4.0
+_REFIT_TURN_RAD = np.deg2rad(0.1)
+
+
+@dataclass(frozen=True)
+class StageTimes:
+    """Wall time of each stage, seconds (``time.perf_counter``)."""
+
+    filter_s: float
+    backproject_s: float
+    plane_fit_s: float
+    rectangle_s: float
+    total_s: float
+
+
+@dataclass(frozen=True)
+class BrickPoseEstimate:
+    """Estimated pose of one brick.
+
+    Attributes
+    ----------
+    position_m : (3,) float
+        Brick centre, world frame.
+    yaw_deg : float
+        Angle of the brick's long axis about world z, in (-90, 90] (a brick is symmetric under a
+        half turn).
+    extents_m : (2,) float
+        Measured (length, width) of the top face.
+    normal : (3,) float
+        Unit normal of the top face, world frame, pointing up.
+    top_centre_m : (3,) float
+        Centre of the top-face rectangle, world frame.
+    corners_m : (4, 3) float
+        Top-face rectangle corners, world frame, counter-clockwise seen from above.
+    inlier_ratio : float
+        Share of the raised region's points that are plane inliers.
+    residual_m : float
+        RMS distance of the inliers to the fitted plane.
+    sigma_m : float
+        Depth noise scale the plane fit used (estimated unless given).
+    n_points, n_inliers : int
+    method : str
+    times : StageTimes
+    """
+
+    position_m: np.ndarray
+    yaw_deg: float
+    extents_m: np.ndarray
+    normal: np.ndarray
+    top_centre_m: np.ndarray
+    corners_m: np.ndarray
+    inlier_ratio: float
+    residual_m: float
+    sigma_m: float
+    n_points: int
+    n_inliers: int
+    method: str
+    times: StageTimes
+
+    @property
+    def brick2world(self) -> np.ndarray:
+        """(4, 4) pose: x along the long axis, z along the top-face normal, origin at the centre."""
+        z = self.normal
+        a = np.deg2rad(self.yaw_deg)
+        x = np.array([np.cos(a), np.sin(a), 0.0])
+        x -= (x @ z) * z
+        x /= np.linalg.norm(x)
+        T = np.eye(4)
+        T[:3, 0], T[:3, 1], T[:3, 2], T[:3, 3] = x, np.cross(z, x), z, self.position_m
+        return T
+
+
+def wrap_yaw_deg(yaw_deg):
+    """Wrap angles of an axis (period 180 deg) into (-90, 90]."""
+    y = np.mod(np.asarray(yaw_deg, dtype=float) + 90.0, 180.0) - 90.0
+    return np.where(y == -90.0, 90.0, y)
+
+
+def _check_dims(brick_dims_m):
+    try:
+        dims = np.asarray(brick_dims_m, dtype=float)
+    except (TypeError, ValueError):
+        dims = np.array([])
+    if dims.shape != (3,) or not np.all(np.isfinite(dims)) or not np.all(dims > 0):
+        raise ValueError(f"brick_dims_m must be 3 positive lengths (length, width, height), "
+                         f"got {brick_dims_m!r}")
+    if dims[0] < dims[1]:
+        raise ValueError(f"brick_dims_m must be (length, width, height) with length >= width, "
+                         f"got {brick_dims_m!r}")
+    return dims
+
+
+def _check_depth(depth_m):
+    depth = np.asarray(depth_m)
+    if depth.ndim != 2 or min(depth.shape) < 3:
+        raise ValueError(f"depth_m must be an (H, W) image with H, W >= 3, got shape {depth.shape}")
+    if not np.issubdtype(depth.dtype, np.floating):
+        raise ValueError(f"depth_m must be a float image in metres, got dtype {depth.dtype}")
+    return depth
+
+
+def _quad_column_spans(uv, rows):
+    """Columns whose pixel centres lie inside a convex quadrilateral, per image row.
+
+    ``uv`` (4, 2) are the quad's corners in image coordinates, in order; returns ``(lo, hi)``
+    (m,) integer column bounds (inclusive; ``lo > hi`` where a row misses the quad).
+    """
+    v = rows + 0.5
+    P, Q = uv, np.roll(uv, -1, axis=0)
+    dv = Q[:, 1] - P[:, 1]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        s = (v[:, None] - P[None, :, 1]) / dv[None, :]
+    hit = (s >= 0) & (s <= 1) & (dv != 0)[None, :]
+    u = P[None, :, 0] + s * (Q[None, :, 0] - P[None, :, 0])
+    lo = np.where(hit, u, np.inf).min(axis=1)
+    hi = np.where(hit, u, -np.inf).max(axis=1)
+    with np.errstate(invalid="ignore"):
+        return np.ceil(lo - 0.5), np.floor(hi - 0.5)
+
+
+def _ring_pixels(rect, margin, anchor, basis, K, cam2world, shape):
+    """(rows, cols) of the pixels whose rays meet the plane within ``margin`` of the rectangle's
+    outline: the image of the outer rectangle less that of the inner one (the plane-to-image map
+    is a homography, so both are convex quads), built row by row without touching the rest."""
+    H, W = shape
+    R, o = cam2world[:3, :3], cam2world[:3, 3]
+
+    def project(r):
+        cam = (anchor + r.corners @ basis - o) @ R
+        return np.column_stack([cam[:, 0] / cam[:, 2], cam[:, 1] / cam[:, 2], np.ones(4)]) @ K[:2].T
+
+    outer = project(Rectangle(rect.centre, rect.axis, rect.extents + 2 * margin))
+    inner = project(Rectangle(rect.centre, rect.axis, np.maximum(rect.extents - 2 * margin, 0)))
+    rows = np.arange(max(int(np.floor(outer[:, 1].min())), 0), min(int(np.ceil(outer[:, 1].max())) + 1, H))
+    A, B = _quad_column_spans(outer, rows)
+    a, b = _quad_column_spans(inner, rows)
+    miss = ~(A <= B)  # rows whose centre line misses the outer quad
+    A, B = np.where(miss, 0, np.maximum(A, 0)), np.where(miss, -1, np.minimum(B, W - 1))
+    has_inner = a <= b
+    # two runs per row: left of the inner span (or the whole row) and right of it
+    s1, e1 = A, np.where(has_inner, np.minimum(B, a - 1), B)
+    s2, e2 = np.where(has_inner, np.maximum(A, b + 1), 1), np.where(has_inner, B, 0)
+    starts = np.concatenate([s1, s2]).astype(int)
+    lengths = np.maximum(np.concatenate([e1, e2]) - starts + 1, 0).astype(int)
+    row_of = np.concatenate([rows, rows])
+    total = int(lengths.sum())
+    offsets = np.repeat(np.cumsum(lengths) - lengths, lengths)
+    cols = np.repeat(starts, lengths) + np.arange(total) - offsets
+    return np.repeat(row_of, lengths), cols
+
+
+def _profile_sides(depth, K, cam2world, rect, anchor, n, c, basis, footprint, sigma, h):
+    """Re-locate the rectangle's sides from every pixel around its outline (see ``edges``)."""
+    rr, cc = _ring_pixels(rect, (_SIDE_BAND_PX + 0.5) * footprint, anchor, basis, K, cam2world,
+                          depth.shape)
+    z = np.asarray(depth[rr, cc], dtype=float)
+    fx, sk, cx = K[0]
+    fy, cy = K[1, 1], K[1, 2]
+    yn = (rr + 0.5 - cy) / fy
+    xn = (cc + 0.5 - cx - sk * yn) / fx
+    R, o = cam2world[:3, :3], cam2world[:3, 3]
+    # Components of each pixel's world ray (unit z-depth) along e1, e2 and n: affine in (x, y).
+    d1, d2, dn = ((R.T @ w) @ np.vstack([xn, yn, np.ones_like(xn)]) for w in (basis[0], basis[1], n))
+    t = (c - n @ o) / dn  # ray parameter (= z-depth) where the ray meets the plane
+    oa = o - anchor
+    pts = np.column_stack([oa @ basis[0] + t * d1, oa @ basis[1] + t * d2])
+    with np.errstate(invalid="ignore"):
+        resid = np.where(z > 0, (n @ o - c) + z * dn, np.nan)
+    rays2, dnr = np.column_stack([d1, d2]), dn
+    located = locate_sides(pts, resid, rays2, dnr, rect, footprint, sigma, h,
+                           band_px=_SIDE_BAND_PX)
+    # A large turn (the hull was off, e.g. near the pixel axes) leaves the sides fitted along
+    # slightly wrong lines: fit once more along the turned ones.
+    if abs(located.axis[0] * rect.axis[1] - located.axis[1] * rect.axis[0]) > _REFIT_TURN_RAD:
+        located = locate_sides(pts, resid, rays2, dnr, located, footprint, sigma, h,
+                               band_px=_SIDE_BAND_PX)
+    return located
+
+
+def _plane_basis(n):
+    e1 = np.array([1.0, 0.0, 0.0]) - n[0] * n
+    e1 /= np.sqrt(e1 @ e1)
+    return e1, np.array([n[1] * e1[2] - n[2] * e1[1], n[2] * e1[0] - n[0] * e1[2],
+                         n[0] * e1[1] - n[1] * e1[0]])
+
+
+def _row_extremes(rows):
+    """Indices of the first and last entry of each run of equal ``rows`` (sorted row-major)."""
+    cut = np.flatnonzero(rows[1:] != rows[:-1]) + 1
+    idx = np.concatenate([[0], cut - 1, cut, [len(rows) - 1]])
+    mark = np.zeros(len(rows), dtype=bool)
+    mark[idx] = True
+    return np.flatnonzero(mark)
+
+
+def _outline_indices(rows, cols):
+    """Indices of the first and last pixel of each image row and each image column of a region.
+
+    These pixels carry the region's outline (and every convex-hull vertex).
+    """
+    r0, c0 = rows.min(), cols.min()
+    index = np.full((rows.max() - r0 + 1, cols.max() - c0 + 1), -1)
+    index[rows - r0, cols - c0] = np.arange(len(rows))
+    hit = index >= 0
+    picks = []
+    for axis in (0, 1):
+        present = hit.any(axis=axis)
+        first = hit.argmax(axis=axis)
+        last = hit.shape[axis] - 1 - np.flip(hit, axis=axis).argmax(axis=axis)
+        other = np.flatnonzero(present)
+        for at in (first[present], last[present]):
+            picks.append(index[at, other] if axis == 0 else index[other, at])
+    mark = np.zeros(len(rows), dtype=bool)  # dedupe without sorting
+    for p in picks:
+        mark[p] = True
+    return np.flatnonzero(mark)
+
+
+def estimate_brick_pose(depth_m, K, cam2world, brick_dims_m, roi=None, method: str = "mlesac", *,
+                        sigma_m: float | None = None, max_tilt_deg: float | None = 10.0,
+                        projection: str = "ray", refine: str | None = "profile",
+                        remove_outliers: bool = False,
+                        extent_tolerance_m: float | None = None, min_inlier_ratio: float = 0.3,
+                        max_sigma_m: float | None = None, seed=0) -> BrickPoseEstimate:
+    """Estimate the pose of a brick lying flat on a belt from one z-depth image.
+
+    Parameters
+    ----------
+    depth_m : (H, W) float
+        z-depth in metres (distance along the optical axis); NaN or 0 = no reading.
+    K : (3, 3) float
+        Intrinsics, OpenCV convention (x right, y down, z forward; pixel centres at
+        ``col + 0.5, row + 0.5``). Renderer-specific pixel offsets go into K.
+    cam2world : (4, 4) float
+        Camera pose; world z is up and the belt is horizontal.
+    brick_dims_m : (3,) float
+        (length, width, height), length >= width.
+    roi : None or (row_start, row_stop, col_start, col_stop)
+        Region of interest in numpy slice order; the brick must lie fully inside it.
+    method : {"mlesac", "msac", "ransac"}
+    sigma_m : float, optional
+        Depth noise along the normal, metres; estimated from the data if None.
+    max_tilt_deg : float or None
+        Top-face normal constraint: at most this far from world +z (None: unconstrained).
+    projection : {"ray", "orthogonal"}
+        How inliers are put onto the plane before the hull (see module notes).
+    refine : {"profile", "outline", None}
+        How the hull rectangle (which rests on a few extreme pixels) is refined:
+        ``"profile"`` re-locates each side to sub-pixel accuracy from the depth profile of all
+        pixels across it, with the side face's geometry modelled (:mod:`.edges`), and its
+        direction from the two halves of the long sides; ``"outline"`` fits the four sides
+        jointly by least squares to the outermost inlier pixels at or above the plane (faster,
+        biased by half a pixel and by visible side faces); None keeps the hull rectangle.
+    remove_outliers : bool
+        Also apply statistical outlier removal before the plane fit.
+    extent_tolerance_m : float, optional
+        Largest accepted difference between the measured top face and (length, width);
+        default ``max(6 mm, 4 pixel footprints)``.
+    min_inlier_ratio : float in (0, 1)
+        Smallest accepted share of plane inliers in the raised region.
+    max_sigma_m : float, optional
+        Largest accepted estimated noise scale; default a quarter of the brick height.
+    seed : int or numpy.random.Generator
+        Seeds the plane fit's sampling; the same inputs and seed give the same estimate.
+
+    Returns
+    -------
+    BrickPoseEstimate
+
+    Raises
+    ------
+    ValueError
+        Malformed input (shapes, ranges, unknown method), naming the parameter.
+    PerceptionError (a ValueError)
+        Nothing or too little in view, all readings invalid, no plane with enough support, or
+        a measured top face that does not match ``brick_dims_m``. Never a silent wrong pose.
+    """
+    t0 = time.perf_counter()
+    depth = _check_depth(depth_m)
+    K = check_intrinsics(K)
+    cam2world = check_pose(cam2world, "cam2world")
+    dims = _check_dims(brick_dims_m)
+    l, w, h = dims
+    if method not in METHODS:
+        raise ValueError(f"method must be one of {METHODS}, got {method!r}")
+    if refine not in REFINEMENTS:
+        raise ValueError(f"refine must be one of {REFINEMENTS}, got {refine!r}")
+    if projection not in PROJECTIONS:
+        raise ValueError(f"projection must be one of {PROJECTIONS}, got {projection!r}")
+    if max_tilt_deg is not None and not 0.0 < max_tilt_deg <= 90.0:
+        raise ValueError(f"max_tilt_deg must be in (0, 90] or None, got {max_tilt_deg}")
+    if not 0.0 < min_inlier_ratio < 1.0:
+        raise ValueError(f"min_inlier_ratio must be in (0, 1), got {min_inlier_ratio}")
+    if extent_tolerance_m is not None and not extent_tolerance_m > 0:
+        raise ValueError(f"extent_tolerance_m must be > 0, got {extent_tolerance_m}")
+    max_sigma = h / 4 if max_sigma_m is None else float(max_sigma_m)
+    if not max_sigma > 0:
+        raise ValueError(f"max_sigma_m must be > 0, got {max_sigma_m}")
+
+    # 1. filter
+    region = raised_component(depth, K, cam2world, dims, roi)
+    t1 = time.perf_counter()
+
+    # 2. back-project
+    R, o = cam2world[:3, :3], cam2world[:3, 3]
+    rows, cols, z = region.rows, region.cols, region.depth_m
+    rays_world = pixel_rays_cam(rows, cols, K) @ R.T
+    points = o + rays_world * z[:, None]
+    if remove_outliers:
+        keep = statistical_outlier_mask(points)
+        points, rays_world, rows, cols = points[keep], rays_world[keep], rows[keep], cols[keep]
+    t2 = time.perf_counter()
+
+    # 3. plane fit
+    fit = fit_plane(points, method, sigma_m=sigma_m, normal_hint=_UP,
+                    max_normal_angle_deg=max_tilt_deg, rng=seed)
+    if fit.sigma_m > max_sigma:
+        raise PerceptionError(
+            f"the raised region is not a plane: noise scale {fit.sigma_m * 1e3:.1f} mm exceeds "
+            f"max_sigma_m={max_sigma * 1e3:.1f} mm")
+    if fit.inlier_ratio < min_inlier_ratio:
+        raise PerceptionError(
+            f"too few plane inliers: {fit.inlier_ratio:.2f} of {len(points)} points "
+            f"< min_inlier_ratio={min_inlier_ratio}")
+    t3 = time.perf_counter()
+
+    # 4. rectangle
+    n, c = fit.normal, fit.offset_m
+    inl = np.flatnonzero(fit.inlier_mask)
+    e1, e2 = _plane_basis(n)
+
+    def on_plane(idx):
+        if projection == "ray":
+            # Each pixel's ray meets the plane where the pixel saw it, free of depth noise.
+            d = rays_world[idx]
+            return o + d * ((c - n @ o) / (d @ n))[:, None]
+        p = points[idx]
+        return p - np.outer(p @ n - c, n)
+
+    # The map pixel -> plane is a homography, which preserves convexity: with ray projection
+    # the first and last inlier of each image row carry every hull vertex.
+    hull_pts = on_plane(inl[_row_extremes(rows[inl])] if projection == "ray" else inl)
+    anchor = (np.ones(len(hull_pts)) @ hull_pts) / len(hull_pts)
+    basis = np.vstack([e1, e2])
+    hull_rect = min_area_rectangle((hull_pts - anchor) @ basis.T)
+    dist = float(n @ o - c)
+    footprint = abs(dist) / min(K[0, 0], K[1, 1])
+    rect = hull_rect
+    if refine == "outline":
+        # Whatever pollutes the outline (side-face pixels seen near the top edge, mixed pixels
+        # blending top face and belt) lies *below* the top face, while genuine top-face pixels
+        # scatter evenly about it: fit the sides to the outline pixels at or above the plane.
+        b_idx = inl[_outline_indices(rows[inl], cols[inl])]
+        b_idx = b_idx[points[b_idx] @ n - c >= -_OUTLINE_SIGMAS * fit.sigma_m]
+        rect = refine_rectangle_edges((on_plane(b_idx) - anchor) @ basis.T, hull_rect,
+                                      gate=max(4 * footprint, 0.003), corner_margin=3 * footprint)
+    elif refine == "profile":
+        rect = _profile_sides(depth, K, cam2world, rect, anchor, n, c, basis, footprint,
+                              fit.sigma_m, h)
+
+    top_centre = anchor + rect.centre @ basis
+    axis = rect.axis @ basis
+    corners = anchor + rect.corners @ basis
+    t4 = time.perf_counter()
+
+    tol = (max(0.006, 4 * footprint) if extent_tolerance_m is None
+           else float(extent_tolerance_m))
+    ext = rect.extents
+    if abs(ext[0] - l) > tol or abs(ext[1] - w) > tol:
+        raise PerceptionError(
+            f"measured top face {ext[0] * 1e3:.1f} x {ext[1] * 1e3:.1f} mm does "
+            f"not match the brick {l * 1e3:.1f} x {w * 1e3:.1f} mm within "
+            f"extent_tolerance_m={tol * 1e3:.1f} mm (occluded, touching another object, or not "
+            "a brick)")
+
+    yaw = float(wrap_yaw_deg(np.degrees(np.arctan2(axis[1], axis[0]))))
+    return BrickPoseEstimate(
+        position_m=top_centre - 0.5 * h * n,
+        yaw_deg=yaw,
+        extents_m=np.array(rect.extents, dtype=float),
+        normal=n,
+        top_centre_m=top_centre,
+        corners_m=corners,
+        inlier_ratio=float(fit.inlier_ratio),
+        residual_m=float(fit.residual_rms_m),
+        sigma_m=float(fit.sigma_m),
+        n_points=int(len(points)),
+        n_inliers=int(fit.n_inliers),
+        method=method,
+        times=StageTimes(t1 - t0, t2 - t1, t3 - t2, t4 - t3, t4 - t0),
+    )
