@@ -89,3 +89,14 @@ def test_dashboard_html_is_standalone(tmp_path):
     assert text.count("Plotly.newPlot") >= 5
     with pytest.raises(ValueError, match="at least one run"):
         write_dashboard_html([], tmp_path / "x.html")
+
+
+def test_partial_run_maps_bricks_by_id(tmp_path):
+    # A run of the first bricks only (max_bricks): metrics rows are a subset of poses.csv.
+    run_dir = _run_folder(tmp_path / "a", "square", 4)
+    lines = (run_dir / "metrics.csv").read_text().splitlines()
+    (run_dir / "metrics.csv").write_text("\n".join([lines[0], lines[5], lines[2]]) + "\n")  # bricks 4 and 1
+    run = load_run(run_dir)
+    fig = brick_scatter3d(run)
+    assert np.allclose(fig.data[0].x, run.targets.positions_m[[4, 1], 0])
+    write_dashboard_html([run], tmp_path / "d.html")

@@ -140,13 +140,13 @@ def brick_scatter3d(run: RunData, metric: str = "position_error_m", scale: float
 
     if run.targets is None:
         raise ValueError(f"run {run.name!r} has no poses.csv: the 3D view needs the target poses")
-    p = run.targets.positions_m
+    p = run.targets.positions_m[_ids(run).astype(int)]  # a run may cover part of the design
     err = _values(run, metric, scale)
     ok = run.placed
     fig = go.Figure()
     fig.add_trace(go.Scatter3d(x=p[ok, 0], y=p[ok, 1], z=p[ok, 2], mode="markers", name="placed",
                                marker=dict(size=4, color=err[ok], colorscale="Turbo", colorbar=dict(title=unit)),
-                               hovertext=[f"brick {i}: {e:.3f} {unit}" for i, e in zip(np.flatnonzero(ok), err[ok])]))
+                               hovertext=[f"brick {int(i)}: {e:.3f} {unit}" for i, e in zip(_ids(run)[ok], err[ok])]))
     if (~ok).any():
         fig.add_trace(go.Scatter3d(x=p[~ok, 0], y=p[~ok, 1], z=p[~ok, 2], mode="markers", name="failed",
                                    marker=dict(size=5, symbol="x", color="red")))
