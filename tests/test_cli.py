@@ -83,3 +83,28 @@ def test_console_script_runs_in_a_subprocess(tmp_path):
     res = subprocess.run([exe, "check", "square", "--set", "gap_m=-1"], capture_output=True, text=True)
     assert res.returncode == 2 and res.stderr.startswith("workbench: error: gap_m must be in [0, 1]")
     assert "Traceback" not in res.stderr
+
+
+def test_simulate_writes_the_run_folder(tmp_path, capsys):
+    out = tmp_path / "run"
+    rc, text, err = run(capsys, "simulate", "square", "--set", "layers=1", "--max-bricks", "2", "--seed", "3",
+                        "--out", str(out), "--no-progress")
+    assert rc == 0, err
+    for name in ("poses.csv", "as_built.csv", "metrics.csv", "summary.json", "dashboard.html"):
+        assert (out / name).exists(), name
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["placed"] == 2 and summary["seed"] == 3
+    assert "2/2 bricks placed" in text and "median position error" in text
+
+
+@pytest.mark.parametrize(
+    "args, fragment",
+    [
+        (["simulate", "square", "--max-bricks", "0", "--out", "x"], "--max-bricks must be an integer >= 1"),
+        (["simulate", "square", "--set", "layers=0", "--out", "x"], "layers must be an integer"),
+        (["simulate", "square"], "the following arguments are required: --out"),
+    ],
+)
+def test_simulate_bad_input(capsys, args, fragment):
+    rc, _, err = run(capsys, *args)
+    assert rc == 2 and fragment in err and "Traceback" not in err

@@ -1,7 +1,8 @@
-"""The ``workbench`` command: presets, design export, design checks (and simulation).
+"""The ``workbench`` command: presets, design export, design checks, simulation.
 
-Exit codes: 0 success; 1 the design check failed (``check``); 2 bad input (a one-line message
-naming the parameter and its allowed range).
+Exit codes: 0 success; 1 the design check failed (``check``) or a brick could not be placed
+(``simulate``); 2 bad input (a one-line message naming the parameter and its allowed range);
+3 the simulation could not run (a one-line reason).
 """
 
 from __future__ import annotations
@@ -75,7 +76,47 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--density", type=float, default=1800.0, help="brick density in kg/m^3 (default 1800)")
     p.add_argument("--min-support", type=float, default=0.5, help="required support share in [0, 1]")
     p.add_argument("--json-report", action="store_true", help="print the summary as JSON")
+    p = sub.add_parser("simulate", help="build the column in PyBullet and measure every brick")
+    _add_design_args(p)
+    p.add_argument("--seed", type=int, default=0, help="seeds the belt, the sensor noise and the estimator")
+    p.add_argument("--out", required=True, metavar="DIR", help="folder for poses.csv, as_built.csv, metrics.csv, "
+                   "summary.json and dashboard.html")
+    p.add_argument("--max-bricks", type=int, metavar="N", help="build only the first N bricks of the build order")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--gui", action="store_true", help="open the PyBullet GUI (needs a display)")
     return parser
+
+
+def _cmd_simulate(args) -> int:
+    from workbench.io.run_files import load_run
+    from workbench.viz.dashboard import write_dashboard_html
+
+    design = _load_design(args)
+    if args.max_bricks is not None and args.max_bricks < 1:
+        raise InputError(f"--max-bricks must be an integer >= 1, got {args.max_bricks}")
+    if Path(args.out).exists() and not Path(args.out).is_dir():
+        raise InputError(f"--out must be a folder, {args.out!r} is a file")
+    from workbench.sim.run import simulate  # PyBullet loads only for this command
+
+    column = generate_column(design)
+    result = simulate(column, seed=args.seed, out_dir=args.out, progress=not args.no_progress,
+                      max_bricks=args.max_bricks, gui=args.gui)
+    write_dashboard_html([load_run(args.out, name=design.name)], Path(args.out) / "dashboard.html",
+                                     title=f"{design.name}: simulated build (seed {args.seed})")
+    s = result.summary
+    med = {k: v.get("median") for k, v in s.get("metrics", {}).items()}
+
+    def fmt(key, scale, unit):
+        return "n/a" if med.get(key) is None else f"{scale * med[key]:.3g} {unit}"
+
+    print(f"{design.name}: {s.get('placed', 0)}/{s.get('bricks', 0)} bricks placed, "
+          f"real-time factor {s.get('real_time_factor', float('nan')):.1f}x")
+    print(f"  median position error {fmt('position_error_m', 1e3, 'mm')}, yaw error {fmt('yaw_error_deg', 1, 'deg')}, "
+          f"trajectory {fmt('trajectory_time_s', 1, 's')}, pose estimation {fmt('pose_estimation_time_s', 1e3, 'ms')}")
+    for path in sorted(Path(args.out).glob("*")):
+        if path.is_file() and not path.name.startswith("."):
+            print(f"wrote {path}")
+    return 0 if s.get("failed", 0) == 0 else 1
 
 
 def _cmd_presets(args) -> int:
@@ -119,7 +160,7 @@ def _cmd_check(args) -> int:
     return 0 if report.passed else 1
 
 
-COMMANDS = {"presets": _cmd_presets, "design": _cmd_design, "check": _cmd_check}
+COMMANDS = {"presets": _cmd_presets, "design": _cmd_design, "check": _cmd_check, "simulate": _cmd_simulate}
 
 
 def main(argv=None) -> int:
@@ -132,6 +173,10 @@ def main(argv=None) -> int:
         msg = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
         print(f"workbench: error: {msg}", file=sys.stderr)
         return 2
+    except RuntimeError as exc:  # the simulator could not set up or run the cell
+        msg = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        print(f"workbench: error: simulation failed: {msg}", file=sys.stderr)
+        return 3
     except KeyboardInterrupt:
         print("workbench: interrupted", file=sys.stderr)
         return 130

@@ -151,3 +151,41 @@ def test_design_notebook_in_jupyterlab(lab, tmp_path):
         finally:
             page.screenshot(path=str(shots / "lab.png"))
             browser.close()
+
+
+def test_simulate_notebook_renders_plotly_and_the_live_view(lab, tmp_path):
+    from playwright.sync_api import sync_playwright
+
+    base, token, root = lab
+    shots = Path(os.environ.get("WORKBENCH_SCREENSHOTS", tmp_path))
+    with sync_playwright() as pw:
+        browser = pw.chromium.launch(executable_path=CHROMIUM, headless=True, args=CHROMIUM_ARGS)
+        page = browser.new_page(viewport={"width": 1500, "height": 1100})
+        try:
+            page.goto(f"{base}/lab/tree/02_simulate.ipynb?reset&token={token}")
+            page.wait_for_function(
+                "() => { const w = window.jupyterapp && window.jupyterapp.shell.currentWidget;"
+                " return w && w.sessionContext && w.sessionContext.session && w.sessionContext.session.kernel; }",
+                timeout=120_000,
+            )
+            page.evaluate("window.jupyterapp.commands.execute('notebook:run-all-cells')")
+            # Six plotly figures: the table, the four panels, perception, drift, heatmap, 3D.
+            page.wait_for_function("() => document.querySelectorAll('.js-plotly-plot').length >= 6", timeout=420_000)
+            page.wait_for_timeout(2000)
+            plots = page.query_selector_all(".js-plotly-plot")
+            assert all(p.query_selector(".main-svg") for p in plots), "a plotly figure did not draw"
+            panels = plots[1]
+            panels.scroll_into_view_if_needed()
+            png = panels.screenshot(path=str(shots / "panels.png"))
+            assert _content_share(png) > 0.02
+            viewer = page.query_selector("iframe.wb-build-viewer")
+            assert viewer is not None
+            viewer.scroll_into_view_if_needed()
+            viewer.content_frame().wait_for_selector("canvas", timeout=60_000)
+            page.wait_for_timeout(3000)
+            png = viewer.screenshot(path=str(shots / "build_view.png"))
+            assert _content_share(png) > 0.01, "the build view shows nothing"
+            assert "Traceback" not in page.inner_text(".jp-Notebook")
+        finally:
+            page.screenshot(path=str(shots / "lab_simulate.png"), full_page=True)
+            browser.close()

@@ -100,11 +100,17 @@ def test_segments_can_be_added_and_removed(fake_vis):
     assert len(p.design.segments) == 1
 
 
-def test_robot_site_toggle(fake_vis):
-    p = _panel(fake_vis, robot_base_xy_m=(0.6, 0.0))
+def test_robot_site_toggle_shows_the_planned_base_and_reach(fake_vis):
+    p = _panel(fake_vis, show_robot=True)
     assert fake_vis.objects("workbench/robot_site/reach")
+    base = np.asarray(p.layout.robot_base_xy_m)
+    assert 0.3 < np.linalg.norm(base) < 0.8  # beside the column, within the arm's reach
+    assert "reach margin" in p.reach.value and p.layout.reach_margin_m > 0
     p.show_robot.value = False
-    assert fake_vis.log[-1][0] == "delete"
+    assert fake_vis.log[-1][0] == "delete" and p.reach.value == ""
+    p.controls["layers"].value = 60  # taller than the arm reaches from its pedestal
+    p.show_robot.value = True
+    assert p.layout.reach_margin_m < 0 and "out of the arm" in p.reach.value
 
 
 def test_only_kappa_hides_outside_the_polynomial_family(fake_vis):

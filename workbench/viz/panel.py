@@ -103,14 +103,13 @@ class DesignerPanel:
     """
 
     def __init__(self, scene, design: ColumnDesign | None = None, *, viewer_url: str | None = None,
-                 out_dir="out", robot_base_xy_m=None, robot_reach_m: float = 0.855):
+                 out_dir="out", show_robot: bool = False):
         import ipywidgets as w
 
         self._w = w
         self.scene = scene
         self.out_dir = Path(out_dir)
-        self.robot_base_xy_m = robot_base_xy_m
-        self.robot_reach_m = robot_reach_m
+        self.layout = None  # the robot's planned place (workbench.planning.layout), when shown
         self.design = design or preset("square")
         self.column = None
         self.report = None
@@ -139,7 +138,8 @@ class DesignerPanel:
         self.remove_segment = w.Button(description="remove last", layout=w.Layout(width="160px"))
         self.add_segment.on_click(lambda _: self._change_segments(+1))
         self.remove_segment.on_click(lambda _: self._change_segments(-1))
-        self.show_robot = w.Checkbox(description="robot reach", value=robot_base_xy_m is not None, indent=False)
+        self.show_robot = w.Checkbox(description="robot site and reach", value=show_robot, indent=False)
+        self.reach = w.HTML()
 
         c = self.controls
         self.family_boxes = {
@@ -162,7 +162,7 @@ class DesignerPanel:
         shared = [c[k] for k in ("phi_deg", "layers", "brick_length_m", "brick_width_m", "brick_height_m", "gap_m")]
         self.export_csv_button.layout.width = self.export_mesh_button.layout.width = "112px"
         self.export_design_button.layout.width = "120px"
-        left = w.VBox([self.preset, self.family, *shared, self.family_area, self.show_robot,
+        left = w.VBox([self.preset, self.family, *shared, self.family_area, self.show_robot, self.reach,
                        w.HBox([self.export_csv_button, self.export_mesh_button, self.export_design_button]),
                        self.exported],
                       layout=w.Layout(width="360px"))
@@ -176,7 +176,7 @@ class DesignerPanel:
         self.family.observe(self._on_family, names="value")
         for ctrl in self.controls.values():
             ctrl.observe(self._on_value, names="value")
-        self.show_robot.observe(lambda _: self._draw_robot(), names="value")
+        self.show_robot.observe(lambda _: self._draw_robot() if self.column is not None else None, names="value")
         self.set_design(self.design)
 
     # ----- values <-> widgets ----------------------------------------------------------------
@@ -293,8 +293,20 @@ class DesignerPanel:
         return True
 
     def _draw_robot(self) -> None:
-        if self.robot_base_xy_m is not None and hasattr(self.scene, "show_robot_site"):
-            self.scene.show_robot_site(self.robot_base_xy_m, self.robot_reach_m, visible=self.show_robot.value)
+        """Where the simulator would put the arm for this column, its reach, and the margin."""
+        if not self.show_robot.value or self.column is None:
+            self.layout = None
+            self.reach.value = ""
+            self.scene.show_robot_site(None, 0.0, visible=False)
+            return
+        from workbench.planning.layout import PANDA_TOP_DOWN_REACH, plan_layout
+
+        self.layout = plan_layout(self.column.positions_m)
+        self.scene.show_robot_site(self.layout.robot_base_xy_m, max(PANDA_TOP_DOWN_REACH.r_max_m))
+        m = 1e3 * self.layout.reach_margin_m
+        colour = "#1a7f37" if m > 0 else "#c62828"
+        self.reach.value = (f"<div class='wb-reach' style='color:{colour}'>reach margin {m:.0f} mm"
+                            f"{'' if m > 0 else ': some placements are out of the arm’s reach'}</div>")
 
     # ----- exports -------------------------------------------------------------------------------
     def _stem(self) -> str:
@@ -340,5 +352,4 @@ def open_designer(design: ColumnDesign | str | None = None, **kwargs) -> Designe
         design = preset(design)
     server = shared_server()
     scene = ColumnScene(server.visualizer()).setup()
-    kwargs.setdefault("robot_base_xy_m", None)
     return DesignerPanel(scene, design, viewer_url=server.web_url, **kwargs)

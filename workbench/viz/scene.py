@@ -94,7 +94,7 @@ class ColumnScene:
         import meshcat.geometry as mg
         import meshcat.transformations as tf
 
-        if not visible:
+        if not visible or base_xy_m is None:
             self.vis[ROBOT].delete()
             return
         base = self.vis[f"{ROBOT}/base"]

@@ -1,0 +1,109 @@
+"""Build every preset in PyBullet and print the targets table of issue 5.
+
+    python benchmarks/bench_simulate.py                      # six presets, 17 layers
+    python benchmarks/bench_simulate.py --layers 2 --presets square orthogonal
+    python benchmarks/bench_simulate.py --out /tmp/bench     # keep metrics.csv etc. per preset
+
+Targets: 100 % placed; position error median < 1 mm, max < 3 mm; yaw error median < 0.1 deg,
+max < 0.5 deg; trajectory time median < 3 s; pose estimation median < 5 ms; real-time factor
+>= 5. Run it with ``nice``: a 17-layer preset takes minutes.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import time
+
+PRESET_NAMES = ["parallel", "orthogonal", "triangle", "square", "concave-decagon", "polynomial"]
+TARGETS = {
+    "placed_pct": (">=", 100.0),
+    "pos_med_mm": ("<", 1.0),
+    "pos_max_mm": ("<", 3.0),
+    "yaw_med_deg": ("<", 0.1),
+    "yaw_max_deg": ("<", 0.5),
+    "traj_med_s": ("<", 3.0),
+    "est_med_ms": ("<", 5.0),
+    "rtf": (">=", 5.0),
+}
+
+
+def row_for(name: str, result) -> dict:
+    s = result.summary
+    m = s["metrics"]
+
+    def get(metric, stat, scale=1.0):
+        value = m[metric][stat]
+        return float("nan") if value is None else value * scale
+
+    return {
+        "preset": name,
+        "bricks": s["bricks"],
+        "placed_pct": 100.0 * s["success_rate"],
+        "pos_med_mm": get("position_error_m", "median", 1e3),
+        "pos_max_mm": get("position_error_m", "max", 1e3),
+        "yaw_med_deg": get("yaw_error_deg", "median"),
+        "yaw_max_deg": get("yaw_error_deg", "max"),
+        "traj_med_s": get("trajectory_time_s", "median"),
+        "bound_med_s": get("trajectory_lower_bound_s", "median"),
+        "est_med_ms": get("pose_estimation_time_s", "median", 1e3),
+        "drift_max_mm": get("drift_m", "max", 1e3),
+        # lowest brick as placed, relative to its target (the stack sinking)
+        "sink_max_mm": -1e3 * min((r.position_error_z_m for r in result.records if r.status == "placed"),
+                                  default=float("nan")),
+        "rtf": s["real_time_factor"],
+        "wall_s": s["wall_time_s"],
+    }
+
+
+def meets(row: dict) -> bool:
+    for key, (op, bound) in TARGETS.items():
+        value = row[key]
+        if not (value >= bound if op == ">=" else value < bound):
+            return False
+    return True
+
+
+def print_table(rows):
+    columns = list(rows[0]) + ["targets"]
+    widths = {c: max(len(c), 9) for c in columns}
+    print(" ".join(c.rjust(widths[c]) for c in columns))
+    for row in rows:
+        cells = []
+        for c in columns:
+            value = ("met" if meets(row) else "MISSED") if c == "targets" else row[c]
+            text = f"{value:.3f}" if isinstance(value, float) else str(value)
+            cells.append(text.rjust(widths[c]))
+        print(" ".join(cells))
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--layers", type=int, default=17)
+    parser.add_argument("--presets", nargs="+", default=PRESET_NAMES, choices=PRESET_NAMES)
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--out", default=None, help="directory for each preset's output files")
+    parser.add_argument("--pose-source", default="perception", choices=["perception", "truth"])
+    args = parser.parse_args(argv)
+
+    sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
+    from workbench.design import generate_column, preset
+    from workbench.sim.executor import TaskSettings
+    from workbench.sim.run import simulate
+
+    rows = []
+    for name in args.presets:
+        start = time.perf_counter()
+        column = generate_column(preset(name, layers=args.layers))
+        out_dir = None if args.out is None else os.path.join(args.out, name)
+        result = simulate(column, seed=args.seed, out_dir=out_dir, progress=sys.stderr.isatty(),
+                          task=TaskSettings(pose_source=args.pose_source))
+        rows.append(row_for(name, result))
+        print(f"{name}: {time.perf_counter() - start:.0f} s, {result.summary['reasons']}", file=sys.stderr, flush=True)
+    print_table(rows)
+    return 0 if all(meets(r) for r in rows) else 1
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

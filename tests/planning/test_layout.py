@@ -1,0 +1,39 @@
+import numpy as np
+import pytest
+
+from workbench.design import generate_column, preset
+from workbench.planning import blend_mask, straight_line
+from workbench.planning.layout import PANDA_TOP_DOWN_REACH, plan_layout, robot2world_xy
+
+PRESETS = ["parallel", "orthogonal", "triangle", "square", "concave-decagon", "polynomial"]
+
+
+@pytest.mark.parametrize("name", PRESETS)
+def test_every_preset_fits_inside_the_reach_envelope(name):
+    column = generate_column(preset(name, layers=17))
+    layout = plan_layout(column.positions_m)
+    assert layout.reach_margin_m > 0
+    base = np.array(layout.robot_base_xy_m)
+    r = np.linalg.norm(column.positions_m[:, :2] - base, axis=1)
+    z_rel = column.positions_m[:, 2] - layout.robot_base_z_m
+    lo, hi = PANDA_TOP_DOWN_REACH.bounds(z_rel)
+    assert np.all((r > lo) & (r < hi))
+    # the pick station stays clear of the column's footprint
+    centre = column.positions_m[:, :2].mean(axis=0)
+    radius = np.max(np.linalg.norm(column.positions_m[:, :2] - centre, axis=1)) + 0.056
+    assert np.linalg.norm(np.array(layout.pick_xy_m) - centre) > radius + 0.07
+
+
+def test_robot2world_xy_rotates_then_shifts():
+    assert np.allclose(robot2world_xy((1.0, 2.0), np.pi / 2, [1.0, 0.0]), [1.0, 3.0])
+
+
+def test_blend_mask_drops_points_near_corners_only():
+    a = straight_line([0, 0, 0], [0, 0, 0.25], max_step_m=0.01)
+    b = straight_line([0, 0, 0.25], [0.3, 0, 0.25], max_step_m=0.01)
+    points = np.vstack([a.positions_m, b.positions_m[1:]])
+    keep = blend_mask(points, [[0, 0, 0.25]], 0.03)
+    assert keep[0] and keep[-1]
+    dropped = points[~keep]
+    assert len(dropped) == 5  # the corner and two samples on each side
+    assert np.all(np.linalg.norm(dropped - [0, 0, 0.25], axis=1) < 0.03)

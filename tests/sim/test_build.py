@@ -1,0 +1,89 @@
+import csv
+import json
+import math
+
+import numpy as np
+import pytest
+
+from workbench.design import generate_column, preset
+from workbench.sim.records import METRIC_COLUMNS, read_metrics_csv
+from workbench.sim.run import simulate
+
+
+@pytest.mark.parametrize("name", ["square", "orthogonal"])
+def test_one_layer_build_places_every_brick_within_bounds(name, tmp_path):
+    column = generate_column(preset(name, layers=1))
+    result = simulate(column, seed=0, out_dir=tmp_path, progress=False)
+    records = result.records
+    assert len(records) == len(column)
+    assert [r.brick_id for r in records] == list(range(len(column)))
+    assert all(r.status == "placed" for r in records), [(r.brick_id, r.reason) for r in records]
+    errors = np.array([r.position_error_m for r in records])
+    yaw = np.array([r.yaw_error_deg for r in records])
+    assert np.median(errors) < 1e-3 and errors.max() < 3e-3
+    assert np.median(yaw) < 0.1 and yaw.max() < 0.5
+    assert all(r.tilt_deg < 0.5 for r in records)
+    for r in records:
+        assert r.trajectory_time_s >= r.trajectory_lower_bound_s > 0
+        assert r.cycle_time_s > r.trajectory_time_s
+        assert r.perception_position_error_m < 1e-3
+        assert r.pose_estimation_time_s > 0 and r.render_time_s > 0
+        assert r.drift_m < 3e-3
+    assert result.preflight.ok
+    # the files
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert summary["success_rate"] == 1.0
+    assert summary["bricks"] == len(column)
+    assert summary["real_time_factor"] > 0
+    for metric in ("position_error_m", "yaw_error_deg", "trajectory_time_s", "pose_estimation_time_s"):
+        stats = summary["metrics"][metric]
+        assert stats["median"] <= stats["p95"] <= stats["max"]
+    with open(tmp_path / "metrics.csv", newline="") as handle:
+        rows = list(csv.DictReader(handle))
+    assert len(rows) == len(column)
+    assert list(rows[0]) == METRIC_COLUMNS
+    assert [r.position_error_m for r in read_metrics_csv(tmp_path / "metrics.csv")] == list(errors)
+    for name_ in ("poses.csv", "as_built.csv"):
+        assert (tmp_path / name_).exists()
+
+
+def test_same_seed_same_run(one_layer_square):
+    a = simulate(one_layer_square, seed=3, progress=False, max_bricks=2, task=_truth())
+    b = simulate(one_layer_square, seed=3, progress=False, max_bricks=2, task=_truth())
+    for ra, rb in zip(a.records, b.records):
+        assert ra.position_error_m == rb.position_error_m
+        assert ra.trajectory_time_s == rb.trajectory_time_s
+
+
+def _truth():
+    from workbench.sim.executor import TaskSettings
+
+    return TaskSettings(pose_source="truth")
+
+
+def test_preflight_lists_unreachable_bricks():
+    from workbench.design import Column
+    from workbench.planning.layout import Layout
+
+    column = generate_column(preset("square", layers=1))
+    positions = np.array(column.positions_m)
+    positions[3] = [2.0, 0.0, 0.0125]  # far outside the arm's reach
+    far = Column(positions, column.yaw_rad, column.layer, column.index, column.brick_dims_m)
+    layout = _layout_for(column)
+    result = simulate(far, progress=False, layout=layout, max_bricks=0)
+    assert result.preflight.unreachable == (3,)
+    assert result.summary["preflight"]["ok"] is False
+
+
+def _layout_for(column):
+    from workbench.planning.layout import plan_layout
+
+    return plan_layout(column.positions_m)
+
+
+def test_on_cell_sees_the_world_before_the_build(one_layer_square):
+    seen = []
+    result = simulate(one_layer_square, progress=False, max_bricks=1, task=_truth(),
+                      on_cell=lambda cell: seen.append((cell.world.sim_time_s, len(cell.placed))))
+    assert seen == [(0.0, 0)]
+    assert result.records[0].status == "placed"

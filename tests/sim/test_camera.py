@@ -1,0 +1,59 @@
+import numpy as np
+import pytest
+
+from workbench.perception.camera import backproject_depth, transform_points
+from workbench.sim.camera import CameraSpec, DepthCamera, depth_buffer_to_m, intrinsics_K
+from workbench.sim.world import SimWorld
+
+
+def test_depth_buffer_conversion_inverts_the_projection():
+    near, far = 0.05, 1.5
+    z = np.array([0.1, 0.4, 1.2])
+    d = (far / (far - near)) * (1 - near / z)  # OpenGL depth of a point at z-depth z
+    assert np.allclose(depth_buffer_to_m(d, near, far), z)
+    assert np.isnan(depth_buffer_to_m(1.0, near, far))
+
+
+def test_principal_point_follows_the_renderer():
+    spec = CameraSpec(width_px=640, height_px=480)
+    K_tiny, K_egl = intrinsics_K(spec, "tiny"), intrinsics_K(spec, "egl")
+    assert K_egl[0, 2] == 320.0 and K_egl[1, 2] == 240.0
+    assert K_tiny[0, 2] == 320.5 and K_tiny[1, 2] == 239.5
+    assert K_tiny[0, 0] == K_tiny[1, 1] == pytest.approx(618.62)
+
+
+@pytest.mark.parametrize("renderer", ["tiny", "egl"])
+def test_K_reproduces_known_geometry(renderer):
+    """A brick at a known pose, rendered and back-projected with our K and cam2world, comes
+    back where it is: top-face centroid within 0.5 mm, depth within 0.2 mm."""
+    try:
+        world = SimWorld(renderer=renderer)
+    except RuntimeError:
+        pytest.skip("EGL renderer not available")
+    try:
+        for yaw, centre in ((0.0, (0.31, -0.395)), (0.7, (0.27, -0.43))):
+            body = world.spawn_brick([centre[0], centre[1], 0.0125], yaw)
+            camera = DepthCamera(world, CameraSpec(target_m=(0.3, -0.4, 0.0), depth_noise_m=0.0))
+            frame = camera.capture()
+            points, _, _ = backproject_depth(frame.depth_m, frame.K)
+            points = transform_points(frame.cam2world, points)
+            top = points[np.abs(points[:, 2] - 0.025) < 0.002]
+            ground = points[np.abs(points[:, 2]) < 0.002]
+            assert len(top) > 1000
+            assert np.linalg.norm(top[:, :2].mean(axis=0) - centre) < 0.0005
+            assert abs(np.median(top[:, 2]) - 0.025) < 0.0002
+            assert abs(np.median(ground[:, 2])) < 0.0002
+            # the top face spans the brick: extent along its long axis about 0.10 m
+            axis = np.array([np.cos(yaw), np.sin(yaw)])
+            span = np.ptp((top[:, :2] - centre) @ axis)
+            assert abs(span - 0.10) < 0.003
+            world.remove(body)
+    finally:
+        world.close()
+
+
+def test_blank_frame_has_no_readings():
+    with SimWorld(renderer="tiny") as world:
+        frame = DepthCamera(world, CameraSpec(target_m=(0.0, 0.0, 0.0))).capture(blank=True)
+        assert np.all(np.isnan(frame.depth_m))
+        assert frame.depth_m.shape == (480, 640)

@@ -1,0 +1,90 @@
+"""Injected faults are detected, recorded with their reason and recovered from."""
+
+import json
+
+import numpy as np
+import pytest
+
+from workbench.sim.executor import Faults, TaskSettings
+from workbench.sim.run import simulate
+
+
+def _run(column, faults, max_bricks=2, tmp_path=None, **kwargs):
+    return simulate(column, seed=1, progress=False, faults=faults, max_bricks=max_bricks, out_dir=tmp_path, **kwargs)
+
+
+def first_brick(result):
+    first = int(result.order[0])
+    return next(r for r in result.records if r.brick_id == first)
+
+
+def first_id(column):
+    from workbench.planning import build_order
+
+    return int(build_order(column.positions_m, column.yaw_rad, column.layer, column.brick_dims_m).order[0])
+
+
+def test_brick_pushed_in_the_hand_is_a_slip_and_is_retried(one_layer_square):
+    faults = Faults(push_in_hand={first_id(one_layer_square)})
+    result = _run(one_layer_square, faults, max_bricks=1)
+    record = first_brick(result)
+    assert record.reason == "slipped"
+    assert record.attempts == 2 and record.status == "placed"
+    assert record.position_error_m < 3e-3
+
+
+def test_dropped_brick_is_detected_and_retried(one_layer_square):
+    order0 = first_id(one_layer_square)
+    result = _run(one_layer_square, Faults(drop_after_lift={int(order0)}), max_bricks=1)
+    record = first_brick(result)
+    assert record.reason == "dropped"
+    assert record.attempts == 2 and record.status == "placed"
+
+
+def test_blank_frame_is_retried_with_a_new_frame(one_layer_square):
+    order0 = first_id(one_layer_square)
+    result = _run(one_layer_square, Faults(blank_frames={order0: 1}), max_bricks=1)
+    record = first_brick(result)
+    assert record.status == "placed" and record.attempts == 1 and record.reason == ""
+    # every frame of the first brick blank: recorded, then the next brick is used
+    result = _run(one_layer_square, Faults(blank_frames={order0: 3}), max_bricks=1)
+    record = first_brick(result)
+    assert record.reason == "perception_failed"
+    assert record.attempts == 2 and record.status == "placed"
+
+
+def test_failure_after_all_attempts_is_a_failed_row(one_layer_square, tmp_path):
+    order0 = first_id(one_layer_square)
+    task = TaskSettings(max_attempts=1)
+    result = _run(one_layer_square, Faults(drop_after_lift={order0}), max_bricks=2, tmp_path=tmp_path, task=task)
+    record = first_brick(result)
+    assert record.status == "failed" and record.reason == "dropped"
+    assert np.isnan(record.position_error_m)
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert summary["failed"] == 1 and summary["reasons"] == {"dropped": 1}
+    assert summary["bricks"] == 2  # every target has a row
+    assert len(result.records) == 2
+
+
+def test_knocked_column_is_reported(one_layer_square):
+    order0 = first_id(one_layer_square)
+    result = _run(one_layer_square, Faults(knock_after_place={order0}), max_bricks=2,
+                  task=TaskSettings(pose_source="truth"))
+    assert any("column disturbed" in event or "collapsed" in event for event in result.summary["events"])
+
+
+def test_stopped_run_leaves_consistent_files(one_layer_square, tmp_path):
+    calls = []
+
+    def stop():
+        calls.append(1)
+        return len(calls) > 1
+
+    result = _run(one_layer_square, Faults(), max_bricks=3, tmp_path=tmp_path, stop=stop,
+                  task=TaskSettings(pose_source="truth"))
+    statuses = [r.status for r in result.records]
+    assert statuses.count("placed") == 1
+    reasons = [r.reason for r in result.records if r.status == "failed"]
+    assert reasons.count("stopped") == 2
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert summary["placed"] == 1

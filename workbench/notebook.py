@@ -1,0 +1,102 @@
+"""Notebook helpers that compose the simulator and the viewers (the two edges meet only here).
+
+``simulate_live`` runs the PyBullet build with a live meshcat view of the robot and the bricks,
+writes the run folder and its dashboard, and keeps a recording for replay; ``fast_mode`` tells
+notebooks executed by the test suite (``WORKBENCH_FAST=1``) to shorten long cells.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+from pathlib import Path
+
+from workbench.design import ColumnDesign, generate_column
+from workbench.io.run_files import RunData, load_run
+
+
+def fast_mode() -> bool:
+    """True when long cells should shorten themselves (``WORKBENCH_FAST=1``, set by the tests)."""
+    return os.environ.get("WORKBENCH_FAST", "") == "1"
+
+
+@dataclass
+class LiveRun:
+    """A finished run: the simulator's result, the run folder read back, the view (or None)."""
+
+    result: object
+    data: RunData
+    view: object
+    out_dir: Path
+    view_slowdown: float = float("nan")
+
+    def replay(self, play: bool = True) -> int:
+        """Send the recording to the viewer: its animation controls replay the build."""
+        return self.view.send_recording(play=play) if self.view is not None else 0
+
+
+def panda_urdf() -> Path:
+    import pybullet_data
+
+    return Path(pybullet_data.getDataPath()) / "franka_panda" / "panda.urdf"
+
+
+def simulate_live(design: ColumnDesign, seed: int = 0, out_dir="out/run", live: bool = True,
+                  max_bricks: int | None = None, height_px: int = 520) -> LiveRun:
+    """Simulate ``design`` with a live 3D view (robot meshes from the URDF, bricks), a progress
+    bar, the run files and ``dashboard.html`` in ``out_dir``."""
+    from workbench.sim.live import LiveFeed, box_bodies, static_body_ids
+    from workbench.sim.run import simulate
+    from workbench.viz.dashboard import write_dashboard_html
+
+    column = generate_column(design)
+    view = None
+    if live:
+        from IPython.display import HTML, display
+
+        from workbench.viz.robot_view import BuildView
+        from workbench.viz.scene import ColumnScene
+        from workbench.viz.server import shared_server
+
+        server = shared_server()
+        vis = server.visualizer()
+        vis.delete()
+        ColumnScene(vis).setup(ground_half_size_m=1.0, camera_distance_m=2.0, target_height_m=0.15)
+        view = BuildView(vis, panda_urdf(), column.brick_dims_m).load_robot()
+        display(HTML(f"<div><iframe class='wb-build-viewer' src='{server.web_url}' "
+                     f"style='width:100%;height:{height_px}px;border:0'></iframe></div>"))
+    feeds = []
+
+    def on_cell(cell):
+        if view is None:
+            return
+        for name, size, pose, rgb in box_bodies(cell.world, static_body_ids(cell.world)):
+            view.add_box(name, size, pose, rgb)
+        feeds.append(LiveFeed(cell.world, view, cell.arm.body))
+
+    result = simulate(column, seed=seed, out_dir=out_dir, progress=True, max_bricks=max_bricks, on_cell=on_cell)
+    data = load_run(out_dir, name=design.name)
+    write_dashboard_html([data], Path(out_dir) / "dashboard.html", title=f"{design.name}: simulated build")
+    slowdown = float("nan")
+    if feeds:
+        wall = result.summary.get("wall_time_s", float("nan"))
+        slowdown = wall / max(wall - feeds[0].wall_time_s, 1e-9)
+    return LiveRun(result, data, view, Path(out_dir), slowdown)
+
+
+def simulate_runs(designs, seed: int = 0, out_root="out/runs", layers: int | None = None,
+                  max_bricks: int | None = None) -> list[RunData]:
+    """Simulate several designs (no live view), one run folder each under ``out_root``; the
+    designs' layer counts are replaced by ``layers`` when given. Returns the runs read back."""
+    from workbench.sim.run import simulate
+    from workbench.viz.dashboard import write_dashboard_html
+
+    runs = []
+    for design in designs:
+        if layers is not None:
+            design = design.replace(layers=layers)
+        out = Path(out_root) / design.name
+        simulate(generate_column(design), seed=seed, out_dir=out, progress=True, max_bricks=max_bricks)
+        runs.append(load_run(out, name=design.name))
+    write_dashboard_html(runs, Path(out_root) / "dashboard.html", title="The paper's six columns, simulated")
+    return runs

@@ -1,0 +1,172 @@
+"""Grasp choice and build order for a parallel-jaw, top-down brick grasp.
+
+The fingers close across the brick's width, on the midpoints of its two largest side faces
+(length x height). The open fingers need room beside those faces, so a brick whose side faces
+would be crowded by a brick already placed must be placed before it: that is the build order.
+Tool yaw conventions follow ``cartesian.tool_quaternions_xyzw`` (tool x along the brick's long
+axis, fingers moving along tool y).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from shapely.geometry import Polygon
+
+from .limits import PANDA_LIMITS, JointLimits
+
+__all__ = [
+    "FingerGeometry",
+    "PANDA_FINGERS",
+    "wrap_half_turn_rad",
+    "rectangle_corners",
+    "finger_footprints",
+    "BuildOrder",
+    "build_order",
+    "panda_wrist_angle_rad",
+    "choose_tool_yaws",
+]
+
+
+@dataclass(frozen=True)
+class FingerGeometry:
+    """Finger pad size as seen from above and how far the hand opens beyond the brick.
+
+    length_m: pad extent along the brick's long axis; thickness_m: pad extent across it (the
+    part of the finger that is level with a neighbouring brick); clearance_m: gap left between
+    each open finger and the brick face on approach; tip_below_tcp_m: fingertip below the tool
+    centre point; max_opening_m: total opening of the hand.
+    """
+
+    length_m: float = 0.021
+    thickness_m: float = 0.015
+    clearance_m: float = 0.006
+    tip_below_tcp_m: float = 0.007
+    max_opening_m: float = 0.08
+
+
+# measured on pybullet_data's franka_panda collision mesh (finger.obj): 0.021 m wide, 0.014 m
+# thick over its lowest 0.02 m, tip 0.0538 m below the finger joint, i.e. 0.007 m below the
+# panda_grasptarget frame
+PANDA_FINGERS = FingerGeometry()
+
+
+def wrap_half_turn_rad(angle_rad):
+    """Wrap angles to (-pi/2, pi/2]: a brick looks the same after a half turn."""
+    a = np.asarray(angle_rad, dtype=float)
+    wrapped = a - np.pi * np.round(a / np.pi)
+    return np.where(wrapped <= -np.pi / 2, wrapped + np.pi, wrapped)
+
+
+def rectangle_corners(center_xy, yaw_rad: float, length_m: float, width_m: float) -> np.ndarray:
+    """(4, 2) corners, counter-clockwise, of a rectangle with its length along yaw."""
+    c, s = np.cos(yaw_rad), np.sin(yaw_rad)
+    u = np.array([c, s]) * length_m / 2
+    v = np.array([-s, c]) * width_m / 2
+    center = np.asarray(center_xy, dtype=float)[:2]
+    return np.array([center - u - v, center + u - v, center + u + v, center - u + v])
+
+
+def finger_footprints(center_xy, yaw_rad: float, brick_dims_m, fingers: FingerGeometry = PANDA_FINGERS):
+    """(2, 4, 2) corners of the two open fingers' footprints beside a brick's long faces."""
+    width = float(brick_dims_m[1])
+    c, s = np.cos(yaw_rad), np.sin(yaw_rad)
+    across = np.array([-s, c])
+    offset = width / 2 + fingers.clearance_m + fingers.thickness_m / 2
+    center = np.asarray(center_xy, dtype=float)[:2]
+    return np.stack(
+        [
+            rectangle_corners(center + sign * offset * across, yaw_rad, fingers.length_m, fingers.thickness_m)
+            for sign in (-1.0, 1.0)
+        ]
+    )
+
+
+@dataclass(frozen=True)
+class BuildOrder:
+    """order: (N,) brick indices in placement order (layer by layer); conflicts: (i, j) pairs
+    where brick j crowds the fingers of brick i and brick i crowds those of j, so no order
+    keeps both clear (empty when the design is buildable with this gripper)."""
+
+    order: np.ndarray
+    conflicts: tuple
+
+
+def build_order(positions_m, yaw_rad, layer, brick_dims_m, fingers: FingerGeometry = PANDA_FINGERS) -> BuildOrder:
+    """Order bricks layer by layer so no brick is placed beside a finger's path.
+
+    positions_m: (N, 3); yaw_rad, layer: (N,). Within a layer, brick i goes before brick j
+    whenever j's footprint overlaps i's finger footprints; ties keep the given order (a stable
+    topological sort). Bricks of lower layers are under the fingertips, not beside them.
+    """
+    positions = np.asarray(positions_m, dtype=float)
+    yaw = np.asarray(yaw_rad, dtype=float)
+    layers = np.asarray(layer)
+    length, width = float(brick_dims_m[0]), float(brick_dims_m[1])
+    order: list[int] = []
+    conflicts: list[tuple[int, int]] = []
+    for k in np.unique(layers):
+        members = [int(i) for i in np.flatnonzero(layers == k)]
+        bodies = {i: Polygon(rectangle_corners(positions[i], yaw[i], length, width)) for i in members}
+        pads = {
+            i: [Polygon(c) for c in finger_footprints(positions[i], yaw[i], brick_dims_m, fingers)] for i in members
+        }
+        # before[j] = bricks that must be placed before j
+        before = {j: set() for j in members}
+        for i in members:
+            for j in members:
+                if i != j and any(pad.intersects(bodies[j]) for pad in pads[i]):
+                    before[j].add(i)
+        for i in members:
+            for j in members:
+                if i < j and i in before[j] and j in before[i]:
+                    conflicts.append((i, j))
+                    before[i].discard(j)
+        remaining = list(members)
+        while remaining:
+            ready = [j for j in remaining if not (before[j] & set(remaining))]
+            if not ready:  # a longer cycle: break it at the first brick, record it
+                j = remaining[0]
+                conflicts.extend((i, j) for i in before[j] & set(remaining))
+                ready = [j]
+            order.append(ready[0])
+            remaining.remove(ready[0])
+    return BuildOrder(np.asarray(order, dtype=int), tuple(conflicts))
+
+
+def panda_wrist_angle_rad(tool_yaw_rad, xy_m) -> np.ndarray:
+    """Approximate joint 7 angle of a top-down Panda grasp: the base joint points the arm at the
+    target, and joint 7 turns the hand against it (q7 = pi/4 at yaw 0 straight ahead)."""
+    xy = np.asarray(xy_m, dtype=float)
+    azimuth = np.arctan2(xy[..., 1], xy[..., 0])
+    return np.pi / 4 + azimuth - np.asarray(tool_yaw_rad, dtype=float)
+
+
+def choose_tool_yaws(
+    pick_yaw_rad: float,
+    pick_xy_m,
+    place_yaw_rad: float,
+    place_xy_m,
+    wrist_angle=panda_wrist_angle_rad,
+    limits: JointLimits = PANDA_LIMITS,
+) -> tuple[float, float, float]:
+    """Tool yaws for picking a brick at one yaw and placing it at another.
+
+    The hand turns by the smallest angle that maps the picked brick onto the target (at most a
+    quarter turn, thanks to the half-turn symmetry), and of the two grasps (tool yaw and tool yaw
+    + pi) the one keeping the wrist farthest from its limits at both ends is chosen.
+    Returns (pick_tool_yaw_rad, place_tool_yaw_rad, wrist_margin_rad); a negative margin means
+    neither grasp keeps the wrist inside its range.
+    """
+    turn = float(wrap_half_turn_rad(place_yaw_rad - pick_yaw_rad))
+    lo, hi = float(limits.q_min_rad[-1]), float(limits.q_max_rad[-1])
+    best = None
+    for flip in (0.0, np.pi, -np.pi):
+        pick_tool = float(pick_yaw_rad) + flip
+        place_tool = pick_tool + turn
+        q7 = np.array([wrist_angle(pick_tool, pick_xy_m), wrist_angle(place_tool, place_xy_m)], dtype=float)
+        margin = float(np.min(np.minimum(q7 - lo, hi - q7)))
+        if best is None or margin > best[2] + 1e-12:
+            best = (pick_tool, place_tool, margin)
+    return best

@@ -1,0 +1,167 @@
+"""Time parameterisation of joint motions within the arm's limits.
+
+Two cases, two tools: a free point-to-point joint move goes through ruckig (time-optimal,
+jerk-limited, rest to rest); a joint path that must follow given waypoints (the image of a
+Cartesian line) goes through toppra (time-optimal along the path, velocity and acceleration
+limited). Both come back as a ``JointTrajectory`` sampled on the simulator's time step, carrying
+the lower bound on its duration implied by the limits so reports can show the two side by side.
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass
+
+import numpy as np
+
+from .limits import PANDA_LIMITS, JointLimits, min_time_s, path_min_time_s
+
+__all__ = ["JointTrajectory", "point_to_point", "along_path", "hold", "limit_violation"]
+
+# toppra enforces its constraints on a grid; between grid points the sampled motion can exceed
+# them by a fraction of a percent, so it plans against slightly tightened limits.
+_TOPPRA_MARGIN = 0.97
+
+
+@dataclass(frozen=True)
+class JointTrajectory:
+    """A joint trajectory sampled at a fixed step.
+
+    t_s: (M,) times from 0 to duration_s; q_rad, qd_rad_s, qdd_rad_s2: (M, n).
+    lower_bound_s: the shortest duration any motion through the same path could have under the
+    limits (see ``limits.min_time_s`` and ``limits.path_min_time_s``).
+    """
+
+    t_s: np.ndarray
+    q_rad: np.ndarray
+    qd_rad_s: np.ndarray
+    qdd_rad_s2: np.ndarray
+    lower_bound_s: float
+
+    @property
+    def duration_s(self) -> float:
+        return float(self.t_s[-1])
+
+    @property
+    def q_start_rad(self) -> np.ndarray:
+        return self.q_rad[0]
+
+    @property
+    def q_end_rad(self) -> np.ndarray:
+        return self.q_rad[-1]
+
+    def __len__(self) -> int:
+        return int(self.t_s.shape[0])
+
+
+def _sample_times(duration_s: float, dt_s: float) -> np.ndarray:
+    n = int(np.ceil(duration_s / dt_s - 1e-9))
+    t = np.arange(n + 1) * dt_s
+    t[-1] = duration_s
+    return t
+
+
+def hold(q_rad, duration_s: float, dt_s: float) -> JointTrajectory:
+    """Stand still at q for a duration (e.g. while the fingers close)."""
+    q = np.asarray(q_rad, dtype=float)
+    t = _sample_times(max(duration_s, 0.0), dt_s)
+    qs = np.repeat(q[None, :], len(t), axis=0)
+    return JointTrajectory(t, qs, np.zeros_like(qs), np.zeros_like(qs), 0.0)
+
+
+def point_to_point(
+    q_start_rad, q_end_rad, dt_s: float, limits: JointLimits = PANDA_LIMITS, use_jerk: bool = True
+) -> JointTrajectory:
+    """Time-optimal rest-to-rest joint move (ruckig), all joints synchronised to finish together."""
+    from ruckig import InputParameter, Result, Ruckig, Trajectory
+
+    q0 = np.asarray(q_start_rad, dtype=float)
+    q1 = np.asarray(q_end_rad, dtype=float)
+    n = limits.dof
+    inp = InputParameter(n)
+    inp.current_position = q0.tolist()
+    inp.current_velocity = [0.0] * n
+    inp.current_acceleration = [0.0] * n
+    inp.target_position = q1.tolist()
+    inp.target_velocity = [0.0] * n
+    inp.target_acceleration = [0.0] * n
+    inp.max_velocity = limits.v_max_rad_s.tolist()
+    inp.max_acceleration = limits.a_max_rad_s2.tolist()
+    if use_jerk and limits.j_max_rad_s3 is not None:
+        inp.max_jerk = limits.j_max_rad_s3.tolist()
+    else:
+        inp.max_jerk = [float("inf")] * n
+    trajectory = Trajectory(n)
+    result = Ruckig(n).calculate(inp, trajectory)
+    if result not in (Result.Working, Result.Finished):
+        raise RuntimeError(f"ruckig failed: {result}")
+    t = _sample_times(trajectory.duration, dt_s)
+    q = np.empty((len(t), n))
+    qd = np.empty_like(q)
+    qdd = np.empty_like(q)
+    for i, ti in enumerate(t):
+        q[i], qd[i], qdd[i] = trajectory.at_time(float(ti))
+    q[-1] = q1
+    return JointTrajectory(t, q, qd, qdd, min_time_s(q0, q1, limits))
+
+
+def along_path(q_path_rad, dt_s: float, limits: JointLimits = PANDA_LIMITS) -> JointTrajectory:
+    """Time-optimal rest-to-rest traversal of a joint path (toppra).
+
+    q_path_rad: (N, n) waypoints, e.g. IK solutions of a densely sampled Cartesian line. The
+    geometric path is the cubic spline through them, parameterised by chord length so that dense
+    samples of a straight tool line give a path that stays on it.
+    """
+    import toppra as ta
+    import toppra.algorithm as algo
+    import toppra.constraint as constraint
+
+    logging.getLogger("toppra").setLevel(logging.WARNING)
+    q_path = np.asarray(q_path_rad, dtype=float)
+    if q_path.ndim != 2 or q_path.shape[1] != limits.dof:
+        raise ValueError(f"q_path_rad must have shape (N, {limits.dof})")
+    # drop repeated waypoints: the spline needs a strictly increasing parameter
+    keep = np.concatenate([[True], np.linalg.norm(np.diff(q_path, axis=0), axis=1) > 1e-9])
+    q_path = q_path[keep]
+    if len(q_path) < 2:
+        return hold(q_path[0], 0.0, dt_s)
+    chord = np.linalg.norm(np.diff(q_path, axis=0), axis=1)
+    ss = np.concatenate([[0.0], np.cumsum(chord)])
+    if len(q_path) == 2:
+        # a spline through two points is a line; toppra's spline needs at least three
+        q_path = np.vstack([q_path[0], q_path.mean(axis=0), q_path[1]])
+        ss = np.array([0.0, ss[1] / 2.0, ss[1]])
+    path = ta.SplineInterpolator(ss, q_path)
+    v = limits.v_max_rad_s * _TOPPRA_MARGIN
+    a = limits.a_max_rad_s2 * _TOPPRA_MARGIN
+    constraints = [
+        constraint.JointVelocityConstraint(np.stack([-v, v], axis=1)),
+        constraint.JointAccelerationConstraint(np.stack([-a, a], axis=1)),
+    ]
+    n_grid = int(np.clip(4 * len(q_path), 50, 400))
+    instance = algo.TOPPRA(
+        constraints, path, gridpoints=np.linspace(0.0, ss[-1], n_grid), parametrizer="ParametrizeConstAccel"
+    )
+    trajectory = instance.compute_trajectory(0.0, 0.0)
+    if trajectory is None:
+        raise RuntimeError("toppra found no feasible parameterisation")
+    t = _sample_times(float(trajectory.duration), dt_s)
+    q = trajectory(t)
+    qd = trajectory(t, 1)
+    qdd = trajectory(t, 2)
+    qd[0] = 0.0
+    qd[-1] = 0.0
+    return JointTrajectory(t, q, qd, qdd, path_min_time_s(q_path, limits))
+
+
+def limit_violation(trajectory: JointTrajectory, limits: JointLimits = PANDA_LIMITS) -> dict:
+    """Largest ratio of |velocity| and |acceleration| to their limits, and worst position excess
+    (rad, 0 when inside); a ratio above 1 is a violation."""
+    q = trajectory.q_rad
+    return {
+        "velocity_ratio": float(np.max(np.abs(trajectory.qd_rad_s) / limits.v_max_rad_s)),
+        "acceleration_ratio": float(np.max(np.abs(trajectory.qdd_rad_s2) / limits.a_max_rad_s2)),
+        "position_excess_rad": float(
+            max(0.0, np.max(limits.q_min_rad - q), np.max(q - limits.q_max_rad))
+        ),
+    }

@@ -1,0 +1,135 @@
+"""A depth camera in the PyBullet world: rendering, depth in metres, and its OpenCV model.
+
+PyBullet renders with an OpenGL camera (y up, z backwards) and hands back a non-linear depth
+buffer; perception wants z-depth in metres, an OpenCV ``K`` (pixel centres at col + 0.5,
+row + 0.5) and an OpenCV ``cam2world`` (x right, y down, z forward). This module does those
+conversions. The renderers do not sample the same point of each pixel (docs/simulation.md): the
+TinyRenderer samples pixel (col, row) at image coordinates (col, row + 1), the EGL plugin at
+(col + 0.5, row + 0.5); ``intrinsics_K`` moves the principal point to match.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+import pybullet as p
+
+__all__ = ["CameraSpec", "DepthFrame", "DepthCamera", "depth_buffer_to_m", "intrinsics_K", "look_down_cam2world"]
+
+# where each renderer samples pixel (col, row), relative to the pixel's top-left corner
+_SAMPLE_OFFSET_PX = {"tiny": (0.0, 1.0), "egl": (0.5, 0.5)}
+
+
+@dataclass(frozen=True)
+class CameraSpec:
+    """A pinhole depth camera looking straight down at ``target_m`` from ``height_m`` above it.
+
+    fy_px is the focal length at the given resolution (the paper's camera: 618.62 px at
+    640 x 480); depth_noise_m is the standard deviation of seeded Gaussian noise added to every
+    depth reading.
+    """
+
+    target_m: tuple = (0.0, 0.0, 0.0)
+    height_m: float = 0.40
+    width_px: int = 640
+    height_px: int = 480
+    fy_px: float = 618.62
+    near_m: float = 0.05
+    far_m: float = 1.5
+    depth_noise_m: float = 0.0005
+    renderer: str = "auto"  # "auto": whatever the world loaded (EGL if it could, else tiny)
+
+    @property
+    def fov_deg(self) -> float:
+        return float(np.rad2deg(2.0 * np.arctan(self.height_px / 2.0 / self.fy_px)))
+
+
+def depth_buffer_to_m(depth_buffer, near_m: float, far_m: float) -> np.ndarray:
+    """OpenGL depth buffer values d in [0, 1] -> z-depth in metres (d = 1 is no hit: NaN)."""
+    d = np.asarray(depth_buffer, dtype=float)
+    z = far_m * near_m / (far_m - (far_m - near_m) * d)
+    return np.where(d >= 1.0, np.nan, z)
+
+
+def intrinsics_K(spec: CameraSpec, renderer: str | None = None) -> np.ndarray:
+    """(3, 3) OpenCV intrinsics matching what the renderer actually samples.
+
+    The projection is symmetric about the image middle; a pixel sampled at image coordinates
+    (col + ox, row + oy) is read back by perception at (col + 0.5, row + 0.5), so the principal
+    point moves by (0.5 - ox, 0.5 - oy).
+    """
+    ox, oy = _SAMPLE_OFFSET_PX[renderer or spec.renderer]
+    f = float(spec.fy_px)
+    cx = spec.width_px / 2.0 + (0.5 - ox)
+    cy = spec.height_px / 2.0 + (0.5 - oy)
+    return np.array([[f, 0.0, cx], [0.0, f, cy], [0.0, 0.0, 1.0]])
+
+
+def look_down_cam2world(target_m, height_m: float) -> np.ndarray:
+    """(4, 4) OpenCV camera pose straight above target_m: image right = world +x, image down =
+    world -y, optical axis = world -z."""
+    cam2world = np.eye(4)
+    cam2world[:3, :3] = np.array([[1.0, 0.0, 0.0], [0.0, -1.0, 0.0], [0.0, 0.0, -1.0]])
+    cam2world[:3, 3] = np.asarray(target_m, dtype=float) + np.array([0.0, 0.0, height_m])
+    return cam2world
+
+
+@dataclass(frozen=True)
+class DepthFrame:
+    """One rendered frame: depth_m (H, W) z-depth in metres (NaN = no reading), K (3, 3),
+    cam2world (4, 4) OpenCV, time_s the simulated time of capture, render_time_s wall seconds."""
+
+    depth_m: np.ndarray
+    K: np.ndarray
+    cam2world: np.ndarray
+    time_s: float
+    render_time_s: float
+
+
+class DepthCamera:
+    """Renders depth frames of a ``SimWorld`` from a fixed pose. The camera has no body: it
+    neither casts shadows nor collides with the arm."""
+
+    def __init__(self, world, spec: CameraSpec, seed: int = 0):
+        renderer = world.renderer if spec.renderer == "auto" else spec.renderer
+        if renderer not in _SAMPLE_OFFSET_PX:
+            raise ValueError(f"renderer must be 'auto' or one of {sorted(_SAMPLE_OFFSET_PX)}")
+        if renderer == "egl" and world.renderer != "egl":
+            raise ValueError("an EGL camera needs a SimWorld created with renderer='egl'")
+        self.renderer = renderer
+        self.world = world
+        self.spec = spec
+        self.rng = np.random.default_rng(seed)
+        self.cam2world = look_down_cam2world(spec.target_m, spec.height_m)
+        self.K = intrinsics_K(spec, renderer)
+        eye = self.cam2world[:3, 3]
+        # OpenGL up = OpenCV -y, expressed in the world
+        up = -self.cam2world[:3, 1]
+        self._view = p.computeViewMatrix(eye.tolist(), list(map(float, spec.target_m)), up.tolist())
+        self._projection = p.computeProjectionMatrixFOV(
+            spec.fov_deg, spec.width_px / spec.height_px, spec.near_m, spec.far_m
+        )
+        self._renderer = p.ER_BULLET_HARDWARE_OPENGL if renderer == "egl" else p.ER_TINY_RENDERER
+
+    def capture(self, blank: bool = False) -> DepthFrame:
+        """Render one frame; ``blank=True`` returns a frame with no readings (fault injection)."""
+        start = time.perf_counter()
+        _, _, _, depth_buffer, _ = p.getCameraImage(
+            self.spec.width_px,
+            self.spec.height_px,
+            self._view,
+            self._projection,
+            renderer=self._renderer,
+            flags=p.ER_NO_SEGMENTATION_MASK,
+            physicsClientId=self.world.client,
+        )
+        depth_buffer = np.reshape(depth_buffer, (self.spec.height_px, self.spec.width_px))
+        depth = depth_buffer_to_m(depth_buffer, self.spec.near_m, self.spec.far_m)
+        if self.spec.depth_noise_m > 0:
+            depth = depth + self.rng.normal(0.0, self.spec.depth_noise_m, depth.shape)
+        if blank:
+            depth = np.full_like(depth, np.nan)
+        render_time = time.perf_counter() - start
+        return DepthFrame(depth, self.K.copy(), self.cam2world.copy(), self.world.sim_time_s, render_time)

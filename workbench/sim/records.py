@@ -1,0 +1,152 @@
+"""Per-brick records of a simulated build and the files they are written to.
+
+One ``BrickRecord`` per target brick, always (a brick that could not be placed is a row with
+status ``failed`` and its reason). ``write_metrics_csv`` and ``write_summary_json`` write
+atomically (temporary file, then rename), so a stopped run never leaves half a file.
+Definitions follow DESIGN.md section 4.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+from dataclasses import asdict, dataclass, fields
+
+import numpy as np
+
+from workbench.io.atomic import atomic_write
+
+__all__ = ["BrickRecord", "METRIC_COLUMNS", "write_metrics_csv", "read_metrics_csv", "summarize", "write_summary_json"]
+
+
+@dataclass
+class BrickRecord:
+    """What happened to one target brick. Errors compare the settled brick with its target:
+    position in 3D and in xy (m), yaw wrapped to [-90, 90] deg, tilt of the brick's z axis from
+    vertical (deg). Times: trajectory from the start of the pick motion to release, cycle from
+    the start of the attempt (waiting for the belt included) to the arm's return, both simulated
+    seconds; pose estimation and rendering in wall seconds. Perception errors compare the
+    estimate with the true pose on the belt. drift_m: distance of the brick's pose at the end of
+    the build from its target."""
+
+    brick_id: int
+    layer: int
+    index: int
+    status: str = "failed"
+    attempts: int = 0
+    reason: str = ""
+    position_error_m: float = math.nan
+    position_error_xy_m: float = math.nan
+    position_error_z_m: float = math.nan
+    yaw_error_deg: float = math.nan
+    tilt_deg: float = math.nan
+    trajectory_time_s: float = math.nan
+    trajectory_lower_bound_s: float = math.nan
+    cycle_time_s: float = math.nan
+    pose_estimation_time_s: float = math.nan
+    render_time_s: float = math.nan
+    perception_position_error_m: float = math.nan
+    perception_yaw_error_deg: float = math.nan
+    drift_m: float = math.nan
+    collisions: int = 0
+
+
+METRIC_COLUMNS = [f.name for f in fields(BrickRecord)]
+_STATS_COLUMNS = [
+    "position_error_m",
+    "position_error_xy_m",
+    "position_error_z_m",
+    "yaw_error_deg",
+    "tilt_deg",
+    "trajectory_time_s",
+    "trajectory_lower_bound_s",
+    "cycle_time_s",
+    "pose_estimation_time_s",
+    "render_time_s",
+    "perception_position_error_m",
+    "perception_yaw_error_deg",
+    "drift_m",
+]
+
+
+def _format(value) -> str:
+    if isinstance(value, float):
+        return "" if math.isnan(value) else repr(value)
+    return str(value)
+
+
+def write_metrics_csv(path, records) -> None:
+    """One header row and one row per record, floats written with repr (exact round trip),
+    NaN as an empty field."""
+    import io
+
+    buffer = io.StringIO()
+    writer = csv.writer(buffer, lineterminator="\n")
+    writer.writerow(METRIC_COLUMNS)
+    for record in records:
+        row = asdict(record)
+        writer.writerow([_format(row[c]) for c in METRIC_COLUMNS])
+    atomic_write(path, buffer.getvalue())
+
+
+def read_metrics_csv(path) -> list[BrickRecord]:
+    types = {f.name: f.type for f in fields(BrickRecord)}
+    out = []
+    with open(path, newline="") as handle:
+        for row in csv.DictReader(handle):
+            values = {}
+            for name, text in row.items():
+                kind = types[name]
+                if kind in ("int", int):
+                    values[name] = int(text)
+                elif kind in ("float", float):
+                    values[name] = math.nan if text == "" else float(text)
+                else:
+                    values[name] = text
+            out.append(BrickRecord(**values))
+    return out
+
+
+def _stats(values) -> dict:
+    v = np.asarray([x for x in values if not math.isnan(x)], dtype=float)
+    if v.size == 0:
+        return {"n": 0, "mean": None, "median": None, "p95": None, "max": None}
+    return {
+        "n": int(v.size),
+        "mean": float(v.mean()),
+        "median": float(np.median(v)),
+        "p95": float(np.percentile(v, 95)),
+        "max": float(v.max()),
+    }
+
+
+def summarize(records, sim_time_s: float, wall_time_s: float, extra: dict | None = None) -> dict:
+    """Per-metric mean / median / p95 / max over the records that have the metric (placed
+    bricks for placement errors), success rate, times and the real-time factor."""
+    records = list(records)
+    placed = [r for r in records if r.status == "placed"]
+    reasons: dict[str, int] = {}
+    for r in records:
+        if r.reason:
+            for reason in r.reason.split(";"):
+                reasons[reason] = reasons.get(reason, 0) + 1
+    summary = {
+        "bricks": len(records),
+        "placed": len(placed),
+        "failed": len(records) - len(placed),
+        "success_rate": (len(placed) / len(records)) if records else 0.0,
+        "attempts": int(sum(r.attempts for r in records)),
+        "reasons": reasons,
+        "sim_time_s": float(sim_time_s),
+        "wall_time_s": float(wall_time_s),
+        "real_time_factor": float(sim_time_s / wall_time_s) if wall_time_s > 0 else None,
+        "metrics": {name: _stats(getattr(r, name) for r in records) for name in _STATS_COLUMNS},
+    }
+    if extra:
+        summary.update(extra)
+    return summary
+
+
+def write_summary_json(path, summary: dict) -> None:
+    atomic_write(path, json.dumps(summary, indent=2, sort_keys=False, allow_nan=False) + "\n")

@@ -1,0 +1,207 @@
+"""The simulation session: one PyBullet client, its physics settings, the ground and the bricks.
+
+Everything else in ``workbench.sim`` takes a ``SimWorld`` and talks to PyBullet through its
+``client`` id, so two worlds (or the kinematic copy the IK uses) never share state.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import sys
+from dataclasses import dataclass, field
+
+import numpy as np
+import pybullet as p
+import pybullet_data
+
+__all__ = ["PhysicsSettings", "BrickMaterial", "SimWorld"]
+
+
+@dataclass(frozen=True)
+class PhysicsSettings:
+    """Solver settings; the defaults are the ones measured in docs/simulation.md to keep a
+    17-layer column from sinking or sliding by more than 1 mm."""
+
+    time_step_s: float = 1.0 / 240.0
+    solver_iterations: int = 50
+    gravity_m_s2: float = 9.81
+    # joint motor gains of the arm's position servo
+    arm_position_gain: float = 0.6
+    arm_velocity_gain: float = 1.0
+
+
+@dataclass(frozen=True)
+class BrickMaterial:
+    """Dimensions and contact properties of the bricks (length, width, height in metres)."""
+
+    dims_m: tuple = (0.10, 0.05, 0.025)
+    mass_kg: float = 0.25
+    lateral_friction: float = 0.8
+    spinning_friction: float = 0.001
+    rolling_friction: float = 0.0
+    restitution: float = 0.0
+
+
+@dataclass
+class SimWorld:
+    """One PyBullet client with a ground plane; ``gui=True`` opens the viewer.
+
+    Use as a context manager or call ``close()``; the client is connected in ``__post_init__``,
+    never at import time.
+    """
+
+    settings: PhysicsSettings = field(default_factory=PhysicsSettings)
+    material: BrickMaterial = field(default_factory=BrickMaterial)
+    gui: bool = False
+    renderer: str = "auto"
+
+    def __post_init__(self):
+        if self.renderer not in ("auto", "egl", "tiny"):
+            raise ValueError("renderer must be 'auto', 'egl' or 'tiny'")
+        self.client = p.connect(p.GUI if self.gui else p.DIRECT)
+        if self.client < 0:
+            raise RuntimeError("could not connect to PyBullet")
+        # the EGL plugin only draws bodies created after it is loaded, so it comes first
+        if self.renderer in ("auto", "egl") and not self.gui:
+            with _quiet_c_output():
+                loaded = _load_egl(self.client)
+            if not loaded and self.renderer == "egl":
+                raise RuntimeError("the EGL renderer plugin could not be loaded")
+            self.renderer = "egl" if loaded else "tiny"
+            self._egl_plugin = _EGL_PLUGINS.pop(self.client, None)
+        elif self.renderer == "auto":
+            self.renderer = "tiny"
+        p.setAdditionalSearchPath(pybullet_data.getDataPath(), physicsClientId=self.client)
+        p.setGravity(0, 0, -self.settings.gravity_m_s2, physicsClientId=self.client)
+        p.setPhysicsEngineParameter(
+            fixedTimeStep=self.settings.time_step_s,
+            numSolverIterations=self.settings.solver_iterations,
+            physicsClientId=self.client,
+        )
+        self.ground = p.loadURDF("plane.urdf", physicsClientId=self.client)
+        p.changeDynamics(self.ground, -1, lateralFriction=self.material.lateral_friction, physicsClientId=self.client)
+        self.sim_time_s = 0.0
+        self.steps = 0
+        self._egl_plugin = getattr(self, "_egl_plugin", None)
+        self._brick_shapes = None
+        self._step_callbacks = []
+
+    # -- lifetime -------------------------------------------------------------------------
+    def close(self):
+        if self.client is not None and p.isConnected(self.client):
+            with _quiet_c_output():
+                if self._egl_plugin is not None:
+                    p.unloadPlugin(self._egl_plugin, physicsClientId=self.client)
+                p.disconnect(self.client)
+        self.client = None
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+    # -- time -----------------------------------------------------------------------------
+    @property
+    def dt_s(self) -> float:
+        return self.settings.time_step_s
+
+    def add_step_callback(self, callback):
+        """Call ``callback(world)`` before every physics step (the belt drive uses this)."""
+        self._step_callbacks.append(callback)
+
+    def step(self, n: int = 1):
+        for _ in range(int(n)):
+            for callback in self._step_callbacks:
+                callback(self)
+            p.stepSimulation(physicsClientId=self.client)
+            self.steps += 1
+            self.sim_time_s = self.steps * self.settings.time_step_s
+
+    # -- bricks ---------------------------------------------------------------------------
+    def spawn_brick(self, position_m, yaw_rad: float, rgba=(0.72, 0.33, 0.22, 1.0), quaternion_xyzw=None,
+                    static: bool = False) -> int:
+        """A brick centred at position_m (3,), long axis along yaw (or oriented by a quaternion);
+        dynamic unless ``static``. Returns its body id."""
+        half = np.asarray(self.material.dims_m, dtype=float) / 2
+        collision = p.createCollisionShape(p.GEOM_BOX, halfExtents=half.tolist(), physicsClientId=self.client)
+        visual = p.createVisualShape(p.GEOM_BOX, halfExtents=half.tolist(), rgbaColor=rgba, physicsClientId=self.client)
+        orientation = quaternion_xyzw if quaternion_xyzw is not None else p.getQuaternionFromEuler([0, 0, float(yaw_rad)])
+        body = p.createMultiBody(
+            baseMass=0.0 if static else self.material.mass_kg,
+            baseCollisionShapeIndex=collision,
+            baseVisualShapeIndex=visual,
+            basePosition=list(map(float, position_m)),
+            baseOrientation=list(map(float, orientation)),
+            physicsClientId=self.client,
+        )
+        p.changeDynamics(
+            body,
+            -1,
+            lateralFriction=self.material.lateral_friction,
+            spinningFriction=self.material.spinning_friction,
+            rollingFriction=self.material.rolling_friction,
+            restitution=self.material.restitution,
+            physicsClientId=self.client,
+        )
+        return body
+
+    def pose(self, body: int) -> tuple[np.ndarray, np.ndarray]:
+        """(position (3,), quaternion xyzw (4,)) of a body's base in the world frame."""
+        position, orientation = p.getBasePositionAndOrientation(body, physicsClientId=self.client)
+        return np.asarray(position), np.asarray(orientation)
+
+    def freeze(self, body: int) -> int:
+        """Replace a dynamic brick by a static one at its current pose; returns the new id.
+
+        Setting a body's mass to zero is not enough: the collision world still treats it as
+        dynamic and keeps testing it against every neighbour. A body created static is skipped
+        against other static bodies, so frozen layers cost nothing per step.
+        """
+        position, quaternion = self.pose(body)
+        self.remove(body)
+        return self.spawn_brick(position, 0.0, quaternion_xyzw=quaternion, static=True, rgba=(0.62, 0.30, 0.22, 1.0))
+
+    def remove(self, body: int):
+        p.removeBody(body, physicsClientId=self.client)
+
+
+@contextlib.contextmanager
+def _quiet_c_output():
+    """Silence what PyBullet's C code prints (EGL banners, 'Destroy EGL OpenGL window') on fd 1."""
+    try:
+        sys.stdout.flush()
+        saved = os.dup(1)
+    except (OSError, ValueError):  # no real stdout (some notebook frontends): nothing to hide
+        yield
+        return
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    try:
+        os.dup2(devnull, 1)
+        yield
+    finally:
+        os.dup2(saved, 1)
+        os.close(saved)
+        os.close(devnull)
+
+
+def _load_egl(client: int) -> bool:
+    """Load PyBullet's EGL renderer (on this machine Mesa's llvmpipe, 4 to 6 times faster than
+    the TinyRenderer); False when the plugin or an EGL library is missing."""
+    import pkgutil
+
+    try:
+        egl = pkgutil.get_loader("eglRenderer")
+    except Exception:
+        return False
+    if egl is None:
+        return False
+    plugin = p.loadPlugin(egl.get_filename(), "_eglRendererPlugin", physicsClientId=client)
+    if plugin < 0:
+        return False
+    _EGL_PLUGINS[client] = plugin
+    return True
+
+
+_EGL_PLUGINS: dict = {}
