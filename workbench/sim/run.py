@@ -231,4 +231,4 @@ def _progress_bar(total: int):
         from tqdm.auto import tqdm
     except ImportError:
         return None
-    return tqdm(total=total, desc="bricks", unit="brick", leave=False)
+    return tqdm(total=total, desc="bricks", unit="brick", leave=True)
