@@ -100,7 +100,7 @@ class CheckReport:
         """Bricks that fail support or stability, or take part in an overlap (for viewers)."""
         ids = [self.low_support_bricks, self.unstable_bricks]
         ids += [np.array([o.brick_a, o.brick_b]) for o in self.overlaps]
-        return np.unique(np.concatenate(ids)).astype(int) if ids else np.zeros(0, int)
+        return np.unique(np.concatenate(ids)).astype(int)
 
     def summary(self) -> dict:
         """Headline figures, JSON-ready (what the designer panel shows)."""

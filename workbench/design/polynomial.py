@@ -95,13 +95,9 @@ class _Loop:
         t = s - self.s[i]
         return self.x[i] + t * self.ux[i], self.y[i] + t * self.uy[i], i
 
-    def chord_forward(self, s0: float, d: float) -> float:
-        """Arc parameter s > s0 whose point lies at straight-line distance d from point(s0)."""
-        x0, y0, _ = self.point(s0)
-        return self.chord(s0, d, x0, y0)[0]
-
     def chord(self, s0: float, d: float, x0: float, y0: float) -> tuple[float, float, float]:
-        """(s, x, y): as :meth:`chord_forward` from the known point (x0, y0) = point(s0)."""
+        """(s, x, y): the first arc parameter s > s0 whose point (x, y) lies at straight-line
+        distance d from (x0, y0) = point(s0)."""
         xs, ys, ss, ux, uy, total = self.x, self.y, self.s, self.ux, self.uy, self.length
         last = len(ux) - 1
         # A chord is never longer than its arc, so s0 + d is at or short of the first crossing.
@@ -147,7 +143,7 @@ def _next_brick(loop: _Loop, e0, p0, d0, l, gap):
 
     p0 = point(e0), d0 the previous brick's direction. The gap rule depends on the next brick's
     direction, which depends on where it starts: a fixed point s1 = F(s1),
-    F(s) = chord_forward(e0, gap(d0, d1(s))). Iterating F from the collinear guess contracts
+    F(s) = chord(e0, gap(d0, d1(s))). Iterating F from the collinear guess contracts
     (about 20x a step) onto the nearest root; a spurious root across a thin loop (a brick laid
     backwards on the other branch) is never reached. Aitken's extrapolation of three iterates
     saves most of the steps.

@@ -176,7 +176,7 @@ class DesignerPanel:
         self.family.observe(self._on_family, names="value")
         for ctrl in self.controls.values():
             ctrl.observe(self._on_value, names="value")
-        self.show_robot.observe(lambda _: self._draw_robot() if self.column is not None else None, names="value")
+        self.show_robot.observe(lambda _: self._draw_robot(), names="value")
         self.set_design(self.design)
 
     # ----- values <-> widgets ----------------------------------------------------------------
