@@ -6,7 +6,8 @@
 
 Targets: 100 % placed; position error median < 1 mm, max < 3 mm; yaw error median < 0.1 deg,
 max < 0.5 deg; trajectory time median < 3 s; pose estimation median < 5 ms; real-time factor
->= 5. Run it with ``nice``: a 17-layer preset takes minutes.
+>= 5 (simulated over wall time; ``cpu_rtf``, simulated over the process's CPU time, shows what a
+busy machine hides). Run it on an idle machine: a 17-layer preset takes minutes.
 """
 
 from __future__ import annotations
@@ -53,6 +54,8 @@ def row_for(name: str, result) -> dict:
         "sink_max_mm": -1e3 * min((r.position_error_z_m for r in result.records if r.status == "placed"),
                                   default=float("nan")),
         "rtf": s["real_time_factor"],
+        # simulated over CPU time: what the run reaches with a core to itself (other jobs slow the wall clock)
+        "cpu_rtf": s["cpu_real_time_factor"],
         "wall_s": s["wall_time_s"],
     }
 

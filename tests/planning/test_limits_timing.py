@@ -84,3 +84,29 @@ def test_path_bound_counts_reversals():
     # wiggles below the tolerance do not count
     noisy = there + 1e-6 * np.random.default_rng(0).standard_normal(there.shape)
     assert path_min_time_s(noisy) == pytest.approx(min_time_s(HOME, HOME + 0.5), rel=1e-3)
+
+
+@pytest.mark.parametrize("a_yaw", [2.0, 6.0])
+def test_along_path_limits_a_coupled_quantity(a_yaw):
+    """A quantity splined along the path (here a stand-in for the hand's yaw, q1 - q7) keeps
+    its acceleration limit, the joints keep theirs, and the motion is slower than unconstrained."""
+    q = np.linspace(HOME, HOME + np.array([1.2, 0.2, 0.1, 0.2, 0.1, 0.1, -1.0]), 25)
+    yaw = q[:, 0] - q[:, 6]
+    free = along_path(q, DT)
+    held = along_path(q, DT, coupled=(yaw, [100.0], [a_yaw]))
+    assert held.t_s[-1] > free.t_s[-1]
+    assert np.allclose(held.q_rad[0], q[0]) and np.allclose(held.q_rad[-1], q[-1], atol=1e-6)
+    yaw_t = held.q_rad[:, 0] - held.q_rad[:, 6]
+    yaw_acc = np.diff(yaw_t, 2) / DT**2
+    assert np.max(np.abs(yaw_acc)) < a_yaw * 1.02
+    violation = limit_violation(held)
+    assert violation["velocity_ratio"] <= 1.0 and violation["acceleration_ratio"] <= 1.0
+    assert held.lower_bound_s == pytest.approx(free.lower_bound_s)
+
+
+def test_along_path_rejects_bad_coupled_limits():
+    q = np.linspace(HOME, HOME + 0.3, 5)
+    with pytest.raises(ValueError, match="coupled must be"):
+        along_path(q, DT, coupled=(q[:, 0], [1.0], [0.0]))
+    with pytest.raises(ValueError, match="coupled must be"):
+        along_path(q, DT, coupled=(q[:, :2], [1.0], [1.0]))

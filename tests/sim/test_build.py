@@ -35,6 +35,8 @@ def test_one_layer_build_places_every_brick_within_bounds(name, tmp_path):
     assert summary["success_rate"] == 1.0
     assert summary["bricks"] == len(column)
     assert summary["real_time_factor"] > 0
+    assert summary["cpu_time_s"] > 0
+    assert summary["cpu_real_time_factor"] == pytest.approx(summary["sim_time_s"] / summary["cpu_time_s"])
     for metric in ("position_error_m", "yaw_error_deg", "trajectory_time_s", "pose_estimation_time_s"):
         stats = summary["metrics"][metric]
         assert stats["median"] <= stats["p95"] <= stats["max"]

@@ -57,3 +57,32 @@ def test_blank_frame_has_no_readings():
         frame = DepthCamera(world, CameraSpec(target_m=(0.0, 0.0, 0.0))).capture(blank=True)
         assert np.all(np.isnan(frame.depth_m))
         assert frame.depth_m.shape == (480, 640)
+
+
+@pytest.mark.parametrize("renderer", ["tiny", "egl"])
+def test_window_readout_is_the_crop_of_the_full_frame(renderer):
+    """An AOI frame has the full frame's pixels there and the K that back-projects them alike."""
+    try:
+        world = SimWorld(renderer=renderer)
+    except RuntimeError:
+        pytest.skip("EGL renderer not available")
+    try:
+        world.spawn_brick([0.31, -0.395, 0.0125], 0.4)
+        camera = DepthCamera(world, CameraSpec(target_m=(0.3, -0.4, 0.0), depth_noise_m=0.0))
+        full = camera.capture()
+        for window in ((140, 340, 220, 420), (0, 100, 540, 640), (5, 6, 7, 9)):
+            r0, r1, c0, c1 = window
+            part = camera.capture(window_px=window)
+            assert part.window_px == window and part.depth_m.shape == (r1 - r0, c1 - c0)
+            crop = full.depth_m[r0:r1, c0:c1]
+            assert np.array_equal(np.isnan(part.depth_m), np.isnan(crop))
+            assert np.nanmax(np.abs(part.depth_m - crop), initial=0.0) < 1e-5
+            points_part, _, _ = backproject_depth(part.depth_m, part.K)
+            points_crop, _, _ = backproject_depth(crop, np.array([[1, 0, -c0], [0, 1, -r0], [0, 0, 1.0]]) @ full.K)
+            assert np.allclose(points_part, points_crop, atol=1e-5)
+        assert full.window_px == (0, 480, 0, 640)
+        for bad in ((0, 0, 0, 10), (-1, 10, 0, 10), (0, 481, 0, 10), (0, 10, 600, 641)):
+            with pytest.raises(ValueError, match="window_px must be"):
+                camera.capture(window_px=bad)
+    finally:
+        world.close()

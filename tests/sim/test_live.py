@@ -36,7 +36,6 @@ def test_feed_sends_link_frames_and_only_moving_bricks():
         assert 3 <= len(moved) < 30  # sent while falling, not once at rest
         assert brick not in view.calls[-1][2]
         assert feed.wall_time_s > 0
-        arm.close()
 
 
 def test_box_bodies_reads_the_belt_shape():

@@ -23,8 +23,35 @@ def arm():
     world = SimWorld(renderer="tiny")
     arm = PandaArm(world, base_xyz_m=(0.0, 0.0, 0.15))
     yield arm
-    arm.close()
     world.close()
+
+
+def test_numpy_kinematics_match_pybullet(arm):
+    """The chain read from the URDF puts the tool where PyBullet's own FK does, turned base included."""
+    import pybullet as p
+
+    from workbench.sim.robot import ARM_JOINTS, TCP_LINK
+
+    world = SimWorld(renderer="tiny")
+    try:
+        turned = PandaArm(world, base_xyz_m=(0.3, -0.2, 0.15), base_yaw_rad=0.7)
+        rng = np.random.default_rng(3)
+        for arm_under_test in (arm, turned):
+            lo, hi = arm_under_test.limits.q_min_rad, arm_under_test.limits.q_max_rad
+            qs = rng.uniform(lo, hi, size=(8, 7))
+            batch = arm_under_test.tool_poses(qs)[:, :3, 3]
+            for q, tcp_batch in zip(qs, batch):
+                for j, value in zip(ARM_JOINTS, q):
+                    p.resetJointState(arm_under_test.body, j, float(value), physicsClientId=arm_under_test.client)
+                state = p.getLinkState(arm_under_test.body, TCP_LINK, computeForwardKinematics=True,
+                                       physicsClientId=arm_under_test.client)
+                tcp, quat = arm_under_test.fk(q)
+                assert np.allclose(tcp, state[4], atol=1e-9)
+                assert np.allclose(tcp_batch, state[4], atol=1e-9)
+                assert abs(abs(np.dot(quat, state[5])) - 1.0) < 1e-6  # PyBullet reports float32 orientations
+            arm_under_test.reset(arm_under_test.home_rad)
+    finally:
+        world.close()
 
 
 def test_ik_is_accurate_and_within_limits(arm):

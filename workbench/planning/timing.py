@@ -105,12 +105,15 @@ def point_to_point(
     return JointTrajectory(t, q, qd, qdd, min_time_s(q0, q1, limits))
 
 
-def along_path(q_path_rad, dt_s: float, limits: JointLimits = PANDA_LIMITS) -> JointTrajectory:
+def along_path(q_path_rad, dt_s: float, limits: JointLimits = PANDA_LIMITS, coupled=None) -> JointTrajectory:
     """Time-optimal rest-to-rest traversal of a joint path (toppra).
 
     q_path_rad: (N, n) waypoints, e.g. IK solutions of a densely sampled Cartesian line. The
     geometric path is the cubic spline through them, parameterised by chord length so that dense
     samples of a straight tool line give a path that stays on it.
+    coupled: optional (values (N, k), v_max (k,), a_max (k,)): quantities known at the
+    waypoints (the tool's yaw, say) whose rates are limited too; they are splined over the same
+    parameter and constrained like extra joints.
     """
     import toppra as ta
     import toppra.algorithm as algo
@@ -118,22 +121,31 @@ def along_path(q_path_rad, dt_s: float, limits: JointLimits = PANDA_LIMITS) -> J
 
     logging.getLogger("toppra").setLevel(logging.WARNING)
     q_path = np.asarray(q_path_rad, dtype=float)
-    if q_path.ndim != 2 or q_path.shape[1] != limits.dof:
-        raise ValueError(f"q_path_rad must have shape (N, {limits.dof})")
+    n = limits.dof
+    if q_path.ndim != 2 or q_path.shape[1] != n:
+        raise ValueError(f"q_path_rad must have shape (N, {n})")
+    v, a = limits.v_max_rad_s, limits.a_max_rad_s2
+    if coupled is not None:
+        values, v_extra, a_extra = (np.asarray(x, dtype=float) for x in coupled)
+        values = values.reshape(len(q_path), -1)
+        if not (v_extra.shape == a_extra.shape == values.shape[1:] and np.all(v_extra > 0) and np.all(a_extra > 0)):
+            raise ValueError("coupled must be (values (N, k), v_max (k,), a_max (k,)) with positive limits")
+        q_path = np.hstack([q_path, values])
+        v, a = np.concatenate([v, v_extra]), np.concatenate([a, a_extra])
     # drop repeated waypoints: the spline needs a strictly increasing parameter
-    keep = np.concatenate([[True], np.linalg.norm(np.diff(q_path, axis=0), axis=1) > 1e-9])
+    keep = np.concatenate([[True], np.linalg.norm(np.diff(q_path[:, :n], axis=0), axis=1) > 1e-9])
     q_path = q_path[keep]
     if len(q_path) < 2:
-        return hold(q_path[0], 0.0, dt_s)
-    chord = np.linalg.norm(np.diff(q_path, axis=0), axis=1)
+        return hold(q_path[0, :n], 0.0, dt_s)
+    chord = np.linalg.norm(np.diff(q_path[:, :n], axis=0), axis=1)
     ss = np.concatenate([[0.0], np.cumsum(chord)])
     if len(q_path) == 2:
         # a spline through two points is a line; toppra's spline needs at least three
         q_path = np.vstack([q_path[0], q_path.mean(axis=0), q_path[1]])
         ss = np.array([0.0, ss[1] / 2.0, ss[1]])
     path = ta.SplineInterpolator(ss, q_path)
-    v = limits.v_max_rad_s * _TOPPRA_MARGIN
-    a = limits.a_max_rad_s2 * _TOPPRA_MARGIN
+    v = v * _TOPPRA_MARGIN
+    a = a * _TOPPRA_MARGIN
     constraints = [
         constraint.JointVelocityConstraint(np.stack([-v, v], axis=1)),
         constraint.JointAccelerationConstraint(np.stack([-a, a], axis=1)),
@@ -146,12 +158,12 @@ def along_path(q_path_rad, dt_s: float, limits: JointLimits = PANDA_LIMITS) -> J
     if trajectory is None:
         raise RuntimeError("toppra found no feasible parameterisation")
     t = _sample_times(float(trajectory.duration), dt_s)
-    q = trajectory(t)
-    qd = trajectory(t, 1)
-    qdd = trajectory(t, 2)
+    q = trajectory(t)[:, :n]
+    qd = trajectory(t, 1)[:, :n]
+    qdd = trajectory(t, 2)[:, :n]
     qd[0] = 0.0
     qd[-1] = 0.0
-    return JointTrajectory(t, q, qd, qdd, path_min_time_s(q_path, limits))
+    return JointTrajectory(t, q, qd, qdd, path_min_time_s(q_path[:, :n], limits))
 
 
 def limit_violation(trajectory: JointTrajectory, limits: JointLimits = PANDA_LIMITS) -> dict:

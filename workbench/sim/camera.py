@@ -6,6 +6,11 @@ row + 0.5) and an OpenCV ``cam2world`` (x right, y down, z forward). This module
 conversions. The renderers do not sample the same point of each pixel (docs/simulation.md): the
 TinyRenderer samples pixel (col, row) at image coordinates (col, row + 1), the EGL plugin at
 (col + 0.5, row + 0.5); ``intrinsics_K`` moves the principal point to match.
+
+A frame can be read out of a window of the sensor (an AOI, as industrial depth cameras offer):
+the window is rendered through the matching off-centre frustum, so its pixels are the same
+as the full frame's there, at a fraction of the rendering cost, and its ``K`` is the sensor's
+shifted to the window.
 """
 
 from __future__ import annotations
@@ -78,14 +83,17 @@ def look_down_cam2world(target_m, height_m: float) -> np.ndarray:
 
 @dataclass(frozen=True)
 class DepthFrame:
-    """One rendered frame: depth_m (H, W) z-depth in metres (NaN = no reading), K (3, 3),
-    cam2world (4, 4) OpenCV, time_s the simulated time of capture, render_time_s wall seconds."""
+    """One rendered frame: depth_m (H, W) z-depth in metres (NaN = no reading), K (3, 3) of
+    these pixels, cam2world (4, 4) OpenCV, time_s the simulated time of capture, render_time_s
+    wall seconds, window_px the sensor window read out (row_start, row_stop, col_start,
+    col_stop), the whole sensor when the frame is full."""
 
     depth_m: np.ndarray
     K: np.ndarray
     cam2world: np.ndarray
     time_s: float
     render_time_s: float
+    window_px: tuple = (0, 0, 0, 0)
 
 
 class DepthCamera:
@@ -108,28 +116,44 @@ class DepthCamera:
         # OpenGL up = OpenCV -y, expressed in the world
         up = -self.cam2world[:3, 1]
         self._view = p.computeViewMatrix(eye.tolist(), list(map(float, spec.target_m)), up.tolist())
-        self._projection = p.computeProjectionMatrixFOV(
-            spec.fov_deg, spec.width_px / spec.height_px, spec.near_m, spec.far_m
-        )
         self._renderer = p.ER_BULLET_HARDWARE_OPENGL if renderer == "egl" else p.ER_TINY_RENDERER
+        self.full_window_px = (0, spec.height_px, 0, spec.width_px)
 
-    def capture(self, blank: bool = False) -> DepthFrame:
-        """Render one frame; ``blank=True`` returns a frame with no readings (fault injection)."""
+    def capture(self, blank: bool = False, window_px=None) -> DepthFrame:
+        """Render one frame, of the sensor window (row_start, row_stop, col_start, col_stop)
+        when given; ``blank=True`` returns a frame with no readings (fault injection)."""
+        spec = self.spec
+        r0, r1, c0, c1 = window = self._checked_window(window_px)
         start = time.perf_counter()
-        _, _, _, depth_buffer, _ = p.getCameraImage(
-            self.spec.width_px,
-            self.spec.height_px,
-            self._view,
-            self._projection,
-            renderer=self._renderer,
-            flags=p.ER_NO_SEGMENTATION_MASK,
-            physicsClientId=self.world.client,
+        # the frustum of the window: the sensor's, cut at the window's edges on the near plane
+        top = spec.near_m * spec.height_px / 2.0 / spec.fy_px
+        right = top * spec.width_px / spec.height_px
+        projection = p.computeProjectionMatrix(
+            -right + 2.0 * right * c0 / spec.width_px, -right + 2.0 * right * c1 / spec.width_px,
+            top - 2.0 * top * r1 / spec.height_px, top - 2.0 * top * r0 / spec.height_px, spec.near_m, spec.far_m,
         )
-        depth_buffer = np.reshape(depth_buffer, (self.spec.height_px, self.spec.width_px))
-        depth = depth_buffer_to_m(depth_buffer, self.spec.near_m, self.spec.far_m)
-        if self.spec.depth_noise_m > 0:
-            depth = depth + self.rng.normal(0.0, self.spec.depth_noise_m, depth.shape)
+        _, _, _, depth_buffer, _ = p.getCameraImage(
+            c1 - c0, r1 - r0, self._view, projection, renderer=self._renderer,
+            flags=p.ER_NO_SEGMENTATION_MASK, physicsClientId=self.world.client,
+        )
+        depth = depth_buffer_to_m(np.reshape(depth_buffer, (r1 - r0, c1 - c0)), spec.near_m, spec.far_m)
+        if spec.depth_noise_m > 0:
+            depth = depth + self.rng.normal(0.0, spec.depth_noise_m, depth.shape)
         if blank:
             depth = np.full_like(depth, np.nan)
         render_time = time.perf_counter() - start
-        return DepthFrame(depth, self.K.copy(), self.cam2world.copy(), self.world.sim_time_s, render_time)
+        K = self.K.copy()
+        K[0, 2] -= c0
+        K[1, 2] -= r0
+        return DepthFrame(depth, K, self.cam2world.copy(), self.world.sim_time_s, render_time, window)
+
+    def _checked_window(self, window_px) -> tuple:
+        if window_px is None:
+            return self.full_window_px
+        r0, r1, c0, c1 = (int(v) for v in window_px)
+        if not (0 <= r0 < r1 <= self.spec.height_px and 0 <= c0 < c1 <= self.spec.width_px):
+            raise ValueError(
+                f"window_px must be (row_start, row_stop, col_start, col_stop) with 0 <= row_start < row_stop <= "
+                f"{self.spec.height_px} and 0 <= col_start < col_stop <= {self.spec.width_px}, got {tuple(window_px)}"
+            )
+        return (r0, r1, c0, c1)

@@ -52,7 +52,14 @@ class TaskSettings:
     how far from a corner between two lines the path may round it instead of stopping.
     pose_source: "perception" (depth camera + estimator) or "truth" (the simulator's pose).
     freeze_below_layers: bricks this many layers below the one being built are fixed where they
-    settled (None keeps every brick dynamic; see docs/simulation.md).
+    settled (None keeps every brick dynamic; see docs/simulation.md). camera_clearance_m: a
+    frame is taken only while the tool is this far (horizontally) from the camera's axis, so
+    the arm is never in view; roi_half_size_m: half the side of the square around the pick
+    station read out of the sensor (None: the whole sensor). carry_yaw_acceleration_rad_s2:
+    limit on the hand's angular acceleration about the vertical while it carries a brick (None:
+    the joint limits only). The friction grasp holds a brick's position but lets its yaw creep
+    when the hand turns hard: at the joints' limits (up to about 35 rad/s^2 of hand yaw) placed
+    bricks were up to 0.4 deg off, at 6 rad/s^2 under 0.1 deg (docs/simulation.md).
     """
 
     eta_m: float = 0.25
@@ -79,6 +86,7 @@ class TaskSettings:
     freeze_below_layers: int | None = 1
     camera_clearance_m: float = 0.22
     roi_half_size_m: float | None = 0.09
+    carry_yaw_acceleration_rad_s2: float | None = 6.0
 
 
 @dataclass(frozen=True)
@@ -146,6 +154,7 @@ class BuildCell:
         # a given CameraSpec sets resolution, height, noise and renderer; it always looks here
         self.camera_spec = replace(camera or CameraSpec(), target_m=tuple(self.look_xyz_m))
         self.camera = DepthCamera(world, self.camera_spec, seed=seed)
+        # the sensor window read out around the pick station (None: the whole sensor)
         self.roi = _roi_around(self.camera, self.look_xyz_m, settings.roi_half_size_m)
         self.placed: dict[int, int] = {}  # brick id -> body
         self.settled: dict[int, np.ndarray] = {}  # brick id -> settled position
@@ -247,17 +256,17 @@ class BuildCell:
             blank = blanks.get(self._current_id, 0) > 0
             if blank:
                 blanks[self._current_id] -= 1
-            frame = self.camera.capture(blank=blank)
+            frame = self.camera.capture(blank=blank, window_px=self.roi)
             out["render_s"] += frame.render_time_s
             if not self._perception_warm:
                 # first call pays imports and caches; keep that out of the per-brick time
                 try:
-                    estimate_pose(frame, self.dims_m, roi=self.roi, seed=self.seed)
+                    estimate_pose(frame, self.dims_m, seed=self.seed)
                 except ValueError:
                     pass
                 self._perception_warm = True
             try:
-                estimate = estimate_pose(frame, self.dims_m, roi=self.roi, seed=self.seed)
+                estimate = estimate_pose(frame, self.dims_m, seed=self.seed)
             except ValueError as error:
                 out["error"] = str(error)
                 self._step(int(round(0.05 / self.world.dt_s)))  # a new frame after 50 ms
@@ -397,7 +406,7 @@ class BuildCell:
             q_place = self._ik_line(above, place, place_yaw, place_yaw, q_carry[-1])
         except IKError as error:
             raise _Fault("place_unreachable") from error
-        motion = self._blended([q_lift, q_carry, q_place], [lift, above])
+        motion = self._blended([q_lift, q_carry, q_place], [lift, above], carrying=True)
         lower_bound += motion.lower_bound_s
         lift_end = int(len(motion) * 0.25)
 
@@ -449,14 +458,19 @@ class BuildCell:
         n = int(max(2, np.ceil(np.max(np.abs(np.asarray(q_end) - np.asarray(q_start))) / step_rad) + 1))
         return np.linspace(q_start, q_end, n)
 
-    def _blended(self, legs, corners):
+    def _blended(self, legs, corners, carrying: bool = False):
         """Join joint paths end to start, drop the waypoints near the corners (tool positions)
-        so the spline rounds them, and time-parameterise the whole within the limits."""
+        so the spline rounds them, and time-parameterise the whole within the limits (and,
+        carrying a brick, within the hand's yaw acceleration limit)."""
         path = np.vstack([legs[0]] + [leg[1:] for leg in legs[1:]])
-        tcp = np.array([self.arm.fk(q)[0] for q in path])
-        keep = blend_mask(tcp, corners, self.settings.blend_radius_m)
+        tool = self.arm.tool_poses(path)
+        keep = blend_mask(tool[:, :3, 3], corners, self.settings.blend_radius_m)
         limits = self.arm.limits.scaled(self.settings.velocity_scale, self.settings.velocity_scale)
-        return along_path(path[keep], self.world.dt_s, limits)
+        coupled = None
+        if carrying and self.settings.carry_yaw_acceleration_rad_s2 is not None:
+            yaw = np.unwrap(np.arctan2(tool[keep, 1, 0], tool[keep, 0, 0]))
+            coupled = (yaw, [100.0], [self.settings.carry_yaw_acceleration_rad_s2])  # rate: the joints bound it
+        return along_path(path[keep], self.world.dt_s, limits, coupled=coupled)
 
     def _touches_placed(self, body) -> bool:
         client = self.world.client

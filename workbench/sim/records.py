@@ -121,9 +121,13 @@ def _stats(values) -> dict:
     }
 
 
-def summarize(records, sim_time_s: float, wall_time_s: float, extra: dict | None = None) -> dict:
+def summarize(records, sim_time_s: float, wall_time_s: float, extra: dict | None = None,
+              cpu_time_s: float | None = None) -> dict:
     """Per-metric mean / median / p95 / max over the records that have the metric (placed
-    bricks for placement errors), success rate, times and the real-time factor."""
+    bricks for placement errors), success rate, times and the real-time factor (simulated over
+    wall time). cpu_time_s, the process's CPU time over the same span, gives the factor the run
+    would reach with a core to itself: on a shared machine the wall-time factor says more
+    about the other jobs than about the simulator."""
     records = list(records)
     placed = [r for r in records if r.status == "placed"]
     reasons: dict[str, int] = {}
@@ -141,6 +145,8 @@ def summarize(records, sim_time_s: float, wall_time_s: float, extra: dict | None
         "sim_time_s": float(sim_time_s),
         "wall_time_s": float(wall_time_s),
         "real_time_factor": float(sim_time_s / wall_time_s) if wall_time_s > 0 else None,
+        "cpu_time_s": None if cpu_time_s is None else float(cpu_time_s),
+        "cpu_real_time_factor": float(sim_time_s / cpu_time_s) if cpu_time_s else None,
         "metrics": {name: _stats(getattr(r, name) for r in records) for name in _STATS_COLUMNS},
     }
     if extra:

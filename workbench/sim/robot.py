@@ -1,8 +1,8 @@
 """The Franka Panda with its parallel-jaw hand, a friction grasp and accurate IK.
 
-The arm is the pybullet_data Panda. IK runs on a kinematic copy in a second DIRECT client (so
-solving never disturbs the simulated arm) and is iterated: PyBullet's damped least squares,
-started from the last solution, until the tool pose is within 10 um and 0.01 deg.
+The arm is the pybullet_data Panda. Kinematics run in numpy on the URDF's chain
+(``planning.kinematics``), so solving never touches the simulated arm: IK is iterated from the
+last solution until the tool pose is within 10 um and 0.01 deg.
 The tool centre point is the URDF's ``panda_grasptarget`` frame, 0.105 m below the hand; its
 orientation is ``planning.tool_quaternions_xyzw`` (tool z down, fingers moving along tool y).
 """
@@ -11,60 +11,75 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import os
+
 import numpy as np
 import pybullet as p
 import pybullet_data
+from scipy.spatial.transform import Rotation
 
 from workbench.planning import PANDA_LIMITS, JointLimits, tool_quaternions_xyzw
+from workbench.planning.kinematics import IKError, chain_from_urdf, solve_ik, yaw_base2world
 
 __all__ = ["GripperSettings", "PandaArm", "IKError", "PANDA_HOME_RAD"]
 
 ARM_JOINTS = list(range(7))
 FINGER_JOINTS = [9, 10]
 TCP_LINK = 11
+TCP_LINK_NAME = "panda_grasptarget"
 PANDA_HOME_RAD = np.array([0.0, -0.5, 0.0, -2.2, 0.0, 1.7, np.pi / 4])
 _MAX_TORQUE_NM = [87.0, 87.0, 87.0, 87.0, 12.0, 12.0, 12.0]
 
 
-_PAD_URDF: dict = {}
+_URDF_VARIANTS: dict = {}
 
 
-def panda_urdf_with_flat_pads() -> str:
-    """Path of a copy of pybullet_data's panda.urdf whose finger collision shapes are flat boxes.
+def panda_urdf(flat_pads: bool = True, coarse_visuals: bool = False) -> str:
+    """Path of pybullet_data's panda.urdf, or of a copy with these changes:
 
-    The shipped finger collision mesh touches a brick at a point or two near one edge of the
-    pad, and the two fingers are mirror images, so squeezing makes a couple that turns the brick
-    in the hand (measured: 0.3 to 0.9 deg at 40 N, worse at 100 N). Flat 21 x 14 x 36 mm pads,
-    centred on the finger, press evenly. Everything else (visuals, links, limits) is unchanged.
+    flat_pads: the finger collision shapes become flat boxes. The shipped finger collision mesh
+    touches a brick at a point or two near one edge of the pad, and the two fingers are mirror
+    images, so squeezing makes a couple that turns the brick in the hand (measured: 0.3 to
+    0.9 deg at 40 N, worse at 100 N). Flat 21 x 14 x 36 mm pads, centred on the finger, press
+    evenly.
+    coarse_visuals: every link is drawn with its collision mesh. Headless, the depth camera is
+    the only thing that draws the arm, and the detailed meshes (about 10 MB of OBJ) cost it
+    more than the rest of the scene; the camera is kept clear of the arm anyway.
+    Links, joints and limits are never changed.
     """
-    if "path" in _PAD_URDF:
-        return _PAD_URDF["path"]
-    import os
+    data = pybullet_data.getDataPath()
+    shipped = os.path.join(data, "franka_panda", "panda.urdf")
+    key = (bool(flat_pads), bool(coarse_visuals))
+    if key == (False, False):
+        return shipped
+    if key in _URDF_VARIANTS:
+        return _URDF_VARIANTS[key]
     import tempfile
 
-    data = pybullet_data.getDataPath()
-    with open(os.path.join(data, "franka_panda", "panda.urdf")) as handle:
+    with open(shipped) as handle:
         text = handle.read()
-    mesh = '<mesh filename="package://meshes/collision/finger.obj"/>'
-    left = '<collision>\n      <geometry>\n        ' + mesh
-    right = '<collision>\n      <origin rpy="0 0 3.14159265359" xyz="0 0 0"/>\n      <geometry>\n        ' + mesh
-    if text.count(left) != 1 or text.count(right) != 1:
-        raise RuntimeError("unexpected panda.urdf layout; cannot replace the finger pads")
-    text = text.replace(left, '<collision>\n      <origin rpy="0 0 0" xyz="0 0.007 0.036"/>\n      <geometry>\n'
-                        '        <box size="0.021 0.014 0.036"/>')
-    text = text.replace(right, '<collision>\n      <origin rpy="0 0 3.14159265359" xyz="0 -0.007 0.036"/>\n'
-                        '      <geometry>\n        <box size="0.021 0.014 0.036"/>')
+    if flat_pads:
+        mesh = '<mesh filename="package://meshes/collision/finger.obj"/>'
+        left = '<collision>\n      <geometry>\n        ' + mesh
+        right = '<collision>\n      <origin rpy="0 0 3.14159265359" xyz="0 0 0"/>\n      <geometry>\n        ' + mesh
+        if text.count(left) != 1 or text.count(right) != 1:
+            raise RuntimeError("unexpected panda.urdf layout; cannot replace the finger pads")
+        text = text.replace(left, '<collision>\n      <origin rpy="0 0 0" xyz="0 0.007 0.036"/>\n      <geometry>\n'
+                            '        <box size="0.021 0.014 0.036"/>')
+        text = text.replace(right, '<collision>\n      <origin rpy="0 0 3.14159265359" xyz="0 -0.007 0.036"/>\n'
+                            '      <geometry>\n        <box size="0.021 0.014 0.036"/>')
+    if coarse_visuals:
+        if text.count("package://meshes/visual/") < 8:
+            raise RuntimeError("unexpected panda.urdf layout; cannot replace the visual meshes")
+        text = text.replace("package://meshes/visual/", "package://meshes/collision/")
     text = text.replace("package://meshes/", os.path.join(data, "franka_panda", "meshes") + "/")
-    directory = tempfile.mkdtemp(prefix="workbench-panda-")
-    path = os.path.join(directory, "panda_flat_pads.urdf")
+    if "directory" not in _URDF_VARIANTS:
+        _URDF_VARIANTS["directory"] = tempfile.mkdtemp(prefix="workbench-panda-")
+    path = os.path.join(_URDF_VARIANTS["directory"], f"panda_pads{int(flat_pads)}_coarse{int(coarse_visuals)}.urdf")
     with open(path, "w") as handle:
         handle.write(text)
-    _PAD_URDF["path"] = path
+    _URDF_VARIANTS[key] = path
     return path
-
-
-class IKError(RuntimeError):
-    """No joint configuration reaches the pose within tolerance and the joint limits."""
 
 
 @dataclass(frozen=True)
@@ -110,11 +125,12 @@ class PandaArm:
         orientation = p.getQuaternionFromEuler([0, 0, self.base_yaw_rad])
         # no self-collision: motions are planned, and testing the links against each other
         # every step costs more than all the bricks
-        flags = 0
-        self.body = p.loadURDF(
-            panda_urdf_with_flat_pads() if gripper.flat_pads else "franka_panda/panda.urdf", self.base_xyz_m.tolist(), orientation, useFixedBase=True,
-            flags=flags, physicsClientId=self.client,
-        )
+        urdf = panda_urdf(gripper.flat_pads, coarse_visuals=not world.gui)
+        self.body = p.loadURDF(urdf, self.base_xyz_m.tolist(), orientation, useFixedBase=True,
+                               physicsClientId=self.client)
+        with open(urdf) as handle:
+            self.chain = chain_from_urdf(handle.read(), TCP_LINK_NAME)
+        self.base2world = yaw_base2world(self.base_xyz_m, self.base_yaw_rad)
         for j in FINGER_JOINTS:
             p.changeDynamics(
                 self.body, j, lateralFriction=gripper.lateral_friction, spinningFriction=gripper.spinning_friction,
@@ -128,20 +144,6 @@ class PandaArm:
         p.changeConstraint(gear, gearRatio=-1, erp=0.1, maxForce=50, physicsClientId=self.client)
         self.finger_target_m = 0.04
         self.reset(self.home_rad, 0.04)
-
-        # kinematic copy for IK: no gravity, never stepped
-        self._ik_client = p.connect(p.DIRECT)
-        p.setAdditionalSearchPath(pybullet_data.getDataPath(), physicsClientId=self._ik_client)
-        self._ik_body = p.loadURDF(
-            "franka_panda/panda.urdf", self.base_xyz_m.tolist(), orientation, useFixedBase=True,
-            physicsClientId=self._ik_client,
-        )
-        self.q_rad = self.home_rad.copy()
-
-    def close(self):
-        if self._ik_client is not None and p.isConnected(self._ik_client):
-            p.disconnect(self._ik_client)
-        self._ik_client = None
 
     # -- state ----------------------------------------------------------------------------
     def reset(self, q_rad, finger_m: float = 0.04):
@@ -198,15 +200,13 @@ class PandaArm:
 
     # -- kinematics -----------------------------------------------------------------------
     def fk(self, q_rad) -> tuple[np.ndarray, np.ndarray]:
-        """Tool pose of the kinematic copy at q: (position (3,), quaternion xyzw (4,))."""
-        self._set_copy(q_rad)
-        state = p.getLinkState(self._ik_body, TCP_LINK, computeForwardKinematics=True, physicsClientId=self._ik_client)
-        return np.asarray(state[4]), np.asarray(state[5])
+        """Tool pose at q: (position (3,), quaternion xyzw (4,)), world frame."""
+        T = self.base2world @ self.chain.fk(q_rad)
+        return T[:3, 3], Rotation.from_matrix(T[:3, :3]).as_quat()
 
-    def _set_copy(self, q_rad):
-        p.resetJointStatesMultiDof(
-            self._ik_body, ARM_JOINTS, [[float(q)] for q in q_rad], physicsClientId=self._ik_client
-        )
+    def tool_poses(self, q_rad) -> np.ndarray:
+        """Tool frames of a batch of configurations: (N, 7) -> (N, 4, 4), world frame."""
+        return self.base2world @ self.chain.fk(q_rad)
 
     def ik(
         self,
@@ -219,69 +219,19 @@ class PandaArm:
     ) -> np.ndarray:
         """Joint angles (7,) putting the tool at position_m pointing down with the given yaw.
 
-        Damped Newton steps on the kinematic copy's Jacobian from q_seed_rad (default: the home
-        pose), so the solution stays on the seed's branch and moves least from it; the arm's
-        redundancy pushes joints away from their limits. (PyBullet's own null-space IK is not
-        used: from a far seed it lands on twisted branches.) Raises IKError when the pose is out
-        of reach or only reachable outside the published joint limits.
+        ``planning.kinematics.solve_ik`` from q_seed_rad (default: the home pose), so the
+        solution stays on the seed's branch; the redundancy is resolved towards the home posture
+        (elbow up, upper arm leaning out) with the base and wrist joints of the seed (the middle
+        of the ranges would put joint 2 at 0, where joints 1 and 3 line up). PyBullet's own
+        null-space IK is not used: from a far seed it lands on twisted branches. Raises IKError
+        when the pose is out of reach or only reachable outside the published joint limits.
         """
-        target = np.asarray(position_m, dtype=float)
-        quat = tool_quaternions_xyzw([yaw_rad])[0]
-        R_target = np.asarray(p.getMatrixFromQuaternion(quat.tolist())).reshape(3, 3)
-        q = np.array(self.home_rad if q_seed_rad is None else q_seed_rad, dtype=float)
-        lo, hi = self.limits.q_min_rad, self.limits.q_max_rad
-        # redundancy is resolved towards the home posture (elbow up, upper arm leaning out);
-        # the middle of the ranges would put joint 2 at 0, where joints 1 and 3 line up
+        q_seed = np.array(self.home_rad if q_seed_rad is None else q_seed_rad, dtype=float)
         rest = self.home_rad.copy()
-        rest[[0, 6]] = q[[0, 6]]
-        half_range = (hi - lo) / 2
-        error_m = error_rad = np.inf
-        for _ in range(max_iterations):
-            self._set_copy(q)
-            state = p.getLinkState(self._ik_body, TCP_LINK, computeForwardKinematics=True,
-                                   physicsClientId=self._ik_client)
-            dp = target - np.asarray(state[4])
-            R_now = np.asarray(p.getMatrixFromQuaternion(state[5])).reshape(3, 3)
-            dr = _rotation_vector(R_target @ R_now.T)
-            error_m, error_rad = float(np.linalg.norm(dp)), float(np.linalg.norm(dr))
-            if error_m < tolerance_m and error_rad < tolerance_rad:
-                break
-            J = self._jacobian(q, np.asarray(state[4]), R_now)
-            e = np.concatenate([dp, dr])
-            # damped more while far away (stable steps), hardly at all close in (fast finish)
-            damping = float(np.clip(10.0 * error_m**2, 1e-6, 1e-2))
-            JJt = J @ J.T + damping * np.eye(6)
-            step = J.T @ np.linalg.solve(JJt, e)
-            if error_m > 1e-3:
-                # redundancy: drift towards the rest posture, more strongly far from it; left
-                # out of the last steps, where the damped projection would stall
-                closeness = ((q - rest) / half_range) ** 3
-                pull = -0.05 * closeness * half_range
-                step = step + pull - J.T @ np.linalg.solve(JJt, J @ pull)
-            # long steps overshoot far from the solution; clip to a few degrees per joint
-            q = np.clip(q + step * min(1.0, 0.2 / max(np.max(np.abs(step)), 1e-12)), lo, hi)
-        if not (error_m < tolerance_m and error_rad < tolerance_rad):
-            raise IKError(f"IK did not converge: {error_m * 1e3:.3f} mm, {np.rad2deg(error_rad):.3f} deg at q = {np.round(q, 3).tolist()}")
-        return q
-
-    def _jacobian(self, q, position, R, h: float = 1e-6) -> np.ndarray:
-        """(6, 7) world-frame Jacobian of the tool (linear; angular) by forward differences.
-
-        PyBullet's calculateJacobian answers in the base frame and for a slightly different
-        point; with a turned base its steps go the wrong way, so we difference the FK instead.
-        """
-        J = np.empty((6, 7))
-        for j in range(7):
-            dq = q.copy()
-            dq[j] += h
-            self._set_copy(dq)
-            state = p.getLinkState(self._ik_body, TCP_LINK, computeForwardKinematics=True,
-                                   physicsClientId=self._ik_client)
-            J[:3, j] = (np.asarray(state[4]) - position) / h
-            R_j = np.asarray(p.getMatrixFromQuaternion(state[5])).reshape(3, 3)
-            W = R_j @ R.T
-            J[3:, j] = np.array([W[2, 1] - W[1, 2], W[0, 2] - W[2, 0], W[1, 0] - W[0, 1]]) / (2 * h)
-        return J
+        rest[[0, 6]] = q_seed[[0, 6]]
+        R_target = Rotation.from_quat(tool_quaternions_xyzw([yaw_rad])[0]).as_matrix()
+        return solve_ik(self.chain, self.base2world, position_m, R_target, q_seed, self.limits, rest,
+                        tolerance_m=tolerance_m, tolerance_rad=tolerance_rad, max_iterations=max_iterations)
 
     def ik_path(self, positions_m, yaw_rad, q_seed_rad, max_joint_step_rad: float = 0.25) -> np.ndarray:
         """IK of every waypoint of a Cartesian path, each seeded by the previous one:
@@ -294,14 +244,3 @@ class PandaArm:
                 raise IKError("the path crosses a singularity or a branch change")
             out[i] = q = q_next
         return out
-
-
-def _rotation_vector(R: np.ndarray) -> np.ndarray:
-    """Axis * angle of a 3x3 rotation matrix (angles below pi)."""
-    cos = np.clip((np.trace(R) - 1.0) / 2.0, -1.0, 1.0)
-    angle = np.arccos(cos)
-    axis = np.array([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]])
-    sin = np.sin(angle)
-    if sin < 1e-9:
-        return axis / 2.0
-    return axis * (angle / (2.0 * sin))

@@ -110,7 +110,7 @@ def simulate(
     on_cell(cell): called with the ``BuildCell`` once the world is set up, before the first
     brick (live viewers hook the world's step callbacks here).
     """
-    wall_start = time.perf_counter()
+    wall_start, cpu_start = time.perf_counter(), time.process_time()
     dims = np.asarray(column.brick_dims_m, dtype=float)
     material = material or BrickMaterial(dims_m=tuple(map(float, dims)))
     order_plan = build_order(column.positions_m, column.yaw_rad, column.layer, dims, PANDA_FINGERS)
@@ -143,12 +143,10 @@ def simulate(
         built = cell.build(targets, progress=callback, stop=stop)
         sim_time = world.sim_time_s - sim_start
         as_built = _as_built(cell, column)
-        wall = time.perf_counter() - wall_start
+        wall, cpu = time.perf_counter() - wall_start, time.process_time() - cpu_start
     finally:
         if bar is not None:
             bar.close()
-        if "cell" in locals():
-            cell.arm.close()
         world.close()
 
     by_id = {r.brick_id: r for r in built}
@@ -157,6 +155,7 @@ def simulate(
         records,
         sim_time,
         wall,
+        cpu_time_s=cpu,
         extra={
             "seed": int(seed),
             "design": getattr(getattr(column, "design", None), "name", None),

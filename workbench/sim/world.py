@@ -134,6 +134,10 @@ class SimWorld:
             baseVisualShapeIndex=visual,
             basePosition=list(map(float, position_m)),
             baseOrientation=list(map(float, orientation)),
+            # a brick is one rigid body: in maximal coordinates the solver treats it as such
+            # instead of as a one-link multibody, and a step with a column of them costs about
+            # a third less (docs/simulation.md)
+            useMaximalCoordinates=True,
             physicsClientId=self.client,
         )
         p.changeDynamics(

@@ -1,0 +1,221 @@
+"""Forward kinematics, Jacobian and inverse kinematics of a serial arm read from its URDF.
+
+Pure numpy: the chain is the URDF's joint origins and axes from the root link to a tip link
+(fixed joints folded into the next transform). FK of a batch of configurations and the
+geometric Jacobian cost microseconds, against a simulator round trip per joint for
+differenced FK, so the IK below (damped Newton with a posture pull in the null space) is fast
+enough to solve every waypoint of every motion.
+"""
+
+from __future__ import annotations
+
+import xml.etree.ElementTree as ElementTree
+from dataclasses import dataclass
+
+import numpy as np
+
+from .limits import JointLimits
+
+__all__ = ["SerialChain", "IKError", "chain_from_urdf", "solve_ik", "rotation_vector", "yaw_base2world"]
+
+
+class IKError(RuntimeError):
+    """No joint configuration reaches the pose within tolerance and the joint limits."""
+
+
+@dataclass(frozen=True)
+class SerialChain:
+    """A chain of revolute joints between fixed transforms, every joint turning about its
+    frame's z axis (``chain_from_urdf`` turns the joint frames so that it does).
+
+    fixed: (n + 1, 4, 4) transforms: fixed[0] takes the root link to joint 1's frame before its
+    rotation, fixed[k] joint k's rotated frame to joint k+1's, fixed[n] the last joint's to the
+    tip link. names: joint names.
+    """
+
+    fixed: np.ndarray
+    names: tuple
+
+    @property
+    def dof(self) -> int:
+        return int(self.fixed.shape[0]) - 1
+
+    def joint_frames(self, q_rad) -> tuple[np.ndarray, np.ndarray]:
+        """Root-frame transforms of every joint frame after its rotation, and of the tip.
+
+        q_rad: (..., n) -> ((..., n, 4, 4), (..., 4, 4)); frame z is the joint axis.
+        """
+        q = np.asarray(q_rad, dtype=float)
+        if q.shape[-1] != self.dof:
+            raise ValueError(f"q_rad must have {self.dof} joint values in its last axis, got shape {q.shape}")
+        batch = q.shape[:-1]
+        c, s = np.cos(q), np.sin(q)
+        T = np.broadcast_to(self.fixed[0], batch + (4, 4))
+        frames = np.empty(batch + (self.dof, 4, 4))
+        for k in range(self.dof):
+            # T @ Rz(q): only the first two columns change
+            turned = frames[..., k, :, :]
+            ck, sk = c[..., k, None], s[..., k, None]
+            turned[..., :, 0] = ck * T[..., :, 0] + sk * T[..., :, 1]
+            turned[..., :, 1] = ck * T[..., :, 1] - sk * T[..., :, 0]
+            turned[..., :, 2:] = T[..., :, 2:]
+            T = turned @ self.fixed[k + 1]
+        return frames, T
+
+    def fk(self, q_rad) -> np.ndarray:
+        """Root-frame transform of the tip link: (..., n) -> (..., 4, 4)."""
+        return self.joint_frames(q_rad)[1]
+
+    def jacobian(self, q_rad) -> tuple[np.ndarray, np.ndarray]:
+        """Geometric Jacobian of the tip, root frame, (linear; angular) rows: (n,) -> ((6, n), (4, 4) tip)."""
+        frames, tip = self.joint_frames(q_rad)
+        axes = frames[:, :3, 2]
+        J = np.empty((6, self.dof))
+        J[:3] = np.cross(axes, tip[:3, 3] - frames[:, :3, 3]).T
+        J[3:] = axes.T
+        return J, tip
+
+
+def chain_from_urdf(urdf_text: str, tip_link: str, root_link: str | None = None) -> SerialChain:
+    """The revolute chain from ``root_link`` (default: the URDF's root) to ``tip_link``.
+
+    Only revolute (and continuous) joints move; fixed joints are folded into the transforms;
+    any other joint type on the way is an error.
+    """
+    robot = ElementTree.fromstring(urdf_text)
+    by_child = {joint.find("child").get("link"): joint for joint in robot.iter("joint")}
+    joints = []
+    link = tip_link
+    while link in by_child and link != root_link:
+        joint = by_child[link]
+        joints.append(joint)
+        link = joint.find("parent").get("link")
+    if root_link is not None and link != root_link:
+        raise ValueError(f"tip_link {tip_link!r} does not descend from root_link {root_link!r}")
+    if not joints:
+        raise ValueError(f"tip_link {tip_link!r} is not a child link of any joint")
+    fixed = [np.eye(4)]
+    names = []
+    for joint in reversed(joints):
+        kind = joint.get("type")
+        fixed[-1] = fixed[-1] @ _origin_transform(joint.find("origin"))
+        if kind == "fixed":
+            continue
+        if kind not in ("revolute", "continuous"):
+            raise ValueError(f"joint {joint.get('name')!r} is {kind}; only revolute and fixed joints are supported")
+        axis_element = joint.find("axis")
+        axis = np.array([float(v) for v in (axis_element.get("xyz") if axis_element is not None else "1 0 0").split()])
+        # turn the joint frame so its z is the axis: Rot(axis, q) = A Rz(q) A^T
+        A = _z_to(axis / np.linalg.norm(axis))
+        fixed[-1] = fixed[-1] @ A
+        fixed.append(A.T.copy())
+        names.append(joint.get("name"))
+    if not names:
+        raise ValueError(f"no revolute joint between the root and tip_link {tip_link!r}")
+    return SerialChain(np.array(fixed), tuple(names))
+
+
+def yaw_base2world(base_xyz_m, base_yaw_rad: float) -> np.ndarray:
+    """(4, 4) transform of a robot base standing at base_xyz_m turned by base_yaw_rad about z."""
+    c, s = np.cos(base_yaw_rad), np.sin(base_yaw_rad)
+    T = np.eye(4)
+    T[:2, :2] = [[c, -s], [s, c]]
+    T[:3, 3] = np.asarray(base_xyz_m, dtype=float)
+    return T
+
+
+def solve_ik(
+    chain: SerialChain,
+    base2world: np.ndarray,
+    target_position_m,
+    target_rotation: np.ndarray,
+    q_seed_rad,
+    limits: JointLimits,
+    rest_rad,
+    tolerance_m: float = 1e-5,
+    tolerance_rad: float = np.deg2rad(0.01),
+    max_iterations: int = 100,
+) -> np.ndarray:
+    """Joint angles (n,) putting the tip at a world pose, found from ``q_seed_rad``.
+
+    target_position_m: (3,), target_rotation: (3, 3), world frame. Damped Newton steps from
+    the seed, so the solution stays on the seed's branch and moves least from it; while far from
+    the target the redundancy pulls the joints towards ``rest_rad``, more strongly far from it.
+    Steps are clipped to the joint limits. Raises IKError when the pose is not reached within
+    tolerance (out of reach, or only outside the limits).
+    """
+    target = np.asarray(target_position_m, dtype=float)
+    R_base = base2world[:3, :3]
+    # solve in the base frame: one transform of the target instead of one per iteration
+    target_base = R_base.T @ (target - base2world[:3, 3])
+    R_target = R_base.T @ np.asarray(target_rotation, dtype=float)
+    q = np.array(q_seed_rad, dtype=float)
+    lo, hi = limits.q_min_rad, limits.q_max_rad
+    rest = np.asarray(rest_rad, dtype=float)
+    half_range = (hi - lo) / 2
+    eye6 = np.eye(6)
+    error_m = error_rad = np.inf
+    for _ in range(max_iterations):
+        J, tip = chain.jacobian(q)
+        dp = target_base - tip[:3, 3]
+        dr = rotation_vector(R_target @ tip[:3, :3].T)
+        error_m, error_rad = float(np.linalg.norm(dp)), float(np.linalg.norm(dr))
+        if error_m < tolerance_m and error_rad < tolerance_rad:
+            return q
+        e = np.concatenate([dp, dr])
+        # damped more while far away (stable steps), hardly at all close in (fast finish)
+        damping = float(np.clip(10.0 * error_m**2, 1e-6, 1e-2))
+        JJt = J @ J.T + damping * eye6
+        step = J.T @ np.linalg.solve(JJt, e)
+        if error_m > 1e-3:
+            # left out of the last steps, where the damped projection would stall
+            pull = -0.05 * ((q - rest) / half_range) ** 3 * half_range
+            step = step + pull - J.T @ np.linalg.solve(JJt, J @ pull)
+        # long steps overshoot far from the solution; clip to a few degrees per joint
+        q = np.clip(q + step * min(1.0, 0.2 / max(np.max(np.abs(step)), 1e-12)), lo, hi)
+    raise IKError(
+        f"IK did not converge: {error_m * 1e3:.3f} mm, {np.rad2deg(error_rad):.3f} deg at q = {np.round(q, 3).tolist()}"
+    )
+
+
+def rotation_vector(R: np.ndarray) -> np.ndarray:
+    """Axis * angle (3,) of a 3x3 rotation matrix (angles below pi)."""
+    cos = np.clip((np.trace(R) - 1.0) / 2.0, -1.0, 1.0)
+    angle = np.arccos(cos)
+    axis = np.array([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]])
+    sin = np.sin(angle)
+    if sin < 1e-9:
+        return axis / 2.0
+    return axis * (angle / (2.0 * sin))
+
+
+def _origin_transform(origin) -> np.ndarray:
+    """(4, 4) of a URDF <origin xyz rpy> (fixed-axis roll, pitch, yaw: R = Rz Ry Rx)."""
+    T = np.eye(4)
+    if origin is None:
+        return T
+    xyz = [float(v) for v in origin.get("xyz", "0 0 0").split()]
+    roll, pitch, yaw = (float(v) for v in origin.get("rpy", "0 0 0").split())
+    cr, sr, cp, sp, cy, sy = np.cos(roll), np.sin(roll), np.cos(pitch), np.sin(pitch), np.cos(yaw), np.sin(yaw)
+    T[:3, :3] = [
+        [cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
+        [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
+        [-sp, cp * sr, cp * cr],
+    ]
+    T[:3, 3] = xyz
+    return T
+
+
+def _z_to(axis) -> np.ndarray:
+    """(4, 4) rotation taking z onto a unit axis (identity when it already is z)."""
+    z = np.array([0.0, 0.0, 1.0])
+    v = np.cross(z, axis)
+    cos = float(np.dot(z, axis))
+    T = np.eye(4)
+    if np.linalg.norm(v) < 1e-12:
+        if cos < 0:
+            T[:3, :3] = np.diag([1.0, -1.0, -1.0])
+        return T
+    V = np.array([[0, -v[2], v[1]], [v[2], 0, -v[0]], [-v[1], v[0], 0]])
+    T[:3, :3] = np.eye(3) + V + V @ V / (1.0 + cos)
+    return T
