@@ -48,19 +48,20 @@ class SerialChain:
         q = np.asarray(q_rad, dtype=float)
         if q.shape[-1] != self.dof:
             raise ValueError(f"q_rad must have {self.dof} joint values in its last axis, got shape {q.shape}")
-        batch = q.shape[:-1]
-        c, s = np.cos(q), np.sin(q)
-        T = np.broadcast_to(self.fixed[0], batch + (4, 4))
-        frames = np.empty(batch + (self.dof, 4, 4))
-        for k in range(self.dof):
-            # T @ Rz(q): only the first two columns change
-            turned = frames[..., k, :, :]
-            ck, sk = c[..., k, None], s[..., k, None]
-            turned[..., :, 0] = ck * T[..., :, 0] + sk * T[..., :, 1]
-            turned[..., :, 1] = ck * T[..., :, 1] - sk * T[..., :, 0]
-            turned[..., :, 2:] = T[..., :, 2:]
-            T = turned @ self.fixed[k + 1]
-        return frames, T
+        # local[k] = fixed[k] @ Rz(q_k), all joints at once: only the first two columns change
+        c, s = np.cos(q)[..., None], np.sin(q)[..., None]
+        fixed = self.fixed[:-1]
+        local = np.broadcast_to(fixed, q.shape + (4, 4)).copy()
+        local[..., :, 0] = c * fixed[:, :, 0] + s * fixed[:, :, 1]
+        local[..., :, 1] = c * fixed[:, :, 1] - s * fixed[:, :, 0]
+        frames = local
+        if q.ndim == 1:  # the IK's case: plain indexing is several times faster than ellipses
+            for k in range(1, self.dof):
+                np.matmul(frames[k - 1], local[k], out=frames[k])
+            return frames, frames[-1] @ self.fixed[-1]
+        for k in range(1, self.dof):
+            frames[..., k, :, :] = frames[..., k - 1, :, :] @ local[..., k, :, :]
+        return frames, frames[..., -1, :, :] @ self.fixed[-1]
 
     def fk(self, q_rad) -> np.ndarray:
         """Root-frame transform of the tip link: (..., n) -> (..., 4, 4)."""
@@ -69,10 +70,12 @@ class SerialChain:
     def jacobian(self, q_rad) -> tuple[np.ndarray, np.ndarray]:
         """Geometric Jacobian of the tip, root frame, (linear; angular) rows: (n,) -> ((6, n), (4, 4) tip)."""
         frames, tip = self.joint_frames(q_rad)
-        axes = frames[:, :3, 2]
+        ax, ay, az = frames[:, 0, 2], frames[:, 1, 2], frames[:, 2, 2]
+        rx, ry, rz = (tip[:3, 3, None] - frames[:, :3, 3].T)
         J = np.empty((6, self.dof))
-        J[:3] = np.cross(axes, tip[:3, 3] - frames[:, :3, 3]).T
-        J[3:] = axes.T
+        # axis x (tip - joint origin), written out: np.cross costs more than the whole FK here
+        J[0], J[1], J[2] = ay * rz - az * ry, az * rx - ax * rz, ax * ry - ay * rx
+        J[3], J[4], J[5] = ax, ay, az
         return J, tip
 
 
