@@ -95,6 +95,7 @@ def test_simulate_writes_the_run_folder(tmp_path, capsys):
     summary = json.loads((out / "summary.json").read_text())
     assert summary["placed"] == 2 and summary["seed"] == 3
     assert "2/2 bricks placed" in text and "median position error" in text
+    assert "pre-flight: every brick reachable, every approach clear (closest 6.0 mm)" in text
 
 
 @pytest.mark.parametrize(

@@ -12,6 +12,8 @@ import json
 import sys
 from pathlib import Path
 
+import numpy as np
+
 from workbench.design import PRESET_DESCRIPTIONS, PRESETS, ColumnDesign, generate_column, preset
 
 
@@ -113,6 +115,16 @@ def _cmd_simulate(args) -> int:
           f"real-time factor {s.get('real_time_factor', float('nan')):.1f}x")
     print(f"  median position error {fmt('position_error_m', 1e3, 'mm')}, yaw error {fmt('yaw_error_deg', 1, 'deg')}, "
           f"trajectory {fmt('trajectory_time_s', 1, 's')}, pose estimation {fmt('pose_estimation_time_s', 1e3, 'ms')}")
+    report = result.preflight
+    if report.ok:
+        clearance = float(np.min(report.sweep.clearance_m, initial=np.inf))
+        print(f"  pre-flight: every brick reachable, every approach clear (closest {1e3 * clearance:.1f} mm)"
+              if np.isfinite(clearance) else "  pre-flight: every brick reachable, every approach clear")
+    else:
+        problems = report.lines()
+        print(f"  pre-flight: {len(problems)} problem(s):")
+        for line in problems:
+            print(f"    {line}")
     for path in sorted(Path(args.out).glob("*")):
         if path.is_file() and not path.name.startswith("."):
             print(f"wrote {path}")

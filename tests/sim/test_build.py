@@ -89,3 +89,34 @@ def test_on_cell_sees_the_world_before_the_build(one_layer_square):
                       on_cell=lambda cell: seen.append((cell.world.sim_time_s, len(cell.placed))))
     assert seen == [(0.0, 0)]
     assert result.records[0].status == "placed"
+
+
+def test_preflight_sweeps_the_approach_against_placed_bricks():
+    """A brick moved into the finger path of a neighbour placed after it is reported by the sweep,
+    with the blocker and the move, in summary.json and in plain words."""
+    from workbench.design import Column
+
+    column = generate_column(preset("square", layers=1))
+    clean = simulate(column, progress=False, max_bricks=0)
+    assert clean.preflight.ok and clean.preflight.sweep.ok
+    assert np.all(clean.preflight.sweep.clearance_m >= 0.002)
+    from workbench.planning import PANDA_FINGERS, build_order
+
+    order = build_order(column.positions_m, column.yaw_rad, column.layer, column.brick_dims_m, PANDA_FINGERS).order
+    first, second = int(order[0]), int(order[1])
+    positions = np.array(column.positions_m)
+    # the second brick sits 15 mm beside the first, parallel to it: its open fingers come down on it
+    yaw = float(column.yaw_rad[first])
+    across = np.array([-np.sin(yaw), np.cos(yaw), 0.0])
+    positions[second] = positions[first] + across * (column.brick_dims_m[1] + 0.015)
+    yaws = np.array(column.yaw_rad)
+    yaws[second] = yaw
+    crowded = Column(positions, yaws, column.layer, column.index, column.brick_dims_m)
+    result = simulate(crowded, progress=False, layout=clean.layout, max_bricks=0)
+    report = result.preflight
+    assert not report.ok
+    hits = [b for b in report.blocked if {b.brick_id, b.blocker_id} == {first, second}]
+    assert hits and all(b.clearance_m < 0.002 for b in hits)
+    assert any(f"brick {b.brick_id}:" in line and "mm of brick" in line for b in hits for line in report.lines())
+    assert result.summary["preflight"]["ok"] is False
+    assert result.summary["preflight"]["sweep"]["blocked"]

@@ -42,13 +42,13 @@ class FingerGeometry:
     length_m: float = 0.021
     thickness_m: float = 0.015
     clearance_m: float = 0.006
-    tip_below_tcp_m: float = 0.007
+    tip_below_tcp_m: float = 0.0074
     max_opening_m: float = 0.08
 
 
 # measured on pybullet_data's franka_panda collision mesh (finger.obj): 0.021 m wide, 0.014 m
 # thick over its lowest 0.02 m, tip 0.0538 m below the finger joint, i.e. 0.007 m below the
-# panda_grasptarget frame
+# panda_grasptarget frame; the simulator's flat pads (sim.robot.panda_urdf) reach 0.4 mm lower
 PANDA_FINGERS = FingerGeometry()
 
 

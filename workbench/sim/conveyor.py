@@ -22,7 +22,8 @@ class ConveyorSpec:
     station, where the ray sensor crosses the belt); top surface at ``top_z_m``.
 
     speed_m_s: belt speed; max_lateral_offset_m and max_yaw_deg bound the uniform random pose
-    of a brick dropped at the start.
+    of a brick dropped at the start; overrun_m: how far the belt runs past the sensor, so a
+    stopped brick rests fully on it.
     """
 
     start_xy_m: tuple = (-0.4, -0.4)
@@ -32,11 +33,17 @@ class ConveyorSpec:
     speed_m_s: float = 0.3
     max_lateral_offset_m: float = 0.015
     max_yaw_deg: float = 20.0
+    overrun_m: float = 0.08
 
     @property
     def direction(self) -> np.ndarray:
         d = np.asarray(self.stop_xy_m, dtype=float) - np.asarray(self.start_xy_m, dtype=float)
         return d / np.linalg.norm(d)
+
+    @property
+    def end_xy_m(self) -> np.ndarray:
+        """(2,) the belt's far end on its centre line."""
+        return np.asarray(self.stop_xy_m, dtype=float) + self.direction * self.overrun_m
 
     @property
     def length_m(self) -> float:
@@ -52,9 +59,8 @@ class Conveyor:
         self.rng = np.random.default_rng(seed)
         client = world.client
         u = spec.direction
-        # the belt runs 0.08 m past the sensor so a stopped brick rests fully on it
-        half_length = spec.length_m / 2 + 0.04
-        centre = np.asarray(spec.start_xy_m) + u * (half_length - 0.0)
+        half_length = (spec.length_m + spec.overrun_m) / 2
+        centre = np.asarray(spec.start_xy_m) + u * half_length
         half = [half_length, spec.width_m / 2, spec.top_z_m / 2]
         yaw = float(np.arctan2(u[1], u[0]))
         self.body = p.createMultiBody(

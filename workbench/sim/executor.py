@@ -57,7 +57,8 @@ class TaskSettings:
     the arm is never in view; roi_half_size_m: half the side of the square around the pick
     station read out of the sensor (None: the whole sensor). carry_yaw_acceleration_rad_s2:
     limit on the hand's angular acceleration about the vertical while it carries a brick (None:
-    the joint limits only). The friction grasp holds a brick's position but lets its yaw creep
+    the joint limits only). approach_clearance_m: the margin the pre-flight sweep asks of every
+    move against placed bricks and the belt. The friction grasp holds a brick's position but lets its yaw creep
     when the hand turns hard: at the joints' limits (up to about 35 rad/s^2 of hand yaw) placed
     bricks were up to 0.4 deg off, at 6 rad/s^2 under 0.1 deg (docs/simulation.md).
     """
@@ -87,6 +88,7 @@ class TaskSettings:
     camera_clearance_m: float = 0.22
     roi_half_size_m: float | None = 0.09
     carry_yaw_acceleration_rad_s2: float | None = 6.0
+    approach_clearance_m: float = 0.002
 
 
 @dataclass(frozen=True)

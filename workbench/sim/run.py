@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import math
 import os
+import sys
 import time
 from dataclasses import dataclass, field
 
@@ -15,6 +16,7 @@ import numpy as np
 
 from workbench.planning import PANDA_FINGERS, build_order, choose_tool_yaws
 from workbench.planning.layout import Layout, plan_layout
+from workbench.planning.sweep import BELT_ID, GROUND_ID, SweepReport, approach_sweep
 
 from .camera import CameraSpec
 from .executor import BuildCell, Faults, Target, TaskSettings
@@ -28,16 +30,24 @@ __all__ = ["PreflightReport", "SimulationResult", "preflight", "simulate"]
 @dataclass(frozen=True)
 class PreflightReport:
     """Problems found before simulating: bricks whose placement (or the approach point above
-    it) the arm cannot reach with a top-down grasp, and pairs (i, j) of bricks of one layer
-    that crowd each other's fingers whatever the order."""
+    it) the arm cannot reach with a top-down grasp; pairs (i, j) of bricks of one layer that
+    crowd each other's fingers whatever the order; and the approach sweep
+    (``planning.sweep.SweepReport``: every move of every cycle against the bricks already
+    placed and the belt), whose ``blocked`` entries name the brick, what it hits and in which
+    move."""
 
     unreachable: tuple = ()
     blocked_pairs: tuple = ()
     reach_margin_m: float = math.nan
+    sweep: SweepReport | None = None
+
+    @property
+    def blocked(self) -> tuple:
+        return () if self.sweep is None else self.sweep.blocked
 
     @property
     def ok(self) -> bool:
-        return not self.unreachable and not self.blocked_pairs
+        return not self.unreachable and not self.blocked_pairs and not self.blocked
 
     def as_dict(self) -> dict:
         return {
@@ -45,7 +55,19 @@ class PreflightReport:
             "unreachable": [int(i) for i in self.unreachable],
             "blocked_pairs": [[int(i), int(j)] for i, j in self.blocked_pairs],
             "reach_margin_m": float(self.reach_margin_m),
+            "sweep": None if self.sweep is None else self.sweep.as_dict(),
         }
+
+    def lines(self) -> list[str]:
+        """One line per problem, for people: empty when the pre-flight passed."""
+        out = [f"brick {i}: placement or the point above it out of reach" for i in self.unreachable]
+        out += [f"bricks {i} and {j}: each crowds the other's fingers, no build order keeps both clear"
+                for i, j in self.blocked_pairs]
+        for b in self.blocked:
+            what = {BELT_ID: "the belt", GROUND_ID: "the ground", b.brick_id: "itself"}.get(b.blocker_id,
+                                                                                       f"brick {b.blocker_id}")
+            out.append(f"brick {b.brick_id}: {b.phase} comes within {b.clearance_m * 1e3:.1f} mm of {what}")
+        return out
 
 
 @dataclass
@@ -64,23 +86,39 @@ class SimulationResult:
     files: dict = field(default_factory=dict)
 
 
-def preflight(cell: BuildCell, targets) -> PreflightReport:
+def preflight(cell: BuildCell, targets, column, blocked_pairs=()) -> PreflightReport:
     """Check every placement with the cell's IK (tool down, yaw as the task would choose it
-    for a brick arriving straight along the belt) and the approach point above it."""
+    for a brick arriving straight along the belt) and the approach point above it, and sweep
+    every move of the cycles against the bricks placed before and the belt
+    (``planning.sweep.approach_sweep``, at the task's clearance). targets: every brick of
+    ``column``, in build order."""
     s = cell.settings
-    belt_yaw = float(np.arctan2(cell.conveyor_spec.direction[1], cell.conveyor_spec.direction[0]))
-    pick_xy = np.asarray(cell.conveyor_spec.stop_xy_m)
+    spec = cell.conveyor_spec
+    belt_yaw = float(np.arctan2(spec.direction[1], spec.direction[0]))
+    pick_xy = cell.look_xyz_m[:2]
     unreachable = []
     up = np.array([0.0, 0.0, 1.0])
+    pick_yaws, place_yaws = [], []
     for target in targets:
         place = np.asarray(target.position_m) + up * s.tcp_above_centre_m
-        _, place_yaw, margin = choose_tool_yaws(belt_yaw, pick_xy, target.yaw_rad, place, wrist_angle=cell._wrist)
+        pick_yaw, place_yaw, _ = choose_tool_yaws(belt_yaw, pick_xy, target.yaw_rad, place, wrist_angle=cell._wrist)
+        pick_yaws.append(pick_yaw)
+        place_yaws.append(place_yaw)
         try:
             q = cell._ik(place + up * s.place_approach_m, place_yaw, cell._seed(place, place_yaw))
             cell.arm.ik(place, place_yaw, q)
         except IKError:
             unreachable.append(target.brick_id)
-    return PreflightReport(tuple(unreachable), (), cell.layout.reach_margin_m)
+    order = np.array([t.brick_id for t in targets], dtype=int)
+    pick_tool, place_tool = np.empty(len(order)), np.empty(len(order))
+    pick_tool[order], place_tool[order] = pick_yaws, place_yaws
+    sweep = approach_sweep(
+        column.positions_m, column.yaw_rad, column.brick_dims_m, order, pick_xy, pick_tool,
+        np.array([spec.start_xy_m, spec.end_xy_m]), spec.width_m, spec.top_z_m, place_tool,
+        tcp_above_centre_m=s.tcp_above_centre_m, pick_approach_m=s.pick_approach_m,
+        place_approach_m=s.place_approach_m, eta_m=s.eta_m, clearance_m=s.approach_clearance_m,
+    )
+    return PreflightReport(tuple(unreachable), tuple(blocked_pairs), cell.layout.reach_margin_m, sweep)
 
 
 def simulate(
@@ -130,8 +168,9 @@ def simulate(
         cell = BuildCell(world, layout, task, camera=camera, seed=seed, faults=faults)
         if on_cell is not None:
             on_cell(cell)
-        report = preflight(cell, every_brick)
-        report = PreflightReport(report.unreachable, tuple(order_plan.conflicts), report.reach_margin_m)
+        report = preflight(cell, every_brick, column, order_plan.conflicts)
+        if progress and not report.ok:
+            print("pre-flight found problems:\n  " + "\n  ".join(report.lines()), file=sys.stderr, flush=True)
         callback = None
         if progress:
             bar = _progress_bar(len(targets))
