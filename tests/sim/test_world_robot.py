@@ -104,3 +104,22 @@ def test_conveyor_carries_a_seeded_brick_to_the_sensor():
             # it rode at the belt speed
             assert travel_s == pytest.approx((position[0] - start[0]) / spec.speed_m_s, rel=0.1)
     assert np.allclose(poses[0], poses[1])
+
+
+def test_bricks_collide_as_slightly_undersized_boxes():
+    """Two bricks set corner to corner at zero clearance do not touch: the collision box is
+    joint_clearance_m shorter and narrower; the visual (what the camera sees) is full size."""
+    import pybullet as p
+
+    from workbench.sim.world import BrickMaterial
+
+    with SimWorld(renderer="tiny") as world:
+        body = world.spawn_brick([0.0, 0.0, 0.0125], 0.0, static=True)
+        for start, face in (([0.2, 0.0, 0.0125], [0.04975, 0.0, 0.0125]), ([0.0, 0.1, 0.0125], [0.0, 0.02475, 0.0125]),
+                            ([0.0, 0.0, 0.2], [0.0, 0.0, 0.025])):
+            hit = p.rayTest(start, [0.0, 0.0, 0.0125], physicsClientId=world.client)[0]
+            assert hit[0] == body and np.allclose(hit[3], face, atol=1e-7)
+        visual = p.getVisualShapeData(body, physicsClientId=world.client)[0][3]
+        assert np.allclose(visual, [0.10, 0.05, 0.025])
+    with pytest.raises(ValueError, match="joint_clearance_m must be in"):
+        BrickMaterial(joint_clearance_m=-0.001)

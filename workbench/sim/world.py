@@ -41,6 +41,15 @@ class BrickMaterial:
     spinning_friction: float = 0.001
     rolling_friction: float = 0.0
     restitution: float = 0.0
+    # collision boxes this much shorter and narrower than the brick (docs/simulation.md): the
+    # polygon presets put neighbouring corners at exactly zero clearance, and a brick set down
+    # 0.1 mm into a neighbour's corner was pushed out in steps, creeping millimetres
+    joint_clearance_m: float = 0.0005
+
+    def __post_init__(self):
+        width = float(min(self.dims_m[:2]))
+        if not 0.0 <= self.joint_clearance_m < width / 2:
+            raise ValueError(f"joint_clearance_m must be in [0, {width / 2}) m, got {self.joint_clearance_m}")
 
 
 @dataclass
@@ -125,7 +134,8 @@ class SimWorld:
         """A brick centred at position_m (3,), long axis along yaw (or oriented by a quaternion);
         dynamic unless ``static``. Returns its body id."""
         half = np.asarray(self.material.dims_m, dtype=float) / 2
-        collision = p.createCollisionShape(p.GEOM_BOX, halfExtents=half.tolist(), physicsClientId=self.client)
+        shrink = np.array([1.0, 1.0, 0.0]) * self.material.joint_clearance_m / 2
+        collision = p.createCollisionShape(p.GEOM_BOX, halfExtents=(half - shrink).tolist(), physicsClientId=self.client)
         visual = p.createVisualShape(p.GEOM_BOX, halfExtents=half.tolist(), rgbaColor=rgba, physicsClientId=self.client)
         orientation = quaternion_xyzw if quaternion_xyzw is not None else p.getQuaternionFromEuler([0, 0, float(yaw_rad)])
         body = p.createMultiBody(
