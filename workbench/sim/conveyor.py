@@ -76,6 +76,13 @@ class Conveyor:
         self.stopped = False
         # PyBullet reuses the ids of removed bodies, so bricks are told apart by a serial number
         self.serial = 0
+        # the drive runs every physics step: its geometry is worked out once
+        v = np.array([-u[1], u[0]])
+        stop = np.asarray(spec.stop_xy_m, dtype=float)
+        z = spec.top_z_m + 0.5 * world.material.dims_m[2]
+        reach = v * (spec.width_m / 2 + 0.02)
+        self._ray = ([*(stop - reach), z], [*(stop + reach), z])
+        self._belt_velocity = (u * spec.speed_m_s).tolist()
         world.add_step_callback(self._drive)
 
     def spawn(self) -> int:
@@ -96,14 +103,7 @@ class Conveyor:
     def sensor_blocked(self) -> bool:
         """True when the ray across the belt at the pick station hits the riding brick (the
         one just picked may still be in the beam while it is lifted away)."""
-        spec = self.spec
-        u = spec.direction
-        v = np.array([-u[1], u[0]])
-        stop = np.asarray(spec.stop_xy_m)
-        z = spec.top_z_m + 0.5 * self.world.material.dims_m[2]
-        a = stop - v * (spec.width_m / 2 + 0.02)
-        b = stop + v * (spec.width_m / 2 + 0.02)
-        hit = p.rayTest([a[0], a[1], z], [b[0], b[1], z], physicsClientId=self.world.client)[0]
+        hit = p.rayTest(*self._ray, physicsClientId=self.world.client)[0]
         return self.riding is not None and hit[0] == self.riding
 
     def _drive(self, world):
@@ -114,8 +114,8 @@ class Conveyor:
             p.resetBaseVelocity(self.riding, [0, 0, 0], [0, 0, 0], physicsClientId=world.client)
             return
         velocity, _ = p.getBaseVelocity(self.riding, physicsClientId=world.client)
-        u = self.spec.direction * self.spec.speed_m_s
-        p.resetBaseVelocity(self.riding, [u[0], u[1], velocity[2]], [0, 0, 0], physicsClientId=world.client)
+        vx, vy = self._belt_velocity
+        p.resetBaseVelocity(self.riding, [vx, vy, velocity[2]], [0, 0, 0], physicsClientId=world.client)
 
     def release(self):
         """The brick on the belt has been picked: stop driving it."""

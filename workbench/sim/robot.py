@@ -143,6 +143,8 @@ class PandaArm:
         )
         p.changeConstraint(gear, gearRatio=-1, erp=0.1, maxForce=50, physicsClientId=self.client)
         self.finger_target_m = 0.04
+        s = world.settings
+        self._gains = ([s.arm_position_gain] * 7, [s.arm_velocity_gain] * 7)
         self.reset(self.home_rad, 0.04)
 
     # -- state ----------------------------------------------------------------------------
@@ -171,14 +173,13 @@ class PandaArm:
     # -- commands -------------------------------------------------------------------------
     def command(self, q_rad, qd_rad_s):
         """Servo the arm joints to q with velocity feed-forward qd (one physics step's set-point)."""
-        s = self.world.settings
+        q = np.asarray(q_rad, dtype=float)
         p.setJointMotorControlArray(
-            self.body, ARM_JOINTS, p.POSITION_CONTROL, targetPositions=list(map(float, q_rad)),
-            targetVelocities=list(map(float, qd_rad_s)), forces=_MAX_TORQUE_NM,
-            positionGains=[s.arm_position_gain] * 7, velocityGains=[s.arm_velocity_gain] * 7,
-            physicsClientId=self.client,
+            self.body, ARM_JOINTS, p.POSITION_CONTROL, targetPositions=q.tolist(),
+            targetVelocities=np.asarray(qd_rad_s, dtype=float).tolist(), forces=_MAX_TORQUE_NM,
+            positionGains=self._gains[0], velocityGains=self._gains[1], physicsClientId=self.client,
         )
-        self.q_rad = np.asarray(q_rad, dtype=float)
+        self.q_rad = q
 
     def set_fingers(self, opening_per_finger_m: float, force_n: float | None = None):
         """Drive both fingers towards an opening (per finger, 0 to 0.04 m) with a force limit."""
