@@ -123,3 +123,18 @@ def test_bricks_collide_as_slightly_undersized_boxes():
         assert np.allclose(visual, [0.10, 0.05, 0.025])
     with pytest.raises(ValueError, match="joint_clearance_m must be in"):
         BrickMaterial(joint_clearance_m=-0.001)
+
+
+def test_a_sleeping_brick_wakes_when_touched():
+    """Resting bricks sleep (PhysicsSettings.sleeping) but still answer a moving body: a brick
+    slid into one at rest for 3 s pushes it along."""
+    import pybullet as p
+
+    with SimWorld(renderer="tiny") as world:
+        resting = world.spawn_brick([0.0, 0.0, 0.0125], 0.0)
+        world.step(240 * 3)
+        before = world.pose(resting)[0]
+        mover = world.spawn_brick([-0.2, 0.0, 0.0125], 0.0)
+        p.resetBaseVelocity(mover, [1.5, 0.0, 0.0], [0.0, 0.0, 0.0], physicsClientId=world.client)
+        world.step(240)
+        assert world.pose(resting)[0][0] - before[0] > 0.005

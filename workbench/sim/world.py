@@ -26,6 +26,9 @@ class PhysicsSettings:
     time_step_s: float = 1.0 / 240.0
     solver_iterations: int = 50
     gravity_m_s2: float = 9.81
+    # a brick at rest for 2 s sleeps (drops out of the solver) until a moving body touches it:
+    # the resting layers were most of the cost of a step (docs/simulation.md)
+    sleeping: bool = True
     # joint motor gains of the arm's position servo
     arm_position_gain: float = 0.6
     arm_velocity_gain: float = 1.0
@@ -157,6 +160,7 @@ class SimWorld:
             spinningFriction=self.material.spinning_friction,
             rollingFriction=self.material.rolling_friction,
             restitution=self.material.restitution,
+            activationState=p.ACTIVATION_STATE_ENABLE_SLEEPING if self.settings.sleeping else p.ACTIVATION_STATE_WAKE_UP,
             physicsClientId=self.client,
         )
         return body
