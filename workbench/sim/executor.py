@@ -51,8 +51,9 @@ class TaskSettings:
     far above its seat; cartesian_step_m: waypoint spacing of Cartesian lines; blend_radius_m:
     how far from a corner between two lines the path may round it instead of stopping.
     pose_source: "perception" (depth camera + estimator) or "truth" (the simulator's pose).
-    freeze_below_layers: bricks this many layers below the one being built are fixed where they
-    settled (None keeps every brick dynamic; see docs/simulation.md). camera_clearance_m: a
+    freeze_below_layers: bricks more than this many layers below the one being built are fixed
+    where they settled (0: every finished layer, as if its mortar had set; None keeps every
+    brick dynamic; see docs/simulation.md). camera_clearance_m: a
     frame is taken only while the tool is this far (horizontally) from the camera's axis, so
     the arm is never in view; roi_half_size_m: half the side of the square around the pick
     station read out of the sensor (None: the whole sensor). carry_yaw_acceleration_rad_s2:
@@ -84,7 +85,7 @@ class TaskSettings:
     disturbance_tolerance_m: float = 0.002
     collapse_tolerance_m: float = 0.02
     pose_source: str = "perception"
-    freeze_below_layers: int | None = 1
+    freeze_below_layers: int | None = 0
     camera_clearance_m: float = 0.22
     roi_half_size_m: float | None = 0.09
     carry_yaw_acceleration_rad_s2: float | None = 6.0
