@@ -167,3 +167,31 @@ def test_general_segment_layouts_overlap_exactly_when_the_oracle_says(segs):
     assert found == _oracle_overlapping_pairs(c)
     r = check_column(c, min_support=0.0)
     assert r.passed == (not found and not len(r.unstable_bricks) and not len(r.unstable_interfaces))
+
+
+@pytest.mark.parametrize("name, per_layer", [("triangle", 3), ("square", 4), ("concave-decagon", 10),
+                                             ("parallel", 0), ("polynomial", 0)])
+def test_touching_neighbours_are_counted_per_preset(name, per_layer):
+    """The polygon formulas put neighbouring corners at zero gap: reported, not failed."""
+    r = check_column(generate_column(preset(name, layers=3)))
+    assert r.passed
+    assert len(r.touching_pairs) == 3 * per_layer
+    assert r.summary()["touching_pairs"] == 3 * per_layer
+    if per_layer:
+        assert r.min_joint_gap_m == pytest.approx(0.0, abs=1e-9)
+        assert "touch with no gap" in str(r)
+    else:
+        assert r.min_joint_gap_m > 0.004
+
+
+def test_joint_gap_known_answers():
+    # end to end along x: 2 mm apart, then 0.05 mm (touching), then apart by 5 mm across
+    for gap, touching in ((0.002, False), (0.00005, True)):
+        c = _column([[0.0, 0.0], [L + gap, 0.0]], [0.0, 0.0], [0, 0])
+        r = check_column(c)
+        assert r.min_joint_gap_m == pytest.approx(gap)
+        assert (r.touching_pairs == ((0, 1),)) is touching
+        assert r.summary()["min_joint_gap_mm"] == pytest.approx(1e3 * gap, abs=1e-3)
+    lonely = check_column(_column([[0.0, 0.0]], [0.0], [0]))
+    assert lonely.min_joint_gap_m == np.inf and lonely.summary()["min_joint_gap_mm"] is None
+    assert "no neighbours in a layer" in str(lonely)

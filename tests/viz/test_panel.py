@@ -32,6 +32,7 @@ def test_slider_change_updates_design_scene_and_summary(fake_vis):
     assert "design check: passed" in p.summary.value and "136 in 17 layers" in p.summary.value
     p.controls["layers"].value = 3
     assert len(p.column) == 24 and "24 in 3 layers" in p.summary.value
+    assert "12 pairs touch, no gap" in p.summary.value  # the square's corners meet
 
 
 def test_preset_and_family_switches(fake_vis):

@@ -28,6 +28,9 @@ from workbench.design.geometry import clip_convex_quads
 
 #: Bricks closer than this (metres of penetration) count as touching, not overlapping.
 TOUCH_TOLERANCE_M = 1e-7
+#: Neighbours of one layer closer than this count as touching: real bricks, with their
+#: dimensional tolerances, would collide there (the polygon formulas put corners at zero gap).
+JOINT_GAP_M = 1e-4
 
 
 @dataclass(frozen=True)
@@ -49,6 +52,9 @@ class CheckReport:
     interface_margin_m : (L,) float, worst signed distance, over every build state from the
         interface's completion on, of the centre of mass above interface k to its contact hull.
     interface_worst_brick : (L,) int, the brick whose placement gave that worst state.
+    touching_pairs : neighbours of one layer that touch without overlapping (gap under
+        ``JOINT_GAP_M``); not a failure, but the design leaves no joint for brick tolerances.
+    min_joint_gap_m : smallest gap between neighbours of one layer (inf with no neighbours).
     """
 
     n_bricks: int
@@ -67,6 +73,8 @@ class CheckReport:
     mass_kg: float
     density_kg_m3: float
     failures: tuple[str, ...] = field(default=())
+    touching_pairs: tuple[tuple[int, int], ...] = field(default=())
+    min_joint_gap_m: float = float("inf")
 
     @property
     def passed(self) -> bool:
@@ -112,6 +120,8 @@ class CheckReport:
             "min_support": round(self.min_support, 4),
             "low_support_bricks": int(len(self.low_support_bricks)),
             "stability_margin_mm": round(1e3 * self.stability_margin_m, 2),
+            "touching_pairs": len(self.touching_pairs),
+            "min_joint_gap_mm": round(1e3 * self.min_joint_gap_m, 3) if np.isfinite(self.min_joint_gap_m) else None,
             "footprint_area_m2": round(self.footprint_area_m2, 5),
             "height_m": round(self.height_m, 4),
             "bbox_m": [[round(float(v), 4) for v in self.bbox_min_m], [round(float(v), 4) for v in self.bbox_max_m]],
@@ -132,6 +142,10 @@ class CheckReport:
             f"  stability margin  {1e3 * self.stability_margin_m:.1f} mm "
             f"(bricks as placed {1e3 * self.brick_margin_m.min():.1f} mm, "
             f"structure above each interface {1e3 * self.interface_margin_m.min():.1f} mm)",
+            f"  joints            " + (
+                f"{len(self.touching_pairs)} neighbour pairs touch with no gap (brick tolerances need one)"
+                if self.touching_pairs else (f"smallest gap between neighbours {1e3 * self.min_joint_gap_m:.1f} mm"
+                                             if np.isfinite(self.min_joint_gap_m) else "no neighbours in a layer")),
             f"  footprint         {self.footprint_area_m2:.4f} m^2 on the ground; plan "
             f"{size[0]:.3f} x {size[1]:.3f} m",
             f"  height            {self.height_m:.3f} m",
@@ -175,19 +189,29 @@ def _layer_lifted_points(column: Column, layer_offset: int = 0):
     return p, reach
 
 
-def find_overlaps(column: Column, tolerance_m: float = TOUCH_TOLERANCE_M) -> tuple[Overlap, ...]:
-    """Every pair of bricks in one layer whose footprints overlap by more than ``tolerance_m``."""
+def _neighbour_depths(column: Column):
+    """Pairs (i, j), i < j, of one layer whose bounding circles meet, and their SAT overlap
+    depth (negative: separation), as three (P,) arrays."""
     if len(column) < 2:
-        return ()
+        return np.zeros(0, int), np.zeros(0, int), np.zeros(0)
     pts, reach = _layer_lifted_points(column)
     pairs = cKDTree(pts).query_pairs(r=reach * (1 + 1e-9), output_type="ndarray")
     if len(pairs) == 0:
-        return ()
+        return np.zeros(0, int), np.zeros(0, int), np.zeros(0)
     i, j = pairs[:, 0], pairs[:, 1]
     l, w, _ = column.brick_dims_m
     depth = rectangle_overlap_depth_m(
         column.positions_m[i, :2], column.yaw_rad[i], column.positions_m[j, :2], column.yaw_rad[j], l, w
     )
+    return i, j, depth
+
+
+def find_overlaps(column: Column, tolerance_m: float = TOUCH_TOLERANCE_M) -> tuple[Overlap, ...]:
+    """Every pair of bricks in one layer whose footprints overlap by more than ``tolerance_m``."""
+    return _overlaps_from(column, *_neighbour_depths(column), tolerance_m)
+
+
+def _overlaps_from(column: Column, i, j, depth, tolerance_m: float = TOUCH_TOLERANCE_M) -> tuple[Overlap, ...]:
     hit = np.flatnonzero(depth > tolerance_m)
     order = np.lexsort((j[hit], i[hit]))
     hit = hit[order]
@@ -296,7 +320,12 @@ def check_column(
     bounds = column.layer_bounds()
     n_layers = column.n_layers
     per_layer = tuple(int(v) for v in np.diff(bounds))
-    overlaps = find_overlaps(column)
+    pair_i, pair_j, pair_depth = _neighbour_depths(column)
+    overlaps = _overlaps_from(column, pair_i, pair_j, pair_depth)
+    apart = pair_depth <= TOUCH_TOLERANCE_M
+    touch = np.flatnonzero(apart & (pair_depth > -JOINT_GAP_M))
+    touching = tuple((int(a), int(b)) for a, b in zip(pair_i[touch], pair_j[touch]))
+    min_gap = max(0.0, float(np.min(-pair_depth[apart], initial=np.inf)))
 
     corners = column.footprints_xy()
     upper, piece_xy, piece_count, piece_area = _contact_pieces(column, corners)
@@ -388,4 +417,6 @@ def check_column(
         mass_kg=float(n * l * w * h * density_kg_m3),
         density_kg_m3=float(density_kg_m3),
         failures=tuple(failures),
+        touching_pairs=touching,
+        min_joint_gap_m=min_gap,
     )

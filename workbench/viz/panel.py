@@ -72,6 +72,8 @@ def summary_html(report, elapsed_s: float | None = None) -> str:
         ("overlaps", str(s["overlaps"])),
         ("min support", f"{100 * s['min_support']:.1f} %"),
         ("stability margin", f"{s['stability_margin_mm']:.1f} mm"),
+        ("joints", f"{s['touching_pairs']} pairs touch, no gap" if s["touching_pairs"] else
+         ("no neighbours" if s["min_joint_gap_mm"] is None else f"gap ≥ {s['min_joint_gap_mm']:.1f} mm")),
         ("footprint", f"{s['footprint_area_m2']:.4f} m²"),
         ("height", f"{s['height_m']:.3f} m"),
         ("mass", f"{s['mass_kg']:.1f} kg"),
