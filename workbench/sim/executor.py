@@ -53,15 +53,17 @@ class TaskSettings:
     pose_source: "perception" (depth camera + estimator) or "truth" (the simulator's pose).
     freeze_below_layers: bricks more than this many layers below the one being built are fixed
     where they settled (0: every finished layer, as if its mortar had set; None keeps every
-    brick dynamic; see docs/simulation.md). camera_clearance_m: a
-    frame is taken only while the tool is this far (horizontally) from the camera's axis, so
-    the arm is never in view; roi_half_size_m: half the side of the square around the pick
-    station read out of the sensor (None: the whole sensor). carry_yaw_acceleration_rad_s2:
-    limit on the hand's angular acceleration about the vertical while it carries a brick (None:
-    the joint limits only). approach_clearance_m: the margin the pre-flight sweep asks of every
-    move against placed bricks and the belt. The friction grasp holds a brick's position but lets its yaw creep
-    when the hand turns hard: at the joints' limits (up to about 35 rad/s^2 of hand yaw) placed
-    bricks were up to 0.4 deg off, at 6 rad/s^2 under 0.1 deg (docs/simulation.md).
+    brick dynamic; see docs/simulation.md).
+    camera_clearance_m: a frame is taken only while the tool is this far (horizontally) from the
+    camera's axis, so the arm is never in view; roi_half_size_m: half the side of the square
+    around the pick station read out of the sensor (None: the whole sensor).
+    carry_yaw_acceleration_rad_s2: limit on the hand's angular acceleration about the vertical
+    while it carries a brick (None: the joint limits only). The friction grasp holds a brick's
+    position but lets its yaw creep when the hand turns hard: at the joints' limits (up to about
+    35 rad/s^2 of hand yaw) placed bricks were up to 0.26 deg off in a 27-brick build, at
+    6 rad/s^2 0.12 deg (docs/simulation.md).
+    approach_clearance_m: the margin the pre-flight sweep asks of every move against placed
+    bricks and the belt.
     """
 
     eta_m: float = 0.25

@@ -9,9 +9,8 @@ orientation is ``planning.tool_quaternions_xyzw`` (tool z down, fingers moving a
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import os
+from dataclasses import dataclass
 
 import numpy as np
 import pybullet as p
@@ -202,11 +201,11 @@ class PandaArm:
     # -- kinematics -----------------------------------------------------------------------
     def fk(self, q_rad) -> tuple[np.ndarray, np.ndarray]:
         """Tool pose at q: (position (3,), quaternion xyzw (4,)), world frame."""
-        T = self.base2world @ self.chain.fk(q_rad)
+        T = self.tool_poses(q_rad)
         return T[:3, 3], Rotation.from_matrix(T[:3, :3]).as_quat()
 
     def tool_poses(self, q_rad) -> np.ndarray:
-        """Tool frames of a batch of configurations: (N, 7) -> (N, 4, 4), world frame."""
+        """Tool frames at configurations: (..., 7) -> (..., 4, 4), world frame."""
         return self.base2world @ self.chain.fk(q_rad)
 
     def ik(
