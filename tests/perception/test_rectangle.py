@@ -10,6 +10,7 @@ from workbench.perception.rectangle import (
     Rectangle,
     convex_hull,
     min_area_rectangle,
+    pixel_hull,
     min_area_rectangle_bruteforce,
     refine_rectangle_edges,
 )
@@ -66,6 +67,40 @@ def test_calipers_match_brute_force_and_enclose_all_points(pts, seed):
     # never worse than the axis-aligned box
     assert fast.area <= np.prod(np.ptp(p, axis=0)) + 1e-12
     assert fast.extents[0] >= fast.extents[1]
+
+
+def test_large_hulls_use_calipers_and_match_brute_force(rng):
+    # hundreds of hull vertices: past the size where every edge's frame is projected whole
+    a = np.sort(rng.uniform(0, 2 * np.pi, 600))
+    p = np.column_stack([0.3 * np.cos(a), 0.1 * np.sin(a)]) + [0.2, -0.1]
+    assert len(convex_hull(p)) > 128
+    fast, slow = min_area_rectangle(p), min_area_rectangle_bruteforce(p)
+    np.testing.assert_allclose(fast.extents, slow.extents, rtol=1e-12)
+    np.testing.assert_allclose(fast.centre, slow.centre, atol=1e-12)
+    assert axis_angle_error(fast.angle_rad, slow.angle_rad) < 1e-9
+
+
+@pytest.mark.parametrize("seed", range(40))
+def test_pixel_hull_is_the_convex_hull_of_the_pixels(seed):
+    rng = np.random.default_rng(seed)
+    h, w = rng.integers(2, 40, 2)
+    yy, xx = np.mgrid[0:h, 0:w]
+    a = rng.uniform(0, np.pi)
+    mask = (np.abs((xx - w / 2) * np.cos(a) + (yy - h / 2) * np.sin(a)) < rng.uniform(1, 15)) & (
+        np.abs(-(xx - w / 2) * np.sin(a) + (yy - h / 2) * np.cos(a)) < rng.uniform(1, 15))
+    mask &= rng.random(mask.shape) > rng.uniform(0, 0.3)  # dropouts: a ragged outline
+    rows, cols = np.nonzero(mask)
+    pts = np.column_stack([cols, rows]).astype(float)
+    if len(pts) == 0:
+        return
+    if len(pts) < 3 or np.linalg.matrix_rank(pts - pts[0]) < 2:  # collinear: no area
+        assert len(pixel_hull(rows, cols)) < 3
+        return
+    idx = pixel_hull(rows, cols)
+    assert {tuple(q) for q in pts[idx]} == {tuple(q) for q in convex_hull(pts)}
+    # in order, strictly convex: every turn the same way (clockwise in (col, row) coordinates)
+    e = np.roll(pts[idx], -1, axis=0) - pts[idx]
+    assert np.all(e[:, 0] * np.roll(e[:, 1], -1) - e[:, 1] * np.roll(e[:, 0], -1) < 0)
 
 
 def test_hull_is_counter_clockwise_and_drops_interior_points(rng):

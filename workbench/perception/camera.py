@@ -16,6 +16,7 @@ __all__ = [
     "check_intrinsics",
     "check_pose",
     "look_at_cam2world",
+    "normalised_coords",
     "pixel_rays_cam",
     "backproject_pixels",
     "backproject_depth",
@@ -84,7 +85,8 @@ def check_pose(a2b, name: str = "cam2world") -> np.ndarray:
     if np.abs(T[3] - _LAST_ROW).max() > _POSE_TOL:
         raise ValueError(f"{name} last row must be (0, 0, 0, 1), got {T[3]}")
     R = T[:3, :3]
-    det = float(np.dot(np.cross(R[0], R[1]), R[2]))
+    (a, b, c), (d, e, f), (g, h, i) = R.tolist()
+    det = a * (e * i - f * h) - b * (d * i - f * g) + c * (d * h - e * g)  # np.cross costs more
     if np.abs(R.T @ R - _EYE3).max() > _POSE_TOL or det < 0:
         raise ValueError(f"{name} rotation must be orthonormal with det +1")
     return T
@@ -121,6 +123,29 @@ def look_at_cam2world(eye_m, target_m, up_hint=(0.0, 1.0, 0.0)) -> np.ndarray:
     return T
 
 
+def normalised_coords(rows, cols, K):
+    """Normalised image coordinates ``(x, y)`` of pixel centres: the camera-frame ray through
+    pixel ``(row, col)`` is ``(x, y, 1)``.
+
+    Parameters
+    ----------
+    rows, cols : (n,) int or float
+        Pixel indices (centre at ``+0.5``).
+    K : (3, 3) float
+
+    Returns
+    -------
+    x, y : (n,) float
+    """
+    fx, s, cx = K[0]
+    fy, cy = K[1, 1], K[1, 2]
+    y = (np.asarray(rows) - (cy - 0.5)) / fy
+    x = np.asarray(cols) - (cx - 0.5)
+    if s != 0:
+        x = x - s * y
+    return x / fx, y
+
+
 def pixel_rays_cam(rows, cols, K) -> np.ndarray:
     """Rays through pixel centres, scaled to unit z-depth.
 
@@ -134,12 +159,7 @@ def pixel_rays_cam(rows, cols, K) -> np.ndarray:
     -------
     rays : (n, 3) float, camera frame, ``rays[:, 2] == 1``
     """
-    rows = np.asarray(rows, dtype=float)
-    cols = np.asarray(cols, dtype=float)
-    fx, s, cx = K[0]
-    fy, cy = K[1, 1], K[1, 2]
-    y = (rows + 0.5 - cy) / fy
-    x = (cols + 0.5 - cx - s * y) / fx
+    x, y = normalised_coords(rows, cols, K)
     return np.stack([x, y, np.ones_like(x)], axis=-1)
 
 

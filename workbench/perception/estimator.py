@@ -5,13 +5,16 @@ Pipeline (each stage timed):
 1. **filter**: region of interest, then the largest connected region raised above the belt by
    about the brick height (:func:`~workbench.perception.filters.raised_component`); optionally
    statistical outlier removal;
-2. **backproject**: the region's pixels through the pinhole model into world points;
+2. **backproject**: the region's pixels through the pinhole model into camera-frame points,
+   held as three coordinate rows (3, n);
 3. **plane_fit**: the top face by MLESAC (or MSAC/RANSAC) with the normal constrained near world
    +z, refined by least squares on the inliers;
 4. **rectangle**: the inliers projected onto the plane (by default each inlier *pixel's ray* is
    intersected with the fitted plane, which removes depth noise from the outline; ``"orthogonal"``
    drops the points onto the plane instead), convex hull, minimum-area rectangle by rotating
-   calipers; then (``refine="profile"``, the default) each side of that rectangle is moved to
+   calipers (with rays, the hull is taken on the pixel grid, where it is exact and cheap, and
+   only its vertices are put onto the plane: the pixel-to-plane map is a homography, which keeps
+   hulls); then (``refine="profile"``, the default) each side of that rectangle is moved to
    where the depth profile of all pixels across it puts the edge, sub-pixel and free of the
    side-face bias (:mod:`~workbench.perception.edges`), and the yaw is corrected from the two
    halves of the long sides. The centre is the rectangle's centre on the plane, moved down half
@@ -20,27 +23,33 @@ Pipeline (each stage timed):
 Every check that could let a wrong pose through raises :class:`PerceptionError` instead: too few
 points, a plane with too little support or too much scatter, and a top face whose measured size
 is not the brick's.
+
+Stages 2 to 4 work in the camera frame, where a pixel's ray is ``(x, y, 1)`` in normalised
+image coordinates and the plane's point for a ray is a division away; only the result is moved
+to the world frame. With a few thousand pixels per brick, the cost is the number of numpy calls
+more than the arithmetic, which is why the code prefers one call on all sides or all points to
+a loop.
 """
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass
 
 import numpy as np
 
-from .camera import check_intrinsics, check_pose, pixel_rays_cam
+from .camera import check_intrinsics, check_pose, normalised_coords
 from .edges import locate_sides
 from .errors import PerceptionError
 from .filters import raised_component, statistical_outlier_mask
 from .plane_fit import METHODS, fit_plane
-from .rectangle import Rectangle, min_area_rectangle, refine_rectangle_edges
+from .rectangle import Rectangle, min_area_rectangle, pixel_hull, refine_rectangle_edges
 
 __all__ = ["StageTimes", "BrickPoseEstimate", "estimate_brick_pose", "wrap_yaw_deg"]
 
 PROJECTIONS = ("ray", "orthogonal")
 REFINEMENTS = ("profile", "outline", None)
-_UP = np.array([0.0, 0.0, 1.0])
 _OUTLINE_SIGMAS = 0.5
 _SIDE_BAND_PX = 4.0
 _REFIT_TURN_RAD = np.deg2rad(0.1)
@@ -143,98 +152,103 @@ def _check_depth(depth_m):
     return depth
 
 
-def _quad_column_spans(uv, rows):
-    """Columns whose pixel centres lie inside a convex quadrilateral, per image row.
+# corners of a rectangle as multiples of its half extents, counter-clockwise (Rectangle.corners)
+_CORNER_SIGNS = np.array([[-1.0, -1.0], [1.0, -1.0], [1.0, 1.0], [-1.0, 1.0]])
+_NEXT_CORNER = np.array([1, 2, 3, 0])
 
-    ``uv`` (4, 2) are the quad's corners in image coordinates, in order; returns ``(lo, hi)``
-    (m,) integer column bounds (inclusive; ``lo > hi`` where a row misses the quad).
+
+def _quad_column_spans(uv, rows):
+    """Columns whose pixel centres lie inside convex quadrilaterals, per image row.
+
+    ``uv`` (4, q, 2) are the quads' corners in image coordinates, in order (corner first:
+    reductions then run over whole rows); returns ``(lo, hi)`` (q, m) integer column bounds
+    (inclusive; ``lo > hi`` where a row misses a quad).
     """
     v = rows + 0.5
-    P, Q = uv, np.roll(uv, -1, axis=0)
-    dv = Q[:, 1] - P[:, 1]
-    with np.errstate(divide="ignore", invalid="ignore"):
-        s = (v[:, None] - P[None, :, 1]) / dv[None, :]
-    hit = (s >= 0) & (s <= 1) & (dv != 0)[None, :]
-    u = P[None, :, 0] + s * (Q[None, :, 0] - P[None, :, 0])
-    lo = np.where(hit, u, np.inf).min(axis=1)
-    hi = np.where(hit, u, -np.inf).max(axis=1)
-    with np.errstate(invalid="ignore"):
-        return np.ceil(lo - 0.5), np.floor(hi - 0.5)
+    P, Q = uv, uv[_NEXT_CORNER]
+    dv = Q[..., 1] - P[..., 1]  # (4, q)
+    slope = (Q[..., 0] - P[..., 0]) / np.where(dv == 0, 1.0, dv)
+    rel = v - P[..., 1, None]  # (4, q, m)
+    # the edge spans the row's centre line (a horizontal edge never does: its ends do)
+    hit = (rel * (v - Q[..., 1, None]) <= 0) & (dv != 0)[..., None]
+    u = P[..., 0, None] + rel * slope[..., None]
+    lo = np.minimum.reduce(u, axis=0, where=hit, initial=np.inf)
+    hi = np.maximum.reduce(u, axis=0, where=hit, initial=-np.inf)
+    return np.ceil(lo - 0.5), np.floor(hi - 0.5)
 
 
-def _ring_pixels(rect, margin, anchor, basis, K, cam2world, shape):
+def _ring_pixels(rect, margin, anchor, basis, K, shape):
     """(rows, cols) of the pixels whose rays meet the plane within ``margin`` of the rectangle's
     outline: the image of the outer rectangle less that of the inner one (the plane-to-image map
-    is a homography, so both are convex quads), built row by row without touching the rest."""
+    is a homography, so both are convex quads), built row by row without touching the rest.
+
+    ``anchor`` (3,) and ``basis`` (2, 3) place the rectangle's plane frame in the camera frame.
+    """
     H, W = shape
-    R, o = cam2world[:3, :3], cam2world[:3, 3]
-
-    def project(r):
-        cam = (anchor + r.corners @ basis - o) @ R
-        return np.column_stack([cam[:, 0] / cam[:, 2], cam[:, 1] / cam[:, 2], np.ones(4)]) @ K[:2].T
-
-    outer = project(Rectangle(rect.centre, rect.axis, rect.extents + 2 * margin))
-    inner = project(Rectangle(rect.centre, rect.axis, np.maximum(rect.extents - 2 * margin, 0)))
-    rows = np.arange(max(int(np.floor(outer[:, 1].min())), 0), min(int(np.ceil(outer[:, 1].max())) + 1, H))
-    A, B = _quad_column_spans(outer, rows)
-    a, b = _quad_column_spans(inner, rows)
+    half = np.array([rect.extents + 2 * margin, np.maximum(rect.extents - 2 * margin, 0)]) / 2
+    u = rect.axis
+    frame = np.array([u, [-u[1], u[0]]])  # rectangle axes in the plane frame
+    corners = rect.centre + (_CORNER_SIGNS[:, None, :] * half) @ frame  # (4, outer/inner, 2)
+    cam = anchor + corners @ basis
+    quads = (cam[..., :2] / cam[..., 2:]) @ K[:2, :2].T + K[:2, 2]
+    v_out = quads[:, 0, 1].tolist()
+    rows = np.arange(max(int(np.floor(min(v_out))), 0), min(int(np.ceil(max(v_out))) + 1, H))
+    (A, a), (B, b) = _quad_column_spans(quads, rows)
     miss = ~(A <= B)  # rows whose centre line misses the outer quad
     A, B = np.where(miss, 0, np.maximum(A, 0)), np.where(miss, -1, np.minimum(B, W - 1))
     has_inner = a <= b
     # two runs per row: left of the inner span (or the whole row) and right of it
-    s1, e1 = A, np.where(has_inner, np.minimum(B, a - 1), B)
-    s2, e2 = np.where(has_inner, np.maximum(A, b + 1), 1), np.where(has_inner, B, 0)
-    starts = np.concatenate([s1, s2]).astype(int)
-    lengths = np.maximum(np.concatenate([e1, e2]) - starts + 1, 0).astype(int)
-    row_of = np.concatenate([rows, rows])
-    total = int(lengths.sum())
-    offsets = np.repeat(np.cumsum(lengths) - lengths, lengths)
-    cols = np.repeat(starts, lengths) + np.arange(total) - offsets
-    return np.repeat(row_of, lengths), cols
+    starts = np.concatenate([A, np.where(has_inner, np.maximum(A, b + 1), 1)]).astype(int)
+    stops = np.concatenate([np.where(has_inner, np.minimum(B, a - 1), B), np.where(has_inner, B, 0)])
+    lengths = np.maximum(stops - starts + 1, 0).astype(int)
+    ends = np.cumsum(lengths)
+    cols = np.arange(ends[-1]) + np.repeat(starts - (ends - lengths), lengths)
+    return np.repeat(np.concatenate([rows, rows]), lengths), cols
 
 
-def _profile_sides(depth, K, cam2world, rect, anchor, n, c, basis, footprint, sigma, h):
-    """Re-locate the rectangle's sides from every pixel around its outline (see ``edges``)."""
-    rr, cc = _ring_pixels(rect, (_SIDE_BAND_PX + 0.5) * footprint, anchor, basis, K, cam2world,
+def _profile_sides(depth, K, rect, anchor, n, c, basis, footprint, sigma, h):
+    """Re-locate the rectangle's sides from every pixel around its outline (see ``edges``).
+
+    Camera frame: the plane is ``n . p = c``; ``anchor = c n`` is its point nearest the camera,
+    the origin of the rectangle's 2-D frame with axes ``basis`` (2, 3).
+    """
+    rr, cc = _ring_pixels(rect, (_SIDE_BAND_PX + 0.5) * footprint, anchor, basis, K,
                           depth.shape)
-    z = np.asarray(depth[rr, cc], dtype=float)
-    fx, sk, cx = K[0]
-    fy, cy = K[1, 1], K[1, 2]
-    yn = (rr + 0.5 - cy) / fy
-    xn = (cc + 0.5 - cx - sk * yn) / fx
-    R, o = cam2world[:3, :3], cam2world[:3, 3]
-    # Components of each pixel's world ray (unit z-depth) along e1, e2 and n: affine in (x, y).
-    d1, d2, dn = ((R.T @ w) @ np.vstack([xn, yn, np.ones_like(xn)]) for w in (basis[0], basis[1], n))
-    t = (c - n @ o) / dn  # ray parameter (= z-depth) where the ray meets the plane
-    oa = o - anchor
-    pts = np.column_stack([oa @ basis[0] + t * d1, oa @ basis[1] + t * d2])
-    with np.errstate(invalid="ignore"):
-        resid = np.where(z > 0, (n @ o - c) + z * dn, np.nan)
-    rays2, dnr = np.column_stack([d1, d2]), dn
-    located = locate_sides(pts, resid, rays2, dnr, rect, footprint, sigma, h,
+    z = depth.ravel().take(rr * depth.shape[1] + cc) if depth.flags.c_contiguous else depth[rr, cc]
+    xn, yn = normalised_coords(rr, cc, K)
+    # Components of each pixel's ray (x, y, 1) along the plane axes and normal: rows of (3, m).
+    proj = np.vstack([basis, n])
+    d = proj[:, :2] @ np.vstack([xn, yn])
+    d += proj[:, 2:]
+    dn = d[2]
+    t = c / dn  # ray parameter (= z-depth) where the ray meets the plane
+    pts = d[:2] * t  # there, in the plane's frame (anchor c n has no component along basis)
+    resid = np.where(z > 0, z * dn - c, np.nan)  # NaN compares false, quietly
+    located = locate_sides(pts.T, resid, d[:2].T, dn, rect, footprint, sigma, h,
                            band_px=_SIDE_BAND_PX)
     # A large turn (the hull was off, e.g. near the pixel axes) leaves the sides fitted along
     # slightly wrong lines: fit once more along the turned ones.
     if abs(located.axis[0] * rect.axis[1] - located.axis[1] * rect.axis[0]) > _REFIT_TURN_RAD:
-        located = locate_sides(pts, resid, rays2, dnr, located, footprint, sigma, h,
+        located = locate_sides(pts.T, resid, d[:2].T, dn, located, footprint, sigma, h,
                                band_px=_SIDE_BAND_PX)
     return located
 
 
 def _plane_basis(n):
-    e1 = np.array([1.0, 0.0, 0.0]) - n[0] * n
-    e1 /= np.sqrt(e1 @ e1)
-    return e1, np.array([n[1] * e1[2] - n[2] * e1[1], n[2] * e1[0] - n[0] * e1[2],
-                         n[0] * e1[1] - n[1] * e1[0]])
+    """(2, 3) axes of a plane with unit normal ``n``: world x dropped onto it, and ``n`` cross
+    that (Python floats: numpy's overhead on 3-vectors is most of the cost)."""
+    a, b, c = n.tolist()
+    x, y, z = 1.0 - a * a, -a * b, -a * c
+    k = 1.0 / math.sqrt(x * x + y * y + z * z)
+    x, y, z = x * k, y * k, z * k
+    return np.array([[x, y, z], [b * z - c * y, c * x - a * z, a * y - b * x]])
 
 
-def _row_extremes(rows):
-    """Indices of the first and last entry of each run of equal ``rows`` (sorted row-major)."""
-    cut = np.flatnonzero(rows[1:] != rows[:-1]) + 1
-    idx = np.concatenate([[0], cut - 1, cut, [len(rows) - 1]])
-    mark = np.zeros(len(rows), dtype=bool)
-    mark[idx] = True
-    return np.flatnonzero(mark)
+def _ray_hits(xn, yn, n, c, basis):
+    """Where the rays ``(xn, yn, 1)`` (m,) meet the plane ``n . p = c``, in the plane frame of
+    ``_profile_sides``: (m, 2)."""
+    rays = np.vstack([xn, yn, np.ones_like(xn)])
+    return ((basis @ rays) * (c / (n @ rays))).T
 
 
 def _outline_indices(rows, cols):
@@ -345,18 +359,21 @@ def estimate_brick_pose(depth_m, K, cam2world, brick_dims_m, roi=None, method: s
     region = raised_component(depth, K, cam2world, dims, roi)
     t1 = time.perf_counter()
 
-    # 2. back-project
-    R, o = cam2world[:3, :3], cam2world[:3, 3]
+    # 2. back-project, camera frame: the ray of pixel (row, col) is (xn, yn, 1)
     rows, cols, z = region.rows, region.cols, region.depth_m
-    rays_world = pixel_rays_cam(rows, cols, K) @ R.T
-    points = o + rays_world * z[:, None]
+    xn, yn = normalised_coords(rows, cols, K)
+    points = np.empty((3, len(z)))  # one row per coordinate: see plane_fit
+    np.multiply(xn, z, out=points[0])
+    np.multiply(yn, z, out=points[1])
+    points[2] = z
     if remove_outliers:
-        keep = statistical_outlier_mask(points)
-        points, rays_world, rows, cols = points[keep], rays_world[keep], rows[keep], cols[keep]
+        keep = statistical_outlier_mask(points.T)
+        points, xn, yn, rows, cols = points[:, keep], xn[keep], yn[keep], rows[keep], cols[keep]
     t2 = time.perf_counter()
 
     # 3. plane fit
-    fit = fit_plane(points, method, sigma_m=sigma_m, normal_hint=_UP,
+    R, o = cam2world[:3, :3], cam2world[:3, 3]
+    fit = fit_plane(points.T, method, sigma_m=sigma_m, normal_hint=R[2],  # world +z, camera frame
                     max_normal_angle_deg=max_tilt_deg, rng=seed)
     if fit.sigma_m > max_sigma:
         raise PerceptionError(
@@ -364,47 +381,47 @@ def estimate_brick_pose(depth_m, K, cam2world, brick_dims_m, roi=None, method: s
             f"max_sigma_m={max_sigma * 1e3:.1f} mm")
     if fit.inlier_ratio < min_inlier_ratio:
         raise PerceptionError(
-            f"too few plane inliers: {fit.inlier_ratio:.2f} of {len(points)} points "
+            f"too few plane inliers: {fit.inlier_ratio:.2f} of {points.shape[1]} points "
             f"< min_inlier_ratio={min_inlier_ratio}")
     t3 = time.perf_counter()
 
-    # 4. rectangle
-    n, c = fit.normal, fit.offset_m
+    # 4. rectangle, in the plane's 2-D frame: origin the plane's point nearest the camera,
+    # axes the world x axis on the plane and the normal's cross with it
+    n, c = fit.normal, fit.offset_m  # camera frame
+    n_world = R @ n
+    basis_world = _plane_basis(n_world)
+    basis = basis_world @ R  # (2, 3), camera frame
+    anchor = c * n
     inl = np.flatnonzero(fit.inlier_mask)
-    e1, e2 = _plane_basis(n)
-
-    def on_plane(idx):
-        if projection == "ray":
-            # Each pixel's ray meets the plane where the pixel saw it, free of depth noise.
-            d = rays_world[idx]
-            return o + d * ((c - n @ o) / (d @ n))[:, None]
-        p = points[idx]
-        return p - np.outer(p @ n - c, n)
-
-    # The map pixel -> plane is a homography, which preserves convexity: with ray projection
-    # the first and last inlier of each image row carry every hull vertex.
-    hull_pts = on_plane(inl[_row_extremes(rows[inl])] if projection == "ray" else inl)
-    anchor = (np.ones(len(hull_pts)) @ hull_pts) / len(hull_pts)
-    basis = np.vstack([e1, e2])
-    hull_rect = min_area_rectangle((hull_pts - anchor) @ basis.T)
-    dist = float(n @ o - c)
-    footprint = abs(dist) / min(K[0, 0], K[1, 1])
+    if projection == "ray":
+        # Each pixel's ray meets the plane where the pixel saw it, free of depth noise; the
+        # map pixel -> plane is a homography, which keeps hulls: hull the pixels, map vertices.
+        hull_idx = inl[pixel_hull(rows[inl], cols[inl])]
+        hull = _ray_hits(xn[hull_idx], yn[hull_idx], n, c, basis)
+        if len(hull) >= 3:
+            (x0, y0), (x1, y1), (x2, y2) = hull[:3].tolist()
+            if (x1 - x0) * (y2 - y1) < (y1 - y0) * (x2 - x1):  # the image may mirror the plane
+                hull = hull[::-1]
+        hull_rect = min_area_rectangle(hull, is_hull=True)
+    else:
+        # dropping a point onto the plane moves it along n, which the plane axes do not see
+        hull_rect = min_area_rectangle((basis @ points[:, inl]).T)
+    footprint = abs(c) / min(K[0, 0], K[1, 1])  # |c|: the camera's distance to the plane
     rect = hull_rect
     if refine == "outline":
         # Whatever pollutes the outline (side-face pixels seen near the top edge, mixed pixels
         # blending top face and belt) lies *below* the top face, while genuine top-face pixels
         # scatter evenly about it: fit the sides to the outline pixels at or above the plane.
         b_idx = inl[_outline_indices(rows[inl], cols[inl])]
-        b_idx = b_idx[points[b_idx] @ n - c >= -_OUTLINE_SIGMAS * fit.sigma_m]
-        rect = refine_rectangle_edges((on_plane(b_idx) - anchor) @ basis.T, hull_rect,
+        b_idx = b_idx[n @ points[:, b_idx] - c >= -_OUTLINE_SIGMAS * fit.sigma_m]
+        rect = refine_rectangle_edges(_ray_hits(xn[b_idx], yn[b_idx], n, c, basis), hull_rect,
                                       gate=max(4 * footprint, 0.003), corner_margin=3 * footprint)
     elif refine == "profile":
-        rect = _profile_sides(depth, K, cam2world, rect, anchor, n, c, basis, footprint,
-                              fit.sigma_m, h)
+        rect = _profile_sides(depth, K, rect, anchor, n, c, basis, footprint, fit.sigma_m, h)
 
-    top_centre = anchor + rect.centre @ basis
-    axis = rect.axis @ basis
-    corners = anchor + rect.corners @ basis
+    top_centre = R @ (anchor + rect.centre @ basis) + o
+    axis = rect.axis @ basis_world
+    corners = (anchor + rect.corners @ basis) @ R.T + o
     t4 = time.perf_counter()
 
     tol = (max(0.006, 4 * footprint) if extent_tolerance_m is None
@@ -419,16 +436,16 @@ def estimate_brick_pose(depth_m, K, cam2world, brick_dims_m, roi=None, method: s
 
     yaw = float(wrap_yaw_deg(np.degrees(np.arctan2(axis[1], axis[0]))))
     return BrickPoseEstimate(
-        position_m=top_centre - 0.5 * h * n,
+        position_m=top_centre - 0.5 * h * n_world,
         yaw_deg=yaw,
         extents_m=np.array(rect.extents, dtype=float),
-        normal=n,
+        normal=n_world,
         top_centre_m=top_centre,
         corners_m=corners,
         inlier_ratio=float(fit.inlier_ratio),
         residual_m=float(fit.residual_rms_m),
         sigma_m=float(fit.sigma_m),
-        n_points=int(len(points)),
+        n_points=int(points.shape[1]),
         n_inliers=int(fit.n_inliers),
         method=method,
         times=StageTimes(t1 - t0, t2 - t1, t3 - t2, t4 - t3, t4 - t0),

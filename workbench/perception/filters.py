@@ -10,7 +10,11 @@ the *height* of each pixel's point (world z, a linear function of the pixel for 
 2. threshold half a brick height below that level and keep the largest 8-connected component
    (the belt, its noise and anything else low fall away; belt speckles are not connected);
 3. redo 2 at full resolution in a window around the coarse component only, so the cost does not
-   grow with the image.
+   grow with the image, keeping the full-resolution component that holds most of the coarse
+   one's samples (they are pixels of the image too; as a rule the only large one in the window,
+   and cheaper to find than the sizes of all the speckles). Where that component reaches the
+   window's border (the coarse pass missed part of it, e.g. a dropout at an extreme sample:
+   one image in ten at 5 % dropouts), the window grows there, by two strides at a time.
 
 A component that touches the border of the image or ROI is rejected: its outline is cut, so the
 rectangle would be wrong. :func:`statistical_outlier_mask` is an optional extra filter.
@@ -83,19 +87,16 @@ def check_roi(roi, shape):
     return r0, r1, c0, c1
 
 
-def _height_terms(K, cam2world, rows, cols):
-    """World-z of the ray through each pixel, per unit z-depth, as row and column terms.
-
-    ``height = cam_z + depth * (col_term[None, :] + row_term[:, None])``: the ray's world z
-    component is affine in (u, v), so a full image costs one broadcast add.
-    """
-    R = cam2world[:3, :3]
-    fx, s, cx = K[0]
-    fy, cy = K[1, 1], K[1, 2]
-    yn = (np.asarray(rows, dtype=float) + 0.5 - cy) / fy
-    col_term = R[2, 0] * (np.asarray(cols, dtype=float) + 0.5 - cx) / fx
-    row_term = (R[2, 1] - R[2, 0] * s / fx) * yn + R[2, 2]
-    return row_term, col_term
+def _ray_z(K, cam2world, rows, cols):
+    """World-z component of the ray through each pixel of the grid ``rows x cols``, per unit
+    z-depth: (len(rows), len(cols)). It is affine in (u, v), so a row and a column term and one
+    broadcast add give the grid."""
+    (a, b, c), (fx, s, cx), (fy, cy) = cam2world[2, :3].tolist(), K[0].tolist(), K[1, 1:].tolist()
+    # ray_z = a x + b y + c with y = (row + 0.5 - cy) / fy, x = (col + 0.5 - cx - s y) / fx
+    ky = (b - a * s / fx) / fy
+    col_term = np.asarray(cols) * (a / fx) + a * (0.5 - cx) / fx
+    row_term = np.asarray(rows) * ky + (ky * (0.5 - cy) + c)
+    return col_term[None, :] + row_term[:, None]
 
 
 def pixel_heights(depth_m, K, cam2world, rows, cols) -> np.ndarray:
@@ -104,22 +105,26 @@ def pixel_heights(depth_m, K, cam2world, rows, cols) -> np.ndarray:
     ``depth_m`` is the (len(rows), len(cols)) block of z-depths at those pixels; invalid readings
     (NaN, <= 0) give NaN.
     """
-    row_term, col_term = _height_terms(K, cam2world, rows, cols)
     d = np.asarray(depth_m, dtype=float)
     with np.errstate(invalid="ignore"):
         d = np.where(d > 0, d, np.nan)
-    return cam2world[2, 3] + d * (col_term[None, :] + row_term[:, None])
+    return cam2world[2, 3] + d * _ray_z(K, cam2world, rows, cols)
 
 
-def _largest_component(mask):
+def _raised(block, ray_z, cam_z, threshold):
+    """Which pixels of a depth block see a point higher than ``threshold``. The arithmetic of
+    the coarse pass: a pixel raised there is raised here."""
+    heights = block * ray_z
+    heights += cam_z
+    raised = heights > threshold  # NaN compares false, quietly
+    raised &= block > 0
+    return raised
+
+
+def _labels(mask):
     from scipy import ndimage
 
-    labels, n = ndimage.label(mask, structure=_EIGHT)
-    if n == 0:
-        return None
-    sizes = np.bincount(labels.ravel())
-    sizes[0] = 0
-    return labels == int(np.argmax(sizes))
+    return ndimage.label(mask, structure=_EIGHT)
 
 
 def raised_component(depth_m, K, cam2world, brick_dims_m, roi=None, *,
@@ -160,23 +165,25 @@ def raised_component(depth_m, K, cam2world, brick_dims_m, roi=None, *,
                               "deg from straight down; at most 78 deg supported)")
     # about 60 coarse rows: a 0.05 m brick at 0.7 m is still 5 coarse pixels wide at 640x480
     stride = max(1, min(r1 - r0, c1 - c0) // 60)
+    cam_z = cam2world[2, 3]
 
-    rows_s = np.arange(r0, r1, stride)
-    cols_s = np.arange(c0, c1, stride)
-    hs = pixel_heights(depth[r0:r1:stride, c0:c1:stride], K, cam2world, rows_s, cols_s)
-    hv = hs[np.isfinite(hs)]
+    coarse = depth[r0:r1:stride, c0:c1:stride]
+    hs = coarse * _ray_z(K, cam2world, np.arange(r0, r1, stride), np.arange(c0, c1, stride))
+    hs += cam_z  # as in _raised
+    valid = coarse > 0  # NaN compares false
+    hv = hs[valid]
     if hv.size < _MIN_VALID:
         raise PerceptionError(
             f"too few valid depth readings in the region of interest: {hv.size} sampled at "
             f"stride {stride} (need {_MIN_VALID}); is anything in view?")
-    cam_z = cam2world[2, 3]
 
-    # The top face is a small share of the view: sort only the highest readings, once.
-    n_top = min(hv.size, 2048)
+    # The top face is a small share of the view (a few hundred coarse pixels at most, and k
+    # a quarter of that): sort only the highest readings, once.
+    n_top = min(hv.size, 512)
     top = np.sort(np.partition(hv, hv.size - n_top)[hv.size - n_top:])[::-1]
 
     def kth_highest(k):
-        k = int(np.clip(k, 1, hv.size))
+        k = min(max(int(k), 1), hv.size)
         if k <= n_top:
             return float(top[k - 1])
         return float(np.partition(hv, hv.size - k)[hv.size - k])
@@ -192,37 +199,52 @@ def raised_component(depth_m, K, cam2world, brick_dims_m, roi=None, *,
     top_level = float(np.partition(band, band.size // 2)[band.size // 2]) if band.size else level
     threshold = top_level - h / 2
 
-    with np.errstate(invalid="ignore"):
-        coarse = _largest_component(hs > threshold)
-    if coarse is None:
+    labels, n = _labels(valid & (hs > threshold))
+    if n == 0:
         raise PerceptionError("no raised region found above the belt")
-    rr, cc = np.nonzero(coarse)
+    sizes = np.bincount(labels.ravel())
+    sizes[0] = 0
+    sample = np.flatnonzero(labels.ravel() == int(np.argmax(sizes)))
+    sr = sample // labels.shape[1]
+    sc = sample - sr * labels.shape[1]
+    sr, sc = r0 + sr * stride, c0 + sc * stride  # the coarse component's pixels, full image
     pad = stride + 2
-    win = (max(r0, r0 + rr.min() * stride - pad), min(r1, r0 + rr.max() * stride + pad + 1),
-           max(c0, c0 + cc.min() * stride - pad), min(c1, c0 + cc.max() * stride + pad + 1))
+    win = (max(r0, sr[0] - pad), min(r1, sr[-1] + pad + 1),
+           max(c0, sc.min() - pad), min(c1, sc.max() + pad + 1))
 
-    for attempt in range(2):
+    grown = 0
+    while True:
         wr0, wr1, wc0, wc1 = win
         block = depth[wr0:wr1, wc0:wc1]
-        hw = pixel_heights(block, K, cam2world, np.arange(wr0, wr1), np.arange(wc0, wc1))
-        with np.errstate(invalid="ignore"):
-            comp = _largest_component(hw > threshold)
-        if comp is None:
-            raise PerceptionError("no raised region found above the belt at full resolution")
-        rows, cols = np.nonzero(comp)
-        touches_roi = ((wr0 == r0 and rows.min() == 0) or (wr1 == r1 and rows.max() == wr1 - wr0 - 1)
-                       or (wc0 == c0 and cols.min() == 0) or (wc1 == c1 and cols.max() == wc1 - wc0 - 1))
-        if touches_roi:
+        raised = _raised(block, _ray_z(K, cam2world, np.arange(wr0, wr1), np.arange(wc0, wc1)),
+                         cam_z, threshold)
+        labels, _ = _labels(raised)
+        # the coarse samples are raised here too, so each lies in a component
+        votes = np.bincount(labels[sr - wr0, sc - wc0])
+        ww = wc1 - wc0
+        idx = np.flatnonzero(labels.ravel() == int(np.argmax(votes)))
+        rows = idx // ww  # np.divmod on integers is several times slower
+        cols = idx - rows * ww
+        # does the component reach the window's top, bottom, left, right border?
+        reach = (rows[0] == 0, rows[-1] == wr1 - wr0 - 1, cols.min() == 0, cols.max() == ww - 1)
+        if any(a and b for a, b in zip(reach, (wr0 == r0, wr1 == r1, wc0 == c0, wc1 == c1))):
             raise PerceptionError(
                 "the raised region touches the border of the image/ROI: the brick is not fully "
                 "in view (or the belt itself was taken for the top face: nothing raised in view)")
-        touches_win = (rows.min() == 0 or cols.min() == 0 or rows.max() == wr1 - wr0 - 1
-                       or cols.max() == wc1 - wc0 - 1)
-        if not touches_win:
+        if not any(reach):
             break
-        win = (r0, r1, c0, c1)  # the coarse pass missed part of it: look at the whole ROI
-    return TopRegion(rows + wr0, cols + wc0, block[rows, cols].astype(float), top_level,
-                     threshold, stride)
+        # The coarse pass missed part of the region (an extreme sample was a dropout, say):
+        # widen the window where the region reaches out, twice by two strides, then to the ROI.
+        grown += 1
+        g = 2 * stride if grown <= 2 else max(H, W)
+        win = (max(r0, wr0 - g * reach[0]), min(r1, wr1 + g * reach[1]),
+               max(c0, wc0 - g * reach[2]), min(c1, wc1 + g * reach[3]))
+    if depth.flags.c_contiguous:  # a flat gather is twice as fast as a 2-D one
+        z = depth.ravel().take(idx + rows * (W - ww) + (wr0 * W + wc0))
+    else:
+        z = block[rows, cols]
+    return TopRegion(rows + wr0, cols + wc0, np.asarray(z, dtype=float), top_level, threshold,
+                     stride)
 
 
 def statistical_outlier_mask(points_m, k: int = 16, std_ratio: float = 2.0,

@@ -11,9 +11,14 @@ residuals ``e`` (signed point-to-plane distances):
 
 ``T = threshold_sigmas * sigma``. When ``sigma_m`` is not given it is estimated robustly first
 (least quantile of squares, the 30 % quantile, over the first batch of hypotheses), so the same
-code serves a 0.5 mm and a 5 mm sensor. The best hypothesis is refined by total least squares on
-its inliers, twice (a random subset, then all points), re-estimating ``sigma`` from the inliers'
-median residual each time.
+code serves a 0.5 mm and a 5 mm sensor. Sampling stops adaptively: once the best hypothesis's
+inlier share ``eps`` makes ``1 - (1 - eps^3)^k`` reach ``confidence``. The best hypothesis is
+refined by total least squares on its inliers, twice (a random subset, then all points),
+re-estimating ``sigma`` from the inliers' median residual each time.
+
+The points are held as three coordinate rows, (3, n): with a few thousand points every step is
+a handful of numpy calls, and row-wise products and gathers are several times faster than on
+(n, 3) rows. A caller that has its points that way passes ``array.T`` and nothing is copied.
 """
 
 from __future__ import annotations
@@ -22,12 +27,15 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from scipy.linalg import lapack
+
 from .errors import PerceptionError
 
 __all__ = ["METHODS", "PlaneFit", "fit_plane", "plane_residuals", "fit_plane_lstsq"]
 
 METHODS = ("mlesac", "msac", "ransac")
 _BATCH = 16
+_FIRST_BATCH = 64
 _EM_STEPS = 5
 _REFINE_SUBSET = 1024
 # (quantile of e^2, the matching |z| quantile of a unit normal): sigma = sqrt(Q) / z
@@ -82,6 +90,25 @@ def plane_residuals(points_m, normal, offset_m) -> np.ndarray:
     return np.asarray(points_m, dtype=float) @ np.asarray(normal, dtype=float) - offset_m
 
 
+def _weighted_plane(q, w):
+    """Total least-squares plane of (3, m) points ``q`` with weights ``w`` (m,) >= 0 (a 0/1
+    float mask selects inliers without a gather): ``(normal, offset)``."""
+    total = w.sum()
+    if not total > 0:
+        raise PerceptionError("no point has positive weight")
+    c = (q @ w) / total
+    # raw second moments less the mean's: without a centred copy of q, and exact enough for
+    # points already centred near their mean
+    scatter = (q * w) @ q.T
+    scatter -= total * np.outer(c, c)
+    # LAPACK's symmetric eigensolver directly: np.linalg.eigh's wrapper costs more than a 3x3
+    evals, evecs, info = lapack.dsyev(scatter)
+    if info != 0 or evals[1] <= 1e-12 * max(evals[2], 1e-300):
+        raise PerceptionError("points are collinear or coincident: the plane is undetermined")
+    n = evecs[:, 0]
+    return n, float(n @ c)
+
+
 def fit_plane_lstsq(points_m, weights=None):
     """Total least-squares plane through (n >= 3, 3) points: returns ``(normal, offset_m)``.
 
@@ -91,60 +118,62 @@ def fit_plane_lstsq(points_m, weights=None):
     if p.ndim != 2 or p.shape[1] != 3 or len(p) < 3:
         raise PerceptionError(f"need at least 3 points of shape (n, 3), got {p.shape}")
     w = np.ones(len(p)) if weights is None else np.asarray(weights, dtype=float)
-    total = w.sum()
-    if not total > 0:
-        raise PerceptionError("no point has positive weight")
-    # Matrix products instead of p.mean(axis=0) / boolean indexing: several times faster on
-    # (n, 3) arrays, and this runs on every estimate.
-    c = (w @ p) / total
-    q = p - c
-    evals, evecs = np.linalg.eigh((q.T * w) @ q)
-    if evals[1] <= 1e-12 * max(evals[2], 1e-300):
-        raise PerceptionError("points are collinear or coincident: the plane is undetermined")
-    n = evecs[:, 0]
-    return n, float(n @ c)
+    mean = p.sum(axis=0) / len(p)
+    n, offset = _weighted_plane(np.ascontiguousarray((p - mean).T), w)
+    return n, offset + float(n @ mean)
 
 
 def _hypotheses(q, rng, count, hint, cos_max):
-    """Minimal-sample planes through centred points ``q``: unit normals (b, 3), offsets (b,)."""
-    idx = rng.integers(0, len(q), size=(count, 3))
-    a, b, c = q[idx[:, 0]], q[idx[:, 1]], q[idx[:, 2]]
-    u, v = b - a, c - a
-    n = np.column_stack([u[:, 1] * v[:, 2] - u[:, 2] * v[:, 1],
-                         u[:, 2] * v[:, 0] - u[:, 0] * v[:, 2],
-                         u[:, 0] * v[:, 1] - u[:, 1] * v[:, 0]])
-    norm = np.sqrt(np.einsum("ij,ij->i", n, n))
-    scale = np.sqrt(np.einsum("ij,ij->i", u, u) * np.einsum("ij,ij->i", v, v))
-    ok = norm > 1e-6 * np.maximum(scale, 1e-300)  # near-collinear samples: normal is noise
-    n = n[ok] / norm[ok, None]
-    a = a[ok]
+    """Minimal-sample planes through (3, n) points ``q``: unit normals (b, 3), offsets (b,)."""
+    idx = rng.integers(0, q.shape[1], size=(count, 3))
+    s = q.take(idx, axis=1)  # (3, count, 3): coordinate, sample, point
+    a = s[:, :, 0]
+    u, v = s[:, :, 1] - a, s[:, :, 2] - a  # (3, count)
+    n = u[[1, 2, 0]] * v[[2, 0, 1]] - u[[2, 0, 1]] * v[[1, 2, 0]]
+    norm2 = (n * n).sum(axis=0)
+    scale2 = (u * u).sum(axis=0) * (v * v).sum(axis=0)
+    ok = norm2 > 1e-12 * np.maximum(scale2, 1e-300)  # near-collinear samples: normal is noise
+    n = (n[:, ok] / np.sqrt(norm2[ok])).T
+    a = a[:, ok]
     if hint is not None:
         keep = np.abs(n @ hint) >= cos_max
-        n, a = n[keep], a[keep]
-    return n, np.einsum("ij,ij->i", n, a)
+        n, a = n[keep], a[:, keep]
+    return n, (n * a.T).sum(axis=1)
 
 
 def _mlesac_nll(e2, sigma, nu):
-    """EM for the mixing weight and the negative log-likelihood, per hypothesis (rows of e2)."""
-    p_in = np.exp(-0.5 * e2 / sigma**2) / (np.sqrt(2 * np.pi) * sigma)
-    p_out = 1.0 / nu
-    gamma = np.full((e2.shape[0], 1), 0.5)
+    """EM for the mixing weight and the negative log-likelihood, per hypothesis (columns of e2,
+    (points, hypotheses)).
+
+    With ``rho`` the ratio of the inlier to the outlier density, each point's inlier
+    responsibility is ``gamma rho / (gamma rho + 1 - gamma)`` and its likelihood
+    ``(gamma rho + 1 - gamma) / nu``. In float32: numpy vectorises exp and log only there, and
+    the scores only rank hypotheses (the plane is refined by least squares afterwards).
+    """
+    rho = np.exp((e2 * (-0.5 / sigma**2)).astype(np.float32))
+    rho *= np.float32(nu / (np.sqrt(2 * np.pi) * sigma))
+    m = e2.shape[0]
+    mean = np.full(m, 1.0 / m, dtype=np.float32)  # a vector-matrix product beats .mean
+    gamma = np.full(e2.shape[1], 0.5, dtype=np.float32)
+    z = np.empty_like(rho)
     for _ in range(_EM_STEPS):
-        a = gamma * p_in
-        z = a / (a + (1.0 - gamma) * p_out)
-        gamma = z.mean(axis=1, keepdims=True)
-    nll = -np.log(gamma * p_in + (1.0 - gamma) * p_out).sum(axis=1)
-    return nll, gamma[:, 0]
+        np.multiply(rho, gamma, out=z)
+        z /= z + (1.0 - gamma)
+        gamma = mean @ z
+    np.multiply(rho, gamma, out=z)
+    z += 1.0 - gamma
+    nll = m * (np.log(nu) - (mean @ np.log(z)).astype(float))
+    return nll, gamma.astype(float)
 
 
 def _score(method, e2, sigma, threshold, nu):
-    """Lower-is-better cost per hypothesis and its estimated inlier share."""
+    """Lower-is-better cost per hypothesis (columns of e2) and its estimated inlier share."""
     t2 = threshold**2
     if method == "ransac":
-        inl = (e2 < t2).mean(axis=1)
+        inl = (e2 < t2).mean(axis=0)
         return -inl, inl
     if method == "msac":
-        return np.minimum(e2, t2).sum(axis=1), (e2 < t2).mean(axis=1)
+        return np.minimum(e2, t2).sum(axis=0), (e2 < t2).mean(axis=0)
     return _mlesac_nll(e2, sigma, nu)
 
 
@@ -167,7 +196,8 @@ def fit_plane(points_m, method: str = "mlesac", *, sigma_m: float | None = None,
     Parameters
     ----------
     points_m : (n, 3) float
-        Points in any frame (metres).
+        Points in any frame (metres). The transpose of a C-contiguous (3, n) array is used
+        without a copy.
     method : {"mlesac", "msac", "ransac"}
     sigma_m : float, optional
         Inlier noise scale along the normal; estimated by least median of squares if None.
@@ -220,10 +250,13 @@ def fit_plane(points_m, method: str = "mlesac", *, sigma_m: float | None = None,
     p = np.asarray(points_m, dtype=float)
     if p.ndim != 2 or p.shape[1] != 3:
         raise ValueError(f"points_m must have shape (n, 3), got {p.shape}")
-    if not np.all(np.isfinite(p)):
+    pT = p.T
+    n_pts = pT.shape[1]
+    total = pT.sum(axis=1)  # NaN or inf in a sum means one in the points (metres do not overflow)
+    if not np.isfinite(total).all():
         raise ValueError("points_m must be finite (drop invalid depth readings first)")
-    if len(p) < min_points:
-        raise PerceptionError(f"too few points for a plane fit: {len(p)} < min_points={min_points}")
+    if n_pts < min_points:
+        raise PerceptionError(f"too few points for a plane fit: {n_pts} < min_points={min_points}")
     hint, cos_max = None, -1.0
     if normal_hint is not None:
         hint = np.asarray(normal_hint, dtype=float)
@@ -237,34 +270,42 @@ def fit_plane(points_m, method: str = "mlesac", *, sigma_m: float | None = None,
             cos_max = np.cos(np.deg2rad(max_normal_angle_deg))
     rng = np.random.default_rng(rng)
 
-    centre = (np.ones(len(p)) @ p) / len(p)
-    q = p - centre  # centred for conditioning; offsets below are relative to `centre`
-    sub = q if len(q) <= score_subset else q[rng.integers(0, len(q), size=score_subset)]
+    centre = total / n_pts
+    q = np.subtract(pT, centre[:, None], order="C")  # centred for conditioning: (3, n)
+    sub = q if n_pts <= score_subset else q.take(rng.integers(0, n_pts, size=score_subset), axis=1)
 
     best_cost, best, best_share = np.inf, None, 0.0
     n_scored, drawn, n_needed = 0, 0, max_hypotheses
     sigma = sigma_m
     nu = outlier_range_m
-    pending = []  # valid hypotheses kept until there are enough to bootstrap sigma
+    # Until sigma is known, valid hypotheses accumulate until there are enough to bootstrap
+    # it; the normal constraint turns down one to three samples in four (a thin triangle of
+    # noisy points tilts), so the first draw is larger.
+    batch = _BATCH if sigma is not None else _FIRST_BATCH
+    pending = []
     while drawn < n_needed:
-        count = min(_BATCH, max_hypotheses - drawn)
+        count = min(batch, max_hypotheses - drawn)
+        batch = _BATCH
         drawn += count
         normals, offsets = _hypotheses(q, rng, count, hint, cos_max)
         if sigma is None:
             pending.append((normals, offsets))
             if sum(len(x[0]) for x in pending) < _BATCH and drawn < max_hypotheses:
                 continue
-            normals = np.concatenate([x[0] for x in pending])
-            offsets = np.concatenate([x[1] for x in pending])
+            if len(pending) > 1:
+                normals = np.concatenate([x[0] for x in pending])
+                offsets = np.concatenate([x[1] for x in pending])
         if len(normals) == 0:
             continue
-        e = normals @ sub.T - offsets[:, None]  # (b, m)
+        # (points, hypotheses): a hypothesis's weight then broadcasts along whole rows
+        e = sub.T @ normals.T
+        e -= offsets
         e2 = e * e
         if sigma is None or nu is None:
             # Least quantile of squares over the first hypotheses bootstraps the noise scale;
             # the 30 % quantile (not the median) keeps it right down to ~35 % inliers.
-            ks = [int(level * (e2.shape[1] - 1)) for level, _ in _LQS_LEVELS]
-            part = np.sort(e2, axis=1)  # one sort beats a multi-kth partition here
+            ks = [int(level * (e2.shape[0] - 1)) for level, _ in _LQS_LEVELS]
+            part = np.sort(e2.T, axis=1)  # one sort beats a multi-kth partition here
             k = int(np.argmin(part[:, ks[0]]))
             if sigma is None:
                 sigma = min_sigma_m
@@ -275,7 +316,7 @@ def fit_plane(points_m, method: str = "mlesac", *, sigma_m: float | None = None,
                         sigma = float(np.sqrt(part[k, kk])) / z
                         break
             if nu is None:
-                span = sub @ hint if hint is not None else e[k]
+                span = hint @ sub if hint is not None else e[:, k]
                 nu = float(span.max() - span.min())
             nu = max(nu, 10.0 * sigma)
         cost, share = _score(method, e2, sigma, threshold_sigmas * sigma, nu)
@@ -283,7 +324,7 @@ def fit_plane(points_m, method: str = "mlesac", *, sigma_m: float | None = None,
         k = int(np.argmin(cost))
         if cost[k] < best_cost:
             best_cost, best, best_share = cost[k], (normals[k], offsets[k]), float(share[k])
-            eps = float(np.clip(share[k], 1e-6, 1.0))
+            eps = min(max(best_share, 1e-6), 1.0)
             if eps >= 1.0:
                 n_needed = drawn
             else:
@@ -298,28 +339,28 @@ def fit_plane(points_m, method: str = "mlesac", *, sigma_m: float | None = None,
     # on all points; sigma is re-estimated from the inlier residuals each time.
     normal, offset = best
     threshold = threshold_sigmas * sigma
-    subset = len(q) > 2 * _REFINE_SUBSET
-    refine_sets = [q[rng.integers(0, len(q), size=_REFINE_SUBSET)]] if subset else []
+    subset = n_pts > 2 * _REFINE_SUBSET
+    refine_sets = [q.take(rng.integers(0, n_pts, size=_REFINE_SUBSET), axis=1)] if subset else []
     for pts in refine_sets + [q]:
-        inl = np.abs(pts @ normal - offset) < threshold
+        inl = np.abs(normal @ pts - offset) < threshold
         if np.count_nonzero(inl) < 3:
             break
-        refined = fit_plane_lstsq(pts, inl)
+        refined = _weighted_plane(pts, inl.astype(float))
         if hint is not None and abs(refined[0] @ hint) < cos_max:
             break  # the inlier band reached into another surface: keep the constrained plane
         normal, offset = refined
         if sigma_m is None:
-            e = pts @ normal - offset
-            step = max(1, len(pts) // _REFINE_SUBSET)
-            sigma = max(_robust_sigma(e[::step][inl[::step]]), min_sigma_m)
+            step = max(1, pts.shape[1] // _REFINE_SUBSET)
+            e = normal @ pts[:, ::step] - offset
+            sigma = max(_robust_sigma(e[inl[::step]]), min_sigma_m)
             threshold = threshold_sigmas * sigma
-    e = q @ normal - offset
+    e = normal @ q - offset
     inliers = np.abs(e) < threshold
     n_in = int(np.count_nonzero(inliers))
     if n_in < 3:
-        raise PerceptionError(f"plane fit found only {n_in} inliers among {len(p)} points")
+        raise PerceptionError(f"plane fit found only {n_in} inliers among {n_pts} points")
     if hint is not None and normal @ hint < 0:
-        normal, offset, e = -normal, -offset, -e
+        normal, offset = -normal, -offset
     e_in = e[inliers]
     return PlaneFit(
         normal=normal,
@@ -327,8 +368,8 @@ def fit_plane(points_m, method: str = "mlesac", *, sigma_m: float | None = None,
         inlier_mask=inliers,
         sigma_m=float(sigma),
         threshold_m=float(threshold),
-        residual_rms_m=float(np.sqrt(np.mean(e_in**2))),
-        inlier_ratio=n_in / len(p),
+        residual_rms_m=float(np.sqrt(e_in @ e_in / n_in)),
+        inlier_ratio=n_in / n_pts,
         mixing=best_share,
         n_hypotheses=n_scored,
         method=method,

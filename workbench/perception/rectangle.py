@@ -5,7 +5,13 @@ Shapira 1975). Rotating calipers (Toussaint 1983) find, for every hull edge, the
 support vertices (extreme along the edge, against it, and farthest from it). Because the support
 vertex of a convex CCW polygon for a direction is where that direction falls between the outward
 normals of its two edges, all calipers for all edges are found at once by a sorted search over the
-edge angles: ``O(h log h)`` and vectorised, instead of a Python loop advancing four pointers.
+edge angles: ``O(h log h)`` and vectorised, instead of a Python loop advancing four pointers. A
+hull of at most a hundred or so vertices (a brick's has about twenty) is cheaper still to project
+whole onto every edge's frame, ``O(h^2)`` in two matrix products: the calls, not the arithmetic,
+are what costs at that size.
+
+:func:`pixel_hull` takes the hull of a set of pixels exactly, on the integer pixel grid, from the
+first and last pixel of each row.
 """
 
 from __future__ import annotations
@@ -16,8 +22,8 @@ import numpy as np
 
 from .errors import PerceptionError
 
-__all__ = ["Rectangle", "convex_hull", "min_area_rectangle", "min_area_rectangle_bruteforce",
-           "refine_rectangle_edges"]
+__all__ = ["Rectangle", "convex_hull", "pixel_hull", "min_area_rectangle",
+           "min_area_rectangle_bruteforce", "refine_rectangle_edges"]
 
 
 @dataclass(frozen=True)
@@ -84,6 +90,61 @@ def convex_hull(points) -> np.ndarray:
     return p[hull.vertices]  # 2-D qhull vertices come counter-clockwise
 
 
+def _lower_chains(x, y, ends):
+    """Indices of the vertices of lower convex chains of points, each chain a run of strictly
+    increasing ``x`` (n,) ending where ``ends`` (n,) is set (its first point follows the
+    previous end): the chains' end points and every point strictly below the chord of its
+    neighbours.
+
+    Every point on or above the chord of its current neighbours is off its chain, so all of
+    them go at once; a few such passes leave the chains (a digital outline has short runs).
+    All chains are pruned together: their end points are never dropped, so no chord spans two.
+    """
+    fixed = ends | np.concatenate(([True], ends[:-1]))
+    keep = np.arange(len(x))
+    while True:
+        xk, yk, fk = x[keep], y[keep], fixed[keep]
+        dx, dy = xk[1:] - xk[:-1], yk[1:] - yk[:-1]
+        convex = dx[:-1] * dy[1:] > dy[:-1] * dx[1:]  # turn at each interior point
+        stay = np.concatenate(([True], convex, [True]))
+        stay |= fk
+        if stay.all():
+            return keep
+        keep = keep[stay]
+
+
+def pixel_hull(rows, cols) -> np.ndarray:
+    """Convex hull of a set of pixels, from the first and last pixel of each image row.
+
+    Parameters
+    ----------
+    rows, cols : (n,) int
+        The pixels in row-major order (rows non-decreasing, cols increasing within a row),
+        as ``np.nonzero`` gives them.
+
+    Returns
+    -------
+    (h,) int
+        Indices into ``rows``/``cols`` of the hull's vertices, no collinear ones: down the
+        left side, then up the right side (counter-clockwise on screen, clockwise in (col,
+        row) coordinates). Integer arithmetic, so exact. Fewer than 3 when the pixels are
+        collinear.
+    """
+    cut = np.flatnonzero(rows[1:] != rows[:-1]) + 1
+    first = np.concatenate(([0], cut))
+    last = np.concatenate((cut - 1, [len(rows) - 1]))
+    m = len(first)
+    # the left side is the lower chain of col(row), the right side that of -col(row)
+    ends = np.zeros(2 * m, dtype=bool)
+    ends[[m - 1, 2 * m - 1]] = True
+    r = rows[first]
+    keep = _lower_chains(np.concatenate((r, r)), np.concatenate((cols[first], -cols[last])), ends)
+    split = int(np.searchsorted(keep, m))
+    left, right = first[keep[:split]], last[keep[split:] - m][::-1]
+    # a top or bottom row of one pixel is on both sides
+    return np.concatenate((left, right[int(right[0] == left[-1]): len(right) - int(right[-1] == left[0])]))
+
+
 def _rectangle(centre, u, len_u, len_n):
     """Canonical Rectangle from a frame (u, its left normal) and the two side lengths."""
     n = np.array([-u[1], u[0]])
@@ -94,8 +155,34 @@ def _rectangle(centre, u, len_u, len_n):
     return Rectangle(np.asarray(centre, dtype=float), axis, np.asarray(extents, dtype=float))
 
 
+_PROJECT_MAX_VERTICES = 128
+
+
+def _edges_by_projection(P, U, N):
+    """Per edge (frame ``U``, inward normal ``N``, (h, 2)) the extents of the hull ``P`` along
+    and across it: ``(s_min, s_max, t_min, t_max)``, each (h,), from all projections."""
+    S, T = P @ U.T, P @ N.T  # (vertex, edge)
+    return S.min(axis=0), S.max(axis=0), T.min(axis=0), T.max(axis=0)
+
+
+def _edges_by_calipers(P, U, N):
+    """As :func:`_edges_by_projection`, by rotating calipers: ``O(h log h)``."""
+    h = len(P)
+    nu = np.unwrap(np.arctan2(U[:, 1], U[:, 0])) - np.pi / 2
+    # outward normal angle of each edge, increasing over [nu0, nu0 + 2pi); vertex j is extreme
+    # for directions between the outward normals of edges j-1 and j
+    theta = nu + np.array([[np.pi / 2], [3 * np.pi / 2], [np.pi]])
+    j = np.searchsorted(nu, nu[0] + np.mod(theta - nu[0], 2 * np.pi), side="left") % h
+    s_max = np.einsum("ij,ij->i", U, P[j[0]])
+    s_min = np.einsum("ij,ij->i", U, P[j[1]])
+    t_far = np.einsum("ij,ij->i", N, P[j[2]])
+    t_edge = np.einsum("ij,ij->i", N, P)
+    return s_min, s_max, t_edge, t_far
+
+
 def min_area_rectangle(points, *, is_hull: bool = False) -> Rectangle:
-    """Minimum-area rectangle enclosing (n, 2) points, by rotating calipers over the hull.
+    """Minimum-area rectangle enclosing (n, 2) points: every hull edge's frame, by projection
+    for small hulls and rotating calipers for large ones.
 
     Parameters
     ----------
@@ -107,33 +194,21 @@ def min_area_rectangle(points, *, is_hull: bool = False) -> Rectangle:
     h = len(P)
     if h < 3:
         raise PerceptionError(f"the hull needs at least 3 vertices, got {h}")
-    E = np.roll(P, -1, axis=0) - P
-    elen = np.linalg.norm(E, axis=1)
-    if np.any(elen == 0):
+    E = np.concatenate((P[1:], P[:1])) - P
+    elen = np.hypot(E[:, 0], E[:, 1])
+    if not elen.all():
         raise ValueError("hull vertices must be distinct")
     U = E / elen[:, None]
-    alpha = np.unwrap(np.arctan2(U[:, 1], U[:, 0]))
-    if np.any(np.diff(alpha) <= 0):
+    N = np.column_stack((-U[:, 1], U[:, 0]))  # inward normals (CCW polygon)
+    V = np.concatenate((U[1:], U[:1]))
+    if not (U[:, 0] * V[:, 1] > U[:, 1] * V[:, 0]).all():  # each turn left, by under a half turn
         raise ValueError("hull must be strictly convex and counter-clockwise")
-    nu = alpha - np.pi / 2  # outward normal angle of each edge, increasing over [nu0, nu0 + 2pi)
-
-    def support(theta):
-        # Vertex j is extreme for directions between the outward normals of edges j-1 and j.
-        t = nu[0] + np.mod(theta - nu[0], 2 * np.pi)
-        return np.searchsorted(nu, t, side="left") % h
-
-    j_max_u = support(nu + np.pi / 2)
-    j_min_u = support(nu + 3 * np.pi / 2)
-    j_far = support(nu + np.pi)
-    N = np.stack([-U[:, 1], U[:, 0]], axis=1)  # inward normals (CCW polygon)
-    s_max = np.einsum("ij,ij->i", U, P[j_max_u])
-    s_min = np.einsum("ij,ij->i", U, P[j_min_u])
-    t_far = np.einsum("ij,ij->i", N, P[j_far])
-    t_edge = np.einsum("ij,ij->i", N, P)
-    area = (s_max - s_min) * (t_far - t_edge)
+    edges = _edges_by_projection if h <= _PROJECT_MAX_VERTICES else _edges_by_calipers
+    s_min, s_max, t_min, t_max = edges(P, U, N)
+    area = (s_max - s_min) * (t_max - t_min)
     k = int(np.argmin(area))
-    centre = U[k] * (s_max[k] + s_min[k]) / 2 + N[k] * (t_far[k] + t_edge[k]) / 2
-    return _rectangle(centre, U[k], s_max[k] - s_min[k], t_far[k] - t_edge[k])
+    centre = U[k] * (s_max[k] + s_min[k]) / 2 + N[k] * (t_max[k] + t_min[k]) / 2
+    return _rectangle(centre, U[k], s_max[k] - s_min[k], t_max[k] - t_min[k])
 
 
 def min_area_rectangle_bruteforce(points) -> Rectangle:
