@@ -14,8 +14,9 @@ same depth image:
   centre moved down half a brick height along the plane normal, yaw = the longest box axis.
 
 Prints position error (3-D, mm) and yaw error (deg) as median / p95 / max and wall time per
-brick (ms) as median / p99, failures (a refused image counts as a failure, never as an error),
-and a check of the issue's targets. ``--quick`` runs 20 poses for a smoke test.
+brick (ms) as median / p99 (and the CPU-time median), failures (a refused image counts as a
+failure, never as an error), the median of each of our stages, and a check of the issue's
+targets. ``--quick`` runs 20 poses for a smoke test.
 
 Run with ``nice`` on a shared machine; the load average is printed because time depends on it.
 """
@@ -51,8 +52,8 @@ RESOLUTIONS = ((640, 480), (320, 240))
 def open3d_baseline(depth_m, K, cam2world, brick_dims_m, sigma_m, seed=0):
     """Open3D plane segmentation + minimal oriented bounding box on the raised region.
 
-    Returns ``(position_m (3,), yaw_deg)``; raises PerceptionError like ours when the filter
-    finds nothing.
+    Returns ``(position_m (3,), yaw_deg, None)`` (no stage times); raises PerceptionError like
+    ours when the filter finds nothing.
     """
     import open3d as o3d
 
@@ -74,20 +75,22 @@ def open3d_baseline(depth_m, K, cam2world, brick_dims_m, sigma_m, seed=0):
     axes = np.asarray(obb.R)
     axis = axes[:, int(np.argmax(np.asarray(obb.extent)))]
     yaw = float(wrap_yaw_deg(np.degrees(np.arctan2(axis[1], axis[0]))))
-    return np.asarray(obb.center) - 0.5 * brick_dims_m[2] * n, yaw
+    return np.asarray(obb.center) - 0.5 * brick_dims_m[2] * n, yaw, None
 
 
 def ours(depth_m, K, cam2world, brick_dims_m, sigma_m, seed=0):
+    """Returns ``(position_m, yaw_deg, stage times)``, the times a StageTimes."""
     est = estimate_brick_pose(depth_m, K, cam2world, brick_dims_m, seed=seed)
-    return est.position_m, est.yaw_deg
+    return est.position_m, est.yaw_deg, est.times
 
 
 def ours_outline(depth_m, K, cam2world, brick_dims_m, sigma_m, seed=0):
     est = estimate_brick_pose(depth_m, K, cam2world, brick_dims_m, refine="outline", seed=seed)
-    return est.position_m, est.yaw_deg
+    return est.position_m, est.yaw_deg, est.times
 
 
 ESTIMATORS = {"ours": ours, "ours-outline": ours_outline, "open3d": open3d_baseline}
+STAGES = ("filter_s", "backproject_s", "plane_fit_s", "rectangle_s", "total_s")
 
 
 def run(n_poses: int, seed: int):
@@ -101,7 +104,7 @@ def run(n_poses: int, seed: int):
                 depth = apply_noise(s.depth_m, noise, seed + 7919 * (i + 1))
                 for name, fn in ESTIMATORS.items():
                     rec = results.setdefault((f"{width}x{height}", level, name),
-                                             dict(pos=[], yaw=[], t=[], cpu=[], fails=0))
+                                             dict(pos=[], yaw=[], t=[], cpu=[], stages=[], fails=0))
                     if i == 0:  # warm-up (imports, caches), not measured
                         try:
                             fn(depth, s.K, s.cam2world, s.brick_dims_m, noise.sigma_m)
@@ -109,7 +112,8 @@ def run(n_poses: int, seed: int):
                             pass
                     t, c = time.perf_counter(), time.process_time()
                     try:
-                        p, y = fn(depth, s.K, s.cam2world, s.brick_dims_m, noise.sigma_m, seed=i)
+                        p, y, stages = fn(depth, s.K, s.cam2world, s.brick_dims_m, noise.sigma_m,
+                                          seed=i)
                     except PerceptionError:
                         rec["fails"] += 1
                         continue
@@ -118,9 +122,12 @@ def run(n_poses: int, seed: int):
                         rec["cpu"].append(time.process_time() - c)
                     rec["pos"].append(np.linalg.norm(p - s.position_m))
                     rec["yaw"].append(abs(float(wrap_yaw_deg(y - s.yaw_deg))))
+                    if stages is not None:
+                        rec["stages"].append([getattr(stages, f) for f in STAGES])
     return [dict(res=res, noise=level, method=name, n=n_poses, fails=r["fails"],
                  pos_mm=np.array(r["pos"]) * 1e3, yaw_deg=np.array(r["yaw"]),
-                 t_ms=np.array(r["t"]) * 1e3, cpu_ms=np.array(r["cpu"]) * 1e3)
+                 t_ms=np.array(r["t"]) * 1e3, cpu_ms=np.array(r["cpu"]) * 1e3,
+                 stages_ms=np.array(r["stages"]).reshape(-1, len(STAGES)) * 1e3)
             for (res, level, name), r in results.items()]
 
 
@@ -143,6 +150,20 @@ def print_table(rows, file=sys.stdout):
               file=file)
     print("\n(position error: 3-D distance of the brick centre, mm; yaw error: deg; t: wall ms "
           "per brick, filter included for both; cpu: process CPU ms, all threads)", file=file)
+
+
+def print_stages(rows, file=sys.stdout):
+    """Median wall ms of each of our stages (``BrickPoseEstimate.times``)."""
+    names = [f.removesuffix("_s") for f in STAGES]
+    print("| resolution | noise | method | " + " | ".join(names) + " |", file=file)
+    print("|---" * (len(names) + 3) + "|", file=file)
+    for r in rows:
+        if len(r["stages_ms"]):
+            med = np.median(r["stages_ms"], axis=0)
+            print(f"| {r['res']} | {r['noise']} | {r['method']} | "
+                  + " | ".join(f"{m:.2f}" for m in med) + " |", file=file)
+    print("\n(stage medians, wall ms, from the estimate's own timers: validation is in filter, "
+          "and each median is taken on its own, so they need not add up to total)", file=file)
 
 
 def check_targets(rows):
@@ -192,6 +213,8 @@ def main(argv=None):
     print(f"# load average before {load0[0]:.2f}, after {os.getloadavg()[0]:.2f} "
           f"({os.cpu_count()} cores); {time.perf_counter() - t0:.0f} s in all\n")
     print_table(rows)
+    print("\n# stages (ours)\n")
+    print_stages(rows)
     print("\n# targets (issue 4)")
     checks = check_targets(rows)
     for text, ok in checks:

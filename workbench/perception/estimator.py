@@ -44,7 +44,7 @@ from .edges import locate_sides
 from .errors import PerceptionError
 from .filters import raised_component, statistical_outlier_mask
 from .plane_fit import METHODS, fit_plane
-from .rectangle import Rectangle, min_area_rectangle, pixel_hull, refine_rectangle_edges
+from .rectangle import min_area_rectangle, pixel_hull, refine_rectangle_edges
 
 __all__ = ["StageTimes", "BrickPoseEstimate", "estimate_brick_pose", "wrap_yaw_deg"]
 
@@ -202,7 +202,7 @@ def _ring_pixels(rect, margin, anchor, basis, K, shape):
     stops = np.concatenate([np.where(has_inner, np.minimum(B, a - 1), B), np.where(has_inner, B, 0)])
     lengths = np.maximum(stops - starts + 1, 0).astype(int)
     ends = np.cumsum(lengths)
-    cols = np.arange(ends[-1]) + np.repeat(starts - (ends - lengths), lengths)
+    cols = np.arange(lengths.sum()) + np.repeat(starts - (ends - lengths), lengths)
     return np.repeat(np.concatenate([rows, rows]), lengths), cols
 
 

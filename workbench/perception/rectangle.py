@@ -142,7 +142,8 @@ def pixel_hull(rows, cols) -> np.ndarray:
     split = int(np.searchsorted(keep, m))
     left, right = first[keep[:split]], last[keep[split:] - m][::-1]
     # a top or bottom row of one pixel is on both sides
-    return np.concatenate((left, right[int(right[0] == left[-1]): len(right) - int(right[-1] == left[0])]))
+    right = right[int(right[0] == left[-1]): len(right) - int(right[-1] == left[0])]
+    return np.concatenate((left, right))
 
 
 def _rectangle(centre, u, len_u, len_n):
