@@ -16,7 +16,8 @@ import numpy as np
 
 from .limits import JointLimits
 
-__all__ = ["SerialChain", "IKError", "chain_from_urdf", "solve_ik", "rotation_vector", "yaw_base2world"]
+__all__ = ["SerialChain", "IKError", "chain_from_urdf", "solve_ik", "rotation_vector", "rpy_xyz_to_matrix",
+           "yaw_base2world"]
 
 
 class IKError(RuntimeError):
@@ -192,21 +193,25 @@ def rotation_vector(R: np.ndarray) -> np.ndarray:
     return axis * (angle / (2.0 * sin))
 
 
-def _origin_transform(origin) -> np.ndarray:
-    """(4, 4) of a URDF <origin xyz rpy> (fixed-axis roll, pitch, yaw: R = Rz Ry Rx)."""
-    T = np.eye(4)
-    if origin is None:
-        return T
-    xyz = [float(v) for v in origin.get("xyz", "0 0 0").split()]
-    roll, pitch, yaw = (float(v) for v in origin.get("rpy", "0 0 0").split())
+def rpy_xyz_to_matrix(rpy, xyz) -> np.ndarray:
+    """URDF origin (fixed-axis roll, pitch, yaw, R = Rz Ry Rx, then translation) as (4, 4)."""
+    roll, pitch, yaw = (float(v) for v in rpy)
     cr, sr, cp, sp, cy, sy = np.cos(roll), np.sin(roll), np.cos(pitch), np.sin(pitch), np.cos(yaw), np.sin(yaw)
+    T = np.eye(4)
     T[:3, :3] = [
         [cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
         [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
         [-sp, cp * sr, cp * cr],
     ]
-    T[:3, 3] = xyz
+    T[:3, 3] = [float(v) for v in xyz]
     return T
+
+
+def _origin_transform(origin) -> np.ndarray:
+    """(4, 4) of a URDF <origin xyz rpy> element (identity when absent)."""
+    if origin is None:
+        return np.eye(4)
+    return rpy_xyz_to_matrix(origin.get("rpy", "0 0 0").split(), origin.get("xyz", "0 0 0").split())
 
 
 def _z_to(axis) -> np.ndarray:

@@ -16,6 +16,8 @@ from pathlib import Path
 
 import numpy as np
 
+from workbench.planning.kinematics import rpy_xyz_to_matrix
+
 ROOT = "build"
 
 
@@ -28,20 +30,6 @@ class LinkVisual:
     origin: np.ndarray  # (4, 4) visual in link frame
     scale: tuple[float, float, float]
     rgba: tuple[float, float, float, float]
-
-
-def rpy_xyz_to_matrix(rpy, xyz) -> np.ndarray:
-    """URDF origin (fixed-axis roll, pitch, yaw then translation) as a (4, 4) transform."""
-    r, p, y = rpy
-    cr, sr, cp, sp, cy, sy = np.cos(r), np.sin(r), np.cos(p), np.sin(p), np.cos(y), np.sin(y)
-    m = np.eye(4)
-    m[:3, :3] = [
-        [cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
-        [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
-        [-sp, cp * sr, cp * cr],
-    ]
-    m[:3, 3] = xyz
-    return m
 
 
 def _floats(text, default):
