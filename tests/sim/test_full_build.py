@@ -16,10 +16,10 @@ def test_full_build_meets_the_accuracy_targets(name):
     assert s["success_rate"] == 1.0, s["reasons"]
     m = s["metrics"]
     assert m["position_error_m"]["median"] < 1e-3 and m["position_error_m"]["max"] < 3e-3
-    # the max < 0.5 deg is missed by one or two bricks per build (0.56 to 0.92 deg
-    # measured); the tail below it is held
-    assert m["yaw_error_deg"]["median"] < 0.1 and m["yaw_error_deg"]["p95"] < 0.5
+    assert m["yaw_error_deg"]["median"] < 0.1 and m["yaw_error_deg"]["max"] < 0.5
     assert m["trajectory_time_s"]["median"] < 3.0
     # as placed, no brick sits more than 1 mm low (the stack does not sink)
     assert min(r.position_error_z_m for r in result.records) > -1e-3
-    assert m["drift_m"]["max"] < 3e-3
+    assert m["drift_m"]["max"] < 1e-3
+    assert not any(e.startswith("column disturbed") for e in s["events"])
+    assert result.preflight.ok
