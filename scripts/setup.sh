@@ -42,6 +42,8 @@ fi
 "$VENV/bin/python" -m pip install -q -e ".[all,test]" 2>&1 | grep -v "^WARNING: Location" || true
 "$VENV/bin/python" -c "import workbench, numpy, shapely, trimesh, pybullet, open3d, meshcat, plotly, ipywidgets" \
   || { echo "setup: error: the environment is incomplete (see the messages above)" >&2; exit 1; }
+# numba compiles the perception kernels on first use (~15 s) and caches them: do it now
+"$VENV/bin/python" -m workbench.perception.warmup
 # open3d's dependency dash ships a JupyterLab extension that asks for a rebuild ("Build
 # Recommended" on every start); we never rebuild the lab, so turn the check off for this venv.
 mkdir -p "$VENV/etc/jupyter/labconfig"

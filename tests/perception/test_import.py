@@ -1,11 +1,11 @@
-"""Importing the package stays light: no simulator, viewer, plotting library or Open3D."""
+"""Importing the package stays light: no simulator, viewer, plotting library, Open3D or numba (its kernels load on first use)."""
 
 import subprocess
 import sys
 
 import pytest
 
-HEAVY = ("pybullet", "meshcat", "plotly", "open3d")
+HEAVY = ("pybullet", "meshcat", "plotly", "open3d", "numba")
 
 
 @pytest.mark.parametrize("module", ["workbench", "workbench.perception"])

@@ -123,12 +123,29 @@ def test_unsatisfiable_normal_constraint_raises(rng):
         ({"normal_hint": [0, 0, 0]}, "normal_hint"),
         ({"normal_hint": [0, 0, 1], "max_normal_angle_deg": 120.0}, "max_normal_angle_deg"),
         ({"max_hypotheses": 0}, "max_hypotheses"),
+        ({"refine_points": 2}, "refine_points"),
     ],
 )
 def test_bad_parameters_raise_value_error(kwargs, match, rng):
     pts, _, _ = planar_cloud(rng, [0, 0, 1], 0.0, n=100)
     with pytest.raises(ValueError, match=match):
         fit_plane(pts, **kwargs)
+
+
+def test_refinement_on_a_strided_subset_still_classifies_every_point(rng):
+    # 20,000 points, refinement on about 2,000: the plane is as good, and every point,
+    # not only the subset, gets its inlier flag.
+    pts, normal, truth = planar_cloud(rng, [0.1, -0.2, 1.0], 0.4, n=20_000, outlier_share=0.2)
+    full = fit_plane(pts, refine_points=50_000, rng=3)
+    sub = fit_plane(pts, refine_points=2_000, rng=3)
+    assert sub.inlier_mask.shape == (20_000,)
+    assert angle_deg(sub.normal, normal) < 0.1
+    assert sub.offset_m == pytest.approx(0.4, abs=2e-4)
+    assert abs(sub.offset_m - full.offset_m) < 1e-4
+    # the planted outliers that land within the band are indistinguishable; the rest are found
+    assert np.mean(sub.inlier_mask[truth]) > 0.98
+    # both re-estimate sigma, from different points: only flags near the band's edge differ
+    assert np.mean(sub.inlier_mask == full.inlier_mask) > 0.98
 
 
 def test_non_finite_points_raise():

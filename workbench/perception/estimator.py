@@ -28,7 +28,8 @@ Stages 2 to 4 work in the camera frame, where a pixel's ray is ``(x, y, 1)`` in 
 image coordinates and the plane's point for a ray is a division away; only the result is moved
 to the world frame. With a few thousand pixels per brick, the cost is the number of numpy calls
 more than the arithmetic, which is why the code prefers one call on all sides or all points to
-a loop.
+a loop, and why the connected components and the side profiles, which are loops by nature,
+are compiled (numba: :mod:`.filters_kernel`, :mod:`.edges_kernel`).
 """
 
 from __future__ import annotations
@@ -40,7 +41,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .camera import check_intrinsics, check_pose, normalised_coords
-from .edges import locate_sides
+from .edges import locate_sides, ring_samples
 from .errors import PerceptionError
 from .filters import raised_component, statistical_outlier_mask
 from .plane_fit import METHODS, fit_plane
@@ -152,85 +153,18 @@ def _check_depth(depth_m):
     return depth
 
 
-# corners of a rectangle as multiples of its half extents, counter-clockwise (Rectangle.corners)
-_CORNER_SIGNS = np.array([[-1.0, -1.0], [1.0, -1.0], [1.0, 1.0], [-1.0, 1.0]])
-_NEXT_CORNER = np.array([1, 2, 3, 0])
-
-
-def _quad_column_spans(uv, rows):
-    """Columns whose pixel centres lie inside convex quadrilaterals, per image row.
-
-    ``uv`` (4, q, 2) are the quads' corners in image coordinates, in order (corner first:
-    reductions then run over whole rows); returns ``(lo, hi)`` (q, m) integer column bounds
-    (inclusive; ``lo > hi`` where a row misses a quad).
-    """
-    v = rows + 0.5
-    P, Q = uv, uv[_NEXT_CORNER]
-    dv = Q[..., 1] - P[..., 1]  # (4, q)
-    slope = (Q[..., 0] - P[..., 0]) / np.where(dv == 0, 1.0, dv)
-    rel = v - P[..., 1, None]  # (4, q, m)
-    # the edge spans the row's centre line (a horizontal edge never does: its ends do)
-    hit = (rel * (v - Q[..., 1, None]) <= 0) & (dv != 0)[..., None]
-    u = P[..., 0, None] + rel * slope[..., None]
-    lo = np.minimum.reduce(u, axis=0, where=hit, initial=np.inf)
-    hi = np.maximum.reduce(u, axis=0, where=hit, initial=-np.inf)
-    return np.ceil(lo - 0.5), np.floor(hi - 0.5)
-
-
-def _ring_pixels(rect, margin, anchor, basis, K, shape):
-    """(rows, cols) of the pixels whose rays meet the plane within ``margin`` of the rectangle's
-    outline: the image of the outer rectangle less that of the inner one (the plane-to-image map
-    is a homography, so both are convex quads), built row by row without touching the rest.
-
-    ``anchor`` (3,) and ``basis`` (2, 3) place the rectangle's plane frame in the camera frame.
-    """
-    H, W = shape
-    half = np.array([rect.extents + 2 * margin, np.maximum(rect.extents - 2 * margin, 0)]) / 2
-    u = rect.axis
-    frame = np.array([u, [-u[1], u[0]]])  # rectangle axes in the plane frame
-    corners = rect.centre + (_CORNER_SIGNS[:, None, :] * half) @ frame  # (4, outer/inner, 2)
-    cam = anchor + corners @ basis
-    quads = (cam[..., :2] / cam[..., 2:]) @ K[:2, :2].T + K[:2, 2]
-    v_out = quads[:, 0, 1].tolist()
-    rows = np.arange(max(int(np.floor(min(v_out))), 0), min(int(np.ceil(max(v_out))) + 1, H))
-    (A, a), (B, b) = _quad_column_spans(quads, rows)
-    miss = ~(A <= B)  # rows whose centre line misses the outer quad
-    A, B = np.where(miss, 0, np.maximum(A, 0)), np.where(miss, -1, np.minimum(B, W - 1))
-    has_inner = a <= b
-    # two runs per row: left of the inner span (or the whole row) and right of it
-    starts = np.concatenate([A, np.where(has_inner, np.maximum(A, b + 1), 1)]).astype(int)
-    stops = np.concatenate([np.where(has_inner, np.minimum(B, a - 1), B), np.where(has_inner, B, 0)])
-    lengths = np.maximum(stops - starts + 1, 0).astype(int)
-    ends = np.cumsum(lengths)
-    cols = np.arange(lengths.sum()) + np.repeat(starts - (ends - lengths), lengths)
-    return np.repeat(np.concatenate([rows, rows]), lengths), cols
-
-
-def _profile_sides(depth, K, rect, anchor, n, c, basis, footprint, sigma, h):
+def _profile_sides(depth, K, rect, n, c, basis, footprint, sigma, h):
     """Re-locate the rectangle's sides from every pixel around its outline (see ``edges``).
 
-    Camera frame: the plane is ``n . p = c``; ``anchor = c n`` is its point nearest the camera,
-    the origin of the rectangle's 2-D frame with axes ``basis`` (2, 3).
+    Camera frame: the plane is ``n . p = c``, the rectangle in its 2-D frame (origin ``c n``,
+    axes ``basis`` (2, 3)).
     """
-    rr, cc = _ring_pixels(rect, (_SIDE_BAND_PX + 0.5) * footprint, anchor, basis, K,
-                          depth.shape)
-    z = depth.ravel().take(rr * depth.shape[1] + cc) if depth.flags.c_contiguous else depth[rr, cc]
-    xn, yn = normalised_coords(rr, cc, K)
-    # Components of each pixel's ray (x, y, 1) along the plane axes and normal: rows of (3, m).
-    proj = np.vstack([basis, n])
-    d = proj[:, :2] @ np.vstack([xn, yn])
-    d += proj[:, 2:]
-    dn = d[2]
-    t = c / dn  # ray parameter (= z-depth) where the ray meets the plane
-    pts = d[:2] * t  # there, in the plane's frame (anchor c n has no component along basis)
-    resid = np.where(z > 0, z * dn - c, np.nan)  # NaN compares false, quietly
-    located = locate_sides(pts.T, resid, d[:2].T, dn, rect, footprint, sigma, h,
-                           band_px=_SIDE_BAND_PX)
+    samples = ring_samples(depth, K, rect, (_SIDE_BAND_PX + 0.5) * footprint, basis, n, c)
+    located = locate_sides(samples, rect, footprint, sigma, h, band_px=_SIDE_BAND_PX)
     # A large turn (the hull was off, e.g. near the pixel axes) leaves the sides fitted along
     # slightly wrong lines: fit once more along the turned ones.
     if abs(located.axis[0] * rect.axis[1] - located.axis[1] * rect.axis[0]) > _REFIT_TURN_RAD:
-        located = locate_sides(pts.T, resid, d[:2].T, dn, located, footprint, sigma, h,
-                               band_px=_SIDE_BAND_PX)
+        located = locate_sides(samples, located, footprint, sigma, h, band_px=_SIDE_BAND_PX)
     return located
 
 
@@ -417,7 +351,7 @@ def estimate_brick_pose(depth_m, K, cam2world, brick_dims_m, roi=None, method: s
         rect = refine_rectangle_edges(_ray_hits(xn[b_idx], yn[b_idx], n, c, basis), hull_rect,
                                       gate=max(4 * footprint, 0.003), corner_margin=3 * footprint)
     elif refine == "profile":
-        rect = _profile_sides(depth, K, rect, anchor, n, c, basis, footprint, fit.sigma_m, h)
+        rect = _profile_sides(depth, K, rect, n, c, basis, footprint, fit.sigma_m, h)
 
     top_centre = R @ (anchor + rect.centre @ basis) + o
     axis = rect.axis @ basis_world

@@ -31,7 +31,6 @@ from .errors import PerceptionError
 __all__ = ["TopRegion", "check_roi", "pixel_heights", "raised_component",
            "statistical_outlier_mask"]
 
-_EIGHT = np.ones((3, 3), dtype=bool)
 _MIN_VALID = 20
 
 
@@ -87,16 +86,19 @@ def check_roi(roi, shape):
     return r0, r1, c0, c1
 
 
-def _ray_z(K, cam2world, rows, cols):
-    """World-z component of the ray through each pixel of the grid ``rows x cols``, per unit
-    z-depth: (len(rows), len(cols)). It is affine in (u, v), so a row and a column term and one
-    broadcast add give the grid."""
+def _ray_z_affine(K, cam2world):
+    """World-z component of the ray through pixel (row, col), per unit z-depth, as
+    ``(constant, per row, per col)``: it is affine in the pixel."""
     (a, b, c), (fx, s, cx), (fy, cy) = cam2world[2, :3].tolist(), K[0].tolist(), K[1, 1:].tolist()
     # ray_z = a x + b y + c with y = (row + 0.5 - cy) / fy, x = (col + 0.5 - cx - s y) / fx
     ky = (b - a * s / fx) / fy
-    col_term = np.asarray(cols) * (a / fx) + a * (0.5 - cx) / fx
-    row_term = np.asarray(rows) * ky + (ky * (0.5 - cy) + c)
-    return col_term[None, :] + row_term[:, None]
+    return a * (0.5 - cx) / fx + ky * (0.5 - cy) + c, ky, a / fx
+
+
+def _ray_z(K, cam2world, rows, cols):
+    """:func:`_ray_z_affine` on the grid ``rows x cols``: (len(rows), len(cols))."""
+    k0, k_row, k_col = _ray_z_affine(K, cam2world)
+    return (np.asarray(cols) * k_col)[None, :] + (np.asarray(rows) * k_row + k0)[:, None]
 
 
 def pixel_heights(depth_m, K, cam2world, rows, cols) -> np.ndarray:
@@ -109,22 +111,6 @@ def pixel_heights(depth_m, K, cam2world, rows, cols) -> np.ndarray:
     with np.errstate(invalid="ignore"):
         d = np.where(d > 0, d, np.nan)
     return cam2world[2, 3] + d * _ray_z(K, cam2world, rows, cols)
-
-
-def _raised(block, ray_z, cam_z, threshold):
-    """Which pixels of a depth block see a point higher than ``threshold``. The arithmetic of
-    the coarse pass: a pixel raised there is raised here."""
-    heights = block * ray_z
-    heights += cam_z
-    raised = heights > threshold  # NaN compares false, quietly
-    raised &= block > 0
-    return raised
-
-
-def _labels(mask):
-    from scipy import ndimage
-
-    return ndimage.label(mask, structure=_EIGHT)
 
 
 def raised_component(depth_m, K, cam2world, brick_dims_m, roi=None, *,
@@ -169,7 +155,7 @@ def raised_component(depth_m, K, cam2world, brick_dims_m, roi=None, *,
 
     coarse = depth[r0:r1:stride, c0:c1:stride]
     hs = coarse * _ray_z(K, cam2world, np.arange(r0, r1, stride), np.arange(c0, c1, stride))
-    hs += cam_z  # as in _raised
+    hs += cam_z
     valid = coarse > 0  # NaN compares false
     hv = hs[valid]
     if hv.size < _MIN_VALID:
@@ -199,34 +185,29 @@ def raised_component(depth_m, K, cam2world, brick_dims_m, roi=None, *,
     top_level = float(np.partition(band, band.size // 2)[band.size // 2]) if band.size else level
     threshold = top_level - h / 2
 
-    labels, n = _labels(valid & (hs > threshold))
-    if n == 0:
+    from .filters_kernel import largest_component, seeded_component
+
+    sample = largest_component(valid & (hs > threshold))
+    if len(sample) == 0:
         raise PerceptionError("no raised region found above the belt")
-    sizes = np.bincount(labels.ravel())
-    sizes[0] = 0
-    sample = np.flatnonzero(labels.ravel() == int(np.argmax(sizes)))
-    sr = sample // labels.shape[1]
-    sc = sample - sr * labels.shape[1]
+    sr = sample // hs.shape[1]
+    sc = sample - sr * hs.shape[1]
     sr, sc = r0 + sr * stride, c0 + sc * stride  # the coarse component's pixels, full image
     pad = stride + 2
     win = (max(r0, sr[0] - pad), min(r1, sr[-1] + pad + 1),
            max(c0, sc.min() - pad), min(c1, sc.max() + pad + 1))
+    k0, k_row, k_col = _ray_z_affine(K, cam2world)
 
     grown = 0
     while True:
         wr0, wr1, wc0, wc1 = win
-        block = depth[wr0:wr1, wc0:wc1]
-        raised = _raised(block, _ray_z(K, cam2world, np.arange(wr0, wr1), np.arange(wc0, wc1)),
-                         cam_z, threshold)
-        labels, _ = _labels(raised)
-        # the coarse samples are raised here too, so each lies in a component
-        votes = np.bincount(labels[sr - wr0, sc - wc0])
-        ww = wc1 - wc0
-        idx = np.flatnonzero(labels.ravel() == int(np.argmax(votes)))
-        rows = idx // ww  # np.divmod on integers is several times slower
-        cols = idx - rows * ww
+        rows, cols, z, reach = seeded_component(
+            depth[wr0:wr1, wc0:wc1], k0 + k_row * wr0 + k_col * wc0, k_row, k_col, cam_z,
+            threshold, sr - wr0, sc - wc0)
+        if len(rows) == 0:  # every coarse sample sat on the threshold, within rounding
+            raise PerceptionError("no raised region found above the belt")
         # does the component reach the window's top, bottom, left, right border?
-        reach = (rows[0] == 0, rows[-1] == wr1 - wr0 - 1, cols.min() == 0, cols.max() == ww - 1)
+        reach = reach.tolist()
         if any(a and b for a, b in zip(reach, (wr0 == r0, wr1 == r1, wc0 == c0, wc1 == c1))):
             raise PerceptionError(
                 "the raised region touches the border of the image/ROI: the brick is not fully "
@@ -239,12 +220,7 @@ def raised_component(depth_m, K, cam2world, brick_dims_m, roi=None, *,
         g = 2 * stride if grown <= 2 else max(H, W)
         win = (max(r0, wr0 - g * reach[0]), min(r1, wr1 + g * reach[1]),
                max(c0, wc0 - g * reach[2]), min(c1, wc1 + g * reach[3]))
-    if depth.flags.c_contiguous:  # a flat gather is twice as fast as a 2-D one
-        z = depth.ravel().take(idx + rows * (W - ww) + (wr0 * W + wc0))
-    else:
-        z = block[rows, cols]
-    return TopRegion(rows + wr0, cols + wc0, np.asarray(z, dtype=float), top_level, threshold,
-                     stride)
+    return TopRegion(rows + wr0, cols + wc0, z, top_level, threshold, stride)
 
 
 def statistical_outlier_mask(points_m, k: int = 16, std_ratio: float = 2.0,

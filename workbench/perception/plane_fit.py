@@ -13,8 +13,9 @@ residuals ``e`` (signed point-to-plane distances):
 (least quantile of squares, the 30 % quantile, over the first batch of hypotheses), so the same
 code serves a 0.5 mm and a 5 mm sensor. Sampling stops adaptively: once the best hypothesis's
 inlier share ``eps`` makes ``1 - (1 - eps^3)^k`` reach ``confidence``. The best hypothesis is
-refined by total least squares on its inliers, twice (a random subset, then all points),
-re-estimating ``sigma`` from the inliers' median residual each time.
+refined by total least squares on its inliers, twice (a random subset, then all points, or an
+evenly strided subset of ``refine_points`` of them), re-estimating ``sigma`` from the inliers'
+median residual each time; the final inlier flags are computed for every point.
 
 The points are held as three coordinate rows, (3, n): with a few thousand points every step is
 a handful of numpy calls, and row-wise products and gathers are several times faster than on
@@ -190,7 +191,7 @@ def fit_plane(points_m, method: str = "mlesac", *, sigma_m: float | None = None,
               max_normal_angle_deg: float | None = None, max_hypotheses: int = 512,
               confidence: float = 0.999, score_subset: int = 256,
               outlier_range_m: float | None = None, min_sigma_m: float = 1e-5,
-              min_points: int = 10, rng=0) -> PlaneFit:
+              min_points: int = 10, refine_points: int = 8192, rng=0) -> PlaneFit:
     """Fit a plane to points with outliers.
 
     Parameters
@@ -212,8 +213,11 @@ def fit_plane(points_m, method: str = "mlesac", *, sigma_m: float | None = None,
         Upper bound on minimal samples; sampling stops earlier once ``confidence`` is reached
         for the best inlier share found.
     score_subset : int
-        Hypotheses are scored on at most this many randomly chosen points (the final plane
-        and inliers use all points).
+        Hypotheses are scored on at most this many randomly chosen points.
+    refine_points : int
+        Minimal samples are drawn from, and the least-squares refinement uses, at most about
+        this many points, evenly strided through the input (its order: for pixels, row-major,
+        so the subset covers the whole surface); the final inlier classification uses all.
     outlier_range_m : float, optional
         MLESAC's uniform-outlier window ``nu``; default the extent of the points along the
         hint (without a hint: the residual range of the first good hypothesis), at least
@@ -247,6 +251,8 @@ def fit_plane(points_m, method: str = "mlesac", *, sigma_m: float | None = None,
         raise ValueError(f"score_subset must be >= 3, got {score_subset}")
     if int(min_points) < 3:
         raise ValueError(f"min_points must be >= 3, got {min_points}")
+    if int(refine_points) < 3:
+        raise ValueError(f"refine_points must be >= 3, got {refine_points}")
     p = np.asarray(points_m, dtype=float)
     if p.ndim != 2 or p.shape[1] != 3:
         raise ValueError(f"points_m must have shape (n, 3), got {p.shape}")
@@ -271,8 +277,13 @@ def fit_plane(points_m, method: str = "mlesac", *, sigma_m: float | None = None,
     rng = np.random.default_rng(rng)
 
     centre = total / n_pts
-    q = np.subtract(pT, centre[:, None], order="C")  # centred for conditioning: (3, n)
-    sub = q if n_pts <= score_subset else q.take(rng.integers(0, n_pts, size=score_subset), axis=1)
+    # Sampling, scoring and refinement see an evenly strided subset of at most refine_points
+    # (centred for conditioning, (3, m)); only the final classification sees every point, so
+    # the cost beyond it is one pass per point.
+    step = -(-n_pts // int(refine_points))
+    q = np.subtract(pT[:, ::step], centre[:, None], order="C")
+    n_q = q.shape[1]
+    sub = q if n_q <= score_subset else q.take(rng.integers(0, n_q, size=score_subset), axis=1)
 
     best_cost, best, best_share = np.inf, None, 0.0
     n_scored, drawn, n_needed = 0, 0, max_hypotheses
@@ -339,8 +350,8 @@ def fit_plane(points_m, method: str = "mlesac", *, sigma_m: float | None = None,
     # on all points; sigma is re-estimated from the inlier residuals each time.
     normal, offset = best
     threshold = threshold_sigmas * sigma
-    subset = n_pts > 2 * _REFINE_SUBSET
-    refine_sets = [q.take(rng.integers(0, n_pts, size=_REFINE_SUBSET), axis=1)] if subset else []
+    subset = n_q > 2 * _REFINE_SUBSET
+    refine_sets = [q.take(rng.integers(0, n_q, size=_REFINE_SUBSET), axis=1)] if subset else []
     for pts in refine_sets + [q]:
         inl = np.abs(normal @ pts - offset) < threshold
         if np.count_nonzero(inl) < 3:
@@ -354,7 +365,8 @@ def fit_plane(points_m, method: str = "mlesac", *, sigma_m: float | None = None,
             e = normal @ pts[:, ::step] - offset
             sigma = max(_robust_sigma(e[inl[::step]]), min_sigma_m)
             threshold = threshold_sigmas * sigma
-    e = normal @ q - offset
+    offset += float(normal @ centre)
+    e = normal @ pT - offset
     inliers = np.abs(e) < threshold
     n_in = int(np.count_nonzero(inliers))
     if n_in < 3:
@@ -364,7 +376,7 @@ def fit_plane(points_m, method: str = "mlesac", *, sigma_m: float | None = None,
     e_in = e[inliers]
     return PlaneFit(
         normal=normal,
-        offset_m=float(offset + normal @ centre),
+        offset_m=float(offset),
         inlier_mask=inliers,
         sigma_m=float(sigma),
         threshold_m=float(threshold),

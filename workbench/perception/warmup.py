@@ -1,0 +1,27 @@
+"""Compile (or load) the perception kernels: ``python -m workbench.perception.warmup``.
+
+numba compiles the kernels on their first use, about 15 s on this project's 2-core machine,
+and caches the machine code in ``__pycache__``, where later processes load it in a fraction of
+a second. The set-up script runs this once, so that the first estimate in a notebook or a
+simulation does not wait for the compiler.
+"""
+
+from __future__ import annotations
+
+import time
+
+
+def warm_up() -> float:
+    """Run one estimate on a synthetic image (every kernel, both side models); seconds taken."""
+    from .estimator import estimate_brick_pose
+    from .synthetic import DepthNoise, apply_noise, random_brick_scene
+
+    t0 = time.perf_counter()
+    scene = random_brick_scene(0, 640, 480)
+    depth = apply_noise(scene.depth_m, DepthNoise(sigma_m=0.001, dropout_fraction=0.01), 1)
+    estimate_brick_pose(depth, scene.K, scene.cam2world, scene.brick_dims_m)
+    return time.perf_counter() - t0
+
+
+if __name__ == "__main__":
+    print(f"perception kernels ready ({warm_up():.1f} s)")
