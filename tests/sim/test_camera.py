@@ -22,8 +22,9 @@ def test_principal_point_follows_the_renderer():
     assert K_tiny[0, 0] == K_tiny[1, 1] == pytest.approx(618.62)
 
 
+@pytest.mark.parametrize("offset", [(0.0, 0.0), (0.07, 0.07)])
 @pytest.mark.parametrize("renderer", ["tiny", "egl"])
-def test_K_reproduces_known_geometry(renderer):
+def test_K_reproduces_known_geometry(renderer, offset):
     """A brick at a known pose, rendered and back-projected with our K and cam2world, comes
     back where it is: top-face centroid within 0.5 mm, depth within 0.2 mm."""
     try:
@@ -33,8 +34,10 @@ def test_K_reproduces_known_geometry(renderer):
     try:
         for yaw, centre in ((0.0, (0.31, -0.395)), (0.7, (0.27, -0.43))):
             body = world.spawn_brick([centre[0], centre[1], 0.0125], yaw)
-            camera = DepthCamera(world, CameraSpec(target_m=(0.3, -0.4, 0.0), depth_noise_m=0.0))
+            camera = DepthCamera(world, CameraSpec(target_m=(0.3, -0.4, 0.0), offset_xy_m=offset,
+                                                   depth_noise_m=0.0))
             frame = camera.capture()
+            np.testing.assert_allclose(frame.cam2world[:3, 3], (0.3 + offset[0], -0.4 + offset[1], 0.45))
             points, _, _ = backproject_depth(frame.depth_m, frame.K)
             points = transform_points(frame.cam2world, points)
             top = points[np.abs(points[:, 2] - 0.025) < 0.002]
@@ -68,7 +71,10 @@ def test_window_readout_is_the_crop_of_the_full_frame(renderer):
         pytest.skip("EGL renderer not available")
     try:
         world.spawn_brick([0.31, -0.395, 0.0125], 0.4)
-        camera = DepthCamera(world, CameraSpec(target_m=(0.3, -0.4, 0.0), depth_noise_m=0.0))
+        # straight above: no side face in view, whose depths change so fast across a pixel
+        # that EGL's float32 frustum puts crop and window 1e-4 m apart there
+        camera = DepthCamera(world, CameraSpec(target_m=(0.3, -0.4, 0.0), offset_xy_m=(0.0, 0.0),
+                                               depth_noise_m=0.0))
         full = camera.capture()
         for window in ((140, 340, 220, 420), (0, 100, 540, 640), (5, 6, 7, 9)):
             r0, r1, c0, c1 = window

@@ -88,3 +88,30 @@ def test_stopped_run_leaves_consistent_files(one_layer_square, tmp_path):
     assert reasons.count("stopped") == 2
     summary = json.loads((tmp_path / "summary.json").read_text())
     assert summary["placed"] == 1
+
+
+def test_obstacle_in_the_carry_is_a_protective_stop_and_the_brick_is_retried(one_layer_square):
+    order0 = first_id(one_layer_square)
+    result = _run(one_layer_square, Faults(obstacle_in_carry={order0: 1}), max_bricks=1)
+    record = first_brick(result)
+    assert record.reason == "collision"
+    assert record.attempts == 2 and record.status == "placed"
+    assert record.collisions >= 1
+    assert record.position_error_m < 3e-3
+    stops = [e for e in result.summary["events"] if "protective stop" in e]
+    assert len(stops) == 1 and stops[0].startswith(f"brick {order0}: protective stop in the carry")
+    assert "an obstacle" in stops[0]
+
+
+def test_obstacle_on_every_attempt_fails_the_target_with_its_reason(one_layer_square, tmp_path):
+    order0 = first_id(one_layer_square)
+    task = TaskSettings(max_attempts=2)
+    result = _run(one_layer_square, Faults(obstacle_in_carry={order0: 2}), max_bricks=2, tmp_path=tmp_path,
+                  task=task)
+    record = first_brick(result)
+    assert record.status == "failed" and record.reason == "collision;collision"
+    # the next target is built as usual, and the failed one has its row
+    others = [r for r in result.records if r.brick_id != order0]
+    assert all(r.status == "placed" for r in others)
+    rows = (tmp_path / "metrics.csv").read_text().splitlines()
+    assert any(f"{order0}," in row and "collision;collision" in row for row in rows[1:])

@@ -29,15 +29,22 @@ _SAMPLE_OFFSET_PX = {"tiny": (0.0, 1.0), "egl": (0.5, 0.5)}
 
 @dataclass(frozen=True)
 class CameraSpec:
-    """A pinhole depth camera looking straight down at ``target_m`` from ``height_m`` above it.
+    """A pinhole depth camera looking straight down, ``height_m`` above ``target_m`` and
+    ``offset_xy_m`` (world x, y) to the side of it.
 
+    The offset is along the image's diagonal, so that the camera sees a brick at the target
+    from the side: whatever the brick's yaw, one of its long side faces is in view, and the
+    depths across that face fix its direction to a fraction of a pixel. Straight above, a
+    brick lying near the pixel axes shows no side face and its yaw rests on the outline, which
+    resolves about a pixel over the brick's length (measured in the loop: up to 0.3 deg).
     fy_px is the focal length at the given resolution (the paper's camera: 618.62 px at
     640 x 480); depth_noise_m is the standard deviation of seeded Gaussian noise added to every
     depth reading.
     """
 
     target_m: tuple = (0.0, 0.0, 0.0)
-    height_m: float = 0.40
+    height_m: float = 0.45
+    offset_xy_m: tuple = (0.07, 0.07)
     width_px: int = 640
     height_px: int = 480
     fy_px: float = 618.62
@@ -72,12 +79,13 @@ def intrinsics_K(spec: CameraSpec, renderer: str | None = None) -> np.ndarray:
     return np.array([[f, 0.0, cx], [0.0, f, cy], [0.0, 0.0, 1.0]])
 
 
-def look_down_cam2world(target_m, height_m: float) -> np.ndarray:
-    """(4, 4) OpenCV camera pose straight above target_m: image right = world +x, image down =
-    world -y, optical axis = world -z."""
+def look_down_cam2world(target_m, height_m: float, offset_xy_m=(0.0, 0.0)) -> np.ndarray:
+    """(4, 4) OpenCV camera pose ``height_m`` above target_m and ``offset_xy_m`` beside it,
+    looking straight down: image right = world +x, image down = world -y, optical axis =
+    world -z."""
     cam2world = np.eye(4)
     cam2world[:3, :3] = np.array([[1.0, 0.0, 0.0], [0.0, -1.0, 0.0], [0.0, 0.0, -1.0]])
-    cam2world[:3, 3] = np.asarray(target_m, dtype=float) + np.array([0.0, 0.0, height_m])
+    cam2world[:3, 3] = np.asarray(target_m, dtype=float) + np.array([*offset_xy_m, height_m])
     return cam2world
 
 
@@ -110,12 +118,13 @@ class DepthCamera:
         self.world = world
         self.spec = spec
         self.rng = np.random.default_rng(seed)
-        self.cam2world = look_down_cam2world(spec.target_m, spec.height_m)
+        self.cam2world = look_down_cam2world(spec.target_m, spec.height_m, spec.offset_xy_m)
         self.K = intrinsics_K(spec, renderer)
         eye = self.cam2world[:3, 3]
         # OpenGL up = OpenCV -y, expressed in the world
         up = -self.cam2world[:3, 1]
-        self._view = p.computeViewMatrix(eye.tolist(), list(map(float, spec.target_m)), up.tolist())
+        below = eye - np.array([0.0, 0.0, spec.height_m])
+        self._view = p.computeViewMatrix(eye.tolist(), below.tolist(), up.tolist())
         self._renderer = p.ER_BULLET_HARDWARE_OPENGL if renderer == "egl" else p.ER_TINY_RENDERER
         self.full_window_px = (0, spec.height_px, 0, spec.width_px)
 

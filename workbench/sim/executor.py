@@ -109,12 +109,14 @@ class Target:
 class Faults:
     """Faults to inject, keyed by brick id (tests use these): push the brick in the hand
     sideways, drop it after the lift, blank depth frames (how many in a row), knock the column
-    after placing a brick."""
+    after placing a brick, and put a brick-sized obstacle in the middle of the carry line (for
+    that many attempts: something left in the robot's way, which the pre-flight cannot know)."""
 
     push_in_hand: set = field(default_factory=set)
     drop_after_lift: set = field(default_factory=set)
     blank_frames: dict = field(default_factory=dict)
     knock_after_place: set = field(default_factory=set)
+    obstacle_in_carry: dict = field(default_factory=dict)
 
 
 class BuildAborted(RuntimeError):
@@ -123,6 +125,13 @@ class BuildAborted(RuntimeError):
 
 class _Fault(RuntimeError):
     """A failed attempt at placing a brick, with the reason recorded."""
+
+
+class _ProtectiveStop(_Fault):
+    """The arm, or the brick it carries, touched something it must not: the arm was stopped."""
+
+    def __init__(self):
+        super().__init__("collision")
 
 
 class BuildCell:
@@ -172,6 +181,11 @@ class BuildCell:
         self._perception_warm = False
         self.collisions = 0
         self._collision_bodies: set[int] = {self.conveyor.body}
+        # the first unexpected contact since the last check (what touched what), and the
+        # phase of the attempt it would stop (None: no motion of an attempt is guarded)
+        self._contact: str | None = None
+        self._guard: str | None = None
+        self._carry_above_z: float | None = None  # carried-brick contacts count above this
         # ready pose: at lift height, out of the camera's view (0.23 m from its axis), just
         # outside a 0.31 m column footprint, between belt and column
         ready_robot = np.array([0.28, -0.22])
@@ -234,17 +248,48 @@ class BuildCell:
             if other == self.held:
                 continue
             if other in self._collision_bodies or other in self.placed.values():
-                self.collisions += 1
+                self._touched(f"arm link {link}", other)
                 return
+        # the carried brick, until it comes down to its seat (where it sets down on the layer
+        # below and may graze its neighbours)
+        if self.held is not None and self._carry_above_z is not None \
+                and self.arm.tcp_pose()[0][2] > self._carry_above_z:
+            other = self._touching(self.held)
+            if other is not None:
+                self._touched("the carried brick", other)
+
+    def _touched(self, what: str, other: int):
+        self.collisions += 1
+        if self._contact is None:
+            self._contact = f"{what} touched {self._body_name(other)}"
+
+    def _body_name(self, body: int) -> str:
+        if body == self.conveyor.body:
+            return "the belt"
+        placed = [k for k, v in self.placed.items() if v == body]
+        return f"placed brick {placed[0]}" if placed else "an obstacle"
 
     def run(self, trajectory, during=None, every: int = 12):
         """Follow a sampled joint trajectory, one set-point per physics step; ``during(i)`` is
-        called every ``every`` steps (slip checks, fault injection)."""
+        called every ``every`` steps (slip checks, fault injection). In a guarded phase of an
+        attempt, an unexpected contact stops the arm where it is (a protective stop, as the
+        real arm's collision detection does) and raises :class:`_ProtectiveStop`."""
         for i, (q, qd) in enumerate(zip(trajectory.q_rad[1:], trajectory.qd_rad_s[1:]), start=1):
             self.arm.command(q, qd)
             self._step()
+            if self._contact is not None and self._guard is not None:
+                self._protective_stop()
             if during is not None and i % every == 0:
                 during(i)
+
+    def _protective_stop(self):
+        what, phase = self._contact, self._guard
+        self._contact, self._guard = None, None
+        self.events.append(f"brick {self._current_id}: protective stop in the {phase}: {what}")
+        q = self.arm.joint_positions_rad()
+        self.arm.command(q, np.zeros_like(q))
+        self._step(int(0.1 / self.world.dt_s))
+        raise _ProtectiveStop()
 
     # -- sensing --------------------------------------------------------------------------
     def _sense(self, body) -> dict:
@@ -379,7 +424,13 @@ class BuildCell:
         self.arm.set_fingers(self.opening_m)
         motion = self._blended([self._joint_leg(self.arm.q_rad, q_align), q_down], [align])
         lower_bound += motion.lower_bound_s
-        self.run(motion)
+        self._contact, self._guard = None, "pick"
+        try:
+            self.run(motion)
+        except _ProtectiveStop:
+            self._discard_belt_brick(body)
+            raise
+        self._guard = None
         self.run(hold(q_down[-1], s.settle_hold_s, dt))
 
         # grasp
@@ -414,15 +465,21 @@ class BuildCell:
         motion = self._blended([q_lift, q_carry, q_place], [lift, above], carrying=True)
         lower_bound += motion.lower_bound_s
         lift_end = int(len(motion) * 0.25)
+        obstacle = self._obstacle_in_carry(target.brick_id, lift, above)
 
         def during(i):
             if i >= lift_end:
                 self._inject_after_lift(target.brick_id, body)
             self._check_slip(body, in_hand)
-            if self.arm.tcp_pose()[0][2] > place[2] + 0.02 and self._touches_placed(body):
-                self.collisions += 1
 
-        self.run(motion, during)
+        self._contact, self._guard, self._carry_above_z = None, "carry", place[2] + 0.02
+        try:
+            self.run(motion, during)
+        finally:
+            self._guard = self._carry_above_z = None
+            if obstacle is not None:
+                self._collision_bodies.discard(obstacle)
+                self.world.remove(obstacle)
         self._check_slip(body, in_hand)
         self.run(hold(q_place[-1], s.settle_hold_s, dt))
 
@@ -445,10 +502,16 @@ class BuildCell:
         try:
             q_up = self._ik_line(place, retreat, place_yaw, place_yaw, q_place[-1])
             q_back = self._ik_line(retreat, ready, place_yaw, self.ready_yaw_rad, q_up[-1])
+            self._contact, self._guard = None, "retreat"
             self.run(self._blended([q_up, q_back], [retreat]))
         except IKError:
             self.events.append(f"brick {target.brick_id}: no straight retreat, returned in joint space")
             self.run(point_to_point(self.arm.q_rad, self.q_ready, dt, limits))
+        except _ProtectiveStop:
+            # the brick is down: back off, then measure it where it lies (misplaced if moved)
+            self._back_off()
+        finally:
+            self._guard = None
         self._settle(body)
         self._measure(target, record, body)
         if target.brick_id in self.faults.knock_after_place:
@@ -477,10 +540,25 @@ class BuildCell:
             coupled = (yaw, [100.0], [self.settings.carry_yaw_acceleration_rad_s2])  # rate: the joints bound it
         return along_path(path[keep], self.world.dt_s, limits, coupled=coupled)
 
-    def _touches_placed(self, body) -> bool:
-        client = self.world.client
-        return any(other in self._placed_bodies() for other in
-                   {c[2] for c in p.getContactPoints(bodyA=body, physicsClientId=client)})
+    def _touching(self, body) -> int | None:
+        """A placed brick or an obstacle that ``body`` touches, or None (the belt does not
+        count: a brick leaves it at the lift)."""
+        others = self._placed_bodies() | (self._collision_bodies - {self.conveyor.body})
+        for contact in p.getContactPoints(bodyA=body, physicsClientId=self.world.client):
+            if contact[2] in others:
+                return contact[2]
+        return None
+
+    def _obstacle_in_carry(self, brick_id: int, lift, above) -> int | None:
+        """Fault injection: a fixed brick-sized box midway along the carry line, or None."""
+        left = self.faults.obstacle_in_carry.get(brick_id, 0)
+        if left <= 0:
+            return None
+        self.faults.obstacle_in_carry[brick_id] = left - 1
+        middle = 0.5 * (np.asarray(lift) + np.asarray(above)) - np.array([0.0, 0.0, self.settings.tcp_above_centre_m])
+        body = self.world.spawn_brick(middle, 0.0, rgba=(0.2, 0.2, 0.8, 1.0), static=True)
+        self._collision_bodies.add(body)
+        return body
 
     def _placed_bodies(self):
         return set(self.placed.values())
@@ -545,10 +623,14 @@ class BuildCell:
 
     def _recover(self):
         """After a failed attempt: let go of and remove the brick, go back to the ready pose."""
-        dt = self.world.dt_s
         if self.held is not None:
             self.world.remove(self.held)
             self.held = None
+        self._back_off()
+
+    def _back_off(self):
+        """Open the hand, rise 5 cm, go back to the ready pose (in joint space)."""
+        dt = self.world.dt_s
         self.arm.set_fingers(self.opening_m)
         q_now = self.arm.joint_positions_rad()
         tcp, _ = self.arm.tcp_pose()

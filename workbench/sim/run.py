@@ -13,6 +13,7 @@ import time
 from dataclasses import dataclass, field
 
 import numpy as np
+from threadpoolctl import threadpool_limits
 
 from workbench.planning import PANDA_FINGERS, build_order, choose_tool_yaws
 from workbench.planning.layout import Layout, plan_layout
@@ -162,6 +163,10 @@ def simulate(
     if layout is None:
         layout = plan_layout(column.positions_m, tcp_above_centre_m=task.tcp_above_centre_m,
                              approach_m=task.place_approach_m)
+    # One BLAS thread while the world runs: the simulator is single-threaded, and for the
+    # estimator's few thousand points OpenBLAS's second thread costs more to wake than it
+    # gives (in-loop pose estimation 0.4 ms faster at the median, less than half the CPU time).
+    blas = threadpool_limits(limits=1, user_api="blas")
     world = SimWorld(physics, material, gui=gui, renderer=renderer)
     bar = None
     try:
@@ -187,6 +192,7 @@ def simulate(
         if bar is not None:
             bar.close()
         world.close()
+        blas.restore_original_limits()
 
     by_id = {r.brick_id: r for r in built}
     records = [by_id[int(i)] for i in sorted(by_id)]
