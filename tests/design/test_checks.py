@@ -1,5 +1,7 @@
 """Design checks: overlaps against an independent oracle, support, stability, sizes."""
 
+import math
+
 import numpy as np
 import pytest
 import shapely
@@ -7,7 +9,7 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from workbench.design import PRESETS, Column, generate_column, preset
-from workbench.design.checks import check_column, find_overlaps, rectangle_overlap_depth_m
+from workbench.design.checks import check_column, find_overlaps, rectangle_distance_m, rectangle_overlap_depth_m
 
 L, W, H = 0.10, 0.05, 0.025
 
@@ -184,6 +186,32 @@ def test_touching_neighbours_are_counted_per_preset(name, per_layer):
         assert r.min_joint_gap_m > 0.004
 
 
+def test_rectangle_distance_known_answers():
+    ca = np.zeros((4, 2))
+    yaw = np.zeros(4)
+    cb = np.array([[L + 0.002, 0.0],  # end to end, 2 mm
+                   [L + 0.003, W + 0.004],  # corner to corner, 3-4-5 mm
+                   [0.03, 0.01],  # overlapping
+                   [0.0, W]])  # sharing a long side
+    d = rectangle_distance_m(ca, yaw, cb, yaw, L, W)
+    np.testing.assert_allclose(d, [0.002, 0.005, 0.0, 0.0], atol=1e-12)
+    # a brick turned so that its diagonal lies along x, its corner 1 mm from the first's end
+    half_diag = math.hypot(L, W) / 2
+    d = rectangle_distance_m(ca[:1], yaw[:1], np.array([[L / 2 + 0.001 + half_diag, 0.0]]),
+                             np.array([math.atan2(W, L)]), L, W)
+    assert d[0] == pytest.approx(0.001, abs=1e-12)
+
+
+@given(st.floats(-0.2, 0.2), st.floats(-0.2, 0.2), st.floats(-math.pi, math.pi), st.floats(-math.pi, math.pi))
+def test_rectangle_distance_matches_shapely(x, y, ya, yb):
+    ca, cb = np.zeros((1, 2)), np.array([[x, y]])
+    d = rectangle_distance_m(ca, np.array([ya]), cb, np.array([yb]), L, W)[0]
+    boxes = [shapely.affinity.rotate(shapely.geometry.box(-L / 2, -W / 2, L / 2, W / 2), a, use_radians=True,
+                                     origin=(0, 0)) for a in (ya, yb)]
+    want = boxes[0].distance(shapely.affinity.translate(boxes[1], x, y))
+    assert d == pytest.approx(want, abs=1e-9)
+
+
 def test_joint_gap_known_answers():
     # end to end along x: 2 mm apart, then 0.05 mm (touching), then apart by 5 mm across
     for gap, touching in ((0.002, False), (0.00005, True)):
@@ -192,6 +220,9 @@ def test_joint_gap_known_answers():
         assert r.min_joint_gap_m == pytest.approx(gap)
         assert (r.touching_pairs == ((0, 1),)) is touching
         assert r.summary()["min_joint_gap_mm"] == pytest.approx(1e3 * gap, abs=1e-3)
+    # corner to corner: the separating-axis depth (0.003 along x) understates the joint
+    c = _column([[0.0, 0.0], [L + 0.003, W + 0.004]], [0.0, 0.0], [0, 0])
+    assert check_column(c).min_joint_gap_m == pytest.approx(0.005)
     lonely = check_column(_column([[0.0, 0.0]], [0.0], [0]))
     assert lonely.min_joint_gap_m == np.inf and lonely.summary()["min_joint_gap_mm"] is None
     assert "no neighbours in a layer" in str(lonely)

@@ -8,6 +8,7 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from workbench.design import PRESETS, generate_column, layer_zero, preset
+from workbench.design.checks import check_column
 from workbench.design.polygon import bricks_on_polygon, regular_polygon_vertices, star_vertices
 from workbench.design.polynomial import polynomial_layout
 
@@ -50,6 +51,33 @@ def test_star_side_uses_cot_at_both_corner_kinds():
     _, _, side = bricks_on_polygon(star_vertices(p, r), 1, L, W, 0.01)
     assert side == pytest.approx(expected, abs=1e-12)
     assert side == pytest.approx(0.164, abs=5e-4)  # the reference drawing's decagon side
+
+
+def test_corner_gap_lengthens_each_side_by_its_two_setbacks():
+    # square, 90 deg corners: each end set back g / (2 sin 45 deg) more
+    g = 0.004
+    _, _, side0 = bricks_on_polygon(regular_polygon_vertices(4), 2, L, W, 0.01)
+    _, _, side = bricks_on_polygon(regular_polygon_vertices(4), 2, L, W, 0.01, corner_gap_m=g)
+    assert side - side0 == pytest.approx(2 * g / (2 * math.sin(math.pi / 4)), abs=1e-12)
+
+
+@given(
+    family=st.sampled_from(["polygon", "star"]),
+    n=st.integers(3, 9),
+    bricks=st.integers(1, 3),
+    ratio=st.floats(0.3, 0.8),
+    gap=st.floats(0.002, 0.02),
+    corner_gap=st.floats(0.0005, 0.02),
+)
+def test_corner_gap_is_the_closest_distance_at_every_corner(family, n, bricks, ratio, gap, corner_gap):
+    # Convex corners and a star's reflex ones alike: the two bricks at a corner end exactly
+    # corner_gap_m apart at their closest; no pair of a layer is closer than the smaller joint.
+    d = preset("square").replace(family=family, sides=n, points=n, radius_ratio=ratio,
+                                 bricks_per_side=bricks, gap_m=gap, corner_gap_m=corner_gap, layers=1)
+    r = check_column(generate_column(d))
+    assert r.overlaps == () and r.touching_pairs == ()
+    want = min(gap, corner_gap) if bricks > 1 else corner_gap
+    assert r.min_joint_gap_m == pytest.approx(want, abs=1e-9)
 
 
 def test_regular_polygon_bricks_sit_on_the_sides_with_gap_between_them():

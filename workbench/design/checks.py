@@ -24,13 +24,16 @@ import shapely
 from scipy.spatial import cKDTree
 
 from workbench.design.column import Column
-from workbench.design.geometry import clip_convex_quads
+from workbench.design.geometry import clip_convex_quads, rectangle_corners_xy
 
 #: Bricks closer than this (metres of penetration) count as touching, not overlapping.
 TOUCH_TOLERANCE_M = 1e-7
 #: Neighbours of one layer closer than this count as touching: real bricks, with their
 #: dimensional tolerances, would collide there (the polygon formulas put corners at zero gap).
 JOINT_GAP_M = 1e-4
+#: Bricks of one layer count as neighbours, for the joint report, when their bounding circles
+#: come within this of each other (for overlaps, only circles that meet matter).
+JOINT_HORIZON_M = 0.05
 
 
 @dataclass(frozen=True)
@@ -54,7 +57,8 @@ class CheckReport:
     interface_worst_brick : (L,) int, the brick whose placement gave that worst state.
     touching_pairs : neighbours of one layer that touch without overlapping (gap under
         ``JOINT_GAP_M``); not a failure, but the design leaves no joint for brick tolerances.
-    min_joint_gap_m : smallest gap between neighbours of one layer (inf with no neighbours).
+    min_joint_gap_m : smallest distance between neighbours of one layer (bricks whose bounding
+        circles come within ``JOINT_HORIZON_M``; inf with none).
     """
 
     n_bricks: int
@@ -179,6 +183,28 @@ def rectangle_overlap_depth_m(ca, yaw_a, cb, yaw_b, length_m, width_m):
     return depth
 
 
+def rectangle_distance_m(ca, yaw_a, cb, yaw_b, length_m, width_m):
+    """Euclidean distance between pairs of equal rectangles (0 where they touch or overlap).
+
+    ca, cb : (n, 2) float centres; yaw_a, yaw_b : (n,) float. Returns (n,) float. The closest
+    points of two disjoint convex polygons include a vertex of one, so this is the smallest
+    distance from a corner of either to a side of the other. The separating-axis depth is
+    smaller where the closest points are two corners (the joint at a polygon's corner).
+    """
+    a = rectangle_corners_xy(ca, yaw_a, length_m, width_m)
+    b = rectangle_corners_xy(cb, yaw_b, length_m, width_m)
+
+    def corner_to_sides(p, q):
+        start, d = q, np.roll(q, -1, axis=1) - q  # (n, 4, 2): the sides of q
+        rel = p[:, :, None, :] - start[:, None, :, :]  # (n, corner, side, 2)
+        t = np.clip(np.einsum("npsk,nsk->nps", rel, d) / np.einsum("nsk,nsk->ns", d, d)[:, None, :], 0.0, 1.0)
+        gap = rel - t[..., None] * d[:, None, :, :]
+        return np.sqrt(np.einsum("npsk,npsk->nps", gap, gap)).min(axis=(1, 2))
+
+    overlapping = rectangle_overlap_depth_m(ca, yaw_a, cb, yaw_b, length_m, width_m) >= 0
+    return np.where(overlapping, 0.0, np.minimum(corner_to_sides(a, b), corner_to_sides(b, a)))
+
+
 def _layer_lifted_points(column: Column, layer_offset: int = 0):
     """(N, 3) points: xy plus the layer scaled far beyond any brick pair's reach."""
     l, w, _ = column.brick_dims_m
@@ -189,13 +215,13 @@ def _layer_lifted_points(column: Column, layer_offset: int = 0):
     return p, reach
 
 
-def _neighbour_depths(column: Column):
-    """Pairs (i, j), i < j, of one layer whose bounding circles meet, and their SAT overlap
-    depth (negative: separation), as three (P,) arrays."""
+def _neighbour_depths(column: Column, margin_m: float = 0.0):
+    """Pairs (i, j), i < j, of one layer whose bounding circles come within ``margin_m``, and
+    their SAT overlap depth (negative: separation), as three (P,) arrays."""
     if len(column) < 2:
         return np.zeros(0, int), np.zeros(0, int), np.zeros(0)
     pts, reach = _layer_lifted_points(column)
-    pairs = cKDTree(pts).query_pairs(r=reach * (1 + 1e-9), output_type="ndarray")
+    pairs = cKDTree(pts).query_pairs(r=reach * (1 + 1e-9) + margin_m, output_type="ndarray")
     if len(pairs) == 0:
         return np.zeros(0, int), np.zeros(0, int), np.zeros(0)
     i, j = pairs[:, 0], pairs[:, 1]
@@ -320,12 +346,14 @@ def check_column(
     bounds = column.layer_bounds()
     n_layers = column.n_layers
     per_layer = tuple(int(v) for v in np.diff(bounds))
-    pair_i, pair_j, pair_depth = _neighbour_depths(column)
+    pair_i, pair_j, pair_depth = _neighbour_depths(column, JOINT_HORIZON_M)
     overlaps = _overlaps_from(column, pair_i, pair_j, pair_depth)
-    apart = pair_depth <= TOUCH_TOLERANCE_M
-    touch = np.flatnonzero(apart & (pair_depth > -JOINT_GAP_M))
+    apart = np.flatnonzero(pair_depth <= TOUCH_TOLERANCE_M)
+    gap = rectangle_distance_m(column.positions_m[pair_i[apart], :2], column.yaw_rad[pair_i[apart]],
+                               column.positions_m[pair_j[apart], :2], column.yaw_rad[pair_j[apart]], l, w)
+    touch = apart[gap < JOINT_GAP_M]
     touching = tuple((int(a), int(b)) for a, b in zip(pair_i[touch], pair_j[touch]))
-    min_gap = max(0.0, float(np.min(-pair_depth[apart], initial=np.inf)))
+    min_gap = float(np.min(gap, initial=np.inf))
 
     corners = column.footprints_xy()
     upper, piece_xy, piece_count, piece_area = _contact_pieces(column, corners)

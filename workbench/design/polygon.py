@@ -3,6 +3,10 @@
 Bricks run along every side's centerline. A side holding B bricks has length
 ``m = B*l + gap*(B - 1) + setback_start + setback_end`` with the corner setback
 ``(w/2)*|cot(theta/2)|``; for a regular polygon this is the paper's ``m = B*l + tau*w + lambda*(B-1)``.
+With that setback the two bricks at a corner touch: their corners meet on the corner's bisector
+(the inner corners at a convex vertex, the outer ones at a reflex vertex). A corner gap g sets
+each back a further ``g / (2 sin(theta/2))``: the two touching corners move apart along their
+sides, which meet at angle theta, so they end g apart, and nothing else of the bricks is closer.
 """
 
 from __future__ import annotations
@@ -12,8 +16,10 @@ import numpy as np
 from workbench.design.geometry import corner_setback_m, interior_angles_rad, wrap_half_turn
 
 
-def bricks_on_polygon(unit_vertices_xy, bricks_per_side, length_m, width_m, gap_m):
+def bricks_on_polygon(unit_vertices_xy, bricks_per_side, length_m, width_m, gap_m, corner_gap_m=0.0):
     """Lay ``bricks_per_side`` bricks on each side of a polygon whose sides are all equal.
+
+    corner_gap_m : float >= 0, the joint between the two bricks at each corner (0: they touch).
 
     unit_vertices_xy : (n, 2) float, counter-clockwise, any scale: the polygon is scaled so that
     each side has exactly the length its bricks and corner setbacks need.
@@ -21,7 +27,7 @@ def bricks_on_polygon(unit_vertices_xy, bricks_per_side, length_m, width_m, gap_
     """
     v = np.asarray(unit_vertices_xy, dtype=float)
     theta = interior_angles_rad(v)
-    setback = corner_setback_m(theta, width_m)
+    setback = corner_setback_m(theta, width_m) + corner_gap_m / (2.0 * np.sin(0.5 * theta))
     side = np.linalg.norm(np.roll(v, -1, axis=0) - v, axis=1)
     if not np.allclose(side, side[0], rtol=1e-9):
         raise ValueError("bricks_on_polygon needs a polygon with equal sides")
@@ -59,7 +65,7 @@ def polygon_layer(design):
     """Layer 0 of the ``polygon`` family: (centres (n, 2), yaw (n,))."""
     c, yaw, _ = bricks_on_polygon(
         regular_polygon_vertices(design.sides), design.bricks_per_side,
-        design.brick_length_m, design.brick_width_m, design.gap_m,
+        design.brick_length_m, design.brick_width_m, design.gap_m, design.corner_gap_m,
     )
     return c, yaw
 
@@ -68,6 +74,6 @@ def star_layer(design):
     """Layer 0 of the ``star`` family: (centres (n, 2), yaw (n,))."""
     c, yaw, _ = bricks_on_polygon(
         star_vertices(design.points, design.radius_ratio), design.bricks_per_side,
-        design.brick_length_m, design.brick_width_m, design.gap_m,
+        design.brick_length_m, design.brick_width_m, design.gap_m, design.corner_gap_m,
     )
     return c, yaw

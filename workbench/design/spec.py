@@ -151,13 +151,17 @@ class ColumnDesign:
     Family parameters:
 
     - ``segments``: ``segments`` (tuple of :class:`Segment`).
-    - ``polygon``: ``sides`` (n >= 3), ``bricks_per_side``.
+    - ``polygon``: ``sides`` (n >= 3), ``bricks_per_side``, ``corner_gap_m``.
     - ``star``: ``points`` (p >= 3, the polygon has 2p sides), ``radius_ratio`` (inner/outer
-      radius, in (0, 1)), ``bricks_per_side``.
+      radius, in (0, 1)), ``bricks_per_side``, ``corner_gap_m``.
     - ``polynomial``: ``coefficients`` (ascending powers, c0 + c1*x + ...), ``domain`` (a, b)
       with f(a) = f(b) = 0; f and -f close the loop; ``kappa_m`` is the margin preference.
 
     ``gap_m`` is the paper's lambda (between bricks of one side or segment), ``kappa_m`` its kappa.
+    ``corner_gap_m`` is the joint left where two sides of a polygon meet: the paper's side
+    length sets the bricks back just enough to clear the corner, so the two bricks there touch
+    (0, the default, the presets and the paper); a positive value sets both back further, so
+    that they are that far apart at their closest.
     """
 
     family: str
@@ -169,6 +173,7 @@ class ColumnDesign:
     brick_height_m: float = 0.025
     gap_m: float = 0.01
     kappa_m: float = 0.012
+    corner_gap_m: float = 0.0
     bricks_per_side: int = 2
     sides: int = 4
     points: int = 5
@@ -197,6 +202,7 @@ class ColumnDesign:
             "brick_height_m": _in_range("brick_height_m", self.brick_height_m, 0.0, MAX_BRICK_SIZE_M, lo_open=True),
             "gap_m": _in_range("gap_m", self.gap_m, 0.0, MAX_MARGIN_M),
             "kappa_m": _in_range("kappa_m", self.kappa_m, 0.0, MAX_MARGIN_M),
+            "corner_gap_m": _in_range("corner_gap_m", self.corner_gap_m, 0.0, MAX_MARGIN_M),
             "bricks_per_side": _int_in_range("bricks_per_side", self.bricks_per_side, 1, MAX_BRICKS_PER_SIDE),
             "sides": _int_in_range("sides", self.sides, 3, MAX_SIDES),
             "points": _int_in_range("points", self.points, 3, MAX_SIDES),

@@ -46,7 +46,8 @@ class BrickMaterial:
     restitution: float = 0.0
     # collision boxes this much shorter and narrower than the brick (docs/simulation.md): the
     # polygon presets put neighbouring corners at exactly zero clearance, and a brick set down
-    # 0.1 mm into a neighbour's corner was pushed out in steps, creeping millimetres
+    # 0.1 mm into a neighbour's corner was pushed out in steps, creeping millimetres (a design
+    # with corner_gap_m leaves the joint in the design itself; this is the bricks' tolerance)
     joint_clearance_m: float = 0.0005
 
     def __post_init__(self):

@@ -25,14 +25,15 @@ SLIDERS = {
     "brick_height_m": (0.005, 0.10, 0.005),
     "gap_m": (0.0, 0.05, 0.001),
     "kappa_m": (0.0, 0.10, 0.001),
+    "corner_gap_m": (0.0, 0.02, 0.0005),
     "radius_ratio": (0.10, 0.95, 0.01),
 }
 INT_SLIDERS = {"layers": (1, 60), "sides": (3, 16), "bricks_per_side": (1, 8), "points": (3, 12)}
 SEGMENT_FIELDS = ("bricks", "heading_deg", "start_joint_deg", "end_joint_deg")
 FAMILY_PARAMS = {
     "segments": ("segments",),
-    "polygon": ("sides", "bricks_per_side"),
-    "star": ("points", "radius_ratio", "bricks_per_side"),
+    "polygon": ("sides", "bricks_per_side", "corner_gap_m"),
+    "star": ("points", "radius_ratio", "bricks_per_side", "corner_gap_m"),
     "polynomial": ("coefficients", "domain", "kappa_m"),
 }
 
@@ -147,8 +148,8 @@ class DesignerPanel:
         self.family_boxes = {
             "segments": w.VBox([w.HTML("<b>segments</b>: bricks, heading, joint angles (deg; 180 = free end)"),
                                 self.segment_rows, w.HBox([self.add_segment, self.remove_segment])]),
-            "polygon": w.VBox([c["sides"], c["bricks_per_side"]]),
-            "star": w.VBox([c["points"], c["radius_ratio"], c["bricks_per_side"]]),
+            "polygon": w.VBox([c["sides"], c["bricks_per_side"], c["corner_gap_m"]]),
+            "star": w.VBox([c["points"], c["radius_ratio"], c["bricks_per_side"], c["corner_gap_m"]]),
             "polynomial": w.VBox([c["coefficients"], c["domain_a"], c["domain_b"], c["kappa_m"]]),
         }
         self.family_area = w.VBox()
