@@ -17,6 +17,20 @@ def _meshcat_servers():
     return [p for p in psutil.process_iter(["cmdline"]) if "workbench.viz._meshcat_main" in " ".join(p.info["cmdline"] or [])]
 
 
+def _orphaned_servers():
+    """pids of meshcat servers whose parent (the ``--parent-pid`` that started them) is gone.
+    Servers of live processes (another test worker's kernel, say) are not this test's business."""
+    import psutil
+
+    orphans = set()
+    for p in _meshcat_servers():
+        args = p.info["cmdline"] or []
+        parent = int(args[args.index("--parent-pid") + 1]) if "--parent-pid" in args else -1
+        if not psutil.pid_exists(parent):
+            orphans.add(p.pid)
+    return orphans
+
+
 @pytest.mark.parametrize("path", NOTEBOOKS, ids=lambda p: p.name)
 def test_notebook_is_committed_without_outputs(path):
     nb = json.loads(path.read_text())
@@ -30,7 +44,7 @@ def test_notebook_runs_in_fast_mode(path, tmp_path, monkeypatch):
     import nbformat
     from nbclient import NotebookClient
 
-    before = {p.pid for p in _meshcat_servers()}
+    before = _orphaned_servers()
     work = tmp_path / path.name
     shutil.copy(path, work)
     monkeypatch.setenv("WORKBENCH_FAST", "1")
@@ -39,8 +53,9 @@ def test_notebook_runs_in_fast_mode(path, tmp_path, monkeypatch):
     NotebookClient(nb, timeout=600, kernel_name="python3", resources={"metadata": {"path": str(tmp_path)}}).execute()
     errors = [o for c in nb.cells if c.cell_type == "code" for o in c.outputs if o.output_type == "error"]
     assert not errors, errors
-    # The kernel is gone: its meshcat server must follow it.
+    # The kernel is gone: its meshcat server must follow it (other workers' servers, whose
+    # parents live, may come and go meanwhile).
     deadline = time.monotonic() + 15
-    while {p.pid for p in _meshcat_servers()} - before and time.monotonic() < deadline:
+    while _orphaned_servers() - before and time.monotonic() < deadline:
         time.sleep(0.2)
-    assert not ({p.pid for p in _meshcat_servers()} - before), "a meshcat server outlived its kernel"
+    assert not (_orphaned_servers() - before), "a meshcat server outlived its kernel"

@@ -11,6 +11,7 @@ from workbench.planning import (
     panda_wrist_angle_rad,
     straight_line,
     tool_quaternions_xyzw,
+    tool_yaw_options,
     wrap_half_turn_rad,
 )
 
@@ -64,6 +65,23 @@ def test_choose_tool_yaws_keeps_wrist_inside_and_turns_little():
         q7 = panda_wrist_angle_rad(np.array([pick_tool, place_tool]), np.array([pick_xy, place_xy]))
         if margin >= 0:
             assert np.all(np.abs(q7) <= 2.8973 + 1e-9)
+
+
+def test_tool_yaw_options_are_the_half_turn_grasps_best_first():
+    rng = np.random.default_rng(2)
+    for _ in range(100):
+        pick_yaw, place_yaw = rng.uniform(-np.pi / 2, np.pi / 2, 2)
+        pick_xy, place_xy = rng.uniform(-0.6, 0.6, (2, 2))
+        options = tool_yaw_options(pick_yaw, pick_xy, place_yaw, place_xy)
+        assert len(options) == 3
+        assert options[0] == choose_tool_yaws(pick_yaw, pick_xy, place_yaw, place_xy)
+        margins = [m for _, _, m in options]
+        assert margins == sorted(margins, reverse=True)
+        # every option is the same brick-to-target turn, the grasps a half turn apart
+        turns = {round(place - pick, 9) for pick, place, _ in options}
+        assert len(turns) == 1
+        picks = sorted(pick for pick, _, _ in options)
+        assert np.allclose(np.diff(picks), np.pi)
 
 
 def plus_layer():

@@ -115,3 +115,31 @@ def test_obstacle_on_every_attempt_fails_the_target_with_its_reason(one_layer_sq
     assert all(r.status == "placed" for r in others)
     rows = (tmp_path / "metrics.csv").read_text().splitlines()
     assert any(f"{order0}," in row and "collision;collision" in row for row in rows[1:])
+
+
+def test_a_grasp_the_arm_cannot_place_is_replaced_before_the_pick(one_layer_square, monkeypatch):
+    # The wrist model's favourite grasp fails at the place (as when the wrist runs out of range):
+    # the cycle is planned whole before the arm moves, so the next grasp is taken, no brick lost.
+    import workbench.sim.executor as executor
+
+    refused = []
+    real_plan, real_line = executor.BuildCell._plan_cycle, executor.BuildCell._ik_line
+
+    def plan(self, brick_yaw_rad, target, grasp, align, lift, above, place):
+        first = executor.tool_yaw_options(brick_yaw_rad, grasp, target.yaw_rad, place, wrist_angle=self._wrist)[0]
+        self._refused_descent = (np.asarray(above), first[1])  # (start of the descent, its yaw)
+        return real_plan(self, brick_yaw_rad, target, grasp, align, lift, above, place)
+
+    def ik_line(self, start, end, yaw0, yaw1, q_seed):
+        above, yaw = self._refused_descent
+        if np.allclose(start, above) and abs(yaw0 - yaw) < 1e-12:
+            refused.append(yaw0)
+            raise executor.IKError("refused by the test")
+        return real_line(self, start, end, yaw0, yaw1, q_seed)
+
+    monkeypatch.setattr(executor.BuildCell, "_plan_cycle", plan)
+    monkeypatch.setattr(executor.BuildCell, "_ik_line", ik_line)
+    result = _run(one_layer_square, Faults(), max_bricks=1)
+    record = first_brick(result)
+    assert refused, "the refusal never triggered"
+    assert record.status == "placed" and record.attempts == 1 and record.reason == ""

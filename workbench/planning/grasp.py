@@ -26,6 +26,7 @@ __all__ = [
     "build_order",
     "panda_wrist_angle_rad",
     "choose_tool_yaws",
+    "tool_yaw_options",
 ]
 
 
@@ -143,6 +144,35 @@ def panda_wrist_angle_rad(tool_yaw_rad, xy_m) -> np.ndarray:
     return np.pi / 4 + azimuth - np.asarray(tool_yaw_rad, dtype=float)
 
 
+def tool_yaw_options(
+    pick_yaw_rad: float,
+    pick_xy_m,
+    place_yaw_rad: float,
+    place_xy_m,
+    wrist_angle=panda_wrist_angle_rad,
+    limits: JointLimits = PANDA_LIMITS,
+) -> list[tuple[float, float, float]]:
+    """The grasps for picking a brick at one yaw and placing it at another, best first.
+
+    The hand turns by the smallest angle that maps the picked brick onto the target (at most a
+    quarter turn, thanks to the half-turn symmetry); the grasps differ by a half turn of the
+    tool (the wrist model may put tool yaw + pi and - pi at different joint angles), and are
+    ordered by how far they keep the wrist from its limits at both ends (the model's estimate;
+    the arm's IK has the last word). Returns [(pick_tool_yaw_rad, place_tool_yaw_rad,
+    wrist_margin_rad)]; a negative margin means the model puts the wrist outside its range.
+    """
+    turn = float(wrap_half_turn_rad(place_yaw_rad - pick_yaw_rad))
+    lo, hi = float(limits.q_min_rad[-1]), float(limits.q_max_rad[-1])
+    options = []
+    for flip in (0.0, np.pi, -np.pi):
+        pick_tool = float(pick_yaw_rad) + flip
+        place_tool = pick_tool + turn
+        q7 = np.array([wrist_angle(pick_tool, pick_xy_m), wrist_angle(place_tool, place_xy_m)], dtype=float)
+        options.append((pick_tool, place_tool, float(np.min(np.minimum(q7 - lo, hi - q7)))))
+    # stable: on a tie the earlier flip first, as choose_tool_yaws always did
+    return sorted(options, key=lambda o: -round(o[2], 12))
+
+
 def choose_tool_yaws(
     pick_yaw_rad: float,
     pick_xy_m,
@@ -151,22 +181,6 @@ def choose_tool_yaws(
     wrist_angle=panda_wrist_angle_rad,
     limits: JointLimits = PANDA_LIMITS,
 ) -> tuple[float, float, float]:
-    """Tool yaws for picking a brick at one yaw and placing it at another.
-
-    The hand turns by the smallest angle that maps the picked brick onto the target (at most a
-    quarter turn, thanks to the half-turn symmetry), and of the two grasps (tool yaw and tool yaw
-    + pi) the one keeping the wrist farthest from its limits at both ends is chosen.
-    Returns (pick_tool_yaw_rad, place_tool_yaw_rad, wrist_margin_rad); a negative margin means
-    neither grasp keeps the wrist inside its range.
-    """
-    turn = float(wrap_half_turn_rad(place_yaw_rad - pick_yaw_rad))
-    lo, hi = float(limits.q_min_rad[-1]), float(limits.q_max_rad[-1])
-    best = None
-    for flip in (0.0, np.pi, -np.pi):
-        pick_tool = float(pick_yaw_rad) + flip
-        place_tool = pick_tool + turn
-        q7 = np.array([wrist_angle(pick_tool, pick_xy_m), wrist_angle(place_tool, place_xy_m)], dtype=float)
-        margin = float(np.min(np.minimum(q7 - lo, hi - q7)))
-        if best is None or margin > best[2] + 1e-12:
-            best = (pick_tool, place_tool, margin)
-    return best
+    """The best of :func:`tool_yaw_options`: (pick_tool_yaw_rad, place_tool_yaw_rad,
+    wrist_margin_rad)."""
+    return tool_yaw_options(pick_yaw_rad, pick_xy_m, place_yaw_rad, place_xy_m, wrist_angle, limits)[0]

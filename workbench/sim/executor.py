@@ -23,11 +23,11 @@ from workbench.planning import (
     PANDA_FINGERS,
     along_path,
     blend_mask,
-    choose_tool_yaws,
     hold,
     panda_wrist_angle_rad,
     point_to_point,
     straight_line,
+    tool_yaw_options,
     wrap_half_turn_rad,
 )
 
@@ -132,6 +132,16 @@ class _ProtectiveStop(_Fault):
 
     def __init__(self):
         super().__init__("collision")
+
+
+@dataclass(frozen=True)
+class _CyclePlan:
+    """A grasp and the joint paths (N, 7) of align, descend, lift, carry and place."""
+
+    pick_yaw_rad: float
+    place_yaw_rad: float
+    legs: tuple
+    joint_space_carry: bool
 
 
 class BuildCell:
@@ -408,14 +418,15 @@ class BuildCell:
         # taller: the line must not climb across the rim of the layer being built
         lift = grasp + up * max(s.eta_m, above[2] - grasp[2])
         retreat = above
-        pick_yaw, place_yaw, _ = choose_tool_yaws(estimate.yaw_rad, grasp, target.yaw_rad, place, wrist_angle=self._wrist)
-
         try:
-            q_align = self._ik(align, pick_yaw, self._seed(align, pick_yaw))
-            q_down = self._ik_line(align, grasp, pick_yaw, pick_yaw, q_align)
-        except IKError as error:
+            plan = self._plan_cycle(estimate.yaw_rad, target, grasp, align, lift, above, place)
+        except _Fault:
             self._discard_belt_brick(body)
-            raise _Fault("pick_unreachable") from error
+            raise
+        place_yaw = plan.place_yaw_rad
+        q_align, q_down, q_lift, q_carry, q_place = plan.legs
+        if plan.joint_space_carry:
+            self.events.append(f"brick {target.brick_id}: carried in joint space (no straight line)")
         limits = self.arm.limits.scaled(s.velocity_scale, s.velocity_scale)
         t_start = self.world.sim_time_s
         lower_bound = 0.0
@@ -449,19 +460,6 @@ class BuildCell:
         in_hand = self._in_hand(body)
 
         # lift to q = p + eta*z, straight line to above the target, descend: one motion
-        try:
-            q_lift = self._ik_line(grasp, lift, pick_yaw, pick_yaw, q_down[-1])
-            try:
-                q_carry = self._ik_line(lift, above, pick_yaw, place_yaw, q_lift[-1])
-            except IKError:
-                # the straight line leaves the workspace (near the base, past a joint limit):
-                # carry in joint space between the two end poses instead, and say so
-                q_above = self._ik(above, place_yaw, self._seed(above, place_yaw))
-                q_carry = self._joint_leg(q_lift[-1], q_above)
-                self.events.append(f"brick {target.brick_id}: carried in joint space (no straight line)")
-            q_place = self._ik_line(above, place, place_yaw, place_yaw, q_carry[-1])
-        except IKError as error:
-            raise _Fault("place_unreachable") from error
         motion = self._blended([q_lift, q_carry, q_place], [lift, above], carrying=True)
         lower_bound += motion.lower_bound_s
         lift_end = int(len(motion) * 0.25)
@@ -520,6 +518,41 @@ class BuildCell:
             self._step(int(0.5 / dt))
         if record.position_error_m > s.placed_tolerance_m or record.tilt_deg > s.placed_tilt_deg:
             raise _Fault("misplaced")
+
+    def _plan_cycle(self, brick_yaw_rad, target, grasp, align, lift, above, place) -> "_CyclePlan":
+        """Joint paths of the whole cycle up to the release, planned before the arm moves: for
+        each grasp (tool yaw and its half turn, the wrist model's best first), align and
+        descend to the brick, lift, carry, descend to the seat. The first grasp the arm's IK
+        finds every leg of is taken, so a grasp whose wrist runs out of range at the place
+        (the model is an estimate) costs no brick. Raises _Fault (pick_ or place_unreachable)
+        when none works."""
+        reason = "pick_unreachable"
+        error = None
+        for pick_yaw, place_yaw, _ in tool_yaw_options(brick_yaw_rad, grasp, target.yaw_rad, place,
+                                                       wrist_angle=self._wrist):
+            try:
+                q_align = self._ik(align, pick_yaw, self._seed(align, pick_yaw))
+                q_down = self._ik_line(align, grasp, pick_yaw, pick_yaw, q_align)
+            except IKError as exc:
+                error = exc
+                continue
+            try:
+                q_lift = self._ik_line(grasp, lift, pick_yaw, pick_yaw, q_down[-1])
+                joint_space = False
+                try:
+                    q_carry = self._ik_line(lift, above, pick_yaw, place_yaw, q_lift[-1])
+                except IKError:
+                    # the straight line leaves the workspace (near the base, past a joint
+                    # limit): carry in joint space between the two end poses instead
+                    q_above = self._ik(above, place_yaw, self._seed(above, place_yaw))
+                    q_carry = self._joint_leg(q_lift[-1], q_above)
+                    joint_space = True
+                q_place = self._ik_line(above, place, place_yaw, place_yaw, q_carry[-1])
+            except IKError as exc:
+                reason, error = "place_unreachable", exc
+                continue
+            return _CyclePlan(pick_yaw, place_yaw, (q_align, q_down, q_lift, q_carry, q_place), joint_space)
+        raise _Fault(reason) from error
 
     def _joint_leg(self, q_start, q_end, step_rad: float = 0.05):
         """A straight line in joint space, (M, 7) samples (free moves between Cartesian lines)."""

@@ -15,7 +15,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from threadpoolctl import threadpool_limits
 
-from workbench.planning import PANDA_FINGERS, build_order, choose_tool_yaws
+from workbench.planning import PANDA_FINGERS, build_order, choose_tool_yaws, tool_yaw_options
 from workbench.planning.layout import Layout, plan_layout
 from workbench.planning.sweep import BELT_ID, GROUND_ID, SweepReport, approach_sweep
 
@@ -88,14 +88,16 @@ class SimulationResult:
 
 
 def preflight(cell: BuildCell, targets, column, blocked_pairs=()) -> PreflightReport:
-    """Check every placement with the cell's IK (tool down, yaw as the task would choose it
-    for a brick arriving straight along the belt) and the approach point above it, and sweep
-    every move of the cycles against the bricks placed before and the belt
-    (``planning.sweep.approach_sweep``, at the task's clearance). targets: every brick of
+    """Check every placement with the cell's IK (tool down, at the point above the target and
+    at the target) for a brick arriving straight along the belt and at either end of the belt's
+    spawn yaw range (some grasp must reach, as the task tries them), and sweep every move of the
+    cycles against the bricks placed before and the belt (``planning.sweep.approach_sweep``, at
+    the task's clearance, for the grasp of a brick arriving straight). targets: every brick of
     ``column``, in build order."""
     s = cell.settings
     spec = cell.conveyor_spec
     belt_yaw = float(np.arctan2(spec.direction[1], spec.direction[0]))
+    spawn_rad = math.radians(spec.max_yaw_deg)
     pick_xy = cell.look_xyz_m[:2]
     unreachable = []
     up = np.array([0.0, 0.0, 1.0])
@@ -105,10 +107,8 @@ def preflight(cell: BuildCell, targets, column, blocked_pairs=()) -> PreflightRe
         pick_yaw, place_yaw, _ = choose_tool_yaws(belt_yaw, pick_xy, target.yaw_rad, place, wrist_angle=cell._wrist)
         pick_yaws.append(pick_yaw)
         place_yaws.append(place_yaw)
-        try:
-            q = cell._ik(place + up * s.place_approach_m, place_yaw, cell._seed(place, place_yaw))
-            cell.arm.ik(place, place_yaw, q)
-        except IKError:
+        if not all(_place_reachable(cell, belt_yaw + d, pick_xy, target, place)
+                   for d in (0.0, -spawn_rad, spawn_rad)):
             unreachable.append(target.brick_id)
     order = np.array([t.brick_id for t in targets], dtype=int)
     pick_tool, place_tool = np.empty(len(order)), np.empty(len(order))
@@ -120,6 +120,19 @@ def preflight(cell: BuildCell, targets, column, blocked_pairs=()) -> PreflightRe
         place_approach_m=s.place_approach_m, eta_m=s.eta_m, clearance_m=s.approach_clearance_m,
     )
     return PreflightReport(tuple(unreachable), tuple(blocked_pairs), cell.layout.reach_margin_m, sweep)
+
+
+def _place_reachable(cell: BuildCell, brick_yaw_rad: float, pick_xy, target, place) -> bool:
+    """Whether some grasp of a brick lying at ``brick_yaw_rad`` on the belt reaches the point
+    above the target and the target (IK, the task's order of grasps)."""
+    above = place + np.array([0.0, 0.0, cell.settings.place_approach_m])
+    for _, place_yaw, _ in tool_yaw_options(brick_yaw_rad, pick_xy, target.yaw_rad, place, wrist_angle=cell._wrist):
+        try:
+            cell.arm.ik(place, place_yaw, cell._ik(above, place_yaw, cell._seed(place, place_yaw)))
+            return True
+        except IKError:
+            continue
+    return False
 
 
 def simulate(
