@@ -69,11 +69,11 @@ def test_calipers_match_brute_force_and_enclose_all_points(pts, seed):
     assert fast.extents[0] >= fast.extents[1]
 
 
-def test_large_hulls_use_calipers_and_match_brute_force(rng):
-    # hundreds of hull vertices: past the size where every edge's frame is projected whole
+def test_large_hulls_match_brute_force(rng):
+    # hundreds of hull vertices (a brick's hull has ten to twenty)
     a = np.sort(rng.uniform(0, 2 * np.pi, 600))
     p = np.column_stack([0.3 * np.cos(a), 0.1 * np.sin(a)]) + [0.2, -0.1]
-    assert len(convex_hull(p)) > 128
+    assert len(convex_hull(p)) > 200
     fast, slow = min_area_rectangle(p), min_area_rectangle_bruteforce(p)
     np.testing.assert_allclose(fast.extents, slow.extents, rtol=1e-12)
     np.testing.assert_allclose(fast.centre, slow.centre, atol=1e-12)

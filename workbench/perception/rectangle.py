@@ -5,10 +5,9 @@ Shapira 1975). Rotating calipers (Toussaint 1983) find, for every hull edge, the
 support vertices (extreme along the edge, against it, and farthest from it). Because the support
 vertex of a convex CCW polygon for a direction is where that direction falls between the outward
 normals of its two edges, all calipers for all edges are found at once by a sorted search over the
-edge angles: ``O(h log h)`` and vectorised, instead of a Python loop advancing four pointers. A
-hull of at most a hundred or so vertices (a brick's has about twenty) is cheaper still to project
-whole onto every edge's frame, ``O(h^2)`` in two matrix products: the calls, not the arithmetic,
-are what costs at that size.
+edge angles: ``O(h log h)`` and vectorised, instead of a Python loop advancing four pointers.
+(Projecting a small hull whole onto every edge's frame, ``O(h^2)``, is 30 microseconds faster
+for a brick's ten to twenty vertices, about 1 % of an estimate: not worth a second code path.)
 
 :func:`pixel_hull` takes the hull of a set of pixels exactly, on the integer pixel grid, from the
 first and last pixel of each row.
@@ -156,18 +155,10 @@ def _rectangle(centre, u, len_u, len_n):
     return Rectangle(np.asarray(centre, dtype=float), axis, np.asarray(extents, dtype=float))
 
 
-_PROJECT_MAX_VERTICES = 128
-
-
-def _edges_by_projection(P, U, N):
-    """Per edge (frame ``U``, inward normal ``N``, (h, 2)) the extents of the hull ``P`` along
-    and across it: ``(s_min, s_max, t_min, t_max)``, each (h,), from all projections."""
-    S, T = P @ U.T, P @ N.T  # (vertex, edge)
-    return S.min(axis=0), S.max(axis=0), T.min(axis=0), T.max(axis=0)
-
-
 def _edges_by_calipers(P, U, N):
-    """As :func:`_edges_by_projection`, by rotating calipers: ``O(h log h)``."""
+    """Per edge (frame ``U``, inward normal ``N``, (h, 2)) the extents of the hull ``P`` along
+    and across it, ``(s_min, s_max, t_min, t_max)``, each (h,), by rotating calipers: the
+    support vertices of all edges from one sorted search over the edge angles."""
     h = len(P)
     nu = np.unwrap(np.arctan2(U[:, 1], U[:, 0])) - np.pi / 2
     # outward normal angle of each edge, increasing over [nu0, nu0 + 2pi); vertex j is extreme
@@ -182,8 +173,8 @@ def _edges_by_calipers(P, U, N):
 
 
 def min_area_rectangle(points, *, is_hull: bool = False) -> Rectangle:
-    """Minimum-area rectangle enclosing (n, 2) points: every hull edge's frame, by projection
-    for small hulls and rotating calipers for large ones.
+    """Minimum-area rectangle enclosing (n, 2) points: every hull edge's frame, its extents
+    by rotating calipers.
 
     Parameters
     ----------
@@ -204,8 +195,7 @@ def min_area_rectangle(points, *, is_hull: bool = False) -> Rectangle:
     V = np.concatenate((U[1:], U[:1]))
     if not (U[:, 0] * V[:, 1] > U[:, 1] * V[:, 0]).all():  # each turn left, by under a half turn
         raise ValueError("hull must be strictly convex and counter-clockwise")
-    edges = _edges_by_projection if h <= _PROJECT_MAX_VERTICES else _edges_by_calipers
-    s_min, s_max, t_min, t_max = edges(P, U, N)
+    s_min, s_max, t_min, t_max = _edges_by_calipers(P, U, N)
     area = (s_max - s_min) * (t_max - t_min)
     k = int(np.argmin(area))
     centre = U[k] * (s_max[k] + s_min[k]) / 2 + N[k] * (t_max[k] + t_min[k]) / 2
