@@ -67,7 +67,7 @@ def test_corner_gap_lengthens_each_side_by_its_two_setbacks():
     bricks=st.integers(1, 3),
     ratio=st.floats(0.3, 0.8),
     gap=st.floats(0.002, 0.02),
-    corner_gap=st.floats(0.0005, 0.02),
+    corner_gap=st.floats(0.0005, 0.015),
 )
 def test_corner_gap_is_the_closest_distance_at_every_corner(family, n, bricks, ratio, gap, corner_gap):
     # Convex corners and a star's reflex ones alike: the two bricks at a corner end exactly

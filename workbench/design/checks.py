@@ -33,7 +33,7 @@ TOUCH_TOLERANCE_M = 1e-7
 JOINT_GAP_M = 1e-4
 #: Bricks of one layer count as neighbours, for the joint report, when their bounding circles
 #: come within this of each other (for overlaps, only circles that meet matter).
-JOINT_HORIZON_M = 0.05
+JOINT_HORIZON_M = 0.02
 
 
 @dataclass(frozen=True)
@@ -205,6 +205,32 @@ def rectangle_distance_m(ca, yaw_a, cb, yaw_b, length_m, width_m):
     return np.where(overlapping, 0.0, np.minimum(corner_to_sides(a, b), corner_to_sides(b, a)))
 
 
+def _joints(column: Column, pair_i, pair_j, pair_depth):
+    """The touching pairs (indices into the pair arrays) and the smallest distance between
+    neighbours that do not overlap (inf with none).
+
+    The separating-axis separation never exceeds the distance, so the distance is computed only
+    for the pairs whose separation could make them touch or beat the best distance found among
+    the closest few: a few pairs per layer, not every neighbour of a 100,000-brick column.
+    """
+    apart = np.flatnonzero(pair_depth <= TOUCH_TOLERANCE_M)
+    if len(apart) == 0:
+        return apart, float("inf")
+    l, w, _ = column.brick_dims_m
+    separation = -pair_depth[apart]
+
+    def distance(idx):
+        i, j = pair_i[idx], pair_j[idx]
+        return rectangle_distance_m(column.positions_m[i, :2], column.yaw_rad[i],
+                                    column.positions_m[j, :2], column.yaw_rad[j], l, w)
+
+    closest = apart[np.argsort(separation)[:64]]
+    best = float(np.min(distance(closest)))
+    near = apart[separation < max(best, JOINT_GAP_M)]
+    gap = distance(near)
+    return near[gap < JOINT_GAP_M], float(min(best, np.min(gap, initial=np.inf)))
+
+
 def _layer_lifted_points(column: Column, layer_offset: int = 0):
     """(N, 3) points: xy plus the layer scaled far beyond any brick pair's reach."""
     l, w, _ = column.brick_dims_m
@@ -348,12 +374,8 @@ def check_column(
     per_layer = tuple(int(v) for v in np.diff(bounds))
     pair_i, pair_j, pair_depth = _neighbour_depths(column, JOINT_HORIZON_M)
     overlaps = _overlaps_from(column, pair_i, pair_j, pair_depth)
-    apart = np.flatnonzero(pair_depth <= TOUCH_TOLERANCE_M)
-    gap = rectangle_distance_m(column.positions_m[pair_i[apart], :2], column.yaw_rad[pair_i[apart]],
-                               column.positions_m[pair_j[apart], :2], column.yaw_rad[pair_j[apart]], l, w)
-    touch = apart[gap < JOINT_GAP_M]
+    touch, min_gap = _joints(column, pair_i, pair_j, pair_depth)
     touching = tuple((int(a), int(b)) for a, b in zip(pair_i[touch], pair_j[touch]))
-    min_gap = float(np.min(gap, initial=np.inf))
 
     corners = column.footprints_xy()
     upper, piece_xy, piece_count, piece_area = _contact_pieces(column, corners)
