@@ -1,7 +1,6 @@
 """Every notebook runs top to bottom in a fresh kernel (fast mode) and leaves no server behind."""
 
 import json
-import os
 import shutil
 import time
 from pathlib import Path

@@ -1,6 +1,5 @@
 import csv
 import json
-import math
 
 import numpy as np
 import pytest
@@ -65,7 +64,6 @@ def _truth():
 
 def test_preflight_lists_unreachable_bricks():
     from workbench.design import Column
-    from workbench.planning.layout import Layout
 
     column = generate_column(preset("square", layers=1))
     positions = np.array(column.positions_m)

@@ -3,7 +3,6 @@
 import json
 
 import numpy as np
-import pytest
 
 from workbench.sim.executor import Faults, TaskSettings
 from workbench.sim.run import simulate

@@ -1,6 +1,5 @@
 """Full 17-layer builds: slow (minutes each); run with ``pytest -m slow``."""
 
-import numpy as np
 import pytest
 
 from workbench.design import generate_column, preset

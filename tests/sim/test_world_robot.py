@@ -1,7 +1,6 @@
 import numpy as np
 import pytest
 
-import workbench
 from workbench.planning import PANDA_LIMITS, tool_quaternions_xyzw
 from workbench.planning.layout import PANDA_TOP_DOWN_REACH
 from workbench.sim.conveyor import Conveyor, ConveyorSpec

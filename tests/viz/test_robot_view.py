@@ -4,7 +4,6 @@ from pathlib import Path
 
 import numpy as np
 import pybullet_data
-import pytest
 
 from workbench.viz.robot_view import BuildView, rpy_xyz_to_matrix, urdf_visuals
 from workbench.viz.server import MeshcatServer

@@ -1,5 +1,4 @@
 import numpy as np
-import pytest
 
 from workbench.design import generate_column, preset
 from workbench.viz.scene import BRICKS, FLAGGED_RGB, ColumnScene, column_scene_arrays, grid_segments

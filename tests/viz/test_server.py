@@ -6,10 +6,9 @@ import textwrap
 import time
 
 import psutil
-import pytest
 
 from workbench.design import generate_column, preset
-from workbench.viz.scene import BRICKS, ColumnScene
+from workbench.viz.scene import ColumnScene
 from workbench.viz.server import MeshcatServer
 
 

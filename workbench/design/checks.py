@@ -146,7 +146,7 @@ class CheckReport:
             f"  stability margin  {1e3 * self.stability_margin_m:.1f} mm "
             f"(bricks as placed {1e3 * self.brick_margin_m.min():.1f} mm, "
             f"structure above each interface {1e3 * self.interface_margin_m.min():.1f} mm)",
-            f"  joints            " + (
+            "  joints            " + (
                 f"{len(self.touching_pairs)} neighbour pairs touch with no gap (brick tolerances need one)"
                 if self.touching_pairs else (f"smallest gap between neighbours {1e3 * self.min_joint_gap_m:.1f} mm"
                                              if np.isfinite(self.min_joint_gap_m) else "no neighbours in a layer")),

@@ -136,9 +136,9 @@ class _ProtectiveStop(_Fault):
 
 @dataclass(frozen=True)
 class _CyclePlan:
-    """A grasp and the joint paths (N, 7) of align, descend, lift, carry and place."""
+    """The tool yaw at the place and the joint paths (N, 7) of align, descend, lift, carry and
+    place (the carry in joint space when no straight line was found)."""
 
-    pick_yaw_rad: float
     place_yaw_rad: float
     legs: tuple
     joint_space_carry: bool
@@ -519,7 +519,7 @@ class BuildCell:
         if record.position_error_m > s.placed_tolerance_m or record.tilt_deg > s.placed_tilt_deg:
             raise _Fault("misplaced")
 
-    def _plan_cycle(self, brick_yaw_rad, target, grasp, align, lift, above, place) -> "_CyclePlan":
+    def _plan_cycle(self, brick_yaw_rad, target, grasp, align, lift, above, place) -> _CyclePlan:
         """Joint paths of the whole cycle up to the release, planned before the arm moves: for
         each grasp (tool yaw and its half turn, the wrist model's best first), align and
         descend to the brick, lift, carry, descend to the seat. The first grasp the arm's IK
@@ -551,7 +551,7 @@ class BuildCell:
             except IKError as exc:
                 reason, error = "place_unreachable", exc
                 continue
-            return _CyclePlan(pick_yaw, place_yaw, (q_align, q_down, q_lift, q_carry, q_place), joint_space)
+            return _CyclePlan(place_yaw, (q_align, q_down, q_lift, q_carry, q_place), joint_space)
         raise _Fault(reason) from error
 
     def _joint_leg(self, q_start, q_end, step_rad: float = 0.05):

@@ -179,8 +179,8 @@ def simulate(
     # One BLAS thread while the world runs: the simulator is single-threaded, and for the
     # estimator's few thousand points OpenBLAS's second thread costs more to wake than it
     # gives (in-loop pose estimation 0.4 ms faster at the median, less than half the CPU time).
-    blas = threadpool_limits(limits=1, user_api="blas")
     world = SimWorld(physics, material, gui=gui, renderer=renderer)
+    blas = threadpool_limits(limits=1, user_api="blas")
     bar = None
     try:
         cell = BuildCell(world, layout, task, camera=camera, seed=seed, faults=faults)
