@@ -14,6 +14,7 @@ from workbench.planning import (
     tool_yaw_options,
     wrap_half_turn_rad,
 )
+from workbench.planning.grasp import MAX_FALLBACK_TURN_RAD
 
 DIMS = np.array([0.10, 0.05, 0.025])
 
@@ -69,19 +70,32 @@ def test_choose_tool_yaws_keeps_wrist_inside_and_turns_little():
 
 def test_tool_yaw_options_are_the_half_turn_grasps_best_first():
     rng = np.random.default_rng(2)
-    for _ in range(100):
+    seen_fallbacks = 0
+    for _ in range(300):
         pick_yaw, place_yaw = rng.uniform(-np.pi / 2, np.pi / 2, 2)
         pick_xy, place_xy = rng.uniform(-0.6, 0.6, (2, 2))
         options = tool_yaw_options(pick_yaw, pick_xy, place_yaw, place_xy)
-        assert len(options) == 3
         assert options[0] == choose_tool_yaws(pick_yaw, pick_xy, place_yaw, place_xy)
-        margins = [m for _, _, m in options]
+        first, fallback = options[:3], options[3:]
+        # the quarter-turn grasps, best wrist margin first, a half turn of the tool apart
+        margins = [m for _, _, m in first]
         assert margins == sorted(margins, reverse=True)
-        # every option is the same brick-to-target turn, the grasps a half turn apart
-        turns = {round(place - pick, 9) for pick, place, _ in options}
-        assert len(turns) == 1
-        picks = sorted(pick for pick, _, _ in options)
-        assert np.allclose(np.diff(picks), np.pi)
+        assert len({round(place - pick, 9) for pick, place, _ in first}) == 1
+        assert np.allclose(np.diff(sorted(pick for pick, _, _ in first)), np.pi)
+        turn = first[0][1] - first[0][0]
+        assert abs(turn) <= np.pi / 2 + 1e-12
+        # the other way round only where that turn is short enough
+        assert len(fallback) in (0, 3)
+        if fallback:
+            seen_fallbacks += 1
+            other = fallback[0][1] - fallback[0][0]
+            assert abs(other) <= MAX_FALLBACK_TURN_RAD + 1e-12
+            assert abs(abs(turn - other) - np.pi) < 1e-9
+            # either way the brick lands on its target (a brick is symmetric under a half turn)
+            assert wrap_half_turn_rad(fallback[0][1] - place_yaw) == pytest.approx(0.0, abs=1e-9)
+        else:
+            assert abs(turn) < np.pi - MAX_FALLBACK_TURN_RAD + 1e-9
+    assert seen_fallbacks > 0
 
 
 def plus_layer():

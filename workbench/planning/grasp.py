@@ -144,6 +144,10 @@ def panda_wrist_angle_rad(tool_yaw_rad, xy_m) -> np.ndarray:
     return np.pi / 4 + azimuth - np.asarray(tool_yaw_rad, dtype=float)
 
 
+#: Longest hand turn a fallback grasp may ask for (the quarter-turn grasps come first).
+MAX_FALLBACK_TURN_RAD = 2.0 * np.pi / 3.0
+
+
 def tool_yaw_options(
     pick_yaw_rad: float,
     pick_xy_m,
@@ -154,23 +158,32 @@ def tool_yaw_options(
 ) -> list[tuple[float, float, float]]:
     """The grasps for picking a brick at one yaw and placing it at another, best first.
 
-    The hand turns by the smallest angle that maps the picked brick onto the target (at most a
-    quarter turn, thanks to the half-turn symmetry); the grasps differ by a half turn of the
-    tool (the wrist model may put tool yaw + pi and - pi at different joint angles), and are
+    First the grasps in which the hand turns by the smallest angle that maps the picked brick
+    onto the target (at most a quarter turn, thanks to the half-turn symmetry), a half turn of
+    the tool apart (the wrist model may put tool yaw + pi and - pi at different joint angles),
     ordered by how far they keep the wrist from its limits at both ends (the model's estimate;
-    the arm's IK has the last word). Returns [(pick_tool_yaw_rad, place_tool_yaw_rad,
-    wrist_margin_rad)]; a negative margin means the model puts the wrist outside its range.
+    the arm's IK has the last word). Then, as fallbacks, the same grasps turning the other way
+    round, where that turn is at most ``MAX_FALLBACK_TURN_RAD`` (a target a quarter turn from
+    the brick can be reached turning either way, and one way may keep the wrist in range when
+    the other does not). Returns [(pick_tool_yaw_rad, place_tool_yaw_rad, wrist_margin_rad)];
+    a negative margin means the model puts the wrist outside its range.
     """
     turn = float(wrap_half_turn_rad(place_yaw_rad - pick_yaw_rad))
+    other_way = turn - np.copysign(np.pi, turn) if turn != 0.0 else np.pi
     lo, hi = float(limits.q_min_rad[-1]), float(limits.q_max_rad[-1])
-    options = []
-    for flip in (0.0, np.pi, -np.pi):
-        pick_tool = float(pick_yaw_rad) + flip
-        place_tool = pick_tool + turn
-        q7 = np.array([wrist_angle(pick_tool, pick_xy_m), wrist_angle(place_tool, place_xy_m)], dtype=float)
-        options.append((pick_tool, place_tool, float(np.min(np.minimum(q7 - lo, hi - q7)))))
-    # stable: on a tie the earlier flip first, as choose_tool_yaws always did
-    return sorted(options, key=lambda o: -round(o[2], 12))
+
+    def ranked(t):
+        options = []
+        for flip in (0.0, np.pi, -np.pi):
+            pick_tool = float(pick_yaw_rad) + flip
+            place_tool = pick_tool + t
+            q7 = np.array([wrist_angle(pick_tool, pick_xy_m), wrist_angle(place_tool, place_xy_m)], dtype=float)
+            options.append((pick_tool, place_tool, float(np.min(np.minimum(q7 - lo, hi - q7)))))
+        # stable: on a tie the earlier flip first, as choose_tool_yaws always did
+        return sorted(options, key=lambda o: -round(o[2], 12))
+
+    fallback = ranked(other_way) if abs(other_way) <= MAX_FALLBACK_TURN_RAD else []
+    return ranked(turn) + fallback
 
 
 def choose_tool_yaws(
@@ -181,6 +194,6 @@ def choose_tool_yaws(
     wrist_angle=panda_wrist_angle_rad,
     limits: JointLimits = PANDA_LIMITS,
 ) -> tuple[float, float, float]:
-    """The best of :func:`tool_yaw_options`: (pick_tool_yaw_rad, place_tool_yaw_rad,
-    wrist_margin_rad)."""
+    """The best quarter-turn grasp of :func:`tool_yaw_options`: (pick_tool_yaw_rad,
+    place_tool_yaw_rad, wrist_margin_rad)."""
     return tool_yaw_options(pick_yaw_rad, pick_xy_m, place_yaw_rad, place_xy_m, wrist_angle, limits)[0]

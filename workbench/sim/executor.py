@@ -61,7 +61,8 @@ class TaskSettings:
     while it carries a brick (None: the joint limits only). The friction grasp holds a brick's
     position but lets its yaw creep when the hand turns hard: at the joints' limits (up to about
     35 rad/s^2 of hand yaw) placed bricks were up to 0.26 deg off in a 27-brick build, at
-    6 rad/s^2 0.12 deg (docs/simulation.md).
+    6 rad/s^2 0.12 deg; in 17-layer builds 6 and 5 rad/s^2 still left one brick in a hundred
+    or so 0.45 to 0.49 deg off, 4 rad/s^2 under 0.2 deg in the same bricks (docs/simulation.md).
     approach_clearance_m: the margin the pre-flight sweep asks of every move against placed
     bricks and the belt.
     """
@@ -90,7 +91,7 @@ class TaskSettings:
     freeze_below_layers: int | None = 0
     camera_clearance_m: float = 0.22
     roi_half_size_m: float | None = 0.09
-    carry_yaw_acceleration_rad_s2: float | None = 6.0
+    carry_yaw_acceleration_rad_s2: float | None = 4.0
     approach_clearance_m: float = 0.002
 
 
@@ -236,7 +237,9 @@ class BuildCell:
         for _ in range(n):
             self.world.step()
             self._background()
-            if self.world.steps % 8 == 0:
+            # every step while a motion is guarded: a knock shoves a carried brick past the
+            # slip tolerance within a few steps, and the contact, not the slip, is the cause
+            if self._guard is not None or self.world.steps % 8 == 0:
                 self._check_collisions()
 
     def _background(self):
