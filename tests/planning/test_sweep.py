@@ -25,7 +25,7 @@ from workbench.planning import (
     tool_boxes_to_world,
     wrap_half_turn_rad,
 )
-from workbench.planning.grasp import rectangle_corners
+from workbench.design.geometry import rectangle_corners_xy as rectangle_corners
 from workbench.planning.layout import plan_layout
 
 DIMS = np.array([0.10, 0.05, 0.025])

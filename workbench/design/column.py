@@ -7,7 +7,7 @@ from typing import Optional
 
 import numpy as np
 
-from workbench.design.geometry import rectangle_corners_xy, wrap_half_turn, yaw_to_quaternion_xyzw
+from workbench.design.geometry import rectangle_corners_xy, wrap_half_turn_rad, yaw_to_quaternion_xyzw
 from workbench.design.spec import ColumnDesign
 
 
@@ -100,7 +100,7 @@ def generate_column(design: ColumnDesign) -> Column:
     pos[..., 2] = (0.5 + k[:, None]) * design.brick_height_m
     return Column(
         positions_m=pos.reshape(-1, 3),
-        yaw_rad=wrap_half_turn(yaw0[None, :] + turn[:, None]).reshape(-1),
+        yaw_rad=wrap_half_turn_rad(yaw0[None, :] + turn[:, None]).reshape(-1),
         layer=np.repeat(k, n),
         index=np.tile(np.arange(n), layers),
         brick_dims_m=np.array(design.brick_dims_m),

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 
-def wrap_half_turn(angle_rad):
+def wrap_half_turn_rad(angle_rad):
     """Wrap angles to (-pi/2, pi/2]: a brick is symmetric under a half turn about z."""
     a = np.asarray(angle_rad, dtype=float)
     return np.pi / 2 - np.mod(np.pi / 2 - a, np.pi)
@@ -37,17 +37,29 @@ def interior_angles_rad(vertices_xy):
 
 
 def rectangle_corners_xy(centres_xy, yaw_rad, length_m, width_m):
-    """Footprint corners of bricks lying flat.
+    """Footprint corners of rectangles (bricks lying flat, finger pads).
 
-    centres_xy : (n, 2) float, metres. yaw_rad : (n,) float, long-axis heading.
-    Returns (n, 4, 2) float, counter-clockwise, starting at the (+l/2, -w/2) corner.
+    centres_xy : (n, 2) float, metres (extra trailing coordinates such as z are ignored), or one
+    centre (2,); yaw_rad : (n,) float or scalar, long-axis heading. Returns (n, 4, 2) float, or
+    (4, 2) for one centre, counter-clockwise, starting at the (+l/2, -w/2) corner.
     """
     c = np.asarray(centres_xy, dtype=float)
-    yaw = np.asarray(yaw_rad, dtype=float)
+    if c.ndim == 1:
+        return rectangle_corners_xy(c[None, :2], np.reshape(yaw_rad, (1,)), length_m, width_m)[0]
+    c = c[:, :2]
+    yaw = np.broadcast_to(np.asarray(yaw_rad, dtype=float), c.shape[:1])
     u = np.stack([np.cos(yaw), np.sin(yaw)], axis=-1) * (0.5 * length_m)
     v = np.stack([-np.sin(yaw), np.cos(yaw)], axis=-1) * (0.5 * width_m)
     signs = np.array([[1.0, -1.0], [1.0, 1.0], [-1.0, 1.0], [-1.0, -1.0]])
     return c[:, None, :] + signs[None, :, 0, None] * u[:, None, :] + signs[None, :, 1, None] * v[:, None, :]
+
+
+def yaw_from_quaternion_xyzw(quaternions_xyzw):
+    """Heading (rad, in (-pi, pi]) of the local x axis of scalar-last quaternions, (..., 4) ->
+    (...): the yaw of a brick's long axis, or of a tool frame's x axis, seen from above."""
+    q = np.asarray(quaternions_xyzw, dtype=float)
+    x, y, z, w = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
+    return np.arctan2(2 * (x * y + z * w), 1 - 2 * (y * y + z * z))
 
 
 def yaw_to_quaternion_xyzw(yaw_rad):
@@ -95,3 +107,47 @@ def clip_convex_quads(subject_xy, clip_xy):
     area = 0.5 * np.sum(x * np.roll(y, -1, axis=1) - np.roll(x, -1, axis=1) * y, axis=1)
     area = np.where(count >= 3, np.maximum(area, 0.0), 0.0)
     return poly, count, area
+
+
+def rectangle_signed_distance_m(a, b) -> np.ndarray:
+    """Signed distance between rectangles in the plane, component-wise (broadcast).
+
+    a, b : (..., >= 5) float rows ``(x_m, y_m, yaw_rad, half_length_m, half_width_m, ...)``
+    (extra columns, such as a z-box's z interval, are ignored). Returns (...) float: the
+    Euclidean distance when apart, minus the penetration depth (the shortest move that separates
+    them) when they overlap, 0 where they touch. Exact for any sizes and yaws.
+    """
+    a = np.asarray(a, dtype=float)
+    b = np.asarray(b, dtype=float)
+    dx, dy = b[..., 0] - a[..., 0], b[..., 1] - a[..., 1]
+    ca, sa = np.cos(a[..., 2]), np.sin(a[..., 2])
+    turn = b[..., 2] - a[..., 2]
+    c, s = np.cos(turn), np.sin(turn)
+    ac, as_ = np.abs(c), np.abs(s)
+    a0, a1, b0, b1 = a[..., 3], a[..., 4], b[..., 3], b[..., 4]
+    # centre of b in a's frame and of a in b's frame
+    ax, ay = ca * dx + sa * dy, ca * dy - sa * dx
+    bx, by = -(c * ax + s * ay), -(c * ay - s * ax)
+    # separating axes (the edge normals of both): for convex polygons the shallowest
+    # separating move is along one of them
+    gap = np.maximum.reduce([
+        np.abs(ax) - a0 - b0 * ac - b1 * as_, np.abs(ay) - a1 - b0 * as_ - b1 * ac,
+        np.abs(bx) - b0 - a0 * ac - a1 * as_, np.abs(by) - b1 - a0 * as_ - a1 * ac,
+    ])
+    # apart, the closest points include a corner of one rectangle
+    apart = np.minimum(_corners_to_rectangle_m(bx, by, a0, a1, c, -s, b0, b1),
+                       _corners_to_rectangle_m(ax, ay, b0, b1, c, s, a0, a1))
+    return np.where(gap > 0, apart, gap)
+
+
+def _corners_to_rectangle_m(px, py, h0, h1, c, s, r0, r1) -> np.ndarray:
+    """Smallest distance from a corner of a rectangle (centre (px, py), half sizes h0, h1,
+    turned by the angle of cosine c and sine s) to the rectangle of half sizes r0, r1 centred at
+    the origin of that frame."""
+    best = None
+    for s0, s1 in ((1.0, 1.0), (1.0, -1.0), (-1.0, 1.0), (-1.0, -1.0)):
+        x = px + s0 * h0 * c - s1 * h1 * s
+        y = py + s0 * h0 * s + s1 * h1 * c
+        d = np.hypot(np.maximum(np.abs(x) - r0, 0.0), np.maximum(np.abs(y) - r1, 0.0))
+        best = d if best is None else np.minimum(best, d)
+    return best

@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from workbench.design.geometry import corner_setback_m, interior_angles_rad, wrap_half_turn
+from workbench.design.geometry import corner_setback_m, interior_angles_rad, wrap_half_turn_rad
 
 
 def bricks_on_polygon(unit_vertices_xy, bricks_per_side, length_m, width_m, gap_m, corner_gap_m=0.0):
@@ -42,7 +42,7 @@ def bricks_on_polygon(unit_vertices_xy, bricks_per_side, length_m, width_m, gap_
     along = setback_start[:, None] + 0.5 * length_m + np.arange(b)[None, :] * (length_m + gap_m)
     centres = v[:, None, :] + along[:, :, None] * u[:, None, :]
     heading = np.repeat(np.arctan2(u[:, 1], u[:, 0]), b)
-    return centres.reshape(-1, 2), wrap_half_turn(heading), float(side_m)
+    return centres.reshape(-1, 2), wrap_half_turn_rad(heading), float(side_m)
 
 
 def regular_polygon_vertices(sides):

@@ -19,7 +19,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from workbench.design.geometry import wrap_half_turn
+from workbench.design.errors import DesignError
+from workbench.design.geometry import wrap_half_turn_rad
 
 SAMPLES_PER_BRANCH = 512
 
@@ -31,7 +32,6 @@ def _tolerance(coefficients, domain) -> float:
 
 def validate_polynomial(coefficients, domain) -> None:
     """Raise DesignError unless f and -f on [a, b] form a simple closed loop."""
-    from workbench.design.spec import DesignError
 
     a, b = domain
     f = np.polynomial.Polynomial(coefficients)
@@ -131,7 +131,6 @@ class _Loop:
                     return (s, *self.point(s)[:2])
             if s - s0 > total:
                 break
-        from workbench.design.spec import DesignError
 
         raise DesignError(
             f"brick_length_m: no chord of {d:g} m fits the polynomial loop (length {self.length:.4g} m)"
@@ -253,7 +252,6 @@ def _spread_leftover(residual, r0, tol_m=2e-5, resolution_m=1e-7):
 
 def polynomial_layout(coefficients, domain, length_m, width_m, kappa_m) -> PolynomialLayout:
     """Bricks on the loop of f and -f; see the module docstring."""
-    from workbench.design.spec import DesignError
 
     loop = _Loop(coefficients, domain)
     starts, ends, r0 = _layout(loop, length_m, width_m, kappa_m, 0.0)
@@ -270,7 +268,7 @@ def polynomial_layout(coefficients, domain, length_m, width_m, kappa_m) -> Polyn
     d = p1 - p0
     return PolynomialLayout(
         centres_xy=0.5 * (p0 + p1),
-        yaw_rad=wrap_half_turn(np.arctan2(d[:, 1], d[:, 0])),
+        yaw_rad=wrap_half_turn_rad(np.arctan2(d[:, 1], d[:, 0])),
         extra_gap_m=float(delta),
         closing_leftover_m=float(leftover),
         loop_length_m=float(loop.length),

@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 
-from workbench.design.geometry import corner_setback_m, wrap_half_turn
+from workbench.design.geometry import corner_setback_m, wrap_half_turn_rad
 
 
 def joint_setback_m(joint_deg, width_m, gap_m):
@@ -44,4 +44,4 @@ def segments_layer(design):
         along = joint_setback_m(seg.start_joint_deg, w, g) + 0.5 * l + np.arange(seg.bricks) * (l + g)
         centres.append(start[None, :] + along[:, None] * u[None, :])
         headings.append(np.full(seg.bricks, h))
-    return np.concatenate(centres), wrap_half_turn(np.concatenate(headings))
+    return np.concatenate(centres), wrap_half_turn_rad(np.concatenate(headings))

@@ -13,6 +13,9 @@ import math
 from dataclasses import dataclass
 from typing import Any, Mapping
 
+from workbench.design.errors import DesignError
+from workbench.design.polynomial import validate_polynomial
+
 FAMILIES = ("segments", "polygon", "star", "polynomial")
 
 #: Upper bounds that keep a design physically meaningful and its arrays a sane size.
@@ -26,8 +29,6 @@ MAX_DOMAIN_M = 100.0
 MAX_COORD_M = 1.0e4
 
 
-class DesignError(ValueError):
-    """A design parameter is invalid; the message names the parameter and its allowed range."""
 
 
 def _finite(name: str, value: Any, allowed: str = "") -> float:
@@ -229,9 +230,6 @@ class ColumnDesign:
             a, b = out["domain"]
             if not a < b:
                 raise DesignError(f"domain must satisfy a < b, got {self.domain!r}")
-            # Imported here: the family module depends on this one.
-            from workbench.design.polynomial import validate_polynomial
-
             validate_polynomial(out["coefficients"], (a, b))
         return out
 

@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from workbench.design.column import Column
+from workbench.design.geometry import wrap_half_turn_rad, yaw_from_quaternion_xyzw
 from workbench.io.atomic import atomic_write
 
 POSE_COLUMNS = (
@@ -72,12 +73,7 @@ class PoseTable:
 
 def long_axis_yaw_deg(quaternions_xyzw) -> np.ndarray:
     """Heading of each brick's long (local x) axis, degrees in (-90, 90]."""
-    q = np.asarray(quaternions_xyzw, dtype=float)
-    x, y, z, w = q[:, 0], q[:, 1], q[:, 2], q[:, 3]
-    ax = 1 - 2 * (y * y + z * z)
-    ay = 2 * (x * y + z * w)
-    yaw = np.degrees(np.arctan2(ay, ax))
-    return 90.0 - np.mod(90.0 - yaw, 180.0)
+    return np.degrees(wrap_half_turn_rad(yaw_from_quaternion_xyzw(quaternions_xyzw)))
 
 
 def pose_table(column: Column) -> PoseTable:

@@ -14,13 +14,14 @@ from dataclasses import dataclass
 import numpy as np
 from shapely.geometry import Polygon
 
+from workbench.design.geometry import rectangle_corners_xy, wrap_half_turn_rad
+
 from .limits import PANDA_LIMITS, JointLimits
 
 __all__ = [
     "FingerGeometry",
     "PANDA_FINGERS",
     "wrap_half_turn_rad",
-    "rectangle_corners",
     "finger_footprints",
     "BuildOrder",
     "build_order",
@@ -53,22 +54,6 @@ class FingerGeometry:
 PANDA_FINGERS = FingerGeometry()
 
 
-def wrap_half_turn_rad(angle_rad):
-    """Wrap angles to (-pi/2, pi/2]: a brick looks the same after a half turn."""
-    a = np.asarray(angle_rad, dtype=float)
-    wrapped = a - np.pi * np.round(a / np.pi)
-    return np.where(wrapped <= -np.pi / 2, wrapped + np.pi, wrapped)
-
-
-def rectangle_corners(center_xy, yaw_rad: float, length_m: float, width_m: float) -> np.ndarray:
-    """(4, 2) corners, counter-clockwise, of a rectangle with its length along yaw."""
-    c, s = np.cos(yaw_rad), np.sin(yaw_rad)
-    u = np.array([c, s]) * length_m / 2
-    v = np.array([-s, c]) * width_m / 2
-    center = np.asarray(center_xy, dtype=float)[:2]
-    return np.array([center - u - v, center + u - v, center + u + v, center - u + v])
-
-
 def finger_footprints(center_xy, yaw_rad: float, brick_dims_m, fingers: FingerGeometry = PANDA_FINGERS):
     """(2, 4, 2) corners of the two open fingers' footprints beside a brick's long faces."""
     width = float(brick_dims_m[1])
@@ -78,7 +63,7 @@ def finger_footprints(center_xy, yaw_rad: float, brick_dims_m, fingers: FingerGe
     center = np.asarray(center_xy, dtype=float)[:2]
     return np.stack(
         [
-            rectangle_corners(center + sign * offset * across, yaw_rad, fingers.length_m, fingers.thickness_m)
+            rectangle_corners_xy(center + sign * offset * across, yaw_rad, fingers.length_m, fingers.thickness_m)
             for sign in (-1.0, 1.0)
         ]
     )
@@ -109,7 +94,7 @@ def build_order(positions_m, yaw_rad, layer, brick_dims_m, fingers: FingerGeomet
     conflicts: list[tuple[int, int]] = []
     for k in np.unique(layers):
         members = [int(i) for i in np.flatnonzero(layers == k)]
-        bodies = {i: Polygon(rectangle_corners(positions[i], yaw[i], length, width)) for i in members}
+        bodies = {i: Polygon(rectangle_corners_xy(positions[i], yaw[i], length, width)) for i in members}
         pads = {
             i: [Polygon(c) for c in finger_footprints(positions[i], yaw[i], brick_dims_m, fingers)] for i in members
         }

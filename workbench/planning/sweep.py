@@ -47,7 +47,9 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial import cKDTree
 
-from .grasp import PANDA_FINGERS, FingerGeometry, wrap_half_turn_rad
+from workbench.design.geometry import rectangle_signed_distance_m, wrap_half_turn_rad
+
+from .grasp import PANDA_FINGERS, FingerGeometry
 
 __all__ = [
     "PHASES",
@@ -122,48 +124,12 @@ def box_clearance_m(a, b) -> np.ndarray:
     when they overlap. Exact."""
     a = np.asarray(a, dtype=float)
     b = np.asarray(b, dtype=float)
-    dxy = _rectangle_signed_distance_m(a, b)
+    dxy = rectangle_signed_distance_m(a, b)
     dz = np.maximum(a[..., 5] - b[..., 6], b[..., 5] - a[..., 6])
     # the Minkowski difference of two z-boxes is a rectangle times an interval: apart in either
     # factor, the distances add in quadrature; overlapping in both, the shallower one separates
     outside = np.maximum(dxy, dz)
     return np.where(outside > 0, np.hypot(np.maximum(dxy, 0.0), np.maximum(dz, 0.0)), outside)
-
-
-def _rectangle_signed_distance_m(a, b) -> np.ndarray:
-    """(...) 2D signed distance of the rectangles of z-boxes (..., 7), component-wise."""
-    dx, dy = b[..., 0] - a[..., 0], b[..., 1] - a[..., 1]
-    ca, sa = np.cos(a[..., 2]), np.sin(a[..., 2])
-    turn = b[..., 2] - a[..., 2]
-    c, s = np.cos(turn), np.sin(turn)
-    ac, as_ = np.abs(c), np.abs(s)
-    a0, a1, b0, b1 = a[..., 3], a[..., 4], b[..., 3], b[..., 4]
-    # centre of b in a's frame and of a in b's frame
-    ax, ay = ca * dx + sa * dy, ca * dy - sa * dx
-    bx, by = -(c * ax + s * ay), -(c * ay - s * ax)
-    # separating axes (the edge normals of both): for convex polygons the shallowest
-    # separating move is along one of them
-    gap = np.maximum.reduce([
-        np.abs(ax) - a0 - b0 * ac - b1 * as_, np.abs(ay) - a1 - b0 * as_ - b1 * ac,
-        np.abs(bx) - b0 - a0 * ac - a1 * as_, np.abs(by) - b1 - a0 * as_ - a1 * ac,
-    ])
-    # apart, the closest points include a corner of one rectangle
-    apart = np.minimum(_corners_to_rectangle_m(bx, by, a0, a1, c, -s, b0, b1),
-                       _corners_to_rectangle_m(ax, ay, b0, b1, c, s, a0, a1))
-    return np.where(gap > 0, apart, gap)
-
-
-def _corners_to_rectangle_m(px, py, h0, h1, c, s, r0, r1) -> np.ndarray:
-    """Smallest distance from a corner of a rectangle (centre (px, py), half sizes h0, h1,
-    turned by the angle of cosine c and sine s) to the rectangle of half sizes r0, r1 centred at
-    the origin of that frame."""
-    best = None
-    for s0, s1 in ((1.0, 1.0), (1.0, -1.0), (-1.0, 1.0), (-1.0, -1.0)):
-        x = px + s0 * h0 * c - s1 * h1 * s
-        y = py + s0 * h0 * s + s1 * h1 * c
-        d = np.hypot(np.maximum(np.abs(x) - r0, 0.0), np.maximum(np.abs(y) - r1, 0.0))
-        best = d if best is None else np.minimum(best, d)
-    return best
 
 
 def tool_boxes_to_world(tool_boxes, tcp_m, yaw_rad, rise_m=0.0) -> np.ndarray:

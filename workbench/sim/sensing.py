@@ -11,6 +11,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from workbench.design.geometry import wrap_half_turn_rad, yaw_from_quaternion_xyzw
+
 __all__ = ["PoseEstimate", "estimate_pose", "truth_pose"]
 
 
@@ -40,10 +42,5 @@ def estimate_pose(frame, brick_dims_m, roi=None, method: str = "mlesac", seed: i
 
 def truth_pose(world, body: int) -> PoseEstimate:
     """The brick's true pose, for runs that bypass perception."""
-    from workbench.planning import wrap_half_turn_rad
-
     position, quaternion = world.pose(body)
-    from scipy.spatial.transform import Rotation
-
-    yaw = Rotation.from_quat(quaternion).as_euler("xyz")[2]
-    return PoseEstimate(position, float(wrap_half_turn_rad(yaw)), 0.0)
+    return PoseEstimate(position, float(wrap_half_turn_rad(yaw_from_quaternion_xyzw(quaternion))), 0.0)
