@@ -92,7 +92,7 @@ def main(argv=None) -> int:
 
     sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
     from workbench.design import generate_column, preset
-    from workbench.sim.executor import TaskSettings
+    from workbench.sim.task import TaskSettings
     from workbench.sim.run import simulate
 
     rows = []

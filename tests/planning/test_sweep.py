@@ -1,3 +1,4 @@
+import dataclasses
 import json
 import os
 import xml.etree.ElementTree as ET
@@ -17,6 +18,8 @@ from workbench.planning import (
     PANDA_FINGERS,
     PANDA_GRIPPER,
     PHASES,
+    CycleSettings,
+    PickStation,
     approach_sweep,
     box_clearance_m,
     build_order,
@@ -40,12 +43,26 @@ PAD = PANDA_FINGERS.thickness_m
 OPEN = PANDA_FINGERS.clearance_m
 
 
-def sweep(positions, yaw, order, **kw):
-    kw.setdefault("pick_xy_m", PICK_XY)
+CYCLE_KEYS = {f.name for f in dataclasses.fields(CycleSettings)}
+STATION_KEYS = ("belt_xy_m", "belt_width_m", "belt_top_z_m", "pick_xy_m")
+
+
+def sweep_args(**kw):
+    """approach_sweep's station, cycle and keywords from flat keywords (the tests' cases); the
+    cycle lets the brick go at its seat (no place clearance) unless a case says otherwise."""
+    station = dict(belt_xy_m=BELT_XY, belt_width_m=BELT_WIDTH, belt_top_z_m=BELT_TOP, pick_xy_m=PICK_XY)
+    station.update({k: kw.pop(k) for k in STATION_KEYS if k in kw})
+    cycle = dict(place_clearance_m=0.0)
+    cycle.update({k: kw.pop(k) for k in list(kw) if k in CYCLE_KEYS})
+    kw["station"] = PickStation(**station)
+    kw["cycle"] = CycleSettings(**cycle)
     kw.setdefault("pick_tool_yaw_rad", 0.0)
-    args = dict(belt_xy_m=BELT_XY, belt_width_m=BELT_WIDTH, belt_top_z_m=BELT_TOP)
-    args.update(kw)
-    return approach_sweep(np.asarray(positions, float), np.asarray(yaw, float), DIMS, np.asarray(order), **args)
+    return kw
+
+
+def sweep(positions, yaw, order, **kw):
+    return approach_sweep(np.asarray(positions, float), np.asarray(yaw, float), DIMS, np.asarray(order),
+                          **sweep_args(**kw))
 
 
 def box(x, y, yaw, half_length, half_width, z_low, z_high):
@@ -517,39 +534,31 @@ def test_as_dict_is_json_ready():
 )
 def test_bad_input_names_the_parameter(change, message):
     positions, yaw = side_by_side(0.03)
-    args = dict(positions=positions, yaw=yaw, dims_m=DIMS, order=[1, 0], pick_xy_m=PICK_XY, pick_tool_yaw_rad=0.0,
-                belt_xy_m=BELT_XY, belt_width_m=BELT_WIDTH, belt_top_z_m=BELT_TOP)
+    args = dict(positions=positions, yaw=yaw, dims_m=DIMS, order=[1, 0])
     args.update(change)
     positions, yaw, dims, order = (np.asarray(args.pop(k)) for k in ("positions", "yaw", "dims_m", "order"))
     with pytest.raises(ValueError, match=message):
-        approach_sweep(positions.astype(float), yaw.astype(float), dims, order, **args)
+        approach_sweep(positions.astype(float), yaw.astype(float), dims, order, **sweep_args(**args))
 
 
 # -- the presets ---------------------------------------------------------------------------
 
 def preset_sweep(name, layers=17, **kw):
-    """The sweep as the simulation would set it up: build order, layout, belt, tool yaws."""
+    """The sweep as the simulation sets it up: build order, layout, the belt of the cell built on
+    that layout, tool yaws by the wrist model of the arm on that layout, the task's cycle."""
+    from workbench.sim.conveyor import ConveyorSpec
+
     column = generate_column(preset(name, layers=layers))
     dims = np.asarray(column.brick_dims_m)
     order = build_order(column.positions_m, column.yaw_rad, column.layer, dims).order
     layout = plan_layout(column.positions_m)
-    start, stop = np.asarray(layout.belt_start_xy_m), np.asarray(layout.pick_xy_m)
-    u = (stop - start) / np.linalg.norm(stop - start)
-    belt = np.array([start, stop + 0.08 * u])  # sim.conveyor: the belt runs 0.08 m past the sensor
-    pick = stop - u * dims[0] / 2  # a stopped brick's centre
-    belt_yaw = float(np.arctan2(u[1], u[0]))
-    base, turn = np.asarray(layout.robot_base_xy_m), -layout.robot_yaw_rad
-
-    def wrist(tool_yaw, xy):  # sim.executor.BuildCell._wrist: joint 7 in the robot's frame
-        rel = (np.asarray(xy, float)[..., :2] - base) @ rot_z(turn)[:2, :2].T
-        return panda_wrist_angle_rad(np.asarray(tool_yaw) - layout.robot_yaw_rad, rel)
-
+    station = ConveyorSpec.for_layout(layout).station(dims[0])
     pick_yaw, place_yaw = np.empty(len(column)), np.empty(len(column))
     for i in range(len(column)):
         place = column.positions_m[i] + [0, 0, 0.004]
-        pick_yaw[i], place_yaw[i], _ = choose_tool_yaws(belt_yaw, pick, column.yaw_rad[i], place, wrist_angle=wrist)
-    return column, approach_sweep(column.positions_m, column.yaw_rad, dims, order, pick, pick_yaw, belt, 0.14,
-                                  layout.belt_top_z_m, place_yaw, **kw)
+        pick_yaw[i], place_yaw[i], _ = choose_tool_yaws(station.belt_yaw_rad, station.pick_xy_m, column.yaw_rad[i],
+                                                        place, wrist_angle=layout.wrist_angle_rad)
+    return column, approach_sweep(column.positions_m, column.yaw_rad, dims, order, station, pick_yaw, place_yaw, **kw)
 
 
 @pytest.mark.parametrize("name", sorted(PRESETS))

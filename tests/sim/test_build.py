@@ -6,7 +6,7 @@ import pytest
 
 from workbench.design import generate_column, preset
 from workbench.sim.records import METRIC_COLUMNS, read_metrics_csv
-from workbench.sim.run import simulate
+from workbench.sim.run import check_buildable, simulate
 
 
 @pytest.mark.parametrize("name", ["square", "orthogonal"])
@@ -57,7 +57,7 @@ def test_same_seed_same_run(one_layer_square):
 
 
 def _truth():
-    from workbench.sim.executor import TaskSettings
+    from workbench.sim.task import TaskSettings
 
     return TaskSettings(pose_source="truth")
 
@@ -70,9 +70,9 @@ def test_preflight_lists_unreachable_bricks():
     positions[3] = [2.0, 0.0, 0.0125]  # far outside the arm's reach
     far = Column(positions, column.yaw_rad, column.layer, column.index, column.brick_dims_m)
     layout = _layout_for(column)
-    result = simulate(far, progress=False, layout=layout, max_bricks=0)
-    assert result.preflight.unreachable == (3,)
-    assert result.summary["preflight"]["ok"] is False
+    report = check_buildable(far, layout=layout)
+    assert report.unreachable == (3,)
+    assert report.as_dict()["ok"] is False
 
 
 def _layout_for(column):
@@ -84,8 +84,8 @@ def _layout_for(column):
 def test_on_cell_sees_the_world_before_the_build(one_layer_square):
     seen = []
     result = simulate(one_layer_square, progress=False, max_bricks=1, task=_truth(),
-                      on_cell=lambda cell: seen.append((cell.world.sim_time_s, len(cell.placed))))
-    assert seen == [(0.0, 0)]
+                      on_cell=lambda cell: seen.append((cell.world.sim_time_s, cell.conveyor.serial)))
+    assert seen == [(0.0, 0)]  # no brick on the belt yet
     assert result.records[0].status == "placed"
 
 
@@ -95,9 +95,10 @@ def test_preflight_sweeps_the_approach_against_placed_bricks():
     from workbench.design import Column
 
     column = generate_column(preset("square", layers=1))
-    clean = simulate(column, progress=False, max_bricks=0)
-    assert clean.preflight.ok and clean.preflight.sweep.ok
-    assert np.all(clean.preflight.sweep.clearance_m >= 0.002)
+    layout = _layout_for(column)
+    clean = check_buildable(column, layout=layout)
+    assert clean.ok and clean.sweep.ok
+    assert np.all(clean.sweep.clearance_m >= 0.002)
     from workbench.planning import PANDA_FINGERS, build_order
 
     order = build_order(column.positions_m, column.yaw_rad, column.layer, column.brick_dims_m, PANDA_FINGERS).order
@@ -110,11 +111,34 @@ def test_preflight_sweeps_the_approach_against_placed_bricks():
     yaws = np.array(column.yaw_rad)
     yaws[second] = yaw
     crowded = Column(positions, yaws, column.layer, column.index, column.brick_dims_m)
-    result = simulate(crowded, progress=False, layout=clean.layout, max_bricks=0)
-    report = result.preflight
+    report = check_buildable(crowded, layout=layout)
     assert not report.ok
     hits = [b for b in report.blocked if {b.brick_id, b.blocker_id} == {first, second}]
     assert hits and all(b.clearance_m < 0.002 for b in hits)
     assert any(f"brick {b.brick_id}:" in line and "mm of brick" in line for b in hits for line in report.lines())
-    assert result.summary["preflight"]["ok"] is False
-    assert result.summary["preflight"]["sweep"]["blocked"]
+    assert report.as_dict()["ok"] is False
+    assert report.as_dict()["sweep"]["blocked"]
+
+
+def test_preflight_checks_only_what_will_be_built():
+    """--max-bricks: the bricks left out are not pre-flighted (a far brick that is never built
+    is no problem of this run), and summary.json says what was checked."""
+    from workbench.design import Column
+
+    column = generate_column(preset("square", layers=2))
+    order = check_buildable(column).sweep.clearance_m  # every brick swept
+    assert np.all(np.isfinite(order))
+    first_layer = int(np.sum(column.layer == 0))
+    positions = np.array(column.positions_m)
+    last = int(np.flatnonzero(column.layer == 1)[-1])
+    positions[last] = [2.0, 0.0, positions[last, 2]]  # out of reach, but in the second layer
+    far = Column(positions, column.yaw_rad, column.layer, column.index, column.brick_dims_m)
+    layout = _layout_for(column)
+    assert last in check_buildable(far, layout=layout).unreachable
+    report = check_buildable(far, layout=layout, max_bricks=first_layer)
+    assert report.ok
+    swept = np.isfinite(report.sweep.clearance_m)
+    assert swept.sum() == first_layer and not swept[column.layer == 1].any()
+    result = simulate(far, progress=False, layout=layout, max_bricks=1, task=_truth())
+    assert result.summary["preflight"]["ok"] is True
+    assert sum(c is not None for c in result.summary["preflight"]["sweep"]["clearance_m"]) == 1

@@ -4,7 +4,8 @@ import json
 
 import numpy as np
 
-from workbench.sim.executor import Faults, TaskSettings
+from workbench.sim.faults import Faults
+from workbench.sim.task import TaskSettings
 from workbench.sim.run import simulate
 
 
@@ -116,29 +117,15 @@ def test_obstacle_on_every_attempt_fails_the_target_with_its_reason(one_layer_sq
     assert any(f"{order0}," in row and "collision;collision" in row for row in rows[1:])
 
 
-def test_a_grasp_the_arm_cannot_place_is_replaced_before_the_pick(one_layer_square, monkeypatch):
+def test_a_grasp_the_arm_cannot_place_is_replaced_before_the_pick(one_layer_square):
     # The wrist model's favourite grasp fails at the place (as when the wrist runs out of range):
     # the cycle is planned whole before the arm moves, so the next grasp is taken, no brick lost.
-    import workbench.sim.executor as executor
-
-    refused = []
-    real_plan, real_line = executor.BuildCell._plan_cycle, executor.BuildCell._ik_line
-
-    def plan(self, brick_yaw_rad, target, grasp, align, lift, above, place):
-        first = executor.tool_yaw_options(brick_yaw_rad, grasp, target.yaw_rad, place, wrist_angle=self._wrist)[0]
-        self._refused_descent = (np.asarray(above), first[1])  # (start of the descent, its yaw)
-        return real_plan(self, brick_yaw_rad, target, grasp, align, lift, above, place)
-
-    def ik_line(self, start, end, yaw0, yaw1, q_seed):
-        above, yaw = self._refused_descent
-        if np.allclose(start, above) and abs(yaw0 - yaw) < 1e-12:
-            refused.append(yaw0)
-            raise executor.IKError("refused by the test")
-        return real_line(self, start, end, yaw0, yaw1, q_seed)
-
-    monkeypatch.setattr(executor.BuildCell, "_plan_cycle", plan)
-    monkeypatch.setattr(executor.BuildCell, "_ik_line", ik_line)
-    result = _run(one_layer_square, Faults(), max_bricks=1)
+    order0 = first_id(one_layer_square)
+    result = _run(one_layer_square, Faults(refused_place_grasps={order0: 1}), max_bricks=1)
     record = first_brick(result)
-    assert refused, "the refusal never triggered"
     assert record.status == "placed" and record.attempts == 1 and record.reason == ""
+    # every grasp refused at the place: the brick is not picked, the target fails with its reason
+    result = _run(one_layer_square, Faults(refused_place_grasps={order0: 99}), max_bricks=1,
+                  task=TaskSettings(max_attempts=2))
+    record = first_brick(result)
+    assert record.status == "failed" and record.reason == "place_unreachable;place_unreachable"

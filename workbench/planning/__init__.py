@@ -1,8 +1,9 @@
 """Motion planning without a simulator: joint limits, Cartesian paths, time parameterisation,
-grasp choice, build order and the pre-flight approach sweep. Pure numpy (plus
+grasp choice, build order, the pick-and-place cycle and the pre-flight approach sweep. Pure numpy (plus
 ruckig/toppra/shapely/scipy); no PyBullet here."""
 
 from .cartesian import CartesianPath, blend_mask, concatenate, distance_to_line_m, straight_line, tool_quaternions_xyzw
+from .cycle import MOVES, CycleKeyframes, CycleSettings, Move, PickStation, cycle_keyframes
 from .grasp import (
     PANDA_FINGERS,
     BuildOrder,
@@ -36,6 +37,12 @@ __all__ = [
     "distance_to_line_m",
     "straight_line",
     "tool_quaternions_xyzw",
+    "MOVES",
+    "CycleKeyframes",
+    "CycleSettings",
+    "Move",
+    "PickStation",
+    "cycle_keyframes",
     "PANDA_FINGERS",
     "BuildOrder",
     "FingerGeometry",

@@ -12,6 +12,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .grasp import panda_wrist_angle_rad
+
 __all__ = ["ReachEnvelope", "PANDA_TOP_DOWN_REACH", "Layout", "plan_layout", "robot2world_xy"]
 
 
@@ -57,6 +59,21 @@ class Layout:
     belt_start_xy_m: tuple
     belt_top_z_m: float
     reach_margin_m: float
+
+    def robot2world_xy(self, xy_robot_m) -> np.ndarray:
+        """(..., 2) points in the robot's base frame -> world frame."""
+        return robot2world_xy(self.robot_base_xy_m, self.robot_yaw_rad, xy_robot_m)
+
+    def world2robot_xy(self, xy_m) -> np.ndarray:
+        """(..., 2+) world points (extra coordinates ignored) -> (..., 2) in the robot's base frame."""
+        xy = np.asarray(xy_m, dtype=float)[..., :2] - np.asarray(self.robot_base_xy_m, dtype=float)
+        c, s = np.cos(-self.robot_yaw_rad), np.sin(-self.robot_yaw_rad)
+        return np.stack([c * xy[..., 0] - s * xy[..., 1], s * xy[..., 0] + c * xy[..., 1]], axis=-1)
+
+    def wrist_angle_rad(self, tool_yaw_rad, xy_m) -> np.ndarray:
+        """The wrist model (``planning.grasp.panda_wrist_angle_rad``) of the arm on this
+        layout: approximate joint 7 angle of a top-down grasp at world tool yaw and xy."""
+        return panda_wrist_angle_rad(np.asarray(tool_yaw_rad) - self.robot_yaw_rad, self.world2robot_xy(xy_m))
 
 
 def robot2world_xy(base_xy_m, yaw_rad: float, xy_robot) -> np.ndarray:

@@ -11,18 +11,16 @@ of a z-box sweeps a z-box (its z interval stretched), so descents and retreats a
 exactly; the carry line turns the hand, so it is sampled and every sample's boxes are inflated
 by how far any of their points can move before the next sample (a conservative check).
 
-Moves of one brick's cycle (``workbench.sim.executor.BuildCell._attempt``), tool centre point
-(TCP) poses, heights in the world:
+Moves of one brick's cycle: those of ``planning.cycle`` (``MOVES``, keyframes from
+``cycle_keyframes``, the same the simulator executes), grouped into four phases:
 
-- ``pick``: open fingers descend from ``pick_approach_m`` above the grasp (brick centre on the
-  belt + ``tcp_above_centre_m``) beside the brick lying on the belt, then lift it (fingers
-  closed on it) to the lift point ``max(eta_m, above - grasp)`` above the grasp;
-- ``carry``: straight line, lift point to ``above`` = place + ``place_approach_m``, the tool yaw
-  turning linearly from the pick to the place tool yaw (``cartesian.straight_line``);
-- ``descend``: holding the brick, vertically from ``above`` to the place (designed centre +
-  ``tcp_above_centre_m``);
+- ``pick``: the open fingers descend from ``align`` to ``grasp`` beside the brick lying on the
+  belt, then lift it (fingers closed on it) to ``lift``;
+- ``carry``: the straight line from ``lift`` to ``above``, the tool yaw turning linearly from the
+  pick to the place tool yaw (``cartesian.straight_line``);
+- ``descend``: holding the brick, vertically from ``above`` to ``place``;
 - ``retreat``: fingers open (``FingerGeometry.clearance_m`` beside the faces), vertically back
-  to ``above``.
+  to ``retreat``.
 
 Obstacles of brick i: every brick placed before it (designed poses), the brick itself once
 released (retreat) and while lying on the belt (pick descent), the belt, the ground (z = 0).
@@ -35,8 +33,7 @@ pushes into it. The fingers and the hand are held to the full clearance against 
 Not modelled: the arm above ``panda_link7`` (``panda_link6`` starts 0.16 m above the TCP,
 whatever joint 7 does; the runtime contact test in the simulation still counts every link),
 the pedestal, the next brick riding the belt, the moves from and back to the ready pose (never
-lower than ``above``), the 0.5 mm the executor lets a brick go above its seat (it only raises
-the hand), the corners the executor rounds (within ``blend_radius_m`` of ``above``) and the
+lower than ``above``), the corners the simulator rounds (within ``blend_radius_m`` of ``above``) and the
 deviation of the joint-space spline from the straight carry line between IK waypoints.
 """
 
@@ -49,6 +46,7 @@ from scipy.spatial import cKDTree
 
 from workbench.design.geometry import rectangle_signed_distance_m, wrap_half_turn_rad
 
+from .cycle import MOVES, CycleKeyframes, CycleSettings, PickStation, cycle_keyframes
 from .grasp import PANDA_FINGERS, FingerGeometry
 
 __all__ = [
@@ -65,6 +63,9 @@ __all__ = [
 ]
 
 PHASES = ("pick", "carry", "descend", "retreat")
+# the sweep's phase of each move of the cycle
+_PHASE_OF_MOVE = {"pick_descent": "pick", "lift": "pick", "carry": "carry", "place_descent": "descend",
+                  "retreat": "retreat"}
 BELT_ID = -1
 GROUND_ID = -2
 
@@ -172,12 +173,14 @@ class SweepReport:
     """phase_clearance_m: (N, 4) smallest clearance of each brick's moves (rows by brick id,
     columns ``PHASES``), metres, negative = penetration depth; ``inf`` where nothing lies within
     horizon_m. blocked: every (brick, blocker, phase) closer than required_clearance_m, with its
-    smallest clearance, in build order, then phase, then blocker."""
+    smallest clearance, in build order, then phase, then blocker. keyframes: the cycles checked
+    (``planning.cycle.CycleKeyframes``, (N, 3) arrays by brick id)."""
 
     phase_clearance_m: np.ndarray
     blocked: tuple
     required_clearance_m: float
     horizon_m: float
+    keyframes: CycleKeyframes | None = None
 
     @property
     def clearance_m(self) -> np.ndarray:
@@ -222,17 +225,11 @@ def approach_sweep(
     yaw_rad,
     dims_m,
     order,
-    pick_xy_m,
+    station: PickStation,
     pick_tool_yaw_rad,
-    belt_xy_m,
-    belt_width_m: float,
-    belt_top_z_m: float,
     place_tool_yaw_rad=None,
     *,
-    tcp_above_centre_m: float = 0.004,
-    pick_approach_m: float = 0.10,
-    place_approach_m: float = 0.10,
-    eta_m: float = 0.25,
+    cycle: CycleSettings = CycleSettings(),
     clearance_m: float = 0.002,
     horizon_m: float = 0.05,
     step_m: float = 0.005,
@@ -243,20 +240,18 @@ def approach_sweep(
 
     positions_m: (N, 3) designed brick centres, yaw_rad: (N,) their long-axis yaws, dims_m:
     (length, width, height), world frame; order: (N,) brick ids in build order (a permutation).
-    pick_xy_m: (2,) or (N, 2) centre of the brick lying on the belt when picked;
-    pick_tool_yaw_rad: scalar or (N,) tool yaw at the pick (along that brick's long axis).
-    belt_xy_m: (2, 2) ends of the belt's centre line (``ConveyorSpec.start_xy_m`` to 0.08 m past
-    ``stop_xy_m``, as ``sim.conveyor.Conveyor`` builds it), belt_width_m, belt_top_z_m: the belt
-    as a box standing on the ground. place_tool_yaw_rad: (N,) tool yaw at the place, as
-    ``choose_tool_yaws`` returns it (the carry turns linearly from the pick yaw to it); None:
-    the pick yaw turned by the smaller angle onto the brick (the same up to a half turn, which
-    the model does not see). The keyword settings mirror ``sim.executor.TaskSettings``;
+    station: the belt and the pick station (its ``pick_xy_m`` (2,), or (N, 2) one per brick:
+    the centre of the brick lying on the belt when picked); pick_tool_yaw_rad: scalar or (N,)
+    tool yaw at the pick (along that brick's long axis). place_tool_yaw_rad: (N,) tool yaw at
+    the place, as ``choose_tool_yaws`` returns it (the carry turns linearly from the pick yaw to
+    it); None: the pick yaw turned by the smaller angle onto the brick (the same up to a half
+    turn, which the model does not see). cycle: the cycle's settings, as the simulator runs it;
     clearance_m: the margin a move needs; horizon_m: clearances beyond it are reported as inf;
     step_m, step_rad: sampling of the carry line.
     """
     x = _Inputs.checked(
-        positions_m, yaw_rad, dims_m, order, pick_xy_m, pick_tool_yaw_rad, belt_xy_m, belt_width_m, belt_top_z_m,
-        place_tool_yaw_rad, tcp_above_centre_m, pick_approach_m, place_approach_m, eta_m, clearance_m, horizon_m,
+        positions_m, yaw_rad, dims_m, order, station.pick_xy_m, pick_tool_yaw_rad, station.belt_xy_m,
+        station.belt_width_m, station.belt_top_z_m, place_tool_yaw_rad, cycle, clearance_m, horizon_m,
         step_m, step_rad, gripper,
     )
     n = len(x.order)
@@ -275,7 +270,7 @@ def approach_sweep(
     hit = np.flatnonzero(distance < clearance_m)
     hit = hit[np.lexsort((blocker[hit], phase[hit], rank[hit]))]
     blocked = tuple(Blocked(int(x.order[rank[i]]), int(blocker[i]), PHASES[phase[i]], float(distance[i])) for i in hit)
-    return SweepReport(phase_clearance, blocked, float(clearance_m), float(horizon_m))
+    return SweepReport(phase_clearance, blocked, float(clearance_m), float(horizon_m), x.keyframes)
 
 
 def _closest(x: _Inputs, owner, phase, blocker, distance):
@@ -312,9 +307,7 @@ class _Inputs:
     lying: np.ndarray
     belt_top: float
     tcp_above: float
-    pick_approach: float
-    place_approach: float
-    eta: float
+    keyframes: CycleKeyframes
     horizon: float
     step_m: float
     step_rad: float
@@ -322,8 +315,7 @@ class _Inputs:
 
     @classmethod
     def checked(cls, positions_m, yaw_rad, dims_m, order, pick_xy_m, pick_tool_yaw_rad, belt_xy_m, belt_width_m,
-                belt_top_z_m, place_tool_yaw_rad, tcp_above_centre_m, pick_approach_m, place_approach_m, eta_m,
-                clearance_m, horizon_m, step_m, step_rad, gripper):
+                belt_top_z_m, place_tool_yaw_rad, cycle, clearance_m, horizon_m, step_m, step_rad, gripper):
         positions = _finite("positions_m", positions_m)
         if positions.ndim != 2 or positions.shape[1] != 3:
             raise ValueError(f"positions_m must have shape (N, 3), got {positions.shape}")
@@ -365,12 +357,10 @@ class _Inputs:
         direction = belt[1] - belt[0]
         belt_box = np.array([*(belt[0] + belt[1]) / 2, np.arctan2(direction[1], direction[0]), belt_length / 2,
                              float(belt_width_m) / 2, 0.0, float(belt_top_z_m)])
-        if not abs(tcp_above_centre_m) <= dims[2] / 2:
+        if not abs(cycle.tcp_above_centre_m) <= dims[2] / 2:
             raise ValueError(f"tcp_above_centre_m must be within +-{dims[2] / 2} m (half the brick height), "
-                             f"got {tcp_above_centre_m}")
-        for name, value in (("pick_approach_m", pick_approach_m), ("place_approach_m", place_approach_m),
-                            ("eta_m", eta_m), ("clearance_m", clearance_m)):
-            _at_least(name, value, 0.0)
+                             f"got {cycle.tcp_above_centre_m}")
+        _at_least("clearance_m", clearance_m, 0.0)
         _at_least("horizon_m", horizon_m, float(clearance_m), strict=True)
         _at_least("step_m", step_m, 0.0, strict=True)
         _at_least("step_rad", step_rad, 0.0, strict=True)
@@ -378,9 +368,11 @@ class _Inputs:
         designed = np.column_stack([positions[:, :2], yaw, half, positions[:, 2] - dims[2] / 2,
                                     positions[:, 2] + dims[2] / 2])
         lying = np.column_stack([pick_xy, pick_yaw, half, np.full((n, 2), [belt_top_z_m, belt_top_z_m + dims[2]])])
+        pick_centre = np.column_stack([pick_xy, np.full(n, belt_top_z_m + dims[2] / 2)])
+        keyframes = cycle_keyframes(cycle, pick_centre, positions)
         return cls(positions, yaw, dims, order, rank, np.array(pick_xy), np.array(pick_yaw), place_yaw, belt_box,
-                   designed, lying, float(belt_top_z_m), float(tcp_above_centre_m), float(pick_approach_m),
-                   float(place_approach_m), float(eta_m), float(horizon_m), float(step_m), float(step_rad), gripper)
+                   designed, lying, float(belt_top_z_m), float(cycle.tcp_above_centre_m), keyframes,
+                   float(horizon_m), float(step_m), float(step_rad), gripper)
 
 
 def _finite(name, value) -> np.ndarray:
@@ -432,14 +424,10 @@ class _Poses:
 def _cycle_poses(x: _Inputs, ids) -> _Poses:
     """The poses of the cycles of bricks ids (M,)."""
     m = len(ids)
-    up = np.array([0.0, 0.0, 1.0])
-    height = x.dims[2]
     pick_yaw, place_yaw = x.pick_yaw[ids], x.place_yaw[ids]
-    place = x.positions[ids] + up * x.tcp_above
-    above = place + up * x.place_approach
-    grasp = np.column_stack([x.pick_xy[ids], np.full(m, x.belt_top + height / 2 + x.tcp_above)])
-    lift = grasp.copy()
-    lift[:, 2] += np.maximum(x.eta, above[:, 2] - grasp[:, 2])
+    key = {name: x.keyframes.point(name)[ids] for name in ("grasp", "align", "lift", "above", "place", "retreat")}
+    moves = {move.name: move for move in MOVES}
+    lift, above = key["lift"], key["above"]
 
     # the carry line, sampled as cartesian.straight_line does (both ends, uniform in s); a
     # line whose lowest point (above, the line never climbs) keeps every box beyond the horizon
@@ -455,21 +443,24 @@ def _cycle_poses(x: _Inputs, ids) -> _Poses:
     first = np.repeat(np.cumsum(steps[sampled] + 1) - (steps[sampled] + 1), steps[sampled] + 1)
     s = (np.arange(len(k)) - first) / steps[k]
 
-    def vertical(phase, tcp, yaw, rise, carrying):
-        return dict(owner=ids, phase=np.full(m, phase), tcp=tcp, yaw=yaw, rise=rise, carrying=np.full(m, carrying),
-                    seated=np.full(m, carrying), step_xy=np.zeros(m), step_z=np.zeros(m), step_rad=np.zeros(m))
+    def vertical(name):
+        """A vertical move as a z-box sweep from its lower end up to its upper end."""
+        move = moves[name]
+        start, end = key[move.start], key[move.end]
+        if not np.allclose(start[:, :2], end[:, :2], rtol=0.0, atol=1e-12):
+            raise ValueError(f"the cycle's {name} move is not vertical")
+        yaw = pick_yaw if move.at_pick else place_yaw
+        phase = PHASES.index(_PHASE_OF_MOVE[name])
+        return dict(owner=ids, phase=np.full(m, phase), tcp=np.where((start[:, 2] < end[:, 2])[:, None], start, end),
+                    yaw=yaw, rise=np.abs(end[:, 2] - start[:, 2]), carrying=np.full(m, move.holding),
+                    seated=np.full(m, move.holding), step_xy=np.zeros(m), step_z=np.zeros(m), step_rad=np.zeros(m))
 
-    pick, carry, descend, retreat = range(len(PHASES))
-    groups = [
-        vertical(pick, grasp, pick_yaw, np.full(m, x.pick_approach), False),
-        vertical(pick, grasp, pick_yaw, lift[:, 2] - grasp[:, 2], True),
-        dict(owner=ids[k], phase=np.full(len(k), carry), tcp=lift[k] + s[:, None] * delta[k],
+    groups = [vertical(name) for name in ("pick_descent", "lift")] + [
+        dict(owner=ids[k], phase=np.full(len(k), PHASES.index("carry")), tcp=lift[k] + s[:, None] * delta[k],
              yaw=pick_yaw[k] + s * turn[k], rise=np.zeros(len(k)), carrying=np.ones(len(k), dtype=bool),
              seated=np.zeros(len(k), dtype=bool), step_xy=(np.linalg.norm(delta[:, :2], axis=1) / steps)[k],
              step_z=(np.abs(delta[:, 2]) / steps)[k], step_rad=(np.abs(turn) / steps)[k]),
-        vertical(descend, place, place_yaw, np.full(m, x.place_approach), True),
-        vertical(retreat, place, place_yaw, np.full(m, x.place_approach), False),
-    ]
+    ] + [vertical(name) for name in ("place_descent", "retreat")]
     return _Poses(**{name: np.concatenate([g[name] for g in groups]) for name in groups[0]})
 
 
@@ -494,7 +485,7 @@ def _tool_kinds(x: _Inputs) -> dict:
     length, width, height = x.dims
     fingers = x.gripper.fingers
     brick = np.array([[0.0, 0.0, length / 2, width / 2, -x.tcp_above - height / 2, -x.tcp_above + height / 2]])
-    # the executor opens each finger to width/2 + clearance (set_fingers clips at the stroke)
+    # the task opens each finger to width/2 + clearance (set_fingers clips at the stroke)
     opening = min(width / 2 + fingers.clearance_m, fingers.max_opening_m / 2)
     return {False: x.gripper.tool_boxes(opening), True: np.vstack([x.gripper.tool_boxes(width / 2), brick])}
 

@@ -1,5 +1,5 @@
 """PyBullet simulation of the robotic build: world, belt, depth camera, Panda, task loop,
-records. The only package that imports pybullet; importing ``workbench.sim`` itself does not
+records (docs/architecture.md says which module owns what). The only package that imports pybullet; importing ``workbench.sim`` itself does not
 (the names below load their modules on first use), and no client is connected until a
 ``SimWorld`` is made.
 """
@@ -13,10 +13,12 @@ _EXPORTS = {
     "SimWorld": "world",
     "PhysicsSettings": "world",
     "BrickMaterial": "world",
-    "TaskSettings": "executor",
-    "Faults": "executor",
-    "BuildCell": "executor",
-    "Target": "executor",
+    "TaskSettings": "task",
+    "Target": "task",
+    "BuildTask": "task",
+    "Faults": "faults",
+    "BuildCell": "cell",
+    "FailureReason": "records",
     "CameraSpec": "camera",
     "DepthCamera": "camera",
     "ConveyorSpec": "conveyor",

@@ -21,7 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 import pybullet as p
 
-__all__ = ["CameraSpec", "DepthFrame", "DepthCamera", "depth_buffer_to_m", "intrinsics_K", "look_down_cam2world"]
+__all__ = ["CameraSpec", "DepthFrame", "DepthCamera", "window_around", "depth_buffer_to_m", "intrinsics_K", "look_down_cam2world"]
 
 # where each renderer samples pixel (col, row), relative to the pixel's top-left corner
 _SAMPLE_OFFSET_PX = {"tiny": (0.0, 1.0), "egl": (0.5, 0.5)}
@@ -166,3 +166,21 @@ class DepthCamera:
                 f"{self.spec.height_px} and 0 <= col_start < col_stop <= {self.spec.width_px}, got {tuple(window_px)}"
             )
         return (r0, r1, c0, c1)
+
+
+def window_around(camera: DepthCamera, point_m, half_size_m: float | None):
+    """(row_start, row_stop, col_start, col_stop) of the image square covering half_size_m
+    around a point on the belt (where a stopped brick lies), or None for the whole image."""
+    if half_size_m is None:
+        return None
+    world2cam = np.linalg.inv(camera.cam2world)
+    centre = world2cam[:3, :3] @ np.asarray(point_m, dtype=float) + world2cam[:3, 3]
+    K = camera.K
+    u = K[0, 0] * centre[0] / centre[2] + K[0, 2]
+    v = K[1, 1] * centre[1] / centre[2] + K[1, 2]
+    # the brick top is 0.025 m nearer than the belt: use the nearer depth, the larger square
+    half_px = K[0, 0] * half_size_m / (centre[2] - 0.03)
+    h, w = camera.spec.height_px, camera.spec.width_px
+    r0, r1 = int(max(0, np.floor(v - half_px))), int(min(h, np.ceil(v + half_px)))
+    c0, c1 = int(max(0, np.floor(u - half_px))), int(min(w, np.ceil(u + half_px)))
+    return (r0, r1, c0, c1)

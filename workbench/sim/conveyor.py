@@ -13,6 +13,8 @@ from dataclasses import dataclass
 import numpy as np
 import pybullet as p
 
+from workbench.planning.cycle import PickStation
+
 __all__ = ["ConveyorSpec", "Conveyor"]
 
 
@@ -48,6 +50,23 @@ class ConveyorSpec:
     @property
     def length_m(self) -> float:
         return float(np.linalg.norm(np.subtract(self.stop_xy_m, self.start_xy_m)))
+
+    @classmethod
+    def for_layout(cls, layout, **settings) -> "ConveyorSpec":
+        """The belt of a ``planning.layout.Layout``: from its belt start to its pick station."""
+        return cls(start_xy_m=tuple(layout.belt_start_xy_m), stop_xy_m=tuple(layout.pick_xy_m),
+                   top_z_m=layout.belt_top_z_m, **settings)
+
+    def stopped_brick_xy_m(self, brick_length_m: float) -> np.ndarray:
+        """(2,) centre of a brick stopped by the sensor (its front end at the beam)."""
+        return np.asarray(self.stop_xy_m, dtype=float) - self.direction * brick_length_m / 2
+
+    def station(self, brick_length_m: float) -> PickStation:
+        """The belt and pick station as the planner sees them (the belt box as ``Conveyor``
+        builds it, running ``overrun_m`` past the sensor)."""
+        return PickStation(np.array([self.start_xy_m, self.end_xy_m], dtype=float), float(self.width_m),
+                           float(self.top_z_m), self.stopped_brick_xy_m(brick_length_m),
+                           float(np.deg2rad(self.max_yaw_deg)))
 
 
 class Conveyor:

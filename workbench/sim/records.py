@@ -3,7 +3,7 @@
 One ``BrickRecord`` per target brick, always (a brick that could not be placed is a row with
 status ``failed`` and its reason). ``write_metrics_csv`` and ``write_summary_json`` write
 atomically (temporary file, then rename), so a stopped run never leaves half a file.
-Definitions follow DESIGN.md section 4.
+Definitions: docs/simulation.md ("Records").
 """
 
 from __future__ import annotations
@@ -12,12 +12,30 @@ import csv
 import json
 import math
 from dataclasses import asdict, dataclass, fields
+from enum import StrEnum
 
 import numpy as np
 
 from workbench.io.atomic import atomic_write
 
-__all__ = ["BrickRecord", "METRIC_COLUMNS", "write_metrics_csv", "read_metrics_csv", "summarize", "write_summary_json"]
+__all__ = ["FailureReason", "BrickRecord", "METRIC_COLUMNS", "write_metrics_csv", "read_metrics_csv", "summarize", "write_summary_json"]
+
+
+class FailureReason(StrEnum):
+    """Why an attempt at a brick failed, or why a target was not tried. The values are the
+    strings of the ``reason`` column of metrics.csv (several attempts: joined by ``;``)."""
+
+    PERCEPTION_FAILED = "perception_failed"  # no pose from any frame of the brick on the belt
+    PICK_UNREACHABLE = "pick_unreachable"  # no grasp of the brick the arm's IK reaches
+    PLACE_UNREACHABLE = "place_unreachable"  # the brick can be picked, but no grasp reaches its place
+    GRASP_FAILED = "grasp_failed"  # the fingers closed without both touching the brick
+    SLIPPED = "slipped"  # moved or turned in the hand beyond the slip tolerance
+    DROPPED = "dropped"  # fell out of the hand
+    COLLISION = "collision"  # protective stop before the release: the arm or its brick touched something
+    MISPLACED = "misplaced"  # settled too far from its target or tilted (not retried: it lies there)
+    BELT_TIMEOUT = "belt_timeout"  # no brick reached the pick station in time
+    COLUMN_COLLAPSED = "column_collapsed"  # not tried: the column had collapsed
+    STOPPED = "stopped"  # not tried: the run was stopped by its caller
 
 
 @dataclass

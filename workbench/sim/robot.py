@@ -164,6 +164,10 @@ class PandaArm:
         states = p.getJointStates(self.body, FINGER_JOINTS, physicsClientId=self.client)
         return np.array([s[0] for s in states])
 
+    def finger_speeds_m_s(self) -> np.ndarray:
+        states = p.getJointStates(self.body, FINGER_JOINTS, physicsClientId=self.client)
+        return np.array([s[1] for s in states])
+
     def tcp_pose(self) -> tuple[np.ndarray, np.ndarray]:
         """(position (3,), quaternion xyzw (4,)) of the simulated arm's tool centre point."""
         state = p.getLinkState(self.body, TCP_LINK, computeForwardKinematics=True, physicsClientId=self.client)
@@ -192,11 +196,7 @@ class PandaArm:
 
     def finger_contacts(self, body: int) -> int:
         """Number of finger pads touching ``body`` (0, 1 or 2)."""
-        return sum(
-            1
-            for j in FINGER_JOINTS
-            if p.getContactPoints(self.body, body, j, -1, physicsClientId=self.client)
-        )
+        return sum(1 for j in FINGER_JOINTS if self.world.contacts(self.body, body, link=j))
 
     # -- kinematics -----------------------------------------------------------------------
     def fk(self, q_rad) -> tuple[np.ndarray, np.ndarray]:

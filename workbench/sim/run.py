@@ -10,22 +10,23 @@ import math
 import os
 import sys
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 from threadpoolctl import threadpool_limits
 
-from workbench.planning import PANDA_FINGERS, build_order, choose_tool_yaws, tool_yaw_options
+from workbench.planning import PANDA_FINGERS, build_order, choose_tool_yaws, cycle_keyframes
 from workbench.planning.layout import Layout, plan_layout
 from workbench.planning.sweep import BELT_ID, GROUND_ID, SweepReport, approach_sweep
 
 from .camera import CameraSpec
-from .executor import BuildCell, Faults, Target, TaskSettings
+from .cell import BuildCell
+from .faults import Faults
 from .records import summarize, write_metrics_csv, write_summary_json
-from .robot import IKError
+from .task import BuildTask, Target, TaskSettings
 from .world import BrickMaterial, PhysicsSettings, SimWorld
 
-__all__ = ["PreflightReport", "SimulationResult", "preflight", "simulate"]
+__all__ = ["PreflightReport", "SimulationResult", "preflight", "check_buildable", "simulate"]
 
 
 @dataclass(frozen=True)
@@ -87,52 +88,84 @@ class SimulationResult:
     files: dict = field(default_factory=dict)
 
 
-def preflight(cell: BuildCell, targets, column, blocked_pairs=()) -> PreflightReport:
-    """Check every placement with the cell's IK (tool down, at the point above the target and
-    at the target) for a brick arriving straight along the belt and at either end of the belt's
-    spawn yaw range (some grasp must reach, as the task tries them), and sweep every move of the
-    cycles against the bricks placed before and the belt (``planning.sweep.approach_sweep``, at
-    the task's clearance, for the grasp of a brick arriving straight). targets: every brick of
-    ``column``, in build order."""
-    s = cell.settings
-    spec = cell.conveyor_spec
-    belt_yaw = float(np.arctan2(spec.direction[1], spec.direction[0]))
-    spawn_rad = math.radians(spec.max_yaw_deg)
-    pick_xy = cell.look_xyz_m[:2]
+def preflight(cell: BuildCell, targets, column, settings: TaskSettings = TaskSettings(),
+              blocked_pairs=()) -> PreflightReport:
+    """Check the cycles of ``targets`` (the bricks of ``column`` that will be built, in build
+    order: the first bricks of the column's build order) before the arm moves: IK of every
+    placement (tool down, at the point above the target and at the target) for a brick
+    arriving straight along the belt and at either end of the belt's spawn yaw range (some grasp
+    must reach, as the task tries them); and the approach sweep of every move of their cycles
+    against the bricks placed before and the belt (``planning.sweep.approach_sweep``, at the
+    task's clearance, for the grasp of a brick arriving straight). Both take the cycle's
+    keyframes from ``planning.cycle``, as the task does. Bricks that will not be built are not
+    checked (their rows of the sweep's clearances are inf)."""
+    station, cycle, motion = cell.station, settings.cycle, cell.motion
+    belt_yaw, spawn_rad = station.belt_yaw_rad, station.max_spawn_yaw_rad
+    pick_centre = station.pick_centre_m(cell.dims_m[2])
+    built = np.array([t.brick_id for t in targets], dtype=int)
     unreachable = []
-    up = np.array([0.0, 0.0, 1.0])
-    pick_yaws, place_yaws = [], []
-    for target in targets:
-        place = np.asarray(target.position_m) + up * s.tcp_above_centre_m
-        pick_yaw, place_yaw, _ = choose_tool_yaws(belt_yaw, pick_xy, target.yaw_rad, place, wrist_angle=cell._wrist)
-        pick_yaws.append(pick_yaw)
-        place_yaws.append(place_yaw)
-        if not all(_place_reachable(cell, belt_yaw + d, pick_xy, target, place)
-                   for d in (0.0, -spawn_rad, spawn_rad)):
+    pick_tool, place_tool = np.empty(len(built)), np.empty(len(built))
+    for k, target in enumerate(targets):
+        keys = cycle_keyframes(cycle, pick_centre, target.position_m)
+        pick_tool[k], place_tool[k], _ = choose_tool_yaws(belt_yaw, station.pick_xy_m, target.yaw_rad, keys.place_m,
+                                                          wrist_angle=motion.wrist_angle_rad)
+        if not all(motion.place_reachable(keys, belt_yaw + d, target.yaw_rad) for d in (0.0, -spawn_rad, spawn_rad)):
             unreachable.append(target.brick_id)
-    order = np.array([t.brick_id for t in targets], dtype=int)
-    pick_tool, place_tool = np.empty(len(order)), np.empty(len(order))
-    pick_tool[order], place_tool[order] = pick_yaws, place_yaws
-    sweep = approach_sweep(
-        column.positions_m, column.yaw_rad, column.brick_dims_m, order, pick_xy, pick_tool,
-        np.array([spec.start_xy_m, spec.end_xy_m]), spec.width_m, spec.top_z_m, place_tool,
-        tcp_above_centre_m=s.tcp_above_centre_m, pick_approach_m=s.pick_approach_m,
-        place_approach_m=s.place_approach_m, eta_m=s.eta_m, clearance_m=s.approach_clearance_m,
-    )
+    sweep = _prefix_sweep(column, built, station, pick_tool, place_tool, cycle, settings.approach_clearance_m)
     return PreflightReport(tuple(unreachable), tuple(blocked_pairs), cell.layout.reach_margin_m, sweep)
 
 
-def _place_reachable(cell: BuildCell, brick_yaw_rad: float, pick_xy, target, place) -> bool:
-    """Whether some grasp of a brick lying at ``brick_yaw_rad`` on the belt reaches the point
-    above the target and the target (IK, the task's order of grasps)."""
-    above = place + np.array([0.0, 0.0, cell.settings.place_approach_m])
-    for _, place_yaw, _ in tool_yaw_options(brick_yaw_rad, pick_xy, target.yaw_rad, place, wrist_angle=cell._wrist):
-        try:
-            cell.arm.ik(place, place_yaw, cell._ik(above, place_yaw, cell._seed(place, place_yaw)))
-            return True
-        except IKError:
-            continue
-    return False
+def _prefix_sweep(column, built, station, pick_tool, place_tool, cycle, clearance_m) -> SweepReport:
+    """The approach sweep of the bricks ``built`` (ids, a prefix of the build order: whatever a
+    brick can meet was placed before it, so the prefix alone is exact), reported by the
+    column's brick ids."""
+    positions = np.asarray(column.positions_m)[built]
+    sub = approach_sweep(positions, np.asarray(column.yaw_rad)[built], column.brick_dims_m, np.arange(len(built)),
+                         station, pick_tool, place_tool, cycle=cycle, clearance_m=clearance_m)
+    if len(built) == len(column) and np.array_equal(built, np.arange(len(column))):
+        return sub
+    n = len(column)
+    phase = np.full((n, sub.phase_clearance_m.shape[1]), np.inf)
+    phase[built] = sub.phase_clearance_m
+    blocked = tuple(replace(b, brick_id=int(built[b.brick_id]),
+                            blocker_id=int(built[b.blocker_id]) if b.blocker_id >= 0 else b.blocker_id)
+                    for b in sub.blocked)
+    keys = sub.keyframes
+    full = {}
+    for name in ("grasp", "align", "lift", "above", "place", "retreat"):
+        points = np.full((n, 3), np.nan)
+        points[built] = keys.point(name)
+        full[f"{name}_m"] = points
+    return replace(sub, phase_clearance_m=phase, blocked=blocked, keyframes=type(keys)(**full))
+
+
+def check_buildable(column, task: TaskSettings = TaskSettings(), layout: Layout | None = None,
+                    physics: PhysicsSettings = PhysicsSettings(), material: BrickMaterial | None = None,
+                    max_bricks: int | None = None) -> PreflightReport:
+    """The pre-flight of ``simulate`` alone, in a cell set up as it would be, without building:
+    reach and the approach sweep of the first max_bricks bricks of the build order (all by
+    default)."""
+    order_plan, targets, layout, material = _build_plan(column, task, layout, material, max_bricks)
+    with SimWorld(physics, material) as world:
+        cell = BuildCell(world, layout, task.cycle, roi_half_size_m=task.roi_half_size_m)
+        return preflight(cell, targets, column, task, order_plan.conflicts)
+
+
+def _build_plan(column, task: TaskSettings, layout, material, max_bricks):
+    """(build order plan, targets in build order, layout, brick material) of a column."""
+    dims = np.asarray(column.brick_dims_m, dtype=float)
+    material = material or BrickMaterial(dims_m=tuple(map(float, dims)))
+    order_plan = build_order(column.positions_m, column.yaw_rad, column.layer, dims, PANDA_FINGERS)
+    order = order_plan.order if max_bricks is None else order_plan.order[:max_bricks]
+    targets = [
+        Target(int(i), int(column.layer[i]), int(column.index[i]), np.asarray(column.positions_m[i]),
+               float(column.yaw_rad[i]))
+        for i in order
+    ]
+    if layout is None:
+        layout = plan_layout(column.positions_m, tcp_above_centre_m=task.cycle.tcp_above_centre_m,
+                             approach_m=task.cycle.place_approach_m)
+    return order_plan, targets, layout, material
 
 
 def simulate(
@@ -163,19 +196,8 @@ def simulate(
     brick (live viewers hook the world's step callbacks here).
     """
     wall_start, cpu_start = time.perf_counter(), time.process_time()
-    dims = np.asarray(column.brick_dims_m, dtype=float)
-    material = material or BrickMaterial(dims_m=tuple(map(float, dims)))
-    order_plan = build_order(column.positions_m, column.yaw_rad, column.layer, dims, PANDA_FINGERS)
-    order = order_plan.order if max_bricks is None else order_plan.order[:max_bricks]
-    every_brick = [
-        Target(int(i), int(column.layer[i]), int(column.index[i]), np.asarray(column.positions_m[i]),
-               float(column.yaw_rad[i]))
-        for i in order_plan.order
-    ]
-    targets = every_brick[: len(order)]
-    if layout is None:
-        layout = plan_layout(column.positions_m, tcp_above_centre_m=task.tcp_above_centre_m,
-                             approach_m=task.place_approach_m)
+    order_plan, targets, layout, material = _build_plan(column, task, layout, material, max_bricks)
+    order = np.array([t.brick_id for t in targets], dtype=int)
     # One BLAS thread while the world runs: the simulator is single-threaded, and for the
     # estimator's few thousand points OpenBLAS's second thread costs more to wake than it
     # gives (in-loop pose estimation 0.4 ms faster at the median, less than half the CPU time).
@@ -183,10 +205,11 @@ def simulate(
     blas = threadpool_limits(limits=1, user_api="blas")
     bar = None
     try:
-        cell = BuildCell(world, layout, task, camera=camera, seed=seed, faults=faults)
+        cell = BuildCell(world, layout, task.cycle, camera=camera, roi_half_size_m=task.roi_half_size_m, seed=seed)
+        builder = BuildTask(cell, task, faults=faults, seed=seed)
         if on_cell is not None:
             on_cell(cell)
-        report = preflight(cell, every_brick, column, order_plan.conflicts)
+        report = preflight(cell, targets, column, task, order_plan.conflicts)
         if progress and not report.ok:
             print("pre-flight found problems:\n  " + "\n  ".join(report.lines()), file=sys.stderr, flush=True)
         callback = None
@@ -197,9 +220,9 @@ def simulate(
                     bar.update(1)
                     bar.set_postfix_str(f"{record.status} {record.reason}".strip())
         sim_start = world.sim_time_s
-        built = cell.build(targets, progress=callback, stop=stop)
+        built = builder.build(targets, progress=callback, stop=stop)
         sim_time = world.sim_time_s - sim_start
-        as_built = _as_built(cell, column)
+        as_built = _as_built(world, builder.placed, column)
         wall, cpu = time.perf_counter() - wall_start, time.process_time() - cpu_start
     finally:
         if bar is not None:
@@ -219,7 +242,7 @@ def simulate(
             "design": getattr(getattr(column, "design", None), "name", None),
             "build_order": [int(i) for i in order],
             "preflight": report.as_dict(),
-            "events": list(cell.events),
+            "events": list(builder.events),
             "renderer": world.renderer,
             "layout": {
                 "robot_base_xy_m": list(layout.robot_base_xy_m),
@@ -260,17 +283,18 @@ def write_outputs(out_dir, result: SimulationResult, column) -> dict:
     return files
 
 
-def _as_built(cell: BuildCell, column):
-    """Settled poses of the placed bricks at the end of the build, as a PoseTable."""
+def _as_built(world, placed: dict, column):
+    """Settled poses of the placed bricks (body ids by brick id) at the end of the build, as a
+    PoseTable."""
     try:
         from workbench.io.poses_csv import PoseTable, long_axis_yaw_deg
     except ImportError:
         return None
-    ids = sorted(cell.placed)
+    ids = sorted(placed)
     positions = np.empty((len(ids), 3))
     quaternions = np.empty((len(ids), 4))
     for row, brick_id in enumerate(ids):
-        positions[row], quaternions[row] = cell.world.pose(cell.placed[brick_id])
+        positions[row], quaternions[row] = world.pose(placed[brick_id])
     ids_array = np.asarray(ids, dtype=int)
     return PoseTable(
         brick_id=ids_array,

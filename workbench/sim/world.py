@@ -185,6 +185,39 @@ class SimWorld:
     def remove(self, body: int):
         p.removeBody(body, physicsClientId=self.client)
 
+    def set_pose(self, body: int, position_m, quaternion_xyzw):
+        """Teleport a body (fault injection only: a real knock moves a brick like this)."""
+        p.resetBasePositionAndOrientation(body, list(map(float, position_m)), list(map(float, quaternion_xyzw)),
+                                          physicsClientId=self.client)
+
+    def push(self, body: int, force_n):
+        """Apply a force (3,), world frame, at the body's centre for the next step."""
+        p.applyExternalForce(body, -1, list(map(float, force_n)), self.pose(body)[0].tolist(), p.WORLD_FRAME,
+                             physicsClientId=self.client)
+
+    def velocity(self, body: int) -> tuple[np.ndarray, np.ndarray]:
+        """(linear (3,) m/s, angular (3,) rad/s) of a body's base, world frame."""
+        linear, angular = p.getBaseVelocity(body, physicsClientId=self.client)
+        return np.asarray(linear), np.asarray(angular)
+
+    def contacts(self, body: int, other: int | None = None, link: int | None = None) -> list[tuple[int, int]]:
+        """Contacts of ``body`` (with ``other`` only, and of its ``link`` only, when given) after
+        the last step: [(other body, link of body)], one per contact point."""
+        if other is None:
+            points = p.getContactPoints(bodyA=body, physicsClientId=self.client)
+        else:
+            points = p.getContactPoints(body, other, -1 if link is None else link, -1, physicsClientId=self.client)
+        return [(c[2], c[3]) for c in points]
+
+    def add_static_box(self, half_extents_m, position_m, rgba=(0.5, 0.5, 0.5, 1.0)) -> int:
+        """A fixed box (a pedestal, an obstacle), centred at position_m (3,); returns its body id."""
+        half = list(map(float, half_extents_m))
+        return p.createMultiBody(
+            0, p.createCollisionShape(p.GEOM_BOX, halfExtents=half, physicsClientId=self.client),
+            p.createVisualShape(p.GEOM_BOX, halfExtents=half, rgbaColor=list(rgba), physicsClientId=self.client),
+            basePosition=list(map(float, position_m)), physicsClientId=self.client,
+        )
+
 
 @contextlib.contextmanager
 def _quiet_c_output():

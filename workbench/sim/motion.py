@@ -1,0 +1,171 @@
+"""Joint paths of the cycle for the arm in the cell: IK of the cycle's moves, grasp choice and
+time parameterisation.
+
+The moves and their keyframes come from ``workbench.planning.cycle``; this module turns them
+into joint paths on the arm (each straight line's waypoints solved by IK, seeded along the
+line) and times them within the joint limits (``planning.timing.along_path``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from workbench.planning import MOVES, along_path, blend_mask, straight_line, tool_yaw_options
+from workbench.planning.cycle import CycleKeyframes, CycleSettings
+
+from .records import FailureReason
+from .robot import IKError
+
+__all__ = ["CyclePlan", "MotionPlanner", "PlanningFailed"]
+
+_MOVES = {move.name: move for move in MOVES}
+
+
+class PlanningFailed(RuntimeError):
+    """No grasp of the brick gives IK for every move of its cycle: ``reason`` is
+    ``pick_unreachable`` or ``place_unreachable``."""
+
+    def __init__(self, reason: FailureReason):
+        super().__init__(str(reason))
+        self.reason = reason
+
+
+@dataclass(frozen=True)
+class CyclePlan:
+    """A cycle planned whole before the arm moves: its keyframes, the grasp (tool yaws at the
+    pick and the place), the joint path (N, 7) of each move of ``planning.cycle.MOVES`` up to the
+    release (by name; the retreat is planned after it) and whether the carry runs in joint
+    space (no straight line was found)."""
+
+    keyframes: CycleKeyframes
+    pick_yaw_rad: float
+    place_yaw_rad: float
+    legs: dict
+    joint_space_carry: bool
+
+    def points(self, *names) -> list[np.ndarray]:
+        return [self.keyframes.point(name) for name in names]
+
+
+class MotionPlanner:
+    """IK and timing of the cycle's moves for ``arm`` standing on ``layout``."""
+
+    def __init__(self, arm, layout, cycle: CycleSettings, dt_s: float):
+        self.arm = arm
+        self.layout = layout
+        self.cycle = cycle
+        self.dt_s = dt_s
+
+    # -- IK -------------------------------------------------------------------------------
+    def wrist_angle_rad(self, tool_yaw_rad, xy_m):
+        """Joint 7 model of the arm on its layout (``planning.grasp.panda_wrist_angle_rad``)."""
+        return self.layout.wrist_angle_rad(tool_yaw_rad, xy_m)
+
+    def seed(self, position_m, tool_yaw_rad) -> np.ndarray:
+        """An IK seed on the wanted branch: base turned to the target, wrist per the model."""
+        rel = self.layout.world2robot_xy(position_m)
+        q = self.arm.home_rad.copy()
+        q[0] = np.arctan2(rel[1], rel[0])
+        q[6] = float(self.wrist_angle_rad(tool_yaw_rad, position_m))
+        return q
+
+    def ik(self, position_m, yaw_rad, q_seed) -> np.ndarray:
+        """IK from q_seed, then from the model's seed for the pose (raises IKError)."""
+        try:
+            return self.arm.ik(position_m, yaw_rad, q_seed)
+        except IKError:
+            return self.arm.ik(position_m, yaw_rad, self.seed(position_m, yaw_rad))
+
+    def line(self, start, end, yaw0, yaw1, q_seed) -> np.ndarray:
+        """Joint path (N, 7) of a straight tool line; where the joints move fast (close to the
+        base) the 2 cm waypoints look like a branch jump, so a failure is retried at 5 mm."""
+        try:
+            path = straight_line(start, end, yaw0, yaw1, max_step_m=self.cycle.cartesian_step_m)
+            return self.arm.ik_path(path.positions_m, path.yaw_rad, q_seed)
+        except IKError:
+            fine = straight_line(start, end, yaw0, yaw1, max_step_m=0.005, max_step_rad=np.deg2rad(0.5))
+            return self.arm.ik_path(fine.positions_m, fine.yaw_rad, q_seed)
+
+    def move(self, plan_or_keys, name: str, pick_yaw_rad: float, place_yaw_rad: float, q_seed) -> np.ndarray:
+        """Joint path of one move of ``planning.cycle.MOVES`` (keyframes from a plan or given)."""
+        keys = getattr(plan_or_keys, "keyframes", plan_or_keys)
+        move = _MOVES[name]
+        yaw0, yaw1 = move.yaws(pick_yaw_rad, place_yaw_rad)
+        return self.line(keys.point(move.start), keys.point(move.end), yaw0, yaw1, q_seed)
+
+    @staticmethod
+    def joint_leg(q_start, q_end, step_rad: float = 0.05) -> np.ndarray:
+        """A straight line in joint space, (M, 7) samples (free moves between Cartesian lines)."""
+        n = int(max(2, np.ceil(np.max(np.abs(np.asarray(q_end) - np.asarray(q_start))) / step_rad) + 1))
+        return np.linspace(q_start, q_end, n)
+
+    # -- the cycle ------------------------------------------------------------------------
+    def plan_cycle(self, keys: CycleKeyframes, brick_yaw_rad: float, target_yaw_rad: float,
+                   refused_place_grasps: int = 0) -> CyclePlan:
+        """Joint paths of the whole cycle up to the release, planned before the arm moves: for
+        each grasp (tool yaw and its half turn, the wrist model's best first) the align point
+        and every move from the pick descent to the place descent. The first grasp the arm's IK
+        finds every move of is taken, so a grasp whose wrist runs out of range at the place (the
+        model is an estimate) costs no brick. refused_place_grasps: that many of the first
+        grasps are treated as unreachable at the place (fault injection). Raises
+        PlanningFailed (pick_ or place_unreachable) when none works."""
+        reason = FailureReason.PICK_UNREACHABLE
+        error = None
+        align, grasp, above, place = keys.align_m, keys.grasp_m, keys.above_m, keys.place_m
+        options = tool_yaw_options(brick_yaw_rad, grasp, target_yaw_rad, place, wrist_angle=self.wrist_angle_rad)
+        for k, (pick_yaw, place_yaw, _) in enumerate(options):
+            try:
+                q_align = self.ik(align, pick_yaw, self.seed(align, pick_yaw))
+                legs = {"pick_descent": self.move(keys, "pick_descent", pick_yaw, place_yaw, q_align)}
+            except IKError as exc:
+                error = exc
+                continue
+            try:
+                legs["lift"] = self.move(keys, "lift", pick_yaw, place_yaw, legs["pick_descent"][-1])
+                joint_space = False
+                try:
+                    legs["carry"] = self.move(keys, "carry", pick_yaw, place_yaw, legs["lift"][-1])
+                except IKError:
+                    # the straight line leaves the workspace (near the base, past a joint
+                    # limit): carry in joint space between the two end poses instead
+                    q_above = self.ik(above, place_yaw, self.seed(above, place_yaw))
+                    legs["carry"] = self.joint_leg(legs["lift"][-1], q_above)
+                    joint_space = True
+                if k < refused_place_grasps:
+                    raise IKError("refused by fault injection")
+                legs["place_descent"] = self.move(keys, "place_descent", pick_yaw, place_yaw, legs["carry"][-1])
+            except IKError as exc:
+                reason, error = FailureReason.PLACE_UNREACHABLE, exc
+                continue
+            return CyclePlan(keys, pick_yaw, place_yaw, {"align": q_align, **legs}, joint_space)
+        raise PlanningFailed(reason) from error
+
+    def place_reachable(self, keys: CycleKeyframes, brick_yaw_rad: float, target_yaw_rad: float) -> bool:
+        """Whether some grasp of a brick lying at ``brick_yaw_rad`` reaches the point above the
+        target and the target (IK, the task's order of grasps): the pre-flight's reach test."""
+        above, place = keys.above_m, keys.place_m
+        for _, place_yaw, _ in tool_yaw_options(brick_yaw_rad, keys.grasp_m, target_yaw_rad, place,
+                                                wrist_angle=self.wrist_angle_rad):
+            try:
+                self.arm.ik(place, place_yaw, self.ik(above, place_yaw, self.seed(place, place_yaw)))
+                return True
+            except IKError:
+                continue
+        return False
+
+    # -- timing ---------------------------------------------------------------------------
+    def timed(self, legs, corners, holding: bool = False):
+        """Join joint paths end to start, drop the waypoints near the corners (tool positions)
+        so the spline rounds them, and time-parameterise the whole within the limits (and,
+        holding a brick, within the hand's yaw acceleration limit)."""
+        path = np.vstack([legs[0]] + [leg[1:] for leg in legs[1:]])
+        tool = self.arm.tool_poses(path)
+        keep = blend_mask(tool[:, :3, 3], corners, self.cycle.blend_radius_m)
+        limits = self.arm.limits.scaled(self.cycle.velocity_scale, self.cycle.velocity_scale)
+        coupled = None
+        if holding and self.cycle.carry_yaw_acceleration_rad_s2 is not None:
+            yaw = np.unwrap(np.arctan2(tool[keep, 1, 0], tool[keep, 0, 0]))
+            coupled = (yaw, [100.0], [self.cycle.carry_yaw_acceleration_rad_s2])  # rate: the joints bound it
+        return along_path(path[keep], self.dt_s, limits, coupled=coupled)

@@ -1,0 +1,388 @@
+"""The paper's task loop, brick by brick, in a ``BuildCell``.
+
+For each target: wait for a brick at the pick station and its pose from the depth camera
+(``sensing.PickSensor``), plan the whole cycle (``planning.cycle`` keyframes, IK for each move,
+``motion.MotionPlanner``), then run its phases: the pick (align over the brick, descend), the
+grasp, the carry (lift to q = p + eta*z, a straight line to above the target, descend), the
+release, the retreat and return, and the check of where the brick settled. Every motion is
+time-parameterised within the Panda's published limits; the recovery moves after a fault are
+rest-to-rest moves. A phase that fails raises :class:`AttemptFailed` with its
+``records.FailureReason``; the brick is recorded, discarded, and the target retried with the next
+brick, up to ``max_attempts``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from workbench.design.geometry import wrap_half_turn_rad, yaw_from_quaternion_xyzw
+from workbench.planning import hold, point_to_point
+from workbench.planning.cycle import CycleSettings, cycle_keyframes
+
+from .faults import FaultInjector, Faults
+from .guard import ContactGuard
+from .measure import ColumnWatch, held_pose, measure_placement, slip_of, wait_until_at_rest
+from .motion import CyclePlan, PlanningFailed
+from .records import BrickRecord, FailureReason
+from .robot import IKError
+from .sensing import PickSensor, PoseEstimate
+
+__all__ = ["TaskSettings", "Target", "AttemptFailed", "BuildTask"]
+
+
+@dataclass(frozen=True)
+class TaskSettings:
+    """Task parameters (metres, seconds).
+
+    cycle: the pick-and-place cycle's geometry and timing (``planning.cycle.CycleSettings``).
+    pose_source: "perception" (depth camera + estimator) or "truth" (the simulator's pose).
+    freeze_below_layers: bricks more than this many layers below the one being built are fixed
+    where they settled (0: every finished layer, as if its mortar had set; None keeps every
+    brick dynamic; see docs/simulation.md).
+    camera_clearance_m: a frame is taken only while the tool is this far (horizontally) from the
+    camera's axis, so the arm is never in view; roi_half_size_m: half the side of the square
+    around the pick station read out of the sensor (None: the whole sensor).
+    slip_tolerance_m / _deg: a held brick moving or turning more than this in the hand has
+    slipped; placed_tolerance_m / placed_tilt_deg: a brick settling farther from its target or
+    tilted more is misplaced; disturbance_tolerance_m / collapse_tolerance_m: a settled brick
+    moving more disturbs the column / means it collapsed. approach_clearance_m: the margin the
+    pre-flight sweep asks of every move against placed bricks and the belt.
+    """
+
+    cycle: CycleSettings = field(default_factory=CycleSettings)
+    grasp_timeout_s: float = 0.4
+    release_timeout_s: float = 0.2
+    settle_hold_s: float = 0.03
+    settle_timeout_s: float = 0.5
+    max_attempts: int = 3
+    perception_retries: int = 2
+    slip_tolerance_m: float = 0.004
+    slip_tolerance_deg: float = 2.0
+    placed_tolerance_m: float = 0.01
+    placed_tilt_deg: float = 3.0
+    disturbance_tolerance_m: float = 0.002
+    collapse_tolerance_m: float = 0.02
+    pose_source: str = "perception"
+    freeze_below_layers: int | None = 0
+    camera_clearance_m: float = 0.22
+    roi_half_size_m: float | None = 0.09
+    approach_clearance_m: float = 0.002
+
+
+@dataclass(frozen=True)
+class Target:
+    """One brick to place: id, layer, index, centre (3,) and yaw (rad), world frame."""
+
+    brick_id: int
+    layer: int
+    index: int
+    position_m: np.ndarray
+    yaw_rad: float
+
+
+class AttemptFailed(RuntimeError):
+    """An attempt at placing a brick failed, for ``reason``."""
+
+    def __init__(self, reason: FailureReason):
+        super().__init__(str(reason))
+        self.reason = reason
+
+
+@dataclass
+class _Attempt:
+    """One attempt's brick and plan, and what its motions took."""
+
+    target: Target
+    record: BrickRecord
+    body: int
+    estimate: PoseEstimate
+    plan: CyclePlan | None = None
+    grasped: tuple | None = None  # the brick's pose in the hand just after the grasp
+    started_s: float = 0.0
+    lower_bound_s: float = 0.0
+
+
+class BuildTask:
+    """The task loop in ``cell`` (a ``BuildCell`` built with ``settings.cycle``)."""
+
+    def __init__(self, cell, settings: TaskSettings = TaskSettings(), faults: Faults | None = None, seed: int = 0):
+        self.cell = cell
+        self.settings = settings
+        self.world = cell.world
+        self.arm = cell.arm
+        self.motion = cell.motion
+        self.faults = FaultInjector(cell, faults)
+        self.placed: dict[int, int] = {}  # brick id -> body
+        self.events: list[str] = []
+        self.frozen: set[int] = set()
+        self.target_layer: dict[int, int] = {}
+        self.current_id: int | None = None
+        self.guard = ContactGuard(cell, lambda: self.placed)
+        self.sensor = PickSensor(cell, settings.pose_source, settings.perception_retries, settings.camera_clearance_m,
+                                 holding=lambda: self.guard.held is not None,
+                                 blank_frame=lambda: self.faults.blank_frame(self.current_id), seed=seed)
+        self.column = ColumnWatch(self.world, settings.disturbance_tolerance_m, settings.collapse_tolerance_m)
+        cell.add_after_step(self.sensor.on_step)
+        cell.add_after_step(self.guard.on_step)
+
+    # -- the loop -------------------------------------------------------------------------
+    def build(self, targets, progress=None, stop=None) -> list[BrickRecord]:
+        """Place every target in order; returns one record per target (never fewer)."""
+        records = [BrickRecord(t.brick_id, t.layer, t.index) for t in targets]
+        collapsed = False
+        for target, record in zip(targets, records):
+            if collapsed:
+                record.reason = FailureReason.COLUMN_COLLAPSED
+                continue
+            if stop is not None and stop():
+                record.reason = FailureReason.STOPPED
+                continue
+            self._freeze_lower_layers(target.layer)
+            self.target_layer[target.brick_id] = target.layer
+            self._place_target(target, record)
+            if self.column.check(self.placed, self.events) == "collapsed":
+                collapsed = True
+                self.events.append(f"column collapsed after brick {target.brick_id}")
+            if progress is not None:
+                progress(record)
+        if self.cell.conveyor.riding is not None:
+            self._discard_belt_brick(self.cell.conveyor.riding)
+        self.column.final_drift(self.placed, targets, records)
+        return records
+
+    def _place_target(self, target: Target, record: BrickRecord):
+        self.current_id = target.brick_id
+        reasons = []
+        start_cycle = self.world.sim_time_s
+        collisions_before = self.guard.collisions
+        for _ in range(self.settings.max_attempts):
+            record.attempts += 1
+            try:
+                self._attempt(target, record)
+                record.status = "placed"
+                break
+            except AttemptFailed as failure:
+                reasons.append(failure.reason)
+                self._recover()
+                if failure.reason is FailureReason.MISPLACED:
+                    break  # the brick stays where it fell: another one cannot go there
+        record.reason = ";".join(reasons)
+        record.cycle_time_s = self.world.sim_time_s - start_cycle
+        record.collisions = self.guard.collisions - collisions_before
+
+    def _attempt(self, target: Target, record: BrickRecord):
+        """One attempt, phase by phase; raises AttemptFailed."""
+        attempt = self._sense(target, record)
+        self._plan(attempt)
+        self._pick(attempt)
+        self._grasp(attempt)
+        self._carry(attempt)
+        self._release(attempt)
+        self._retreat(attempt)
+        self._check_placement(attempt)
+
+    # -- the phases -----------------------------------------------------------------------
+    def _sense(self, target: Target, record: BrickRecord) -> _Attempt:
+        """Wait for a brick at the pick station and its pose; perception errors recorded."""
+        if self.cell.conveyor.riding is None:
+            self.cell.conveyor.spawn()
+        spec = self.cell.conveyor_spec
+        limit = self.world.sim_time_s + 2 * spec.length_m / spec.speed_m_s + 1.0
+        sensed = self.sensor.take()
+        while sensed is None:
+            if self.world.sim_time_s > limit:
+                raise AttemptFailed(FailureReason.BELT_TIMEOUT)
+            self.cell.step()
+            sensed = self.sensor.take()
+        record.render_time_s = sensed.render_s
+        record.pose_estimation_time_s = sensed.estimate_s
+        if sensed.estimate is None:
+            self._discard_belt_brick(sensed.body)
+            raise AttemptFailed(FailureReason.PERCEPTION_FAILED)
+        estimate, truth = sensed.estimate, sensed.truth
+        record.perception_position_error_m = float(np.linalg.norm(estimate.position_m - truth.position_m))
+        record.perception_yaw_error_deg = float(np.rad2deg(abs(wrap_half_turn_rad(estimate.yaw_rad - truth.yaw_rad))))
+        return _Attempt(target, record, sensed.body, estimate)
+
+    def _plan(self, a: _Attempt):
+        """The whole cycle, IK for every move, before the arm moves."""
+        keys = cycle_keyframes(self.settings.cycle, a.estimate.position_m, a.target.position_m)
+        try:
+            a.plan = self.motion.plan_cycle(keys, a.estimate.yaw_rad, a.target.yaw_rad,
+                                            self.faults.refused_place_grasps(a.target.brick_id))
+        except PlanningFailed as failure:
+            self._discard_belt_brick(a.body)
+            raise AttemptFailed(failure.reason) from failure
+        if a.plan.joint_space_carry:
+            self.events.append(f"brick {a.target.brick_id}: carried in joint space (no straight line)")
+
+    def _pick(self, a: _Attempt):
+        """Align over the brick and descend, open: one motion, the corner above the brick rounded."""
+        plan, dt = a.plan, self.world.dt_s
+        a.started_s = self.world.sim_time_s
+        self.arm.set_fingers(self.cell.opening_m)
+        motion = self.motion.timed([self.motion.joint_leg(self.arm.q_rad, plan.legs["align"]),
+                                    plan.legs["pick_descent"]], plan.points("align"))
+        a.lower_bound_s += motion.lower_bound_s
+        try:
+            with self.guard.watching("pick"):
+                self._follow(motion)
+        except AttemptFailed:
+            self._discard_belt_brick(a.body)
+            raise
+        self._follow(hold(plan.legs["pick_descent"][-1], self.settings.settle_hold_s, dt))
+
+    def _grasp(self, a: _Attempt):
+        """Close the fingers until both touch the brick and stop; the next brick is sent."""
+        self.arm.set_fingers(0.0)
+        deadline = self.world.sim_time_s + self.settings.grasp_timeout_s
+        while self.world.sim_time_s < deadline:
+            self.cell.step()
+            if self.arm.finger_contacts(a.body) == 2 and np.all(np.abs(self.arm.finger_speeds_m_s()) < 1e-3):
+                break
+        if self.arm.finger_contacts(a.body) < 2:
+            self._discard_belt_brick(a.body)
+            raise AttemptFailed(FailureReason.GRASP_FAILED)
+        self.guard.held = a.body
+        self.cell.conveyor.release()
+        self.cell.conveyor.spawn()  # the next brick rides while this one is placed
+        a.grasped = held_pose(self.world, self.arm, a.body)
+
+    def _carry(self, a: _Attempt):
+        """Lift to q = p + eta*z, straight line to above the target, descend: one motion, its
+        corners rounded, the hand's yaw acceleration limited; slip checked every 50 ms."""
+        plan, brick_id = a.plan, a.target.brick_id
+        lift, above, place = plan.points("lift", "above", "place")
+        motion = self.motion.timed([plan.legs["lift"], plan.legs["carry"], plan.legs["place_descent"]],
+                                   [lift, above], holding=True)
+        a.lower_bound_s += motion.lower_bound_s
+        lift_end = int(len(motion) * 0.25)
+        obstacle = self.faults.obstacle_in_carry(brick_id, lift, above, self.settings.cycle.tcp_above_centre_m)
+        if obstacle is not None:
+            self.guard.obstacles.add(obstacle)
+
+        def during(i):
+            if i >= lift_end:
+                self.faults.after_lift(brick_id, a.body)
+            self._check_slip(a)
+
+        try:
+            with self.guard.watching("carry", carried_above_z=place[2] + 0.02):
+                self._follow(motion, during)
+        finally:
+            if obstacle is not None:
+                self.guard.obstacles.discard(obstacle)
+                self.world.remove(obstacle)
+        self._check_slip(a)
+        self._follow(hold(plan.legs["place_descent"][-1], self.settings.settle_hold_s, self.world.dt_s))
+
+    def _release(self, a: _Attempt):
+        """Open the hand; the trajectory time ends here."""
+        self.arm.set_fingers(self.cell.opening_m)
+        deadline = self.world.sim_time_s + self.settings.release_timeout_s
+        while self.world.sim_time_s < deadline:
+            self.cell.step()
+            if np.min(self.arm.finger_positions_m()) > self.cell.opening_m - 0.001:
+                break
+        a.record.trajectory_time_s = self.world.sim_time_s - a.started_s
+        a.record.trajectory_lower_bound_s = a.lower_bound_s
+        self.guard.held = None
+        self.placed[a.target.brick_id] = a.body
+
+    def _retreat(self, a: _Attempt):
+        """Retreat and return: one motion. The ready point is raised to the retreat height and
+        reached along a straight line, so the hand never sweeps down across the column's rim."""
+        plan, cell = a.plan, self.cell
+        retreat = plan.keyframes.retreat_m
+        ready = cell.ready_tcp_m.copy()
+        ready[2] = max(ready[2], retreat[2])
+        try:
+            q_up = self.motion.move(plan, "retreat", plan.pick_yaw_rad, plan.place_yaw_rad, plan.legs["place_descent"][-1])
+            q_back = self.motion.line(retreat, ready, plan.place_yaw_rad, cell.ready_yaw_rad, q_up[-1])
+            with self.guard.watching("retreat"):
+                self._follow(self.motion.timed([q_up, q_back], [retreat]))
+        except IKError:
+            self.events.append(f"brick {a.target.brick_id}: no straight retreat, returned in joint space")
+            self._follow(point_to_point(self.arm.q_rad, cell.q_ready, self.world.dt_s, self._limits()))
+        except AttemptFailed:
+            # a protective stop: the brick is down, so back off and measure it where it lies
+            # (misplaced if it moved)
+            self._back_off()
+
+    def _check_placement(self, a: _Attempt):
+        """Let the brick settle, measure it; misplaced if too far off or tilted."""
+        s = self.settings
+        wait_until_at_rest(self.cell, a.body, s.settle_timeout_s)
+        self.column.settle(a.target.brick_id, measure_placement(self.world, a.body, a.target, a.record))
+        self.faults.knock_after_place(a.target.brick_id, a.body)
+        if a.record.position_error_m > s.placed_tolerance_m or a.record.tilt_deg > s.placed_tilt_deg:
+            raise AttemptFailed(FailureReason.MISPLACED)
+
+    # -- motion and its checks ------------------------------------------------------------
+    def _follow(self, trajectory, during=None, every: int = 12):
+        """Follow a sampled joint trajectory, one set-point per physics step; ``during(i)`` is
+        called every ``every`` steps (slip checks, fault injection). When the guard trips (an
+        unexpected contact in a guarded motion) the arm stops where it is, as the real arm's
+        collision detection stops it, and the attempt fails as ``collision``."""
+        for i, (q, qd) in enumerate(zip(trajectory.q_rad[1:], trajectory.qd_rad_s[1:]), start=1):
+            self.arm.command(q, qd)
+            self.cell.step()
+            if self.guard.tripped:
+                self._protective_stop()
+            if during is not None and i % every == 0:
+                during(i)
+
+    def _protective_stop(self):
+        phase, what = self.guard.trip()
+        self.events.append(f"brick {self.current_id}: protective stop in the {phase}: {what}")
+        q = self.arm.joint_positions_rad()
+        self.arm.command(q, np.zeros_like(q))
+        self.cell.step(int(0.1 / self.world.dt_s))
+        raise AttemptFailed(FailureReason.COLLISION)
+
+    def _check_slip(self, a: _Attempt):
+        s = self.settings
+        reason = slip_of(self.world, self.arm, a.body, a.grasped, s.slip_tolerance_m, s.slip_tolerance_deg)
+        if reason is not None:
+            raise AttemptFailed(reason)
+
+    def _limits(self):
+        scale = self.settings.cycle.velocity_scale
+        return self.arm.limits.scaled(scale, scale)
+
+    # -- recovery -------------------------------------------------------------------------
+    def _discard_belt_brick(self, body):
+        self.world.remove(body)
+        if self.cell.conveyor.riding == body:
+            self.cell.conveyor.release()
+
+    def _recover(self):
+        """After a failed attempt: let go of and remove the brick, go back to the ready pose."""
+        if self.guard.held is not None:
+            self.world.remove(self.guard.held)
+            self.guard.held = None
+        self._back_off()
+
+    def _back_off(self):
+        """Open the hand, rise 5 cm, go back to the ready pose (in joint space)."""
+        dt = self.world.dt_s
+        self.arm.set_fingers(self.cell.opening_m)
+        q_now = self.arm.joint_positions_rad()
+        tcp, tq = self.arm.tcp_pose()
+        try:
+            q_up = self.arm.ik(tcp + np.array([0, 0, 0.05]), float(yaw_from_quaternion_xyzw(tq)), q_now)
+            self._follow(point_to_point(self.arm.q_rad, q_up, dt, self.arm.limits))
+        except IKError:
+            pass
+        self._follow(point_to_point(self.arm.q_rad, self.cell.q_ready, dt, self.arm.limits))
+
+    def _freeze_lower_layers(self, layer):
+        if self.settings.freeze_below_layers is None:
+            return
+        for brick_id, body in list(self.placed.items()):
+            if brick_id not in self.frozen and \
+                    self.target_layer.get(brick_id, layer) < layer - self.settings.freeze_below_layers:
+                self.placed[brick_id] = self.world.freeze(body)  # fixed where it settled
+                self.frozen.add(brick_id)
