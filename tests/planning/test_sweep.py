@@ -24,7 +24,6 @@ from workbench.planning import (
     box_clearance_m,
     build_order,
     choose_tool_yaws,
-    panda_wrist_angle_rad,
     tool_boxes_to_world,
     wrap_half_turn_rad,
 )
