@@ -90,21 +90,15 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def _cmd_simulate(args) -> int:
-    from workbench.io.run_files import load_run
-    from workbench.viz.dashboard import write_dashboard_html
-
     design = _load_design(args)
     if args.max_bricks is not None and args.max_bricks < 1:
         raise InputError(f"--max-bricks must be an integer >= 1, got {args.max_bricks}")
     if Path(args.out).exists() and not Path(args.out).is_dir():
         raise InputError(f"--out must be a folder, {args.out!r} is a file")
-    from workbench.sim.run import simulate  # PyBullet loads only for this command
+    from workbench.pipeline import simulate_to_folder  # PyBullet loads only for this command
 
-    column = generate_column(design)
-    result = simulate(column, seed=args.seed, out_dir=args.out, progress=not args.no_progress,
-                      max_bricks=args.max_bricks, gui=args.gui)
-    write_dashboard_html([load_run(args.out, name=design.name)], Path(args.out) / "dashboard.html",
-                                     title=f"{design.name}: simulated build (seed {args.seed})")
+    result, _ = simulate_to_folder(generate_column(design), args.out, design.name, seed=args.seed,
+                                   progress=not args.no_progress, max_bricks=args.max_bricks, gui=args.gui)
     s = result.summary
     med = {k: v.get("median") for k, v in s.get("metrics", {}).items()}
 

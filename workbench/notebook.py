@@ -1,4 +1,5 @@
-"""Notebook helpers that compose the simulator and the viewers (the two edges meet only here).
+"""Notebook helpers that compose the simulator and the viewers (the two edges meet here and in
+``workbench.pipeline``).
 
 ``simulate_live`` runs the PyBullet build with a live meshcat view of the robot and the bricks,
 writes the run folder and its dashboard, and keeps a recording for replay; ``fast_mode`` tells
@@ -12,7 +13,8 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from workbench.design import ColumnDesign, generate_column
-from workbench.io.run_files import RunData, load_run
+from workbench.io.run_files import RunData
+from workbench.pipeline import simulate_to_folder
 
 
 def fast_mode() -> bool:
@@ -46,8 +48,6 @@ def simulate_live(design: ColumnDesign, seed: int = 0, out_dir="out/run", live: 
     """Simulate ``design`` with a live 3D view (robot meshes from the URDF, bricks), a progress
     bar, the run files and ``dashboard.html`` in ``out_dir``."""
     from workbench.sim.live import LiveFeed, box_bodies, static_body_ids
-    from workbench.sim.run import simulate
-    from workbench.viz.dashboard import write_dashboard_html
 
     column = generate_column(design)
     view = None
@@ -74,9 +74,8 @@ def simulate_live(design: ColumnDesign, seed: int = 0, out_dir="out/run", live: 
             view.add_box(name, size, pose, rgb)
         feeds.append(LiveFeed(cell.world, view, cell.arm.body))
 
-    result = simulate(column, seed=seed, out_dir=out_dir, progress=True, max_bricks=max_bricks, on_cell=on_cell)
-    data = load_run(out_dir, name=design.name)
-    write_dashboard_html([data], Path(out_dir) / "dashboard.html", title=f"{design.name}: simulated build")
+    result, data = simulate_to_folder(column, out_dir, design.name, seed=seed, progress=True, max_bricks=max_bricks,
+                                      on_cell=on_cell)
     slowdown = float("nan")
     if feeds:
         wall = result.summary.get("wall_time_s", float("nan"))
@@ -88,7 +87,6 @@ def simulate_runs(designs, seed: int = 0, out_root="out/runs", layers: int | Non
                   max_bricks: int | None = None) -> list[RunData]:
     """Simulate several designs (no live view), one run folder each under ``out_root``; the
     designs' layer counts are replaced by ``layers`` when given. Returns the runs read back."""
-    from workbench.sim.run import simulate
     from workbench.viz.dashboard import write_dashboard_html
 
     runs = []
@@ -96,7 +94,7 @@ def simulate_runs(designs, seed: int = 0, out_root="out/runs", layers: int | Non
         if layers is not None:
             design = design.replace(layers=layers)
         out = Path(out_root) / design.name
-        simulate(generate_column(design), seed=seed, out_dir=out, progress=True, max_bricks=max_bricks)
-        runs.append(load_run(out, name=design.name))
+        runs.append(simulate_to_folder(generate_column(design), out, design.name, seed=seed, progress=True,
+                                       max_bricks=max_bricks)[1])
     write_dashboard_html(runs, Path(out_root) / "dashboard.html", title="The paper's six columns, simulated")
     return runs

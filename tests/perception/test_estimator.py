@@ -118,7 +118,7 @@ def test_roi_gives_the_same_pose():
 
 def test_renderer_pixel_offset_is_handled_by_K():
     # A renderer that samples pixel (row, col) at (col + 0, row + 1) instead of the centre, like
-    # PyBullet's TinyRenderer (DESIGN.md section 7): shift the principal point, not the estimator.
+    # PyBullet's TinyRenderer (docs/simulation.md, "Camera model"): shift the principal point, not the estimator.
     # (col + 0.5 - cx') = (col - cx) and (row + 0.5 - cy') = (row + 1 - cy).
     K = intrinsics(640, 480, 618.62)
     shifted = K.copy()

@@ -86,7 +86,7 @@ class Segment:
     Bricks are laid end to end along ``heading_deg`` from the segment's start, separated by the
     design's ``gap_m``. At a joint of interior angle theta (degrees, 180 = free end) the first or
     last brick is set back ``(w/2)*|cot(theta/2)| + gap_m`` so that it clears the brick it butts
-    against (see DESIGN.md section 3).
+    against (see docs/design.md).
 
     Attributes
     ----------

@@ -1,4 +1,4 @@
-"""Brick-pose CSV: one header row, one row per brick in build order (DESIGN.md section 6).
+"""Brick-pose CSV: one header row, one row per brick in build order (columns and conventions: docs/design.md, "Brick-pose CSV").
 
 ``brick_id,layer,index,x_m,y_m,z_m,qx,qy,qz,qw,yaw_deg,length_m,width_m,height_m``
 

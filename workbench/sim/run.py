@@ -77,7 +77,8 @@ class SimulationResult:
     """records: one per target brick, in the column's order (brick_id = row of the column);
     summary: the summary.json content; order: brick ids in the order they were built;
     as_built: settled poses of the placed bricks as a ``workbench.io.poses_csv.PoseTable``
-    (None when that module is missing); files: paths written."""
+    (None when that module is missing); cycles: the cycle that placed each brick
+    (``motion.CyclePlan`` by brick id: keyframes, grasp, joint paths); files: paths written."""
 
     records: list
     summary: dict
@@ -85,6 +86,7 @@ class SimulationResult:
     layout: Layout
     preflight: PreflightReport
     as_built: object = None
+    cycles: dict = field(default_factory=dict)
     files: dict = field(default_factory=dict)
 
 
@@ -257,7 +259,7 @@ def simulate(
             },
         },
     )
-    result = SimulationResult(records, summary, np.asarray(order), layout, report, as_built)
+    result = SimulationResult(records, summary, np.asarray(order), layout, report, as_built, dict(builder.cycles))
     if out_dir is not None:
         result.files = write_outputs(out_dir, result, column)
     return result

@@ -115,6 +115,7 @@ class BuildTask:
         self.motion = cell.motion
         self.faults = FaultInjector(cell, faults)
         self.placed: dict[int, int] = {}  # brick id -> body
+        self.cycles: dict[int, CyclePlan] = {}  # brick id -> the cycle that placed it
         self.events: list[str] = []
         self.frozen: set[int] = set()
         self.target_layer: dict[int, int] = {}
@@ -160,7 +161,7 @@ class BuildTask:
         for _ in range(self.settings.max_attempts):
             record.attempts += 1
             try:
-                self._attempt(target, record)
+                self.cycles[target.brick_id] = self._attempt(target, record)
                 record.status = "placed"
                 break
             except AttemptFailed as failure:
@@ -172,8 +173,8 @@ class BuildTask:
         record.cycle_time_s = self.world.sim_time_s - start_cycle
         record.collisions = self.guard.collisions - collisions_before
 
-    def _attempt(self, target: Target, record: BrickRecord):
-        """One attempt, phase by phase; raises AttemptFailed."""
+    def _attempt(self, target: Target, record: BrickRecord) -> CyclePlan:
+        """One attempt, phase by phase; returns the cycle it ran, raises AttemptFailed."""
         attempt = self._sense(target, record)
         self._plan(attempt)
         self._pick(attempt)
@@ -182,6 +183,7 @@ class BuildTask:
         self._release(attempt)
         self._retreat(attempt)
         self._check_placement(attempt)
+        return attempt.plan
 
     # -- the phases -----------------------------------------------------------------------
     def _sense(self, target: Target, record: BrickRecord) -> _Attempt:

@@ -15,7 +15,7 @@ import numpy as np
 from workbench.io.atomic import atomic_write
 from workbench.io.run_files import RunData
 
-#: The paper's results figure, read per brick over its six models (DESIGN.md section 2).
+#: The paper's results figure, read per brick over its six models (docs/paper.md).
 PAPER_VALUES = {
     "position_error_xy_m": ("position error xy", "mm", 1e3, "4 to 5", "about 16"),
     "yaw_error_deg": ("orientation error", "deg", 1.0, "0.6 to 2.9", "about 7.2"),

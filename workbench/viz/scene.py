@@ -2,7 +2,7 @@
 
 The geometry is built with numpy (:func:`column_scene_arrays`, testable without meshcat) and sent
 as a single ``TriangularMeshGeometry``: 300 separate boxes cost about 6x more to update than one
-merged mesh (DESIGN.md section 7). Setting an object on the same path replaces it in place.
+merged mesh (measured: docs/viz.md). Setting an object on the same path replaces it in place.
 """
 
 from __future__ import annotations
