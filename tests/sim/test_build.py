@@ -142,3 +142,28 @@ def test_preflight_checks_only_what_will_be_built():
     result = simulate(far, progress=False, layout=layout, max_bricks=1, task=_truth())
     assert result.summary["preflight"]["ok"] is True
     assert sum(c is not None for c in result.summary["preflight"]["sweep"]["clearance_m"]) == 1
+
+
+def test_planned_build_times_agree_with_the_simulated_build(one_layer_square):
+    """plan_build times each cycle without physics; the simulated build of the same bricks runs
+    those motions (from where the brick really stopped on the belt): the two agree."""
+    from workbench.sim.run import plan_build
+
+    plan = plan_build(one_layer_square, task=_truth(), max_bricks=4)
+    assert plan.preflight.ok and plan.unplannable == ()
+    assert len(plan.order) == 4 and np.all(plan.cycle_time_s > plan.trajectory_time_s)
+    assert plan.build_time_s == pytest.approx(plan.cycle_time_s.sum())
+    result = simulate(one_layer_square, progress=False, max_bricks=4, task=_truth())
+    by_id = {r.brick_id: r for r in result.records}
+    simulated = np.array([by_id[int(i)].trajectory_time_s for i in plan.order])
+    assert np.all(np.abs(simulated - plan.trajectory_time_s) < 0.1 * simulated)
+    # a brick out of reach has no plan: NaN, listed, and the build time says so
+    from workbench.design import Column
+
+    positions = np.array(one_layer_square.positions_m)
+    first = int(plan.order[0])
+    positions[first] = [2.0, 0.0, positions[first, 2]]
+    far = Column(positions, one_layer_square.yaw_rad, one_layer_square.layer, one_layer_square.index,
+                 one_layer_square.brick_dims_m)
+    plan = plan_build(far, task=_truth(), layout=_layout_for(one_layer_square), max_bricks=2)
+    assert plan.unplannable == (first,) and np.isnan(plan.build_time_s)

@@ -169,3 +169,26 @@ class MotionPlanner:
             yaw = np.unwrap(np.arctan2(tool[keep, 1, 0], tool[keep, 0, 0]))
             coupled = (yaw, [100.0], [self.cycle.carry_yaw_acceleration_rad_s2])  # rate: the joints bound it
         return along_path(path[keep], self.dt_s, limits, coupled=coupled)
+
+    # -- the three timed motions of a cycle -------------------------------------------------
+    def pick_motion(self, plan: CyclePlan, q_start):
+        """From configuration q_start (in joint space) to the align point, then the pick
+        descent: one motion, the corner above the brick rounded."""
+        return self.timed([self.joint_leg(q_start, plan.legs["align"]), plan.legs["pick_descent"]],
+                          plan.points("align"))
+
+    def carry_motion(self, plan: CyclePlan):
+        """Lift, carry, place descent: one motion holding the brick, its corners rounded."""
+        return self.timed([plan.legs["lift"], plan.legs["carry"], plan.legs["place_descent"]],
+                          plan.points("lift", "above"), holding=True)
+
+    def return_motion(self, plan: CyclePlan, q_start, ready_tcp_m, ready_yaw_rad: float):
+        """Retreat from the place (from q_start, where the release left the arm), then a
+        straight line to the ready point raised to the retreat height, so the hand never sweeps
+        down across the column's rim: one motion. Raises IKError."""
+        retreat = plan.keyframes.retreat_m
+        ready = np.array(ready_tcp_m, dtype=float)
+        ready[2] = max(ready[2], retreat[2])
+        q_up = self.move(plan, "retreat", plan.pick_yaw_rad, plan.place_yaw_rad, q_start)
+        q_back = self.line(retreat, ready, plan.place_yaw_rad, ready_yaw_rad, q_up[-1])
+        return self.timed([q_up, q_back], [retreat])

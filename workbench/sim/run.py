@@ -22,11 +22,13 @@ from workbench.planning.sweep import BELT_ID, GROUND_ID, SweepReport, approach_s
 from .camera import CameraSpec
 from .cell import BuildCell
 from .faults import Faults
+from .motion import PlanningFailed
+from .robot import IKError
 from .records import summarize, write_metrics_csv, write_summary_json
 from .task import BuildTask, Target, TaskSettings
 from .world import BrickMaterial, PhysicsSettings, SimWorld
 
-__all__ = ["PreflightReport", "SimulationResult", "preflight", "check_buildable", "simulate"]
+__all__ = ["PreflightReport", "BuildPlan", "SimulationResult", "preflight", "check_buildable", "plan_build", "simulate"]
 
 
 @dataclass(frozen=True)
@@ -151,6 +153,62 @@ def check_buildable(column, task: TaskSettings = TaskSettings(), layout: Layout 
     with SimWorld(physics, material) as world:
         cell = BuildCell(world, layout, task.cycle, roi_half_size_m=task.roi_half_size_m)
         return preflight(cell, targets, column, task, order_plan.conflicts)
+
+
+@dataclass(frozen=True)
+class BuildPlan:
+    """A build planned without physics: the pre-flight, and each brick's cycle planned (IK of
+    every move) and timed within the joint limits as the task would run it, for a brick
+    stopped straight at the pick station.
+
+    order: (K,) brick ids in build order; trajectory_time_s: (K,) in that order, seconds from the
+    ready pose to the release (the simulation's ``trajectory_time_s``: the pick and carry
+    motions, the two settle holds, the fingers closing and opening); cycle_time_s: that plus the
+    return to the ready pose (the belt brings the next brick meanwhile); NaN where no grasp
+    reaches (``unplannable``).
+    """
+
+    preflight: PreflightReport
+    order: np.ndarray
+    trajectory_time_s: np.ndarray
+    cycle_time_s: np.ndarray
+    unplannable: tuple
+
+    @property
+    def build_time_s(self) -> float:
+        """The whole build's planned time (NaN when a brick is unplannable)."""
+        return float(np.sum(self.cycle_time_s)) if len(self.cycle_time_s) else 0.0
+
+
+def plan_build(column, task: TaskSettings = TaskSettings(), layout: Layout | None = None,
+               physics: PhysicsSettings = PhysicsSettings(), material: BrickMaterial | None = None,
+               max_bricks: int | None = None) -> BuildPlan:
+    """Pre-flight and the planned cycle time of every brick of ``column`` (the first
+    max_bricks of the build order), in a cell set up as ``simulate`` would, without stepping
+    the physics (a few ms of IK and timing per brick)."""
+    order_plan, targets, layout, material = _build_plan(column, task, layout, material, max_bricks)
+    with SimWorld(physics, material) as world:
+        cell = BuildCell(world, layout, task.cycle, roi_half_size_m=task.roi_half_size_m)
+        report = preflight(cell, targets, column, task, order_plan.conflicts)
+        times = np.array([_planned_times_s(cell, task, target) for target in targets], dtype=float).reshape(-1, 2)
+    order = np.array([t.brick_id for t in targets], dtype=int)
+    return BuildPlan(report, order, times[:, 0], times[:, 1], tuple(int(i) for i in order[np.isnan(times[:, 1])]))
+
+
+def _planned_times_s(cell: BuildCell, task: TaskSettings, target: Target) -> tuple[float, float]:
+    """(trajectory, cycle) seconds of a target's planned cycle, NaN when it cannot be planned."""
+    station, motion = cell.station, cell.motion
+    keys = cycle_keyframes(task.cycle, station.pick_centre_m(cell.dims_m[2]), target.position_m)
+    try:
+        plan = motion.plan_cycle(keys, station.belt_yaw_rad, target.yaw_rad)
+        pick = motion.pick_motion(plan, cell.q_ready)
+        carry = motion.carry_motion(plan)
+        back = motion.return_motion(plan, plan.legs["place_descent"][-1], cell.ready_tcp_m, cell.ready_yaw_rad)
+    except (PlanningFailed, IKError):
+        return float("nan"), float("nan")
+    fingers_s = (cell.opening_m - cell.dims_m[1] / 2) / cell.arm.gripper.finger_speed_m_s
+    trajectory = pick.duration_s + carry.duration_s + 2 * task.settle_hold_s + 2 * fingers_s
+    return trajectory, trajectory + back.duration_s
 
 
 def _build_plan(column, task: TaskSettings, layout, material, max_bricks):

@@ -225,8 +225,7 @@ class BuildTask:
         plan, dt = a.plan, self.world.dt_s
         a.started_s = self.world.sim_time_s
         self.arm.set_fingers(self.cell.opening_m)
-        motion = self.motion.timed([self.motion.joint_leg(self.arm.q_rad, plan.legs["align"]),
-                                    plan.legs["pick_descent"]], plan.points("align"))
+        motion = self.motion.pick_motion(plan, self.arm.q_rad)
         a.lower_bound_s += motion.lower_bound_s
         try:
             with self.guard.watching("pick"):
@@ -257,8 +256,7 @@ class BuildTask:
         corners rounded, the hand's yaw acceleration limited; slip checked every 50 ms."""
         plan, brick_id = a.plan, a.target.brick_id
         lift, above, place = plan.points("lift", "above", "place")
-        motion = self.motion.timed([plan.legs["lift"], plan.legs["carry"], plan.legs["place_descent"]],
-                                   [lift, above], holding=True)
+        motion = self.motion.carry_motion(plan)
         a.lower_bound_s += motion.lower_bound_s
         lift_end = int(len(motion) * 0.25)
         obstacle = self.faults.obstacle_in_carry(brick_id, lift, above, self.settings.cycle.tcp_above_centre_m)
@@ -294,17 +292,12 @@ class BuildTask:
         self.placed[a.target.brick_id] = a.body
 
     def _retreat(self, a: _Attempt):
-        """Retreat and return: one motion. The ready point is raised to the retreat height and
-        reached along a straight line, so the hand never sweeps down across the column's rim."""
+        """Retreat and return to the ready pose: one motion (``MotionPlanner.return_motion``)."""
         plan, cell = a.plan, self.cell
-        retreat = plan.keyframes.retreat_m
-        ready = cell.ready_tcp_m.copy()
-        ready[2] = max(ready[2], retreat[2])
         try:
-            q_up = self.motion.move(plan, "retreat", plan.pick_yaw_rad, plan.place_yaw_rad, plan.legs["place_descent"][-1])
-            q_back = self.motion.line(retreat, ready, plan.place_yaw_rad, cell.ready_yaw_rad, q_up[-1])
+            motion = self.motion.return_motion(plan, plan.legs["place_descent"][-1], cell.ready_tcp_m, cell.ready_yaw_rad)
             with self.guard.watching("retreat"):
-                self._follow(self.motion.timed([q_up, q_back], [retreat]))
+                self._follow(motion)
         except IKError:
             self.events.append(f"brick {a.target.brick_id}: no straight retreat, returned in joint space")
             self._follow(point_to_point(self.arm.q_rad, cell.q_ready, self.world.dt_s, self._limits()))
