@@ -122,6 +122,9 @@ def _cmd_simulate(args) -> int:
     for path in sorted(Path(args.out).glob("*")):
         if path.is_file() and not path.name.startswith("."):
             print(f"wrote {path}")
+    if s.get("interrupted"):
+        print(f"interrupted: {s.get('stopped', 0)} brick(s) not built (status 'stopped' in metrics.csv)", file=sys.stderr)
+        return 130
     return 0 if s.get("failed", 0) == 0 else 1
 
 

@@ -83,11 +83,11 @@ def test_stopped_run_leaves_consistent_files(one_layer_square, tmp_path):
     result = _run(one_layer_square, Faults(), max_bricks=3, tmp_path=tmp_path, stop=stop,
                   task=TaskSettings(pose_source="truth"))
     statuses = [r.status for r in result.records]
-    assert statuses.count("placed") == 1
-    reasons = [r.reason for r in result.records if r.status == "failed"]
-    assert reasons.count("stopped") == 2
+    assert statuses.count("placed") == 1 and statuses.count("stopped") == 2
+    assert [r.reason for r in result.records if r.status == "stopped"] == ["stopped", "stopped"]
     summary = json.loads((tmp_path / "summary.json").read_text())
-    assert summary["placed"] == 1
+    assert summary["placed"] == 1 and summary["stopped"] == 2 and summary["failed"] == 0
+    assert summary["interrupted"] is False
 
 
 def test_obstacle_in_the_carry_is_a_protective_stop_and_the_brick_is_retried(one_layer_square):

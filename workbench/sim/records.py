@@ -1,7 +1,7 @@
 """Per-brick records of a simulated build and the files they are written to.
 
 One ``BrickRecord`` per target brick, always (a brick that could not be placed is a row with
-status ``failed`` and its reason). ``write_metrics_csv`` and ``write_summary_json`` write
+status ``failed`` and its reason; one never tried has status ``stopped``). ``write_metrics_csv`` and ``write_summary_json`` write
 atomically (temporary file, then rename), so a stopped run never leaves half a file.
 Definitions: docs/simulation.md ("Records").
 """
@@ -18,7 +18,17 @@ import numpy as np
 
 from workbench.io.atomic import atomic_write
 
-__all__ = ["FailureReason", "BrickRecord", "METRIC_COLUMNS", "write_metrics_csv", "read_metrics_csv", "summarize", "write_summary_json"]
+__all__ = ["BrickStatus", "FailureReason", "BrickRecord", "METRIC_COLUMNS", "write_metrics_csv", "read_metrics_csv", "summarize", "write_summary_json"]
+
+
+class BrickStatus(StrEnum):
+    """What became of a target brick (the ``status`` column): placed; failed (every attempt
+    failed, or the column had collapsed); stopped (never tried: the run was stopped or
+    interrupted first)."""
+
+    PLACED = "placed"
+    FAILED = "failed"
+    STOPPED = "stopped"
 
 
 class FailureReason(StrEnum):
@@ -36,6 +46,7 @@ class FailureReason(StrEnum):
     BELT_TIMEOUT = "belt_timeout"  # no brick reached the pick station in time
     COLUMN_COLLAPSED = "column_collapsed"  # not tried: the column had collapsed
     STOPPED = "stopped"  # not tried: the run was stopped by its caller
+    INTERRUPTED = "interrupted"  # not tried, or cut short: the run was interrupted (SIGINT, SIGTERM)
 
 
 @dataclass
@@ -51,7 +62,7 @@ class BrickRecord:
     brick_id: int
     layer: int
     index: int
-    status: str = "failed"
+    status: str = BrickStatus.FAILED
     attempts: int = 0
     reason: str = ""
     position_error_m: float = math.nan
@@ -147,7 +158,8 @@ def summarize(records, sim_time_s: float, wall_time_s: float, extra: dict | None
     would reach with a core to itself: on a shared machine the wall-time factor says more
     about the other jobs than about the simulator."""
     records = list(records)
-    placed = [r for r in records if r.status == "placed"]
+    placed = [r for r in records if r.status == BrickStatus.PLACED]
+    stopped = [r for r in records if r.status == BrickStatus.STOPPED]
     reasons: dict[str, int] = {}
     for r in records:
         if r.reason:
@@ -156,7 +168,8 @@ def summarize(records, sim_time_s: float, wall_time_s: float, extra: dict | None
     summary = {
         "bricks": len(records),
         "placed": len(placed),
-        "failed": len(records) - len(placed),
+        "failed": len(records) - len(placed) - len(stopped),
+        "stopped": len(stopped),
         "success_rate": (len(placed) / len(records)) if records else 0.0,
         "attempts": int(sum(r.attempts for r in records)),
         "reasons": reasons,

@@ -6,9 +6,12 @@ CLI (``workbench simulate``) and notebooks.
 
 from __future__ import annotations
 
+import contextlib
 import math
 import os
+import signal
 import sys
+import threading
 import time
 from dataclasses import dataclass, field, replace
 
@@ -24,7 +27,7 @@ from .cell import BuildCell
 from .faults import Faults
 from .motion import PlanningFailed
 from .robot import IKError
-from .records import summarize, write_metrics_csv, write_summary_json
+from .records import FailureReason, summarize, write_metrics_csv, write_summary_json
 from .task import BuildTask, Target, TaskSettings
 from .world import BrickMaterial, PhysicsSettings, SimWorld
 
@@ -251,7 +254,10 @@ def simulate(
     column, seed and settings give the same run. out_dir: when given, writes metrics.csv,
     summary.json, poses.csv and as_built.csv there (atomically). max_bricks: build only the
     first bricks of the build order (the rest are not targets). stop(): checked before each
-    brick; when it returns True the remaining targets are recorded as "stopped".
+    brick; when it returns True the remaining targets are recorded with status "stopped".
+    SIGINT and SIGTERM (Ctrl-C, a kernel interrupt, a kill) end the build after the brick being
+    placed (a second one at once): the remaining targets are recorded as stopped, reason
+    "interrupted", every file is written as usual and ``summary["interrupted"]`` is True.
     on_cell(cell): called with the ``BuildCell`` once the world is set up, before the first
     brick (live viewers hook the world's step callbacks here).
     """
@@ -280,7 +286,11 @@ def simulate(
                     bar.update(1)
                     bar.set_postfix_str(f"{record.status} {record.reason}".strip())
         sim_start = world.sim_time_s
-        built = builder.build(targets, progress=callback, stop=stop)
+        with _interrupts() as interrupted:
+            def stop_now():
+                return FailureReason.INTERRUPTED if interrupted() else (stop() if stop is not None else None)
+
+            built = builder.build(targets, progress=callback, stop=stop_now)
         sim_time = world.sim_time_s - sim_start
         as_built = _as_built(world, builder.placed, column)
         wall, cpu = time.perf_counter() - wall_start, time.process_time() - cpu_start
@@ -303,6 +313,7 @@ def simulate(
             "build_order": [int(i) for i in order],
             "preflight": report.as_dict(),
             "events": list(builder.events),
+            "interrupted": builder.stopped is FailureReason.INTERRUPTED,
             "renderer": world.renderer,
             "layout": {
                 "robot_base_xy_m": list(layout.robot_base_xy_m),
@@ -365,6 +376,32 @@ def _as_built(world, placed: dict, column):
         yaw_deg=long_axis_yaw_deg(quaternions) if len(ids) else np.zeros(0),
         dims_m=np.broadcast_to(np.asarray(column.brick_dims_m, dtype=float), (len(ids), 3)),
     )
+
+
+@contextlib.contextmanager
+def _interrupts():
+    """While the block runs, the first SIGINT or SIGTERM only sets a flag (``interrupted()``
+    turns True: the build stops before its next brick); a second raises KeyboardInterrupt (the
+    build records the brick it was placing as interrupted). Off the main thread, where signal
+    handlers cannot be set, signals keep their usual effect."""
+    count = [0]
+    if threading.current_thread() is not threading.main_thread():
+        yield lambda: False
+        return
+
+    def handler(signum, frame):
+        count[0] += 1
+        if count[0] > 1:
+            raise KeyboardInterrupt
+        print(f"\n{signal.Signals(signum).name}: stopping after the brick being placed and writing what was "
+              "built (again to stop at once)", file=sys.stderr, flush=True)
+
+    previous = {sig: signal.signal(sig, handler) for sig in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        yield lambda: count[0] > 0
+    finally:
+        for sig, old in previous.items():
+            signal.signal(sig, old)
 
 
 def _progress_bar(total: int):

@@ -25,7 +25,7 @@ from .faults import FaultInjector, Faults
 from .guard import ContactGuard
 from .measure import ColumnWatch, held_pose, measure_placement, slip_of, wait_until_at_rest
 from .motion import CyclePlan, PlanningFailed
-from .records import BrickRecord, FailureReason
+from .records import BrickRecord, BrickStatus, FailureReason
 from .robot import IKError
 from .sensing import PickSensor, PoseEstimate
 
@@ -120,6 +120,7 @@ class BuildTask:
         self.frozen: set[int] = set()
         self.target_layer: dict[int, int] = {}
         self.current_id: int | None = None
+        self.stopped: FailureReason | None = None  # why the last build ended early, if it did
         self.guard = ContactGuard(cell, lambda: self.placed)
         self.sensor = PickSensor(cell, settings.pose_source, settings.perception_retries, settings.camera_clearance_m,
                                  holding=lambda: self.guard.held is not None,
@@ -130,24 +131,44 @@ class BuildTask:
 
     # -- the loop -------------------------------------------------------------------------
     def build(self, targets, progress=None, stop=None) -> list[BrickRecord]:
-        """Place every target in order; returns one record per target (never fewer)."""
+        """Place every target in order; returns one record per target (never fewer).
+
+        stop(): checked before each brick; a true value (or a ``FailureReason``: ``stopped``,
+        ``interrupted``) ends the build there, the remaining targets recorded with status
+        ``stopped`` and that reason. A KeyboardInterrupt during a brick ends it at once: that
+        brick and the rest are recorded the same way (reason ``interrupted``), nothing is lost.
+        """
         records = [BrickRecord(t.brick_id, t.layer, t.index) for t in targets]
         collapsed = False
+        stopped: FailureReason | None = None
         for target, record in zip(targets, records):
             if collapsed:
                 record.reason = FailureReason.COLUMN_COLLAPSED
                 continue
-            if stop is not None and stop():
-                record.reason = FailureReason.STOPPED
+            if stopped is None and stop is not None:
+                why = stop()
+                if why:
+                    stopped = why if isinstance(why, FailureReason) else FailureReason.STOPPED
+            if stopped is not None:
+                record.status, record.reason = BrickStatus.STOPPED, stopped
                 continue
             self._freeze_lower_layers(target.layer)
             self.target_layer[target.brick_id] = target.layer
-            self._place_target(target, record)
+            try:
+                self._place_target(target, record)
+            except KeyboardInterrupt:
+                stopped = FailureReason.INTERRUPTED
+                self.events.append(f"interrupted while placing brick {target.brick_id}")
+                if record.status != BrickStatus.PLACED:
+                    record.status = BrickStatus.STOPPED
+                    record.reason = ";".join([*filter(None, [record.reason]), stopped])
+                continue
             if self.column.check(self.placed, self.events) == "collapsed":
                 collapsed = True
                 self.events.append(f"column collapsed after brick {target.brick_id}")
             if progress is not None:
                 progress(record)
+        self.stopped = stopped
         if self.cell.conveyor.riding is not None:
             self._discard_belt_brick(self.cell.conveyor.riding)
         self.column.final_drift(self.placed, targets, records)
@@ -158,20 +179,22 @@ class BuildTask:
         reasons = []
         start_cycle = self.world.sim_time_s
         collisions_before = self.guard.collisions
-        for _ in range(self.settings.max_attempts):
-            record.attempts += 1
-            try:
-                self.cycles[target.brick_id] = self._attempt(target, record)
-                record.status = "placed"
-                break
-            except AttemptFailed as failure:
-                reasons.append(failure.reason)
-                self._recover()
-                if failure.reason is FailureReason.MISPLACED:
-                    break  # the brick stays where it fell: another one cannot go there
-        record.reason = ";".join(reasons)
-        record.cycle_time_s = self.world.sim_time_s - start_cycle
-        record.collisions = self.guard.collisions - collisions_before
+        try:
+            for _ in range(self.settings.max_attempts):
+                record.attempts += 1
+                try:
+                    self.cycles[target.brick_id] = self._attempt(target, record)
+                    record.status = BrickStatus.PLACED
+                    break
+                except AttemptFailed as failure:
+                    reasons.append(failure.reason)
+                    self._recover()
+                    if failure.reason is FailureReason.MISPLACED:
+                        break  # the brick stays where it fell: another one cannot go there
+        finally:  # an interrupted brick keeps what its attempts found
+            record.reason = ";".join(reasons)
+            record.cycle_time_s = self.world.sim_time_s - start_cycle
+            record.collisions = self.guard.collisions - collisions_before
 
     def _attempt(self, target: Target, record: BrickRecord) -> CyclePlan:
         """One attempt, phase by phase; returns the cycle it ran, raises AttemptFailed."""

@@ -1,0 +1,84 @@
+"""An interrupted simulation (SIGINT, SIGTERM) keeps what it built: every target has its row,
+the unbuilt ones stopped with reason "interrupted", and every file of the run folder is written."""
+
+import csv
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from workbench.sim.run import simulate
+from workbench.sim.task import TaskSettings
+
+
+def _signal_at(sim_times_s, signum):
+    """on_cell hook: send ``signum`` to this process when the simulated clock passes each time."""
+    pending = sorted(sim_times_s)
+
+    def on_cell(cell):
+        def tick(world):
+            while pending and world.sim_time_s >= pending[0]:
+                pending.pop(0)
+                os.kill(os.getpid(), signum)
+
+        cell.world.add_step_callback(tick)
+
+    return on_cell
+
+
+@pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
+def test_a_signal_ends_the_build_after_the_brick_being_placed(one_layer_square, tmp_path, signum):
+    before = signal.getsignal(signum)
+    result = simulate(one_layer_square, progress=False, out_dir=tmp_path, task=TaskSettings(pose_source="truth"),
+                      on_cell=_signal_at([5.0], signum))
+    assert signal.getsignal(signum) is before  # the handler is put back
+    statuses = [r.status for r in result.records]
+    assert len(statuses) == len(one_layer_square)
+    assert 1 <= statuses.count("placed") < len(statuses)
+    assert statuses.count("placed") + statuses.count("stopped") == len(statuses)
+    assert {r.reason for r in result.records if r.status == "stopped"} == {"interrupted"}
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert summary["interrupted"] is True and summary["stopped"] == statuses.count("stopped")
+    rows = list(csv.DictReader((tmp_path / "metrics.csv").open()))
+    assert len(rows) == len(one_layer_square)
+    as_built = list(csv.DictReader((tmp_path / "as_built.csv").open()))
+    assert len(as_built) == statuses.count("placed")
+
+
+def test_a_second_signal_stops_at_once_and_the_brick_is_recorded(one_layer_square, tmp_path):
+    # the second signal comes 0.5 s of simulated time after the first: in the middle of a cycle
+    result = simulate(one_layer_square, progress=False, out_dir=tmp_path, task=TaskSettings(pose_source="truth"),
+                      on_cell=_signal_at([5.0, 5.5], signal.SIGINT))
+    interrupted = [r for r in result.records if r.status == "stopped"]
+    assert len(result.records) == len(one_layer_square)
+    assert interrupted and interrupted[0].attempts == 1  # the brick cut short, with its attempt
+    assert all(r.reason.endswith("interrupted") for r in interrupted)
+    assert any("interrupted while placing brick" in e for e in result.summary["events"])
+    assert json.loads((tmp_path / "summary.json").read_text())["interrupted"] is True
+
+
+def test_ctrl_c_in_the_command_writes_the_run_folder_and_exits_130(tmp_path):
+    exe = Path(sys.executable).parent / "workbench"
+    out = tmp_path / "run"
+    proc = subprocess.Popen([str(exe), "simulate", "square", "--set", "layers=1", "--max-bricks", "4", "--out", str(out)],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    # the progress bar on stderr says when the first brick is down
+    seen = b""
+    deadline = time.monotonic() + 240
+    while b"1/4" not in seen and time.monotonic() < deadline and proc.poll() is None:
+        seen += os.read(proc.stderr.fileno(), 4096)
+    assert b"1/4" in seen, seen[-500:]
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=240)
+    assert proc.returncode == 130, err.decode()[-500:]
+    assert b"Traceback" not in seen + err
+    for name in ("metrics.csv", "summary.json", "as_built.csv", "poses.csv", "dashboard.html"):
+        assert (out / name).is_file(), name
+    rows = list(csv.DictReader((out / "metrics.csv").open()))
+    assert len(rows) == 4 and rows[0]["status"] in ("placed", "stopped")
+    assert any(r["status"] == "stopped" and r["reason"] == "interrupted" for r in rows)
