@@ -29,6 +29,7 @@ from .motion import PlanningFailed
 from .robot import IKError
 from .records import FailureReason, summarize, write_metrics_csv, write_summary_json
 from .task import BuildTask, Target, TaskSettings
+from .trajectory_log import write_trajectories_csv, write_waypoints_csv
 from .world import BrickMaterial, PhysicsSettings, SimWorld
 
 __all__ = ["PreflightReport", "BuildPlan", "SimulationResult", "preflight", "check_buildable", "plan_build", "simulate"]
@@ -83,7 +84,8 @@ class SimulationResult:
     summary: the summary.json content; order: brick ids in the order they were built;
     as_built: settled poses of the placed bricks as a ``workbench.io.poses_csv.PoseTable``
     (None when that module is missing); cycles: the cycle that placed each brick
-    (``motion.CyclePlan`` by brick id: keyframes, grasp, joint paths); files: paths written."""
+    (``motion.CyclePlan`` by brick id: keyframes, grasp, joint paths); trajectory_log: what the
+    arm was commanded, step by step (``trajectory_log.TrajectoryLog``); files: paths written."""
 
     records: list
     summary: dict
@@ -92,6 +94,7 @@ class SimulationResult:
     preflight: PreflightReport
     as_built: object = None
     cycles: dict = field(default_factory=dict)
+    trajectory_log: object = None
     files: dict = field(default_factory=dict)
 
 
@@ -252,7 +255,8 @@ def simulate(
 
     seed: seeds the belt (spawn yaw and offset), depth noise and the estimator; the same
     column, seed and settings give the same run. out_dir: when given, writes metrics.csv,
-    summary.json, poses.csv and as_built.csv there (atomically). max_bricks: build only the
+    summary.json, poses.csv, as_built.csv, trajectories.csv and waypoints.csv there
+    (atomically; docs/simulation.md, "Records"). max_bricks: build only the
     first bricks of the build order (the rest are not targets). stop(): checked before each
     brick; when it returns True the remaining targets are recorded with status "stopped".
     SIGINT and SIGTERM (Ctrl-C, a kernel interrupt, a kill) end the build after the brick being
@@ -328,7 +332,8 @@ def simulate(
             },
         },
     )
-    result = SimulationResult(records, summary, np.asarray(order), layout, report, as_built, dict(builder.cycles))
+    result = SimulationResult(records, summary, np.asarray(order), layout, report, as_built, dict(builder.cycles),
+                              builder.log)
     if out_dir is not None:
         result.files = write_outputs(out_dir, result, column)
     return result
@@ -339,9 +344,14 @@ def write_outputs(out_dir, result: SimulationResult, column) -> dict:
     files = {
         "metrics": os.path.join(out_dir, "metrics.csv"),
         "summary": os.path.join(out_dir, "summary.json"),
+        "waypoints": os.path.join(out_dir, "waypoints.csv"),
     }
     write_metrics_csv(files["metrics"], result.records)
     write_summary_json(files["summary"], result.summary)
+    write_waypoints_csv(files["waypoints"], result.cycles)
+    if result.trajectory_log is not None:
+        files["trajectories"] = os.path.join(out_dir, "trajectories.csv")
+        write_trajectories_csv(files["trajectories"], result.trajectory_log)
     try:
         from workbench.io.poses_csv import write_poses_csv
     except ImportError:

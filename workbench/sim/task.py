@@ -28,6 +28,7 @@ from .motion import CyclePlan, PlanningFailed
 from .records import BrickRecord, BrickStatus, FailureReason
 from .robot import IKError
 from .sensing import PickSensor, PoseEstimate
+from .trajectory_log import TrajectoryLog
 
 __all__ = ["TaskSettings", "Target", "AttemptFailed", "BuildTask"]
 
@@ -126,8 +127,10 @@ class BuildTask:
                                  holding=lambda: self.guard.held is not None,
                                  blank_frame=lambda: self.faults.blank_frame(self.current_id), seed=seed)
         self.column = ColumnWatch(self.world, settings.disturbance_tolerance_m, settings.collapse_tolerance_m)
+        self.log = TrajectoryLog(cell)
         cell.add_after_step(self.sensor.on_step)
         cell.add_after_step(self.guard.on_step)
+        cell.add_after_step(self.log.on_step)
 
     # -- the loop -------------------------------------------------------------------------
     def build(self, targets, progress=None, stop=None) -> list[BrickRecord]:
@@ -182,6 +185,7 @@ class BuildTask:
         try:
             for _ in range(self.settings.max_attempts):
                 record.attempts += 1
+                self.log.start(target.brick_id, record.attempts, "wait")
                 try:
                     self.cycles[target.brick_id] = self._attempt(target, record)
                     record.status = BrickStatus.PLACED
@@ -192,6 +196,7 @@ class BuildTask:
                     if failure.reason is FailureReason.MISPLACED:
                         break  # the brick stays where it fell: another one cannot go there
         finally:  # an interrupted brick keeps what its attempts found
+            self.log.stop()
             record.reason = ";".join(reasons)
             record.cycle_time_s = self.world.sim_time_s - start_cycle
             record.collisions = self.guard.collisions - collisions_before
@@ -247,6 +252,7 @@ class BuildTask:
         """Align over the brick and descend, open: one motion, the corner above the brick rounded."""
         plan, dt = a.plan, self.world.dt_s
         a.started_s = self.world.sim_time_s
+        self.log.segment("pick")
         self.arm.set_fingers(self.cell.opening_m)
         motion = self.motion.pick_motion(plan, self.arm.q_rad)
         a.lower_bound_s += motion.lower_bound_s
@@ -256,10 +262,12 @@ class BuildTask:
         except AttemptFailed:
             self._discard_belt_brick(a.body)
             raise
+        self.log.segment("settle")
         self._follow(hold(plan.legs["pick_descent"][-1], self.settings.settle_hold_s, dt))
 
     def _grasp(self, a: _Attempt):
         """Close the fingers until both touch the brick and stop; the next brick is sent."""
+        self.log.segment("grasp")
         self.arm.set_fingers(0.0)
         deadline = self.world.sim_time_s + self.settings.grasp_timeout_s
         while self.world.sim_time_s < deadline:
@@ -279,6 +287,7 @@ class BuildTask:
         corners rounded, the hand's yaw acceleration limited; slip checked every 50 ms."""
         plan, brick_id = a.plan, a.target.brick_id
         lift, above, place = plan.points("lift", "above", "place")
+        self.log.segment("carry")
         motion = self.motion.carry_motion(plan)
         a.lower_bound_s += motion.lower_bound_s
         lift_end = int(len(motion) * 0.25)
@@ -299,10 +308,12 @@ class BuildTask:
                 self.guard.obstacles.discard(obstacle)
                 self.world.remove(obstacle)
         self._check_slip(a)
+        self.log.segment("settle")
         self._follow(hold(plan.legs["place_descent"][-1], self.settings.settle_hold_s, self.world.dt_s))
 
     def _release(self, a: _Attempt):
         """Open the hand; the trajectory time ends here."""
+        self.log.segment("release")
         self.arm.set_fingers(self.cell.opening_m)
         deadline = self.world.sim_time_s + self.settings.release_timeout_s
         while self.world.sim_time_s < deadline:
@@ -317,6 +328,7 @@ class BuildTask:
     def _retreat(self, a: _Attempt):
         """Retreat and return to the ready pose: one motion (``MotionPlanner.return_motion``)."""
         plan, cell = a.plan, self.cell
+        self.log.segment("retreat")
         try:
             motion = self.motion.return_motion(plan, plan.legs["place_descent"][-1], cell.ready_tcp_m, cell.ready_yaw_rad)
             with self.guard.watching("retreat"):
@@ -331,6 +343,7 @@ class BuildTask:
 
     def _check_placement(self, a: _Attempt):
         """Let the brick settle, measure it; misplaced if too far off or tilted."""
+        self.log.segment("settle")
         s = self.settings
         wait_until_at_rest(self.cell, a.body, s.settle_timeout_s)
         self.column.settle(a.target.brick_id, measure_placement(self.world, a.body, a.target, a.record))
@@ -353,6 +366,7 @@ class BuildTask:
                 during(i)
 
     def _protective_stop(self):
+        self.log.segment("protective_stop")
         phase, what = self.guard.trip()
         self.events.append(f"brick {self.current_id}: protective stop in the {phase}: {what}")
         q = self.arm.joint_positions_rad()
@@ -385,6 +399,7 @@ class BuildTask:
 
     def _back_off(self):
         """Open the hand, rise 5 cm, go back to the ready pose (in joint space)."""
+        self.log.segment("recover")
         dt = self.world.dt_s
         self.arm.set_fingers(self.cell.opening_m)
         q_now = self.arm.joint_positions_rad()

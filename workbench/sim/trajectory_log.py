@@ -1,0 +1,102 @@
+"""What the robot did, as a program a robotics engineer can replay: the commanded joint set-points
+and gripper opening of every physics step, by brick, attempt and segment of the cycle, and the
+planned Cartesian keyframes of each placed brick's cycle.
+
+``trajectories.csv``: ``brick_id, attempt, segment, t_s, q1_rad .. q7_rad, gripper_width_m``
+(the commanded distance between the fingers, metres), simulated seconds from the start of the
+simulation. Rows are written at ``rate_hz`` (every step at 0, the physics rate), always with
+the first and last set-point of each segment, so a replay ends exactly where the arm stopped.
+Segments: ``wait`` (for a brick on the belt), ``pick`` (to the align point and down),
+``settle`` (holding still), ``grasp`` (closing), ``carry`` (lift, line, descent), ``release``,
+``retreat`` (and return to the ready pose), ``recover`` (backing off after a fault),
+``protective_stop``.
+
+``waypoints.csv``: ``brick_id, keyframe, x_m, y_m, z_m, tool_yaw_deg`` of the cycle that placed
+each brick (``planning.cycle``: grasp, align, lift, above, place, retreat), world frame, tool
+centre point.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+
+import numpy as np
+
+from workbench.io.atomic import atomic_write
+
+__all__ = ["TrajectoryLog", "TRAJECTORY_COLUMNS", "WAYPOINT_COLUMNS", "write_trajectories_csv", "write_waypoints_csv"]
+
+TRAJECTORY_COLUMNS = ("brick_id", "attempt", "segment", "t_s", *(f"q{i}_rad" for i in range(1, 8)), "gripper_width_m")
+WAYPOINT_COLUMNS = ("brick_id", "keyframe", "x_m", "y_m", "z_m", "tool_yaw_deg")
+_KEYFRAMES = ("grasp", "align", "lift", "above", "place", "retreat")
+
+
+class TrajectoryLog:
+    """Set-points of the arm in ``cell``, recorded after every physics step while a segment is
+    open (``log.start(brick_id, attempt, segment)``); ``log.stop()`` closes it."""
+
+    def __init__(self, cell):
+        self.cell = cell
+        self._open: tuple | None = None  # (brick_id, attempt, segment)
+        self._rows: list[tuple] = []  # (brick_id, attempt, segment, t, q (7,), gripper)
+
+    def start(self, brick_id: int, attempt: int, segment: str):
+        self._open = (int(brick_id), int(attempt), segment)
+
+    def segment(self, segment: str):
+        """Open the next segment of the same brick and attempt."""
+        if self._open is not None:
+            self._open = (self._open[0], self._open[1], segment)
+
+    def stop(self):
+        self._open = None
+
+    def on_step(self):
+        if self._open is not None:
+            arm = self.cell.arm
+            self._rows.append((*self._open, self.cell.world.sim_time_s, np.array(arm.q_rad), 2.0 * arm.finger_target_m))
+
+    def __len__(self) -> int:
+        return len(self._rows)
+
+    def rows(self, rate_hz: float = 0.0) -> list[tuple]:
+        """The recorded rows at ``rate_hz`` (0: every step), each segment's first and last kept."""
+        rows = self._rows
+        if not rows:
+            return []
+        keys = [r[:3] for r in rows]
+        first = [i == 0 or keys[i] != keys[i - 1] for i in range(len(rows))]
+        last = first[1:] + [True]
+        period = 0.0 if rate_hz <= 0 else 1.0 / rate_hz
+        out, next_t = [], -np.inf
+        for row, a, b in zip(rows, first, last):
+            t = row[3]
+            if a or b or t >= next_t - 1e-9:
+                out.append(row)
+                next_t = t + period
+        return out
+
+
+def write_trajectories_csv(path, log: TrajectoryLog, rate_hz: float = 60.0):
+    """trajectories.csv (see the module docstring), atomically; floats written with repr."""
+    buffer = io.StringIO()
+    writer = csv.writer(buffer, lineterminator="\n")
+    writer.writerow(TRAJECTORY_COLUMNS)
+    for brick_id, attempt, segment, t, q, gripper in log.rows(rate_hz):
+        writer.writerow([brick_id, attempt, segment, repr(float(t)), *(repr(float(v)) for v in q), repr(float(gripper))])
+    atomic_write(path, buffer.getvalue())
+
+
+def write_waypoints_csv(path, cycles: dict):
+    """waypoints.csv of the cycles that placed the bricks (``motion.CyclePlan`` by brick id)."""
+    buffer = io.StringIO()
+    writer = csv.writer(buffer, lineterminator="\n")
+    writer.writerow(WAYPOINT_COLUMNS)
+    for brick_id in sorted(cycles):
+        plan = cycles[brick_id]
+        for name in _KEYFRAMES:
+            yaw = plan.pick_yaw_rad if name in ("grasp", "align", "lift") else plan.place_yaw_rad
+            writer.writerow([brick_id, name, *(repr(float(v)) for v in plan.keyframes.point(name)),
+                             repr(float(np.rad2deg(yaw)))])
+    atomic_write(path, buffer.getvalue())
