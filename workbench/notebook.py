@@ -2,8 +2,9 @@
 ``workbench.pipeline``).
 
 ``simulate_live`` runs the PyBullet build with a live meshcat view of the robot and the bricks,
-writes the run folder and its dashboard, and keeps a recording for replay; ``fast_mode`` tells
-notebooks executed by the test suite (``WORKBENCH_FAST=1``) to shorten long cells.
+writes the run folder and its dashboard, and keeps a recording for replay. When the test suite
+executes the notebooks it sets ``WORKBENCH_FAST=1`` and these helpers build short runs
+(``fast_mode``), so the notebooks carry no test plumbing.
 """
 
 from __future__ import annotations
@@ -18,8 +19,16 @@ from workbench.pipeline import simulate_to_folder
 
 
 def fast_mode() -> bool:
-    """True when long cells should shorten themselves (``WORKBENCH_FAST=1``, set by the tests)."""
+    """True when the notebook helpers build short runs (``WORKBENCH_FAST=1``: the test suite
+    executing the notebooks sets it; the notebooks themselves never mention it)."""
     return os.environ.get("WORKBENCH_FAST", "") == "1"
+
+
+def _short(design: ColumnDesign, max_bricks: int | None, fast_bricks: int) -> tuple[ColumnDesign, int | None]:
+    """In fast mode: one layer and at most fast_bricks bricks."""
+    if not fast_mode():
+        return design, max_bricks
+    return design.replace(layers=1), min(fast_bricks, max_bricks or fast_bricks)
 
 
 @dataclass
@@ -32,9 +41,10 @@ class LiveRun:
     out_dir: Path
     view_slowdown: float = float("nan")
 
-    def replay(self, play: bool = True) -> int:
+    def replay(self, play: bool = True) -> None:
         """Send the recording to the viewer: its animation controls replay the build."""
-        return self.view.send_recording(play=play) if self.view is not None else 0
+        if self.view is not None:
+            self.view.send_recording(play=play)
 
 
 def panda_urdf() -> Path:
@@ -49,6 +59,7 @@ def simulate_live(design: ColumnDesign, seed: int = 0, out_dir="out/run", live: 
     bar, the run files and ``dashboard.html`` in ``out_dir``."""
     from workbench.sim.live import LiveFeed, box_bodies, static_body_ids
 
+    design, max_bricks = _short(design, max_bricks, fast_bricks=3)
     column = generate_column(design)
     view = None
     if live:
@@ -93,8 +104,9 @@ def simulate_runs(designs, seed: int = 0, out_root="out/runs", layers: int | Non
     for design in designs:
         if layers is not None:
             design = design.replace(layers=layers)
+        design, max_bricks_here = _short(design, max_bricks, fast_bricks=2)
         out = Path(out_root) / design.name
         runs.append(simulate_to_folder(generate_column(design), out, design.name, seed=seed, progress=True,
-                                       max_bricks=max_bricks)[1])
+                                       max_bricks=max_bricks_here)[1])
     write_dashboard_html(runs, Path(out_root) / "dashboard.html", title="The paper's six columns, simulated")
     return runs

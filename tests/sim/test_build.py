@@ -156,7 +156,9 @@ def test_planned_build_times_agree_with_the_simulated_build(one_layer_square):
     result = simulate(one_layer_square, progress=False, max_bricks=4, task=_truth())
     by_id = {r.brick_id: r for r in result.records}
     simulated = np.array([by_id[int(i)].trajectory_time_s for i in plan.order])
-    assert np.all(np.abs(simulated - plan.trajectory_time_s) < 0.1 * simulated)
+    # the brick arrives turned by up to 20 deg and off-centre, which the plan cannot know
+    assert np.all(np.abs(simulated - plan.trajectory_time_s) < 0.15 * simulated)
+    assert abs(np.median(simulated) - np.median(plan.trajectory_time_s)) < 0.1 * np.median(simulated)
     # a brick out of reach has no plan: NaN, listed, and the build time says so
     from workbench.design import Column
 

@@ -129,3 +129,16 @@ def test_a_grasp_the_arm_cannot_place_is_replaced_before_the_pick(one_layer_squa
                   task=TaskSettings(max_attempts=2))
     record = first_brick(result)
     assert record.status == "failed" and record.reason == "place_unreachable;place_unreachable"
+
+
+def test_a_brick_pulled_harder_than_friction_holds_slips_despite_the_grasp_hold(one_layer_square):
+    """The grasp constraint holds what friction would hold, and not much more: the pads'
+    friction holds 80 N (1.0 x 2 x 40 N), the constraint adds at most 10 %: 60 N along the
+    brick is held, 120 N pulls it out of the hand."""
+    order0 = first_id(one_layer_square)
+    held = first_brick(_run(one_layer_square, Faults(pull_in_hand={order0: 60.0}), max_bricks=1))
+    assert held.status == "placed" and held.attempts == 1 and held.reason == ""
+    result = _run(one_layer_square, Faults(pull_in_hand={order0: 120.0}), max_bricks=1)
+    pulled = first_brick(result)
+    assert pulled.reason in ("slipped", "dropped") and pulled.attempts == 2 and pulled.status == "placed"
+    assert any("grasp hold released" in e for e in result.summary["events"])

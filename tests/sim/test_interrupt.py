@@ -16,14 +16,15 @@ from workbench.sim.run import simulate
 from workbench.sim.task import TaskSettings
 
 
-def _signal_at(sim_times_s, signum):
-    """on_cell hook: send ``signum`` to this process when the simulated clock passes each time."""
-    pending = sorted(sim_times_s)
-
+def _signal_when(signum, count=1, gap_steps=20):
+    """on_cell hook: send ``signum`` to this process once the first brick is in the hand (the
+    belt has sent the next one), then count - 1 more times, gap_steps physics steps apart."""
     def on_cell(cell):
+        sent = []
+
         def tick(world):
-            while pending and world.sim_time_s >= pending[0]:
-                pending.pop(0)
+            if len(sent) < count and cell.conveyor.serial >= 2 and (not sent or world.steps - sent[-1] >= gap_steps):
+                sent.append(world.steps)
                 os.kill(os.getpid(), signum)
 
         cell.world.add_step_callback(tick)
@@ -35,11 +36,11 @@ def _signal_at(sim_times_s, signum):
 def test_a_signal_ends_the_build_after_the_brick_being_placed(one_layer_square, tmp_path, signum):
     before = signal.getsignal(signum)
     result = simulate(one_layer_square, progress=False, out_dir=tmp_path, task=TaskSettings(pose_source="truth"),
-                      on_cell=_signal_at([5.0], signum))
+                      on_cell=_signal_when(signum))
     assert signal.getsignal(signum) is before  # the handler is put back
     statuses = [r.status for r in result.records]
     assert len(statuses) == len(one_layer_square)
-    assert 1 <= statuses.count("placed") < len(statuses)
+    assert statuses.count("placed") == 1  # the brick in the hand was finished
     assert statuses.count("placed") + statuses.count("stopped") == len(statuses)
     assert {r.reason for r in result.records if r.status == "stopped"} == {"interrupted"}
     summary = json.loads((tmp_path / "summary.json").read_text())
@@ -51,12 +52,13 @@ def test_a_signal_ends_the_build_after_the_brick_being_placed(one_layer_square, 
 
 
 def test_a_second_signal_stops_at_once_and_the_brick_is_recorded(one_layer_square, tmp_path):
-    # the second signal comes 0.5 s of simulated time after the first: in the middle of a cycle
+    # the second signal comes 20 steps after the first, while the first brick is carried
     result = simulate(one_layer_square, progress=False, out_dir=tmp_path, task=TaskSettings(pose_source="truth"),
-                      on_cell=_signal_at([5.0, 5.5], signal.SIGINT))
+                      on_cell=_signal_when(signal.SIGINT, count=2))
     interrupted = [r for r in result.records if r.status == "stopped"]
     assert len(result.records) == len(one_layer_square)
-    assert interrupted and interrupted[0].attempts == 1  # the brick cut short, with its attempt
+    assert statuses_placed(result) == 0
+    assert interrupted[0].attempts == 1  # the brick cut short, with its attempt
     assert all(r.reason.endswith("interrupted") for r in interrupted)
     assert any("interrupted while placing brick" in e for e in result.summary["events"])
     assert json.loads((tmp_path / "summary.json").read_text())["interrupted"] is True
@@ -82,3 +84,7 @@ def test_ctrl_c_in_the_command_writes_the_run_folder_and_exits_130(tmp_path):
     rows = list(csv.DictReader((out / "metrics.csv").open()))
     assert len(rows) == 4 and rows[0]["status"] in ("placed", "stopped")
     assert any(r["status"] == "stopped" and r["reason"] == "interrupted" for r in rows)
+
+
+def statuses_placed(result):
+    return sum(r.status == "placed" for r in result.records)

@@ -1,7 +1,9 @@
-"""Real browser: JupyterLab on 127.0.0.1 in headless Debian Chromium runs the design notebook.
+"""Real browser: JupyterLab on 127.0.0.1 in headless Debian Chromium runs the notebooks.
 
-It moves the phi slider and checks that the meshcat canvas changed (screenshots before and after)
-and that the design-check summary shows. Needs the Debian package ``chromium`` (``make test``
+The design notebook: it moves the phi slider and checks that the meshcat canvas changed
+(screenshots before and after) and that the design-check summary shows. The simulate and paper
+notebooks: their figures and views draw. All three: nothing on stderr (no C-level banners, no
+warnings) and no value shown that the notebook does not mean to show. Needs the Debian package ``chromium`` (``make test``
 installs it where it has the rights); without it the test is skipped, saying why.
 """
 
@@ -103,6 +105,37 @@ def _content_share(png: bytes) -> float:
     return float(np.mean(np.abs(a - bg).sum(axis=2) > 40))
 
 
+def _run_all(page, base, token, name):
+    page.goto(f"{base}/lab/tree/{name}?reset&token={token}")
+    page.wait_for_function(
+        "() => { const w = window.jupyterapp && window.jupyterapp.shell.currentWidget;"
+        " return w && w.sessionContext && w.sessionContext.session && w.sessionContext.session.kernel; }",
+        timeout=120_000,
+    )
+    page.evaluate("window.jupyterapp.commands.execute('notebook:run-all-cells')")
+
+
+def _wait_idle(page, timeout_ms=600_000):
+    """Until every cell has run (no prompt left at [*]) and the kernel is idle."""
+    page.wait_for_function(
+        "() => { const w = window.jupyterapp.shell.currentWidget;"
+        " const busy = [...document.querySelectorAll('.jp-InputPrompt')].some(e => e.innerText.includes('*'));"
+        " return !busy && w.sessionContext.session.kernel.status === 'idle'; }",
+        timeout=timeout_ms,
+    )
+
+
+def _outputs(page) -> dict:
+    """Counts of the notebook's stderr outputs and shown values (execute results), and the
+    stderr text."""
+    return page.evaluate(
+        "() => { const nb = document.querySelector('.jp-Notebook');"
+        " const err = [...nb.querySelectorAll('[data-mime-type=\"application/vnd.jupyter.stderr\"]')];"
+        " return {stderr: err.length, stderr_text: err.map(e => e.innerText).join('\\n').slice(0, 2000),"
+        " results: nb.querySelectorAll('.jp-OutputArea-executeResult').length}; }"
+    )
+
+
 def test_design_notebook_in_jupyterlab(lab, tmp_path):
     from playwright.sync_api import sync_playwright
 
@@ -148,6 +181,10 @@ def test_design_notebook_in_jupyterlab(lab, tmp_path):
             after = viewer.screenshot(path=str(shots / "viewer_after.png"))
             assert _changed_share(before, after) > 0.01, "moving phi did not change the meshcat canvas"
             assert "design check" in page.inner_text(".wb-summary")
+            _wait_idle(page)
+            out = _outputs(page)
+            assert out["stderr"] == 0, out["stderr_text"]
+            assert out["results"] == 1  # the paths of the exports (the panel is a displayed widget)
         finally:
             page.screenshot(path=str(shots / "lab.png"))
             browser.close()
@@ -186,6 +223,33 @@ def test_simulate_notebook_renders_plotly_and_the_live_view(lab, tmp_path):
             png = viewer.screenshot(path=str(shots / "build_view.png"))
             assert _content_share(png) > 0.01, "the build view shows nothing"
             assert "Traceback" not in page.inner_text(".jp-Notebook")
+            _wait_idle(page)
+            out = _outputs(page)
+            assert out["stderr"] == 0, out["stderr_text"]
+            assert out["results"] == 1  # the run folder's files
         finally:
             page.screenshot(path=str(shots / "lab_simulate.png"), full_page=True)
+            browser.close()
+
+
+def test_paper_notebook_shows_its_figures_and_nothing_else(lab, tmp_path):
+    from playwright.sync_api import sync_playwright
+
+    base, token, root = lab
+    shots = Path(os.environ.get("WORKBENCH_SCREENSHOTS", tmp_path))
+    with sync_playwright() as pw:
+        browser = pw.chromium.launch(executable_path=CHROMIUM, headless=True, args=CHROMIUM_ARGS)
+        page = browser.new_page(viewport={"width": 1500, "height": 1100})
+        try:
+            _run_all(page, base, token, "03_paper_reproduction.ipynb")
+            page.wait_for_function("() => document.querySelectorAll('.js-plotly-plot').length >= 2", timeout=600_000)
+            _wait_idle(page)
+            plots = page.query_selector_all(".js-plotly-plot")
+            assert all(p.query_selector(".main-svg") for p in plots), "a plotly figure did not draw"
+            out = _outputs(page)
+            assert out["stderr"] == 0, out["stderr_text"]
+            assert out["results"] == 0
+            assert "Traceback" not in page.inner_text(".jp-Notebook")
+        finally:
+            page.screenshot(path=str(shots / "lab_paper.png"), full_page=True)
             browser.close()

@@ -103,18 +103,19 @@ def distance_to_line_m(points_m, start_m, end_m) -> np.ndarray:
     return np.linalg.norm(p - (a + t[:, None] * ab), axis=1)
 
 
-def blend_mask(positions_m, corners_m, radius_m: float) -> np.ndarray:
+def blend_mask(positions_m, corners_m, radius_m) -> np.ndarray:
     """(N,) bool: which waypoints to keep so a spline through them rounds each corner.
 
-    Waypoints closer than radius_m to any corner (K, 3) are dropped, except the first and last
-    of the path; the interpolating spline then cuts each corner by at most about radius_m
-    instead of stopping there.
+    Waypoints closer than radius_m (a scalar, or (K,) one per corner) to a corner (K, 3) are
+    dropped, except the first and last of the path; the interpolating spline then cuts each
+    corner by at most about its radius instead of stopping there.
     """
     positions = np.asarray(positions_m, dtype=float)
     corners = np.asarray(corners_m, dtype=float).reshape(-1, 3)
+    radius = np.broadcast_to(np.asarray(radius_m, dtype=float), (len(corners),))
     keep = np.ones(len(positions), dtype=bool)
-    if radius_m > 0 and len(corners):
-        distance = np.min(np.linalg.norm(positions[:, None, :] - corners[None, :, :], axis=2), axis=1)
-        keep = distance >= radius_m
+    if len(corners):
+        distance = np.linalg.norm(positions[:, None, :] - corners[None, :, :], axis=2)
+        keep = ~np.any((distance < radius[None, :]) & (radius[None, :] > 0), axis=1)
     keep[0] = keep[-1] = True
     return keep

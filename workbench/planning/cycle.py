@@ -43,13 +43,14 @@ class CycleSettings:
     above the brick centre (keeps the fingertips above the layer below); place_clearance_m: the
     brick is let go this far above its seat; cartesian_step_m: waypoint spacing of the
     straight lines; blend_radius_m: how far from a corner between two moves the path may round
-    it instead of stopping; velocity_scale: fraction of the joint velocity and acceleration
-    limits used; carry_yaw_acceleration_rad_s2: limit on the hand's angular acceleration about
-    the vertical while it holds a brick (None: the joint limits only). The friction grasp holds
-    a brick's position but lets its yaw creep when the hand turns hard: at the joints' limits
-    (up to about 35 rad/s^2 of hand yaw) placed bricks were up to 0.26 deg off in a 27-brick
-    build, at 6 rad/s^2 0.12 deg; in 17-layer builds 6 and 5 rad/s^2 still left one brick in a
-    hundred or so 0.45 to 0.49 deg off, 4 rad/s^2 under 0.33 deg (docs/simulation.md).
+    it instead of stopping (the corner above the target: the brick stays at least
+    place_approach_m - blend_radius_m above its seat while it turns down); lift_blend_radius_m:
+    the same at the lift point, high above the belt, where nothing is near; velocity_scale:
+    fraction of the joint velocity and acceleration limits used; carry_yaw_acceleration_rad_s2:
+    a limit on the hand's angular acceleration about the vertical while it holds a brick (None:
+    the joint limits only). With friction contacts alone the brick's yaw crept in the hand when
+    the hand turned hard, and the carry was slowed to 4 rad/s^2; the grasp constraint
+    (``sim.grasp_hold``) holds it, so the carry turns at the joints' limits (docs/simulation.md).
     """
 
     eta_m: float = 0.25
@@ -58,12 +59,14 @@ class CycleSettings:
     tcp_above_centre_m: float = 0.004
     place_clearance_m: float = 0.0005
     cartesian_step_m: float = 0.02
-    blend_radius_m: float = 0.03
+    blend_radius_m: float = 0.05
+    lift_blend_radius_m: float = 0.12
     velocity_scale: float = 1.0
-    carry_yaw_acceleration_rad_s2: float | None = 4.0
+    carry_yaw_acceleration_rad_s2: float | None = None
 
     def __post_init__(self):
-        for name in ("eta_m", "pick_approach_m", "place_approach_m", "place_clearance_m", "blend_radius_m"):
+        for name in ("eta_m", "pick_approach_m", "place_approach_m", "place_clearance_m", "blend_radius_m",
+                     "lift_blend_radius_m"):
             value = getattr(self, name)
             if not (np.isfinite(value) and value >= 0):
                 raise ValueError(f"{name} must be >= 0 (a finite number), got {value!r}")

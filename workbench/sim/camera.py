@@ -19,7 +19,8 @@ import time
 from dataclasses import dataclass
 
 import numpy as np
-import pybullet as p
+
+from ._pybullet import p
 
 __all__ = ["CameraSpec", "DepthFrame", "DepthCamera", "window_around", "depth_buffer_to_m", "intrinsics_K", "look_down_cam2world"]
 

@@ -11,9 +11,10 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-import pybullet as p
 
 from workbench.planning.cycle import PickStation
+
+from ._pybullet import p
 
 __all__ = ["ConveyorSpec", "Conveyor"]
 
@@ -114,7 +115,8 @@ class Conveyor:
         yaw = np.arctan2(u[1], u[0]) + np.deg2rad(self.rng.uniform(-spec.max_yaw_deg, spec.max_yaw_deg))
         xy = np.asarray(spec.start_xy_m) + u * length + v * offset
         z = spec.top_z_m + self.world.material.dims_m[2] / 2 + 0.0005
-        self.riding = self.world.spawn_brick([xy[0], xy[1], z], yaw)
+        # a multibody: the grasp constraint holds it rigidly (``SimWorld.spawn_brick``)
+        self.riding = self.world.spawn_brick([xy[0], xy[1], z], yaw, maximal_coordinates=False)
         self.stopped = False
         self.serial += 1
         return self.riding

@@ -24,7 +24,9 @@ class Faults:
     knock the column after placing a brick; put a brick-sized obstacle in the middle of the carry
     line (for that many attempts: something left in the robot's way, which the pre-flight cannot
     know); refuse the place descent of the first grasps (how many: as when the wrist runs out of
-    range where the wrist model said it would not)."""
+    range where the wrist model said it would not); pull the held brick along its length with a
+    force (newtons) for 0.1 s after the lift (friction can hold up to lateral friction x the
+    squeeze of both fingers: 80 N for the Panda's pads)."""
 
     push_in_hand: set = field(default_factory=set)
     drop_after_lift: set = field(default_factory=set)
@@ -32,6 +34,7 @@ class Faults:
     knock_after_place: set = field(default_factory=set)
     obstacle_in_carry: dict = field(default_factory=dict)
     refused_place_grasps: dict = field(default_factory=dict)
+    pull_in_hand: dict = field(default_factory=dict)
 
 
 class FaultInjector:
@@ -60,6 +63,12 @@ class FaultInjector:
             along = Rotation.from_quat(quaternion).apply([0.006, 0.0, 0.0])
             world.set_pose(body, position + along, quaternion)
             self.cell.step(2)
+        force = self.faults.pull_in_hand.pop(brick_id, None)
+        if force is not None:
+            along = Rotation.from_quat(world.pose(body)[1]).apply([float(force), 0.0, 0.0])
+            for _ in range(int(round(0.1 / world.dt_s))):
+                world.push(body, along)
+                self.cell.step()
         if brick_id in self.faults.drop_after_lift:
             self.faults.drop_after_lift.discard(brick_id)
             self.cell.arm.set_fingers(0.04)

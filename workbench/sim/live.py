@@ -10,7 +10,8 @@ from __future__ import annotations
 import time
 
 import numpy as np
-import pybullet as p
+
+from ._pybullet import p
 
 
 def pose_matrix(position, quaternion_xyzw) -> np.ndarray:

@@ -52,14 +52,11 @@ def slip_of(world, arm, body: int, grasped, tolerance_m: float, tolerance_deg: f
     moved = float(np.linalg.norm(now - grasped[0]))
     # a brick pivoting between the pads keeps its centre: watch its attitude too
     turned_deg = float(np.rad2deg((rotation * grasped[1].inv()).magnitude()))
-    if turned_deg > _DROPPED_TURN_DEG:
+    # position, not contact count: a pad's contact points flicker from step to step; a brick
+    # gone far, whether it turned or not, has left the hand
+    if turned_deg > _DROPPED_TURN_DEG or moved > _DROPPED_MOVE_M:
         return FailureReason.DROPPED
-    if turned_deg > tolerance_deg:
-        return FailureReason.SLIPPED
-    # position, not contact count: a pad's contact points flicker from step to step
-    if moved > _DROPPED_MOVE_M:
-        return FailureReason.DROPPED
-    if moved > tolerance_m:
+    if turned_deg > tolerance_deg or moved > tolerance_m:
         return FailureReason.SLIPPED
     return None
 

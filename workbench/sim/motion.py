@@ -156,13 +156,14 @@ class MotionPlanner:
         return False
 
     # -- timing ---------------------------------------------------------------------------
-    def timed(self, legs, corners, holding: bool = False):
+    def timed(self, legs, corners, holding: bool = False, radii_m=None):
         """Join joint paths end to start, drop the waypoints near the corners (tool positions)
-        so the spline rounds them, and time-parameterise the whole within the limits (and,
-        holding a brick, within the hand's yaw acceleration limit)."""
+        so the spline rounds them (within radii_m of each, default the cycle's blend radius),
+        and time-parameterise the whole within the limits (and, holding a brick, within the
+        hand's yaw acceleration limit)."""
         path = np.vstack([legs[0]] + [leg[1:] for leg in legs[1:]])
         tool = self.arm.tool_poses(path)
-        keep = blend_mask(tool[:, :3, 3], corners, self.cycle.blend_radius_m)
+        keep = blend_mask(tool[:, :3, 3], corners, self.cycle.blend_radius_m if radii_m is None else radii_m)
         limits = self.arm.limits.scaled(self.cycle.velocity_scale, self.cycle.velocity_scale)
         coupled = None
         if holding and self.cycle.carry_yaw_acceleration_rad_s2 is not None:
@@ -180,7 +181,8 @@ class MotionPlanner:
     def carry_motion(self, plan: CyclePlan):
         """Lift, carry, place descent: one motion holding the brick, its corners rounded."""
         return self.timed([plan.legs["lift"], plan.legs["carry"], plan.legs["place_descent"]],
-                          plan.points("lift", "above"), holding=True)
+                          plan.points("lift", "above"), holding=True,
+                          radii_m=[self.cycle.lift_blend_radius_m, self.cycle.blend_radius_m])
 
     def return_motion(self, plan: CyclePlan, q_start, ready_tcp_m, ready_yaw_rad: float):
         """Retreat from the place (from q_start, where the release left the arm), then a

@@ -13,12 +13,12 @@ import os
 from dataclasses import dataclass
 
 import numpy as np
-import pybullet as p
-import pybullet_data
 from scipy.spatial.transform import Rotation
 
 from workbench.planning import PANDA_LIMITS, JointLimits, tool_quaternions_xyzw
 from workbench.planning.kinematics import IKError, chain_from_urdf, solve_ik, yaw_base2world
+
+from ._pybullet import p, pybullet_data
 
 __all__ = ["GripperSettings", "PandaArm", "IKError", "PANDA_HOME_RAD"]
 
@@ -197,6 +197,28 @@ class PandaArm:
     def finger_contacts(self, body: int) -> int:
         """Number of finger pads touching ``body`` (0, 1 or 2)."""
         return sum(1 for j in FINGER_JOINTS if self.world.contacts(self.body, body, link=j))
+
+    # -- the grasp constraint -------------------------------------------------------------
+    def hold(self, body: int, max_force_n: float) -> int:
+        """Fix ``body`` to the tool at its present pose in the hand (a constraint that can pull
+        with at most max_force_n); returns the constraint id. See ``sim.grasp_hold``."""
+        # a constraint's parent frame is relative to the link's centre of mass, not its URDF frame
+        state = p.getLinkState(self.body, TCP_LINK, computeForwardKinematics=True, physicsClientId=self.client)
+        com, tq = np.asarray(state[0]), np.asarray(state[1])
+        position, quaternion = self.world.pose(body)
+        tool2world = Rotation.from_quat(tq)
+        rel_position = tool2world.inv().apply(position - com)
+        rel_quaternion = (tool2world.inv() * Rotation.from_quat(quaternion)).as_quat()
+        constraint = p.createConstraint(
+            self.body, TCP_LINK, body, -1, p.JOINT_FIXED, [0, 0, 0], rel_position.tolist(), [0, 0, 0],
+            parentFrameOrientation=rel_quaternion.tolist(), physicsClientId=self.client,
+        )
+        p.changeConstraint(constraint, maxForce=float(max_force_n), physicsClientId=self.client)
+        return constraint
+
+    def let_go(self, constraint: int):
+        """Remove a grasp constraint made by ``hold``."""
+        p.removeConstraint(constraint, physicsClientId=self.client)
 
     # -- kinematics -----------------------------------------------------------------------
     def fk(self, q_rad) -> tuple[np.ndarray, np.ndarray]:

@@ -419,4 +419,6 @@ def _progress_bar(total: int):
         from tqdm.auto import tqdm
     except ImportError:
         return None
-    return tqdm(total=total, desc="bricks", unit="brick", leave=True)
+    # always seconds per brick (tqdm would switch to bricks per second on a fast stretch)
+    return tqdm(total=total, desc="bricks", unit="brick", leave=True,
+                bar_format="{l_bar}{bar}| {n_fmt}/{total_fmt} [{elapsed}<{remaining}, {rate_inv_fmt}{postfix}]")

@@ -22,6 +22,7 @@ from workbench.planning import hold, point_to_point
 from workbench.planning.cycle import CycleSettings, cycle_keyframes
 
 from .faults import FaultInjector, Faults
+from .grasp_hold import GraspHold
 from .guard import ContactGuard
 from .measure import ColumnWatch, held_pose, measure_placement, slip_of, wait_until_at_rest
 from .motion import CyclePlan, PlanningFailed
@@ -49,7 +50,9 @@ class TaskSettings:
     slipped; placed_tolerance_m / placed_tilt_deg: a brick settling farther from its target or
     tilted more is misplaced; disturbance_tolerance_m / collapse_tolerance_m: a settled brick
     moving more disturbs the column / means it collapsed. approach_clearance_m: the margin the
-    pre-flight sweep asks of every move against placed bricks and the belt.
+    pre-flight sweep asks of every move against placed bricks and the belt. grasp_hold: fix a
+    grasped brick to the hand until it really slips (``sim.grasp_hold``; False: friction
+    contacts alone, which let the brick creep when the hand turns hard).
     """
 
     cycle: CycleSettings = field(default_factory=CycleSettings)
@@ -70,6 +73,7 @@ class TaskSettings:
     camera_clearance_m: float = 0.22
     roi_half_size_m: float | None = 0.09
     approach_clearance_m: float = 0.002
+    grasp_hold: bool = True
 
 
 @dataclass(frozen=True)
@@ -128,7 +132,9 @@ class BuildTask:
                                  blank_frame=lambda: self.faults.blank_frame(self.current_id), seed=seed)
         self.column = ColumnWatch(self.world, settings.disturbance_tolerance_m, settings.collapse_tolerance_m)
         self.log = TrajectoryLog(cell)
+        self.hold = GraspHold(cell, self.events)
         cell.add_after_step(self.sensor.on_step)
+        cell.add_after_step(self.hold.on_step)
         cell.add_after_step(self.guard.on_step)
         cell.add_after_step(self.log.on_step)
 
@@ -281,6 +287,8 @@ class BuildTask:
         self.cell.conveyor.release()
         self.cell.conveyor.spawn()  # the next brick rides while this one is placed
         a.grasped = held_pose(self.world, self.arm, a.body)
+        if self.settings.grasp_hold:
+            self.hold.engage(a.body)
 
     def _carry(self, a: _Attempt):
         """Lift to q = p + eta*z, straight line to above the target, descend: one motion, its
@@ -314,6 +322,7 @@ class BuildTask:
     def _release(self, a: _Attempt):
         """Open the hand; the trajectory time ends here."""
         self.log.segment("release")
+        self.hold.release()
         self.arm.set_fingers(self.cell.opening_m)
         deadline = self.world.sim_time_s + self.settings.release_timeout_s
         while self.world.sim_time_s < deadline:
@@ -392,6 +401,7 @@ class BuildTask:
 
     def _recover(self):
         """After a failed attempt: let go of and remove the brick, go back to the ready pose."""
+        self.hold.release()
         if self.guard.held is not None:
             self.world.remove(self.guard.held)
             self.guard.held = None

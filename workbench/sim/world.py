@@ -6,14 +6,11 @@ Everything else in ``workbench.sim`` takes a ``SimWorld`` and talks to PyBullet 
 
 from __future__ import annotations
 
-import contextlib
-import os
-import sys
 from dataclasses import dataclass, field
 
 import numpy as np
-import pybullet as p
-import pybullet_data
+
+from ._pybullet import p, pybullet_data, quiet_c_output
 
 __all__ = ["PhysicsSettings", "BrickMaterial", "SimWorld"]
 
@@ -77,7 +74,7 @@ class SimWorld:
             raise RuntimeError("could not connect to PyBullet")
         # the EGL plugin only draws bodies created after it is loaded, so it comes first
         if self.renderer in ("auto", "egl") and not self.gui:
-            with _quiet_c_output():
+            with quiet_c_output():
                 loaded = _load_egl(self.client)
             if not loaded and self.renderer == "egl":
                 raise RuntimeError("the EGL renderer plugin could not be loaded")
@@ -103,7 +100,7 @@ class SimWorld:
     # -- lifetime -------------------------------------------------------------------------
     def close(self):
         if self.client is not None and p.isConnected(self.client):
-            with _quiet_c_output():
+            with quiet_c_output():
                 if self._egl_plugin is not None:
                     p.unloadPlugin(self._egl_plugin, physicsClientId=self.client)
                 p.disconnect(self.client)
@@ -134,9 +131,12 @@ class SimWorld:
 
     # -- bricks ---------------------------------------------------------------------------
     def spawn_brick(self, position_m, yaw_rad: float, rgba=(0.72, 0.33, 0.22, 1.0), quaternion_xyzw=None,
-                    static: bool = False) -> int:
+                    static: bool = False, maximal_coordinates: bool = True) -> int:
         """A brick centred at position_m (3,), long axis along yaw (or oriented by a quaternion);
-        dynamic unless ``static``. Returns its body id."""
+        dynamic unless ``static``. maximal_coordinates: a plain rigid body (cheaper to step)
+        rather than a one-link multibody; a brick the hand will hold by a grasp constraint must
+        be a multibody (Bullet's constraints from the arm to a rigid body are soft: a hanging
+        brick sags 0.85 mm, to a multibody none). Returns its body id."""
         half = np.asarray(self.material.dims_m, dtype=float) / 2
         shrink = np.array([1.0, 1.0, 0.0]) * self.material.joint_clearance_m / 2
         collision = p.createCollisionShape(p.GEOM_BOX, halfExtents=(half - shrink).tolist(), physicsClientId=self.client)
@@ -151,7 +151,7 @@ class SimWorld:
             # a brick is one rigid body: in maximal coordinates the solver treats it as such
             # instead of as a one-link multibody, and a step with a column of them costs about
             # a third less (docs/simulation.md)
-            useMaximalCoordinates=True,
+            useMaximalCoordinates=bool(maximal_coordinates),
             physicsClientId=self.client,
         )
         p.changeDynamics(
@@ -217,25 +217,6 @@ class SimWorld:
             p.createVisualShape(p.GEOM_BOX, halfExtents=half, rgbaColor=list(rgba), physicsClientId=self.client),
             basePosition=list(map(float, position_m)), physicsClientId=self.client,
         )
-
-
-@contextlib.contextmanager
-def _quiet_c_output():
-    """Silence what PyBullet's C code prints (EGL banners, 'Destroy EGL OpenGL window') on fd 1."""
-    try:
-        sys.stdout.flush()
-        saved = os.dup(1)
-    except (OSError, ValueError):  # no real stdout (some notebook frontends): nothing to hide
-        yield
-        return
-    devnull = os.open(os.devnull, os.O_WRONLY)
-    try:
-        os.dup2(devnull, 1)
-        yield
-    finally:
-        os.dup2(saved, 1)
-        os.close(saved)
-        os.close(devnull)
 
 
 def _load_egl(client: int) -> bool:
