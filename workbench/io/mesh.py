@@ -1,4 +1,17 @@
-"""The whole column as one triangle mesh (GLB, STL, OBJ) for Rhino, Blender and Grasshopper."""
+"""The column for 3D clients: GLB and OBJ with one object per brick, STL, Rhino .3dm and IFC.
+
+``export_mesh(column, path)`` picks the format from the suffix (:data:`MESH_FORMATS`); what each
+format holds and how each client shows it is written down in ``docs/export.md``.
+
+- **GLB** (trimesh's scene graph): Y-up as the glTF specification requires, world (x, y, z) ->
+  glTF (x, z, -y). A root node named after the design, one node per layer (``L05``), one node
+  per brick (``L05_B042``, :mod:`workbench.io.brick_labels`) with ``extras`` brick_id, layer,
+  index, yaw_deg. Each course has one box mesh with its colour, instanced by all its bricks; the
+  course meshes share one set of vertex and index data (trimesh writes identical buffers once).
+- **OBJ**: one ``o`` object per brick with the same names, z-up world metres, per-vertex colours.
+- **STL**: one solid of all bricks (the format has no objects), z-up world metres.
+- **.3dm** and **.ifc**: :mod:`workbench.io.rhino` and :mod:`workbench.io.ifc`.
+"""
 
 from __future__ import annotations
 
@@ -8,8 +21,14 @@ import numpy as np
 
 from workbench.design.column import Column
 from workbench.io.atomic import atomic_write
+from workbench.io.brick_labels import brick_attributes, brick_names, course_names, layer_names
 
-MESH_FORMATS = ("glb", "stl", "obj")
+MESH_FORMATS = ("glb", "obj", "stl", "3dm", "ifc")
+
+#: World (z up) -> glTF (y up): a rotation of -90 degrees about x, (x, y, z) -> (x, z, -y).
+Z_UP_TO_Y_UP = np.array(
+    [[1.0, 0.0, 0.0, 0.0], [0.0, 0.0, 1.0, 0.0], [0.0, -1.0, 0.0, 0.0], [0.0, 0.0, 0.0, 1.0]]
+)
 
 # Unit box: 8 corners (x, y, z in {-1/2, 1/2}) and 12 outward-facing triangles.
 _BOX_CORNERS = np.array(
@@ -26,6 +45,10 @@ _BOX_FACES = np.array(
     ],
     dtype=np.int64,
 )
+
+
+class ExportFormatError(ValueError):
+    """The export path's suffix names no format we write, or its writer library is missing."""
 
 
 def layer_colors_rgba(layer, n_layers: int) -> np.ndarray:
@@ -61,13 +84,154 @@ def column_mesh(column: Column, colors_rgba=None):
     return trimesh.Trimesh(vertices=vertices, faces=faces, face_colors=face_colors, process=False)
 
 
-def export_mesh(column: Column, path) -> Path:
-    """Write the column mesh atomically; the format follows the suffix (.glb, .stl or .obj)."""
-    path = Path(path)
-    fmt = path.suffix.lower().lstrip(".")
+def brick_transforms(column: Column) -> np.ndarray:
+    """(N, 4, 4) float: each brick's pose, brick frame -> world frame (z up, metres).
+
+    The brick frame has its origin at the brick centre, x along the long axis, z up.
+    """
+    n = len(column)
+    c, s = np.cos(column.yaw_rad), np.sin(column.yaw_rad)
+    t = np.zeros((n, 4, 4))
+    t[:, 0, 0], t[:, 0, 1], t[:, 1, 0], t[:, 1, 1] = c, -s, s, c
+    t[:, 2, 2] = t[:, 3, 3] = 1.0
+    t[:, :3, 3] = column.positions_m
+    return t
+
+
+def _brick_box(column: Column, frame: np.ndarray, unwelded: bool):
+    """One brick as a ``Trimesh`` in the brick frame expressed in ``frame`` (4x4 rotation).
+
+    ``unwelded``: three vertices per triangle, so that every vertex normal written is its face's
+    normal and viewers shade a brick flat instead of rounding its edges; otherwise 8 shared
+    corners (a closed solid in every reader, the smallest file where no normals are written).
+    """
+    import trimesh
+
+    corners = (_BOX_CORNERS * np.asarray(column.brick_dims_m)[None, :]) @ frame[:3, :3].T
+    box = trimesh.Trimesh(vertices=corners, faces=_BOX_FACES, process=False)
+    if unwelded:
+        box.unmerge_vertices()
+    return box
+
+
+def _instanced_scene(column: Column, course_meshes, frame: np.ndarray):
+    """A ``trimesh.Scene``: root node -> one node per layer -> one node per brick.
+
+    ``course_meshes[k]`` is the mesh (brick frame, expressed in ``frame``) that every brick of
+    layer k instances; ``frame`` (4x4 rotation) maps world coordinates to the file's. A brick
+    node's matrix is ``frame @ pose @ frame.T``, so file coordinates = frame @ world coordinates.
+    """
+    import trimesh
+
+    scene = trimesh.Scene()
+    root = column.design.name if column.design is not None else "column"
+    l, w, h = (float(x) for x in column.brick_dims_m)
+    scene.graph.update(
+        frame_to=root, frame_from=scene.graph.base_frame, matrix=np.eye(4),
+        metadata={"n_bricks": len(column), "n_layers": column.n_layers, "brick_dims_m": [l, w, h]},
+    )
+    geom_names = [f"brick_{name}" for name in layer_names(column)]
+    for name, layer_node, mesh in zip(geom_names, layer_names(column), course_meshes):
+        scene.geometry[name] = mesh
+        scene.graph.update(frame_to=layer_node, frame_from=root, matrix=np.eye(4))
+    matrices = frame[None, :, :] @ brick_transforms(column) @ frame.T[None, :, :]
+    layer_nodes = layer_names(column)
+    for name, attrs, matrix in zip(brick_names(column), brick_attributes(column), matrices):
+        k = attrs["layer"]
+        scene.graph.update(frame_to=name, frame_from=layer_nodes[k], matrix=matrix,
+                           geometry=geom_names[k], metadata=attrs)
+    return scene
+
+
+def gltf_scene(column: Column):
+    """The column as a glTF-ready ``trimesh.Scene``: Y-up, a PBR material per course.
+
+    Node matrices and mesh vertices are in glTF coordinates (x, z, -y) of the world's (x, y, z);
+    a brick node's rotation is the brick's yaw about +Y, its translation the brick centre.
+    """
+    from trimesh.visual import TextureVisuals
+    from trimesh.visual.material import PBRMaterial
+
+    colours = layer_colors_rgba(np.arange(column.n_layers), column.n_layers)
+    meshes = []
+    for course, rgba in zip(course_names(column), colours):
+        mesh = _brick_box(column, Z_UP_TO_Y_UP, unwelded=True)
+        # Fired clay: not metallic, rough. glTF colour factors are linear; the ramp is a look.
+        mesh.visual = TextureVisuals(material=PBRMaterial(
+            name=course, baseColorFactor=rgba, metallicFactor=0.0, roughnessFactor=0.9))
+        meshes.append(mesh)
+    return _instanced_scene(column, meshes, Z_UP_TO_Y_UP)
+
+
+def obj_scene(column: Column):
+    """The column as an OBJ-ready ``trimesh.Scene``: one geometry per brick, named like the glTF
+    nodes, in z-up world metres (vertices baked: OBJ has no instancing), vertex colours by course.
+
+    trimesh's OBJ writer names each ``o`` object after its geometry, hence one geometry a brick.
+    """
+    import trimesh
+
+    vertices, _ = column_box_arrays(column)
+    colours = layer_colors_rgba(column.layer, column.n_layers)
+    scene = trimesh.Scene()
+    for i, name in enumerate(brick_names(column)):
+        # Vertex colours, not face colours: trimesh converts face colours per object on export,
+        # which took 5 of 9 s for 10,000 bricks.
+        mesh = trimesh.Trimesh(vertices=vertices[8 * i: 8 * i + 8], faces=_BOX_FACES,
+                               vertex_colors=np.broadcast_to(colours[i], (8, 4)), process=False)
+        scene.add_geometry(mesh, geom_name=name, node_name=name)
+    return scene
+
+
+def _write_glb(column: Column, path: Path) -> Path:
+    return atomic_write(path, gltf_scene(column).export(file_type="glb", include_normals=True))
+
+
+def _write_obj(column: Column, path: Path) -> Path:
+    from trimesh.exchange.obj import export_obj
+
+    # Vertex colours ride on the ``v`` lines; no .mtl side file, so the OBJ is one file.
+    return atomic_write(path, export_obj(obj_scene(column), include_color=True, include_texture=False))
+
+
+def _write_stl(column: Column, path: Path) -> Path:
+    return atomic_write(path, column_mesh(column).export(file_type="stl"))
+
+
+def _write_3dm(column: Column, path: Path) -> Path:
+    try:
+        from workbench.io.rhino import write_3dm
+    except ImportError as exc:
+        raise ExportFormatError(f"{path.name}: writing .3dm needs rhino3dm ({exc}); "
+                                "pip install rhino3dm, or the project's [all] extra") from None
+    return write_3dm(column, path)
+
+
+def _write_ifc(column: Column, path: Path) -> Path:
+    try:
+        from workbench.io.ifc import write_ifc
+    except ImportError as exc:
+        raise ExportFormatError(f"{path.name}: writing .ifc needs ifcopenshell ({exc}); "
+                                "pip install ifcopenshell, or the project's [all] extra") from None
+    return write_ifc(column, path)
+
+
+_WRITERS = {"glb": _write_glb, "obj": _write_obj, "stl": _write_stl, "3dm": _write_3dm, "ifc": _write_ifc}
+
+
+def mesh_format(path) -> str:
+    """The export format of ``path`` from its suffix (``"glb"``, ...), or :class:`ExportFormatError`."""
+    fmt = Path(path).suffix.lower().lstrip(".")
     if fmt not in MESH_FORMATS:
-        raise ValueError(f"mesh path must end in one of {', '.join('.' + f for f in MESH_FORMATS)}, got {path.name!r}")
+        allowed = ", ".join("." + f for f in MESH_FORMATS)
+        raise ExportFormatError(f"mesh path must end in one of {allowed}, got {Path(path).name!r}")
+    return fmt
+
+
+def export_mesh(column: Column, path) -> Path:
+    """Write the column atomically; the format follows the suffix (.glb .obj .stl .3dm .ifc)."""
+    path = Path(path)
+    fmt = mesh_format(path)
     if len(column) == 0:
         raise ValueError("column has no bricks to export")
-    data = column_mesh(column).export(file_type=fmt)
-    return atomic_write(path, data)
+    return _WRITERS[fmt](column, path)
