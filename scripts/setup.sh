@@ -6,8 +6,9 @@ cd "$(dirname "$0")/.."
 VENV=${VENV:-.venv}
 
 # --- OS packages (Debian): open3d needs libusb-1.0-0 at import time; the real-browser tests
-# drive Debian's chromium (never a browser download) ---------------------------------------------
-OS_PACKAGES="libusb-1.0-0 chromium"
+# drive Debian's chromium (never a browser download); the export tests read every mesh back with
+# assimp (assimp-utils) ------------------------------------------------------------------------
+OS_PACKAGES="libusb-1.0-0 chromium assimp-utils"
 missing=""
 for pkg in $OS_PACKAGES; do
   dpkg-query -W -f='${Status}' "$pkg" 2>/dev/null | grep -q "install ok installed" || missing="$missing $pkg"

@@ -70,7 +70,9 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("design", help="generate a column and export brick poses, mesh and JSON")
     _add_design_args(p)
     p.add_argument("--out", required=True, metavar="poses.csv", help="brick-pose CSV to write")
-    p.add_argument("--mesh", metavar="column.glb", help="also write the column mesh (.glb, .stl or .obj)")
+    p.add_argument("--mesh", metavar="column.glb",
+                   help="also write the column for 3D/CAD/BIM tools; the suffix picks the format: "
+                        ".glb, .obj, .stl, .3dm (Rhino) or .ifc (IFC4)")
     p.add_argument("--json", metavar="design.json", help="also write the design JSON")
 
     p = sub.add_parser("check", help="run the design checks and print the report")

@@ -10,8 +10,10 @@ import shutil
 import struct
 import subprocess
 
+import ifcopenshell
 import numpy as np
 import pytest
+import rhino3dm
 import trimesh
 
 from workbench.cli import main
@@ -19,9 +21,6 @@ from workbench.design import Column, generate_column, preset
 from workbench.io import read_poses_csv, write_poses_csv
 from workbench.io.brick_labels import brick_names
 from workbench.io.mesh import MESH_FORMATS, export_mesh, layer_colors_rgba
-
-rhino3dm = pytest.importorskip("rhino3dm")
-ifcopenshell = pytest.importorskip("ifcopenshell")
 
 BRICK_NAME = re.compile(r"^L\d{2}_B\d{3}$")
 needs_assimp = pytest.mark.skipif(shutil.which("assimp") is None,
