@@ -121,3 +121,22 @@ def test_only_kappa_hides_outside_the_polynomial_family(fake_vis):
     assert p.preset.layout.display != "none" and p.family.layout.display != "none"
     p.family.value = "polynomial"
     assert all(c.layout.display != "none" for c in p.controls.values())
+
+
+def test_one_export_button_per_3d_format_writes_that_format(fake_vis, tmp_path):
+    import ifcopenshell
+    import rhino3dm
+    import trimesh
+
+    p = _panel(fake_vis, "triangle", out_dir=tmp_path)
+    assert list(p.export_mesh_buttons) == ["glb", "obj", "stl", "3dm", "ifc"]
+    for fmt, button in p.export_mesh_buttons.items():
+        button.click()
+        assert f"triangle.{fmt}" in p.exported.value and "export failed" not in p.exported.value
+    n = len(p.column)  # 102 bricks
+    assert len(trimesh.load_scene(tmp_path / "triangle.glb").graph.nodes_geometry) == n
+    assert len(trimesh.load_scene(tmp_path / "triangle.obj", split_objects=True, group_material=False).geometry) == n
+    assert len(trimesh.load(tmp_path / "triangle.stl").faces) == 12 * n
+    assert len(rhino3dm.File3dm.Read(str(tmp_path / "triangle.3dm")).Objects) == n
+    assert len(ifcopenshell.open(str(tmp_path / "triangle.ifc")).by_type("IfcBuildingElementPart")) == n
+    assert p.export_mesh(tmp_path / "triangle.fbx") is None and ".3dm, .ifc" in p.exported.value

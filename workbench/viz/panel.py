@@ -28,6 +28,14 @@ SLIDERS = {
     "corner_gap_m": (0.0, 0.02, 0.0005),
     "radius_ratio": (0.10, 0.95, 0.01),
 }
+#: The 3D export buttons: format (file suffix) -> (button label, tooltip).
+MESH_EXPORT_BUTTONS = {
+    "glb": ("GLB", "glTF binary, Y-up: Blender, three.js, any glTF viewer; a node per brick"),
+    "obj": ("OBJ", "Wavefront OBJ, z-up metres: an object per brick"),
+    "stl": ("STL", "STL, z-up metres: one solid (the format has no objects)"),
+    "3dm": ("3dm", "Rhino 7+ model: a layer per course, a closed box per brick with user text"),
+    "ifc": ("IFC", "IFC4 for BIM (Revit, ArchiCAD, Bonsai): an assembly of brick parts"),
+}
 INT_SLIDERS = {"layers": (1, 60), "sides": (3, 16), "bricks_per_side": (1, 8), "points": (3, 12)}
 SEGMENT_FIELDS = ("bricks", "heading_deg", "start_joint_deg", "end_joint_deg")
 FAMILY_PARAMS = {
@@ -154,19 +162,26 @@ class DesignerPanel:
         }
         self.family_area = w.VBox()
         self.export_csv_button = w.Button(description="Export CSV", icon="table", button_style="primary")
-        self.export_mesh_button = w.Button(description="Export mesh", icon="cube")
         self.export_design_button = w.Button(description="Export design", icon="file")
         self.export_csv_button.on_click(lambda _: self.export_csv())
-        self.export_mesh_button.on_click(lambda _: self.export_mesh())
         self.export_design_button.on_click(lambda _: self.export_design())
+        # One button per 3D format (the suffix picks the writer); GLB is the plain "mesh" export.
+        self.export_mesh_buttons = {}
+        for fmt, (label, tip) in MESH_EXPORT_BUTTONS.items():
+            button = w.Button(description=label, icon="cube", tooltip=tip, layout=w.Layout(width="60px"))
+            button.on_click(lambda _, fmt=fmt: self.export_mesh(fmt=fmt))
+            self.export_mesh_buttons[fmt] = button
+        self.export_mesh_button = self.export_mesh_buttons["glb"]
         self.exported = w.HTML()
         self.summary = w.HTML()
         self.message = w.HTML()
         shared = [c[k] for k in ("phi_deg", "layers", "brick_length_m", "brick_width_m", "brick_height_m", "gap_m")]
-        self.export_csv_button.layout.width = self.export_mesh_button.layout.width = "112px"
+        self.export_csv_button.layout.width = "112px"
         self.export_design_button.layout.width = "120px"
         left = w.VBox([self.preset, self.family, *shared, self.family_area, self.show_robot, self.reach,
-                       w.HBox([self.export_csv_button, self.export_mesh_button, self.export_design_button]),
+                       w.HBox([self.export_csv_button, self.export_design_button]),
+                       w.HBox([w.HTML("<span style='line-height:28px'>3D:</span>"),
+                               *self.export_mesh_buttons.values()]),
                        self.exported],
                       layout=w.Layout(width="360px"))
         viewer = [w.HTML(
@@ -320,10 +335,11 @@ class DesignerPanel:
 
         return self._export(lambda p: write_poses_csv(p, self.column), path or self.out_dir / f"{self._stem()}_poses.csv")
 
-    def export_mesh(self, path=None) -> Path | None:
+    def export_mesh(self, path=None, fmt: str = "glb") -> Path | None:
+        """The column as ``out/<name>.<fmt>`` (.glb .obj .stl .3dm .ifc; docs/export.md), or ``path``."""
         from workbench.io.mesh import export_mesh
 
-        return self._export(lambda p: export_mesh(self.column, p), path or self.out_dir / f"{self._stem()}.glb")
+        return self._export(lambda p: export_mesh(self.column, p), path or self.out_dir / f"{self._stem()}.{fmt}")
 
     def export_design(self, path=None) -> Path | None:
         """The design JSON; ``out/design.json`` is what the simulate notebook picks up."""
