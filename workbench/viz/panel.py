@@ -168,7 +168,7 @@ class DesignerPanel:
         # One button per 3D format (the suffix picks the writer); GLB is the plain "mesh" export.
         self.export_mesh_buttons = {}
         for fmt, (label, tip) in MESH_EXPORT_BUTTONS.items():
-            button = w.Button(description=label, icon="cube", tooltip=tip, layout=w.Layout(width="60px"))
+            button = w.Button(description=label, tooltip=tip, layout=w.Layout(width="60px"))
             button.on_click(lambda _, fmt=fmt: self.export_mesh(fmt=fmt))
             self.export_mesh_buttons[fmt] = button
         self.export_mesh_button = self.export_mesh_buttons["glb"]
