@@ -105,13 +105,17 @@ def test_glb_through_trimesh_is_y_up_one_named_node_per_brick_under_its_layer(fi
                           "index": int(csv.index[i]), "yaw_deg": float(csv.yaw_deg[i])}
         assert geometry == f"brick_L{csv.layer[i]:02d}"
 
-    # One coloured box per course, named like the Rhino layers.
+    # One coloured box per course, named like the Rhino layers. glTF colour factors are linear:
+    # shown on screen (linear -> sRGB) they must be the ramp of the workbench's view.
     assert len(scene.geometry) == 17
     ramp = layer_colors_rgba(np.arange(17), 17)
     for k in range(17):
         material = scene.geometry[f"brick_L{k:02d}"].visual.material
         assert material.name == f"Course {k:02d}"
-        np.testing.assert_array_equal(material.baseColorFactor, ramp[k])
+        linear = material.baseColorFactor[:3] / 255.0
+        shown = np.where(linear <= 0.0031308, 12.92 * linear, 1.055 * linear ** (1 / 2.4) - 0.055)
+        np.testing.assert_allclose(255 * shown, ramp[k][:3], atol=3.0)  # uint8 rounding of dark channels
+        assert material.baseColorFactor[3] == 255
 
     l, w, h = square.brick_dims_m
     for mesh in scene.geometry.values():

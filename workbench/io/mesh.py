@@ -15,6 +15,7 @@ format holds and how each client shows it is written down in ``docs/export.md``.
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 
 import numpy as np
@@ -98,69 +99,70 @@ def brick_transforms(column: Column) -> np.ndarray:
     return t
 
 
-def _brick_box(column: Column, frame: np.ndarray, unwelded: bool):
-    """One brick as a ``Trimesh`` in the brick frame expressed in ``frame`` (4x4 rotation).
+def srgb_to_linear_rgba(rgba) -> np.ndarray:
+    """(N, 4) uint8 sRGB colours -> (N, 4) uint8 linear ones (IEC 61966-2-1); alpha unchanged.
 
-    ``unwelded``: three vertices per triangle, so that every vertex normal written is its face's
-    normal and viewers shade a brick flat instead of rounding its edges; otherwise 8 shared
-    corners (a closed solid in every reader, the smallest file where no normals are written).
+    glTF's ``baseColorFactor`` is linear: a viewer turns it back into sRGB for the screen, so the
+    ramp is linearised for the file to look like the workbench's view (not washed out).
+    """
+    c = np.asarray(rgba, dtype=float) / 255.0
+    lin = np.where(c <= 0.04045, c / 12.92, ((c + 0.055) / 1.055) ** 2.4)
+    lin[..., 3] = c[..., 3]
+    return np.round(lin * 255.0).astype(np.uint8)
+
+
+def _gltf_brick_box(column: Column):
+    """One brick as a ``Trimesh`` in glTF coordinates of the brick frame (x long, +Y up).
+
+    Unwelded (three vertices per triangle), so that every vertex normal written is its face's
+    normal and viewers shade a brick flat instead of rounding its edges.
     """
     import trimesh
 
-    corners = (_BOX_CORNERS * np.asarray(column.brick_dims_m)[None, :]) @ frame[:3, :3].T
+    corners = (_BOX_CORNERS * np.asarray(column.brick_dims_m)[None, :]) @ Z_UP_TO_Y_UP[:3, :3].T
     box = trimesh.Trimesh(vertices=corners, faces=_BOX_FACES, process=False)
-    if unwelded:
-        box.unmerge_vertices()
+    box.unmerge_vertices()
     return box
 
 
-def _instanced_scene(column: Column, course_meshes, frame: np.ndarray):
-    """A ``trimesh.Scene``: root node -> one node per layer -> one node per brick.
+def gltf_scene(column: Column):
+    """The column as a glTF-ready ``trimesh.Scene``: root node -> a node per layer -> a node per brick.
 
-    ``course_meshes[k]`` is the mesh (brick frame, expressed in ``frame``) that every brick of
-    layer k instances; ``frame`` (4x4 rotation) maps world coordinates to the file's. A brick
-    node's matrix is ``frame @ pose @ frame.T``, so file coordinates = frame @ world coordinates.
+    Y-up: node matrices and mesh vertices are in glTF coordinates (x, z, -y) of the world's
+    (x, y, z). A brick node's matrix is ``F @ pose @ F.T`` (F = :data:`Z_UP_TO_Y_UP`): a turn by
+    the brick's yaw about +Y and the brick centre. Every brick of layer k instances the mesh
+    ``brick_L..`` of its course, whose PBR material ``Course ..`` has the layer colour.
     """
     import trimesh
+    from trimesh.visual import TextureVisuals
+    from trimesh.visual.material import PBRMaterial
 
     scene = trimesh.Scene()
     root = column.design.name if column.design is not None else "column"
+    if root == scene.graph.base_frame or re.fullmatch(r"L\d+(_B\d+)?", root):
+        root += "_column"  # node names must be unique: never a layer's, a brick's or trimesh's root
     l, w, h = (float(x) for x in column.brick_dims_m)
     scene.graph.update(
         frame_to=root, frame_from=scene.graph.base_frame, matrix=np.eye(4),
         metadata={"n_bricks": len(column), "n_layers": column.n_layers, "brick_dims_m": [l, w, h]},
     )
-    geom_names = [f"brick_{name}" for name in layer_names(column)]
-    for name, layer_node, mesh in zip(geom_names, layer_names(column), course_meshes):
-        scene.geometry[name] = mesh
-        scene.graph.update(frame_to=layer_node, frame_from=root, matrix=np.eye(4))
-    matrices = frame[None, :, :] @ brick_transforms(column) @ frame.T[None, :, :]
     layer_nodes = layer_names(column)
+    geom_names = [f"brick_{name}" for name in layer_nodes]
+    colours = srgb_to_linear_rgba(layer_colors_rgba(np.arange(column.n_layers), column.n_layers))
+    for geom_name, layer_node, course, rgba in zip(geom_names, layer_nodes, course_names(column), colours):
+        mesh = _gltf_brick_box(column)
+        # Fired clay: not metallic, rough.
+        mesh.visual = TextureVisuals(material=PBRMaterial(
+            name=course, baseColorFactor=rgba, metallicFactor=0.0, roughnessFactor=0.9))
+        # Identical boxes: trimesh writes their vertex and index data once, shared by all meshes.
+        scene.geometry[geom_name] = mesh
+        scene.graph.update(frame_to=layer_node, frame_from=root, matrix=np.eye(4))
+    matrices = Z_UP_TO_Y_UP[None, :, :] @ brick_transforms(column) @ Z_UP_TO_Y_UP.T[None, :, :]
     for name, attrs, matrix in zip(brick_names(column), brick_attributes(column), matrices):
         k = attrs["layer"]
         scene.graph.update(frame_to=name, frame_from=layer_nodes[k], matrix=matrix,
                            geometry=geom_names[k], metadata=attrs)
     return scene
-
-
-def gltf_scene(column: Column):
-    """The column as a glTF-ready ``trimesh.Scene``: Y-up, a PBR material per course.
-
-    Node matrices and mesh vertices are in glTF coordinates (x, z, -y) of the world's (x, y, z);
-    a brick node's rotation is the brick's yaw about +Y, its translation the brick centre.
-    """
-    from trimesh.visual import TextureVisuals
-    from trimesh.visual.material import PBRMaterial
-
-    colours = layer_colors_rgba(np.arange(column.n_layers), column.n_layers)
-    meshes = []
-    for course, rgba in zip(course_names(column), colours):
-        mesh = _brick_box(column, Z_UP_TO_Y_UP, unwelded=True)
-        # Fired clay: not metallic, rough. glTF colour factors are linear; the ramp is a look.
-        mesh.visual = TextureVisuals(material=PBRMaterial(
-            name=course, baseColorFactor=rgba, metallicFactor=0.0, roughnessFactor=0.9))
-        meshes.append(mesh)
-    return _instanced_scene(column, meshes, Z_UP_TO_Y_UP)
 
 
 def obj_scene(column: Column):
