@@ -303,3 +303,46 @@ def test_failed_3dm_write_keeps_the_old_file_and_leaves_no_temp(tmp_path, square
         export_mesh(square, target)
     assert target.read_bytes() == b"previous export"
     assert [p.name for p in tmp_path.iterdir()] == ["column.3dm"]
+
+
+# ----- Blender (optional client) ----------------------------------------------------------------
+_BLENDER_PROBE = r'''
+import json, sys
+import numpy
+numpy.bool = bool  # Blender 3.4's glTF importer still calls numpy.bool (removed in numpy 1.24)
+import bpy
+glb, obj = sys.argv[sys.argv.index("--") + 1:]
+bpy.ops.wm.read_factory_settings(use_empty=True)
+bpy.ops.import_scene.gltf(filepath=glb)
+bricks = [o for o in bpy.data.objects if o.type == "MESH"]
+b = bpy.data.objects["L05_B042"]
+z = [(o.matrix_world @ v.co).z for o in bricks for v in o.data.vertices]
+out = {"bricks": len(bricks), "parents": [b.parent.name, b.parent.parent.name],
+       "props": {k: b[k] for k in ("brick_id", "layer", "index", "yaw_deg")},
+       "location": list(b.matrix_world.translation), "yaw": b.matrix_world.to_euler().z,
+       "z": [min(z), max(z)], "meshes": len({o.data.name for o in bricks}),
+       "material": b.active_material.name}
+bpy.ops.wm.read_factory_settings(use_empty=True)
+bpy.ops.wm.obj_import(filepath=obj, forward_axis="Y", up_axis="Z")
+out["obj_names"] = sorted(o.name for o in bpy.data.objects if o.type == "MESH")
+print("PROBE " + json.dumps(out))
+'''
+
+
+@pytest.mark.skipif(shutil.which("blender") is None, reason="Blender is not installed (optional client)")
+def test_blender_imports_the_glb_standing_with_named_bricks_and_properties(files, csv, square, tmp_path):
+    probe = tmp_path / "probe.py"
+    probe.write_text(_BLENDER_PROBE)
+    run = subprocess.run(["blender", "-b", "--factory-startup", "--python", str(probe), "--",
+                          str(files["glb"]), str(files["obj"])], capture_output=True, text=True, timeout=300)
+    line = next((l for l in run.stdout.splitlines() if l.startswith("PROBE ")), None)
+    assert line, run.stdout[-2000:] + run.stderr[-2000:]
+    got = json.loads(line[6:])
+    # Blender turns glTF's Y-up back into its Z-up: the brick stands where the CSV puts it.
+    assert got["bricks"] == 136 and got["parents"] == ["L05", "square"]
+    assert got["props"] == {"brick_id": 42, "layer": 5, "index": 2, "yaw_deg": float(csv.yaw_deg[42])}
+    np.testing.assert_allclose(got["location"], csv.positions_m[42], atol=1e-6)  # float32 in Blender
+    assert got["yaw"] == pytest.approx(np.radians(csv.yaw_deg[42]), abs=1e-6)
+    assert got["z"] == pytest.approx([0.0, 0.425], abs=1e-6)
+    assert got["meshes"] == 17 and got["material"] == "Course 05"  # a course shares one mesh
+    assert got["obj_names"] == sorted(brick_names(square))
