@@ -184,6 +184,9 @@ def test_3dm_through_rhino3dm_layers_names_user_text_closed_boxes(files, csv, sq
     assert [layer.Name for layer in layers] == [f"Course {k:02d}" for k in range(17)]
     ramp = layer_colors_rgba(np.arange(17), 17)
     assert [tuple(layer.Color) for layer in layers] == [tuple(int(c) for c in rgba) for rgba in ramp]
+    materials = [model.Materials[layer.RenderMaterialIndex] for layer in layers]
+    assert [(m.Name, tuple(m.DiffuseColor)) for m in materials] == [
+        (layer.Name, tuple(layer.Color)) for layer in layers]
     objects = list(model.Objects)
     assert len(objects) == 136
     l, w, h = square.brick_dims_m

@@ -1,7 +1,8 @@
 """The column as a Rhino 8 model (.3dm) through McNeel's rhino3dm: what Rhino/Grasshopper users open.
 
 Model units metres, z up, world frame of the pose CSV. One Rhino layer per course
-(``Course 05``, coloured with :func:`~workbench.io.mesh.layer_colors_rgba`); each brick a closed
+(``Course 05``, coloured with :func:`~workbench.io.mesh.layer_colors_rgba`, with a render
+material of the same name and colour); each brick a closed
 box (a capped :class:`rhino3dm.Extrusion`, Rhino's own light-weight solid: about 1 KB a brick
 where a Brep box takes 13 KB) named like the glTF nodes (``L05_B042``) with user text
 ``brick_id``, ``layer``, ``index`` and ``yaw_deg`` (the CSV's values; see
@@ -60,9 +61,16 @@ def column_3dm(column: Column) -> rhino3dm.File3dm:
     layer_index = []
     for name, rgba in zip(course_names(column),
                           layer_colors_rgba(np.arange(column.n_layers), column.n_layers)):
+        colour = tuple(int(x) for x in rgba)
+        # Shaded views draw the layer colour, rendered views the layer's render material: both
+        # carry the course colour so the column looks the same in either.
+        material = rhino3dm.Material()
+        material.Name = name
+        material.DiffuseColor = colour
         layer = rhino3dm.Layer()
         layer.Name = name
-        layer.Color = tuple(int(x) for x in rgba)
+        layer.Color = colour
+        layer.RenderMaterialIndex = model.Materials.Add(material)
         layer_index.append(model.Layers.Add(layer))
     poses = brick_transforms(column)
     for name, attrs, pose in zip(brick_names(column), brick_attributes(column), poses):
