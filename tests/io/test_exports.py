@@ -278,6 +278,16 @@ def test_ifc_global_ids_are_stable_per_column(tmp_path, square):
     assert not set(other) & set(first)
 
 
+@pytest.mark.parametrize("layers, first, last", [
+    (1, "L00_B000", "L00_B007"), (17, "L00_B000", "L16_B135"),
+    (130, "L000_B0000", "L129_B1039"), (1250, "L0000_B0000", "L1249_B9999"),
+])
+def test_names_sort_in_build_order_however_large_the_column(layers, first, last):
+    names = brick_names(generate_column(preset("square", layers=layers)))
+    assert (names[0], names[-1]) == (first, last)
+    assert sorted(names) == list(names) and len(set(names)) == len(names)
+
+
 # ----- dispatch, CLI, atomicity -----------------------------------------------------------------
 def test_cli_design_writes_the_format_of_the_mesh_suffix(tmp_path, capsys):
     for suffix in ("3dm", "ifc", "obj"):
