@@ -61,7 +61,8 @@ def _assimp_count(info: str, what: str) -> int:
 
 
 def _glb_json(path) -> dict:
-    """The JSON chunk of a GLB container (glTF 2.0 spec, section 4.4: 12-byte header, chunk)."""
+    """The JSON chunk of a GLB container (glTF 2.0 specification, Binary glTF Layout: a 12-byte
+    header, then the JSON chunk: length, type, data)."""
     data = path.read_bytes()
     magic, version, _ = struct.unpack_from("<4sII", data, 0)
     length, kind = struct.unpack_from("<I4s", data, 12)
