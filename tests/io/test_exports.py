@@ -302,6 +302,16 @@ def test_cli_design_writes_the_format_of_the_mesh_suffix(tmp_path, capsys):
     assert rc == 2 and "--mesh must end in one of .glb, .obj, .stl, .3dm, .ifc, got" in err and "c.dwg" in err
 
 
+def test_poses_read_from_a_csv_export_too(tmp_path, csv):
+    """A column without its design (poses from a file or a build) is exported under the name "column"."""
+    column = csv.to_column()
+    for fmt in MESH_FORMATS:
+        export_mesh(column, tmp_path / f"c.{fmt}")
+    assert trimesh.load_scene(tmp_path / "c.glb").graph.transforms.parents["L05"] == "column"
+    assert len(rhino3dm.File3dm.Read(str(tmp_path / "c.3dm")).Objects) == 136
+    assert ifcopenshell.open(str(tmp_path / "c.ifc")).by_type("IfcElementAssembly")[0].Name == "column"
+
+
 def test_suffix_is_case_blind_and_empty_columns_are_refused(tmp_path, square):
     assert trimesh.load_scene(export_mesh(square, tmp_path / "UPPER.GLB")).graph.nodes_geometry
     with pytest.raises(ValueError, match="no bricks"):
