@@ -28,14 +28,6 @@ SLIDERS = {
     "corner_gap_m": (0.0, 0.02, 0.0005),
     "radius_ratio": (0.10, 0.95, 0.01),
 }
-#: The 3D export buttons: format (file suffix) -> (button label, tooltip).
-MESH_EXPORT_BUTTONS = {
-    "glb": ("GLB", "glTF binary, Y-up: Blender, three.js, any glTF viewer; a node per brick"),
-    "obj": ("OBJ", "Wavefront OBJ, z-up metres: an object per brick"),
-    "stl": ("STL", "STL, z-up metres: one solid (the format has no objects)"),
-    "3dm": ("3dm", "Rhino 7+ model: a layer per course, a closed box per brick with user text"),
-    "ifc": ("IFC", "IFC4 for BIM (Revit, ArchiCAD, Bonsai): an assembly of brick parts"),
-}
 INT_SLIDERS = {"layers": (1, 60), "sides": (3, 16), "bricks_per_side": (1, 8), "points": (3, 12)}
 SEGMENT_FIELDS = ("bricks", "heading_deg", "start_joint_deg", "end_joint_deg")
 FAMILY_PARAMS = {
@@ -43,6 +35,14 @@ FAMILY_PARAMS = {
     "polygon": ("sides", "bricks_per_side", "corner_gap_m"),
     "star": ("points", "radius_ratio", "bricks_per_side", "corner_gap_m"),
     "polynomial": ("coefficients", "domain", "kappa_m"),
+}
+#: The 3D export buttons: format (file suffix) -> (button label, tooltip).
+MESH_EXPORT_BUTTONS = {
+    "glb": ("GLB", "glTF binary, Y-up: Blender, three.js, any glTF viewer; a node per brick"),
+    "obj": ("OBJ", "Wavefront OBJ, z-up metres: an object per brick"),
+    "stl": ("STL", "STL, z-up metres: one solid (the format has no objects)"),
+    "3dm": ("3dm", "Rhino 7+ model: a layer per course, a closed box per brick with user text"),
+    "ifc": ("IFC", "IFC4 for BIM (Revit, ArchiCAD, Bonsai): an assembly of brick parts"),
 }
 
 
