@@ -219,6 +219,8 @@ def test_ifc_through_ifcopenshell_assembly_placements_material_psets(files, csv)
 
     f = ifcopenshell.open(str(files["ifc"]))
     assert f.schema == "IFC4" and unit.calculate_unit_scale(f) == 1.0  # metres
+    header = f.header.file_name
+    assert header.name == "square.ifc" and header.originating_system.startswith("spiral brick column workbench")
     (assembly,) = f.by_type("IfcElementAssembly")
     parts = f.by_type("IfcBuildingElementPart")
     assert len(parts) == 136

@@ -34,6 +34,7 @@ import ifcopenshell.guid
 import numpy as np
 from ifcopenshell.util.shape_builder import ShapeBuilder
 
+import workbench
 from workbench.design.column import Column
 from workbench.io.atomic import atomic_path
 from workbench.io.brick_labels import brick_attributes, brick_names
@@ -159,12 +160,14 @@ def column_ifc(column: Column) -> ifcopenshell.file:
     ifcopenshell.api.type.assign_type(f, related_objects=parts, relating_type=brick_type,
                                       should_map_representations=False)
     _stable_global_ids(f, column)
+    f.header.file_name.originating_system = f"spiral brick column workbench {workbench.__version__}"
     return f
 
 
 def write_ifc(column: Column, path) -> Path:
     """Write the column as IFC4 (STEP physical file) atomically: a temp file, renamed."""
     f = column_ifc(column)
+    f.header.file_name.name = Path(path).name  # the header names the file, not its temporary
     with atomic_path(path) as tmp:
         f.write(str(tmp))
     return Path(path)
