@@ -181,6 +181,7 @@ def test_obj_and_stl_through_assimp(files):
 def test_3dm_through_rhino3dm_layers_names_user_text_closed_boxes(files, csv, square):
     model = rhino3dm.File3dm.Read(str(files["3dm"]))
     assert model.Settings.ModelUnitSystem == rhino3dm.UnitSystem.Meters
+    assert model.ApplicationName.startswith("spiral brick column workbench")
     layers = list(model.Layers)
     assert [layer.Name for layer in layers] == [f"Course {k:02d}" for k in range(17)]
     ramp = layer_colors_rgba(np.arange(17), 17)

@@ -16,6 +16,7 @@ from pathlib import Path
 import numpy as np
 import rhino3dm
 
+import workbench
 from workbench.design.column import Column
 from workbench.io.atomic import atomic_path
 from workbench.io.brick_labels import brick_attributes, brick_names, course_names
@@ -55,6 +56,7 @@ def _brick_solid(dims_m, pose: np.ndarray) -> rhino3dm.Extrusion:
 def column_3dm(column: Column) -> rhino3dm.File3dm:
     """The column as a ``rhino3dm.File3dm`` (in memory; :func:`write_3dm` writes it)."""
     model = rhino3dm.File3dm()
+    model.ApplicationName = f"spiral brick column workbench {workbench.__version__}"
     model.Settings.ModelUnitSystem = rhino3dm.UnitSystem.Meters
     # Tolerances in model units: 0.1 mm is far below a brick joint and what Rhino uses for mm work.
     model.Settings.ModelAbsoluteTolerance = 1e-4
