@@ -9,6 +9,7 @@ import re
 import shutil
 import struct
 import subprocess
+import sys
 
 import ifcopenshell
 import numpy as np
@@ -320,6 +321,16 @@ def test_suffix_is_case_blind_and_empty_columns_are_refused(tmp_path, square):
     with pytest.raises(ValueError, match="no bricks"):
         export_mesh(Column(positions_m=np.zeros((0, 3)), yaw_rad=np.zeros(0), layer=np.zeros(0),
                            index=np.zeros(0), brick_dims_m=square.brick_dims_m), tmp_path / "empty.3dm")
+
+
+@pytest.mark.parametrize("suffix, package, module", [("3dm", "rhino3dm", "workbench.io.rhino"),
+                                                     ("ifc", "ifcopenshell", "workbench.io.ifc")])
+def test_a_missing_writer_library_is_named_in_one_line(tmp_path, square, monkeypatch, suffix, package, module):
+    monkeypatch.setitem(sys.modules, package, None)  # import now raises ImportError
+    monkeypatch.delitem(sys.modules, module, raising=False)
+    with pytest.raises(ValueError, match=rf"c\.{suffix}: writing \.{suffix} needs {package} .*pip install {package}"):
+        export_mesh(square, tmp_path / f"c.{suffix}")
+    assert not list(tmp_path.iterdir())
 
 
 def test_failed_3dm_write_keeps_the_old_file_and_leaves_no_temp(tmp_path, square, monkeypatch):
