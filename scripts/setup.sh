@@ -40,8 +40,12 @@ if [ -z "$PY" ]; then
 fi
 [ -x "$VENV/bin/python" ] || "$PY" -m venv "$VENV"
 "$VENV/bin/python" -m pip install -q --upgrade pip 2>&1 | grep -v "^WARNING: Location" || true
-"$VENV/bin/python" -m pip install -q -e ".[all,test]" 2>&1 | grep -v "^WARNING: Location" || true
-"$VENV/bin/python" -c "import workbench, numpy, shapely, trimesh, pybullet, open3d, meshcat, plotly, ipywidgets" \
+# setuptools prints a notice on every editable install ("folders ... with the same name as your
+# package may take precedence"): that is the point of an editable install here, so exactly that
+# notice is silenced (ENVIRONMENT.md); every other warning still shows
+PYTHONWARNINGS="ignore:Editable installation" \
+  "$VENV/bin/python" -m pip install -q -e ".[all,test]" 2>&1 | grep -v "^WARNING: Location" || true
+"$VENV/bin/python" -c "import workbench, numpy, shapely, trimesh, pybullet, open3d, meshcat, plotly, ipywidgets, rhino3dm, ifcopenshell" \
   || { echo "setup: error: the environment is incomplete (see the messages above)" >&2; exit 1; }
 # numba compiles the perception kernels on first use (~15 s) and caches them: do it now
 "$VENV/bin/python" -m workbench.perception.warmup
