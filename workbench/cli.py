@@ -88,6 +88,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--max-bricks", type=int, metavar="N", help="build only the first N bricks of the build order")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--gui", action="store_true", help="open the PyBullet GUI (needs a display)")
+    p.add_argument("--physics", choices=("mortar", "dry"), default="mortar",
+                   help="mortar (default): finished layers fixed where they settled, as if their mortar had set; "
+                        "dry: every brick dynamic, held by friction alone (collapses are recorded)")
     return parser
 
 
@@ -99,8 +102,11 @@ def _cmd_simulate(args) -> int:
         raise InputError(f"--out must be a folder, {args.out!r} is a file")
     from workbench.pipeline import simulate_to_folder  # PyBullet loads only for this command
 
+    from workbench.sim.task import TaskSettings
+
+    task = TaskSettings(freeze_below_layers=0 if args.physics == "mortar" else None)
     result, _ = simulate_to_folder(generate_column(design), args.out, design.name, seed=args.seed,
-                                   progress=not args.no_progress, max_bricks=args.max_bricks, gui=args.gui)
+                                   progress=not args.no_progress, max_bricks=args.max_bricks, gui=args.gui, task=task)
     s = result.summary
     med = {k: v.get("median") for k, v in s.get("metrics", {}).items()}
 
@@ -111,6 +117,10 @@ def _cmd_simulate(args) -> int:
           f"real-time factor {s.get('real_time_factor', float('nan')):.1f}x")
     print(f"  median position error {fmt('position_error_m', 1e3, 'mm')}, yaw error {fmt('yaw_error_deg', 1, 'deg')}, "
           f"trajectory {fmt('trajectory_time_s', 1, 's')}, pose estimation {fmt('pose_estimation_time_s', 1e3, 'ms')}")
+    print(f"  physics: {s['physics']['model']}")
+    if s.get("collapse"):
+        c = s["collapse"]
+        print(f"  the column collapsed after brick {c['after_brick']} (layer {c['layer']}) at {c['time_s']:.1f} s")
     report = result.preflight
     if report.ok:
         clearance = float(np.min(report.sweep.clearance_m, initial=np.inf))

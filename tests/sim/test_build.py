@@ -169,3 +169,24 @@ def test_planned_build_times_agree_with_the_simulated_build(one_layer_square):
                  one_layer_square.brick_dims_m)
     plan = plan_build(far, task=_truth(), layout=_layout_for(one_layer_square), max_bricks=2)
     assert plan.unplannable == (first,) and np.isnan(plan.build_time_s)
+
+
+def test_the_physics_model_is_named_and_dry_bricks_fall_where_mortar_holds_them():
+    """Frozen finished layers stand for set mortar, and the run says so. Three bricks stepping
+    out by 45 mm each: each stands on the one below, but the top two together hang past the
+    bottom brick's end (a harmonic stack built one step too far). With mortar the second is
+    fixed before the third comes, and all three stand; dry, the third tips the second over."""
+    from workbench.design import Column
+    from workbench.sim.task import TaskSettings
+
+    h = 0.025
+    positions = np.array([[0.0, 0.0, h / 2], [0.045, 0.0, 1.5 * h], [0.09, 0.0, 2.5 * h]])
+    steps = Column(positions, np.zeros(3), np.arange(3), np.zeros(3, int), (0.10, 0.05, h))
+    mortar = simulate(steps, progress=False, task=_truth())
+    assert mortar.summary["physics"]["model"].startswith("set mortar")
+    assert [r.status for r in mortar.records] == ["placed"] * 3
+    dry = simulate(steps, progress=False, task=TaskSettings(pose_source="truth", freeze_below_layers=None))
+    assert dry.summary["physics"]["model"].startswith("dry")
+    assert dry.records[2].reason == "misplaced"
+    assert dry.records[1].drift_m > 0.003  # the second brick was dragged off its seat
+    assert any("column disturbed" in e for e in dry.summary["events"])

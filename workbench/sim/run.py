@@ -318,6 +318,7 @@ def simulate(
             "preflight": report.as_dict(),
             "events": list(builder.events),
             "interrupted": builder.stopped is FailureReason.INTERRUPTED,
+            "collapse": builder.collapse,
             "renderer": world.renderer,
             "layout": {
                 "robot_base_xy_m": list(layout.robot_base_xy_m),
@@ -329,6 +330,7 @@ def simulate(
                 "time_step_s": physics.time_step_s,
                 "solver_iterations": physics.solver_iterations,
                 "freeze_below_layers": task.freeze_below_layers,
+                "model": task.physics_model,
             },
         },
     )

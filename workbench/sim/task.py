@@ -75,6 +75,14 @@ class TaskSettings:
     approach_clearance_m: float = 0.002
     grasp_hold: bool = True
 
+    @property
+    def physics_model(self) -> str:
+        """What the build's physics stands for, in words for summary.json and the dashboard."""
+        if self.freeze_below_layers is None:
+            return "dry: every brick dynamic, held by friction alone"
+        return (f"set mortar: bricks more than {self.freeze_below_layers} layer(s) below the one being built are "
+                "fixed where they settled")
+
 
 @dataclass(frozen=True)
 class Target:
@@ -126,6 +134,7 @@ class BuildTask:
         self.target_layer: dict[int, int] = {}
         self.current_id: int | None = None
         self.stopped: FailureReason | None = None  # why the last build ended early, if it did
+        self.collapse: dict | None = None  # after which brick, in which layer, when the column fell
         self.guard = ContactGuard(cell, lambda: self.placed)
         self.sensor = PickSensor(cell, settings.pose_source, settings.perception_retries, settings.camera_clearance_m,
                                  holding=lambda: self.guard.held is not None,
@@ -174,7 +183,10 @@ class BuildTask:
                 continue
             if self.column.check(self.placed, self.events) == "collapsed":
                 collapsed = True
-                self.events.append(f"column collapsed after brick {target.brick_id}")
+                self.collapse = {"after_brick": int(target.brick_id), "layer": int(target.layer),
+                                 "time_s": float(self.world.sim_time_s)}
+                self.events.append(f"column collapsed after brick {target.brick_id} (layer {target.layer}) "
+                                   f"at {self.world.sim_time_s:.2f} s")
             if progress is not None:
                 progress(record)
         self.stopped = stopped

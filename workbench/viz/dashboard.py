@@ -198,6 +198,21 @@ def dashboard_figures(runs: list[RunData]) -> list:
     return figs
 
 
+def physics_lines(runs: list[RunData]) -> list[str]:
+    """What each run's physics stood for (summary.json's physics model), one line a run; the
+    column's verdict belongs to the design's equilibrium check, which these builds do not
+    replace."""
+    lines = []
+    for run in runs:
+        model = run.summary.get("physics", {}).get("model")
+        if model:
+            collapse = run.summary.get("collapse")
+            fell = (f"; the column collapsed in layer {collapse['layer']} at {collapse['time_s']:.1f} s"
+                    if collapse else "")
+            lines.append(f"{run.name}: physics {model}{fell}")
+    return lines
+
+
 def write_dashboard_html(runs: list[RunData], path, title: str = "Spiral column build") -> Path:
     """All dashboards in one standalone HTML file (plotly.js embedded once: opens offline)."""
     if not runs:
@@ -208,6 +223,7 @@ def write_dashboard_html(runs: list[RunData], path, title: str = "Spiral column 
         "<!DOCTYPE html><html><head><meta charset='utf-8'>"
         f"<title>{html.escape(title)}</title></head><body style='font-family:sans-serif;margin:1em 2em'>"
         f"<h1>{html.escape(title)}</h1><p>{html.escape(', '.join(r.name for r in runs))}</p>"
+        + "".join(f"<p class='wb-physics'>{html.escape(line)}</p>" for line in physics_lines(runs))
         + "".join(f"<div class='wb-figure'>{p}</div>" for p in parts)
         + "</body></html>"
     )
