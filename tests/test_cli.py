@@ -56,7 +56,7 @@ def test_check_prints_report_and_exit_code(capsys):
         (["check", "square", "--set", "layers=-1"], "layers must be an integer in [1, 100000]"),
         (["check", "square", "--set", "phi_deg=nan"], "phi_deg must be a finite number in [-180, 180]"),
         (["check", "square", "--set", "bricks_per_side=0"], "bricks_per_side must be an integer in [1, 10000]"),
-        (["check", "square", "--set", "brick_width_m=-0.05"], "brick_width_m must be in (0, 2]"),
+        (["check", "square", "--set", "brick_width_m=-0.05"], "brick_width_m must be in [0.005, 2]"),
         (["check", "square", "--set", "colour=red"], "unknown parameter 'colour'"),
         (["check", "square", "--set", "layers"], "--set expects key=value"),
         (["check", "hexagon"], "preset must be one of"),

@@ -21,8 +21,8 @@ from workbench.design import PRESETS, ColumnDesign, DesignError, Segment, genera
         ("phi_deg", math.nan, "phi_deg must be a finite number in [-180, 180]"),
         ("phi_deg", 181, "phi_deg must be in [-180, 180]"),
         ("bricks_per_side", 0, "bricks_per_side must be an integer in [1, 10000]"),
-        ("brick_length_m", -0.1, "brick_length_m must be in (0, 2]"),
-        ("brick_width_m", 0.0, "brick_width_m must be in (0, 2]"),
+        ("brick_length_m", -0.1, "brick_length_m must be in [0.005, 2]"),
+        ("brick_width_m", 0.0, "brick_width_m must be in [0.005, 2]"),
         ("brick_height_m", math.inf, "brick_height_m must be a finite number"),
         ("gap_m", -0.001, "gap_m must be in [0, 1]"),
         ("kappa_m", "abc", "kappa_m must be a finite number"),
@@ -137,3 +137,84 @@ def test_core_imports_no_heavy_library():
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == ""
+
+
+# -- issue 13: every bad input named ----------------------------------------------------------
+@pytest.mark.parametrize("key", ["domain", "base_xy_m"])
+def test_a_mapping_for_a_pair_is_named_not_a_key_error(key):
+    with pytest.raises(DesignError, match=rf"^{key} must be a pair of numbers in \[.*\], got \{{'a': 1, 'b': 2\}}$"):
+        preset("polynomial", **{key: {"a": 1, "b": 2}})
+    with pytest.raises(DesignError, match=rf"^{key} must be a pair of numbers"):
+        preset("square").with_overrides({key: '{"a": 1, "b": 2}'})
+    with pytest.raises(DesignError, match="coefficients must be a list"):
+        preset("polynomial", coefficients={"a": 1})
+    with pytest.raises(DesignError, match=r"segments\[0\].anchor_xy_m must be a pair of numbers"):
+        ColumnDesign.from_dict({"family": "segments", "segments": [{"bricks": 1, "anchor_xy_m": {"a": 1, "b": 2}}]})
+
+
+def test_preset_takes_the_design_name_as_an_override():
+    assert preset("square", name="my square", sides=5).name == "my square"
+    with pytest.raises(DesignError, match="preset must be one of"):
+        preset("my square")
+
+
+def test_the_total_brick_count_is_limited_before_any_array_is_made():
+    from workbench.design.spec import MAX_BRICKS, MAX_LAYERS
+
+    with pytest.raises(DesignError, match=r"^layers: 100,000 layers of 40,000 bricks \(sides x bricks_per_side\) "
+                                          r"make 4,000,000,000 bricks, at most 1,000,000 are allowed"):
+        preset("square", bricks_per_side=10000, layers=100000)
+    with pytest.raises(DesignError, match=r"2 x points x bricks_per_side"):
+        preset("concave-decagon", bricks_per_side=2, layers=MAX_LAYERS)
+    with pytest.raises(DesignError, match=r"the sum of segments\[i\].bricks"):
+        preset("orthogonal", **{"segments": ({"bricks": 10000},) * 2}, layers=51)
+    # Every preset at the layer limit still fits (the concave decagon exactly).
+    for name in PRESETS:
+        preset(name, layers=MAX_LAYERS)
+    assert MAX_BRICKS == 10 * MAX_LAYERS
+
+
+def test_the_polynomial_count_is_bounded_from_its_loop_and_checked_when_laid():
+    from workbench.design.spec import MAX_BRICKS
+
+    with pytest.raises(DesignError, match=r"^coefficients, domain and brick_length_m: the loop is long enough for about"):
+        preset("polynomial", coefficients=(-10000.0, 0.0, 1.0), domain=(-100, 100), brick_length_m=0.005)
+    design = preset("polynomial", layers=100000)  # 10 bricks a layer: 1,000,000 exactly
+    assert len(generate_column(design)) == MAX_BRICKS
+    wide = preset("polynomial", layers=90000, coefficients=(-0.16, 0.0, 1.0), domain=(-0.4, 0.4))
+    with pytest.raises(DesignError, match=r"^layers: 90,000 layers of \d+ bricks \(the polynomial loop's layout\)"):
+        generate_column(wide)
+
+
+@pytest.mark.parametrize("key", ["brick_length_m", "brick_width_m", "brick_height_m"])
+def test_bricks_too_small_for_the_cell_are_refused_by_their_own_name(key):
+    with pytest.raises(DesignError, match=rf"^{key} must be in \[0.005, 2\], got 0.001$"):
+        preset("square", **{key: 0.001})
+    assert getattr(preset("square", **{key: 0.005}), key) == 0.005
+
+
+def test_polynomial_messages_name_the_parameter_at_fault():
+    with pytest.raises(DesignError, match=r"^kappa_m: the gap between two bricks \(1 m"):
+        generate_column(preset("polynomial", kappa_m=1.0))
+    with pytest.raises(DesignError, match=r"^coefficients: f overflows on the domain"):
+        preset("polynomial", coefficients=(1e308, 0.0, 1e308))
+    with pytest.raises(DesignError, match=r"^brick_length_m: no chord of 1.5 m"):
+        generate_column(preset("polynomial", brick_length_m=1.5))
+
+
+def test_json_that_python_cannot_convert_is_named():
+    deep = "[" * 100_000 + "]" * 100_000
+    with pytest.raises(DesignError, match="^design JSON is nested too deeply to read"):
+        ColumnDesign.from_json(deep)
+    with pytest.raises(DesignError, match=r"^layers must be an integer in \[1, 100000\], got an integer of 5000 digits$"):
+        ColumnDesign.from_json('{"family": "polygon", "layers": ' + "9" * 5000 + "}")
+    with pytest.raises(DesignError, match=r"^phi_deg must be a finite number in \[-180, 180\], got an integer of 5000 digits$"):
+        ColumnDesign.from_json('{"family": "polygon", "phi_deg": -' + "9" * 5000 + "}")
+    with pytest.raises(DesignError, match=r"^layers must be an integer .* got an integer of 5000 digits$"):
+        preset("square").with_overrides({"layers": "9" * 5000})
+    with pytest.raises(DesignError, match="^layers is nested too deeply"):
+        preset("square").with_overrides({"layers": "[" * 100_000})
+    with pytest.raises(DesignError, match=r"^name must be valid Unicode text, it holds a lone surrogate '\\ud800' at position 2$"):
+        ColumnDesign.from_json('{"family": "polygon", "name": "ab\\ud800"}')
+    with pytest.raises(DesignError, match=r"^name must not hold control characters"):
+        preset("square", name="two\nlines")

@@ -7,14 +7,29 @@ from typing import Optional
 
 import numpy as np
 
+from workbench.design.errors import DesignError
 from workbench.design.geometry import rectangle_corners_xy, wrap_half_turn_rad, yaw_to_quaternion_xyzw
-from workbench.design.spec import ColumnDesign
+from workbench.design.spec import ColumnDesign, check_total_bricks
 
 
-def _readonly(a, dtype):
-    a = np.ascontiguousarray(a, dtype=dtype)
-    a.setflags(write=False)
-    return a
+def _readonly(name, a, dtype):
+    kind = "integers" if dtype is np.int64 else "numbers"
+    try:
+        raw = np.asarray(a)
+        out = np.ascontiguousarray(raw, dtype=dtype)
+    except (TypeError, ValueError, OverflowError):
+        raise DesignError(f"Column.{name} must hold finite {kind}") from None
+    if dtype is np.int64 and raw.dtype.kind not in "iub" and raw.size and not np.array_equal(out, raw):
+        raise DesignError(f"Column.{name} must hold integers, got a non-integer value")  # 1.5 is not layer 1
+    out.setflags(write=False)
+    return out
+
+
+def _first_bad(name, bad, values, rule):
+    rows = np.flatnonzero(bad.any(axis=tuple(range(1, bad.ndim))) if bad.ndim > 1 else bad)
+    if len(rows):
+        i = int(rows[0])
+        raise DesignError(f"Column.{name} {rule}, brick {i} has {values[i].tolist()!r}")
 
 
 @dataclass(frozen=True, eq=False)
@@ -44,10 +59,22 @@ class Column:
             ("index", self.index, np.int64, (n,)),
             ("brick_dims_m", self.brick_dims_m, float, (3,)),
         ):
-            arr = _readonly(value, dtype)
+            arr = _readonly(name, value, dtype)
             if arr.shape != shape:
-                raise ValueError(f"{name} must have shape {shape}, got {arr.shape}")
+                raise DesignError(f"Column.{name} must have shape {shape}, got {arr.shape}")
             object.__setattr__(self, name, arr)
+        # Validated here, once, so that the checks, exporters and simulator never meet a NaN
+        # position or a negative layer deep inside a KD-tree or a physics step.
+        _first_bad("positions_m", ~np.isfinite(self.positions_m), self.positions_m, "must be finite")
+        _first_bad("yaw_rad", ~np.isfinite(self.yaw_rad), self.yaw_rad, "must be finite")
+        _first_bad("layer", self.layer < 0, self.layer, "must be >= 0")
+        _first_bad("index", self.index < 0, self.index, "must be >= 0")
+        if n > 1:
+            _first_bad("layer", np.concatenate([[False], self.layer[1:] < self.layer[:-1]]), self.layer,
+                       "must not decrease (bricks are in build order, layer by layer)")
+        dims = self.brick_dims_m
+        if not (np.all(np.isfinite(dims)) and np.all(dims > 0)):
+            raise DesignError(f"Column.brick_dims_m must be three finite lengths > 0, got {dims.tolist()!r}")
 
     def __len__(self) -> int:
         return len(self.yaw_rad)
@@ -91,6 +118,8 @@ def generate_column(design: ColumnDesign) -> Column:
     """All bricks of ``design``: layer k is layer 0 turned by k*phi about the axis, raised k*h."""
     centres, yaw0 = layer_zero(design)
     n, layers = len(yaw0), design.layers
+    # The design checked every family's count but the polynomial's, known only now.
+    check_total_bricks(layers, n, "the polynomial loop's layout")
     k = np.arange(layers)
     turn = np.deg2rad(design.phi_deg) * k + np.deg2rad(design.base_yaw_deg)
     c, s = np.cos(turn)[:, None], np.sin(turn)[:, None]

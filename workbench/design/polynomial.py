@@ -35,14 +35,21 @@ def validate_polynomial(coefficients, domain) -> None:
 
     a, b = domain
     f = np.polynomial.Polynomial(coefficients)
-    tol = _tolerance(coefficients, domain)
+    with np.errstate(over="ignore", invalid="ignore"):  # overflow is reported below, in words
+        samples = f(np.linspace(a, b, 2049))
+        tol = _tolerance(coefficients, domain)
+    if not (np.all(np.isfinite(samples)) and math.isfinite(tol)):
+        raise DesignError(
+            "coefficients: f overflows on the domain (its values pass the largest floating-point "
+            "number, about 1.8e308), so no loop can be laid; scale the coefficients down"
+        )
     for name, x in (("a", a), ("b", b)):
         if abs(f(x)) > tol:
             raise DesignError(
                 f"coefficients and domain: f({name}) = f({x:g}) = {f(x):.6g} must be 0 so that f and -f "
                 "meet and close the loop (choose a domain between two roots of f)"
             )
-    y = f(np.linspace(a, b, 2049)[1:-1])
+    y = samples[1:-1]
     if np.all(np.abs(y) <= tol):
         raise DesignError("coefficients: f is zero on the whole domain, so the loop encloses nothing")
     if y.min() < -tol and y.max() > tol:
@@ -70,6 +77,12 @@ class PolynomialLayout:
     loop_length_m: float
 
 
+def loop_length_m(coefficients, domain) -> float:
+    """Length of the polyline the bricks are laid on (both branches), metres; inf if it overflows."""
+    with np.errstate(over="ignore", invalid="ignore"):
+        return float(_Loop(coefficients, domain).length)
+
+
 class _Loop:
     """Arc-length parameterised closed polyline, evaluated on Python floats."""
 
@@ -95,9 +108,10 @@ class _Loop:
         t = s - self.s[i]
         return self.x[i] + t * self.ux[i], self.y[i] + t * self.uy[i], i
 
-    def chord(self, s0: float, d: float, x0: float, y0: float) -> tuple[float, float, float]:
+    def chord(self, s0: float, d: float, x0: float, y0: float, what: str = "brick") -> tuple[float, float, float]:
         """(s, x, y): the first arc parameter s > s0 whose point (x, y) lies at straight-line
-        distance d from (x0, y0) = point(s0)."""
+        distance d from (x0, y0) = point(s0). ``what`` ("brick" or "gap") says which parameter
+        to blame when there is none."""
         xs, ys, ss, ux, uy, total = self.x, self.y, self.s, self.ux, self.uy, self.length
         last = len(ux) - 1
         # A chord is never longer than its arc, so s0 + d is at or short of the first crossing.
@@ -132,6 +146,12 @@ class _Loop:
             if s - s0 > total:
                 break
 
+        if what == "gap":
+            raise DesignError(
+                f"kappa_m: the gap between two bricks ({d:g} m, kappa_m plus the allowance for the "
+                f"turn between them) does not fit the polynomial loop (length {self.length:.4g} m); "
+                "lower kappa_m or widen the domain"
+            )
         raise DesignError(
             f"brick_length_m: no chord of {d:g} m fits the polynomial loop (length {self.length:.4g} m)"
         )
@@ -154,7 +174,7 @@ def _next_brick(loop: _Loop, e0, p0, d0, l, gap):
         return s1, e1, (xe, ye), ((xe - x1) / l, (ye - y1) / l)
 
     def F(prev_dir):
-        s1, x1, y1 = loop.chord(e0, gap(d0, prev_dir), *p0)
+        s1, x1, y1 = loop.chord(e0, gap(d0, prev_dir), *p0, what="gap")
         if s1 >= total:
             return s1, 0.0, p0, d0
         return brick_from(s1, x1, y1)

@@ -46,8 +46,11 @@ PRESET_DESCRIPTIONS = {
 }
 
 
-def preset(name: str, **overrides: Any) -> ColumnDesign:
-    """A preset design, optionally changed by ``overrides`` (e.g. ``preset("square", sides=7)``)."""
+def preset(name: str, /, **overrides: Any) -> ColumnDesign:
+    """A preset design, optionally changed by ``overrides`` (e.g. ``preset("square", sides=7)``).
+
+    ``name`` is positional-only so that the design's own ``name`` field can be overridden too:
+    ``preset("square", name="my square")``."""
     if name not in PRESETS:
         raise DesignError(f"preset must be one of {', '.join(PRESETS)}, got {name!r}")
     design = PRESETS[name]

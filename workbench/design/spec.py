@@ -10,11 +10,12 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
+import unicodedata
 from dataclasses import dataclass
 from typing import Any, Mapping
 
 from workbench.design.errors import DesignError
-from workbench.design.polynomial import validate_polynomial
+from workbench.design.polynomial import loop_length_m, validate_polynomial
 
 FAMILIES = ("segments", "polygon", "star", "polynomial")
 
@@ -27,9 +28,54 @@ MAX_MARGIN_M = 1.0
 MAX_COEFFICIENTS = 16
 MAX_DOMAIN_M = 100.0
 MAX_COORD_M = 1.0e4
+#: Bricks in a whole column. Every preset at MAX_LAYERS fits (the concave decagon, 10 bricks a
+#: layer, exactly). A column is held in memory as arrays, pose-CSV text and a triangle mesh:
+#: exporting 1,000,000 bricks with a mesh peaks at about 2.2 GB and takes about 15 s on the
+#: 2-core reference machine; much more would exhaust an ordinary laptop (10,000 bricks a side
+#: times 100,000 layers asked for 89 GiB and died of MemoryError).
+MAX_BRICKS = 1_000_000
+#: Bricks in one layer of the polynomial family: its layout marches brick by brick in Python
+#: (about 0.4 ms a brick), so 10,000 bricks take a few seconds; the count is bounded from the
+#: loop's length before laying any.
+MAX_POLYNOMIAL_BRICKS_PER_LAYER = 10_000
+#: Smallest brick edge. The simulator's collision boxes are 0.5 mm shorter and narrower than the
+#: brick (sim.world.BrickMaterial.joint_clearance_m, which must stay under half the width) and
+#: the designer's sliders start at 5 mm; a 1 mm brick is not a brick the cell can grasp.
+MIN_BRICK_SIZE_M = 0.005
+#: Integers in a design have a handful of digits; longer ones are refused by name, before
+#: Python's own 4300-digit conversion limit turns them into an error that names nothing.
+MAX_INTEGER_DIGITS = 100
 
 
+class _HugeInteger:
+    """Stands in for an integer literal too long to convert, so that validation names the
+    parameter it was given for ("layers must be an integer in [1, 100000], got an integer
+    of 5000 digits")."""
 
+    def __init__(self, digits: int):
+        self.digits = digits
+
+    def __repr__(self) -> str:
+        return f"an integer of {self.digits} digits"
+
+    __str__ = __repr__
+
+
+def _parse_int(text: str):
+    digits = len(text.lstrip("-"))
+    return int(text) if digits <= MAX_INTEGER_DIGITS else _HugeInteger(digits)
+
+
+def _json_loads(text: str, what: str):
+    """``json.loads`` with its failures as DesignError: long integers stand in as _HugeInteger,
+    and nesting past Python's recursion limit (a RecursionError) is reported as such."""
+    try:
+        return json.loads(text, parse_int=_parse_int)
+    except RecursionError:
+        raise DesignError(
+            f"{what} is nested too deeply to read (a design is an object of values, lists and "
+            "segment objects: three levels)"
+        ) from None
 
 def _finite(name: str, value: Any, allowed: str = "") -> float:
     where = f" {allowed}" if allowed else ""
@@ -69,10 +115,33 @@ def _int_in_range(name: str, value: Any, lo: int, hi: int) -> int:
     return value
 
 
+def _is_list_like(value: Any) -> bool:
+    """A list, tuple or array: not text, not a mapping (whose len() and iteration are its keys)."""
+    return (not isinstance(value, (str, bytes, Mapping)) and hasattr(value, "__len__")
+            and hasattr(value, "__getitem__"))
+
+
 def _pair(name: str, value: Any, lo: float, hi: float) -> tuple[float, float]:
-    if isinstance(value, str) or not hasattr(value, "__len__") or len(value) != 2:
-        raise DesignError(f"{name} must be a pair of numbers, got {value!r}")
-    return (_in_range(f"{name}[0]", value[0], lo, hi), _in_range(f"{name}[1]", value[1], lo, hi))
+    if not _is_list_like(value) or len(value) != 2:
+        raise DesignError(f"{name} must be a pair of numbers in [{lo:g}, {hi:g}], got {value!r}")
+    first, second = list(value)
+    return (_in_range(f"{name}[0]", first, lo, hi), _in_range(f"{name}[1]", second, lo, hi))
+
+
+def _name(value: Any) -> str:
+    if not isinstance(value, str) or not value.strip():
+        raise DesignError(f"name must be a non-empty string, got {value!r}")
+    try:
+        value.encode("utf-8")
+    except UnicodeEncodeError as exc:
+        raise DesignError(
+            f"name must be valid Unicode text, it holds a lone surrogate {value[exc.start]!r} at "
+            f"position {exc.start}"
+        ) from None
+    bad = next((i for i, ch in enumerate(value) if unicodedata.category(ch) == "Cc"), None)
+    if bad is not None:  # a newline or tab in a name would break one-line reports and CSV cells
+        raise DesignError(f"name must not hold control characters, it has {value[bad]!r} at position {bad}")
+    return value
 
 
 def _joint(name: str, value: Any) -> float:
@@ -133,11 +202,8 @@ class Segment:
         if "bricks" not in d:
             raise DesignError(f"{prefix}.bricks is required")
         kw = dict(d)
-        if "anchor_xy_m" in kw and not isinstance(kw["anchor_xy_m"], str):
-            try:
-                kw["anchor_xy_m"] = tuple(kw["anchor_xy_m"])
-            except TypeError:
-                raise DesignError(f"{prefix}.anchor_xy_m must be a pair of numbers") from None
+        if isinstance(kw.get("anchor_xy_m"), list):
+            kw["anchor_xy_m"] = tuple(kw["anchor_xy_m"])
         return cls(**kw).validated(prefix)
 
 
@@ -193,14 +259,14 @@ class ColumnDesign:
     def _validated_fields(self) -> dict[str, Any]:
         if self.family not in FAMILIES:
             raise DesignError(f"family must be one of {', '.join(FAMILIES)}, got {self.family!r}")
-        if not isinstance(self.name, str) or not self.name:
-            raise DesignError(f"name must be a non-empty string, got {self.name!r}")
+        size = (MIN_BRICK_SIZE_M, MAX_BRICK_SIZE_M)
         out: dict[str, Any] = {
+            "name": _name(self.name),
             "layers": _int_in_range("layers", self.layers, 1, MAX_LAYERS),
             "phi_deg": _in_range("phi_deg", self.phi_deg, -180.0, 180.0),
-            "brick_length_m": _in_range("brick_length_m", self.brick_length_m, 0.0, MAX_BRICK_SIZE_M, lo_open=True),
-            "brick_width_m": _in_range("brick_width_m", self.brick_width_m, 0.0, MAX_BRICK_SIZE_M, lo_open=True),
-            "brick_height_m": _in_range("brick_height_m", self.brick_height_m, 0.0, MAX_BRICK_SIZE_M, lo_open=True),
+            "brick_length_m": _in_range("brick_length_m", self.brick_length_m, *size),
+            "brick_width_m": _in_range("brick_width_m", self.brick_width_m, *size),
+            "brick_height_m": _in_range("brick_height_m", self.brick_height_m, *size),
             "gap_m": _in_range("gap_m", self.gap_m, 0.0, MAX_MARGIN_M),
             "kappa_m": _in_range("kappa_m", self.kappa_m, 0.0, MAX_MARGIN_M),
             "corner_gap_m": _in_range("corner_gap_m", self.corner_gap_m, 0.0, MAX_MARGIN_M),
@@ -213,7 +279,7 @@ class ColumnDesign:
             "base_yaw_deg": _in_range("base_yaw_deg", self.base_yaw_deg, -360.0, 360.0),
         }
         coeffs = self.coefficients
-        if isinstance(coeffs, str) or not hasattr(coeffs, "__len__") or not 1 <= len(coeffs) <= MAX_COEFFICIENTS:
+        if not _is_list_like(coeffs) or not 1 <= len(coeffs) <= MAX_COEFFICIENTS:
             raise DesignError(f"coefficients must be a list of 1 to {MAX_COEFFICIENTS} numbers, got {coeffs!r}")
         out["coefficients"] = tuple(_finite(f"coefficients[{i}]", c) for i, c in enumerate(coeffs))
         segs = self.segments
@@ -231,6 +297,7 @@ class ColumnDesign:
             if not a < b:
                 raise DesignError(f"domain must satisfy a < b, got {self.domain!r}")
             validate_polynomial(out["coefficients"], (a, b))
+        _check_brick_count(self.family, out)
         return out
 
     # ----------------------------------------------------------------------------------------
@@ -309,10 +376,53 @@ class ColumnDesign:
     @classmethod
     def from_json(cls, text: str) -> "ColumnDesign":
         try:
-            data = json.loads(text)
+            data = _json_loads(text, "design JSON")
         except json.JSONDecodeError as exc:
             raise DesignError(f"design JSON is not valid JSON: {exc}") from None
         return cls.from_dict(data)
+
+
+def bricks_per_layer(family: str, fields: Mapping[str, Any]) -> int:
+    """Bricks in each layer of a polygon, star or segments design (validated fields)."""
+    if family == "polygon":
+        return fields["sides"] * fields["bricks_per_side"]
+    if family == "star":
+        return 2 * fields["points"] * fields["bricks_per_side"]
+    if family == "segments":
+        return sum(s.bricks for s in fields["segments"])
+    raise ValueError(f"the polynomial family has no brick count before its layout, asked for {family!r}")
+
+
+def _check_brick_count(family: str, f: Mapping[str, Any]) -> None:
+    """Refuse, before any array is allocated, a column past MAX_BRICKS (and a polynomial layer
+    past MAX_POLYNOMIAL_BRICKS_PER_LAYER); the polynomial's exact count is known only once its
+    layer is laid, so generate_column checks its total."""
+    if family == "polynomial":
+        # Each brick takes at least its length of the loop and each gap at least kappa_m.
+        bound = loop_length_m(f["coefficients"], f["domain"]) / (f["brick_length_m"] + f["kappa_m"])
+        if not bound <= MAX_POLYNOMIAL_BRICKS_PER_LAYER:
+            raise DesignError(
+                f"coefficients, domain and brick_length_m: the loop is long enough for about {bound:.3g} "
+                f"bricks a layer, at most {MAX_POLYNOMIAL_BRICKS_PER_LAYER:,} are laid (shorten the loop "
+                "or lengthen the bricks)"
+            )
+        return
+    per_layer = bricks_per_layer(family, f)
+    check_total_bricks(f["layers"], per_layer, {
+        "polygon": "sides x bricks_per_side", "star": "2 x points x bricks_per_side",
+        "segments": "the sum of segments[i].bricks",
+    }[family])
+
+
+def check_total_bricks(layers: int, per_layer: int, per_layer_from: str) -> None:
+    """DesignError unless ``layers * per_layer`` is within MAX_BRICKS."""
+    total = layers * per_layer
+    if total > MAX_BRICKS:
+        raise DesignError(
+            f"layers: {layers:,} layers of {per_layer:,} bricks ({per_layer_from}) make {total:,} bricks, "
+            f"at most {MAX_BRICKS:,} are allowed (the column's arrays, files and mesh are held in memory); "
+            "lower layers or the bricks per layer"
+        )
 
 
 def _parse_value(key: str, raw: Any) -> Any:
@@ -323,11 +433,11 @@ def _parse_value(key: str, raw: Any) -> Any:
     if text.lower() in ("nan", "+nan", "-nan", "inf", "+inf", "-inf", "infinity", "-infinity"):
         return float(text)  # rejected by validation with the parameter's range
     try:
-        return json.loads(text)
+        return _json_loads(text, key)
     except json.JSONDecodeError:
         if "," in text:  # allow domain=-0.3,0.3 and coefficients=-0.09,0,1
             try:
-                return [json.loads(p) for p in text.split(",")]
+                return [_json_loads(p, key) for p in text.split(",")]
             except json.JSONDecodeError:
                 pass
         return text

@@ -105,8 +105,59 @@ def format_poses_csv(table: PoseTable | Column) -> str:
     return out.getvalue()
 
 
+def _first_unreadable_row(table: PoseTable):
+    """(row, message) of the first row that :func:`read_poses_csv` would refuse, or None.
+
+    Same rules as the reader, checked on whole arrays, so that what is written reads back."""
+    n = len(table)
+    floats = {
+        "x_m": table.positions_m[:, 0], "y_m": table.positions_m[:, 1], "z_m": table.positions_m[:, 2],
+        "qx": table.quaternions_xyzw[:, 0], "qy": table.quaternions_xyzw[:, 1],
+        "qz": table.quaternions_xyzw[:, 2], "qw": table.quaternions_xyzw[:, 3], "yaw_deg": table.yaw_deg,
+        "length_m": table.dims_m[:, 0], "width_m": table.dims_m[:, 1], "height_m": table.dims_m[:, 2],
+    }
+    found = []  # (row, column order, message): the reader stops at the first row, then column
+
+    def first(bad, order, message):
+        rows = np.flatnonzero(bad)
+        if len(rows):
+            found.append((int(rows[0]), order, message(int(rows[0]))))
+
+    ids, layer, index = (np.asarray(a) for a in (table.brick_id, table.layer, table.index))
+    first(ids != np.arange(n), 0, lambda i: f"brick_id must be {i} (ids run 0..N-1 in build order), got {int(ids[i])}")
+    first(layer < 0, 1, lambda i: f"layer must be >= 0, got {int(layer[i])}")
+    first(index < 0, 2, lambda i: f"index must be >= 0, got {int(index[i])}")
+    for order, (name, values) in enumerate(floats.items(), start=3):
+        values = np.asarray(values, dtype=float)
+        first(~np.isfinite(values), order, lambda i, v=values, c=name: f"{c} must be finite, got {float(v[i])!r}")
+    prev = np.concatenate([[0], layer[:-1]]) if n else layer
+    first(layer < prev, 14, lambda i: f"layer {int(layer[i])} follows layer {int(prev[i])}; rows must be in build order")
+    for order, name in enumerate(("length_m", "width_m", "height_m"), start=15):
+        first(floats[name] <= 0, order, lambda i, c=name: f"{c} must be > 0, got {float(floats[c][i])!r}")
+    if n:
+        with np.errstate(invalid="ignore"):  # NaN rows are reported above
+            norm = np.linalg.norm(table.quaternions_xyzw, axis=1)
+            first(np.abs(norm - 1.0) > _QUAT_NORM_TOLERANCE, 18,
+                  lambda i: f"quaternion (qx, qy, qz, qw) must have unit norm, has {norm[i]:.9g}")
+            yaw_q = long_axis_yaw_deg(table.quaternions_xyzw)
+            dyaw = (np.asarray(table.yaw_deg, dtype=float) - yaw_q + 90.0) % 180.0 - 90.0
+            first(np.abs(dyaw) > _YAW_TOLERANCE_DEG, 19,
+                  lambda i: f"yaw_deg {float(table.yaw_deg[i])!r} disagrees with the quaternion's yaw {yaw_q[i]:.6f}")
+    return min(found)[::2] if found else None
+
+
 def write_poses_csv(path, table: PoseTable | Column) -> Path:
-    """Write a pose table (or a column) atomically."""
+    """Write a pose table (or a column) atomically.
+
+    Raises :class:`CsvFormatError` (naming the line the row would take) for a row that
+    :func:`read_poses_csv` would refuse, such as a NaN position: a pose file always reads back.
+    """
+    if isinstance(table, Column):
+        table = pose_table(table)
+    bad = _first_unreadable_row(table)
+    if bad is not None:
+        row, message = bad
+        raise CsvFormatError(path, row + 2, f"cannot be written: {message}")
     return atomic_write(path, format_poses_csv(table))
 
 
@@ -117,6 +168,11 @@ def read_poses_csv(path) -> PoseTable:
         text = path.read_text(encoding="utf-8")
     except OSError as exc:
         raise ValueError(f"pose file {str(path)!r} cannot be read: {exc.strerror}") from None
+    except UnicodeDecodeError as exc:
+        raise ValueError(
+            f"pose file {str(path)!r} is not UTF-8 text (byte {exc.object[exc.start]:#04x} at offset "
+            f"{exc.start}); expected a UTF-8 CSV with the header {','.join(POSE_COLUMNS)}"
+        ) from None
     rows = csv.reader(io.StringIO(text))
     try:
         header = next(rows)
