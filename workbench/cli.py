@@ -2,23 +2,39 @@
 
 Exit codes: 0 success; 1 the design check failed (``check``) or a brick could not be placed
 (``simulate``); 2 bad input (a one-line message naming the parameter and its allowed range);
-3 the simulation could not run (a one-line reason).
+3 the simulation could not run (a one-line reason); 130 interrupted (SIGINT); 141 standard
+output closed early (``| head``), quietly, as Unix tools do.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 from pathlib import Path
 
 import numpy as np
 
 from workbench.design import PRESET_DESCRIPTIONS, PRESETS, ColumnDesign, generate_column, preset
+from workbench.io.atomic import (
+    OutputPathError, OutputWriteError, atomic_files, file_identity, output_folder, output_target, probe_writable,
+)
+
+#: numpy's generators take any non-negative integer; 32 bits is what people type and what every
+#: other seeded tool (PyBullet, legacy numpy) accepts.
+MAX_SEED = 2**32 - 1
+#: The files of a run folder (``workbench simulate --out DIR``).
+RUN_FILES = ("poses.csv", "as_built.csv", "metrics.csv", "summary.json", "dashboard.html")
+EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT, EXIT_CANNOT_RUN, EXIT_INTERRUPTED, EXIT_CLOSED_PIPE = 0, 1, 2, 3, 130, 141
 
 
 class InputError(ValueError):
     """Bad command-line input."""
+
+
+class CannotRunError(RuntimeError):
+    """The simulation cannot start here (no display for --gui, ...)."""
 
 
 class _Parser(argparse.ArgumentParser):
@@ -80,7 +96,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json-report", action="store_true", help="print the summary as JSON")
     p = sub.add_parser("simulate", help="build the column in PyBullet and measure every brick")
     _add_design_args(p)
-    p.add_argument("--seed", type=int, default=0, help="seeds the belt, the sensor noise and the estimator")
+    p.add_argument("--seed", type=int, default=0,
+                   help=f"seeds the belt, the sensor noise and the estimator; an integer in [0, {MAX_SEED}]")
     p.add_argument("--out", required=True, metavar="DIR", help="folder for poses.csv, as_built.csv, metrics.csv, "
                    "summary.json and dashboard.html")
     p.add_argument("--max-bricks", type=int, metavar="N", help="build only the first N bricks of the build order")
@@ -89,18 +106,54 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def _cmd_simulate(args) -> int:
-    from workbench.io.run_files import load_run
-    from workbench.viz.dashboard import write_dashboard_html
+def _shown(path) -> str:
+    """A path as the terminal can print it: file names that are not valid UTF-8 arrive with
+    surrogate escapes, which a strict UTF-8 stdout refuses."""
+    return os.fspath(path).encode("utf-8", "backslashreplace").decode("utf-8")
 
-    design = _load_design(args)
+
+def _check_outputs(outputs: dict[str, str | None]) -> None:
+    """Every output path of a command, before any work: a regular file or nothing yet, in a
+    folder that accepts new files, and no file named by two options (whatever the spelling)."""
+    seen: dict = {}
+    for option, path in outputs.items():
+        if path is None:
+            continue
+        try:
+            target = output_target(path)
+            probe_writable(target.parent, path)
+        except OutputPathError as exc:
+            raise InputError(f"{option} {exc}") from None
+        key = file_identity(target)
+        if key in seen:
+            raise InputError(f"{seen[key]} and {option} name the same file {path!r}; give each output its own file")
+        seen[key] = option
+
+
+def _check_run_folder(args) -> None:
     if args.max_bricks is not None and args.max_bricks < 1:
         raise InputError(f"--max-bricks must be an integer >= 1, got {args.max_bricks}")
-    if Path(args.out).exists() and not Path(args.out).is_dir():
-        raise InputError(f"--out must be a folder, {args.out!r} is a file")
-    from workbench.sim.run import simulate  # PyBullet loads only for this command
+    if not 0 <= args.seed <= MAX_SEED:
+        raise InputError(f"--seed must be an integer in [0, {MAX_SEED}], got {args.seed}")
+    try:
+        output_folder(args.out, RUN_FILES)
+    except OutputPathError as exc:
+        raise InputError(f"--out {exc}") from None
+    # PyBullet's GUI needs an X display on Linux; without one it prints an X error and the run
+    # dies after the set-up. macOS and Windows have no DISPLAY and need none.
+    if args.gui and sys.platform.startswith("linux") and not os.environ.get("DISPLAY"):
+        raise CannotRunError("--gui needs a display and DISPLAY is not set; run without --gui to build headless")
 
-    column = generate_column(design)
+
+def _cmd_simulate(args) -> int:
+    design = _load_design(args)
+    _check_run_folder(args)
+    column = generate_column(design)  # a design that cannot be laid fails before PyBullet loads
+    # PyBullet (and its banner) loads only now, once every argument has been checked.
+    from workbench.io.run_files import load_run
+    from workbench.sim.run import simulate
+    from workbench.viz.dashboard import write_dashboard_html
+
     result = simulate(column, seed=args.seed, out_dir=args.out, progress=not args.no_progress,
                       max_bricks=args.max_bricks, gui=args.gui)
     write_dashboard_html([load_run(args.out, name=design.name)], Path(args.out) / "dashboard.html",
@@ -127,7 +180,7 @@ def _cmd_simulate(args) -> int:
             print(f"    {line}")
     for path in sorted(Path(args.out).glob("*")):
         if path.is_file() and not path.name.startswith("."):
-            print(f"wrote {path}")
+            print(f"wrote {_shown(path)}")
     return 0 if s.get("failed", 0) == 0 else 1
 
 
@@ -147,15 +200,23 @@ def _cmd_design(args) -> int:
     design = _load_design(args)
     if args.mesh and Path(args.mesh).suffix.lower().lstrip(".") not in MESH_FORMATS:
         raise InputError(f"--mesh must end in one of {', '.join('.' + f for f in MESH_FORMATS)}, got {args.mesh!r}")
+    outputs = {"--out": args.out, "--mesh": args.mesh, "--json": args.json}
+    _check_outputs(outputs)
     column = generate_column(design)
-    written = [write_poses_csv(args.out, column)]
-    if args.mesh:
-        written.append(export_mesh(column, args.mesh))
-    if args.json:
-        written.append(write_design_json(args.json, design))
+    # All files or none: each is written to a temporary file, and all are renamed at the end.
+    try:
+        with atomic_files([p for p in outputs.values() if p is not None]):
+            written = [write_poses_csv(args.out, column)]
+            if args.mesh:
+                written.append(export_mesh(column, args.mesh))
+            if args.json:
+                written.append(write_design_json(args.json, design))
+    except OutputWriteError as exc:
+        option = next((o for o, p in outputs.items() if p is not None and os.fspath(p) == exc.path), "output")
+        raise InputError(f"{option}: {exc}") from None
     print(f"{design.name}: {len(column)} bricks in {design.layers} layers")
     for path in written:
-        print(f"wrote {path}")
+        print(f"wrote {_shown(path)}")
     return 0
 
 
@@ -175,23 +236,48 @@ def _cmd_check(args) -> int:
 COMMANDS = {"presets": _cmd_presets, "design": _cmd_design, "check": _cmd_check, "simulate": _cmd_simulate}
 
 
+def _first_line(exc: BaseException) -> str:
+    return str(exc).splitlines()[0] if str(exc).strip() else type(exc).__name__
+
+
+def _quiet_stdout() -> None:
+    """After a closed pipe: point stdout at /dev/null so the interpreter's final flush of what
+    is still buffered does not print "Exception ignored ... BrokenPipeError" on the way out."""
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        os.close(devnull)
+    except (OSError, ValueError, AttributeError):  # a replaced sys.stdout (pytest, a notebook) has no fd
+        pass
+
+
 def main(argv=None) -> int:
     try:
         args = build_parser().parse_args(argv)
         if not args.command:
             raise InputError(f"choose a command: {', '.join(COMMANDS)} (see workbench --help)")
-        return COMMANDS[args.command](args)
+        code = COMMANDS[args.command](args)
+        sys.stdout.flush()  # a closed pipe shows here, inside the try, not at exit
+        return code
+    except BrokenPipeError:  # `workbench check --json-report | head -2`: the reader has gone
+        _quiet_stdout()
+        return EXIT_CLOSED_PIPE
     except (ValueError, OSError) as exc:  # DesignError, CsvFormatError, InputError are ValueErrors
-        msg = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
-        print(f"workbench: error: {msg}", file=sys.stderr)
-        return 2
+        print(f"workbench: error: {_first_line(exc)}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except CannotRunError as exc:
+        print(f"workbench: error: simulation cannot run: {_first_line(exc)}", file=sys.stderr)
+        return EXIT_CANNOT_RUN
+    except MemoryError:
+        print("workbench: error: not enough memory for this design; lower layers or the bricks per layer",
+              file=sys.stderr)
+        return EXIT_CANNOT_RUN
     except RuntimeError as exc:  # the simulator could not set up or run the cell
-        msg = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
-        print(f"workbench: error: simulation failed: {msg}", file=sys.stderr)
-        return 3
+        print(f"workbench: error: simulation failed: {_first_line(exc)}", file=sys.stderr)
+        return EXIT_CANNOT_RUN
     except KeyboardInterrupt:
         print("workbench: interrupted", file=sys.stderr)
-        return 130
+        return EXIT_INTERRUPTED
 
 
 if __name__ == "__main__":

@@ -31,7 +31,7 @@ from pathlib import Path
 
 __all__ = [
     "OutputPathError", "OutputWriteError", "atomic_files", "atomic_path", "atomic_write",
-    "output_target", "sweep_stale_temps",
+    "file_identity", "output_folder", "output_target", "probe_writable", "sweep_stale_temps",
 ]
 
 # The longest target-name stem kept in a temporary name: the rest of the temporary name takes
@@ -98,7 +98,7 @@ def output_target(path) -> Path:
     return target
 
 
-def _identity(target: Path):
+def file_identity(target: Path):
     """The same file whatever the spelling: (device, inode) for an existing file (hard links
     too), the resolved path otherwise."""
     try:
@@ -106,6 +106,50 @@ def _identity(target: Path):
         return (st.st_dev, st.st_ino)
     except OSError:
         return str(target)
+
+
+def _nearest_existing(path: Path) -> Path:
+    while not path.exists() and path != path.parent:
+        path = path.parent
+    return path
+
+
+def probe_writable(folder, shown=None) -> None:
+    """Raise :class:`OutputPathError` unless a file can be created in ``folder`` (or, if it does
+    not exist yet, in its nearest existing ancestor, where it would be made). Creating a file is
+    the only test that also holds for root, read-only mounts and network drives."""
+    shown = os.fspath(folder) if shown is None else shown
+    where = _nearest_existing(Path(os.path.realpath(folder)))
+    probe = where / f".workbench-probe.{_HOST}.{os.getpid()}.{os.urandom(4).hex()}.tmp"
+    try:
+        os.close(os.open(probe, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600))
+    except OSError as exc:
+        place = "cannot be written" if where == Path(os.path.realpath(folder)) else f"cannot be made in {str(where)!r}"
+        raise OutputPathError(shown, f"{place}: {exc.strerror}") from None
+    with contextlib.suppress(OSError):
+        os.unlink(probe)
+
+
+def output_folder(path, files=()) -> Path:
+    """Check a folder to be written into (a run folder), before any work: it must be a folder
+    or not exist yet below a folder, it must accept new files, and each of ``files`` already in
+    it must be a regular file (or a symlink to one). Returns the resolved folder."""
+    given = os.fspath(path)
+    if not given:
+        raise OutputPathError(given, "is empty, expected a folder")
+    folder = Path(os.path.realpath(given))
+    if folder.exists() and not folder.is_dir():
+        raise OutputPathError(given, "is a file, expected a folder")
+    ancestor = _nearest_existing(folder)
+    if not ancestor.is_dir():
+        raise OutputPathError(given, f"lies inside {str(ancestor)!r}, which is a file, not a folder")
+    probe_writable(folder, given)
+    for name in files:
+        try:
+            output_target(folder / name)
+        except OutputPathError as exc:
+            raise OutputPathError(given, f"holds {name!r}, which {str(exc).split(' ', 1)[1]}") from None
+    return folder
 
 
 # -- temporary files --------------------------------------------------------------------------
@@ -314,7 +358,7 @@ class _Batch:
         seen: dict = {}
         for p in paths:
             target = output_target(p)
-            key = _identity(target)
+            key = file_identity(target)
             if key in seen:
                 raise OutputPathError(p, f"and {seen[key]!r} name the same file")
             seen[key] = os.fspath(p)
