@@ -13,7 +13,7 @@ import textwrap
 from pathlib import Path
 
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from workbench.cli import main
@@ -263,6 +263,10 @@ _keys = st.one_of(st.sampled_from(FIELD_NAMES), st.sampled_from(["segments.0.bri
 
 
 @settings(max_examples=80)
+@example(command="check", name="square", sets=[("domain", '{"a": 1, "b": 2}')])  # KeyError, exit 1, before
+@example(command="design", name="polynomial", sets=[("base_xy_m", '{"x": 0}'), ("layers", "2")])
+@example(command="check", name="orthogonal", sets=[("segments", "[" * 3000)])  # RecursionError, exit 3, before
+@example(command="design", name="square", sets=[("name", "x"), ("layers", "9" * 5000)])
 @given(command=st.sampled_from(["design", "check"]), name=st.sampled_from(["square", "orthogonal", "polynomial",
                                                                            "concave-decagon"]),
        sets=st.lists(st.tuples(_keys, _values), max_size=3))
@@ -286,6 +290,6 @@ def test_random_sets_exit_0_1_or_2_without_a_traceback(tmp_path_factory, command
 
 
 def test_random_looking_sets_in_a_subprocess_exit_2_without_a_traceback():
-    res = subprocess.run([*WORKBENCH, "check", "square", "--set", 'domain={"a":1,"b":2}', "--set", "layers=[[[["],
+    res = subprocess.run([*WORKBENCH, "check", "square", "--set", "layers=3", "--set", 'domain={"a":1,"b":2}'],
                          capture_output=True, text=True, env=ENV, timeout=120)
     assert res.returncode == 2 and "Traceback" not in res.stderr and len(res.stderr.splitlines()) == 1
