@@ -208,7 +208,7 @@ def test_a_closed_pipe_ends_quietly(tmp_path):
     err = proc.stderr.read().decode()
     assert proc.wait(timeout=120) == 141
     assert err == ""
-    res = subprocess.run(f"{' '.join(WORKBENCH)} check concave-decagon --set layers=2000 --json-report | head -2",
+    res = subprocess.run(f"{' '.join(WORKBENCH)} check concave-decagon --json-report | head -2",
                          shell=True, capture_output=True, text=True, env=ENV, timeout=300)
     assert res.stderr == "" and len(res.stdout.splitlines()) == 2
 

@@ -181,7 +181,7 @@ def _cmd_simulate(args) -> int:
     for path in sorted(Path(args.out).glob("*")):
         if path.is_file() and not path.name.startswith("."):
             print(f"wrote {_shown(path)}")
-    return 0 if s.get("failed", 0) == 0 else 1
+    return EXIT_OK if s.get("failed", 0) == 0 else EXIT_FAILED
 
 
 def _cmd_presets(args) -> int:
@@ -217,7 +217,7 @@ def _cmd_design(args) -> int:
     print(f"{design.name}: {len(column)} bricks in {design.layers} layers")
     for path in written:
         print(f"wrote {_shown(path)}")
-    return 0
+    return EXIT_OK
 
 
 def _cmd_check(args) -> int:
