@@ -63,7 +63,7 @@ def _table(**change):
         ({"yaw_deg": (4, None, np.nan)}, "line 6: cannot be written: yaw_deg must be finite"),
         ({"layer": (2, None, -1)}, "line 4: cannot be written: layer must be >= 0, got -1"),
         ({"layer": (8, None, 0)}, "line 10: cannot be written: layer 0 follows layer 1"),
-        ({"brick_id": (1, None, 7)}, "line 3: cannot be written: brick_id must be 1"),
+        ({"brick_id": (2, None, 1)}, "line 4: cannot be written: brick_id 1 follows brick_id 1; ids increase in build order"),
         ({"dims_m": (5, 1, 0.0)}, "line 7: cannot be written: width_m must be > 0"),
         ({"quaternions_xyzw": (1, 3, 0.5)}, "line 3: cannot be written: quaternion (qx, qy, qz, qw) must have unit norm"),
         ({"yaw_deg": (7, None, 12.0)}, "line 9: cannot be written: yaw_deg 12.0 disagrees with the quaternion"),
@@ -76,3 +76,12 @@ def test_the_writer_refuses_what_the_reader_would(tmp_path, change, message):
     assert not (tmp_path / "p.csv").exists()
 
 
+
+
+def test_an_as_built_table_of_the_placed_bricks_only_round_trips(tmp_path):
+    # A build that failed or stopped lists the placed bricks only: their ids skip the others.
+    t = pose_table(generate_column(preset("square", layers=2)))
+    keep = np.array([0, 1, 3, 4, 9, 15])
+    subset = PoseTable(*(np.asarray(getattr(t, k))[keep] for k in PoseTable.__dataclass_fields__))
+    back = read_poses_csv(write_poses_csv(tmp_path / "as_built.csv", subset))
+    assert np.array_equal(back.brick_id, keep) and np.array_equal(back.positions_m, subset.positions_m)

@@ -60,7 +60,7 @@ def _corrupt(tmp_path, line_no, field, value):
     [
         (5, "x_m", "abc", "line 5: x_m must be a number, got 'abc'"),
         (7, "z_m", "nan", "line 7: z_m must be finite"),
-        (3, "brick_id", "7", "line 3: brick_id must be 1"),
+        (3, "brick_id", "0", "line 3: brick_id 0 follows brick_id 0; ids increase"),
         (4, "layer", "-1", "line 4: layer must be >= 0"),
         (6, "width_m", "0", "line 6: width_m must be > 0"),
         (2, "qw", "0.5", "line 2: quaternion (qx, qy, qz, qw) must have unit norm"),

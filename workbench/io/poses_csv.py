@@ -2,6 +2,9 @@
 
 ``brick_id,layer,index,x_m,y_m,z_m,qx,qy,qz,qw,yaw_deg,length_m,width_m,height_m``
 
+``brick_id`` increases down the file: 0..N-1 for a design's poses; an as-built file lists the
+placed bricks only, so its ids skip those that were not placed.
+
 Floats are written with ``repr`` (the shortest text that parses back to the same double), so a
 file read and written again is byte-identical. Extra columns are allowed and ignored on read.
 """
@@ -124,7 +127,8 @@ def _first_unreadable_row(table: PoseTable):
             found.append((int(rows[0]), order, message(int(rows[0]))))
 
     ids, layer, index = (np.asarray(a) for a in (table.brick_id, table.layer, table.index))
-    first(ids != np.arange(n), 0, lambda i: f"brick_id must be {i} (ids run 0..N-1 in build order), got {int(ids[i])}")
+    prev_id = np.concatenate([[-1], ids[:-1]]) if n else ids
+    first(ids <= prev_id, 0, lambda i: f"brick_id {int(ids[i])} follows brick_id {int(prev_id[i])}; ids increase in build order")
     first(layer < 0, 1, lambda i: f"layer must be >= 0, got {int(layer[i])}")
     first(index < 0, 2, lambda i: f"index must be >= 0, got {int(index[i])}")
     for order, (name, values) in enumerate(floats.items(), start=3):
@@ -208,9 +212,9 @@ def read_poses_csv(path) -> PoseTable:
                 if not math.isfinite(v):
                     raise CsvFormatError(path, line, f"{name} must be finite, got {raw!r}")
             parsed[name] = v
-        n = len(values["brick_id"])
-        if parsed["brick_id"] != n:
-            raise CsvFormatError(path, line, f"brick_id must be {n} (ids run 0..N-1 in build order), got {parsed['brick_id']}")
+        prev_id = values["brick_id"][-1] if values["brick_id"] else -1
+        if parsed["brick_id"] <= prev_id:
+            raise CsvFormatError(path, line, f"brick_id {parsed['brick_id']} follows brick_id {prev_id}; ids increase in build order")
         if parsed["layer"] < prev_layer:
             raise CsvFormatError(path, line, f"layer {parsed['layer']} follows layer {prev_layer}; rows must be in build order")
         prev_layer = parsed["layer"]
