@@ -25,7 +25,8 @@ from workbench.io.atomic import (
 #: other seeded tool (PyBullet, legacy numpy) accepts.
 MAX_SEED = 2**32 - 1
 #: The files of a run folder (``workbench simulate --out DIR``).
-RUN_FILES = ("poses.csv", "as_built.csv", "metrics.csv", "summary.json", "dashboard.html")
+RUN_FILES = ("poses.csv", "as_built.csv", "metrics.csv", "summary.json", "dashboard.html", "trajectories.csv",
+             "waypoints.csv")
 EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT, EXIT_CANNOT_RUN, EXIT_INTERRUPTED, EXIT_CLOSED_PIPE = 0, 1, 2, 3, 130, 141
 
 
@@ -150,14 +151,10 @@ def _cmd_simulate(args) -> int:
     _check_run_folder(args)
     column = generate_column(design)  # a design that cannot be laid fails before PyBullet loads
     # PyBullet (and its banner) loads only now, once every argument has been checked.
-    from workbench.io.run_files import load_run
-    from workbench.sim.run import simulate
-    from workbench.viz.dashboard import write_dashboard_html
+    from workbench.pipeline import simulate_to_folder
 
-    result = simulate(column, seed=args.seed, out_dir=args.out, progress=not args.no_progress,
-                      max_bricks=args.max_bricks, gui=args.gui)
-    write_dashboard_html([load_run(args.out, name=design.name)], Path(args.out) / "dashboard.html",
-                                     title=f"{design.name}: simulated build (seed {args.seed})")
+    result, _ = simulate_to_folder(column, args.out, design.name, seed=args.seed,
+                                   progress=not args.no_progress, max_bricks=args.max_bricks, gui=args.gui)
     s = result.summary
     med = {k: v.get("median") for k, v in s.get("metrics", {}).items()}
 
@@ -181,6 +178,9 @@ def _cmd_simulate(args) -> int:
     for path in sorted(Path(args.out).glob("*")):
         if path.is_file() and not path.name.startswith("."):
             print(f"wrote {_shown(path)}")
+    if s.get("interrupted"):
+        print(f"interrupted: {s.get('stopped', 0)} brick(s) not built (status 'stopped' in metrics.csv)", file=sys.stderr)
+        return EXIT_INTERRUPTED
     return EXIT_OK if s.get("failed", 0) == 0 else EXIT_FAILED
 
 

@@ -6,26 +6,33 @@ CLI (``workbench simulate``) and notebooks.
 
 from __future__ import annotations
 
+import contextlib
 import math
 import os
+import signal
 import sys
+import threading
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 from threadpoolctl import threadpool_limits
 
-from workbench.planning import PANDA_FINGERS, build_order, choose_tool_yaws, tool_yaw_options
+from workbench.planning import PANDA_FINGERS, build_order, choose_tool_yaws, cycle_keyframes
 from workbench.planning.layout import Layout, plan_layout
 from workbench.planning.sweep import BELT_ID, GROUND_ID, SweepReport, approach_sweep
 
 from .camera import CameraSpec
-from .executor import BuildCell, Faults, Target, TaskSettings
-from .records import summarize, write_metrics_csv, write_summary_json
+from .cell import BuildCell
+from .faults import Faults
+from .motion import PlanningFailed
 from .robot import IKError
+from .records import FailureReason, summarize, write_metrics_csv, write_summary_json
+from .task import BuildTask, Target, TaskSettings
+from .trajectory_log import write_trajectories_csv, write_waypoints_csv
 from .world import BrickMaterial, PhysicsSettings, SimWorld
 
-__all__ = ["PreflightReport", "SimulationResult", "preflight", "simulate"]
+__all__ = ["PreflightReport", "BuildPlan", "SimulationResult", "preflight", "check_buildable", "plan_build", "simulate"]
 
 
 @dataclass(frozen=True)
@@ -76,7 +83,9 @@ class SimulationResult:
     """records: one per target brick, in the column's order (brick_id = row of the column);
     summary: the summary.json content; order: brick ids in the order they were built;
     as_built: settled poses of the placed bricks as a ``workbench.io.poses_csv.PoseTable``
-    (None when that module is missing); files: paths written."""
+    (None when that module is missing); cycles: the cycle that placed each brick
+    (``motion.CyclePlan`` by brick id: keyframes, grasp, joint paths); trajectory_log: what the
+    arm was commanded, step by step (``trajectory_log.TrajectoryLog``); files: paths written."""
 
     records: list
     summary: dict
@@ -84,55 +93,145 @@ class SimulationResult:
     layout: Layout
     preflight: PreflightReport
     as_built: object = None
+    cycles: dict = field(default_factory=dict)
+    trajectory_log: object = None
     files: dict = field(default_factory=dict)
 
 
-def preflight(cell: BuildCell, targets, column, blocked_pairs=()) -> PreflightReport:
-    """Check every placement with the cell's IK (tool down, at the point above the target and
-    at the target) for a brick arriving straight along the belt and at either end of the belt's
-    spawn yaw range (some grasp must reach, as the task tries them), and sweep every move of the
-    cycles against the bricks placed before and the belt (``planning.sweep.approach_sweep``, at
-    the task's clearance, for the grasp of a brick arriving straight). targets: every brick of
-    ``column``, in build order."""
-    s = cell.settings
-    spec = cell.conveyor_spec
-    belt_yaw = float(np.arctan2(spec.direction[1], spec.direction[0]))
-    spawn_rad = math.radians(spec.max_yaw_deg)
-    pick_xy = cell.look_xyz_m[:2]
+def preflight(cell: BuildCell, targets, column, settings: TaskSettings = TaskSettings(),
+              blocked_pairs=()) -> PreflightReport:
+    """Check the cycles of ``targets`` (the bricks of ``column`` that will be built, in build
+    order: the first bricks of the column's build order) before the arm moves: IK of every
+    placement (tool down, at the point above the target and at the target) for a brick
+    arriving straight along the belt and at either end of the belt's spawn yaw range (some grasp
+    must reach, as the task tries them); and the approach sweep of every move of their cycles
+    against the bricks placed before and the belt (``planning.sweep.approach_sweep``, at the
+    task's clearance, for the grasp of a brick arriving straight). Both take the cycle's
+    keyframes from ``planning.cycle``, as the task does. Bricks that will not be built are not
+    checked (their rows of the sweep's clearances are inf)."""
+    station, cycle, motion = cell.station, settings.cycle, cell.motion
+    belt_yaw, spawn_rad = station.belt_yaw_rad, station.max_spawn_yaw_rad
+    pick_centre = station.pick_centre_m(cell.dims_m[2])
+    built = np.array([t.brick_id for t in targets], dtype=int)
     unreachable = []
-    up = np.array([0.0, 0.0, 1.0])
-    pick_yaws, place_yaws = [], []
-    for target in targets:
-        place = np.asarray(target.position_m) + up * s.tcp_above_centre_m
-        pick_yaw, place_yaw, _ = choose_tool_yaws(belt_yaw, pick_xy, target.yaw_rad, place, wrist_angle=cell._wrist)
-        pick_yaws.append(pick_yaw)
-        place_yaws.append(place_yaw)
-        if not all(_place_reachable(cell, belt_yaw + d, pick_xy, target, place)
-                   for d in (0.0, -spawn_rad, spawn_rad)):
+    pick_tool, place_tool = np.empty(len(built)), np.empty(len(built))
+    for k, target in enumerate(targets):
+        keys = cycle_keyframes(cycle, pick_centre, target.position_m)
+        pick_tool[k], place_tool[k], _ = choose_tool_yaws(belt_yaw, station.pick_xy_m, target.yaw_rad, keys.place_m,
+                                                          wrist_angle=motion.wrist_angle_rad)
+        if not all(motion.place_reachable(keys, belt_yaw + d, target.yaw_rad) for d in (0.0, -spawn_rad, spawn_rad)):
             unreachable.append(target.brick_id)
-    order = np.array([t.brick_id for t in targets], dtype=int)
-    pick_tool, place_tool = np.empty(len(order)), np.empty(len(order))
-    pick_tool[order], place_tool[order] = pick_yaws, place_yaws
-    sweep = approach_sweep(
-        column.positions_m, column.yaw_rad, column.brick_dims_m, order, pick_xy, pick_tool,
-        np.array([spec.start_xy_m, spec.end_xy_m]), spec.width_m, spec.top_z_m, place_tool,
-        tcp_above_centre_m=s.tcp_above_centre_m, pick_approach_m=s.pick_approach_m,
-        place_approach_m=s.place_approach_m, eta_m=s.eta_m, clearance_m=s.approach_clearance_m,
-    )
+    sweep = _prefix_sweep(column, built, station, pick_tool, place_tool, cycle, settings.approach_clearance_m)
     return PreflightReport(tuple(unreachable), tuple(blocked_pairs), cell.layout.reach_margin_m, sweep)
 
 
-def _place_reachable(cell: BuildCell, brick_yaw_rad: float, pick_xy, target, place) -> bool:
-    """Whether some grasp of a brick lying at ``brick_yaw_rad`` on the belt reaches the point
-    above the target and the target (IK, the task's order of grasps)."""
-    above = place + np.array([0.0, 0.0, cell.settings.place_approach_m])
-    for _, place_yaw, _ in tool_yaw_options(brick_yaw_rad, pick_xy, target.yaw_rad, place, wrist_angle=cell._wrist):
-        try:
-            cell.arm.ik(place, place_yaw, cell._ik(above, place_yaw, cell._seed(place, place_yaw)))
-            return True
-        except IKError:
-            continue
-    return False
+def _prefix_sweep(column, built, station, pick_tool, place_tool, cycle, clearance_m) -> SweepReport:
+    """The approach sweep of the bricks ``built`` (ids, a prefix of the build order: whatever a
+    brick can meet was placed before it, so the prefix alone is exact), reported by the
+    column's brick ids."""
+    positions = np.asarray(column.positions_m)[built]
+    sub = approach_sweep(positions, np.asarray(column.yaw_rad)[built], column.brick_dims_m, np.arange(len(built)),
+                         station, pick_tool, place_tool, cycle=cycle, clearance_m=clearance_m)
+    if len(built) == len(column) and np.array_equal(built, np.arange(len(column))):
+        return sub
+    n = len(column)
+    phase = np.full((n, sub.phase_clearance_m.shape[1]), np.inf)
+    phase[built] = sub.phase_clearance_m
+    blocked = tuple(replace(b, brick_id=int(built[b.brick_id]),
+                            blocker_id=int(built[b.blocker_id]) if b.blocker_id >= 0 else b.blocker_id)
+                    for b in sub.blocked)
+    keys = sub.keyframes
+    full = {}
+    for name in ("grasp", "align", "lift", "above", "place", "retreat"):
+        points = np.full((n, 3), np.nan)
+        points[built] = keys.point(name)
+        full[f"{name}_m"] = points
+    return replace(sub, phase_clearance_m=phase, blocked=blocked, keyframes=type(keys)(**full))
+
+
+def check_buildable(column, task: TaskSettings = TaskSettings(), layout: Layout | None = None,
+                    physics: PhysicsSettings = PhysicsSettings(), material: BrickMaterial | None = None,
+                    max_bricks: int | None = None) -> PreflightReport:
+    """The pre-flight of ``simulate`` alone, in a cell set up as it would be, without building:
+    reach and the approach sweep of the first max_bricks bricks of the build order (all by
+    default)."""
+    order_plan, targets, layout, material = _build_plan(column, task, layout, material, max_bricks)
+    with SimWorld(physics, material) as world:
+        cell = BuildCell(world, layout, task.cycle, roi_half_size_m=task.roi_half_size_m)
+        return preflight(cell, targets, column, task, order_plan.conflicts)
+
+
+@dataclass(frozen=True)
+class BuildPlan:
+    """A build planned without physics: the pre-flight, and each brick's cycle planned (IK of
+    every move) and timed within the joint limits as the task would run it, for a brick
+    stopped straight at the pick station.
+
+    order: (K,) brick ids in build order; trajectory_time_s: (K,) in that order, seconds from the
+    ready pose to the release (the simulation's ``trajectory_time_s``: the pick and carry
+    motions, the two settle holds, the fingers closing and opening); cycle_time_s: that plus the
+    return to the ready pose (the belt brings the next brick meanwhile); NaN where no grasp
+    reaches (``unplannable``).
+    """
+
+    preflight: PreflightReport
+    order: np.ndarray
+    trajectory_time_s: np.ndarray
+    cycle_time_s: np.ndarray
+    unplannable: tuple
+
+    @property
+    def build_time_s(self) -> float:
+        """The whole build's planned time (NaN when a brick is unplannable)."""
+        return float(np.sum(self.cycle_time_s)) if len(self.cycle_time_s) else 0.0
+
+
+def plan_build(column, task: TaskSettings = TaskSettings(), layout: Layout | None = None,
+               physics: PhysicsSettings = PhysicsSettings(), material: BrickMaterial | None = None,
+               max_bricks: int | None = None) -> BuildPlan:
+    """Pre-flight and the planned cycle time of every brick of ``column`` (the first
+    max_bricks of the build order), in a cell set up as ``simulate`` would, without stepping
+    the physics (a few ms of IK and timing per brick)."""
+    order_plan, targets, layout, material = _build_plan(column, task, layout, material, max_bricks)
+    with SimWorld(physics, material) as world:
+        cell = BuildCell(world, layout, task.cycle, roi_half_size_m=task.roi_half_size_m)
+        report = preflight(cell, targets, column, task, order_plan.conflicts)
+        times = np.array([_planned_times_s(cell, task, target) for target in targets], dtype=float).reshape(-1, 2)
+    order = np.array([t.brick_id for t in targets], dtype=int)
+    return BuildPlan(report, order, times[:, 0], times[:, 1], tuple(int(i) for i in order[np.isnan(times[:, 1])]))
+
+
+def _planned_times_s(cell: BuildCell, task: TaskSettings, target: Target) -> tuple[float, float]:
+    """(trajectory, cycle) seconds of a target's planned cycle, NaN when it cannot be planned."""
+    station, motion = cell.station, cell.motion
+    keys = cycle_keyframes(task.cycle, station.pick_centre_m(cell.dims_m[2]), target.position_m)
+    try:
+        plan = motion.plan_cycle(keys, station.belt_yaw_rad, target.yaw_rad)
+        pick = motion.pick_motion(plan, cell.q_ready)
+        carry = motion.carry_motion(plan)
+        back = motion.return_motion(plan, plan.legs["place_descent"][-1], cell.ready_tcp_m, cell.ready_yaw_rad)
+    except (PlanningFailed, IKError):
+        return float("nan"), float("nan")
+    fingers_s = (cell.opening_m - cell.dims_m[1] / 2) / cell.arm.gripper.finger_speed_m_s
+    trajectory = pick.duration_s + carry.duration_s + 2 * task.settle_hold_s + 2 * fingers_s
+    return trajectory, trajectory + back.duration_s
+
+
+def _build_plan(column, task: TaskSettings, layout, material, max_bricks):
+    """(build order plan, targets in build order, layout, brick material) of a column."""
+    dims = np.asarray(column.brick_dims_m, dtype=float)
+    material = material or BrickMaterial(dims_m=tuple(map(float, dims)))
+    order_plan = build_order(column.positions_m, column.yaw_rad, column.layer, dims, PANDA_FINGERS)
+    order = order_plan.order if max_bricks is None else order_plan.order[:max_bricks]
+    targets = [
+        Target(int(i), int(column.layer[i]), int(column.index[i]), np.asarray(column.positions_m[i]),
+               float(column.yaw_rad[i]))
+        for i in order
+    ]
+    if layout is None:
+        layout = plan_layout(column.positions_m, tcp_above_centre_m=task.cycle.tcp_above_centre_m,
+                             approach_m=task.cycle.place_approach_m)
+    return order_plan, targets, layout, material
 
 
 def simulate(
@@ -156,26 +255,19 @@ def simulate(
 
     seed: seeds the belt (spawn yaw and offset), depth noise and the estimator; the same
     column, seed and settings give the same run. out_dir: when given, writes metrics.csv,
-    summary.json, poses.csv and as_built.csv there (atomically). max_bricks: build only the
+    summary.json, poses.csv, as_built.csv, trajectories.csv and waypoints.csv there
+    (atomically; docs/simulation.md, "Records"). max_bricks: build only the
     first bricks of the build order (the rest are not targets). stop(): checked before each
-    brick; when it returns True the remaining targets are recorded as "stopped".
+    brick; when it returns True the remaining targets are recorded with status "stopped".
+    SIGINT and SIGTERM (Ctrl-C, a kernel interrupt, a kill) end the build after the brick being
+    placed (a second one at once): the remaining targets are recorded as stopped, reason
+    "interrupted", every file is written as usual and ``summary["interrupted"]`` is True.
     on_cell(cell): called with the ``BuildCell`` once the world is set up, before the first
     brick (live viewers hook the world's step callbacks here).
     """
     wall_start, cpu_start = time.perf_counter(), time.process_time()
-    dims = np.asarray(column.brick_dims_m, dtype=float)
-    material = material or BrickMaterial(dims_m=tuple(map(float, dims)))
-    order_plan = build_order(column.positions_m, column.yaw_rad, column.layer, dims, PANDA_FINGERS)
-    order = order_plan.order if max_bricks is None else order_plan.order[:max_bricks]
-    every_brick = [
-        Target(int(i), int(column.layer[i]), int(column.index[i]), np.asarray(column.positions_m[i]),
-               float(column.yaw_rad[i]))
-        for i in order_plan.order
-    ]
-    targets = every_brick[: len(order)]
-    if layout is None:
-        layout = plan_layout(column.positions_m, tcp_above_centre_m=task.tcp_above_centre_m,
-                             approach_m=task.place_approach_m)
+    order_plan, targets, layout, material = _build_plan(column, task, layout, material, max_bricks)
+    order = np.array([t.brick_id for t in targets], dtype=int)
     # One BLAS thread while the world runs: the simulator is single-threaded, and for the
     # estimator's few thousand points OpenBLAS's second thread costs more to wake than it
     # gives (in-loop pose estimation 0.4 ms faster at the median, less than half the CPU time).
@@ -183,10 +275,11 @@ def simulate(
     blas = threadpool_limits(limits=1, user_api="blas")
     bar = None
     try:
-        cell = BuildCell(world, layout, task, camera=camera, seed=seed, faults=faults)
+        cell = BuildCell(world, layout, task.cycle, camera=camera, roi_half_size_m=task.roi_half_size_m, seed=seed)
+        builder = BuildTask(cell, task, faults=faults, seed=seed)
         if on_cell is not None:
             on_cell(cell)
-        report = preflight(cell, every_brick, column, order_plan.conflicts)
+        report = preflight(cell, targets, column, task, order_plan.conflicts)
         if progress and not report.ok:
             print("pre-flight found problems:\n  " + "\n  ".join(report.lines()), file=sys.stderr, flush=True)
         callback = None
@@ -197,9 +290,13 @@ def simulate(
                     bar.update(1)
                     bar.set_postfix_str(f"{record.status} {record.reason}".strip())
         sim_start = world.sim_time_s
-        built = cell.build(targets, progress=callback, stop=stop)
+        with _interrupts() as interrupted:
+            def stop_now():
+                return FailureReason.INTERRUPTED if interrupted() else (stop() if stop is not None else None)
+
+            built = builder.build(targets, progress=callback, stop=stop_now)
         sim_time = world.sim_time_s - sim_start
-        as_built = _as_built(cell, column)
+        as_built = _as_built(world, builder.placed, column)
         wall, cpu = time.perf_counter() - wall_start, time.process_time() - cpu_start
     finally:
         if bar is not None:
@@ -219,7 +316,8 @@ def simulate(
             "design": getattr(getattr(column, "design", None), "name", None),
             "build_order": [int(i) for i in order],
             "preflight": report.as_dict(),
-            "events": list(cell.events),
+            "events": list(builder.events),
+            "interrupted": builder.stopped is FailureReason.INTERRUPTED,
             "renderer": world.renderer,
             "layout": {
                 "robot_base_xy_m": list(layout.robot_base_xy_m),
@@ -234,7 +332,8 @@ def simulate(
             },
         },
     )
-    result = SimulationResult(records, summary, np.asarray(order), layout, report, as_built)
+    result = SimulationResult(records, summary, np.asarray(order), layout, report, as_built, dict(builder.cycles),
+                              builder.log)
     if out_dir is not None:
         result.files = write_outputs(out_dir, result, column)
     return result
@@ -245,9 +344,14 @@ def write_outputs(out_dir, result: SimulationResult, column) -> dict:
     files = {
         "metrics": os.path.join(out_dir, "metrics.csv"),
         "summary": os.path.join(out_dir, "summary.json"),
+        "waypoints": os.path.join(out_dir, "waypoints.csv"),
     }
     write_metrics_csv(files["metrics"], result.records)
     write_summary_json(files["summary"], result.summary)
+    write_waypoints_csv(files["waypoints"], result.cycles)
+    if result.trajectory_log is not None:
+        files["trajectories"] = os.path.join(out_dir, "trajectories.csv")
+        write_trajectories_csv(files["trajectories"], result.trajectory_log)
     try:
         from workbench.io.poses_csv import write_poses_csv
     except ImportError:
@@ -260,17 +364,18 @@ def write_outputs(out_dir, result: SimulationResult, column) -> dict:
     return files
 
 
-def _as_built(cell: BuildCell, column):
-    """Settled poses of the placed bricks at the end of the build, as a PoseTable."""
+def _as_built(world, placed: dict, column):
+    """Settled poses of the placed bricks (body ids by brick id) at the end of the build, as a
+    PoseTable."""
     try:
         from workbench.io.poses_csv import PoseTable, long_axis_yaw_deg
     except ImportError:
         return None
-    ids = sorted(cell.placed)
+    ids = sorted(placed)
     positions = np.empty((len(ids), 3))
     quaternions = np.empty((len(ids), 4))
     for row, brick_id in enumerate(ids):
-        positions[row], quaternions[row] = cell.world.pose(cell.placed[brick_id])
+        positions[row], quaternions[row] = world.pose(placed[brick_id])
     ids_array = np.asarray(ids, dtype=int)
     return PoseTable(
         brick_id=ids_array,
@@ -281,6 +386,32 @@ def _as_built(cell: BuildCell, column):
         yaw_deg=long_axis_yaw_deg(quaternions) if len(ids) else np.zeros(0),
         dims_m=np.broadcast_to(np.asarray(column.brick_dims_m, dtype=float), (len(ids), 3)),
     )
+
+
+@contextlib.contextmanager
+def _interrupts():
+    """While the block runs, the first SIGINT or SIGTERM only sets a flag (``interrupted()``
+    turns True: the build stops before its next brick); a second raises KeyboardInterrupt (the
+    build records the brick it was placing as interrupted). Off the main thread, where signal
+    handlers cannot be set, signals keep their usual effect."""
+    count = [0]
+    if threading.current_thread() is not threading.main_thread():
+        yield lambda: False
+        return
+
+    def handler(signum, frame):
+        count[0] += 1
+        if count[0] > 1:
+            raise KeyboardInterrupt
+        print(f"\n{signal.Signals(signum).name}: stopping after the brick being placed and writing what was "
+              "built (again to stop at once)", file=sys.stderr, flush=True)
+
+    previous = {sig: signal.signal(sig, handler) for sig in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        yield lambda: count[0] > 0
+    finally:
+        for sig, old in previous.items():
+            signal.signal(sig, old)
 
 
 def _progress_bar(total: int):
