@@ -65,6 +65,12 @@ class OutputWriteError(OSError):
 
 
 # -- where a write lands ----------------------------------------------------------------------
+def _nearest_existing(path: Path) -> Path:
+    while not path.exists() and path != path.parent:
+        path = path.parent
+    return path
+
+
 def output_target(path) -> Path:
     """The file that writing ``path`` replaces or creates: symlinks followed.
 
@@ -90,9 +96,7 @@ def output_target(path) -> Path:
             if test(st.st_mode):
                 raise OutputPathError(given, f"is {kind}, not a regular file; refusing to replace it")
         return target
-    ancestor = target.parent
-    while not ancestor.exists() and ancestor != ancestor.parent:
-        ancestor = ancestor.parent
+    ancestor = _nearest_existing(target.parent)
     if not ancestor.is_dir():
         raise OutputPathError(given, f"lies inside {str(ancestor)!r}, which is a file, not a folder")
     return target
@@ -106,12 +110,6 @@ def file_identity(target: Path):
         return (st.st_dev, st.st_ino)
     except OSError:
         return str(target)
-
-
-def _nearest_existing(path: Path) -> Path:
-    while not path.exists() and path != path.parent:
-        path = path.parent
-    return path
 
 
 def probe_writable(folder, shown=None) -> None:
@@ -211,8 +209,8 @@ def sweep_stale_temps(path) -> list[Path]:
 # operations, no lock: the signal handler runs on the main thread between bytecodes and would
 # deadlock on a lock that thread holds.
 _LIVE: set[Path] = set()
+# Nesting depth of the guard below and the handlers it set; only the main thread touches them.
 _GUARD = {"depth": 0, "installed": {}}
-_GUARD_LOCK = threading.Lock()
 _FATAL_SIGNALS = tuple(getattr(signal, n) for n in ("SIGTERM", "SIGHUP") if hasattr(signal, n))
 
 
@@ -232,24 +230,22 @@ def _cleanup_on_fatal_signals():
     (the simulator's, a notebook's) is left in place: it raises, and the ``except`` cleans up."""
     on_main = threading.current_thread() is threading.main_thread()
     if on_main:
-        with _GUARD_LOCK:
-            if _GUARD["depth"] == 0:
-                for sig in _FATAL_SIGNALS:
-                    if signal.getsignal(sig) == signal.SIG_DFL:
-                        signal.signal(sig, _on_fatal_signal)
-                        _GUARD["installed"][sig] = True
-            _GUARD["depth"] += 1
+        if _GUARD["depth"] == 0:
+            for sig in _FATAL_SIGNALS:
+                if signal.getsignal(sig) == signal.SIG_DFL:
+                    signal.signal(sig, _on_fatal_signal)
+                    _GUARD["installed"][sig] = True
+        _GUARD["depth"] += 1
     try:
         yield
     finally:
         if on_main:
-            with _GUARD_LOCK:
-                _GUARD["depth"] -= 1
-                if _GUARD["depth"] == 0:
-                    for sig in list(_GUARD["installed"]):
-                        if signal.getsignal(sig) is _on_fatal_signal:
-                            signal.signal(sig, signal.SIG_DFL)
-                        del _GUARD["installed"][sig]
+            _GUARD["depth"] -= 1
+            if _GUARD["depth"] == 0:
+                for sig in list(_GUARD["installed"]):
+                    if signal.getsignal(sig) is _on_fatal_signal:  # someone else's since: theirs stays
+                        signal.signal(sig, signal.SIG_DFL)
+                    del _GUARD["installed"][sig]
 
 
 def _new_temp(target: Path, shown) -> Path:
