@@ -293,3 +293,10 @@ def test_random_looking_sets_in_a_subprocess_exit_2_without_a_traceback():
     res = subprocess.run([*WORKBENCH, "check", "square", "--set", "layers=3", "--set", 'domain={"a":1,"b":2}'],
                          capture_output=True, text=True, env=ENV, timeout=120)
     assert res.returncode == 2 and "Traceback" not in res.stderr and len(res.stderr.splitlines()) == 1
+
+
+def test_an_output_name_that_is_not_utf8_is_written_and_shown(tmp_path):
+    out = os.fsencode(tmp_path) + b"/\xff.csv"
+    res = subprocess.run([*WORKBENCH, "design", "square", "--out", out], capture_output=True, env=ENV, timeout=120)
+    assert res.returncode == 0, res.stderr
+    assert os.path.exists(out) and b"wrote " + os.fsencode(tmp_path) + b"/\\udcff.csv" in res.stdout

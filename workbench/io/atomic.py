@@ -169,7 +169,7 @@ def _temp_name(target: Path, suffix: str | None = None) -> str:
 
 
 def _pid_alive(pid: int) -> bool:
-    if pid == os.getpid():
+    if pid == os.getpid() or os.name == "nt":  # on Windows os.kill(pid, 0) sends CTRL_C_EVENT
         return True
     try:
         os.kill(pid, 0)
@@ -270,11 +270,13 @@ def _new_temp(target: Path, shown) -> Path:
         except OSError as exc:
             _LIVE.discard(tmp)
             raise OutputWriteError(shown, exc) from None
-        try:
-            if keep_mode is not None:
-                os.fchmod(fd, keep_mode)
-        finally:
-            os.close(fd)
+        os.close(fd)
+        if keep_mode is not None:
+            try:
+                os.chmod(tmp, keep_mode)
+            except OSError as exc:
+                _drop(tmp)
+                raise OutputWriteError(shown, exc) from None
         return tmp
     raise OutputWriteError(shown, FileExistsError(17, "no free temporary file name"))
 
