@@ -8,8 +8,6 @@ import stat
 import subprocess
 import sys
 import textwrap
-import time
-from pathlib import Path
 
 import pytest
 

@@ -77,6 +77,7 @@ def _json_loads(text: str, what: str):
             "segment objects: three levels)"
         ) from None
 
+
 def _finite(name: str, value: Any, allowed: str = "") -> float:
     where = f" {allowed}" if allowed else ""
     if isinstance(value, bool):
@@ -129,7 +130,7 @@ def _pair(name: str, value: Any, lo: float, hi: float) -> tuple[float, float]:
 
 
 def _name(value: Any) -> str:
-    if not isinstance(value, str) or not value.strip():
+    if not isinstance(value, str) or not value:
         raise DesignError(f"name must be a non-empty string, got {value!r}")
     try:
         value.encode("utf-8")
