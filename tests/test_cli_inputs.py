@@ -213,8 +213,11 @@ def test_a_closed_pipe_ends_quietly(tmp_path):
 
 
 _SLOW_EXPORT = textwrap.dedent("""
-    import sys, time
+    import signal, sys, time
     import workbench.io.design_json as dj
+    # A shell that starts jobs in the background hands them SIGINT ignored: restore both.
+    signal.signal(signal.SIGINT, signal.default_int_handler)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
     from workbench.cli import main
 
     def slow(path, design):  # the CSV and the mesh are written (to temporary files) by now

@@ -145,8 +145,11 @@ def test_stale_temporary_files_of_dead_writers_are_swept_on_the_next_write(tmp_p
 
 
 _HOLD = textwrap.dedent("""
-    import sys, time
+    import signal, sys, time
     from workbench.io.atomic import atomic_files, atomic_path
+    # A shell that starts jobs in the background hands them SIGINT ignored: restore both.
+    signal.signal(signal.SIGINT, signal.default_int_handler)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
     mode, *targets = sys.argv[1:]
     if mode == "one":
         with atomic_path(targets[0]) as tmp:
