@@ -373,11 +373,14 @@ def _as_built(world, placed: dict, column):
         from workbench.io.poses_csv import PoseTable, long_axis_yaw_deg
     except ImportError:
         return None
-    ids = sorted(placed)
+    poses = {brick_id: world.pose(body) for brick_id, body in placed.items()}
+    # a body the solver blew up has no pose to write (its record keeps the NaN drift)
+    ids = sorted(i for i, (position, quaternion) in poses.items()
+                 if np.all(np.isfinite(position)) and np.all(np.isfinite(quaternion)))
     positions = np.empty((len(ids), 3))
     quaternions = np.empty((len(ids), 4))
     for row, brick_id in enumerate(ids):
-        positions[row], quaternions[row] = world.pose(placed[brick_id])
+        positions[row], quaternions[row] = poses[brick_id]
     ids_array = np.asarray(ids, dtype=int)
     return PoseTable(
         brick_id=ids_array,
