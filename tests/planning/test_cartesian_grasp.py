@@ -139,3 +139,13 @@ def test_build_order_reports_impossible_pairs():
     positions = np.array([[0.0, 0.0, 0.0125], [0.0, 0.052, 0.0125]])
     result = build_order(positions, np.zeros(2), np.zeros(2, int), DIMS)
     assert result.conflicts == ((0, 1),)
+
+
+def test_tool_rotation_matrix_is_the_tool_quaternion():
+    from scipy.spatial.transform import Rotation
+
+    from workbench.planning.cartesian import tool_quaternions_xyzw, tool_rotation_matrix
+
+    for yaw in np.linspace(-4.0, 4.0, 17):
+        expected = Rotation.from_quat(tool_quaternions_xyzw([yaw])[0]).as_matrix()
+        np.testing.assert_allclose(tool_rotation_matrix(yaw), expected, atol=1e-12)

@@ -1,4 +1,5 @@
-"""Compile (or load) the perception kernels: ``python -m workbench.perception.warmup``.
+"""Compile (or load) the numba kernels (perception, and the planner's IK):
+``python -m workbench.perception.warmup``.
 
 numba compiles the kernels on their first use, about 15 s on this project's 2-core machine,
 and caches the machine code in ``__pycache__``, where later processes load it in a fraction of
@@ -12,7 +13,13 @@ import time
 
 
 def warm_up() -> float:
-    """Run one estimate on a synthetic image (every kernel, both side models); seconds taken."""
+    """Run one estimate on a synthetic image (every kernel, both side models) and one IK solve
+    (the planner's compiled loop); seconds taken."""
+    import numpy as np
+
+    from workbench.planning import PANDA_LIMITS
+    from workbench.planning.kinematics import SerialChain, solve_ik
+
     from .estimator import estimate_brick_pose
     from .synthetic import DepthNoise, apply_noise, random_brick_scene
 
@@ -20,6 +27,12 @@ def warm_up() -> float:
     scene = random_brick_scene(0, 640, 480)
     depth = apply_noise(scene.depth_m, DepthNoise(sigma_m=0.001, dropout_fraction=0.01), 1)
     estimate_brick_pose(depth, scene.K, scene.cam2world, scene.brick_dims_m)
+    # a 7-joint chain of unit links: any target it reaches compiles the kernel
+    fixed = np.repeat(np.eye(4)[None], 8, axis=0)
+    fixed[1:, 2, 3] = 0.1
+    chain = SerialChain(fixed, tuple(f"j{i}" for i in range(7)))
+    tip = chain.fk(np.full(7, 0.3))
+    solve_ik(chain, np.eye(4), tip[:3, 3], tip[:3, :3], np.full(7, 0.2), PANDA_LIMITS, np.zeros(7))
     return time.perf_counter() - t0
 
 

@@ -50,6 +50,13 @@ def tool_quaternions_xyzw(yaw_rad) -> np.ndarray:
     return rot.as_quat()
 
 
+def tool_rotation_matrix(yaw_rad: float) -> np.ndarray:
+    """(3, 3) rotation of a tool pointing down turned by yaw: Rz(yaw) Rx(pi), as
+    ``tool_quaternions_xyzw`` (written out: the IK asks for it at every waypoint)."""
+    c, s = np.cos(yaw_rad), np.sin(yaw_rad)
+    return np.array([[c, s, 0.0], [s, -c, 0.0], [0.0, 0.0, -1.0]])
+
+
 def straight_line(
     start_m,
     end_m,

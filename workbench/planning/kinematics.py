@@ -3,8 +3,8 @@
 Pure numpy: the chain is the URDF's joint origins and axes from the root link to a tip link
 (fixed joints folded into the next transform). FK of a batch of configurations and the
 geometric Jacobian cost microseconds, against a simulator round trip per joint for
-differenced FK, so the IK below (damped Newton with a posture pull in the null space) is fast
-enough to solve every waypoint of every motion.
+differenced FK. The IK below (damped Newton with a posture pull in the null space) runs its
+loop compiled (``ik_kernel``, numba), fast enough to solve every waypoint of every motion.
 """
 
 from __future__ import annotations
@@ -148,38 +148,23 @@ def solve_ik(
     Steps are clipped to the joint limits. Raises IKError when the pose is not reached within
     tolerance (out of reach, or only outside the limits).
     """
+    from .ik_kernel import solve_ik_kernel  # numba, compiled on first use (cached)
+
     target = np.asarray(target_position_m, dtype=float)
     R_base = base2world[:3, :3]
     # solve in the base frame: one transform of the target instead of one per iteration
     target_base = R_base.T @ (target - base2world[:3, 3])
     R_target = R_base.T @ np.asarray(target_rotation, dtype=float)
-    q = np.array(q_seed_rad, dtype=float)
-    lo, hi = limits.q_min_rad, limits.q_max_rad
-    rest = np.asarray(rest_rad, dtype=float)
-    half_range = (hi - lo) / 2
-    eye6 = np.eye(6)
-    error_m = error_rad = np.inf
-    for _ in range(max_iterations):
-        J, tip = chain.jacobian(q)
-        dp = target_base - tip[:3, 3]
-        dr = rotation_vector(R_target @ tip[:3, :3].T)
-        error_m, error_rad = float(np.linalg.norm(dp)), float(np.linalg.norm(dr))
-        if error_m < tolerance_m and error_rad < tolerance_rad:
-            return q
-        e = np.concatenate([dp, dr])
-        # damped more while far away (stable steps), hardly at all close in (fast finish)
-        damping = float(np.clip(10.0 * error_m**2, 1e-6, 1e-2))
-        JJt = J @ J.T + damping * eye6
-        step = J.T @ np.linalg.solve(JJt, e)
-        if error_m > 1e-3:
-            # left out of the last steps, where the damped projection would stall
-            pull = -0.05 * ((q - rest) / half_range) ** 3 * half_range
-            step = step + pull - J.T @ np.linalg.solve(JJt, J @ pull)
-        # long steps overshoot far from the solution; clip to a few degrees per joint
-        q = np.clip(q + step * min(1.0, 0.2 / max(np.max(np.abs(step)), 1e-12)), lo, hi)
-    raise IKError(
-        f"IK did not converge: {error_m * 1e3:.3f} mm, {np.rad2deg(error_rad):.3f} deg at q = {np.round(q, 3).tolist()}"
-    )
+    q, converged, error_m, error_rad = solve_ik_kernel(
+        np.ascontiguousarray(chain.fixed, dtype=float), np.ascontiguousarray(target_base),
+        np.ascontiguousarray(R_target), np.array(q_seed_rad, dtype=float), np.asarray(limits.q_min_rad, dtype=float),
+        np.asarray(limits.q_max_rad, dtype=float), np.asarray(rest_rad, dtype=float), float(tolerance_m),
+        float(tolerance_rad), int(max_iterations))
+    if not converged:
+        raise IKError(
+            f"IK did not converge: {error_m * 1e3:.3f} mm, {np.rad2deg(error_rad):.3f} deg at q = {np.round(q, 3).tolist()}"
+        )
+    return q
 
 
 def rotation_vector(R: np.ndarray) -> np.ndarray:

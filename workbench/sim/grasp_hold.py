@@ -11,7 +11,7 @@ Real slips still happen and are still seen: after every physics step the hold is
 the brick left to the contacts, when the brick has moved in the hand more than
 ``slip_m``/``slip_deg`` from where it was fixed (the constraint saturated: something pulled
 harder than friction allows, or knocked it), when a pad has lost contact for 5 steps in a row,
-or when the hand is commanded open. From
+or when the hand is commanded open; it looks every 4 physics steps (17 ms). From
 then on the task's slip check (``measure.slip_of``) sees what the brick does. The hold is dropped
 at the release, before the fingers open.
 """
@@ -25,6 +25,8 @@ from .measure import held_pose
 __all__ = ["GraspHold"]
 
 _LOST_CONTACT_STEPS = 5
+# the watch runs every few steps: a slip shows within 17 ms, at a quarter of the cost
+_WATCH_EVERY_STEPS = 4
 
 
 class GraspHold:
@@ -63,7 +65,7 @@ class GraspHold:
             self._held = None
 
     def on_step(self):
-        if self._held is None:
+        if self._held is None or self.cell.world.steps % _WATCH_EVERY_STEPS:
             return
         body, _, fixed = self._held
         arm = self.cell.arm
@@ -71,7 +73,7 @@ class GraspHold:
         moved = float(np.linalg.norm(now - fixed[0]))
         turned = float(np.rad2deg((rotation * fixed[1].inv()).magnitude()))
         # a pad's contact points flicker from step to step: only a loss that lasts counts
-        self._lost_steps = self._lost_steps + 1 if arm.finger_contacts(body) < 2 else 0
+        self._lost_steps = self._lost_steps + _WATCH_EVERY_STEPS if arm.finger_contacts(body) < 2 else 0
         if arm.finger_target_m > 0.0:
             why = "the hand opened"
         elif self._lost_steps >= _LOST_CONTACT_STEPS:

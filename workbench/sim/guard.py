@@ -18,13 +18,15 @@ _UNGUARDED_EVERY_STEPS = 8
 
 
 class ContactGuard:
-    """Watches the arm in ``cell`` against the belt, the placed bricks (``placed()``: their body
-    ids by brick id) and obstacles; ``held``: the body the fingers hold (its contacts with the
-    arm are the grasp; its own contacts count while it is carried high)."""
+    """Watches the arm in ``cell`` against the belt, the placed bricks (``place(brick_id,
+    body)`` tells it of each, and of a brick's new body) and obstacles; ``held``: the body the
+    fingers hold (its contacts with the arm are the grasp; its own contacts count while it is
+    carried high)."""
 
-    def __init__(self, cell, placed):
+    def __init__(self, cell):
         self.cell = cell
-        self._placed = placed
+        self._placed: dict[int, int] = {}  # body -> brick id
+        self._brick_bodies: dict[int, int] = {}  # brick id -> body
         self.obstacles: set[int] = {cell.conveyor.body}
         self.held: int | None = None
         self.collisions = 0
@@ -33,6 +35,13 @@ class ContactGuard:
         self.contact: str | None = None
         self.phase: str | None = None
         self._carried_above_z: float | None = None
+
+    def place(self, brick_id: int, body: int):
+        """A placed brick, or a placed brick's new body (frozen, re-created)."""
+        old = self._brick_bodies.pop(brick_id, None)
+        self._placed.pop(old, None)
+        self._placed[body] = brick_id
+        self._brick_bodies[brick_id] = body
 
     @contextlib.contextmanager
     def watching(self, phase: str, carried_above_z: float | None = None):
@@ -62,7 +71,7 @@ class ContactGuard:
             self.check()
 
     def check(self):
-        world, placed = self.cell.world, set(self._placed().values())
+        world, placed = self.cell.world, self._placed
         for other, link in world.contacts(self.cell.arm.body):
             if other == self.held:
                 continue
@@ -78,9 +87,8 @@ class ContactGuard:
     def touching(self, body) -> int | None:
         """A placed brick or an obstacle that ``body`` touches, or None (the belt does not
         count: a brick leaves it at the lift)."""
-        others = set(self._placed().values()) | (self.obstacles - {self.cell.conveyor.body})
         for other, _ in self.cell.world.contacts(body):
-            if other in others:
+            if other in self._placed or (other in self.obstacles and other != self.cell.conveyor.body):
                 return other
         return None
 
@@ -92,5 +100,4 @@ class ContactGuard:
     def _name(self, body: int) -> str:
         if body == self.cell.conveyor.body:
             return "the belt"
-        placed = [k for k, v in self._placed().items() if v == body]
-        return f"placed brick {placed[0]}" if placed else "an obstacle"
+        return f"placed brick {self._placed[body]}" if body in self._placed else "an obstacle"

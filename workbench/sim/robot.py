@@ -15,7 +15,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from workbench.planning import PANDA_LIMITS, JointLimits, tool_quaternions_xyzw
+from workbench.planning import PANDA_LIMITS, JointLimits
+from workbench.planning.cartesian import tool_rotation_matrix
 from workbench.planning.kinematics import IKError, chain_from_urdf, solve_ik, yaw_base2world
 
 from ._pybullet import p, pybullet_data
@@ -251,7 +252,7 @@ class PandaArm:
         q_seed = np.array(self.home_rad if q_seed_rad is None else q_seed_rad, dtype=float)
         rest = self.home_rad.copy()
         rest[[0, 6]] = q_seed[[0, 6]]
-        R_target = Rotation.from_quat(tool_quaternions_xyzw([yaw_rad])[0]).as_matrix()
+        R_target = tool_rotation_matrix(float(yaw_rad))
         return solve_ik(self.chain, self.base2world, position_m, R_target, q_seed, self.limits, rest,
                         tolerance_m=tolerance_m, tolerance_rad=tolerance_rad, max_iterations=max_iterations)
 

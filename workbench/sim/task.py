@@ -135,7 +135,7 @@ class BuildTask:
         self.current_id: int | None = None
         self.stopped: FailureReason | None = None  # why the last build ended early, if it did
         self.collapse: dict | None = None  # after which brick, in which layer, when the column fell
-        self.guard = ContactGuard(cell, lambda: self.placed)
+        self.guard = ContactGuard(cell)
         self.sensor = PickSensor(cell, settings.pose_source, settings.perception_retries, settings.camera_clearance_m,
                                  holding=lambda: self.guard.held is not None,
                                  blank_frame=lambda: self.faults.blank_frame(self.current_id), seed=seed)
@@ -344,7 +344,7 @@ class BuildTask:
         a.record.trajectory_time_s = self.world.sim_time_s - a.started_s
         a.record.trajectory_lower_bound_s = a.lower_bound_s
         self.guard.held = None
-        self.placed[a.target.brick_id] = a.body
+        self._place(a.target.brick_id, a.body)
 
     def _retreat(self, a: _Attempt):
         """Retreat and return to the ready pose: one motion (``MotionPlanner.return_motion``)."""
@@ -368,6 +368,9 @@ class BuildTask:
         s = self.settings
         wait_until_at_rest(self.cell, a.body, s.settle_timeout_s)
         self.column.settle(a.target.brick_id, measure_placement(self.world, a.body, a.target, a.record))
+        # held as a multibody (for the grasp constraint), it rests as a plain rigid body
+        a.body = self.world.as_rigid_body(a.body)
+        self._place(a.target.brick_id, a.body)
         self.faults.knock_after_place(a.target.brick_id, a.body)
         if a.record.position_error_m > s.placed_tolerance_m or a.record.tilt_deg > s.placed_tilt_deg:
             raise AttemptFailed(FailureReason.MISPLACED)
@@ -433,11 +436,16 @@ class BuildTask:
             pass
         self._follow(point_to_point(self.arm.q_rad, self.cell.q_ready, dt, self.arm.limits))
 
+    def _place(self, brick_id: int, body: int):
+        """Brick brick_id now lies in the column as ``body``."""
+        self.placed[brick_id] = body
+        self.guard.place(brick_id, body)
+
     def _freeze_lower_layers(self, layer):
         if self.settings.freeze_below_layers is None:
             return
         for brick_id, body in list(self.placed.items()):
             if brick_id not in self.frozen and \
                     self.target_layer.get(brick_id, layer) < layer - self.settings.freeze_below_layers:
-                self.placed[brick_id] = self.world.freeze(body)  # fixed where it settled
+                self._place(brick_id, self.world.freeze(body))  # fixed where it settled
                 self.frozen.add(brick_id)

@@ -171,6 +171,14 @@ class SimWorld:
         position, orientation = p.getBasePositionAndOrientation(body, physicsClientId=self.client)
         return np.asarray(position), np.asarray(orientation)
 
+    def as_rigid_body(self, body: int) -> int:
+        """Replace a brick (a multibody: one that was held) by a plain rigid brick at its pose,
+        at rest; returns the new id. For a brick resting in place: a multibody costs the solver
+        more every step (``spawn_brick``)."""
+        position, quaternion = self.pose(body)
+        self.remove(body)
+        return self.spawn_brick(position, 0.0, quaternion_xyzw=quaternion)
+
     def freeze(self, body: int) -> int:
         """Replace a dynamic brick by a static one at its current pose; returns the new id.
 
