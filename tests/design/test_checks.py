@@ -14,19 +14,25 @@ from workbench.design.checks import check_column, find_overlaps, rectangle_dista
 L, W, H = 0.10, 0.05, 0.025
 
 
+#: Measured (rigid-block equilibrium, mu 0.6; MuJoCo agrees, tests/design/test_mujoco_crosscheck.py):
+#: at 17 layers these three fall dry-stacked, the other three stand.
+FALL_DRY = {"parallel", "orthogonal", "polynomial"}
+
+
 @pytest.mark.parametrize("name", sorted(PRESETS))
-def test_every_preset_passes_every_check(name):
+def test_every_preset_passes_the_geometric_checks_and_gets_the_true_stability_verdict(name):
     c = generate_column(preset(name))
-    r = check_column(c)
-    assert r.passed, r.failures
+    r = check_column(c, stability="states")
     assert r.overlaps == ()
     assert r.min_support >= 0.5
-    assert r.stability_margin_m > 0.005
+    assert r.stability_margin_m > 0.005  # the centre-of-mass screen passes them all: not a verdict
+    assert r.stands is (name not in FALL_DRY)
+    assert r.passed is (name not in FALL_DRY)
     assert r.n_bricks == len(c) and r.n_layers == 17
     assert r.height_m == pytest.approx(17 * H)
     assert r.mass_kg == pytest.approx(len(c) * L * W * H * 1800)
     assert r.footprint_area_m2 == pytest.approx(r.bricks_per_layer[0] * L * W)  # layer 0 has no overlaps
-    assert "PASSED" in str(r)
+    assert ("PASSED" if name not in FALL_DRY else "DOES NOT STAND") in str(r)
 
 
 def _oracle_overlapping_pairs(column, tol_area=1e-10):
@@ -121,11 +127,19 @@ def test_interface_stability_catches_a_leaning_stack():
     c = _column(np.column_stack([0.03 * np.arange(n), np.zeros(n)]), np.zeros(n), np.arange(n))
     r = check_column(c, min_support=0.0)
     assert np.all(r.brick_margin_m > 0)
-    assert r.interface_margin_m[1] < 0
-    assert any("centre of mass of layers >= 1" in f for f in r.failures)
+    assert r.interface_margin_m[1] < 0 and r.screen_failed
+    # Three bricks above interface 1 put their centre of mass 0.06 m out, past brick 0's end.
+    assert r.equilibrium.first_failing_state == 4 and not r.passed
+    assert any("build state 4 (placing brick 3 (layer 3, index 0)) is not in equilibrium" in f for f in r.failures)
+    # Only the screen: its failure is a proof of falling, named as the screen's.
+    s = check_column(c, min_support=0.0, stability="screen")
+    assert s.stands is False and any("centre-of-mass screen" in f and "layers >= 1" in f for f in s.failures)
     # With a 0.01 m lean the stack of 5 stands: COM above interface 1 moves 0.02 m of 0.05 m.
     c = _column(np.column_stack([0.01 * np.arange(n), np.zeros(n)]), np.zeros(n), np.arange(n))
     assert check_column(c, min_support=0.0).passed
+    # The screen passing proves nothing: not verified, and not passed.
+    s = check_column(c, min_support=0.0, stability="screen")
+    assert s.stands is None and not s.passed and "NOT VERIFIED" in str(s)
 
 
 def test_identical_stacked_bricks_are_fully_supported():
@@ -149,6 +163,20 @@ def test_check_rejects_bad_options():
         check_column(c, min_support=1.5)
     with pytest.raises(ValueError, match="density_kg_m3 must be a positive"):
         check_column(c, density_kg_m3=-1)
+    with pytest.raises(ValueError, match=r"friction must be a number in \[0, 5\]"):
+        check_column(c, friction=-0.1)
+    with pytest.raises(ValueError, match=r"joint_tensile_mpa must be a number in \[0, 100\]"):
+        check_column(c, joint_tensile_mpa=float("nan"))
+    with pytest.raises(ValueError, match="stability must be one of auto, full"):
+        check_column(c, stability="fast")
+
+
+def test_empty_column_report_prints_and_passes():
+    empty = _column(np.zeros((0, 2)), np.zeros(0), np.zeros(0, int))
+    r = check_column(empty)
+    assert r.passed and r.stands is True
+    assert "design check: PASSED" in str(r) and "0 in 0 layers" in str(r)
+    assert r.summary()["bricks"] == 0
 
 
 @given(
@@ -167,8 +195,10 @@ def test_general_segment_layouts_overlap_exactly_when_the_oracle_says(segs):
     assert len(c) == 2 * sum(s[0] for s in segs)
     found = {(o.brick_a, o.brick_b) for o in find_overlaps(c)}
     assert found == _oracle_overlapping_pairs(c)
-    r = check_column(c, min_support=0.0)
-    assert r.passed == (not found and not len(r.unstable_bricks) and not len(r.unstable_interfaces))
+    r = check_column(c, min_support=0.0, stability="states")
+    assert r.passed == (not found and r.stands)
+    if r.screen_failed:  # the screen is a necessary condition of equilibrium
+        assert not r.stands
 
 
 @pytest.mark.parametrize("name, per_layer", [("triangle", 3), ("square", 4), ("concave-decagon", 10),

@@ -6,25 +6,30 @@ overlap is exact (separating axes), contact areas come from vectorised convex cl
 overlays were 8x slower and, on rectangles touching along an edge, returned a whole rectangle
 as their intersection), hulls and distances from shapely's vectorised operations.
 
-Stability model: rigid bricks, equal masses, friction enough to prevent sliding. A brick as
-placed is stable if its centre lies over the convex hull of its contact with the layer below.
-The structure above an interface (layer k on layer k-1, or layer 0 on the ground) is stable if
-its centre of mass lies inside the convex hull of the contact region; this is checked after
-every brick placement from the moment the interface's upper layer is complete (before that,
-the per-brick rule implies it: a centre of mass of bricks each over its own contact hull lies
-over the union's hull).
+Stability: rigid-block equilibrium with friction (:mod:`workbench.design.equilibrium`) decides,
+for the complete column and for every build state. The older centre-of-mass rule stays as a fast
+screen: a brick as placed must have its centre over the convex hull of its contact with the layer
+below, and the structure above an interface (layer k on layer k-1, or layer 0 on the ground),
+taken as one rigid body, must have its centre of mass over the hull of that interface's contact,
+after every placement from the interface's completion on. Both are necessary conditions (failing
+them proves the column falls), never sufficient ones: the bricks of a layer are separate blocks.
+Above the size limits of :data:`STABILITY_SCOPES` only the screen runs, and the report says the
+stability is not verified.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 import shapely
 from scipy.spatial import cKDTree
 
 from workbench.design.column import Column
-from workbench.design.geometry import clip_convex_quads, rectangle_corners_xy
+from workbench.design.contacts import contact_pieces, layer_lifted_points
+from workbench.design.equilibrium import LOAD_DIRECTIONS, EquilibriumReport, JointModel, analyse_equilibrium
+from workbench.design.errors import DesignError
+from workbench.design.geometry import rectangle_corners_xy
 
 #: Bricks closer than this (metres of penetration) count as touching, not overlapping.
 TOUCH_TOLERANCE_M = 1e-7
@@ -34,6 +39,14 @@ JOINT_GAP_M = 1e-4
 #: Bricks of one layer count as neighbours, for the joint report, when their bounding circles
 #: come within this of each other (for overlaps, only circles that meet matter).
 JOINT_HORIZON_M = 0.02
+#: How much stability analysis ``stability="auto"`` runs, by brick count (measured on this
+#: 2-core machine, docs/stability.md): "full" = the complete column, every build state and the
+#: load factor (seconds for the 17-layer presets); "states" = without the load factor;
+#: "column" = the complete column only; above the last limit only the centre-of-mass screen.
+STABILITY_SCOPES = (("full", 200), ("states", 400), ("column", 1000))
+STABILITY_CHOICES = ("auto", "full", "states", "column", "screen")
+#: Failures of one kind listed one by one before the rest are counted.
+LISTED_FAILURES = 20
 
 
 @dataclass(frozen=True)
@@ -46,19 +59,24 @@ class Overlap:
 
 @dataclass(frozen=True)
 class CheckReport:
-    """The outcome of :func:`check_column`. Brick ids are build-order indices.
+    """The outcome of :func:`check_column` (compute it there, print it with :func:`format_report`
+    or ``str``). Brick ids are build-order indices.
 
     support_share : (N,) float in [0, 1], share of each footprint resting on the layer below
         (1 for layer 0, on the ground).
-    brick_margin_m : (N,) float, signed distance from each brick's centre to the boundary of its
-        contact hull as placed (positive inside).
-    interface_margin_m : (L,) float, worst signed distance, over every build state from the
-        interface's completion on, of the centre of mass above interface k to its contact hull.
+    brick_margin_m : (N,) float, centre-of-mass screen: signed distance from each brick's centre
+        to the boundary of its contact hull as placed (positive inside).
+    interface_margin_m : (L,) float, centre-of-mass screen: worst signed distance, over every
+        build state from the interface's completion on, of the centre of mass above interface k
+        to its contact hull.
     interface_worst_brick : (L,) int, the brick whose placement gave that worst state.
+    equilibrium : the rigid-block equilibrium analysis, or None where only the screen ran
+        (``stability_scope`` "screen"); ``stability_scope`` says what ran, ``scope_reason`` why.
     touching_pairs : neighbours of one layer that touch without overlapping (gap under
         ``JOINT_GAP_M``); not a failure, but the design leaves no joint for brick tolerances.
     min_joint_gap_m : smallest distance between neighbours of one layer (bricks whose bounding
         circles come within ``JOINT_HORIZON_M``; inf with none).
+    floating_bricks : bricks of layer >= 1 with nothing under them.
     """
 
     n_bricks: int
@@ -79,10 +97,31 @@ class CheckReport:
     failures: tuple[str, ...] = field(default=())
     touching_pairs: tuple[tuple[int, int], ...] = field(default=())
     min_joint_gap_m: float = float("inf")
+    floating_bricks: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
+    equilibrium: EquilibriumReport | None = None
+    stability_scope: str = "screen"
+    scope_reason: str = ""
+    layer_of: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
+    index_of: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
 
     @property
     def passed(self) -> bool:
+        """No check failed and the stability is verified (an empty column passes)."""
         return not self.failures
+
+    @property
+    def stands(self) -> bool | None:
+        """The stability verdict: True stands, False falls, None not verified (screen only,
+        and the screen found nothing)."""
+        if not self.n_bricks:
+            return True
+        if self.equilibrium is not None:
+            return self.equilibrium.verdict
+        return False if self.screen_failed else None
+
+    @property
+    def screen_failed(self) -> bool:
+        return bool(len(self.unstable_bricks) or len(self.unstable_interfaces))
 
     @property
     def min_support(self) -> float:
@@ -90,7 +129,7 @@ class CheckReport:
 
     @property
     def stability_margin_m(self) -> float:
-        """Worst margin over every brick as placed and every interface as built."""
+        """Centre-of-mass screen: worst margin over every brick as placed and every interface."""
         if not self.n_bricks:
             return 0.0
         return float(min(self.brick_margin_m.min(), self.interface_margin_m.min()))
@@ -101,6 +140,7 @@ class CheckReport:
 
     @property
     def unstable_bricks(self) -> np.ndarray:
+        """Bricks failing the screen as placed (their centre outside their contact hull)."""
         return np.flatnonzero(self.brick_margin_m <= 0)
 
     @property
@@ -110,55 +150,163 @@ class CheckReport:
     @property
     def flagged_bricks(self) -> np.ndarray:
         """Bricks that fail support or stability, or take part in an overlap (for viewers)."""
-        ids = [self.low_support_bricks, self.unstable_bricks]
+        ids = [self.low_support_bricks, self.unstable_bricks, np.asarray(self.floating_bricks, int)]
         ids += [np.array([o.brick_a, o.brick_b]) for o in self.overlaps]
+        eq = self.equilibrium
+        if eq is not None and eq.failing_brick is not None:
+            ids.append(np.array([eq.failing_brick]))
         return np.unique(np.concatenate(ids)).astype(int)
 
     def summary(self) -> dict:
-        """Headline figures, JSON-ready (what the designer panel shows)."""
+        """Headline figures, JSON-ready (what the designer panel and ``--json-report`` show)."""
+        eq = self.equilibrium
         return {
             "passed": self.passed,
+            "stands": self.stands,
+            "stability_scope": self.stability_scope,
             "bricks": self.n_bricks,
             "layers": self.n_layers,
             "overlaps": len(self.overlaps),
             "min_support": round(self.min_support, 4),
             "low_support_bricks": int(len(self.low_support_bricks)),
             "stability_margin_mm": round(1e3 * self.stability_margin_m, 2),
+            "screen_margin_mm": round(1e3 * self.stability_margin_m, 2),
             "touching_pairs": len(self.touching_pairs),
             "min_joint_gap_mm": round(1e3 * self.min_joint_gap_m, 3) if np.isfinite(self.min_joint_gap_m) else None,
             "footprint_area_m2": round(self.footprint_area_m2, 5),
             "height_m": round(self.height_m, 4),
             "bbox_m": [[round(float(v), 4) for v in self.bbox_min_m], [round(float(v), 4) for v in self.bbox_max_m]],
             "mass_kg": round(self.mass_kg, 2),
+            "equilibrium": eq.summary() if eq is not None else None,
         }
 
     def __str__(self) -> str:
-        lo, hi = np.asarray(self.bbox_min_m), np.asarray(self.bbox_max_m)
-        size = hi - lo
-        per_layer = sorted(set(self.bricks_per_layer))
-        lines = [
-            f"design check: {'PASSED' if self.passed else 'FAILED'}",
-            f"  bricks            {self.n_bricks} in {self.n_layers} layers "
-            f"({', '.join(map(str, per_layer))} per layer)",
-            f"  overlaps          {len(self.overlaps)}",
-            f"  min support       {100 * self.min_support:.1f} % of a footprint "
-            f"(required {100 * self.min_support_required:.0f} %)",
-            f"  stability margin  {1e3 * self.stability_margin_m:.1f} mm "
-            f"(bricks as placed {1e3 * self.brick_margin_m.min():.1f} mm, "
-            f"structure above each interface {1e3 * self.interface_margin_m.min():.1f} mm)",
-            "  joints            " + (
-                f"{len(self.touching_pairs)} neighbour pairs touch with no gap (brick tolerances need one)"
-                if self.touching_pairs else (f"smallest gap between neighbours {1e3 * self.min_joint_gap_m:.1f} mm"
-                                             if np.isfinite(self.min_joint_gap_m) else "no neighbours in a layer")),
-            f"  footprint         {self.footprint_area_m2:.4f} m^2 on the ground; plan "
-            f"{size[0]:.3f} x {size[1]:.3f} m",
-            f"  height            {self.height_m:.3f} m",
-            f"  bounding box      [{lo[0]:.3f}, {lo[1]:.3f}, {lo[2]:.3f}] to [{hi[0]:.3f}, {hi[1]:.3f}, {hi[2]:.3f}] m",
-            f"  mass              {self.mass_kg:.1f} kg at {self.density_kg_m3:g} kg/m^3",
-        ]
-        for f in self.failures:
-            lines.append(f"  FAIL {f}")
-        return "\n".join(lines)
+        return format_report(self)
+
+
+def _brick(report: CheckReport, b: int) -> str:
+    return f"brick {b} (layer {report.layer_of[b]}, index {report.index_of[b]})"
+
+
+def _joint_text(report: CheckReport, j, weight_n: float) -> str:
+    below = "the ground" if j.lower < 0 else f"brick {j.lower}"
+    return f"{_brick(report, j.upper)} on {below}: {j.tension_n:.1f} N ({j.tension_n / weight_n:.2f} brick weights)"
+
+
+def _listed(items, describe, rest) -> list[str]:
+    """One line per item up to LISTED_FAILURES, then one line counting the rest."""
+    lines = [describe(x) for x in items[:LISTED_FAILURES]]
+    if len(items) > LISTED_FAILURES:
+        lines.append(rest(len(items) - LISTED_FAILURES))
+    return lines
+
+
+def _failures(r: CheckReport) -> list[str]:
+    """Every failure of ``r`` as one line each (the report data, put in words)."""
+    out = _listed(r.overlaps, lambda o: f"overlap: bricks {o.brick_a} and {o.brick_b} in layer {o.layer} overlap "
+                  f"by {1e3 * o.depth_m:.2f} mm", lambda k: f"overlap: {k} more overlapping pairs")
+    out += _listed(r.low_support_bricks, lambda b: f"support: {_brick(r, b)} rests {100 * r.support_share[b]:.1f} % "
+                   f"of its footprint on layer {r.layer_of[b] - 1} (required {100 * r.min_support_required:.0f} %)",
+                   lambda k: f"support: {k} more bricks below the required support")
+    out += _listed(r.floating_bricks, lambda b: f"stability: {_brick(r, b)} has nothing under it",
+                   lambda k: f"stability: {k} more bricks with nothing under them")
+    eq = r.equilibrium
+    if eq is None:
+        # The screen is a necessary condition: where it fails, the column falls.
+        screen = "stability (centre-of-mass screen)"
+        leaning = [b for b in r.unstable_bricks if b not in set(r.floating_bricks)]
+        out += _listed(leaning, lambda b: f"{screen}: {_brick(r, b)} has its centre {-1e3 * r.brick_margin_m[b]:.1f} mm "
+                       f"outside its contact with layer {r.layer_of[b] - 1}",
+                       lambda k: f"{screen}: {k} more bricks unstable as placed")
+        out += _listed(r.unstable_interfaces, lambda k: f"{screen}: after brick {r.interface_worst_brick[k]} is placed, "
+                       f"the centre of mass of layers >= {k} lies {-1e3 * r.interface_margin_m[k]:.1f} mm outside "
+                       f"their contact with {'the ground' if k == 0 else f'layer {k - 1}'}",
+                       lambda k: f"{screen}: {k} more interfaces")
+        if r.n_bricks and not r.screen_failed:
+            out.append(f"stability: not verified ({r.scope_reason}); the centre-of-mass screen passes, which is "
+                       "necessary but not sufficient")
+        return out
+    w = eq.brick_weight_n
+    if eq.first_failing_state is not None and not len(r.floating_bricks):
+        b = eq.failing_brick
+        where = "; ".join(_joint_text(r, j, w) for j in eq.failing_joints[:3])
+        out.append(f"stability: build state {eq.first_failing_state} (placing {_brick(r, b)}) is not in equilibrium: "
+                   f"it needs {eq.failing_tension_n:.1f} N ({eq.failing_tension_n / w:.2f} brick weights) of tension"
+                   + (f", most at {where}" if where else ""))
+    if not eq.stands and not len(r.floating_bricks):
+        where = "; ".join(_joint_text(r, j, w) for j in eq.joints[:3])
+        out.append(f"stability: the complete column is not in equilibrium ({eq.model.describe()}): it needs "
+                   f"{eq.tension_n:.1f} N ({eq.tension_brick_weights:.1f} brick weights) of tension in "
+                   f"{len(eq.joints)} joints, most at {where}")
+    return out
+
+
+def _stability_lines(r: CheckReport) -> list[str]:
+    eq = r.equilibrium
+    screen = (f"  screen            centre-of-mass rule (not a verdict): margin {1e3 * r.stability_margin_m:.1f} mm "
+              f"(bricks as placed {1e3 * r.brick_margin_m.min():.1f} mm, structure above each interface "
+              f"{1e3 * r.interface_margin_m.min():.1f} mm)")
+    if eq is None:
+        verdict = "FALLS (the screen fails)" if r.screen_failed else "NOT VERIFIED"
+        return [f"  stability         {verdict}: equilibrium not analysed ({r.scope_reason})", screen]
+    w = eq.brick_weight_n
+    lines = [f"  stability         {'STANDS' if eq.verdict else 'DOES NOT STAND'} "
+             f"({'mortar' if not eq.model.dry else 'dry-stacked'}); model: {eq.model.describe()}"]
+    if eq.swept:
+        if eq.first_failing_state is None:
+            lines.append(f"  build states      all {eq.states_checked} stand, in build order")
+        else:
+            lines.append(f"  build states      {eq.states_checked - 1} stand; state {eq.first_failing_state} "
+                         f"(placing {_brick(r, eq.failing_brick)}) does not: the design stands up to "
+                         f"{eq.standing_layers} complete layers")
+    else:
+        lines.append(f"  build states      not checked ({r.scope_reason})")
+    lines.append(f"  complete column   {'in equilibrium' if eq.stands else 'not in equilibrium'}"
+                 + ("" if eq.stands else f": needs {eq.tension_n:.1f} N ({eq.tension_brick_weights:.1f} brick "
+                                         f"weights of {w:.2f} N) of tension in {len(eq.joints)} joints")
+                 + (f"; mortar carries tension in {len(eq.joints)} joints" if eq.stands and eq.joints else ""))
+    for j in eq.joints[:5]:
+        lines.append(f"    tension         {_joint_text(r, j, w)}")
+    if eq.load_factor is not None:
+        lines.append(f"  stability margin  horizontal load factor {eq.load_factor:.3f} g (worst of "
+                     f"{LOAD_DIRECTIONS} directions, at {eq.load_direction_deg:.0f} deg), tilt at failure {eq.tilt_deg:.1f} deg")
+    elif eq.stands:
+        lines.append(f"  stability margin  load factor not computed ({r.scope_reason})")
+    t = eq.timings_s
+    lines.append(f"  analysis          programmes of up to {eq.sizes['friction'][0]} rows x {eq.sizes['friction'][1]} "
+                 f"columns (friction) and {eq.sizes['vertical_forces'][0]} x {eq.sizes['vertical_forces'][1]} "
+                 f"(vertical forces); " + ", ".join(f"{k.replace('_', ' ')} {v:.2f} s" for k, v in t.items()))
+    lines.append(screen)
+    return lines
+
+
+def format_report(r: CheckReport) -> str:
+    """The report as text: headline, one line per figure, then every failure."""
+    lo, hi = np.asarray(r.bbox_min_m), np.asarray(r.bbox_max_m)
+    size = hi - lo
+    per_layer = sorted(set(r.bricks_per_layer))
+    # Not verified, and nothing else wrong: say so rather than "failed".
+    status = "PASSED" if r.passed else ("NOT VERIFIED" if r.stands is None and len(r.failures) == 1 else "FAILED")
+    lines = [
+        f"design check: {status}",
+        f"  bricks            {r.n_bricks} in {r.n_layers} layers ({', '.join(map(str, per_layer)) or 0} per layer)",
+        f"  overlaps          {len(r.overlaps)}",
+        f"  min support       {100 * r.min_support:.1f} % of a footprint (required {100 * r.min_support_required:.0f} %)",
+    ]
+    if r.n_bricks:
+        lines += _stability_lines(r)
+    lines += [
+        "  joints            " + (
+            f"{len(r.touching_pairs)} neighbour pairs touch with no gap (brick tolerances need one)"
+            if r.touching_pairs else (f"smallest gap between neighbours {1e3 * r.min_joint_gap_m:.1f} mm"
+                                      if np.isfinite(r.min_joint_gap_m) else "no neighbours in a layer")),
+        f"  footprint         {r.footprint_area_m2:.4f} m^2 on the ground; plan {size[0]:.3f} x {size[1]:.3f} m",
+        f"  height            {r.height_m:.3f} m",
+        f"  bounding box      [{lo[0]:.3f}, {lo[1]:.3f}, {lo[2]:.3f}] to [{hi[0]:.3f}, {hi[1]:.3f}, {hi[2]:.3f}] m",
+        f"  mass              {r.mass_kg:.1f} kg at {r.density_kg_m3:g} kg/m^3",
+    ]
+    lines += [f"  FAIL {f}" for f in r.failures]
+    return "\n".join(lines)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -231,22 +379,12 @@ def _joints(column: Column, pair_i, pair_j, pair_depth):
     return near[gap < JOINT_GAP_M], float(min(best, np.min(gap, initial=np.inf)))
 
 
-def _layer_lifted_points(column: Column, layer_offset: int = 0):
-    """(N, 3) points: xy plus the layer scaled far beyond any brick pair's reach."""
-    l, w, _ = column.brick_dims_m
-    reach = float(np.hypot(l, w))
-    p = np.empty((len(column), 3))
-    p[:, :2] = column.positions_m[:, :2]
-    p[:, 2] = (column.layer + layer_offset) * (4.0 * reach)
-    return p, reach
-
-
 def _neighbour_depths(column: Column, margin_m: float = 0.0):
     """Pairs (i, j), i < j, of one layer whose bounding circles come within ``margin_m``, and
     their SAT overlap depth (negative: separation), as three (P,) arrays."""
     if len(column) < 2:
         return np.zeros(0, int), np.zeros(0, int), np.zeros(0)
-    pts, reach = _layer_lifted_points(column)
+    pts, reach = layer_lifted_points(column)
     pairs = cKDTree(pts).query_pairs(r=reach * (1 + 1e-9) + margin_m, output_type="ndarray")
     if len(pairs) == 0:
         return np.zeros(0, int), np.zeros(0, int), np.zeros(0)
@@ -270,23 +408,6 @@ def _overlaps_from(column: Column, i, j, depth, tolerance_m: float = TOUCH_TOLER
     return tuple(
         Overlap(int(column.layer[i[h]]), int(min(i[h], j[h])), int(max(i[h], j[h])), float(depth[h])) for h in hit
     )
-
-
-def _contact_pieces(column: Column, corners):
-    """Intersections of every brick (layer >= 1) with the bricks of the layer below.
-
-    corners : (N, 4, 2) footprints. Returns (upper (m,) int, vertices (m, 8, 2), count (m,) int,
-    area (m,) float) for the nonempty intersections.
-    """
-    pts, reach = _layer_lifted_points(column)
-    below, _ = _layer_lifted_points(column, layer_offset=1)
-    # A brick of layer k-1 lifted by one layer sits where layer k's bricks are.
-    sdm = cKDTree(pts).sparse_distance_matrix(cKDTree(below), reach * (1 + 1e-9), output_type="ndarray")
-    upper, lower = sdm["i"].astype(np.int64), sdm["j"].astype(np.int64)
-    vertices, count, area = clip_convex_quads(corners[upper], corners[lower])
-    keep = area > 1e-12
-    order = np.argsort(upper[keep], kind="stable")
-    return upper[keep][order], vertices[keep][order], count[keep][order], area[keep][order]
 
 
 def _grouped_hulls(vertices, count, owner, n_groups):
@@ -352,46 +473,29 @@ def _min_halfplane_margin(points, normals, offsets, chunk: int = 8192):
     return best, best_i
 
 
-def check_column(
-    column: Column,
-    *,
-    density_kg_m3: float = 1800.0,
-    min_support: float = 0.5,
-) -> CheckReport:
-    """Run every design check on ``column``; see the module docstring for the models.
+def _stability_scope(stability: str, n: int) -> tuple[str, str]:
+    """What runs for ``stability`` on ``n`` bricks, and why (for the report)."""
+    if stability not in STABILITY_CHOICES:
+        raise DesignError(f"stability must be one of {', '.join(STABILITY_CHOICES)}, got {stability!r}")
+    if stability != "auto":
+        return stability, f"stability={stability!r} was asked for"
+    for scope, limit in STABILITY_SCOPES:
+        if n <= limit:
+            return scope, f"up to {limit} bricks the default analysis is {scope!r}"
+    limit = STABILITY_SCOPES[-1][1]
+    return "screen", f"{n} bricks exceed the {limit} that the default analyses; use stability='column' or 'states'"
 
-    density_kg_m3 : brick density for the mass (clay brick about 1800).
-    min_support : share of a footprint that must rest on the layer below, in [0, 1].
+
+def _screen(column: Column, corners, bounds, all_xy, all_count, all_owner):
+    """The centre-of-mass screen: per-brick margins as placed and per-interface margins as built.
+
+    Returns (brick_margin (N,), interface_margin (L,), interface_worst (L,)). Every build state
+    from an interface's completion on is covered: the centre of mass of the bricks above the
+    interface after each placement, from cumulative sums (one pass over the column).
     """
-    if not (np.isfinite(density_kg_m3) and density_kg_m3 > 0):
-        raise ValueError(f"density_kg_m3 must be a positive finite number, got {density_kg_m3!r}")
-    if not (np.isfinite(min_support) and 0.0 <= min_support <= 1.0):
-        raise ValueError(f"min_support must be in [0, 1], got {min_support!r}")
-    n = len(column)
-    l, w, h = (float(v) for v in column.brick_dims_m)
-    bounds = column.layer_bounds()
-    n_layers = column.n_layers
-    per_layer = tuple(int(v) for v in np.diff(bounds))
-    pair_i, pair_j, pair_depth = _neighbour_depths(column, JOINT_HORIZON_M)
-    overlaps = _overlaps_from(column, pair_i, pair_j, pair_depth)
-    touch, min_gap = _joints(column, pair_i, pair_j, pair_depth)
-    touching = tuple((int(a), int(b)) for a, b in zip(pair_i[touch], pair_j[touch]))
-
-    corners = column.footprints_xy()
-    upper, piece_xy, piece_count, piece_area = _contact_pieces(column, corners)
-    area = np.bincount(upper, weights=piece_area, minlength=n)
-    support = np.where(column.layer == 0, 1.0, np.clip(area / (l * w), 0.0, 1.0))
-
-    # Per-brick contact hulls: layer 0 rests on its whole footprint, bricks above on their pieces.
-    on_ground = np.flatnonzero(column.layer == 0)
-    all_xy = np.concatenate([piece_xy, np.pad(corners[on_ground], ((0, 0), (0, 4), (0, 0)), mode="edge")])
-    all_count = np.concatenate([piece_count, np.full(len(on_ground), 4)])
-    all_owner = np.concatenate([upper, on_ground])
+    n, n_layers = len(column), column.n_layers
     hulls = _grouped_hulls(all_xy, all_count, all_owner, n)
-    floating = (column.layer > 0) & (area <= 1e-12)
     brick_margin = _signed_distance_to_hulls(column.positions_m[:, :2], hulls)
-
-    # Interfaces: contact region of layer k with layer k-1 (k = 0: layer 0 on the ground).
     interface_margin = np.full(n_layers, np.inf)
     interface_worst = np.full(n_layers, -1, dtype=np.int64)
     csum = np.concatenate([[[0.0, 0.0]], np.cumsum(column.positions_m[:, :2], axis=0)])
@@ -407,37 +511,61 @@ def check_column(
         interface_margin[k], interface_worst[k] = worst_margin, t[worst]
         if worst_margin < 0:  # outside: the half-plane value only bounds the distance
             interface_margin[k] = float(_signed_distance_to_hulls(com[worst:worst + 1], np.array([hull_per_layer[k]]))[0])
+    return brick_margin, interface_margin, interface_worst
 
-    failures: list[str] = []
-    for o in overlaps[:20]:
-        failures.append(
-            f"overlap: bricks {o.brick_a} and {o.brick_b} in layer {o.layer} overlap by {1e3 * o.depth_m:.2f} mm"
-        )
-    if len(overlaps) > 20:
-        failures.append(f"overlap: {len(overlaps) - 20} more overlapping pairs")
-    low = np.flatnonzero(support < min_support)
-    for b in low[:20]:
-        failures.append(
-            f"support: brick {b} (layer {column.layer[b]}, index {column.index[b]}) rests "
-            f"{100 * support[b]:.1f} % of its footprint on layer {column.layer[b] - 1} "
-            f"(required {100 * min_support:.0f} %)"
-        )
-    if len(low) > 20:
-        failures.append(f"support: {len(low) - 20} more bricks below the required support")
-    unstable = np.flatnonzero(brick_margin <= 0)
-    for b in unstable[:20]:
-        why = "has nothing under it" if floating[b] else (
-            f"has its centre {-1e3 * brick_margin[b]:.1f} mm outside its contact with layer {column.layer[b] - 1}"
-        )
-        failures.append(f"stability: brick {b} (layer {column.layer[b]}, index {column.index[b]}) {why}")
-    if len(unstable) > 20:
-        failures.append(f"stability: {len(unstable) - 20} more bricks unstable as placed")
-    for k in np.flatnonzero(interface_margin <= 0)[:20]:
-        below = "the ground" if k == 0 else f"layer {k - 1}"
-        failures.append(
-            f"stability: after brick {interface_worst[k]} is placed, the centre of mass of layers >= {k} "
-            f"lies {-1e3 * interface_margin[k]:.1f} mm outside their contact with {below}"
-        )
+
+def check_column(
+    column: Column,
+    *,
+    density_kg_m3: float = 1800.0,
+    min_support: float = 0.5,
+    friction: float = 0.6,
+    joint_tensile_mpa: float = 0.0,
+    stability: str = "auto",
+) -> CheckReport:
+    """Run every design check on ``column``; see the module docstring for the models.
+
+    density_kg_m3 : brick density for the mass and the weights (clay brick about 1800).
+    min_support : share of a footprint that must rest on the layer below, in [0, 1].
+    friction, joint_tensile_mpa : the joint model of the equilibrium analysis
+        (:class:`~workbench.design.equilibrium.JointModel`; 0 MPa is dry-stacked).
+    stability : "full" (complete column, every build state, load factor), "states" (no load
+        factor), "column" (the complete column only), "screen" (the centre-of-mass rule only:
+        not a verdict), or "auto" (by size, :data:`STABILITY_SCOPES`).
+    """
+    if not (np.isfinite(density_kg_m3) and density_kg_m3 > 0):
+        raise DesignError(f"density_kg_m3 must be a positive finite number, got {density_kg_m3!r}")
+    if not (np.isfinite(min_support) and 0.0 <= min_support <= 1.0):
+        raise DesignError(f"min_support must be in [0, 1], got {min_support!r}")
+    model = JointModel(friction=friction, joint_tensile_mpa=joint_tensile_mpa, density_kg_m3=density_kg_m3)
+    n = len(column)
+    scope, reason = _stability_scope(stability, n)
+    l, w, h = (float(v) for v in column.brick_dims_m)
+    bounds = column.layer_bounds()
+    n_layers = column.n_layers
+    per_layer = tuple(int(v) for v in np.diff(bounds))
+    pair_i, pair_j, pair_depth = _neighbour_depths(column, JOINT_HORIZON_M)
+    overlaps = _overlaps_from(column, pair_i, pair_j, pair_depth)
+    touch, min_gap = _joints(column, pair_i, pair_j, pair_depth)
+    touching = tuple((int(a), int(b)) for a, b in zip(pair_i[touch], pair_j[touch]))
+
+    corners = column.footprints_xy()
+    upper, _, piece_xy, piece_count, piece_area = contact_pieces(column, corners)
+    area = np.bincount(upper, weights=piece_area, minlength=n)
+    support = np.where(column.layer == 0, 1.0, np.clip(area / (l * w), 0.0, 1.0))
+    floating = np.flatnonzero((column.layer > 0) & (area <= 1e-12))
+
+    # Contact hulls: layer 0 rests on its whole footprint, bricks above on their pieces.
+    on_ground = np.flatnonzero(column.layer == 0)
+    all_xy = np.concatenate([piece_xy, np.pad(corners[on_ground], ((0, 0), (0, 4), (0, 0)), mode="edge")])
+    all_count = np.concatenate([piece_count, np.full(len(on_ground), 4)])
+    all_owner = np.concatenate([upper, on_ground])
+    brick_margin, interface_margin, interface_worst = _screen(column, corners, bounds, all_xy, all_count, all_owner)
+
+    equilibrium = None
+    if scope != "screen" and n:
+        equilibrium = analyse_equilibrium(column, model, build_states=scope in ("full", "states"),
+                                          margins=scope == "full")
 
     if n:
         all_corners = corners.reshape(-1, 2)
@@ -448,9 +576,9 @@ def check_column(
     else:
         bbox_min = bbox_max = (0.0, 0.0, 0.0)
         footprint = 0.0
-    for a in (support, brick_margin, interface_margin, interface_worst):
+    for a in (support, brick_margin, interface_margin, interface_worst, floating):
         a.setflags(write=False)
-    return CheckReport(
+    report = CheckReport(
         n_bricks=n,
         n_layers=n_layers,
         bricks_per_layer=per_layer,
@@ -466,7 +594,13 @@ def check_column(
         bbox_max_m=tuple(float(v) for v in bbox_max),
         mass_kg=float(n * l * w * h * density_kg_m3),
         density_kg_m3=float(density_kg_m3),
-        failures=tuple(failures),
         touching_pairs=touching,
         min_joint_gap_m=min_gap,
+        floating_bricks=floating,
+        equilibrium=equilibrium,
+        stability_scope=scope if n else "none",
+        scope_reason=reason,
+        layer_of=column.layer,
+        index_of=column.index,
     )
+    return replace(report, failures=tuple(_failures(report)))
