@@ -1,6 +1,7 @@
 """The workbench command: presets, design, check, and one-line errors on bad input."""
 
 import json
+import math
 import shutil
 import subprocess
 import sys
@@ -109,3 +110,35 @@ def test_simulate_writes_the_run_folder(tmp_path, capsys):
 def test_simulate_bad_input(capsys, args, fragment):
     rc, _, err = run(capsys, *args)
     assert rc == 2 and fragment in err and "Traceback" not in err
+
+
+def test_check_gives_the_equilibrium_verdict_the_failing_state_and_mortar(capsys):
+    rc, out, _ = run(capsys, "check", "parallel", "--set", "layers=6", "--stability", "states")
+    assert rc == 1 and "DOES NOT STAND (dry-stacked)" in out
+    assert "state 33 (placing brick 32 (layer 4, index 0)) does not" in out and "stands up to 4 complete layers" in out
+    assert "tension" in out and "brick weights" in out
+    # Mortar of 0.1 MPa carries it; the report names the model it used.
+    rc, out, _ = run(capsys, "check", "parallel", "--set", "layers=6", "--stability", "states",
+                     "--joint-tensile-mpa", "0.1")
+    assert rc == 0 and "STANDS (mortar)" in out and "tension up to 0.1 MPa x contact area" in out
+    rc, out, _ = run(capsys, "check", "parallel", "--set", "layers=6", "--stability", "column", "--json-report")
+    eq = json.loads(out)["equilibrium"]
+    assert rc == 1 and eq["stands"] is False and eq["joints"] and eq["friction"] == 0.6
+    assert eq["states_checked"] == 0 and eq["every_state_stands"] is None
+
+
+def test_check_full_reports_the_load_factor(capsys):
+    rc, out, _ = run(capsys, "check", "square", "--set", "layers=3", "--json-report", "--friction", "0.6")
+    eq = json.loads(out)["equilibrium"]
+    assert rc == 0 and eq["stands"] and eq["every_state_stands"] and 0.1 < eq["load_factor"] < 2
+    assert eq["tilt_deg"] == pytest.approx(math.degrees(math.atan(eq["load_factor"])), abs=0.01)
+
+
+@pytest.mark.parametrize("args, fragment", [
+    (["check", "square", "--friction", "-1"], "friction must be a number in [0, 5]"),
+    (["check", "square", "--joint-tensile-mpa", "500"], "joint_tensile_mpa must be a number in [0, 100]"),
+    (["check", "square", "--stability", "quick"], "stability must be one of auto, full, states, column, screen"),
+])
+def test_check_bad_stability_options_exit_2(capsys, args, fragment):
+    rc, _, err = run(capsys, *args)
+    assert rc == 2 and fragment in err and len(err.strip().splitlines()) == 1

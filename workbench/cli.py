@@ -77,6 +77,12 @@ def build_parser() -> argparse.ArgumentParser:
     _add_design_args(p)
     p.add_argument("--density", type=float, default=1800.0, help="brick density in kg/m^3 (default 1800)")
     p.add_argument("--min-support", type=float, default=0.5, help="required support share in [0, 1]")
+    p.add_argument("--friction", type=float, default=0.6, metavar="MU",
+                   help="Coulomb friction coefficient of the joints, in [0, 5] (default 0.6)")
+    p.add_argument("--joint-tensile-mpa", type=float, default=0.0, metavar="X",
+                   help="tensile strength of mortar joints in MPa, in [0, 100] (default 0: dry-stacked)")
+    p.add_argument("--stability", default="auto", metavar="SCOPE",
+                   help="auto (by size), full, states, column or screen (the centre-of-mass rule only, no verdict)")
     p.add_argument("--json-report", action="store_true", help="print the summary as JSON")
     p = sub.add_parser("simulate", help="build the column in PyBullet and measure every brick")
     _add_design_args(p)
@@ -163,7 +169,8 @@ def _cmd_check(args) -> int:
     from workbench.design.checks import check_column
 
     design = _load_design(args)
-    report = check_column(generate_column(design), density_kg_m3=args.density, min_support=args.min_support)
+    report = check_column(generate_column(design), density_kg_m3=args.density, min_support=args.min_support,
+                          friction=args.friction, joint_tensile_mpa=args.joint_tensile_mpa, stability=args.stability)
     if args.json_report:
         print(json.dumps({"design": design.name, **report.summary(), "failures": list(report.failures)}, indent=2))
     else:

@@ -514,6 +514,13 @@ def _screen(column: Column, corners, bounds, all_xy, all_count, all_owner):
     return brick_margin, interface_margin, interface_worst
 
 
+def with_equilibrium(report: CheckReport, equilibrium: EquilibriumReport, scope: str, reason: str) -> CheckReport:
+    """``report`` (typically a ``stability="screen"`` one) with an equilibrium analysis run apart,
+    e.g. in the background: the same figures, the verdict and failures of the analysis."""
+    out = replace(report, equilibrium=equilibrium, stability_scope=scope, scope_reason=reason, failures=())
+    return replace(out, failures=tuple(_failures(out)))
+
+
 def check_column(
     column: Column,
     *,

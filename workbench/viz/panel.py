@@ -1,21 +1,50 @@
 """The designer panel: ipywidgets controls, a live meshcat preview, the design-check summary.
 
 The widget-free half (:func:`design_from_values`, :func:`values_from_design`,
-:func:`summary_html`) turns plain values into a design and back, so the callbacks are testable
-without a browser. An invalid combination shows a message in the panel and keeps the last valid
-preview; no traceback ever reaches the notebook.
+:func:`summary_html`, :func:`stability_colours`) turns plain values into a design and back, so
+the callbacks are testable without a browser. An invalid combination shows a message in the
+panel and keeps the last valid preview; no traceback ever reaches the notebook.
+
+A slider change runs the geometric checks and the centre-of-mass screen at once (milliseconds);
+the rigid-block equilibrium analysis (every build state, the tension map, optionally the load
+factor) takes from tenths of a second to seconds, so it runs in a background thread and the
+summary says "analysing…" until it lands. A newer change cancels a stale analysis.
 """
 
 from __future__ import annotations
 
+import atexit
 import html
 import os
+import threading
+import weakref
 import time
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from workbench.design import FAMILIES, PRESETS, ColumnDesign, DesignError, Segment, generate_column, preset
-from workbench.design.checks import check_column
+from workbench.design.checks import check_column, with_equilibrium
+from workbench.design.equilibrium import AnalysisCancelled, JointModel, analyse_equilibrium
+
+#: Colours of the stability view (RGB in [0, 1]): the brick whose placement falls; the ends of
+#: the ramp of bricks whose bottom joints need tension (least to most).
+FAILING_RGB = (0.86, 0.08, 0.08)
+TENSION_LOW_RGB = (1.0, 0.85, 0.2)
+TENSION_HIGH_RGB = (0.85, 0.25, 0.05)
+#: Bricks past this count get no equilibrium analysis in the designer (see checks.STABILITY_SCOPES).
+PANEL_ANALYSIS_MAX_BRICKS = 1000
+
+_open_panels: "weakref.WeakSet[DesignerPanel]" = weakref.WeakSet()
+
+
+@atexit.register
+def _stop_analyses() -> None:
+    """Cancel and join running analyses before the interpreter goes: a solver thread still
+    inside HiGHS at shutdown aborts the process."""
+    for panel in list(_open_panels):
+        panel.cancel_analysis()
 
 #: Shared parameters and their slider ranges (min, max, step); the design validates the rest.
 SLIDERS = {
@@ -64,15 +93,42 @@ def design_from_values(values: dict[str, Any]) -> ColumnDesign:
     return ColumnDesign.from_dict(v)
 
 
-def summary_html(report, elapsed_s: float | None = None) -> str:
+def _stability_rows(report, pending: bool) -> list[tuple[str, str]]:
+    eq = report.equilibrium
+    if pending:
+        return [("stability", "analysing…")]
+    if eq is None:
+        if report.n_bricks == 0:
+            return []
+        return [("stability", "not analysed (too many bricks): centre-of-mass screen only, not a verdict")]
+    w = eq.brick_weight_n
+    rows = [("stability", ("stands" if eq.verdict else "DOES NOT STAND") + (" dry" if eq.model.dry else " with mortar"))]
+    if eq.swept:
+        rows.append(("stands up to", f"{eq.standing_layers} layers" + (
+            "" if eq.first_failing_state is None else
+            f" (falls placing brick {eq.failing_brick}, layer {eq.failing_layer})")))
+    if eq.joints:
+        rows.append(("tension needed" if not eq.stands else "mortar in use",
+                     f"{eq.tension_n if not eq.stands else sum(j.tension_n for j in eq.joints):.0f} N in "
+                     f"{len(eq.joints)} joints (brick weight {w:.2f} N)"))
+    if eq.load_factor is not None:
+        rows.append(("load factor", f"{eq.load_factor:.3f} g, tilt {eq.tilt_deg:.1f}°"))
+    return rows
+
+
+def summary_html(report, elapsed_s: float | None = None, pending: bool = False) -> str:
+    """The check summary; ``pending``: the equilibrium analysis has not landed yet."""
     s = report.summary()
-    ok = s["passed"]
+    # While the analysis runs, the screen's "not verified" line is not a failure yet.
+    failures = [f for f in report.failures if not (pending and f.startswith("stability: not verified"))]
+    ok = not failures if pending else s["passed"]
     colour = "#1a7f37" if ok else "#c62828"
     rows = [
         ("bricks", f"{s['bricks']} in {s['layers']} layers"),
         ("overlaps", str(s["overlaps"])),
         ("min support", f"{100 * s['min_support']:.1f} %"),
-        ("stability margin", f"{s['stability_margin_mm']:.1f} mm"),
+        *_stability_rows(report, pending),
+        ("screen margin", f"{s['stability_margin_mm']:.1f} mm (centre-of-mass rule)"),
         ("joints", f"{s['touching_pairs']} pairs touch, no gap" if s["touching_pairs"] else
          ("no neighbours" if s["min_joint_gap_mm"] is None else f"gap ≥ {s['min_joint_gap_mm']:.1f} mm")),
         ("footprint", f"{s['footprint_area_m2']:.4f} m²"),
@@ -80,15 +136,36 @@ def summary_html(report, elapsed_s: float | None = None) -> str:
         ("mass", f"{s['mass_kg']:.1f} kg"),
     ]
     body = "".join(f"<tr><td style='padding-right:1em'>{k}</td><td><b>{val}</b></td></tr>" for k, val in rows)
-    fails = "".join(f"<li>{html.escape(f)}</li>" for f in report.failures[:8])
-    more = f"<li>… {len(report.failures) - 8} more</li>" if len(report.failures) > 8 else ""
+    fails = "".join(f"<li>{html.escape(f)}</li>" for f in failures[:8])
+    more = f"<li>… {len(failures) - 8} more</li>" if len(failures) > 8 else ""
     timing = f"<div style='color:#777;font-size:85%'>updated in {1e3 * elapsed_s:.0f} ms</div>" if elapsed_s else ""
+    status = ("passed" if ok else "FAILED") + (" so far (geometry); stability analysing…" if pending and ok else "")
     return (
         f"<div class='wb-summary'><div style='color:{colour};font-weight:bold'>design check: "
-        f"{'passed' if ok else 'FAILED'}</div><table>{body}</table>"
+        f"{status}</div><table>{body}</table>"
         + (f"<ul style='color:#c62828;margin:0.3em 0'>{fails}{more}</ul>" if fails else "")
         + timing + "</div>"
     )
+
+
+def stability_colours(column, report):
+    """(N, 3) float RGB per brick, or None to keep the layer ramp: bricks whose bottom joints
+    need tension on a yellow-to-red ramp (by tension), the brick whose placement falls first and
+    the bricks failing support or overlapping in red."""
+    from workbench.io.mesh import layer_colors_rgba
+
+    eq = report.equilibrium
+    flagged = report.flagged_bricks
+    if (eq is None or not len(eq.joints)) and not len(flagged):
+        return None
+    rgb = layer_colors_rgba(column.layer, column.n_layers)[:, :3].astype(float) / 255.0
+    if eq is not None and len(eq.joints):
+        t = np.asarray(eq.brick_tension_n, float)
+        need = t > 0
+        f = (t[need] / t.max())[:, None]
+        rgb[need] = (1 - f) * np.array(TENSION_LOW_RGB) + f * np.array(TENSION_HIGH_RGB)
+    rgb[flagged] = FAILING_RGB
+    return rgb
 
 
 def error_html(message: str) -> str:
@@ -119,6 +196,12 @@ class DesignerPanel:
         self.error: str | None = None
         self.updates = 0
         self._suspend = False
+        self.analysing = False
+        self._generation = 0
+        self._thread = None
+        self._lock = threading.Lock()
+        self._analysed = threading.Event()
+        _open_panels.add(self)
 
         def lay():  # one Layout per widget: a shared one would hide them all with kappa_m
             return w.Layout(width="340px")
@@ -142,6 +225,7 @@ class DesignerPanel:
         self.add_segment.on_click(lambda _: self._change_segments(+1))
         self.remove_segment.on_click(lambda _: self._change_segments(-1))
         self.show_robot = w.Checkbox(description="robot site and reach", value=show_robot, indent=False)
+        self.load_factor_box = w.Checkbox(description="load factor (seconds per change)", value=False, indent=False)
         self.reach = w.HTML()
 
         c = self.controls
@@ -166,6 +250,7 @@ class DesignerPanel:
         self.export_csv_button.layout.width = self.export_mesh_button.layout.width = "112px"
         self.export_design_button.layout.width = "120px"
         left = w.VBox([self.preset, self.family, *shared, self.family_area, self.show_robot, self.reach,
+                       self.load_factor_box,
                        w.HBox([self.export_csv_button, self.export_mesh_button, self.export_design_button]),
                        self.exported],
                       layout=w.Layout(width="360px"))
@@ -180,6 +265,7 @@ class DesignerPanel:
         for ctrl in self.controls.values():
             ctrl.observe(self._on_value, names="value")
         self.show_robot.observe(lambda _: self._draw_robot(), names="value")
+        self.load_factor_box.observe(lambda _: self.refresh(), names="value")
         self.set_design(self.design)
 
     # ----- values <-> widgets ----------------------------------------------------------------
@@ -273,7 +359,9 @@ class DesignerPanel:
     def refresh(self) -> bool:
         """Turn the widget values into a design, update the preview and the summary.
 
-        Returns False (and shows why in the panel) when the values do not make a valid design.
+        The geometric checks and the screen run here; the equilibrium analysis starts in the
+        background (:meth:`wait_for_analysis` waits for it). Returns False (and shows why in the
+        panel) when the values do not make a valid design.
         """
         t0 = time.perf_counter()
         try:
@@ -285,15 +373,83 @@ class DesignerPanel:
             return False
         # Geometry first, so the view follows the slider; the check then recolours failures.
         self.scene.show_column(column)
-        report = check_column(column)
-        if len(report.flagged_bricks):
-            self.scene.show_column(column, report.flagged_bricks)
+        report = check_column(column, stability="screen")
+        self._show_colours(column, report)
         self.design, self.column, self.report, self.error = design, column, report, None
         self.message.value = ""
-        self.summary.value = summary_html(report, time.perf_counter() - t0)
+        self._generation += 1
+        analyse = 0 < len(column) <= PANEL_ANALYSIS_MAX_BRICKS
+        self.analysing = analyse
+        self.summary.value = summary_html(report, time.perf_counter() - t0, pending=analyse)
         self.updates += 1
         self._draw_robot()
+        if analyse:
+            self._start_analysis(self._generation, column, report)
         return True
+
+    def _show_colours(self, column, report) -> None:
+        rgb = stability_colours(column, report)
+        if rgb is None:
+            return
+        import meshcat.geometry as mg
+
+        from workbench.viz.scene import BRICKS, column_scene_arrays
+
+        v, f, _ = column_scene_arrays(column)
+        colours = np.repeat(np.asarray(rgb, np.float32), 8, axis=0)
+        material = mg.MeshLambertMaterial(vertexColors=True, flatShading=True)
+        self.scene.vis[BRICKS].set_object(mg.TriangularMeshGeometry(v, f, color=colours), material)
+
+    def _start_analysis(self, generation: int, column, screen_report) -> None:
+        margins = self.load_factor_box.value
+        t0 = time.perf_counter()
+
+        def stale():
+            return generation != self._generation
+
+        def run():
+            try:
+                eq = analyse_equilibrium(column, JointModel(), build_states=True, margins=margins, cancelled=stale)
+            except AnalysisCancelled:
+                return
+            except Exception as exc:  # never a traceback in the notebook; say what went wrong
+                eq, error = None, f"{type(exc).__name__}: {exc}"
+            else:
+                error = None
+            with self._lock:
+                if stale():
+                    return
+                if eq is None:
+                    self.message.value = error_html(f"stability analysis failed: {error}")
+                    self.analysing = False
+                    return
+                scope = "full" if margins else "states"
+                report = with_equilibrium(screen_report, eq, scope, "the designer's analysis")
+                self.report = report
+                self._show_colours(column, report)
+                self.summary.value = summary_html(report, time.perf_counter() - t0)
+                self.analysing = False
+                self._analysed.set()
+
+        self._analysed.clear()
+        self._thread = threading.Thread(target=run, name="wb-equilibrium", daemon=True)
+        self._thread.start()
+
+    def cancel_analysis(self, timeout_s: float = 30.0) -> None:
+        """Drop the running analysis (it stops at its next programme) and wait for its thread."""
+        self._generation += 1
+        self.analysing = False
+        if self._thread is not None:
+            self._thread.join(timeout_s)
+
+    def wait_for_analysis(self, timeout_s: float = 60.0) -> bool:
+        """Block until the current design's equilibrium analysis has landed (True) or the
+        timeout passed (False); True at once when none runs."""
+        thread = self._thread
+        if not self.analysing or thread is None:
+            return True
+        thread.join(timeout_s)
+        return not self.analysing
 
     def _draw_robot(self) -> None:
         """Where the simulator would put the arm for this column, its reach, and the margin."""
