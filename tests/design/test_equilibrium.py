@@ -93,7 +93,7 @@ def test_sliding_versus_tipping_under_a_horizontal_load():
 
 
 def test_friction_free_stack_stands_and_friction_is_what_resists_sideways():
-    r = analyse_equilibrium(_stack([0.0, 0.01, 0.02]), JointModel(friction=0.0))
+    r = analyse_equilibrium(_stack([0.0, 0.01, 0.02]), JointModel(friction=0.0), build_states=False)
     assert r.stands and r.proof == "vertical forces"
     assert r.load_factor == pytest.approx(0.0, abs=1e-7)
 

@@ -55,6 +55,8 @@ MAX_LOAD_FACTOR = 10.0
 #: answers the least mortar use is reported.
 _MORTAR_COST = 1e-6
 GRAVITY_M_S2 = 9.81
+#: From this many rows on, state programmes are solved by the interior point method.
+LARGE_PROGRAMME_ROWS = 2000
 
 
 class AnalysisCancelled(Exception):
@@ -117,6 +119,32 @@ class StateResult:
     rows: int
     cols: int
     solve_s: float
+
+
+def _interior_point(a, cost, ub, rhs, what: str) -> np.ndarray:
+    """Solve min cost.x, a x = rhs, 0 <= x <= ub with HiGHS's interior point method, without
+    crossover to a vertex: the optimal value is all a verdict needs, and from a few thousand rows
+    on the dual simplex takes several times longer (measured 3.5 s against 0.8 s on 1,000
+    bricks)."""
+    import highspy
+
+    h = highspy.Highs()
+    h.silent()
+    for key, value in (("solver", "ipm"), ("run_crossover", "off"), ("presolve", "off")):
+        h.setOptionValue(key, value)
+    lp = highspy.HighsLp()
+    lp.num_col_, lp.num_row_ = a.shape[1], a.shape[0]
+    lp.col_cost_ = cost
+    lp.col_lower_ = np.zeros(a.shape[1])
+    lp.col_upper_ = np.where(np.isinf(ub), highspy.kHighsInf, ub)
+    lp.row_lower_ = lp.row_upper_ = rhs
+    lp.a_matrix_.format_ = highspy.MatrixFormat.kColwise
+    lp.a_matrix_.start_, lp.a_matrix_.index_, lp.a_matrix_.value_ = a.indptr, a.indices, a.data
+    h.passModel(lp)
+    h.run()
+    if h.getModelStatus() != highspy.HighsModelStatus.kOptimal:
+        raise RuntimeError(f"{what}: {h.modelStatusToString(h.getModelStatus())}")
+    return np.clip(np.asarray(h.getSolution().col_value), 0.0, None)
 
 
 def _vertex_blocks(directions, r):
@@ -228,11 +256,15 @@ class EquilibriumSystem:
     def _solve(self, n_bricks: int, friction: bool) -> StateResult:
         block, cost, ub, kind, rhs, n_dir, n_v = self._programme(n_bricks, friction)
         t0 = time.perf_counter()
-        res = linprog(cost, A_eq=block, b_eq=rhs, bounds=np.column_stack([np.zeros_like(ub), ub]), method="highs-ds")
+        if block.shape[0] <= LARGE_PROGRAMME_ROWS:
+            res = linprog(cost, A_eq=block, b_eq=rhs, bounds=np.column_stack([np.zeros_like(ub), ub]),
+                          method="highs-ds")
+            if res.status != 0:  # always feasible and bounded by construction; anything else is a bug
+                raise RuntimeError(f"equilibrium programme of {n_bricks} bricks: {res.message}")
+            x = res.x
+        else:
+            x = _interior_point(block, cost, ub, rhs, f"equilibrium programme of {n_bricks} bricks")
         dt = time.perf_counter() - t0
-        if res.status != 0:  # always feasible and bounded by construction; anything else is a bug
-            raise RuntimeError(f"equilibrium programme of {n_bricks} bricks: {res.message}")
-        x = res.x
         beyond = float(np.sum(x[kind == 2]))
         per_vertex = (x * (kind > 0)).reshape(n_v, n_dir).sum(axis=1)
         c_state, _ = self.contacts.n_in_state(n_bricks)
@@ -499,27 +531,36 @@ def analyse_equilibrium(
     n = len(column)
     weight = system.brick_weight_n
     timings = {"contacts": time.perf_counter() - t0}
-    t1 = time.perf_counter()
-    final = system.solve_state(n, least_tension=True)
-    timings["complete_column"] = time.perf_counter() - t1
     sizes = {"vertical_forces": system.state_size(n, friction=False), "friction": system.state_size(n, friction=True)}
-    brick_tension = np.bincount(contacts.upper[:len(final.contact_tension_w)], weights=final.contact_tension_w,
-                                minlength=n) * weight
-    brick_tension.setflags(write=False)
-    out = dict(model=model, n_bricks=n, n_layers=column.n_layers, brick_weight_n=weight, stands=final.stands,
-               tension_n=final.tension_w * weight, proof=final.proof,
-               joints=_joints(contacts, final.contact_tension_w, weight), brick_tension_n=brick_tension)
+    out = dict(model=model, n_bricks=n, n_layers=column.n_layers, brick_weight_n=weight)
+    all_stand = False
     if build_states and n:
+        # The sweep first: a column that falls usually does so early, and then the verdict is
+        # known after a few small programmes; one whose every state stands needs no more work.
         failing, _, dt = system.first_failing_state(cancelled)
         timings["build_states"] = dt
         if cancelled is not None and cancelled():
             raise AnalysisCancelled()
         out["states_checked"] = failing.n_bricks if failing else n
+        all_stand = failing is None
         if failing is not None:
             b = failing.n_bricks - 1
             out.update(first_failing_state=failing.n_bricks, failing_brick=b, failing_layer=int(column.layer[b]),
                        failing_tension_n=failing.tension_w * weight,
                        failing_joints=_joints(contacts, failing.contact_tension_w, weight))
+    timings["verdict"] = time.perf_counter() - t0
+    t1 = time.perf_counter()
+    if all_stand and model.dry:  # the last state is the complete column: no tension anywhere
+        c_all, _ = contacts.n_in_state(n)
+        final = StateResult(n, True, 0.0, np.zeros(c_all), "the sweep of every build state", 0, 0, 0.0)
+    else:
+        final = system.solve_state(n, least_tension=True)
+    timings["complete_column"] = time.perf_counter() - t1
+    brick_tension = np.bincount(contacts.upper[:len(final.contact_tension_w)], weights=final.contact_tension_w,
+                                minlength=n) * weight
+    brick_tension.setflags(write=False)
+    out.update(stands=final.stands, tension_n=final.tension_w * weight, proof=final.proof,
+               joints=_joints(contacts, final.contact_tension_w, weight), brick_tension_n=brick_tension)
     if margins and final.stands and n:
         factors, dt = system.load_factor(cancelled=cancelled)
         timings["load_factor"] = dt

@@ -1,0 +1,78 @@
+"""Stability benchmark: the rigid-block equilibrium analysis, per column, on this machine.
+
+For each column: the programme sizes (rows x columns, vertical-force and friction programmes),
+and the wall time of the contacts, the complete-column verdict, every build state and the
+horizontal load factor (8 directions). Targets (issue 12): a 17-layer verdict under 100 ms,
+every build state of a 17-layer column under 5 s, a 1,000-brick column under 2 s. Then the
+whole ``check_column`` per brick at large sizes, where only the centre-of-mass screen runs by
+default (issue 13: near-linear, 2,000 versus 16,000 layers within 1.5x per brick).
+
+    python benchmarks/bench_stability.py [--quick] [--no-margins]
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+from workbench.design import PRESETS, generate_column, preset
+from workbench.design.checks import check_column
+from workbench.design.contacts import column_contacts
+from workbench.design.equilibrium import EquilibriumSystem, JointModel
+
+
+def _time(fn):
+    t0 = time.perf_counter()
+    out = fn()
+    return out, time.perf_counter() - t0
+
+
+def analyse(label, column, margins=True, states=True):
+    contacts, t_contacts = _time(lambda: column_contacts(column))
+    system = EquilibriumSystem(column, contacts, JointModel())
+    n = len(column)
+    final, t_verdict = _time(lambda: system.solve_state(n))
+    vr, vc = system.state_size(n, friction=False)
+    fr, fc = system.state_size(n, friction=True)
+    sweep = "-"
+    if states:
+        (failing, solved, _), t_sweep = _time(system.first_failing_state)
+        sweep = f"{t_sweep:7.2f} s ({solved} LPs, " + ("all stand" if failing is None else
+                                                         f"falls at {failing.n_bricks}") + ")"
+    lf = "-"
+    if margins and final.stands:
+        (factors, _), t_lf = _time(system.load_factor)
+        lf = f"{factors.min():.3f} g in {t_lf:5.1f} s"
+    print(f"{label:<28} {n:>6} {vr:>6}x{vc:<7} {fr:>6}x{fc:<7} {1e3 * t_contacts:7.1f} ms "
+          f"{1e3 * t_verdict:8.1f} ms {'stands' if final.stands else 'FALLS':>6} ({final.proof:<15}) {sweep:<38} {lf}",
+          flush=True)
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true", help="presets only, no large columns")
+    ap.add_argument("--no-margins", action="store_true", help="skip the load factor")
+    args = ap.parse_args(argv)
+    print(f"{'column':<28} {'bricks':>6} {'vertical LP':>14} {'friction LP':>14} {'contacts':>10} "
+          f"{'verdict':>11} {'':>6} {'decided by':<17} {'every build state':<38} load factor")
+    for name in PRESETS:
+        analyse(f"{name} (17 layers)", generate_column(preset(name)), margins=not args.no_margins)
+    if args.quick:
+        return
+    analyse("square, 125 layers", generate_column(preset("square", layers=125)), margins=False)
+    analyse("concave-decagon, 100 layers", generate_column(preset("concave-decagon", layers=100)), margins=False)
+    analyse("parallel, 125 layers", generate_column(preset("parallel", layers=125)), margins=False)
+
+    print("\ncheck_column with the default stability scope, per brick (issue 13):")
+    per_brick = {}
+    for layers in (2_000, 16_000):
+        column = generate_column(preset("square", layers=layers))
+        report, dt = _time(lambda: check_column(column))
+        per_brick[layers] = dt / len(column)
+        print(f"  square, {layers:>6} layers, {len(column):>7} bricks: {dt:6.2f} s, {1e6 * per_brick[layers]:6.2f} us "
+              f"per brick, scope {report.stability_scope!r}")
+    print(f"  per-brick ratio 16,000 / 2,000 layers: {per_brick[16_000] / per_brick[2_000]:.2f} (target <= 1.5)")
+
+
+if __name__ == "__main__":
+    main()
