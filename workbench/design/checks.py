@@ -447,32 +447,6 @@ def _hull_halfplanes(hull):
     return n, np.einsum("ij,ij->i", n, xy)
 
 
-def _min_halfplane_margin(points, normals, offsets, chunk: int = 8192):
-    """min over points of min over edges of (n . p - c): the worst margin and its point index.
-
-    Exact, but it evaluates only the points that can matter: every half-plane value is 1-Lipschitz,
-    so a point at distance r from a centre with margin m0 has a margin of at least m0 - r. The
-    point with the lowest bound is evaluated first; then only points whose bound is below it.
-    """
-    centre = points.mean(axis=0)
-    m0 = float(np.min(normals @ centre - offsets))
-    bound = m0 - np.linalg.norm(points - centre, axis=1)
-
-    def exact(idx):
-        return np.min(points[idx] @ normals.T - offsets[None, :], axis=1)
-
-    best_i = int(np.argmin(bound))
-    best = float(exact(np.array([best_i]))[0])
-    cand = np.flatnonzero(bound < best)
-    for start in range(0, len(cand), chunk):
-        idx = cand[start:start + chunk]
-        margin = exact(idx)
-        j = int(np.argmin(margin))
-        if margin[j] < best:
-            best, best_i = float(margin[j]), int(idx[j])
-    return best, best_i
-
-
 def _stability_scope(stability: str, n: int) -> tuple[str, str]:
     """What runs for ``stability`` on ``n`` bricks, and why (for the report)."""
     if stability not in STABILITY_CHOICES:
@@ -486,31 +460,99 @@ def _stability_scope(stability: str, n: int) -> tuple[str, str]:
     return "screen", f"{n} bricks exceed the {limit} that the default analyses; use stability='column' or 'states'"
 
 
+#: States per block of the interface sweep: a block is evaluated point by point only when a
+#: bound over the whole block could beat the worst margin found so far.
+SWEEP_BLOCK = 512
+
+
+def _interface_sweep(csum, bounds, n, planes_of, start_of):
+    """Worst centre-of-mass margin of every interface over its build states, in near-linear time.
+
+    csum : (N + 1, 2) cumulative sums of brick centres (shifted to the column's mean, so that the
+    bounds below stay tight); for interface k the states are the last brick placed
+    t in [start_of(k), N), the centre of mass (csum[t + 1] - csum[b]) / (t + 1 - b) with b the
+    interface's first brick; planes_of(k) gives its hull's half-planes (normals (m, 2), offsets
+    (m,)) or None. Returns (margin (L,), worst state (L,)), margins as half-plane values.
+
+    Every block of SWEEP_BLOCK states has the range of csum precomputed; the centre of mass of
+    any state in it lies in a box (numerator range over denominator range), whose worst corner
+    bounds the block's margins from below. Blocks that cannot beat the worst margin so far are
+    skipped, which for columns whose centre of mass settles (every generated column: each
+    complete layer's centre is on the axis) leaves a few blocks per interface.
+    """
+    n_layers = len(bounds) - 1
+    margin = np.full(n_layers, np.inf)
+    worst = np.full(n_layers, -1, dtype=np.int64)
+    blocks = np.arange(0, n, SWEEP_BLOCK)
+    ends = np.minimum(blocks + SWEEP_BLOCK, n)
+    # Range of csum[t + 1] over the states t of each block.
+    lo = np.minimum.reduceat(csum[1:], blocks, axis=0)
+    hi = np.maximum.reduceat(csum[1:], blocks, axis=0)
+
+    def exact(t, b, normals, offsets):
+        com = (csum[t + 1] - csum[b]) / (t + 1 - b)[:, None]
+        m = np.min(com @ normals.T - offsets[None, :], axis=1)
+        i = int(np.argmin(m))
+        return float(m[i]), int(t[i])
+
+    for k in range(n_layers):
+        planes = planes_of(k)
+        if planes is None:
+            margin[k], worst[k] = -np.inf, bounds[k]
+            continue
+        normals, offsets = planes
+        b, e = int(bounds[k]), int(start_of(k))
+        first_end = min(n, (e // SWEEP_BLOCK + 1) * SWEEP_BLOCK)
+        best, best_t = exact(np.arange(e, first_end), b, normals, offsets)
+        later = np.arange(first_end // SWEEP_BLOCK, len(blocks)) if first_end < n else np.zeros(0, int)
+        if len(later):
+            d_lo = (blocks[later] + 1 - b).astype(float)[:, None]
+            d_hi = (ends[later] - b).astype(float)[:, None]
+            num_lo, num_hi = lo[later] - csum[b], hi[later] - csum[b]
+            q = np.stack([num_lo / d_lo, num_lo / d_hi, num_hi / d_lo, num_hi / d_hi])  # (4, J, 2)
+            box_lo, box_hi = q.min(axis=0), q.max(axis=0)
+            corners = np.stack([box_lo, np.stack([box_lo[:, 0], box_hi[:, 1]], -1),
+                                np.stack([box_hi[:, 0], box_lo[:, 1]], -1), box_hi], axis=1)  # (J, 4, 2)
+            bound = np.min(corners @ normals.T - offsets, axis=(1, 2))
+            for j in later[np.argsort(bound)]:
+                if bound[j - later[0]] >= best:
+                    break
+                m, t = exact(np.arange(blocks[j], ends[j]), b, normals, offsets)
+                if m < best:
+                    best, best_t = m, t
+        margin[k], worst[k] = best, best_t
+    return margin, worst
+
+
 def _screen(column: Column, corners, bounds, all_xy, all_count, all_owner):
     """The centre-of-mass screen: per-brick margins as placed and per-interface margins as built.
 
     Returns (brick_margin (N,), interface_margin (L,), interface_worst (L,)). Every build state
     from an interface's completion on is covered: the centre of mass of the bricks above the
-    interface after each placement, from cumulative sums (one pass over the column).
+    interface after each placement, from cumulative sums.
     """
     n, n_layers = len(column), column.n_layers
     hulls = _grouped_hulls(all_xy, all_count, all_owner, n)
     brick_margin = _signed_distance_to_hulls(column.positions_m[:, :2], hulls)
-    interface_margin = np.full(n_layers, np.inf)
-    interface_worst = np.full(n_layers, -1, dtype=np.int64)
-    csum = np.concatenate([[[0.0, 0.0]], np.cumsum(column.positions_m[:, :2], axis=0)])
+    if n == 0:
+        return brick_margin, np.zeros(0), np.zeros(0, np.int64)
+    origin = column.positions_m[:, :2].mean(axis=0)
+    csum = np.concatenate([[[0.0, 0.0]], np.cumsum(column.positions_m[:, :2] - origin, axis=0)])
     hull_per_layer = _grouped_hulls(all_xy, all_count, column.layer[all_owner], n_layers)
-    for k in range(n_layers):
+
+    def planes_of(k):
         planes = _hull_halfplanes(hull_per_layer[k]) if not hull_per_layer[k].is_empty else None
         if planes is None:
-            interface_margin[k], interface_worst[k] = -np.inf, bounds[k]
-            continue
-        t = np.arange(bounds[k + 1] - 1, n)  # states: the last brick placed, from layer k complete
-        com = (csum[t + 1] - csum[bounds[k]]) / (t + 1 - bounds[k])[:, None]
-        worst_margin, worst = _min_halfplane_margin(com, *planes)
-        interface_margin[k], interface_worst[k] = worst_margin, t[worst]
-        if worst_margin < 0:  # outside: the half-plane value only bounds the distance
-            interface_margin[k] = float(_signed_distance_to_hulls(com[worst:worst + 1], np.array([hull_per_layer[k]]))[0])
+            return None
+        normals, offsets = planes
+        return normals, offsets - normals @ origin  # the same half-planes, about the shifted origin
+
+    interface_margin, interface_worst = _interface_sweep(csum, bounds, n, planes_of, lambda k: bounds[k + 1] - 1)
+    for k in np.flatnonzero(np.isfinite(interface_margin) & (interface_margin < 0)):
+        # Outside: the half-plane value only bounds the distance; measure it.
+        t, b = interface_worst[k], bounds[k]
+        com = (csum[t + 1] - csum[b]) / (t + 1 - b) + origin
+        interface_margin[k] = float(_signed_distance_to_hulls(com[None, :], np.array([hull_per_layer[k]]))[0])
     return brick_margin, interface_margin, interface_worst
 
 

@@ -142,9 +142,14 @@ def _interior_point(a, cost, ub, rhs, what: str) -> np.ndarray:
     lp.a_matrix_.start_, lp.a_matrix_.index_, lp.a_matrix_.value_ = a.indptr, a.indices, a.data
     h.passModel(lp)
     h.run()
-    if h.getModelStatus() != highspy.HighsModelStatus.kOptimal:
-        raise RuntimeError(f"{what}: {h.modelStatusToString(h.getModelStatus())}")
-    return np.clip(np.asarray(h.getSolution().col_value), 0.0, None)
+    if h.getModelStatus() == highspy.HighsModelStatus.kOptimal:
+        return np.clip(np.asarray(h.getSolution().col_value), 0.0, None)
+    # Without crossover the interior point method sometimes stops short (measured on a
+    # 1,002-brick triangle); the dual simplex always finishes, only slower.
+    res = linprog(cost, A_eq=a, b_eq=rhs, bounds=np.column_stack([np.zeros_like(ub), ub]), method="highs-ds")
+    if res.status != 0:
+        raise RuntimeError(f"{what}: {res.message}")
+    return res.x
 
 
 def _vertex_blocks(directions, r):
@@ -548,7 +553,8 @@ def analyse_equilibrium(
             out.update(first_failing_state=failing.n_bricks, failing_brick=b, failing_layer=int(column.layer[b]),
                        failing_tension_n=failing.tension_w * weight,
                        failing_joints=_joints(contacts, failing.contact_tension_w, weight))
-    timings["verdict"] = time.perf_counter() - t0
+    if build_states and n:
+        timings["verdict"] = time.perf_counter() - t0
     t1 = time.perf_counter()
     if all_stand and model.dry:  # the last state is the complete column: no tension anywhere
         c_all, _ = contacts.n_in_state(n)
@@ -556,6 +562,7 @@ def analyse_equilibrium(
     else:
         final = system.solve_state(n, least_tension=True)
     timings["complete_column"] = time.perf_counter() - t1
+    timings.setdefault("verdict", time.perf_counter() - t0)
     brick_tension = np.bincount(contacts.upper[:len(final.contact_tension_w)], weights=final.contact_tension_w,
                                 minlength=n) * weight
     brick_tension.setflags(write=False)
