@@ -60,7 +60,8 @@ def main(argv=None):
     if args.quick:
         return
     analyse("square, 125 layers", generate_column(preset("square", layers=125)), margins=False)
-    analyse("concave-decagon, 100 layers", generate_column(preset("concave-decagon", layers=100)), margins=False)
+    analyse("concave-decagon, 60 layers", generate_column(preset("concave-decagon", layers=60)), margins=False,
+            states=False)
     analyse("parallel, 125 layers", generate_column(preset("parallel", layers=125)), margins=False)
 
     print("\ncheck_column with the default stability scope, per brick (issue 13):")

@@ -262,8 +262,9 @@ def _stability_lines(r: CheckReport) -> list[str]:
     else:
         lines.append(f"  build states      not checked ({r.scope_reason})")
     lines.append(f"  complete column   {'in equilibrium' if eq.stands else 'not in equilibrium'}"
-                 + ("" if eq.stands else f": needs {eq.tension_n:.1f} N ({eq.tension_brick_weights:.1f} brick "
-                                         f"weights of {w:.2f} N) of tension in {len(eq.joints)} joints")
+                 + ("" if eq.stands else f": {eq.proof}" if not np.isfinite(eq.tension_n) else
+                    f": needs {eq.tension_n:.1f} N ({eq.tension_brick_weights:.1f} brick "
+                    f"weights of {w:.2f} N) of tension in {len(eq.joints)} joints")
                  + (f"; mortar carries tension in {len(eq.joints)} joints" if eq.stands and eq.joints else ""))
     for j in eq.joints[:5]:
         lines.append(f"    tension         {_joint_text(r, j, w)}")
