@@ -7,17 +7,18 @@ panel and keeps the last valid preview; no traceback ever reaches the notebook.
 
 A slider change runs the geometric checks and the centre-of-mass screen at once (milliseconds);
 the rigid-block equilibrium analysis (every build state, the tension map, optionally the load
-factor) takes from tenths of a second to seconds, so it runs in a background thread and the
-summary says "analysing…" until it lands. A newer change cancels a stale analysis.
+factor) takes from tenths of a second to seconds, so it runs in a worker process and the summary
+says "analysing…" until it lands. A newer change makes a running analysis stop at its next
+programme; only the newest queued design is analysed next.
 """
 
 from __future__ import annotations
 
 import atexit
 import html
+import itertools
 import os
 import threading
-import weakref
 import time
 from pathlib import Path
 from typing import Any
@@ -36,15 +37,62 @@ TENSION_HIGH_RGB = (0.85, 0.25, 0.05)
 #: Bricks past this count get no equilibrium analysis in the designer (see checks.STABILITY_SCOPES).
 PANEL_ANALYSIS_MAX_BRICKS = 1000
 
-_open_panels: "weakref.WeakSet[DesignerPanel]" = weakref.WeakSet()
+_worker = None  # (executor, shared counter: the newest job's token), started on first use
+_tokens = itertools.count(1)  # job tokens, unique across panels
+_worker_lock = threading.Lock()
+_job_generation = None  # in the worker process: the shared counter
+_exiting = False
+
+
+def _init_worker(counter) -> None:
+    global _job_generation
+    _job_generation = counter
+
+
+def _analyse_in_worker(column, margins: bool, generation: int):
+    """Runs in the worker process: the equilibrium analysis, or None when a newer request made it
+    stale (checked between programmes through the shared counter)."""
+    try:
+        return analyse_equilibrium(column, JointModel(), build_states=True, margins=margins,
+                                   cancelled=lambda: _job_generation.value != generation)
+    except AnalysisCancelled:
+        return None
+
+
+def _analysis_worker():
+    """One worker process for every panel of this kernel. The solver holds the GIL while it
+    works (measured: stalls of 0.4 to 0.5 s of the kernel's main thread per programme), so a
+    thread would freeze the sliders; a process does not."""
+    global _worker
+    with _worker_lock:
+        if _exiting:
+            raise RuntimeError("the interpreter is exiting")
+        if _worker is None:
+            import multiprocessing as mp
+            from concurrent.futures import ProcessPoolExecutor
+
+            ctx = mp.get_context("spawn")  # no fork of a kernel with zmq and widget threads
+            counter = ctx.Value("q", 0, lock=False)
+            _worker = (ProcessPoolExecutor(1, mp_context=ctx, initializer=_init_worker, initargs=(counter,)), counter)
+        return _worker
 
 
 @atexit.register
 def _stop_analyses() -> None:
-    """Cancel and join running analyses before the interpreter goes: a solver thread still
-    inside HiGHS at shutdown aborts the process."""
-    for panel in list(_open_panels):
-        panel.cancel_analysis()
+    """Stop the worker (ours, by its process ids) rather than wait for a stale analysis."""
+    global _worker, _exiting
+    _exiting = True
+    if _worker is None:
+        return
+    executor, counter = _worker
+    counter.value += 1
+    procs = list(getattr(executor, "_processes", {}).values())
+    executor.shutdown(wait=False, cancel_futures=True)
+    for proc in procs:
+        proc.terminate()
+        proc.join(5)
+    _worker = None
+
 
 #: Shared parameters and their slider ranges (min, max, step); the design validates the rest.
 SLIDERS = {
@@ -198,10 +246,11 @@ class DesignerPanel:
         self._suspend = False
         self.analysing = False
         self._generation = 0
-        self._thread = None
+        self._pending = None  # the newest (generation, column, screen report, ...) not yet submitted
+        self._running = False
         self._lock = threading.Lock()
-        self._analysed = threading.Event()
-        _open_panels.add(self)
+        self._idle = threading.Event()
+        self._idle.set()
 
         def lay():  # one Layout per widget: a shared one would hide them all with kappa_m
             return w.Layout(width="340px")
@@ -377,7 +426,7 @@ class DesignerPanel:
         self._show_colours(column, report)
         self.design, self.column, self.report, self.error = design, column, report, None
         self.message.value = ""
-        self._generation += 1
+        self._generation = next(_tokens)
         analyse = 0 < len(column) <= PANEL_ANALYSIS_MAX_BRICKS
         self.analysing = analyse
         self.summary.value = summary_html(report, time.perf_counter() - t0, pending=analyse)
@@ -401,55 +450,70 @@ class DesignerPanel:
         self.scene.vis[BRICKS].set_object(mg.TriangularMeshGeometry(v, f, color=colours), material)
 
     def _start_analysis(self, generation: int, column, screen_report) -> None:
-        margins = self.load_factor_box.value
-        t0 = time.perf_counter()
-
-        def stale():
-            return generation != self._generation
-
-        def run():
-            try:
-                eq = analyse_equilibrium(column, JointModel(), build_states=True, margins=margins, cancelled=stale)
-            except AnalysisCancelled:
+        """Queue the analysis of this design; only the newest request is ever run next."""
+        with self._lock:
+            self._pending = (generation, column, screen_report, self.load_factor_box.value, time.perf_counter())
+            self._idle.clear()
+            if self._running:  # the running one learns it is stale and ends at its next programme
+                _analysis_worker()[1].value = generation
                 return
-            except Exception as exc:  # never a traceback in the notebook; say what went wrong
-                eq, error = None, f"{type(exc).__name__}: {exc}"
-            else:
-                error = None
+        self._submit_pending()
+
+    def _submit_pending(self) -> None:
+        with self._lock:
+            if self._pending is None:
+                self._running = False
+                self._idle.set()
+                return
+            generation, column, screen_report, margins, t0 = self._pending
+            self._pending = None
+            self._running = True
+        try:
+            executor, counter = _analysis_worker()
+            counter.value = generation
+            future = executor.submit(_analyse_in_worker, column, margins, generation)
+        except RuntimeError:  # the interpreter is exiting and the worker is gone
             with self._lock:
-                if stale():
-                    return
-                if eq is None:
-                    self.message.value = error_html(f"stability analysis failed: {error}")
-                    self.analysing = False
-                    return
-                scope = "full" if margins else "states"
-                report = with_equilibrium(screen_report, eq, scope, "the designer's analysis")
+                self._running = False
+                self._idle.set()
+            return
+        future.add_done_callback(lambda f: self._land(f, generation, screen_report, column, margins, t0))
+
+    def _land(self, future, generation, screen_report, column, margins, t0) -> None:
+        """In the executor's thread: show the analysis if it is still the current design's."""
+        try:
+            eq, error = future.result(), None
+        except Exception as exc:  # never a traceback in the notebook; say what went wrong
+            eq, error = None, f"{type(exc).__name__}: {exc}"
+        if generation == self._generation:
+            if error is not None:
+                self.message.value = error_html(f"stability analysis failed: {error}")
+                self.analysing = False
+            elif eq is None:  # another panel's newer job stopped it: run it again
+                with self._lock:
+                    if self._pending is None:
+                        self._pending = (generation, column, screen_report, margins, t0)
+            else:
+                report = with_equilibrium(screen_report, eq, "full" if margins else "states",
+                                          "the designer's analysis")
                 self.report = report
                 self._show_colours(column, report)
                 self.summary.value = summary_html(report, time.perf_counter() - t0)
                 self.analysing = False
-                self._analysed.set()
+        self._submit_pending()
 
-        self._analysed.clear()
-        self._thread = threading.Thread(target=run, name="wb-equilibrium", daemon=True)
-        self._thread.start()
-
-    def cancel_analysis(self, timeout_s: float = 30.0) -> None:
-        """Drop the running analysis (it stops at its next programme) and wait for its thread."""
-        self._generation += 1
-        self.analysing = False
-        if self._thread is not None:
-            self._thread.join(timeout_s)
+    def cancel_analysis(self) -> None:
+        """Drop any queued or running analysis (the running one stops at its next programme)."""
+        with self._lock:
+            self._pending = None
+            self._generation = next(_tokens)
+            self.analysing = False
+            if _worker is not None:
+                _worker[1].value = self._generation
 
     def wait_for_analysis(self, timeout_s: float = 60.0) -> bool:
-        """Block until the current design's equilibrium analysis has landed (True) or the
-        timeout passed (False); True at once when none runs."""
-        thread = self._thread
-        if not self.analysing or thread is None:
-            return True
-        thread.join(timeout_s)
-        return not self.analysing
+        """Block until no analysis is queued or running (True) or the timeout passed (False)."""
+        return self._idle.wait(timeout_s)
 
     def _draw_robot(self) -> None:
         """Where the simulator would put the arm for this column, its reach, and the margin."""
