@@ -34,13 +34,16 @@ from workbench.design.equilibrium import AnalysisCancelled, JointModel, analyse_
 FAILING_RGB = (0.86, 0.08, 0.08)
 TENSION_LOW_RGB = (1.0, 0.85, 0.2)
 TENSION_HIGH_RGB = (0.85, 0.25, 0.05)
-#: Bricks past this count get no equilibrium analysis in the designer (see checks.STABILITY_SCOPES).
-PANEL_ANALYSIS_MAX_BRICKS = 1000
+#: Bricks past this count get no equilibrium analysis in the designer (as checks.STABILITY_SCOPES:
+#: above it the build-state sweep takes tens of seconds).
+PANEL_ANALYSIS_MAX_BRICKS = 400
 
-_worker = None  # (executor, shared counter: the newest job's token), started on first use
+_worker = None  # (executor, shared array: the newest job token of each panel slot), started on first use
 _tokens = itertools.count(1)  # job tokens, unique across panels
+_slots = itertools.count()  # each panel's slot in the shared array
+_SLOTS = 1024
 _worker_lock = threading.Lock()
-_job_generation = None  # in the worker process: the shared counter
+_job_generation = None  # in the worker process: the shared array of newest tokens
 _exiting = False
 
 
@@ -49,12 +52,12 @@ def _init_worker(counter) -> None:
     _job_generation = counter
 
 
-def _analyse_in_worker(column, margins: bool, generation: int):
-    """Runs in the worker process: the equilibrium analysis, or None when a newer request made it
-    stale (checked between programmes through the shared counter)."""
+def _analyse_in_worker(column, margins: bool, slot: int, generation: int):
+    """Runs in the worker process: the equilibrium analysis, or None when a newer request of the
+    same panel made it stale (checked between programmes through the shared array)."""
     try:
         return analyse_equilibrium(column, JointModel(), build_states=True, margins=margins,
-                                   cancelled=lambda: _job_generation.value != generation)
+                                   cancelled=lambda: _job_generation[slot] != generation)
     except AnalysisCancelled:
         return None
 
@@ -72,7 +75,7 @@ def _analysis_worker():
             from concurrent.futures import ProcessPoolExecutor
 
             ctx = mp.get_context("spawn")  # no fork of a kernel with zmq and widget threads
-            counter = ctx.Value("q", 0, lock=False)
+            counter = ctx.Array("q", _SLOTS, lock=False)
             _worker = (ProcessPoolExecutor(1, mp_context=ctx, initializer=_init_worker, initargs=(counter,)), counter)
         return _worker
 
@@ -85,7 +88,8 @@ def _stop_analyses() -> None:
     if _worker is None:
         return
     executor, counter = _worker
-    counter.value += 1
+    for i in range(_SLOTS):
+        counter[i] = -1
     procs = list(getattr(executor, "_processes", {}).values())
     executor.shutdown(wait=False, cancel_futures=True)
     for proc in procs:
@@ -247,6 +251,7 @@ class DesignerPanel:
         self.analysing = False
         self._generation = 0
         self._pending = None  # the newest (generation, column, screen report, ...) not yet submitted
+        self._slot = next(_slots) % _SLOTS
         self._running = False
         self._lock = threading.Lock()
         self._idle = threading.Event()
@@ -455,7 +460,7 @@ class DesignerPanel:
             self._pending = (generation, column, screen_report, self.load_factor_box.value, time.perf_counter())
             self._idle.clear()
             if self._running:  # the running one learns it is stale and ends at its next programme
-                _analysis_worker()[1].value = generation
+                _analysis_worker()[1][self._slot] = generation
                 return
         self._submit_pending()
 
@@ -470,8 +475,8 @@ class DesignerPanel:
             self._running = True
         try:
             executor, counter = _analysis_worker()
-            counter.value = generation
-            future = executor.submit(_analyse_in_worker, column, margins, generation)
+            counter[self._slot] = generation
+            future = executor.submit(_analyse_in_worker, column, margins, self._slot, generation)
         except RuntimeError:  # the interpreter is exiting and the worker is gone
             with self._lock:
                 self._running = False
@@ -489,11 +494,7 @@ class DesignerPanel:
             if error is not None:
                 self.message.value = error_html(f"stability analysis failed: {error}")
                 self.analysing = False
-            elif eq is None:  # another panel's newer job stopped it: run it again
-                with self._lock:
-                    if self._pending is None:
-                        self._pending = (generation, column, screen_report, margins, t0)
-            else:
+            elif eq is not None:  # None: a newer request of this panel stopped it
                 report = with_equilibrium(screen_report, eq, "full" if margins else "states",
                                           "the designer's analysis")
                 self.report = report
@@ -509,7 +510,7 @@ class DesignerPanel:
             self._generation = next(_tokens)
             self.analysing = False
             if _worker is not None:
-                _worker[1].value = self._generation
+                _worker[1][self._slot] = self._generation
 
     def wait_for_analysis(self, timeout_s: float = 60.0) -> bool:
         """Block until no analysis is queued or running (True) or the timeout passed (False)."""
