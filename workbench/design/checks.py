@@ -29,7 +29,7 @@ from workbench.design.column import Column
 from workbench.design.contacts import contact_pieces, layer_lifted_points
 from workbench.design.equilibrium import LOAD_DIRECTIONS, EquilibriumReport, JointModel, analyse_equilibrium
 from workbench.design.errors import DesignError
-from workbench.design.geometry import rectangle_corners_xy
+from workbench.design.geometry import rectangle_rows, rectangle_separation_m, rectangle_signed_distance_m
 
 #: Bricks closer than this (metres of penetration) count as touching, not overlapping.
 TOUCH_TOLERANCE_M = 1e-7
@@ -314,44 +314,24 @@ def format_report(r: CheckReport) -> str:
 def rectangle_overlap_depth_m(ca, yaw_a, cb, yaw_b, length_m, width_m):
     """Exact separating-axis overlap of pairs of equal rectangles.
 
-    ca, cb : (n, 2) float centres; yaw_a, yaw_b : (n,) float. Returns (n,) float: the smallest
-    interval overlap over the four candidate axes, i.e. the penetration depth when positive and
-    minus the separation along the best separating axis when negative.
+    ca, cb : (n, 2) float centres; yaw_a, yaw_b : (n,) float. Returns (n,) float: the
+    penetration depth when positive and minus the separation along the best separating axis
+    when negative (``geometry.rectangle_separation_m``, sign turned).
     """
-    hl, hw = 0.5 * length_m, 0.5 * width_m
-    ua = np.stack([np.cos(yaw_a), np.sin(yaw_a)], -1)
-    va = np.stack([-ua[:, 1], ua[:, 0]], -1)
-    ub = np.stack([np.cos(yaw_b), np.sin(yaw_b)], -1)
-    vb = np.stack([-ub[:, 1], ub[:, 0]], -1)
-    d = cb - ca
-    depth = np.full(len(d), np.inf)
-    for axis in (ua, va, ub, vb):
-        ra = hl * np.abs(np.einsum("ij,ij->i", ua, axis)) + hw * np.abs(np.einsum("ij,ij->i", va, axis))
-        rb = hl * np.abs(np.einsum("ij,ij->i", ub, axis)) + hw * np.abs(np.einsum("ij,ij->i", vb, axis))
-        depth = np.minimum(depth, ra + rb - np.abs(np.einsum("ij,ij->i", d, axis)))
-    return depth
+    return -rectangle_separation_m(rectangle_rows(ca, yaw_a, length_m, width_m),
+                                   rectangle_rows(cb, yaw_b, length_m, width_m))
 
 
 def rectangle_distance_m(ca, yaw_a, cb, yaw_b, length_m, width_m):
     """Euclidean distance between pairs of equal rectangles (0 where they touch or overlap).
 
-    ca, cb : (n, 2) float centres; yaw_a, yaw_b : (n,) float. Returns (n,) float. The closest
-    points of two disjoint convex polygons include a vertex of one, so this is the smallest
-    distance from a corner of either to a side of the other. The separating-axis depth is
-    smaller where the closest points are two corners (the joint at a polygon's corner).
+    ca, cb : (n, 2) float centres; yaw_a, yaw_b : (n,) float. Returns (n,) float
+    (``geometry.rectangle_signed_distance_m``, at least 0). The separating-axis depth is smaller
+    where the closest points are two corners (the joint at a polygon's corner).
     """
-    a = rectangle_corners_xy(ca, yaw_a, length_m, width_m)
-    b = rectangle_corners_xy(cb, yaw_b, length_m, width_m)
-
-    def corner_to_sides(p, q):
-        start, d = q, np.roll(q, -1, axis=1) - q  # (n, 4, 2): the sides of q
-        rel = p[:, :, None, :] - start[:, None, :, :]  # (n, corner, side, 2)
-        t = np.clip(np.einsum("npsk,nsk->nps", rel, d) / np.einsum("nsk,nsk->ns", d, d)[:, None, :], 0.0, 1.0)
-        gap = rel - t[..., None] * d[:, None, :, :]
-        return np.sqrt(np.einsum("npsk,npsk->nps", gap, gap)).min(axis=(1, 2))
-
-    overlapping = rectangle_overlap_depth_m(ca, yaw_a, cb, yaw_b, length_m, width_m) >= 0
-    return np.where(overlapping, 0.0, np.minimum(corner_to_sides(a, b), corner_to_sides(b, a)))
+    d = rectangle_signed_distance_m(rectangle_rows(ca, yaw_a, length_m, width_m),
+                                    rectangle_rows(cb, yaw_b, length_m, width_m))
+    return np.maximum(d, 0.0)
 
 
 def _joints(column: Column, pair_i, pair_j, pair_depth):

@@ -109,16 +109,48 @@ def clip_convex_quads(subject_xy, clip_xy):
     return poly, count, area
 
 
-def rectangle_signed_distance_m(a, b) -> np.ndarray:
-    """Signed distance between rectangles in the plane, component-wise (broadcast).
+def rectangle_separation_m(a, b) -> np.ndarray:
+    """Separating-axis separation of rectangles in the plane, component-wise (broadcast).
 
-    a, b : (..., >= 5) float rows ``(x_m, y_m, yaw_rad, half_length_m, half_width_m, ...)``
-    (extra columns, such as a z-box's z interval, are ignored). Returns (...) float: the
-    Euclidean distance when apart, minus the penetration depth (the shortest move that separates
-    them) when they overlap, 0 where they touch. Exact for any sizes and yaws.
+    a, b : (..., >= 5) float rows ``(x_m, y_m, yaw_rad, half_length_m, half_width_m, ...)``.
+    Returns (...) float: the largest gap between their projections over the four edge normals:
+    positive when apart (a lower bound of their distance, equal to it unless the closest points
+    are two corners), minus the penetration depth (the shortest move that separates them) when
+    they overlap, 0 where they touch.
     """
     a = np.asarray(a, dtype=float)
     b = np.asarray(b, dtype=float)
+    return _separation(a, b)[0]
+
+
+def rectangle_signed_distance_m(a, b) -> np.ndarray:
+    """Signed distance between rectangles in the plane, component-wise (broadcast).
+
+    a, b : (..., >= 5) float rows as :func:`rectangle_separation_m`. Returns (...) float: the
+    Euclidean distance when apart, minus the penetration depth when they overlap, 0 where they
+    touch. Exact for any sizes and yaws.
+    """
+    a = np.asarray(a, dtype=float)
+    b = np.asarray(b, dtype=float)
+    gap, (ax, ay, bx, by, c, s) = _separation(a, b)
+    a0, a1, b0, b1 = a[..., 3], a[..., 4], b[..., 3], b[..., 4]
+    # apart, the closest points include a corner of one rectangle
+    apart = np.minimum(_corners_to_rectangle_m(bx, by, a0, a1, c, -s, b0, b1),
+                       _corners_to_rectangle_m(ax, ay, b0, b1, c, s, a0, a1))
+    return np.where(gap > 0, apart, gap)
+
+
+def rectangle_rows(centres_xy, yaw_rad, length_m, width_m) -> np.ndarray:
+    """(n, 5) rows ``(x, y, yaw, half length, half width)`` of equal rectangles (bricks)."""
+    c = np.asarray(centres_xy, dtype=float)[..., :2]
+    yaw = np.broadcast_to(np.asarray(yaw_rad, dtype=float), c.shape[:-1])
+    half = np.broadcast_to([0.5 * length_m, 0.5 * width_m], c.shape[:-1] + (2,))
+    return np.concatenate([c, yaw[..., None], half], axis=-1)
+
+
+def _separation(a, b):
+    """(gap, frames): the separating-axis gap of rectangles a and b, and each centre in the
+    other's frame with the cosine and sine of their turn (for the corner distances)."""
     dx, dy = b[..., 0] - a[..., 0], b[..., 1] - a[..., 1]
     ca, sa = np.cos(a[..., 2]), np.sin(a[..., 2])
     turn = b[..., 2] - a[..., 2]
@@ -134,10 +166,7 @@ def rectangle_signed_distance_m(a, b) -> np.ndarray:
         np.abs(ax) - a0 - b0 * ac - b1 * as_, np.abs(ay) - a1 - b0 * as_ - b1 * ac,
         np.abs(bx) - b0 - a0 * ac - a1 * as_, np.abs(by) - b1 - a0 * as_ - a1 * ac,
     ])
-    # apart, the closest points include a corner of one rectangle
-    apart = np.minimum(_corners_to_rectangle_m(bx, by, a0, a1, c, -s, b0, b1),
-                       _corners_to_rectangle_m(ax, ay, b0, b1, c, s, a0, a1))
-    return np.where(gap > 0, apart, gap)
+    return gap, (ax, ay, bx, by, c, s)
 
 
 def _corners_to_rectangle_m(px, py, h0, h1, c, s, r0, r1) -> np.ndarray:
