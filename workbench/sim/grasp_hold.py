@@ -12,8 +12,10 @@ the brick left to the contacts, when the brick has moved in the hand more than
 ``slip_m``/``slip_deg`` from where it was fixed (the constraint saturated: something pulled
 harder than friction allows, or knocked it), when a pad has lost contact for 5 steps in a row,
 or when the hand is commanded open; it looks every 4 physics steps (17 ms). From
-then on the task's slip check (``measure.slip_of``) sees what the brick does. The hold is dropped
-at the release, before the fingers open.
+then on the task's slip check (``measure.slip_of``) sees what the brick does. The hold lets go as
+planned 2 cm above the seat, before the brick can touch its neighbours (the polygon presets'
+corner bricks meet at zero gap: held rigidly against such a corner, the brick would be forced
+round when the constraint gave way), and at the latest at the release.
 """
 
 from __future__ import annotations
@@ -47,6 +49,9 @@ class GraspHold:
         self.max_force_n = strength * 2.0 * gripper.force_n * gripper.lateral_friction
         self._held: tuple | None = None  # (body, constraint, pose in the hand when fixed)
         self.broken = 0
+        # below this tool height the hold lets go as planned (the brick comes down onto its
+        # seat and may be guided by its neighbours, as a brick in a real hand is)
+        self.release_below_z: float | None = None
 
     @property
     def engaged(self) -> bool:
@@ -63,12 +68,16 @@ class GraspHold:
         if self._held is not None:
             self.cell.arm.let_go(self._held[1])
             self._held = None
+        self.release_below_z = None
 
     def on_step(self):
         if self._held is None or self.cell.world.steps % _WATCH_EVERY_STEPS:
             return
         body, _, fixed = self._held
         arm = self.cell.arm
+        if self.release_below_z is not None and arm.tcp_pose()[0][2] < self.release_below_z:
+            self.release()
+            return
         now, rotation = held_pose(self.cell.world, arm, body)
         moved = float(np.linalg.norm(now - fixed[0]))
         turned = float(np.rad2deg((rotation * fixed[1].inv()).magnitude()))
