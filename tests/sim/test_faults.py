@@ -141,4 +141,4 @@ def test_a_brick_pulled_harder_than_friction_holds_slips_despite_the_grasp_hold(
     result = _run(one_layer_square, Faults(pull_in_hand={order0: 120.0}), max_bricks=1)
     pulled = first_brick(result)
     assert pulled.reason in ("slipped", "dropped") and pulled.attempts == 2 and pulled.status == "placed"
-    assert any("grasp hold released" in e for e in result.summary["events"])
+    assert result.summary["grasp_hold"]["yielded"] > 0  # the constraint gave way, again and again

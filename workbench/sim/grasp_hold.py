@@ -7,15 +7,13 @@ not of the grasp. So once the fingers have closed and both pads touch the brick 
 stopped, the brick is fixed to the tool where it sits (``PandaArm.hold``): a constraint that can
 pull with at most what the pads' friction can (lateral friction x squeeze of both fingers).
 
-Real slips still happen and are still seen: after every physics step the hold is dropped, and
-the brick left to the contacts, when the brick has moved in the hand more than
-``slip_m``/``slip_deg`` from where it was fixed (the constraint saturated: something pulled
-harder than friction allows, or knocked it), when a pad has lost contact for 5 steps in a row,
-or when the hand is commanded open; it looks every 4 physics steps (17 ms). From
-then on the task's slip check (``measure.slip_of``) sees what the brick does. The hold lets go as
-planned 2 cm above the seat, before the brick can touch its neighbours (the polygon presets'
-corner bricks meet at zero gap: held rigidly against such a corner, the brick would be forced
-round when the constraint gave way), and at the latest at the release.
+Real slips still happen and are still seen. When the brick has moved in the hand more than
+``slip_m``/``slip_deg`` from where it was fixed (the constraint gave way: something pulled
+harder than it allows, or knocked the brick), it is fixed again where it now sits: a real slip
+gives way again and again, and the task's slip check (``measure.slip_of``), measured from the
+grasp, sees the sum. The hold is dropped, and the brick left to the contacts, when a pad has
+lost contact for 5 steps in a row, when the hand is commanded open, and at the release, before
+the fingers open. It looks every 4 physics steps (17 ms).
 """
 
 from __future__ import annotations
@@ -49,9 +47,7 @@ class GraspHold:
         self.max_force_n = strength * 2.0 * gripper.force_n * gripper.lateral_friction
         self._held: tuple | None = None  # (body, constraint, pose in the hand when fixed)
         self.broken = 0
-        # below this tool height the hold lets go as planned (the brick comes down onto its
-        # seat and may be guided by its neighbours, as a brick in a real hand is)
-        self.release_below_z: float | None = None
+        self.yielded = 0  # times the constraint gave way and was fixed again where the brick sat
 
     @property
     def engaged(self) -> bool:
@@ -68,16 +64,12 @@ class GraspHold:
         if self._held is not None:
             self.cell.arm.let_go(self._held[1])
             self._held = None
-        self.release_below_z = None
 
     def on_step(self):
         if self._held is None or self.cell.world.steps % _WATCH_EVERY_STEPS:
             return
         body, _, fixed = self._held
         arm = self.cell.arm
-        if self.release_below_z is not None and arm.tcp_pose()[0][2] < self.release_below_z:
-            self.release()
-            return
         now, rotation = held_pose(self.cell.world, arm, body)
         moved = float(np.linalg.norm(now - fixed[0]))
         turned = float(np.rad2deg((rotation * fixed[1].inv()).magnitude()))
@@ -88,7 +80,12 @@ class GraspHold:
         elif self._lost_steps >= _LOST_CONTACT_STEPS:
             why = "a pad lost contact"
         elif moved > self.slip_m or turned > self.slip_deg:
-            why = f"the brick moved {moved * 1e3:.2f} mm / {turned:.2f} deg in the hand"
+            # the constraint gave way: fix the brick again where it now sits, so the solver's
+            # creep stays held; a real slip gives way again and again, and the task's slip
+            # check, measured from the grasp, sees the sum
+            self.yielded += 1
+            self.engage(body)
+            return
         else:
             return
         self.release()

@@ -319,6 +319,8 @@ def simulate(
             "events": list(builder.events),
             "interrupted": builder.stopped is FailureReason.INTERRUPTED,
             "collapse": builder.collapse,
+            "grasp_hold": {"engaged": task.grasp_hold, "yielded": builder.hold.yielded,
+                           "released_early": builder.hold.broken},
             "renderer": world.renderer,
             "layout": {
                 "robot_base_xy_m": list(layout.robot_base_xy_m),

@@ -311,7 +311,6 @@ class BuildTask:
         motion = self.motion.carry_motion(plan)
         a.lower_bound_s += motion.lower_bound_s
         lift_end = int(len(motion) * 0.25)
-        self.hold.release_below_z = place[2] + 0.02  # the last 2 cm by friction: see grasp_hold
         obstacle = self.faults.obstacle_in_carry(brick_id, lift, above, self.settings.cycle.tcp_above_centre_m)
         if obstacle is not None:
             self.guard.obstacles.add(obstacle)
