@@ -1,0 +1,247 @@
+"""The stages a variant goes through, and the flat row of outcomes they leave.
+
+1. ``geometry``: generate the column and run the design checks;
+2. ``buildable``: the robot's pre-flight (layout, reach, approach sweep) and the planned cycle
+   time of every brick: the column's build time;
+3. ``simulate``: the full PyBullet build and its metrics.
+
+A stage whose verdict is negative (a check fails, a brick is out of reach, a brick is not
+placed) or that raises ends the variant: the row says which stage and why, and the later stages
+are not run (simulating a column the robot cannot reach teaches nothing). ``evaluate`` never
+raises: every variant becomes a row.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import asdict, dataclass, fields
+from typing import Any, Mapping
+
+import numpy as np
+
+STAGES = ("geometry", "buildable", "simulate")
+
+#: Outcome columns and their types ("f" float, "i" integer, "b" bool, "s" text); None/NaN
+#: where the stage did not run.
+OUTCOMES: dict[str, str] = {
+    "status": "s", "failed_stage": "s", "reason": "s", "stages": "s",
+    # geometry
+    "bricks": "i", "height_m": "f", "footprint_area_m2": "f", "mass_kg": "f", "stability_margin_m": "f",
+    "min_support": "f", "overlaps": "i", "touching_pairs": "i", "min_joint_gap_m": "f", "checks_passed": "b",
+    # buildable
+    "buildable": "b", "unreachable": "i", "blocked": "i", "reach_margin_m": "f", "build_time_s": "f",
+    "cycle_time_median_s": "f", "cycle_time_max_s": "f", "unplannable": "i",
+    # simulate
+    "placed": "i", "success_rate": "f", "position_error_median_m": "f", "position_error_max_m": "f",
+    "yaw_error_median_deg": "f", "yaw_error_max_deg": "f", "trajectory_time_median_s": "f",
+    "sim_time_s": "f", "real_time_factor": "f",
+    # what each stage cost (wall seconds in the worker): measurements, not outcomes
+    "geometry_s": "f", "buildable_s": "f", "simulate_s": "f",
+}
+#: Columns that differ between two runs of the same study (timings), left out of comparisons.
+MEASUREMENTS = ("geometry_s", "buildable_s", "simulate_s", "real_time_factor")
+
+
+@dataclass(frozen=True)
+class StageSettings:
+    """density_kg_m3, min_support: the design checks' settings; seed: the simulation's seed;
+    max_bricks: buildable and simulate look at the first N bricks of the build order only."""
+
+    density_kg_m3: float = 1800.0
+    min_support: float = 0.5
+    seed: int = 0
+    max_bricks: int | None = None
+
+    def __post_init__(self) -> None:
+        from workbench.design import DesignError
+
+        if not (isinstance(self.density_kg_m3, (int, float)) and math.isfinite(self.density_kg_m3)
+                and self.density_kg_m3 > 0):
+            raise DesignError(f"density_kg_m3 must be a positive number, got {self.density_kg_m3!r}")
+        if not (isinstance(self.min_support, (int, float)) and 0.0 <= self.min_support <= 1.0):
+            raise DesignError(f"min_support must be in [0, 1], got {self.min_support!r}")
+        if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
+            raise DesignError(f"seed must be an integer >= 0, got {self.seed!r}")
+        if self.max_bricks is not None and (isinstance(self.max_bricks, bool) or not isinstance(self.max_bricks, int)
+                                            or self.max_bricks < 1):
+            raise DesignError(f"max_bricks must be an integer >= 1, got {self.max_bricks!r}")
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+    @classmethod
+    def from_dict(cls, d: Mapping[str, Any]) -> "StageSettings":
+        from workbench.design import DesignError
+
+        known = {f.name for f in fields(cls)}
+        unknown = sorted(set(d) - known)
+        if unknown:
+            raise DesignError(f"settings: unknown key {unknown[0]!r}; allowed: {', '.join(sorted(known))}")
+        return cls(**d)
+
+
+def check_stages(stages) -> tuple[str, ...]:
+    """Validated stage names in their order; geometry comes first (every later stage needs
+    the column)."""
+    from workbench.design import DesignError
+
+    if isinstance(stages, str):
+        stages = [s.strip() for s in stages.split(",") if s.strip()]
+    stages = tuple(stages)
+    bad = [s for s in stages if s not in STAGES]
+    if bad or not stages:
+        raise DesignError(f"stages must be a comma-separated subset of {','.join(STAGES)}, got {','.join(stages)!r}")
+    if stages[0] != "geometry" or list(stages) != sorted(set(stages), key=STAGES.index):
+        raise DesignError(f"stages must start with geometry and keep the order {','.join(STAGES)}, "
+                          f"got {','.join(stages)!r}")
+    return stages
+
+
+def empty_outcome(stages) -> dict:
+    row = {name: None for name in OUTCOMES}
+    row.update(status="ok", stages=",".join(stages))
+    return row
+
+
+def _first_line(text: str) -> str:
+    return (str(text).splitlines() or [""])[0]
+
+
+# ----- the one place that reads the design check's report ---------------------------------------
+def geometry_outcome(report) -> tuple[dict, list[str]]:
+    """The geometry columns and the failure lines of a ``check_column`` report.
+
+    The report is being reworked (rigid-block equilibrium stability); only this function reads
+    it, by attribute with defaults, so a renamed field changes one place.
+    """
+    def num(name, default=math.nan):
+        value = getattr(report, name, default)
+        return math.nan if value is None else float(value)
+
+    def count(name):
+        value = getattr(report, name, None)
+        return None if value is None else (len(value) if hasattr(value, "__len__") else int(value))
+
+    gap = num("min_joint_gap_m")
+    out = {
+        "bricks": int(getattr(report, "n_bricks", 0)),
+        "height_m": num("height_m"),
+        "footprint_area_m2": num("footprint_area_m2"),
+        "mass_kg": num("mass_kg"),
+        "stability_margin_m": num("stability_margin_m"),
+        "min_support": num("min_support"),
+        "overlaps": count("overlaps"),
+        "touching_pairs": count("touching_pairs"),
+        "min_joint_gap_m": gap if math.isfinite(gap) else math.nan,  # inf: no neighbours to measure
+        "checks_passed": bool(getattr(report, "passed", not getattr(report, "failures", ()))),
+    }
+    return out, [str(f) for f in getattr(report, "failures", ())]
+
+
+def _more(lines: list[str]) -> str:
+    return _first_line(lines[0]) + (f" (and {len(lines) - 1} more)" if len(lines) > 1 else "")
+
+
+# ----- the stages -------------------------------------------------------------------------------
+def _geometry(ctx: dict, row: dict, settings: StageSettings) -> str | None:
+    from workbench.design import ColumnDesign, generate_column
+    from workbench.design.checks import check_column
+
+    column = generate_column(ColumnDesign.from_json(ctx["design_json"]))
+    ctx["column"] = column
+    report = check_column(column, density_kg_m3=settings.density_kg_m3, min_support=settings.min_support)
+    outcome, failures = geometry_outcome(report)
+    row.update(outcome)
+    return None if outcome["checks_passed"] else _more(failures or ["the design check failed"])
+
+
+def _plan(column, max_bricks):
+    """(pre-flight report, planned cycle time per brick, build time, unplannable ids)."""
+    from workbench.sim import run
+
+    plan_build = getattr(run, "plan_build", None)
+    if plan_build is None:  # before the planner's build plan exists: the pre-flight alone
+        report = run.check_buildable(column, max_bricks=max_bricks)
+        return report, np.array([]), math.nan, ()
+    plan = plan_build(column, max_bricks=max_bricks)
+    return plan.preflight, np.asarray(plan.cycle_time_s, dtype=float), float(plan.build_time_s), tuple(plan.unplannable)
+
+
+def _buildable(ctx: dict, row: dict, settings: StageSettings) -> str | None:
+    report, cycle, build_time, unplannable = _plan(ctx["column"], settings.max_bricks)
+    finite = cycle[np.isfinite(cycle)]
+    ok = bool(report.ok) and not unplannable
+    row.update(
+        buildable=ok,
+        unreachable=len(report.unreachable),
+        blocked=len(report.blocked) + len(getattr(report, "blocked_pairs", ())),
+        reach_margin_m=float(report.reach_margin_m),
+        build_time_s=build_time if not unplannable else math.nan,
+        cycle_time_median_s=float(np.median(finite)) if len(finite) else math.nan,
+        cycle_time_max_s=float(np.max(finite)) if len(finite) else math.nan,
+        unplannable=len(unplannable),
+    )
+    if ok:
+        return None
+    lines = list(report.lines()) + [f"brick {i}: no cycle could be planned" for i in unplannable]
+    return _more(lines)
+
+
+def _simulate(ctx: dict, row: dict, settings: StageSettings) -> str | None:
+    from workbench.sim.run import simulate
+
+    s = simulate(ctx["column"], seed=settings.seed, progress=False, max_bricks=settings.max_bricks).summary
+    metrics = s.get("metrics", {})
+
+    def stat(name, key):
+        value = metrics.get(name, {}).get(key)
+        return math.nan if value is None else float(value)
+
+    row.update(
+        placed=int(s.get("placed", 0)),
+        success_rate=float(s.get("success_rate", 0.0)),
+        position_error_median_m=stat("position_error_m", "median"),
+        position_error_max_m=stat("position_error_m", "max"),
+        yaw_error_median_deg=stat("yaw_error_deg", "median"),
+        yaw_error_max_deg=stat("yaw_error_deg", "max"),
+        trajectory_time_median_s=stat("trajectory_time_s", "median"),
+        sim_time_s=float(s.get("sim_time_s", math.nan)),
+        real_time_factor=float(s.get("real_time_factor") or math.nan),
+    )
+    if s.get("failed", 0):
+        reasons = ", ".join(f"{k} {v}" for k, v in sorted(s.get("reasons", {}).items()))
+        return f"{s['failed']} of {s.get('bricks', 0)} bricks not placed ({reasons})"
+    return None
+
+
+_RUN = {"geometry": _geometry, "buildable": _buildable, "simulate": _simulate}
+
+
+def evaluate(design_json: str, stages, settings: StageSettings = StageSettings()) -> dict:
+    """The outcome row of one variant (its design's canonical JSON) through ``stages``."""
+    from threadpoolctl import threadpool_limits
+
+    row = empty_outcome(stages)
+    ctx = {"design_json": design_json}
+    # One BLAS thread: one worker process per core is the parallelism; a second BLAS thread
+    # per worker only fights the other workers for the core.
+    with threadpool_limits(limits=1):
+        for stage in stages:
+            start = time.perf_counter()
+            try:
+                reason = _RUN[stage](ctx, row, settings)
+            except Exception as exc:  # a stage that breaks on this design is this variant's result
+                reason = f"{type(exc).__name__}: {_first_line(exc)}"
+            row[f"{stage}_s"] = time.perf_counter() - start
+            if reason:
+                row.update(status="failed", failed_stage=stage, reason=reason)
+                break
+    return row
+
+
+def invalid_outcome(stages, reason: str) -> dict:
+    """The row of a variant whose parameters make no design: it fails in geometry."""
+    row = empty_outcome(stages)
+    row.update(status="failed", failed_stage="geometry", reason=reason)
+    return row

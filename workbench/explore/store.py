@@ -1,0 +1,110 @@
+"""A study's results on disk: a Parquet dataset of one row per variant, append-only.
+
+``DIR/results/part-*.parquet`` holds the rows; each batch of finished variants is one new part
+file, written under a dot-name and renamed into place, so a study killed at any moment leaves
+only whole files (readers skip dot-files). Rows are never rewritten: a resumed study reads the
+keys already there and evaluates only the others, which is what makes "a variant is never
+written twice" hold. The schema is fixed (key, design JSON, the design's scalar parameters, the
+outcomes of ``stages.OUTCOMES``), so part files of every run of a study read as one table.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import os
+import time
+from pathlib import Path
+from typing import Iterable
+
+from workbench.design import ColumnDesign
+from workbench.explore.stages import OUTCOMES
+
+_ARROW = {"f": "float64", "i": "int64", "b": "bool_", "s": "string"}
+#: The design's scalar parameters, each a column (tuples live in design_json only).
+DESIGN_COLUMNS = {f.name: {"int": "i", "float": "f", "str": "s"}[f.type]
+                  for f in dataclasses.fields(ColumnDesign) if f.type in ("int", "float", "str")}
+COLUMNS: dict[str, str] = {"key": "s", "design_json": "s", **DESIGN_COLUMNS, **OUTCOMES, "worker": "s"}
+
+
+def schema():
+    import pyarrow as pa
+
+    return pa.schema([(name, getattr(pa, _ARROW[kind])()) for name, kind in COLUMNS.items()])
+
+
+def _cell(value, kind):
+    """``value`` as the column's type, or None where it is missing or does not fit (the raw
+    parameters of an invalid design, say)."""
+    if value is None:
+        return None
+    try:
+        if kind == "f":
+            return float(value)
+        if kind == "i":
+            if isinstance(value, float) and not value.is_integer():
+                return None
+            return int(value)
+        if kind == "b":
+            return bool(value)
+        return str(value)
+    except (TypeError, ValueError, OverflowError):
+        return None
+
+
+def full_row(key: str, design_json: str, outcome: dict, worker: str | None = None) -> dict:
+    """A dataset row: the key, the design (JSON and scalar columns) and the outcome."""
+    design = json.loads(design_json)
+    row = {"key": key, "design_json": design_json, "worker": worker}
+    row.update({name: design.get(name) for name in DESIGN_COLUMNS})
+    row.update({name: outcome.get(name) for name in OUTCOMES})
+    return {name: _cell(row.get(name), kind) for name, kind in COLUMNS.items()}
+
+
+class ResultStore:
+    """The Parquet dataset under ``DIR/results``."""
+
+    def __init__(self, out_dir):
+        self.dir = Path(out_dir) / "results"
+        self._seq = 0
+
+    def part_files(self) -> list[Path]:
+        return sorted(p for p in self.dir.glob("part-*.parquet")) if self.dir.is_dir() else []
+
+    def read(self, columns: list[str] | None = None):
+        """Every row as a ``pyarrow.Table`` (empty, with the schema, before the first row)."""
+        import pyarrow.parquet as pq
+
+        parts = self.part_files()
+        if not parts:
+            table = schema().empty_table()
+            return table.select(columns) if columns else table
+        import pyarrow as pa
+
+        return pa.concat_tables([pq.read_table(p, columns=columns, schema=schema()) for p in parts])
+
+    def keys(self) -> set[str]:
+        return set(self.read(["key"]).column("key").to_pylist())
+
+    def append(self, rows: Iterable[dict]) -> Path | None:
+        """Write ``rows`` (from :func:`full_row`) as one new part file; returns its path."""
+        import pyarrow as pa
+        import pyarrow.parquet as pq
+
+        rows = list(rows)
+        if not rows:
+            return None
+        self.dir.mkdir(parents=True, exist_ok=True)
+        self._seq += 1
+        name = f"part-{time.time_ns():020d}-{os.getpid()}-{self._seq:06d}.parquet"
+        tmp = self.dir / f".{name}.tmp"
+        pq.write_table(pa.Table.from_pylist(rows, schema=schema()), tmp)
+        with open(tmp, "rb") as fh:  # on disk before it is visible: a crash leaves whole files only
+            os.fsync(fh.fileno())
+        os.replace(tmp, self.dir / name)
+        return self.dir / name
+
+
+def is_missing(value) -> bool:
+    return value is None or (isinstance(value, float) and math.isnan(value))
