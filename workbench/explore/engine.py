@@ -243,6 +243,9 @@ def run_study(study: Study, out_dir, *, client=None, scheduler: str | None = Non
             with contextlib.ExitStack() as stack:
                 if client is None:
                     client = stack.enter_context(dask_client(scheduler, workers))
+                    if progress:
+                        print(f"dask: {len(client.nthreads())} workers at {client.scheduler.address}, "
+                              f"dashboard {client.dashboard_link}", file=sys.stderr, flush=True)
                 _run_on(client, valid, study, finish, bar, on_row)
     finally:
         writer.flush()

@@ -62,7 +62,7 @@ class Study:
         return space_variants(self.base, self.space)
 
     def to_dict(self) -> dict:
-        return {"name": self.name or self.base.name, "base": self.base.to_dict(), "stages": list(self.stages),
+        return {"name": self.name, "base": self.base.to_dict(), "stages": list(self.stages),
                 **self.space.to_dict(), "settings": self.settings.to_dict()}
 
     def to_json(self) -> str:

@@ -1,0 +1,139 @@
+"""Studies in one process: study files, rows, the dataset, resume, ranking."""
+
+import json
+
+import numpy as np
+import pytest
+
+from workbench.design import DesignError, preset
+from workbench.explore import (
+    Space, StageSettings, Study, best_variants, load_study, parse_axis, pareto_front, read_study_file, run_study,
+)
+from workbench.explore.rank import pareto_mask
+from workbench.explore.store import ResultStore
+from workbench.explore.variants import design_key
+
+TOML = '''
+name = "square sweep"
+base = "square"
+stages = ["geometry"]
+constraints = ["height_m <= 0.1"]
+
+[set]
+gap_m = 0.012
+
+[vary]
+phi_deg = "0:12:3"
+layers = [2, 4, 6]
+'''
+
+
+def small_study(**kw) -> Study:
+    space = Space((parse_axis("phi_deg=0:40:3"), parse_axis("layers=2:4:2"), parse_axis("sides=2,4")))
+    return Study(preset("square", gap_m=0.05), space, stages=kw.pop("stages", ("geometry",)), **kw)
+
+
+def test_a_toml_and_a_json_study_file_read_the_same(tmp_path):
+    (tmp_path / "s.toml").write_text(TOML)
+    study = read_study_file(tmp_path / "s.toml")
+    assert study.base.gap_m == 0.012 and study.name == "square sweep"
+    assert [dict(v.params) for v in study.variants()] == [
+        {"phi_deg": p, "layers": n} for p in (0.0, 6.0, 12.0) for n in (2, 4)]
+    (tmp_path / "s.json").write_text(study.to_json())
+    again = read_study_file(tmp_path / "s.json")
+    assert [v.key for v in again.variants()] == [v.key for v in study.variants()]
+
+
+@pytest.mark.parametrize("text, words", [
+    ('base = "hexagon"', "base must be one of"),
+    ('base = "square"\nstages = ["simulate"]', "stages must start with geometry"),
+    ('base = "square"\nlayrs = 3', "unknown key 'layrs'"),
+    ('base = "square"\n[settings]\nseed = -1', "seed must be an integer >= 0"),
+    ('base = "square"\n[vary]\nphi_deg = "0:1:x"', "COUNT must be an integer"),
+    ("base = ", "not valid TOML"),
+])
+def test_bad_study_files_say_what_is_wrong(tmp_path, text, words):
+    (tmp_path / "bad.toml").write_text(text)
+    with pytest.raises(DesignError) as err:
+        read_study_file(tmp_path / "bad.toml")
+    assert words in str(err.value) and "\n" not in str(err.value)
+
+
+def test_every_variant_is_a_row_and_failures_say_stage_and_reason(tmp_path):
+    study = small_study()
+    results = run_study(study, tmp_path / "out", serial=True, progress=False)
+    assert len(results) == 12 and sorted(results.keys) == sorted(v.key for v in study.variants())
+    status, stage, reason = results.column("status"), results.column("failed_stage"), results.column("reason")
+    sides = results.column("sides")
+    assert set(stage[sides == 2]) == {"geometry"} and all("sides" in r for r in reason[sides == 2])
+    # phi 20 deg per layer turns bricks 5 cm apart off their supports: a failed check, with its line
+    phi = results.column("phi_deg")
+    assert all(status[(sides == 4) & (phi == 0)] == "ok")
+    failed_checks = (sides == 4) & (status == "failed")
+    assert failed_checks.any() and all(r.startswith(("support", "stability", "overlap")) for r in reason[failed_checks])
+    ok = status == "ok"
+    assert np.all(results.column("bricks")[ok] == 8 * results.column("layers")[ok])
+    assert np.allclose(results.column("height_m")[ok], 0.025 * results.column("layers")[ok])
+    assert np.all(results.column("geometry_s")[sides == 4] > 0)
+    row = results.rows()[0]
+    assert design_key(json.loads(row["design_json"])) == row["key"]
+
+
+def test_an_interrupted_study_resumes_and_writes_each_variant_once(tmp_path):
+    study = small_study()
+    seen = []
+
+    def interrupt(row):
+        seen.append(row["key"])
+        if len(seen) == 3:
+            raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        run_study(study, tmp_path, serial=True, progress=False, on_row=interrupt)
+    first = load_study(tmp_path)
+    assert set(seen) <= set(first.keys) and len(first) >= 3 + 2  # the invalid ones are written at once
+    evaluated = []
+    results = run_study(study, tmp_path, serial=True, progress=False, on_row=lambda r: evaluated.append(r["key"]))
+    assert not set(evaluated) & set(first.keys)
+    assert sorted(results.keys) == sorted(v.key for v in study.variants())  # each exactly once
+    assert len(ResultStore(tmp_path).part_files()) >= 2
+
+
+def test_a_folder_with_other_stages_is_not_resumed(tmp_path):
+    run_study(small_study(), tmp_path, serial=True, progress=False)
+    with pytest.raises(DesignError, match="holds a study with stages geometry"):
+        run_study(small_study(stages=("geometry", "buildable")), tmp_path, serial=True, progress=False)
+    with pytest.raises(DesignError, match="settings"):
+        run_study(small_study(settings=StageSettings(min_support=0.9)), tmp_path, serial=True, progress=False)
+
+
+def test_load_study_reads_the_study_and_its_designs_back(tmp_path):
+    study = small_study()
+    run_study(study, tmp_path, serial=True, progress=False)
+    results = load_study(tmp_path)
+    assert results.study == study
+    ok = [k for k, s in zip(results.keys, results.column("status")) if s == "ok"]
+    assert design_key(results.design(ok[0])) == ok[0]
+    with pytest.raises(DesignError, match="variant must be one of"):
+        results.design("nope")
+
+
+def test_pareto_mask_keeps_exactly_the_undominated_rows():
+    values = np.array([[1, 5], [2, 4], [2, 2], [0, 6], [3, 1], [1, 1], [np.nan, 9], [3, 1]], dtype=float)
+    assert pareto_mask(values).tolist() == [True, True, False, True, True, False, False, True]
+    rng = np.random.default_rng(0)
+    pts = rng.random((300, 3))
+    mask = pareto_mask(pts)
+    brute = [not any(np.all(q >= p) and np.any(q > p) for q in pts) for p in pts]
+    assert mask.tolist() == brute
+
+
+def test_front_and_best_follow_the_objectives(tmp_path):
+    results = run_study(small_study(), tmp_path, serial=True, progress=False)
+    front = pareto_front(results, ["height_m:max", "stability_margin_m:max"])
+    status = results.column("status")
+    assert front.any() and not front[status != "ok"].any()
+    best = best_variants(results, ["height_m:max", "stability_margin_m:max"], n=3)
+    assert all(front[best[: int(front.sum())]]) and len(best) == min(3, int((status == "ok").sum()))
+    with pytest.raises(DesignError, match="objective column"):
+        pareto_front(results, ["speed:max"])
