@@ -6,9 +6,12 @@ CLI (``workbench simulate``) and notebooks.
 
 from __future__ import annotations
 
+import contextlib
 import math
 import os
+import signal
 import sys
+import threading
 import time
 from dataclasses import dataclass, field, replace
 
@@ -22,11 +25,14 @@ from workbench.planning.sweep import BELT_ID, GROUND_ID, SweepReport, approach_s
 from .camera import CameraSpec
 from .cell import BuildCell
 from .faults import Faults
-from .records import summarize, write_metrics_csv, write_summary_json
+from .motion import PlanningFailed
+from .robot import IKError
+from .records import FailureReason, summarize, write_metrics_csv, write_summary_json
 from .task import BuildTask, Target, TaskSettings
+from .trajectory_log import write_trajectories_csv, write_waypoints_csv
 from .world import BrickMaterial, PhysicsSettings, SimWorld
 
-__all__ = ["PreflightReport", "SimulationResult", "preflight", "check_buildable", "simulate"]
+__all__ = ["PreflightReport", "BuildPlan", "SimulationResult", "preflight", "check_buildable", "plan_build", "simulate"]
 
 
 @dataclass(frozen=True)
@@ -78,7 +84,8 @@ class SimulationResult:
     summary: the summary.json content; order: brick ids in the order they were built;
     as_built: settled poses of the placed bricks as a ``workbench.io.poses_csv.PoseTable``
     (None when that module is missing); cycles: the cycle that placed each brick
-    (``motion.CyclePlan`` by brick id: keyframes, grasp, joint paths); files: paths written."""
+    (``motion.CyclePlan`` by brick id: keyframes, grasp, joint paths); trajectory_log: what the
+    arm was commanded, step by step (``trajectory_log.TrajectoryLog``); files: paths written."""
 
     records: list
     summary: dict
@@ -87,6 +94,7 @@ class SimulationResult:
     preflight: PreflightReport
     as_built: object = None
     cycles: dict = field(default_factory=dict)
+    trajectory_log: object = None
     files: dict = field(default_factory=dict)
 
 
@@ -153,6 +161,62 @@ def check_buildable(column, task: TaskSettings = TaskSettings(), layout: Layout 
         return preflight(cell, targets, column, task, order_plan.conflicts)
 
 
+@dataclass(frozen=True)
+class BuildPlan:
+    """A build planned without physics: the pre-flight, and each brick's cycle planned (IK of
+    every move) and timed within the joint limits as the task would run it, for a brick
+    stopped straight at the pick station.
+
+    order: (K,) brick ids in build order; trajectory_time_s: (K,) in that order, seconds from the
+    ready pose to the release (the simulation's ``trajectory_time_s``: the pick and carry
+    motions, the two settle holds, the fingers closing and opening); cycle_time_s: that plus the
+    return to the ready pose (the belt brings the next brick meanwhile); NaN where no grasp
+    reaches (``unplannable``).
+    """
+
+    preflight: PreflightReport
+    order: np.ndarray
+    trajectory_time_s: np.ndarray
+    cycle_time_s: np.ndarray
+    unplannable: tuple
+
+    @property
+    def build_time_s(self) -> float:
+        """The whole build's planned time (NaN when a brick is unplannable)."""
+        return float(np.sum(self.cycle_time_s)) if len(self.cycle_time_s) else 0.0
+
+
+def plan_build(column, task: TaskSettings = TaskSettings(), layout: Layout | None = None,
+               physics: PhysicsSettings = PhysicsSettings(), material: BrickMaterial | None = None,
+               max_bricks: int | None = None) -> BuildPlan:
+    """Pre-flight and the planned cycle time of every brick of ``column`` (the first
+    max_bricks of the build order), in a cell set up as ``simulate`` would, without stepping
+    the physics (a few ms of IK and timing per brick)."""
+    order_plan, targets, layout, material = _build_plan(column, task, layout, material, max_bricks)
+    with SimWorld(physics, material) as world:
+        cell = BuildCell(world, layout, task.cycle, roi_half_size_m=task.roi_half_size_m)
+        report = preflight(cell, targets, column, task, order_plan.conflicts)
+        times = np.array([_planned_times_s(cell, task, target) for target in targets], dtype=float).reshape(-1, 2)
+    order = np.array([t.brick_id for t in targets], dtype=int)
+    return BuildPlan(report, order, times[:, 0], times[:, 1], tuple(int(i) for i in order[np.isnan(times[:, 1])]))
+
+
+def _planned_times_s(cell: BuildCell, task: TaskSettings, target: Target) -> tuple[float, float]:
+    """(trajectory, cycle) seconds of a target's planned cycle, NaN when it cannot be planned."""
+    station, motion = cell.station, cell.motion
+    keys = cycle_keyframes(task.cycle, station.pick_centre_m(cell.dims_m[2]), target.position_m)
+    try:
+        plan = motion.plan_cycle(keys, station.belt_yaw_rad, target.yaw_rad)
+        pick = motion.pick_motion(plan, cell.q_ready)
+        carry = motion.carry_motion(plan)
+        back = motion.return_motion(plan, plan.legs["place_descent"][-1], cell.ready_tcp_m, cell.ready_yaw_rad)
+    except (PlanningFailed, IKError):
+        return float("nan"), float("nan")
+    fingers_s = (cell.opening_m - cell.dims_m[1] / 2) / cell.arm.gripper.finger_speed_m_s
+    trajectory = pick.duration_s + carry.duration_s + 2 * task.settle_hold_s + 2 * fingers_s
+    return trajectory, trajectory + back.duration_s
+
+
 def _build_plan(column, task: TaskSettings, layout, material, max_bricks):
     """(build order plan, targets in build order, layout, brick material) of a column."""
     dims = np.asarray(column.brick_dims_m, dtype=float)
@@ -191,9 +255,13 @@ def simulate(
 
     seed: seeds the belt (spawn yaw and offset), depth noise and the estimator; the same
     column, seed and settings give the same run. out_dir: when given, writes metrics.csv,
-    summary.json, poses.csv and as_built.csv there (atomically). max_bricks: build only the
+    summary.json, poses.csv, as_built.csv, trajectories.csv and waypoints.csv there
+    (atomically; docs/simulation.md, "Records"). max_bricks: build only the
     first bricks of the build order (the rest are not targets). stop(): checked before each
-    brick; when it returns True the remaining targets are recorded as "stopped".
+    brick; when it returns True the remaining targets are recorded with status "stopped".
+    SIGINT and SIGTERM (Ctrl-C, a kernel interrupt, a kill) end the build after the brick being
+    placed (a second one at once): the remaining targets are recorded as stopped, reason
+    "interrupted", every file is written as usual and ``summary["interrupted"]`` is True.
     on_cell(cell): called with the ``BuildCell`` once the world is set up, before the first
     brick (live viewers hook the world's step callbacks here).
     """
@@ -222,7 +290,11 @@ def simulate(
                     bar.update(1)
                     bar.set_postfix_str(f"{record.status} {record.reason}".strip())
         sim_start = world.sim_time_s
-        built = builder.build(targets, progress=callback, stop=stop)
+        with _interrupts() as interrupted:
+            def stop_now():
+                return FailureReason.INTERRUPTED if interrupted() else (stop() if stop is not None else None)
+
+            built = builder.build(targets, progress=callback, stop=stop_now)
         sim_time = world.sim_time_s - sim_start
         as_built = _as_built(world, builder.placed, column)
         wall, cpu = time.perf_counter() - wall_start, time.process_time() - cpu_start
@@ -245,6 +317,7 @@ def simulate(
             "build_order": [int(i) for i in order],
             "preflight": report.as_dict(),
             "events": list(builder.events),
+            "interrupted": builder.stopped is FailureReason.INTERRUPTED,
             "renderer": world.renderer,
             "layout": {
                 "robot_base_xy_m": list(layout.robot_base_xy_m),
@@ -259,7 +332,8 @@ def simulate(
             },
         },
     )
-    result = SimulationResult(records, summary, np.asarray(order), layout, report, as_built, dict(builder.cycles))
+    result = SimulationResult(records, summary, np.asarray(order), layout, report, as_built, dict(builder.cycles),
+                              builder.log)
     if out_dir is not None:
         result.files = write_outputs(out_dir, result, column)
     return result
@@ -270,9 +344,14 @@ def write_outputs(out_dir, result: SimulationResult, column) -> dict:
     files = {
         "metrics": os.path.join(out_dir, "metrics.csv"),
         "summary": os.path.join(out_dir, "summary.json"),
+        "waypoints": os.path.join(out_dir, "waypoints.csv"),
     }
     write_metrics_csv(files["metrics"], result.records)
     write_summary_json(files["summary"], result.summary)
+    write_waypoints_csv(files["waypoints"], result.cycles)
+    if result.trajectory_log is not None:
+        files["trajectories"] = os.path.join(out_dir, "trajectories.csv")
+        write_trajectories_csv(files["trajectories"], result.trajectory_log)
     try:
         from workbench.io.poses_csv import write_poses_csv
     except ImportError:
@@ -307,6 +386,32 @@ def _as_built(world, placed: dict, column):
         yaw_deg=long_axis_yaw_deg(quaternions) if len(ids) else np.zeros(0),
         dims_m=np.broadcast_to(np.asarray(column.brick_dims_m, dtype=float), (len(ids), 3)),
     )
+
+
+@contextlib.contextmanager
+def _interrupts():
+    """While the block runs, the first SIGINT or SIGTERM only sets a flag (``interrupted()``
+    turns True: the build stops before its next brick); a second raises KeyboardInterrupt (the
+    build records the brick it was placing as interrupted). Off the main thread, where signal
+    handlers cannot be set, signals keep their usual effect."""
+    count = [0]
+    if threading.current_thread() is not threading.main_thread():
+        yield lambda: False
+        return
+
+    def handler(signum, frame):
+        count[0] += 1
+        if count[0] > 1:
+            raise KeyboardInterrupt
+        print(f"\n{signal.Signals(signum).name}: stopping after the brick being placed and writing what was "
+              "built (again to stop at once)", file=sys.stderr, flush=True)
+
+    previous = {sig: signal.signal(sig, handler) for sig in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        yield lambda: count[0] > 0
+    finally:
+        for sig, old in previous.items():
+            signal.signal(sig, old)
 
 
 def _progress_bar(total: int):

@@ -25,9 +25,10 @@ from .faults import FaultInjector, Faults
 from .guard import ContactGuard
 from .measure import ColumnWatch, held_pose, measure_placement, slip_of, wait_until_at_rest
 from .motion import CyclePlan, PlanningFailed
-from .records import BrickRecord, FailureReason
+from .records import BrickRecord, BrickStatus, FailureReason
 from .robot import IKError
 from .sensing import PickSensor, PoseEstimate
+from .trajectory_log import TrajectoryLog
 
 __all__ = ["TaskSettings", "Target", "AttemptFailed", "BuildTask"]
 
@@ -120,34 +121,57 @@ class BuildTask:
         self.frozen: set[int] = set()
         self.target_layer: dict[int, int] = {}
         self.current_id: int | None = None
+        self.stopped: FailureReason | None = None  # why the last build ended early, if it did
         self.guard = ContactGuard(cell, lambda: self.placed)
         self.sensor = PickSensor(cell, settings.pose_source, settings.perception_retries, settings.camera_clearance_m,
                                  holding=lambda: self.guard.held is not None,
                                  blank_frame=lambda: self.faults.blank_frame(self.current_id), seed=seed)
         self.column = ColumnWatch(self.world, settings.disturbance_tolerance_m, settings.collapse_tolerance_m)
+        self.log = TrajectoryLog(cell)
         cell.add_after_step(self.sensor.on_step)
         cell.add_after_step(self.guard.on_step)
+        cell.add_after_step(self.log.on_step)
 
     # -- the loop -------------------------------------------------------------------------
     def build(self, targets, progress=None, stop=None) -> list[BrickRecord]:
-        """Place every target in order; returns one record per target (never fewer)."""
+        """Place every target in order; returns one record per target (never fewer).
+
+        stop(): checked before each brick; a true value (or a ``FailureReason``: ``stopped``,
+        ``interrupted``) ends the build there, the remaining targets recorded with status
+        ``stopped`` and that reason. A KeyboardInterrupt during a brick ends it at once: that
+        brick and the rest are recorded the same way (reason ``interrupted``), nothing is lost.
+        """
         records = [BrickRecord(t.brick_id, t.layer, t.index) for t in targets]
         collapsed = False
+        stopped: FailureReason | None = None
         for target, record in zip(targets, records):
             if collapsed:
                 record.reason = FailureReason.COLUMN_COLLAPSED
                 continue
-            if stop is not None and stop():
-                record.reason = FailureReason.STOPPED
+            if stopped is None and stop is not None:
+                why = stop()
+                if why:
+                    stopped = why if isinstance(why, FailureReason) else FailureReason.STOPPED
+            if stopped is not None:
+                record.status, record.reason = BrickStatus.STOPPED, stopped
                 continue
             self._freeze_lower_layers(target.layer)
             self.target_layer[target.brick_id] = target.layer
-            self._place_target(target, record)
+            try:
+                self._place_target(target, record)
+            except KeyboardInterrupt:
+                stopped = FailureReason.INTERRUPTED
+                self.events.append(f"interrupted while placing brick {target.brick_id}")
+                if record.status != BrickStatus.PLACED:
+                    record.status = BrickStatus.STOPPED
+                    record.reason = ";".join([*filter(None, [record.reason]), stopped])
+                continue
             if self.column.check(self.placed, self.events) == "collapsed":
                 collapsed = True
                 self.events.append(f"column collapsed after brick {target.brick_id}")
             if progress is not None:
                 progress(record)
+        self.stopped = stopped
         if self.cell.conveyor.riding is not None:
             self._discard_belt_brick(self.cell.conveyor.riding)
         self.column.final_drift(self.placed, targets, records)
@@ -158,20 +182,24 @@ class BuildTask:
         reasons = []
         start_cycle = self.world.sim_time_s
         collisions_before = self.guard.collisions
-        for _ in range(self.settings.max_attempts):
-            record.attempts += 1
-            try:
-                self.cycles[target.brick_id] = self._attempt(target, record)
-                record.status = "placed"
-                break
-            except AttemptFailed as failure:
-                reasons.append(failure.reason)
-                self._recover()
-                if failure.reason is FailureReason.MISPLACED:
-                    break  # the brick stays where it fell: another one cannot go there
-        record.reason = ";".join(reasons)
-        record.cycle_time_s = self.world.sim_time_s - start_cycle
-        record.collisions = self.guard.collisions - collisions_before
+        try:
+            for _ in range(self.settings.max_attempts):
+                record.attempts += 1
+                self.log.start(target.brick_id, record.attempts, "wait")
+                try:
+                    self.cycles[target.brick_id] = self._attempt(target, record)
+                    record.status = BrickStatus.PLACED
+                    break
+                except AttemptFailed as failure:
+                    reasons.append(failure.reason)
+                    self._recover()
+                    if failure.reason is FailureReason.MISPLACED:
+                        break  # the brick stays where it fell: another one cannot go there
+        finally:  # an interrupted brick keeps what its attempts found
+            self.log.stop()
+            record.reason = ";".join(reasons)
+            record.cycle_time_s = self.world.sim_time_s - start_cycle
+            record.collisions = self.guard.collisions - collisions_before
 
     def _attempt(self, target: Target, record: BrickRecord) -> CyclePlan:
         """One attempt, phase by phase; returns the cycle it ran, raises AttemptFailed."""
@@ -224,9 +252,9 @@ class BuildTask:
         """Align over the brick and descend, open: one motion, the corner above the brick rounded."""
         plan, dt = a.plan, self.world.dt_s
         a.started_s = self.world.sim_time_s
+        self.log.segment("pick")
         self.arm.set_fingers(self.cell.opening_m)
-        motion = self.motion.timed([self.motion.joint_leg(self.arm.q_rad, plan.legs["align"]),
-                                    plan.legs["pick_descent"]], plan.points("align"))
+        motion = self.motion.pick_motion(plan, self.arm.q_rad)
         a.lower_bound_s += motion.lower_bound_s
         try:
             with self.guard.watching("pick"):
@@ -234,10 +262,12 @@ class BuildTask:
         except AttemptFailed:
             self._discard_belt_brick(a.body)
             raise
+        self.log.segment("settle")
         self._follow(hold(plan.legs["pick_descent"][-1], self.settings.settle_hold_s, dt))
 
     def _grasp(self, a: _Attempt):
         """Close the fingers until both touch the brick and stop; the next brick is sent."""
+        self.log.segment("grasp")
         self.arm.set_fingers(0.0)
         deadline = self.world.sim_time_s + self.settings.grasp_timeout_s
         while self.world.sim_time_s < deadline:
@@ -257,8 +287,8 @@ class BuildTask:
         corners rounded, the hand's yaw acceleration limited; slip checked every 50 ms."""
         plan, brick_id = a.plan, a.target.brick_id
         lift, above, place = plan.points("lift", "above", "place")
-        motion = self.motion.timed([plan.legs["lift"], plan.legs["carry"], plan.legs["place_descent"]],
-                                   [lift, above], holding=True)
+        self.log.segment("carry")
+        motion = self.motion.carry_motion(plan)
         a.lower_bound_s += motion.lower_bound_s
         lift_end = int(len(motion) * 0.25)
         obstacle = self.faults.obstacle_in_carry(brick_id, lift, above, self.settings.cycle.tcp_above_centre_m)
@@ -278,10 +308,12 @@ class BuildTask:
                 self.guard.obstacles.discard(obstacle)
                 self.world.remove(obstacle)
         self._check_slip(a)
+        self.log.segment("settle")
         self._follow(hold(plan.legs["place_descent"][-1], self.settings.settle_hold_s, self.world.dt_s))
 
     def _release(self, a: _Attempt):
         """Open the hand; the trajectory time ends here."""
+        self.log.segment("release")
         self.arm.set_fingers(self.cell.opening_m)
         deadline = self.world.sim_time_s + self.settings.release_timeout_s
         while self.world.sim_time_s < deadline:
@@ -294,17 +326,13 @@ class BuildTask:
         self.placed[a.target.brick_id] = a.body
 
     def _retreat(self, a: _Attempt):
-        """Retreat and return: one motion. The ready point is raised to the retreat height and
-        reached along a straight line, so the hand never sweeps down across the column's rim."""
+        """Retreat and return to the ready pose: one motion (``MotionPlanner.return_motion``)."""
         plan, cell = a.plan, self.cell
-        retreat = plan.keyframes.retreat_m
-        ready = cell.ready_tcp_m.copy()
-        ready[2] = max(ready[2], retreat[2])
+        self.log.segment("retreat")
         try:
-            q_up = self.motion.move(plan, "retreat", plan.pick_yaw_rad, plan.place_yaw_rad, plan.legs["place_descent"][-1])
-            q_back = self.motion.line(retreat, ready, plan.place_yaw_rad, cell.ready_yaw_rad, q_up[-1])
+            motion = self.motion.return_motion(plan, plan.legs["place_descent"][-1], cell.ready_tcp_m, cell.ready_yaw_rad)
             with self.guard.watching("retreat"):
-                self._follow(self.motion.timed([q_up, q_back], [retreat]))
+                self._follow(motion)
         except IKError:
             self.events.append(f"brick {a.target.brick_id}: no straight retreat, returned in joint space")
             self._follow(point_to_point(self.arm.q_rad, cell.q_ready, self.world.dt_s, self._limits()))
@@ -315,6 +343,7 @@ class BuildTask:
 
     def _check_placement(self, a: _Attempt):
         """Let the brick settle, measure it; misplaced if too far off or tilted."""
+        self.log.segment("settle")
         s = self.settings
         wait_until_at_rest(self.cell, a.body, s.settle_timeout_s)
         self.column.settle(a.target.brick_id, measure_placement(self.world, a.body, a.target, a.record))
@@ -337,6 +366,7 @@ class BuildTask:
                 during(i)
 
     def _protective_stop(self):
+        self.log.segment("protective_stop")
         phase, what = self.guard.trip()
         self.events.append(f"brick {self.current_id}: protective stop in the {phase}: {what}")
         q = self.arm.joint_positions_rad()
@@ -369,6 +399,7 @@ class BuildTask:
 
     def _back_off(self):
         """Open the hand, rise 5 cm, go back to the ready pose (in joint space)."""
+        self.log.segment("recover")
         dt = self.world.dt_s
         self.arm.set_fingers(self.cell.opening_m)
         q_now = self.arm.joint_positions_rad()
