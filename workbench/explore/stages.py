@@ -158,12 +158,8 @@ def _geometry(ctx: dict, row: dict, settings: StageSettings) -> str | None:
 
 def _plan(column, max_bricks):
     """(pre-flight report, planned cycle time per brick, build time, unplannable ids)."""
-    from workbench.sim import run
+    from workbench.sim.run import plan_build
 
-    plan_build = getattr(run, "plan_build", None)
-    if plan_build is None:  # before the planner's build plan exists: the pre-flight alone
-        report = run.check_buildable(column, max_bricks=max_bricks)
-        return report, np.array([]), math.nan, ()
     plan = plan_build(column, max_bricks=max_bricks)
     return plan.preflight, np.asarray(plan.cycle_time_s, dtype=float), float(plan.build_time_s), tuple(plan.unplannable)
 

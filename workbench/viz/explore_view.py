@@ -1,0 +1,419 @@
+"""Views of a design-space study for notebook 04: the study form (family and ranges), plotly
+figures (parallel coordinates, height against stability margin, the Pareto front of picked
+objectives, the best variants), and a chooser that opens a variant in the designer panel or
+exports it as ``design.json`` for the simulate notebook.
+
+The figures take a ``workbench.explore.StudyResults`` and return plain ``plotly`` figures, so
+they work on results loaded later (``load_study``) as well as on a study just run.
+"""
+
+from __future__ import annotations
+
+import html
+from pathlib import Path
+
+import numpy as np
+
+from workbench.design import PRESETS, ColumnDesign, DesignError, preset
+from workbench.explore import Space, StageSettings, Study, best_variants, pareto_front, parse_axis, parse_constraint
+from workbench.explore.rank import parse_objective
+
+#: Parameters the form can vary: (min, max, step) of the range slider; the family's own come
+#: from the designer panel's table so both offer the same ranges.
+RANGES = {
+    "phi_deg": (-20.0, 20.0, 0.5),
+    "layers": (1, 60, 1),
+    "gap_m": (0.0, 0.05, 0.001),
+    "brick_length_m": (0.02, 0.40, 0.005),
+    "corner_gap_m": (0.0, 0.02, 0.0005),
+    "radius_ratio": (0.10, 0.95, 0.01),
+    "sides": (3, 16, 1),
+    "points": (3, 12, 1),
+    "bricks_per_side": (1, 8, 1),
+}
+FAMILY_RANGES = {"polygon": ("sides", "bricks_per_side", "corner_gap_m"),
+                 "star": ("points", "radius_ratio", "bricks_per_side", "corner_gap_m"),
+                 "segments": (), "polynomial": ()}
+#: Outcomes a user can rank by, with the sense that is usually wanted.
+OBJECTIVES = {"height_m": "max", "stability_margin_m": "max", "build_time_s": "min", "bricks": "max",
+              "mass_kg": "min", "footprint_area_m2": "min", "cycle_time_median_s": "min", "min_support": "max",
+              "success_rate": "max", "position_error_median_m": "min"}
+DEFAULT_OBJECTIVES = ("height_m:max", "build_time_s:min", "stability_margin_m:max")
+
+
+def default_ranges(fast: bool | None = None) -> dict:
+    """The form's starting study: {key: (start, stop, count)} and its settings. In fast mode
+    (``WORKBENCH_FAST=1``, the test suite) a 2 x 2 study of one- and two-layer columns, the
+    buildable stage on their first two bricks."""
+    if fast is None:
+        from workbench.notebook import fast_mode
+
+        fast = fast_mode()
+    if fast:
+        return {"vary": {"phi_deg": (0.0, 8.0, 2), "layers": (1, 2, 2)}, "max_bricks": 2}
+    return {"vary": {"phi_deg": (0.0, 12.0, 7), "layers": (5, 20, 4)}, "max_bricks": None}
+
+
+class StudyForm:
+    """Widgets for a study: preset (which sets the family), family, which parameters vary and
+    over what range, sampling, stages, a constraint. ``form.study()`` is the Study they say."""
+
+    def __init__(self, base: ColumnDesign | str = "square", fast: bool | None = None):
+        import ipywidgets as w
+
+        self._w = w
+        base = preset(base) if isinstance(base, str) else base
+        start = default_ranges(fast)
+        style = {"description_width": "110px"}
+        self.preset = w.Dropdown(options=list(PRESETS), value=base.name if base.name in PRESETS else None,
+                                 description="preset", style=style)
+        self.family = w.Dropdown(options=[f for f in ("polygon", "star", "segments", "polynomial")],
+                                 value=base.family, description="family", style=style)
+        self.base = base
+        self.rows: dict[str, tuple] = {}
+        for key, (lo, hi, step) in RANGES.items():
+            is_int = isinstance(step, int)
+            init = start["vary"].get(key)
+            value = getattr(base, key)
+            a, b = (init[0], init[1]) if init else (value, value)
+            slider = (w.IntRangeSlider if is_int else w.FloatRangeSlider)(
+                min=lo, max=hi, step=step, value=(min(max(a, lo), hi), min(max(b, lo), hi)), description=key,
+                style=style, layout=w.Layout(width="420px"), continuous_update=False)
+            vary = w.Checkbox(value=init is not None, description="vary", indent=False, layout=w.Layout(width="60px"))
+            count = w.BoundedIntText(value=init[2] if init else 3, min=1, max=1000, description="count",
+                                     style={"description_width": "40px"}, layout=w.Layout(width="110px"))
+            self.rows[key] = (vary, slider, count)
+        self.sampling = w.ToggleButtons(options=["grid", "random", "sobol"], value="grid", description="sampling",
+                                        style=style)
+        self.samples = w.BoundedIntText(value=64, min=1, max=100_000, description="samples", style=style)
+        self.seed = w.BoundedIntText(value=0, min=0, max=2**31 - 1, description="seed", style=style)
+        self.buildable = w.Checkbox(value=True, description="buildable (robot pre-flight, planned build time)")
+        self.simulate = w.Checkbox(value=False, description="simulate (PyBullet, slow: for a short list)")
+        self.constraint = w.Text(value="", placeholder="e.g. height_m <= 2.5", description="constraint", style=style)
+        self.max_bricks = start["max_bricks"]
+        self.message = w.HTML()
+        self.family_box = w.VBox()
+        self.preset.observe(self._on_preset, names="value")
+        self.family.observe(lambda _: self._show_family(), names="value")
+        self._show_family()
+        shared = [w.HBox(self.rows[k]) for k in ("phi_deg", "layers", "gap_m", "brick_length_m")]
+        self.widget = w.VBox([w.HBox([self.preset, self.family]), *shared, self.family_box,
+                              w.HBox([self.sampling]), w.HBox([self.samples, self.seed]),
+                              w.HTML("<b>stages</b>: geometry (always)"), self.buildable, self.simulate,
+                              self.constraint, self.message])
+
+    def _on_preset(self, change):
+        if change["new"]:
+            self.base = PRESETS[change["new"]]
+            self.family.value = self.base.family
+
+    def _show_family(self):
+        self.family_box.children = [self._w.HBox(self.rows[k]) for k in FAMILY_RANGES[self.family.value]]
+
+    def study(self) -> Study:
+        """The Study the widgets describe (DesignError, with its message shown, when they do not)."""
+        try:
+            base = self.base if self.base.family == self.family.value else self.base.replace(family=self.family.value)
+            shown = {"phi_deg", "layers", "gap_m", "brick_length_m", *FAMILY_RANGES[self.family.value]}
+            axes = []
+            for key, (vary, slider, count) in self.rows.items():
+                if key not in shown or not vary.value:
+                    continue
+                lo, hi = slider.value
+                if self.sampling.value == "grid":
+                    axes.append(parse_axis(f"{key}={lo!r}:{hi!r}:{count.value if lo != hi else 1}"))
+                else:
+                    axes.append(parse_axis(f"{key}={lo!r}:{hi!r}"))
+            constraints = (parse_constraint(self.constraint.value),) if self.constraint.value.strip() else ()
+            space = Space(tuple(axes), sampling=self.sampling.value, samples=self.samples.value,
+                          seed=self.seed.value, constraints=constraints)
+            stages = ("geometry",) + (("buildable",) if self.buildable.value else ()) + \
+                (("simulate",) if self.simulate.value else ())
+            study = Study(base, space, stages=stages, settings=StageSettings(max_bricks=self.max_bricks))
+        except DesignError as exc:
+            self.message.value = f"<span style='color:#c62828'>{html.escape(str(exc))}</span>"
+            raise
+        self.message.value = f"{len(study.variants())} variants, stages {', '.join(study.stages)}"
+        return study
+
+    def _ipython_display_(self):
+        from IPython.display import display
+
+        display(self.widget)
+
+
+# ----- figures -----------------------------------------------------------------------------------
+def _varied(results) -> list[str]:
+    study = results.study
+    return list(study.space.keys) if study is not None else []
+
+
+def _status_colour(results) -> np.ndarray:
+    """1 buildable, 0 not (or failed earlier), 0.5 where the buildable stage did not run."""
+    buildable = results.column("buildable")
+    failed_early = results.column("status") == "failed"
+    return np.where(np.isnan(buildable), np.where(failed_early, 0.0, 0.5), buildable)
+
+
+def parallel_coordinates(results, outcomes=("height_m", "bricks", "stability_margin_m", "build_time_s")):
+    """Parallel coordinates over the varied parameters and ``outcomes``; lines coloured
+    green where the column is buildable, red where it failed."""
+    import plotly.graph_objects as go
+
+    dims = []
+    for name in [*_varied(results), *outcomes]:
+        v = results.column(name)
+        if v.dtype == object:
+            labels = sorted({str(x) for x in v})
+            codes = np.array([labels.index(str(x)) for x in v], dtype=float)
+            dims.append(dict(label=name, values=codes, tickvals=list(range(len(labels))), ticktext=labels))
+        elif np.isfinite(v).any():
+            dims.append(dict(label=name, values=v))
+    fig = go.Figure(go.Parcoords(dimensions=dims, line=dict(color=_status_colour(results), cmin=0, cmax=1,
+                                                            colorscale=[[0, "#c62828"], [0.5, "#9e9e9e"],
+                                                                        [1, "#1a7f37"]])))
+    fig.update_layout(title=f"{len(results)} variants: parameters and outcomes (green buildable, red failed)",
+                      height=420)
+    return fig
+
+
+def _hover(results) -> list[str]:
+    keys, varied = results.keys, _varied(results)
+    cols = {k: results.column(k) for k in varied}
+    reason = results.column("reason")
+    out = []
+    for i, key in enumerate(keys):
+        parts = [f"{k} = {cols[k][i]:.4g}" if isinstance(cols[k][i], float) else f"{k} = {cols[k][i]}" for k in varied]
+        out.append("<br>".join([key, *parts] + ([html.escape(str(reason[i]))] if reason[i] else [])))
+    return out
+
+
+def height_vs_margin(results):
+    """Height against stability margin, coloured by buildable, sized by the brick count."""
+    import plotly.graph_objects as go
+
+    height, margin = results.column("height_m"), 1e3 * results.column("stability_margin_m")
+    bricks, colour, hover = results.column("bricks"), _status_colour(results), np.array(_hover(results))
+    size = 8 + 22 * np.sqrt(np.nan_to_num(bricks) / max(np.nanmax(bricks, initial=1.0), 1.0))
+    fig = go.Figure()
+    for value, name, rgb in ((1.0, "buildable", "#1a7f37"), (0.0, "not buildable / failed", "#c62828"),
+                             (0.5, "buildable not evaluated", "#9e9e9e")):
+        m = colour == value
+        if m.any():
+            fig.add_trace(go.Scatter(x=height[m], y=margin[m], mode="markers", name=name, text=hover[m],
+                                     hovertemplate="%{text}<extra></extra>",
+                                     marker=dict(size=size[m], color=rgb, opacity=0.7, line=dict(width=0.5))))
+    fig.update_layout(title="Height against stability margin (size: bricks)", xaxis_title="height (m)",
+                      yaxis_title="stability margin (mm)", height=440)
+    return fig
+
+
+def pareto_figure(results, objectives=DEFAULT_OBJECTIVES):
+    """The first two objectives against each other, every successful variant grey and the
+    Pareto front of all the objectives picked in red (a third objective colours the front)."""
+    import plotly.graph_objects as go
+
+    objs = [parse_objective(o) for o in objectives]
+    front = pareto_front(results, objs)
+    ok = results.column("status") == "ok"
+    hover = np.array(_hover(results))
+    x = results.column(objs[0].column)
+    y = results.column(objs[1].column) if len(objs) > 1 else np.zeros(len(results))
+    fig = go.Figure()
+    rest = ok & ~front
+    fig.add_trace(go.Scatter(x=x[rest], y=y[rest], mode="markers", name="dominated", text=hover[rest],
+                             hovertemplate="%{text}<extra></extra>", marker=dict(color="#bdbdbd", size=7)))
+    order = np.argsort(x[front])
+    marker = dict(color="#c62828", size=10)
+    if len(objs) > 2:
+        marker = dict(color=results.column(objs[2].column)[front][order], colorscale="Viridis", size=11,
+                      colorbar=dict(title=str(objs[2])), line=dict(color="#c62828", width=2))
+    fig.add_trace(go.Scatter(x=x[front][order], y=y[front][order], mode="markers+lines" if len(objs) == 2 else "markers",
+                             name="Pareto front", text=hover[front][order], hovertemplate="%{text}<extra></extra>",
+                             marker=marker, line=dict(color="#c62828", dash="dot")))
+    fig.update_layout(title=f"Pareto front of {', '.join(map(str, objs))}: {int(front.sum())} variants",
+                      xaxis_title=str(objs[0]), yaxis_title=str(objs[1]) if len(objs) > 1 else "", height=440)
+    return fig
+
+
+def best_table(results, objectives=DEFAULT_OBJECTIVES, n: int = 10):
+    """A table of the ``n`` best variants (the Pareto front first)."""
+    import plotly.graph_objects as go
+
+    objs = [parse_objective(o) for o in objectives]
+    rows = best_variants(results, objs, n)
+    front = pareto_front(results, objs)
+    names = ["key", *_varied(results), *[o.column for o in objs], "bricks", "buildable"]
+    names = list(dict.fromkeys(names))
+    cells = []
+    for name in names:
+        v = results.column(name) if name != "key" else np.array(results.keys, dtype=object)
+        cells.append([_fmt(v[i]) + (" *" if name == "key" and front[i] else "") for i in rows])
+    fig = go.Figure(go.Table(header=dict(values=names, fill_color="#e8eef7", align="left"),
+                             cells=dict(values=cells, align="left")))
+    fig.update_layout(title=f"The best {len(rows)} variants (* on the Pareto front)", height=120 + 28 * len(rows))
+    return fig
+
+
+def _fmt(v) -> str:
+    if isinstance(v, float):
+        return "" if np.isnan(v) else f"{v:.4g}"
+    return str(v)
+
+
+# ----- choosing a variant --------------------------------------------------------------------------
+class VariantChooser:
+    """A dropdown of the best variants; **Open in designer** shows the chosen one in the
+    designer panel (notebook 01's), **Export design.json** writes it for 02_simulate."""
+
+    def __init__(self, results, objectives=DEFAULT_OBJECTIVES, n: int = 20, out_dir="out"):
+        import ipywidgets as w
+
+        self.results, self.out_dir, self.panel = results, Path(out_dir), None
+        rows = best_variants(results, [parse_objective(o) for o in objectives], n)
+        varied = _varied(results)
+        cols = {k: results.column(k) for k in varied}
+        keys = results.keys
+        options = [(f"{keys[i]}  " + ", ".join(f"{k} {_fmt(cols[k][i])}" for k in varied), keys[i]) for i in rows]
+        self.dropdown = w.Dropdown(options=options, description="variant", layout=w.Layout(width="560px"))
+        self.open_button = w.Button(description="Open in designer")
+        self.export_button = w.Button(description="Export design.json")
+        self.message = w.HTML()
+        self.area = w.Output()
+        self.open_button.on_click(lambda _: self.open())
+        self.export_button.on_click(lambda _: self.export())
+        self.widget = w.VBox([w.HBox([self.dropdown, self.open_button, self.export_button]), self.message, self.area])
+
+    @property
+    def key(self) -> str | None:
+        return self.dropdown.value
+
+    def design(self, key: str | None = None) -> ColumnDesign:
+        """The chosen variant's design, named after its study and key."""
+        key = key or self.key
+        if key is None:
+            raise DesignError("variant: the study has no successful variant to choose")
+        design = self.results.design(key)
+        return design.replace(name=f"{design.name}-{key[:8]}")
+
+    def open(self, key: str | None = None):
+        """The designer panel on the chosen variant (shown below the chooser)."""
+        from workbench.viz.panel import open_designer
+
+        design = self.design(key)
+        if self.panel is None:
+            self.panel = open_designer(design)
+            with self.area:
+                from IPython.display import display
+
+                display(self.panel)
+        else:
+            self.panel.set_design(design)
+        return self.panel
+
+    def export(self, key: str | None = None, path=None) -> Path:
+        from workbench.io import write_design_json
+
+        out = write_design_json(Path(path) if path else self.out_dir / "design.json", self.design(key))
+        self.message.value = f"wrote <code>{html.escape(str(out))}</code> (02_simulate picks it up)"
+        return out
+
+    def _ipython_display_(self):
+        from IPython.display import display
+
+        display(self.widget)
+
+
+class ObjectivePicker:
+    """Pick the objectives and their senses; the Pareto figure and the table redraw."""
+
+    def __init__(self, results, objectives=DEFAULT_OBJECTIVES):
+        import ipywidgets as w
+
+        self.results = results
+        available = [c for c in OBJECTIVES if np.isfinite(results.column(c)).any()]
+        picked = [parse_objective(o) for o in objectives if parse_objective(o).column in available]
+        self.toggles = {}
+        for name in available:
+            chosen = next((o for o in picked if o.column == name), None)
+            self.toggles[name] = (w.Checkbox(value=chosen is not None, description=name, indent=False,
+                                             layout=w.Layout(width="200px")),
+                                  w.ToggleButtons(options=["max", "min"], value=chosen.sense if chosen else OBJECTIVES[name],
+                                                  style={"button_width": "50px"}))
+        self.output = w.Output()
+        for box, sense in self.toggles.values():
+            box.observe(lambda _: self.redraw(), names="value")
+            sense.observe(lambda _: self.redraw(), names="value")
+        self.widget = w.VBox([w.HBox(pair) for pair in self.toggles.values()] + [self.output])
+        self.redraw()
+
+    @property
+    def objectives(self) -> list[str]:
+        return [f"{name}:{sense.value}" for name, (box, sense) in self.toggles.items() if box.value]
+
+    def redraw(self):
+        from IPython.display import display
+
+        self.output.clear_output(wait=True)
+        with self.output:
+            if len(self.objectives) < 2:
+                print("pick at least two objectives")
+                return
+            display(pareto_figure(self.results, self.objectives))
+            display(best_table(self.results, self.objectives))
+
+    def _ipython_display_(self):
+        from IPython.display import display
+
+        display(self.widget)
+
+
+class Explorer:
+    """Notebook 04 in one object: ``form`` (the study), ``run()``, then the views."""
+
+    def __init__(self, base: ColumnDesign | str = "square", out_dir="out/explore", fast: bool | None = None):
+        self.form = StudyForm(base, fast)
+        self.out_dir = Path(out_dir)
+        self.results = None
+
+    def run(self, **kwargs):
+        """Run the form's study into ``out_dir`` on a LocalCluster (or ``scheduler=``), with a
+        progress bar; results already there are kept and only missing variants run."""
+        from workbench.explore import run_study
+
+        self.results = run_study(self.form.study(), self.out_dir, progress=True, **kwargs)
+        counts = self.results.counts()
+        print(f"{counts['variants']} variants: {counts['done']} passed every stage, {counts['failed']} failed; "
+              f"results in {self.out_dir}")
+        return self.results
+
+    def load(self, out_dir=None):
+        """Results of an earlier run, without recomputing."""
+        from workbench.explore import load_study
+
+        self.results = load_study(out_dir or self.out_dir)
+        return self.results
+
+    def _need(self):
+        if self.results is None:
+            raise DesignError("run the study (explorer.run()) or load one (explorer.load(DIR)) first")
+        return self.results
+
+    def parallel_coordinates(self):
+        return parallel_coordinates(self._need())
+
+    def height_vs_margin(self):
+        return height_vs_margin(self._need())
+
+    def objectives(self, objectives=DEFAULT_OBJECTIVES) -> ObjectivePicker:
+        return ObjectivePicker(self._need(), objectives)
+
+    def chooser(self, objectives=DEFAULT_OBJECTIVES, n: int = 20) -> VariantChooser:
+        return VariantChooser(self._need(), objectives, n)
+
+    def _ipython_display_(self):
+        self.form._ipython_display_()
+
+
+def open_explorer(base: ColumnDesign | str = "square", out_dir="out/explore") -> Explorer:
+    return Explorer(base, out_dir)
