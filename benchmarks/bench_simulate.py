@@ -3,6 +3,11 @@
     python benchmarks/bench_simulate.py                      # six presets, 17 layers
     python benchmarks/bench_simulate.py --layers 2 --presets square orthogonal
     python benchmarks/bench_simulate.py --out /tmp/bench     # keep metrics.csv etc. per preset
+    python benchmarks/bench_simulate.py --seeds 0 1 2        # every preset with three seeds
+
+The builds run in parallel on Dask (``workbench.explore.builds``): a LocalCluster of one
+single-threaded worker per core (``--workers N``), or the cluster at ``--scheduler`` /
+``$DASK_SCHEDULER_ADDRESS``; ``--serial`` builds them one after another in this process.
 
 Targets: 100 % placed; position error median < 1 mm, max < 3 mm; yaw error median < 0.1 deg,
 max < 0.5 deg; trajectory time median < 3 s; pose estimation median < 5 ms; real-time factor
@@ -86,25 +91,42 @@ def main(argv=None) -> int:
     parser.add_argument("--layers", type=int, default=17)
     parser.add_argument("--presets", nargs="+", default=PRESET_NAMES, choices=PRESET_NAMES)
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--seeds", type=int, nargs="+", help="several seeds per preset (overrides --seed)")
     parser.add_argument("--out", default=None, help="directory for each preset's output files")
     parser.add_argument("--pose-source", default="perception", choices=["perception", "truth"])
+    parser.add_argument("--workers", type=int, default=None, help="LocalCluster workers (default: one per core)")
+    parser.add_argument("--scheduler", default=None, help="an existing Dask scheduler, tcp://HOST:8786")
+    parser.add_argument("--serial", action="store_true", help="one build after another, in this process")
     args = parser.parse_args(argv)
 
     sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
-    from workbench.design import generate_column, preset
-    from workbench.sim.task import TaskSettings
-    from workbench.sim.run import simulate
+    import tempfile
 
+    from workbench.design import preset
+    from workbench.explore.builds import build_columns
+    from workbench.sim.task import TaskSettings
+
+    seeds = args.seeds or [args.seed]
+    jobs = [(name, seed) for name in args.presets for seed in seeds]
+    out_root = args.out or tempfile.mkdtemp(prefix="bench_simulate_")
+    outs = [os.path.join(out_root, name if len(seeds) == 1 else f"{name}-seed{seed}") for name, seed in jobs]
+    start = time.perf_counter()
+    results = build_columns([preset(name, layers=args.layers) for name, _ in jobs], outs, seeds=[s for _, s in jobs],
+                            task=TaskSettings(pose_source=args.pose_source), scheduler=args.scheduler,
+                            workers=args.workers, serial=args.serial, progress=sys.stderr.isatty())
+    wall = time.perf_counter() - start
     rows = []
-    for name in args.presets:
-        start = time.perf_counter()
-        column = generate_column(preset(name, layers=args.layers))
-        out_dir = None if args.out is None else os.path.join(args.out, name)
-        result = simulate(column, seed=args.seed, out_dir=out_dir, progress=sys.stderr.isatty(),
-                          task=TaskSettings(pose_source=args.pose_source))
-        rows.append(row_for(name, result))
-        print(f"{name}: {time.perf_counter() - start:.0f} s, {result.summary['reasons']}", file=sys.stderr, flush=True)
+    for (name, seed), result in zip(jobs, results):
+        row = row_for(name, result)
+        if len(seeds) > 1:
+            row = {"preset": name, "seed": seed, **{k: v for k, v in row.items() if k != "preset"}}
+        rows.append(row)
+        print(f"{name} (seed {seed}): {result.summary['wall_time_s']:.0f} s, {result.summary['reasons']}",
+              file=sys.stderr, flush=True)
     print_table(rows)
+    busy = sum(r["wall_s"] for r in rows)
+    print(f"{len(rows)} builds in {wall:.0f} s of wall time ({busy:.0f} s of builds, "
+          f"{'serial' if args.serial else 'on Dask'}: {busy / wall:.2f}x)", file=sys.stderr)
     return 0 if all(meets(r) for r in rows) else 1
 
 

@@ -84,17 +84,19 @@ def simulate_live(design: ColumnDesign, seed: int = 0, out_dir="out/run", live: 
 
 
 def simulate_runs(designs, seed: int = 0, out_root="out/runs", layers: int | None = None,
-                  max_bricks: int | None = None) -> list[RunData]:
-    """Simulate several designs (no live view), one run folder each under ``out_root``; the
-    designs' layer counts are replaced by ``layers`` when given. Returns the runs read back."""
+                  max_bricks: int | None = None, scheduler: str | None = None,
+                  workers: int | None = None) -> list[RunData]:
+    """Simulate several designs (no live view) in parallel on Dask (a LocalCluster of one
+    worker per core, or the cluster at ``scheduler`` / ``$DASK_SCHEDULER_ADDRESS``, which must
+    share ``out_root`` with this machine), one run folder each under ``out_root``; the designs'
+    layer counts are replaced by ``layers`` when given. Returns the runs read back, in order."""
+    from workbench.explore.builds import build_columns
+    from workbench.io.run_files import load_run
     from workbench.viz.dashboard import write_dashboard_html
 
-    runs = []
-    for design in designs:
-        if layers is not None:
-            design = design.replace(layers=layers)
-        out = Path(out_root) / design.name
-        runs.append(simulate_to_folder(generate_column(design), out, design.name, seed=seed, progress=True,
-                                       max_bricks=max_bricks)[1])
+    designs = [d.replace(layers=layers) if layers is not None else d for d in designs]
+    outs = [Path(out_root) / d.name for d in designs]
+    build_columns(designs, outs, seeds=seed, max_bricks=max_bricks, scheduler=scheduler, workers=workers)
+    runs = [load_run(out, name=d.name) for d, out in zip(designs, outs)]
     write_dashboard_html(runs, Path(out_root) / "dashboard.html", title="The paper's six columns, simulated")
     return runs

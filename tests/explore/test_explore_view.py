@@ -1,0 +1,86 @@
+"""Notebook 04's views: the form makes the study it shows, the figures show every variant, the
+chooser exports the chosen design."""
+
+import json
+
+import numpy as np
+import pytest
+
+from workbench.design import DesignError, preset
+from workbench.explore import Space, Study, parse_axis, run_study
+from workbench.io import read_design_json
+
+pytest.importorskip("plotly")
+pytest.importorskip("ipywidgets")
+
+from workbench.viz import explore_view as ev  # noqa: E402
+
+OBJ = ("height_m:max", "stability_margin_m:max")
+
+
+@pytest.fixture(scope="module")
+def results(tmp_path_factory):
+    space = Space((parse_axis("phi_deg=0:30:4"), parse_axis("layers=2:6:3")))
+    return run_study(Study(preset("square", gap_m=0.05), space), tmp_path_factory.mktemp("study"), serial=True,
+                     progress=False)
+
+
+def test_the_form_makes_the_study_its_widgets_show():
+    form = ev.StudyForm("square", fast=False)
+    assert form.study().space.size() == 7 * 4
+    vary, slider, count = form.rows["sides"]
+    vary.value, slider.value, count.value = True, (3, 6), 4
+    study = form.study()
+    assert study.space.keys == ("phi_deg", "layers", "sides") and study.space.size() == 7 * 4 * 4
+    form.buildable.value = False
+    assert form.study().stages == ("geometry",)
+    form.family.value = "star"  # sides belongs to polygons: no longer offered, no longer varied
+    assert "sides" not in form.study().space.keys and form.study().base.family == "star"
+    form.constraint.value = "height_m <= 0.3"
+    assert form.study().variants() and all(dict(v.params)["layers"] <= 12 for v in form.study().variants())
+    form.constraint.value = "height <= 1"
+    with pytest.raises(DesignError):
+        form.study()
+    assert "not one of" in form.message.value
+
+
+def test_fast_mode_is_a_small_study_read_inside_the_package(monkeypatch):
+    monkeypatch.setenv("WORKBENCH_FAST", "1")
+    study = ev.StudyForm("square").study()
+    assert len(study.variants()) == 4 and study.settings.max_bricks == 2
+
+
+def test_figures_show_every_variant(results):
+    n = len(results)
+    pc = ev.parallel_coordinates(results)
+    labels = [d.label for d in pc.data[0].dimensions]
+    assert labels[:2] == ["phi_deg", "layers"] and all(len(d.values) == n for d in pc.data[0].dimensions)
+    scatter = ev.height_vs_margin(results)
+    assert sum(len(t.x) for t in scatter.data) == n
+    pareto = ev.pareto_figure(results, OBJ)
+    ok = int(np.sum(results.column("status") == "ok"))
+    assert sum(len(t.x) for t in pareto.data) == ok
+    front = [t for t in pareto.data if t.name == "Pareto front"][0]
+    assert len(front.x) >= 1 and np.all(np.diff(front.x) >= 0)
+    table = ev.best_table(results, OBJ, n=5)
+    assert len(table.data[0].cells.values[0]) == min(5, ok)
+
+
+def test_the_chooser_exports_the_chosen_design(results, tmp_path):
+    chooser = ev.VariantChooser(results, OBJ, n=5, out_dir=tmp_path)
+    key = chooser.key
+    assert key in results.keys and len(chooser.dropdown.options) == min(5, int(np.sum(results.column("status") == "ok")))
+    path = chooser.export()
+    design = read_design_json(path)
+    assert design.name == f"square-{key[:8]}"
+    original = json.loads(results.table.column("design_json")[results.keys.index(key)].as_py())
+    assert {k: v for k, v in design.to_dict().items() if k != "name"} == {k: v for k, v in original.items() if k != "name"}
+
+
+def test_the_objective_picker_redraws_with_what_is_ticked(results):
+    picker = ev.ObjectivePicker(results, OBJ)
+    assert picker.objectives == list(OBJ)
+    box, sense = picker.toggles["bricks"]
+    box.value = True
+    sense.value = "min"
+    assert picker.objectives == ["height_m:max", "stability_margin_m:max", "bricks:min"]

@@ -1,0 +1,87 @@
+"""Whole simulated builds in parallel on the same engine: one Dask task per column, each
+writing its run folder (``workbench.pipeline.simulate_to_folder``). The paper reproduction
+notebook and ``benchmarks/bench_simulate.py`` build their columns through this.
+
+The run folders are written by the workers: on a LocalCluster that is this machine's disk; on
+a remote cluster ``out_dir`` must be a path the workers share with the client.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import sys
+from pathlib import Path
+
+from workbench.design import ColumnDesign, generate_column
+
+
+def build_task(design_json: str, out_dir: str, seed: int, max_bricks: int | None, task=None):
+    """One build: the column simulated into ``out_dir``; returns the ``SimulationResult``."""
+    from workbench.pipeline import simulate_to_folder
+    from workbench.sim.task import TaskSettings
+
+    design = ColumnDesign.from_json(design_json)
+    result, _ = simulate_to_folder(generate_column(design), out_dir, design.name, seed=seed, progress=False,
+                                   max_bricks=max_bricks, task=task or TaskSettings())
+    return result
+
+
+def build_columns(designs, out_dirs, seeds=0, max_bricks: int | None = None, task=None, *, client=None,
+                  scheduler: str | None = None, workers: int | None = None, serial: bool = False,
+                  progress: bool = True) -> list:
+    """Simulate every design into its folder (``out_dirs``, one each; ``seeds``: one seed for
+    all, or one per design) in parallel, one task per column; returns the ``SimulationResult``s
+    in the designs' order. A build that cannot run raises its error here."""
+    from workbench.explore.engine import dask_client, local_cores, map_unordered
+
+    designs = list(designs)
+    out_dirs = [str(Path(p)) for p in out_dirs]
+    seeds = list(seeds) if isinstance(seeds, (list, tuple)) else [seeds] * len(designs)
+    if not len(designs) == len(out_dirs) == len(seeds):
+        raise ValueError(f"designs, out_dirs and seeds must have one entry per column, got "
+                         f"{len(designs)}, {len(out_dirs)} and {len(seeds)}")
+    jobs = [d.to_json() for d in designs]
+    bar = _bar(len(jobs), progress)
+    results: list = [None] * len(jobs)
+    try:
+        if serial:
+            for i, job in enumerate(jobs):
+                results[i] = build_task(job, out_dirs[i], seeds[i], max_bricks, task)
+                _tick(bar, designs[i].name)
+            return results
+        with contextlib.ExitStack() as stack:
+            if client is None:
+                n = workers or min(len(jobs), local_cores())
+                client = stack.enter_context(dask_client(scheduler, n))
+            # Per-item arguments go in as one list each; constants as keywords.
+            items = list(zip(jobs, out_dirs, seeds))
+            for i, result, error in map_unordered(client, _build_item, items, max_bricks=max_bricks, task=task):
+                if error is not None:
+                    raise RuntimeError(f"{designs[i].name}: the build could not finish: {error}") from error
+                results[i] = result
+                _tick(bar, designs[i].name)
+    finally:
+        if bar is not None:
+            bar.close()
+    return results
+
+
+def _build_item(item, max_bricks=None, task=None):
+    design_json, out_dir, seed = item
+    return build_task(design_json, out_dir, seed, max_bricks, task)
+
+
+def _bar(total: int, enabled: bool):
+    if not enabled:
+        return None
+    try:
+        from tqdm.auto import tqdm
+    except ImportError:
+        return None
+    return tqdm(total=total, desc="columns", unit="column", file=sys.stderr)
+
+
+def _tick(bar, name: str):
+    if bar is not None:
+        bar.update(1)
+        bar.set_postfix_str(f"{name} built")
