@@ -29,6 +29,9 @@ import sys
 import tempfile
 import time
 
+#: What the stages import on first use (PyBullet, the planners): loaded before any timing.
+WARM_MODULES = ("workbench.design.checks", "workbench.sim.run", "toppra")
+
 
 def study_pair(n: int, layers: str, stages: str, max_bricks):
     from workbench.design import preset
@@ -58,14 +61,15 @@ def run_pair(studies, out: str, **kwargs):
 
 def warm(client):
     """Import the stages' modules on every worker (PyBullet, the planners) before timing."""
-    def imports():
-        import workbench.design.checks  # noqa: F401
-        import workbench.sim.run  # noqa: F401
-        import toppra  # noqa: F401
+    return client.run(_import_stages)
 
-        return os.getpid()
 
-    return client.run(imports)
+def _import_stages() -> int:
+    import importlib
+
+    for name in WARM_MODULES:
+        importlib.import_module(name)
+    return os.getpid()
 
 
 def main(argv=None) -> int:
@@ -82,10 +86,11 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
 
     sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
-    import workbench.design.checks  # noqa: F401  (the serial run's imports, as warm as the workers')
-    import workbench.sim.run  # noqa: F401
-    import toppra  # noqa: F401
+    import numpy as np
+
     from workbench.explore.engine import dask_client
+
+    _import_stages()  # the serial run as warm as the workers
 
     out = args.out or tempfile.mkdtemp(prefix="bench_explore_")
     print(f"machine: {os.cpu_count()} cores, load average {os.getloadavg()[0]:.1f} at the start; out {out}")
@@ -101,7 +106,7 @@ def main(argv=None) -> int:
         overhead = (args.workers * c_wall - c_work) / c_rows
         mean_work = c_work / c_rows
         same = all(_same(a, b) for a, b in zip(s_results, c_results))
-        stage_means = {stage: sum(float(__import__("numpy").nansum(r.column(f"{stage}_s"))) for r in s_results) / s_rows
+        stage_means = {stage: sum(float(np.nansum(r.column(f"{stage}_s"))) for r in s_results) / s_rows
                        for stage in ("geometry", "buildable", "simulate")}
         print(f"study: {s_rows} variants ({args.variants // 2} concave-decagon, the rest square) through "
               f"{args.stages}" + (f", buildable on the first {args.max_bricks} bricks" if args.max_bricks else "")
