@@ -124,14 +124,18 @@ def main(argv=None) -> int:
         from workbench.explore.builds import build_columns
 
         designs = [d.replace(layers=args.layers) for d in PRESETS.values()]
-        walls = {}
+        walls, cpus = {}, {}
         for mode, kw in (("serial", {"serial": True}), ("cluster", {"workers": args.workers})):
             outs = [os.path.join(out, f"builds-{mode}", d.name) for d in designs]
             start = time.perf_counter()
-            build_columns(designs, outs, progress=sys.stderr.isatty(), **kw)
+            results = build_columns(designs, outs, progress=sys.stderr.isatty(), **kw)
             walls[mode] = time.perf_counter() - start
+            cpus[mode] = sum(r.summary.get("cpu_time_s") or 0.0 for r in results)
         print(f"six builds at {args.layers} layers: serial {walls['serial']:.0f} s, {args.workers} workers "
               f"{walls['cluster']:.0f} s (cluster start-up included): {walls['serial'] / walls['cluster']:.2f}x")
+        # CPU seconds of the builds over the wall time: the cores the machine actually gave them.
+        print(f"  cores used: serial {cpus['serial'] / walls['serial']:.2f}, cluster "
+              f"{cpus['cluster'] / walls['cluster']:.2f} (builds' CPU {cpus['serial']:.0f} s and {cpus['cluster']:.0f} s)")
     print(f"load average {os.getloadavg()[0]:.1f} at the end")
     return 0
 

@@ -114,3 +114,14 @@ def test_ctrl_c_on_the_cluster_keeps_what_finished(dask_cluster, tmp_path):
     assert set(seen) <= set(load_study(tmp_path).keys)
     results = run_study(s, tmp_path, client=dask_cluster.client, progress=False)
     assert sorted(results.keys) == sorted(v.key for v in s.variants())
+
+
+def test_builds_come_back_in_the_designs_order(dask_cluster, tmp_path):
+    from workbench.explore.builds import build_columns
+
+    designs = [preset("triangle", layers=1), preset("concave-decagon", layers=2)]  # the second is bigger: first out
+    outs = [tmp_path / d.name for d in designs]
+    results = build_columns(designs, outs, seeds=[0, 1], max_bricks=1, client=dask_cluster.client, progress=False)
+    for design, out, result, seed in zip(designs, outs, results, (0, 1)):
+        assert result.files["metrics"].startswith(str(out)) and (out / "dashboard.html").exists()
+        assert result.summary["seed"] == seed and result.summary["bricks"] == 1

@@ -53,9 +53,12 @@ def build_columns(designs, out_dirs, seeds=0, max_bricks: int | None = None, tas
             if client is None:
                 n = workers or min(len(jobs), local_cores())
                 client = stack.enter_context(dask_client(scheduler, n))
-            # Per-item arguments go in as one list each; constants as keywords.
-            items = list(zip(jobs, out_dirs, seeds))
-            for i, result, error in map_unordered(client, _build_item, items, max_bricks=max_bricks, task=task):
+            # The biggest columns first: with more columns than workers, the last one to start
+            # should be a short one (the makespan is the study's wall time).
+            order = sorted(range(len(jobs)), key=lambda k: -_bricks(designs[k]))
+            items = [(jobs[k], out_dirs[k], seeds[k]) for k in order]
+            for j, result, error in map_unordered(client, _build_item, items, max_bricks=max_bricks, task=task):
+                i = order[j]
                 if error is not None:
                     raise RuntimeError(f"{designs[i].name}: the build could not finish: {error}") from error
                 results[i] = result
@@ -64,6 +67,10 @@ def build_columns(designs, out_dirs, seeds=0, max_bricks: int | None = None, tas
         if bar is not None:
             bar.close()
     return results
+
+
+def _bricks(design: ColumnDesign) -> int:
+    return len(generate_column(design.replace(layers=1))) * design.layers
 
 
 def _build_item(item, max_bricks=None, task=None):
