@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from workbench.design import preset
-from workbench.explore import Space, Study, load_study, parse_axis, run_study
+from workbench.explore import Space, StageSettings, Study, load_study, parse_axis, run_study
 from workbench.explore.stages import MEASUREMENTS
 from workbench.explore.store import ResultStore
 
@@ -21,9 +21,9 @@ pytestmark = pytest.mark.filterwarnings("ignore::ResourceWarning")
 
 
 def study(phis: int = 4) -> Study:
-    # Two and three layers keep the pre-flight to a fraction of a second per variant.
+    # The buildable stage on the first three bricks: about a second per variant.
     space = Space((parse_axis(f"phi_deg=0:9:{phis}"), parse_axis("layers=2:3:2"), parse_axis("sides=3,4")))
-    return Study(preset("square"), space, stages=("geometry", "buildable"))
+    return Study(preset("square"), space, stages=("geometry", "buildable"), settings=StageSettings(max_bricks=3))
 
 
 def comparable(results) -> dict:
@@ -50,7 +50,7 @@ def test_resume_after_the_client_is_killed_writes_every_variant_once(dask_cluste
     s = study(6)
     out = tmp_path / "study"
     cmd = [sys.executable, "-m", "workbench.cli", "explore", "square", "--vary", "phi_deg=0:9:6", "--vary",
-           "layers=2:3:2", "--vary", "sides=3,4", "--stages", "geometry,buildable", "--out", str(out),
+           "layers=2:3:2", "--vary", "sides=3,4", "--stages", "geometry,buildable", "--max-bricks", "3", "--out", str(out),
            "--scheduler", dask_cluster.address, "--no-progress"]
     proc = subprocess.Popen(cmd, env=worker_env(), cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
     store = ResultStore(out)
