@@ -2,8 +2,9 @@
 ``workbench.pipeline``).
 
 ``simulate_live`` runs the PyBullet build with a live meshcat view of the robot and the bricks,
-writes the run folder and its dashboard, and keeps a recording for replay; ``fast_mode`` tells
-notebooks executed by the test suite (``WORKBENCH_FAST=1``) to shorten long cells.
+writes the run folder and its dashboard, and keeps a recording for replay. When the test suite
+executes the notebooks it sets ``WORKBENCH_FAST=1`` and these helpers build short runs
+(``fast_mode``), so the notebooks carry no test plumbing.
 """
 
 from __future__ import annotations
@@ -18,8 +19,16 @@ from workbench.pipeline import simulate_to_folder
 
 
 def fast_mode() -> bool:
-    """True when long cells should shorten themselves (``WORKBENCH_FAST=1``, set by the tests)."""
+    """True when the notebook helpers build short runs (``WORKBENCH_FAST=1``: the test suite
+    executing the notebooks sets it; the notebooks themselves never mention it)."""
     return os.environ.get("WORKBENCH_FAST", "") == "1"
+
+
+def _short(design: ColumnDesign, max_bricks: int | None, fast_bricks: int) -> tuple[ColumnDesign, int | None]:
+    """In fast mode: one layer and at most fast_bricks bricks."""
+    if not fast_mode():
+        return design, max_bricks
+    return design.replace(layers=1), min(fast_bricks, max_bricks or fast_bricks)
 
 
 @dataclass
@@ -32,9 +41,10 @@ class LiveRun:
     out_dir: Path
     view_slowdown: float = float("nan")
 
-    def replay(self, play: bool = True) -> int:
+    def replay(self, play: bool = True) -> None:
         """Send the recording to the viewer: its animation controls replay the build."""
-        return self.view.send_recording(play=play) if self.view is not None else 0
+        if self.view is not None:
+            self.view.send_recording(play=play)
 
 
 def panda_urdf() -> Path:
@@ -49,6 +59,7 @@ def simulate_live(design: ColumnDesign, seed: int = 0, out_dir="out/run", live: 
     bar, the run files and ``dashboard.html`` in ``out_dir``."""
     from workbench.sim.live import LiveFeed, box_bodies, static_body_ids
 
+    design, max_bricks = _short(design, max_bricks, fast_bricks=3)
     column = generate_column(design)
     view = None
     if live:
@@ -94,7 +105,10 @@ def simulate_runs(designs, seed: int = 0, out_root="out/runs", layers: int | Non
     from workbench.io.run_files import load_run
     from workbench.viz.dashboard import write_dashboard_html
 
-    designs = [d.replace(layers=layers) if layers is not None else d for d in designs]
+    pairs = [_short(d.replace(layers=layers) if layers is not None else d, max_bricks, fast_bricks=2)
+             for d in designs]
+    # max_bricks is one setting for every build: the fast mode's limit is the same for all.
+    designs, max_bricks = [d for d, _ in pairs], (pairs[0][1] if pairs else max_bricks)
     outs = [Path(out_root) / d.name for d in designs]
     build_columns(designs, outs, seeds=seed, max_bricks=max_bricks, scheduler=scheduler, workers=workers)
     runs = [load_run(out, name=d.name) for d, out in zip(designs, outs)]

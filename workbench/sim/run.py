@@ -318,6 +318,7 @@ def simulate(
             "preflight": report.as_dict(),
             "events": list(builder.events),
             "interrupted": builder.stopped is FailureReason.INTERRUPTED,
+            "collapse": builder.collapse,
             "renderer": world.renderer,
             "layout": {
                 "robot_base_xy_m": list(layout.robot_base_xy_m),
@@ -329,6 +330,7 @@ def simulate(
                 "time_step_s": physics.time_step_s,
                 "solver_iterations": physics.solver_iterations,
                 "freeze_below_layers": task.freeze_below_layers,
+                "model": task.physics_model,
             },
         },
     )
@@ -371,11 +373,14 @@ def _as_built(world, placed: dict, column):
         from workbench.io.poses_csv import PoseTable, long_axis_yaw_deg
     except ImportError:
         return None
-    ids = sorted(placed)
+    poses = {brick_id: world.pose(body) for brick_id, body in placed.items()}
+    # a body the solver blew up has no pose to write (its record keeps the NaN drift)
+    ids = sorted(i for i, (position, quaternion) in poses.items()
+                 if np.all(np.isfinite(position)) and np.all(np.isfinite(quaternion)))
     positions = np.empty((len(ids), 3))
     quaternions = np.empty((len(ids), 4))
     for row, brick_id in enumerate(ids):
-        positions[row], quaternions[row] = world.pose(placed[brick_id])
+        positions[row], quaternions[row] = poses[brick_id]
     ids_array = np.asarray(ids, dtype=int)
     return PoseTable(
         brick_id=ids_array,
@@ -419,4 +424,6 @@ def _progress_bar(total: int):
         from tqdm.auto import tqdm
     except ImportError:
         return None
-    return tqdm(total=total, desc="bricks", unit="brick", leave=True)
+    # always seconds per brick (tqdm would switch to bricks per second on a fast stretch)
+    return tqdm(total=total, desc="bricks", unit="brick", leave=True,
+                bar_format="{l_bar}{bar}| {n_fmt}/{total_fmt} [{elapsed}<{remaining}, {rate_inv_fmt}{postfix}]")

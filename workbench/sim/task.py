@@ -22,6 +22,7 @@ from workbench.planning import hold, point_to_point
 from workbench.planning.cycle import CycleSettings, cycle_keyframes
 
 from .faults import FaultInjector, Faults
+from .grasp_hold import GraspHold
 from .guard import ContactGuard
 from .measure import ColumnWatch, held_pose, measure_placement, slip_of, wait_until_at_rest
 from .motion import CyclePlan, PlanningFailed
@@ -49,7 +50,9 @@ class TaskSettings:
     slipped; placed_tolerance_m / placed_tilt_deg: a brick settling farther from its target or
     tilted more is misplaced; disturbance_tolerance_m / collapse_tolerance_m: a settled brick
     moving more disturbs the column / means it collapsed. approach_clearance_m: the margin the
-    pre-flight sweep asks of every move against placed bricks and the belt.
+    pre-flight sweep asks of every move against placed bricks and the belt. grasp_hold: fix a
+    grasped brick to the hand until it really slips (``sim.grasp_hold``; False: friction
+    contacts alone, which let the brick creep when the hand turns hard).
     """
 
     cycle: CycleSettings = field(default_factory=CycleSettings)
@@ -70,6 +73,15 @@ class TaskSettings:
     camera_clearance_m: float = 0.22
     roi_half_size_m: float | None = 0.09
     approach_clearance_m: float = 0.002
+    grasp_hold: bool = True
+
+    @property
+    def physics_model(self) -> str:
+        """What the build's physics stands for, in words for summary.json and the dashboard."""
+        if self.freeze_below_layers is None:
+            return "dry: every brick dynamic, held by friction alone"
+        return (f"set mortar: bricks more than {self.freeze_below_layers} layer(s) below the one being built are "
+                "fixed where they settled")
 
 
 @dataclass(frozen=True)
@@ -122,13 +134,16 @@ class BuildTask:
         self.target_layer: dict[int, int] = {}
         self.current_id: int | None = None
         self.stopped: FailureReason | None = None  # why the last build ended early, if it did
-        self.guard = ContactGuard(cell, lambda: self.placed)
+        self.collapse: dict | None = None  # after which brick, in which layer, when the column fell
+        self.guard = ContactGuard(cell)
         self.sensor = PickSensor(cell, settings.pose_source, settings.perception_retries, settings.camera_clearance_m,
                                  holding=lambda: self.guard.held is not None,
                                  blank_frame=lambda: self.faults.blank_frame(self.current_id), seed=seed)
         self.column = ColumnWatch(self.world, settings.disturbance_tolerance_m, settings.collapse_tolerance_m)
         self.log = TrajectoryLog(cell)
+        self.hold = GraspHold(cell, self.events)
         cell.add_after_step(self.sensor.on_step)
+        cell.add_after_step(self.hold.on_step)
         cell.add_after_step(self.guard.on_step)
         cell.add_after_step(self.log.on_step)
 
@@ -168,7 +183,10 @@ class BuildTask:
                 continue
             if self.column.check(self.placed, self.events) == "collapsed":
                 collapsed = True
-                self.events.append(f"column collapsed after brick {target.brick_id}")
+                self.collapse = {"after_brick": int(target.brick_id), "layer": int(target.layer),
+                                 "time_s": float(self.world.sim_time_s)}
+                self.events.append(f"column collapsed after brick {target.brick_id} (layer {target.layer}) "
+                                   f"at {self.world.sim_time_s:.2f} s")
             if progress is not None:
                 progress(record)
         self.stopped = stopped
@@ -281,6 +299,8 @@ class BuildTask:
         self.cell.conveyor.release()
         self.cell.conveyor.spawn()  # the next brick rides while this one is placed
         a.grasped = held_pose(self.world, self.arm, a.body)
+        if self.settings.grasp_hold:
+            self.hold.engage(a.body)
 
     def _carry(self, a: _Attempt):
         """Lift to q = p + eta*z, straight line to above the target, descend: one motion, its
@@ -314,6 +334,7 @@ class BuildTask:
     def _release(self, a: _Attempt):
         """Open the hand; the trajectory time ends here."""
         self.log.segment("release")
+        self.hold.release()
         self.arm.set_fingers(self.cell.opening_m)
         deadline = self.world.sim_time_s + self.settings.release_timeout_s
         while self.world.sim_time_s < deadline:
@@ -323,7 +344,7 @@ class BuildTask:
         a.record.trajectory_time_s = self.world.sim_time_s - a.started_s
         a.record.trajectory_lower_bound_s = a.lower_bound_s
         self.guard.held = None
-        self.placed[a.target.brick_id] = a.body
+        self._place(a.target.brick_id, a.body)
 
     def _retreat(self, a: _Attempt):
         """Retreat and return to the ready pose: one motion (``MotionPlanner.return_motion``)."""
@@ -347,6 +368,9 @@ class BuildTask:
         s = self.settings
         wait_until_at_rest(self.cell, a.body, s.settle_timeout_s)
         self.column.settle(a.target.brick_id, measure_placement(self.world, a.body, a.target, a.record))
+        # held as a multibody (for the grasp constraint), it rests as a plain rigid body
+        a.body = self.world.as_rigid_body(a.body)
+        self._place(a.target.brick_id, a.body)
         self.faults.knock_after_place(a.target.brick_id, a.body)
         if a.record.position_error_m > s.placed_tolerance_m or a.record.tilt_deg > s.placed_tilt_deg:
             raise AttemptFailed(FailureReason.MISPLACED)
@@ -392,6 +416,7 @@ class BuildTask:
 
     def _recover(self):
         """After a failed attempt: let go of and remove the brick, go back to the ready pose."""
+        self.hold.release()
         if self.guard.held is not None:
             self.world.remove(self.guard.held)
             self.guard.held = None
@@ -411,11 +436,16 @@ class BuildTask:
             pass
         self._follow(point_to_point(self.arm.q_rad, self.cell.q_ready, dt, self.arm.limits))
 
+    def _place(self, brick_id: int, body: int):
+        """Brick brick_id now lies in the column as ``body``."""
+        self.placed[brick_id] = body
+        self.guard.place(brick_id, body)
+
     def _freeze_lower_layers(self, layer):
         if self.settings.freeze_below_layers is None:
             return
         for brick_id, body in list(self.placed.items()):
             if brick_id not in self.frozen and \
                     self.target_layer.get(brick_id, layer) < layer - self.settings.freeze_below_layers:
-                self.placed[brick_id] = self.world.freeze(body)  # fixed where it settled
+                self._place(brick_id, self.world.freeze(body))  # fixed where it settled
                 self.frozen.add(brick_id)
