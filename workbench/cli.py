@@ -132,6 +132,8 @@ def _add_explore_parser(sub):
     p.add_argument("--constraint", action="append", metavar="EXPR", help="keep variants meeting it, e.g. 'height_m <= 2.5'")
     p.add_argument("--stages", help="comma-separated: geometry[,buildable][,simulate] (default geometry)")
     p.add_argument("--max-bricks", type=int, metavar="N", help="buildable and simulate: the first N bricks only")
+    p.add_argument("--stability", metavar="SCOPE", help="geometry: the equilibrium analysis' scope (auto, full, "
+                   "states, column; screen: the centre-of-mass rule alone, a fast first pass)")
     p.add_argument("--out", required=True, metavar="DIR", help="study folder: study.json and results/ (Parquet); "
                    "run the same command again to resume")
     p.add_argument("--scheduler", metavar="tcp://HOST:8786", help="an existing Dask scheduler "
@@ -302,7 +304,8 @@ def _explore_study(args):
     )
     settings = StageSettings(density_kg_m3=settings.density_kg_m3, min_support=settings.min_support,
                              seed=args.seed if args.seed is not None else settings.seed,
-                             max_bricks=args.max_bricks if args.max_bricks is not None else settings.max_bricks)
+                             max_bricks=args.max_bricks if args.max_bricks is not None else settings.max_bricks,
+                             stability=args.stability or settings.stability)
     name = study.name if args.study else ""
     return Study(base=base, space=space, stages=args.stages or stages, settings=settings, name=name)
 

@@ -137,3 +137,15 @@ def test_front_and_best_follow_the_objectives(tmp_path):
     assert all(front[best[: int(front.sum())]]) and len(best) == min(3, int((status == "ok").sum()))
     with pytest.raises(DesignError, match="objective column"):
         pareto_front(results, ["speed:max"])
+
+
+def test_a_screen_only_study_passes_geometry_without_a_verdict(tmp_path):
+    space = Space((parse_axis("layers=2:3:2"),))
+    screened = run_study(Study(preset("square"), space, settings=StageSettings(stability="screen")), tmp_path / "s",
+                         serial=True, progress=False)
+    full = run_study(Study(preset("square"), space), tmp_path / "f", serial=True, progress=False)
+    assert list(screened.column("status")) == ["ok", "ok"] and list(full.column("status")) == ["ok", "ok"]
+    assert np.all(np.isnan(screened.column("stands"))) and np.all(full.column("stands") == 1)
+    assert set(screened.column("stability_scope")) == {"screen"} and np.all(full.column("load_factor") > 0)
+    with pytest.raises(DesignError, match="stability must be one of"):
+        StageSettings(stability="quick")

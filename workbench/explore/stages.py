@@ -29,6 +29,7 @@ OUTCOMES: dict[str, str] = {
     # geometry
     "bricks": "i", "height_m": "f", "footprint_area_m2": "f", "mass_kg": "f", "stability_margin_m": "f",
     "min_support": "f", "overlaps": "i", "touching_pairs": "i", "min_joint_gap_m": "f", "checks_passed": "b",
+    "stands": "b", "load_factor": "f", "stability_scope": "s",
     # buildable
     "buildable": "b", "unreachable": "i", "blocked": "i", "reach_margin_m": "f", "build_time_s": "f",
     "cycle_time_median_s": "f", "cycle_time_max_s": "f", "unplannable": "i",
@@ -45,13 +46,16 @@ MEASUREMENTS = ("geometry_s", "buildable_s", "simulate_s", "real_time_factor")
 
 @dataclass(frozen=True)
 class StageSettings:
-    """density_kg_m3, min_support: the design checks' settings; seed: the simulation's seed;
-    max_bricks: buildable and simulate look at the first N bricks of the build order only."""
+    """density_kg_m3, min_support, stability: the design checks' settings (stability: the
+    equilibrium analysis' scope, ``checks.STABILITY_CHOICES``; "screen" is the fast
+    centre-of-mass rule alone, no verdict); seed: the simulation's seed; max_bricks: buildable
+    and simulate look at the first N bricks of the build order only."""
 
     density_kg_m3: float = 1800.0
     min_support: float = 0.5
     seed: int = 0
     max_bricks: int | None = None
+    stability: str = "auto"
 
     def __post_init__(self) -> None:
         from workbench.design import DesignError
@@ -66,6 +70,10 @@ class StageSettings:
         if self.max_bricks is not None and (isinstance(self.max_bricks, bool) or not isinstance(self.max_bricks, int)
                                             or self.max_bricks < 1):
             raise DesignError(f"max_bricks must be an integer >= 1, got {self.max_bricks!r}")
+        from workbench.design.checks import STABILITY_CHOICES
+
+        if self.stability not in STABILITY_CHOICES:
+            raise DesignError(f"stability must be one of {', '.join(STABILITY_CHOICES)}, got {self.stability!r}")
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -110,7 +118,9 @@ def _first_line(text: str) -> str:
 
 # ----- the one place that reads the design check's report ---------------------------------------
 def geometry_outcome(report) -> tuple[dict, list[str]]:
-    """The geometry columns and the failure lines of a ``check_column`` report.
+    """The geometry columns and the failure lines of a ``check_column`` report (without the
+    "not verified" note of a screen-only check: a study that asks for the screen wants its
+    fast first pass, and ``stands`` stays None in the row).
 
     The report is being reworked (rigid-block equilibrium stability); only this function reads
     it, by attribute with defaults, so a renamed field changes one place.
@@ -124,6 +134,8 @@ def geometry_outcome(report) -> tuple[dict, list[str]]:
         return None if value is None else (len(value) if hasattr(value, "__len__") else int(value))
 
     gap = num("min_joint_gap_m")
+    load_factor = getattr(getattr(report, "equilibrium", None), "load_factor", None)
+    stands = getattr(report, "stands", None)
     out = {
         "bricks": int(getattr(report, "n_bricks", 0)),
         "height_m": num("height_m"),
@@ -135,8 +147,14 @@ def geometry_outcome(report) -> tuple[dict, list[str]]:
         "touching_pairs": count("touching_pairs"),
         "min_joint_gap_m": gap if math.isfinite(gap) else math.nan,  # inf: no neighbours to measure
         "checks_passed": bool(getattr(report, "passed", not getattr(report, "failures", ()))),
+        "stands": None if stands is None else bool(stands),  # None: the screen alone, not a verdict
+        "load_factor": math.nan if load_factor is None else float(load_factor),
+        "stability_scope": getattr(report, "stability_scope", None),
     }
-    return out, [str(f) for f in getattr(report, "failures", ())]
+    failures = [str(f) for f in getattr(report, "failures", ())]
+    if stands is None:  # the screen alone was asked for: its "not verified" note is not a failure here
+        failures = [f for f in failures if not f.startswith("stability: not verified")]
+    return out, failures
 
 
 def _more(lines: list[str]) -> str:
@@ -150,10 +168,11 @@ def _geometry(ctx: dict, row: dict, settings: StageSettings) -> str | None:
 
     column = generate_column(ColumnDesign.from_json(ctx["design_json"]))
     ctx["column"] = column
-    report = check_column(column, density_kg_m3=settings.density_kg_m3, min_support=settings.min_support)
+    report = check_column(column, density_kg_m3=settings.density_kg_m3, min_support=settings.min_support,
+                          stability=settings.stability)
     outcome, failures = geometry_outcome(report)
     row.update(outcome)
-    return None if outcome["checks_passed"] else _more(failures or ["the design check failed"])
+    return _more(failures) if failures else None
 
 
 def _plan(column, max_bricks):
