@@ -33,12 +33,12 @@ import time
 WARM_MODULES = ("workbench.design.checks", "workbench.sim.run", "toppra")
 
 
-def study_pair(n: int, layers: str, stages: str, max_bricks):
+def study_pair(n: int, layers: str, stages: str, max_bricks, stability: str = "auto"):
     from workbench.design import preset
     from workbench.explore import Space, StageSettings, Study, parse_axis
 
     axes = (parse_axis("phi_deg=0:12"), parse_axis(f"layers={layers}"), parse_axis("gap_m=0.005:0.02"))
-    settings = StageSettings(max_bricks=max_bricks)
+    settings = StageSettings(max_bricks=max_bricks, stability=stability)
     return [Study(preset(name), Space(axes, sampling="sobol", samples=k, seed=seed), stages=stages, settings=settings)
             for name, k, seed in (("square", n - n // 2, 1), ("concave-decagon", n // 2, 2))]
 
@@ -78,6 +78,8 @@ def main(argv=None) -> int:
     parser.add_argument("--variant-layers", default="1:4", help="layers range of the study's variants (START:STOP)")
     parser.add_argument("--stages", default="geometry,buildable")
     parser.add_argument("--max-bricks", type=int, default=None, help="buildable: the first N bricks of each build")
+    parser.add_argument("--stability", default="auto", help="geometry: the equilibrium analysis' scope "
+                        "(screen: the centre-of-mass rule alone, what the checks were before the analysis)")
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--layers", type=int, default=17, help="layers of the six builds")
     parser.add_argument("--skip-builds", action="store_true")
@@ -95,7 +97,7 @@ def main(argv=None) -> int:
     out = args.out or tempfile.mkdtemp(prefix="bench_explore_")
     print(f"machine: {os.cpu_count()} cores, load average {os.getloadavg()[0]:.1f} at the start; out {out}")
     if not args.skip_study:
-        studies = study_pair(args.variants, args.variant_layers, args.stages, args.max_bricks)
+        studies = study_pair(args.variants, args.variant_layers, args.stages, args.max_bricks, args.stability)
         s_wall, s_rows, s_work, s_results = run_pair(studies, os.path.join(out, "serial"), serial=True)
         t0 = time.perf_counter()
         with dask_client(workers=args.workers) as client:
