@@ -156,7 +156,8 @@ def check_buildable(column, task: TaskSettings = TaskSettings(), layout: Layout 
     reach and the approach sweep of the first max_bricks bricks of the build order (all by
     default)."""
     order_plan, targets, layout, material = _build_plan(column, task, layout, material, max_bricks)
-    with SimWorld(physics, material) as world:
+    # nothing is rendered: the TinyRenderer saves loading the EGL plugin (0.3 s)
+    with SimWorld(physics, material, renderer="tiny") as world:
         cell = BuildCell(world, layout, task.cycle, roi_half_size_m=task.roi_half_size_m)
         return preflight(cell, targets, column, task, order_plan.conflicts)
 
@@ -193,7 +194,7 @@ def plan_build(column, task: TaskSettings = TaskSettings(), layout: Layout | Non
     max_bricks of the build order), in a cell set up as ``simulate`` would, without stepping
     the physics (a few ms of IK and timing per brick)."""
     order_plan, targets, layout, material = _build_plan(column, task, layout, material, max_bricks)
-    with SimWorld(physics, material) as world:
+    with SimWorld(physics, material, renderer="tiny") as world:  # nothing is rendered
         cell = BuildCell(world, layout, task.cycle, roi_half_size_m=task.roi_half_size_m)
         report = preflight(cell, targets, column, task, order_plan.conflicts)
         times = np.array([_planned_times_s(cell, task, target) for target in targets], dtype=float).reshape(-1, 2)
