@@ -145,13 +145,7 @@ def test_design_notebook_in_jupyterlab(lab, tmp_path):
         browser = pw.chromium.launch(executable_path=CHROMIUM, headless=True, args=CHROMIUM_ARGS)
         try:
             page = browser.new_page(viewport={"width": 1500, "height": 1100})
-            page.goto(f"{base}/lab/tree/01_design_column.ipynb?reset&token={token}")
-            page.wait_for_function(
-                "() => { const w = window.jupyterapp && window.jupyterapp.shell.currentWidget;"
-                " return w && w.sessionContext && w.sessionContext.session && w.sessionContext.session.kernel; }",
-                timeout=120_000,
-            )
-            page.evaluate("window.jupyterapp.commands.execute('notebook:run-all-cells')")
+            _run_all(page, base, token, "01_design_column.ipynb")
             summary = page.wait_for_selector(".wb-summary", timeout=180_000)
             assert "design check: passed" in summary.inner_text()
             assert "136 in 17 layers" in summary.inner_text()
@@ -199,13 +193,7 @@ def test_simulate_notebook_renders_plotly_and_the_live_view(lab, tmp_path):
         browser = pw.chromium.launch(executable_path=CHROMIUM, headless=True, args=CHROMIUM_ARGS)
         page = browser.new_page(viewport={"width": 1500, "height": 1100})
         try:
-            page.goto(f"{base}/lab/tree/02_simulate.ipynb?reset&token={token}")
-            page.wait_for_function(
-                "() => { const w = window.jupyterapp && window.jupyterapp.shell.currentWidget;"
-                " return w && w.sessionContext && w.sessionContext.session && w.sessionContext.session.kernel; }",
-                timeout=120_000,
-            )
-            page.evaluate("window.jupyterapp.commands.execute('notebook:run-all-cells')")
+            _run_all(page, base, token, "02_simulate.ipynb")
             # Six plotly figures: the table, the four panels, perception, drift, heatmap, 3D.
             page.wait_for_function("() => document.querySelectorAll('.js-plotly-plot').length >= 6", timeout=420_000)
             page.wait_for_timeout(2000)
