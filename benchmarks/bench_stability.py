@@ -1,7 +1,8 @@
 """Stability benchmark: the rigid-block equilibrium analysis, per column, on this machine.
 
 For each column: the programme sizes (rows x columns, vertical-force and friction programmes),
-and the wall time of the contacts, the complete-column verdict, every build state and the
+and the wall time of the contacts, the complete column's verdict (with what decided it), every
+build state, the least-tension map where the verdict's programme did not give it, and the
 horizontal load factor (8 directions). Targets (issue 12): a 17-layer verdict under 100 ms,
 every build state of a 17-layer column under 5 s, a 1,000-brick column under 2 s. Then the
 whole ``check_column`` per brick at large sizes, where only the centre-of-mass screen runs by
@@ -17,8 +18,7 @@ import time
 
 from workbench.design import PRESETS, generate_column, preset
 from workbench.design.checks import check_column
-from workbench.design.contacts import column_contacts
-from workbench.design.equilibrium import EquilibriumSystem, JointModel
+from workbench.design.equilibrium import JointModel, analyse_equilibrium
 
 
 def _time(fn):
@@ -28,24 +28,19 @@ def _time(fn):
 
 
 def analyse(label, column, margins=True, states=True):
-    contacts, t_contacts = _time(lambda: column_contacts(column))
-    system = EquilibriumSystem(column, contacts, JointModel())
-    n = len(column)
-    final, t_verdict = _time(lambda: system.solve_state(n))
-    vr, vc = system.state_size(n, friction=False)
-    fr, fc = system.state_size(n, friction=True)
+    """One row: programme sizes, then the analysis' own timings (``EquilibriumReport.timings_s``)."""
+    r = analyse_equilibrium(column, JointModel(), build_states=states, margins=margins)
+    t = r.timings_s
+    (vr, vc), (fr, fc) = r.sizes["vertical_forces"], r.sizes["friction"]
+    verdict = f"{1e3 * t['column_verdict']:8.1f} ms {'stands' if r.stands else 'FALLS':>6} ({r.proof})"
     sweep = "-"
     if states:
-        (failing, solved, _), t_sweep = _time(system.first_failing_state)
-        sweep = f"{t_sweep:7.2f} s ({solved} LPs, " + ("all stand" if failing is None else
-                                                         f"falls at {failing.n_bricks}") + ")"
-    lf = "-"
-    if margins and final.stands:
-        (factors, _), t_lf = _time(system.load_factor)
-        lf = f"{factors.min():.3f} g in {t_lf:5.1f} s"
-    print(f"{label:<28} {n:>6} {vr:>6}x{vc:<7} {fr:>6}x{fc:<7} {1e3 * t_contacts:7.1f} ms "
-          f"{1e3 * t_verdict:8.1f} ms {'stands' if final.stands else 'FALLS':>6} ({final.proof:<15}) {sweep:<38} {lf}",
-          flush=True)
+        sweep = f"{t['build_states']:6.2f} s (" + ("all stand" if r.first_failing_state is None else
+                                                 f"falls at {r.first_failing_state}") + ")"
+    tension = f"{t['tension_map']:6.2f} s" if "tension_map" in t else "-"
+    lf = f"{r.load_factor:.3f} g in {t['load_factor']:5.1f} s" if "load_factor" in t else "-"
+    print(f"{label:<28} {len(column):>6} {vr:>6}x{vc:<7} {fr:>6}x{fc:<7} {1e3 * t['contacts']:7.1f} ms "
+          f"{verdict:<46} {sweep:<24} {tension:>9} {lf}", flush=True)
 
 
 def main(argv=None):
@@ -54,15 +49,17 @@ def main(argv=None):
     ap.add_argument("--no-margins", action="store_true", help="skip the load factor")
     args = ap.parse_args(argv)
     print(f"{'column':<28} {'bricks':>6} {'vertical LP':>14} {'friction LP':>14} {'contacts':>10} "
-          f"{'verdict':>11} {'':>6} {'decided by':<17} {'every build state':<38} load factor")
+          f"{'complete column: verdict (decided by)':<46} {'every build state':<24} {'tension map':>9} load factor")
     for name in PRESETS:
         analyse(f"{name} (17 layers)", generate_column(preset(name)), margins=not args.no_margins)
     if args.quick:
         return
     analyse("square, 125 layers", generate_column(preset("square", layers=125)), margins=False)
+    analyse("parallel, 125 layers", generate_column(preset("parallel", layers=125)), margins=False)
+    analyse("triangle, 167 layers", generate_column(preset("triangle", layers=167)), margins=False, states=False)
+    analyse("polynomial, 100 layers", generate_column(preset("polynomial", layers=100)), margins=False, states=False)
     analyse("concave-decagon, 60 layers", generate_column(preset("concave-decagon", layers=60)), margins=False,
             states=False)
-    analyse("parallel, 125 layers", generate_column(preset("parallel", layers=125)), margins=False)
 
     print("\ncheck_column with the default stability scope, per brick (issue 13):")
     per_brick = {}

@@ -150,6 +150,40 @@ def test_sweep_agrees_with_solving_every_state_afresh(name, layers):
     failing, _, _ = s.first_failing_state()
     fresh = next((k for k in range(1, len(c) + 1) if not s.solve_state(k).stands), None)
     assert (failing.n_bricks if failing else None) == fresh
+    if failing is not None:  # the warm-started programme reaches the same optimum as a fresh one
+        exact = s.solve_state(fresh, least_tension=True)
+        assert failing.least_tension and failing.tension_w == pytest.approx(exact.tension_w, rel=1e-6)
+
+
+def test_top_layers_alone_prove_a_fall_and_bound_the_tension():
+    # Five bricks, one per layer; the top one overhangs the one under it by 0.06 > l/2.
+    c = _stack([0.0, 0.0, 0.0, 0.01, 0.07])
+    s = EquilibriumSystem(c, column_contacts(c), JointModel())
+    top = s.top_layers_fail(len(c))
+    assert top is not None and not top.stands and top.proof == "the top 3 layers alone" and not top.least_tension
+    full = s.solve_state(len(c), least_tension=True)
+    assert full.proof == "friction model" and not full.stands and full.least_tension
+    # The window's tension is a lower bound of the whole column's (here the same joint decides).
+    assert 0 < top.tension_w <= full.tension_w * (1 + 1e-9)
+    assert top.tension_w == pytest.approx((0.06 - L / 2) / (L - 0.06), rel=1e-6)
+    # The report: the verdict by the window, the map from the full programme.
+    r = analyse_equilibrium(c, margins=False)
+    assert r.proof == "the top 3 layers alone" and r.tension_brick_weights == pytest.approx(full.tension_w)
+    assert {"column_verdict", "build_states", "tension_map"} <= set(r.timings_s)
+    # A column that stands is never "proved" to fall.
+    ok = _stack([0.0, 0.0, 0.0, 0.01, 0.03])
+    assert EquilibriumSystem(ok, column_contacts(ok), JointModel()).top_layers_fail(len(ok)) is None
+
+
+@pytest.mark.parametrize("name, layers", [("parallel", 17), ("orthogonal", 9), ("polynomial", 17), ("triangle", 12)])
+def test_quick_verdict_equals_the_full_friction_programme(name, layers):
+    c = generate_column(preset(name, layers=layers))
+    s = EquilibriumSystem(c, column_contacts(c), JointModel())
+    quick = s.solve_state(len(c))
+    full = s._solve(len(c), friction=True)  # no shortcut: the whole friction programme
+    assert quick.stands == full.stands
+    if quick.proof.startswith("the top"):
+        assert quick.tension_w <= full.tension_w * (1 + 1e-9)
 
 
 @settings(max_examples=25, deadline=None)
@@ -174,6 +208,10 @@ def test_verdict_properties_on_random_towers(steps, turn, shift):
     moved = _column(xy @ rot.T + np.asarray(shift), yaw + turn, layer)
     m = analyse_equilibrium(moved, margins=False)
     assert (m.stands, m.first_failing_state) == (r.stands, r.first_failing_state)
+    # Every shortcut to the verdict (vertical forces, the top layers alone) agrees with the
+    # full friction programme.
+    s = EquilibriumSystem(c, column_contacts(c), JointModel())
+    assert s.solve_state(len(c)).stands == s._solve(len(c), friction=True).stands == r.stands
     assert m.tension_n == pytest.approx(r.tension_n, rel=1e-5, abs=1e-6)
     # More friction or some mortar never brings a standing column down.
     if r.stands:

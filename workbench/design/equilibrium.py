@@ -26,6 +26,10 @@ Two facts make the analysis fast and keep it exact:
 * Contacts are sorted by their upper brick and a brick only rests on earlier bricks, so the
   programme of build state k (the first k bricks) is the leading block of the full one: one
   assembly, sliced per state.
+* Any part of a structure in equilibrium is in equilibrium under the forces its contacts with
+  the rest carry. So if the top few layers cannot balance even on a rigid, immovable layer under
+  them, the whole column cannot: a small programme of the top layers proves "falls" (the
+  stack-bond columns fail at the top, in 3 to 6 of 17 layers) long before the whole one would.
 """
 
 from __future__ import annotations
@@ -55,6 +59,8 @@ MAX_LOAD_FACTOR = 10.0
 #: answers the least mortar use is reported.
 _MORTAR_COST = 1e-6
 GRAVITY_M_S2 = 9.81
+#: Layers of the first top-layers window (:meth:`EquilibriumSystem.top_layers_fail`).
+FIRST_WINDOW_LAYERS = 3
 #: From this many rows on, state programmes are solved by the interior point method.
 LARGE_PROGRAMME_ROWS = 2000
 
@@ -107,8 +113,12 @@ class StateResult:
     contact_tension_w : (C_state,) float, tension each contact carries in that solution (mortar
         and beyond), brick weights; contacts as in :class:`~workbench.design.contacts.Contacts`.
     proof : "vertical forces" (a friction-free solution exists), "friction model" (the full
-        programme decided), or "nothing under brick b".
+        programme decided), "the top m layers alone" (they need tension even on a rigid layer
+        under them; ``tension_w`` is then a lower bound and the map covers those layers only), or
+        "nothing under brick b".
     rows, cols : size of the programme that decided; solve_s : its wall time.
+    least_tension : ``contact_tension_w`` is the least-tension solution of the whole state (with
+        friction credited), so it shows where tension or mortar must go.
     """
 
     n_bricks: int
@@ -119,18 +129,25 @@ class StateResult:
     rows: int
     cols: int
     solve_s: float
+    least_tension: bool = True
 
 
-def _interior_point(a, cost, ub, rhs, what: str) -> np.ndarray:
-    """Solve min cost.x, a x = rhs, 0 <= x <= ub with HiGHS's interior point method, without
-    crossover to a vertex: the optimal value is all a verdict needs, and from a few thousand rows
-    on the dual simplex takes several times longer (measured 3.5 s against 0.8 s on 1,000
-    bricks)."""
+def _highs(a, cost, ub, rhs, what: str, interior_point: bool = False) -> np.ndarray:
+    """Solve min cost.x, a x = rhs, 0 <= x <= ub (a: CSC) with HiGHS; returns x.
+
+    ``interior_point``: the interior point method without crossover to a vertex (the optimal
+    value is all a verdict needs, and from a few thousand rows on the dual simplex takes several
+    times longer: measured 3.5 s against 0.8 s on 1,000 bricks); otherwise the dual simplex.
+    HiGHS is called directly: scipy's ``linprog`` adds about 4 ms per call, which is most of
+    the time of a small programme.
+    """
     import highspy
 
     h = highspy.Highs()
     h.silent()
-    for key, value in (("solver", "ipm"), ("run_crossover", "off"), ("presolve", "off")):
+    options = ({"solver": "ipm", "run_crossover": "off", "presolve": "off"} if interior_point
+               else {"solver": "simplex", "simplex_strategy": 1})
+    for key, value in options.items():
         h.setOptionValue(key, value)
     lp = highspy.HighsLp()
     lp.num_col_, lp.num_row_ = a.shape[1], a.shape[0]
@@ -144,12 +161,12 @@ def _interior_point(a, cost, ub, rhs, what: str) -> np.ndarray:
     h.run()
     if h.getModelStatus() == highspy.HighsModelStatus.kOptimal:
         return np.clip(np.asarray(h.getSolution().col_value), 0.0, None)
-    # Without crossover the interior point method sometimes stops short (measured on a
-    # 1,002-brick triangle); the dual simplex always finishes, only slower.
-    res = linprog(cost, A_eq=a, b_eq=rhs, bounds=np.column_stack([np.zeros_like(ub), ub]), method="highs-ds")
-    if res.status != 0:
-        raise RuntimeError(f"{what}: {res.message}")
-    return res.x
+    if interior_point:
+        # Without crossover the interior point method sometimes stops short (measured on a
+        # 1,002-brick triangle); the dual simplex always finishes, only slower.
+        return _highs(a, cost, ub, rhs, what)
+    # Always feasible and bounded by construction; anything else is a bug.
+    raise RuntimeError(f"{what}: {h.modelStatusToString(h.getModelStatus())}")
 
 
 def _vertex_blocks(directions, r):
@@ -258,35 +275,74 @@ class EquilibriumSystem:
                               shape=(n_rows * n_bricks, m))
         return block, cost[:m], ub[:m], kind[:m], np.tile(rhs, n_bricks), n_dir, n_v
 
-    def _solve(self, n_bricks: int, friction: bool) -> StateResult:
-        block, cost, ub, kind, rhs, n_dir, n_v = self._programme(n_bricks, friction)
-        t0 = time.perf_counter()
-        if block.shape[0] <= LARGE_PROGRAMME_ROWS:
-            res = linprog(cost, A_eq=block, b_eq=rhs, bounds=np.column_stack([np.zeros_like(ub), ub]),
-                          method="highs-ds")
-            if res.status != 0:  # always feasible and bounded by construction; anything else is a bug
-                raise RuntimeError(f"equilibrium programme of {n_bricks} bricks: {res.message}")
-            x = res.x
-        else:
-            x = _interior_point(block, cost, ub, rhs, f"equilibrium programme of {n_bricks} bricks")
-        dt = time.perf_counter() - t0
+    def _result(self, n_bricks: int, x, kind, n_dir: int, n_v: int, proof: str, shape, dt: float,
+                least_tension: bool) -> StateResult:
+        """The StateResult of solution ``x`` over the first ``n_v`` vertices' columns."""
         beyond = float(np.sum(x[kind == 2]))
         per_vertex = (x * (kind > 0)).reshape(n_v, n_dir).sum(axis=1)
         c_state, _ = self.contacts.n_in_state(n_bricks)
         per_contact = np.bincount(self.contacts.vertex_contact[:n_v], weights=per_vertex, minlength=c_state)
         stands = beyond <= STANDS_TOLERANCE_W * max(n_bricks, 1)
         return StateResult(n_bricks=n_bricks, stands=stands, tension_w=beyond if not stands else 0.0,
-                           contact_tension_w=per_contact, proof="friction model" if friction else "vertical forces",
-                           rows=block.shape[0], cols=block.shape[1], solve_s=dt)
+                           contact_tension_w=per_contact, proof=proof, rows=shape[0], cols=shape[1], solve_s=dt,
+                           least_tension=least_tension)
+
+    def _solve(self, n_bricks: int, friction: bool) -> StateResult:
+        block, cost, ub, kind, rhs, n_dir, n_v = self._programme(n_bricks, friction)
+        t0 = time.perf_counter()
+        x = _highs(block, cost, ub, rhs, f"equilibrium programme of {n_bricks} bricks",
+                   interior_point=block.shape[0] > LARGE_PROGRAMME_ROWS)
+        return self._result(n_bricks, x, kind, n_dir, n_v, "friction model" if friction else "vertical forces",
+                            block.shape, time.perf_counter() - t0,
+                            least_tension=friction or self.model.dry)
+
+    def top_layers_fail(self, n_bricks: int) -> StateResult | None:
+        """A proof that the first ``n_bricks`` bricks do not stand, from their top layers alone,
+        or None.
+
+        The top 3, 6, 12, ... layers of the state (fewer than all of them) stand on the layer
+        under them as if it were rigid and fixed: the friction programme of those bricks alone,
+        their contacts with that layer acting as ground. Any tension it needs, the whole state
+        needs too. The sizes double, so all of them together cost about as much as the largest;
+        the first depth is where the stack-bond presets measured fail (3 to 6 of 17 layers).
+        """
+        a, cost, ub, kind, rhs, n_rows, n_dir = self.friction
+        layer = self.column.layer[:n_bricks]
+        tops = np.unique(layer)[::-1]
+        vertex_upper = self.contacts.upper[self.contacts.vertex_contact]
+        depth = FIRST_WINDOW_LAYERS
+        while depth < len(tops):
+            t0 = time.perf_counter()
+            bricks = np.flatnonzero(layer >= tops[depth - 1])
+            vertices = np.flatnonzero(np.isin(vertex_upper, bricks))
+            cols = (n_dir * vertices[:, None] + np.arange(n_dir)).ravel()
+            rows = (n_rows * bricks[:, None] + np.arange(n_rows)).ravel()
+            window = a[:, cols][rows, :]
+            x_window = _highs(window.tocsc(), cost[cols], ub[cols], np.tile(rhs, len(bricks)),
+                              f"equilibrium programme of the top {depth} layers",
+                              interior_point=window.shape[0] > LARGE_PROGRAMME_ROWS)
+            beyond = float(np.sum(x_window[kind[cols] == 2]))
+            if beyond > STANDS_TOLERANCE_W * len(bricks):
+                x = np.zeros(n_dir * self.contacts.n_in_state(n_bricks)[1])
+                x[cols] = x_window
+                _, n_v = self.contacts.n_in_state(n_bricks)
+                return self._result(n_bricks, x, kind[:len(x)], n_dir, n_v, f"the top {depth} layers alone",
+                                    window.shape, time.perf_counter() - t0, least_tension=False)
+            depth *= 2
+        return None
 
     def solve_state(self, n_bricks: int, *, least_tension: bool = False) -> StateResult:
-        """Equilibrium of the first ``n_bricks`` bricks.
+        """Equilibrium of the first ``n_bricks`` bricks, by the quickest exact proof.
 
-        A friction-free solution decides "stands" when there is one. Otherwise, and always with
-        ``least_tension`` (a tension map that credits friction), the friction programme decides.
+        A friction-free solution decides "stands" when there is one; else the top layers alone
+        may prove "falls" (:meth:`top_layers_fail`); else the friction programme decides. With
+        ``least_tension`` the answer always carries the least-tension map of the whole state
+        (friction credited): where tension or mortar must go.
         """
         if not 0 <= n_bricks <= self.contacts.n_bricks:
             raise DesignError(f"n_bricks must be an integer in [0, {self.contacts.n_bricks}], got {n_bricks!r}")
+        if n_bricks == 0:
+            return StateResult(0, True, 0.0, np.zeros(0), "no bricks", 0, 0, 0.0)
         floating = self.contacts.floating[self.contacts.floating < n_bricks]
         if len(floating):
             c_state, _ = self.contacts.n_in_state(n_bricks)
@@ -296,59 +352,45 @@ class EquilibriumSystem:
         # Dry, a friction-free solution needs no tension at all: nothing left to map.
         if quick.stands and (self.model.dry or not least_tension):
             return quick
+        if not least_tension:
+            top = self.top_layers_fail(n_bricks)
+            if top is not None:
+                return top
         return self._solve(n_bricks, friction=True)
 
     def first_failing_state(self, cancelled=None) -> tuple[StateResult | None, int, float]:
         """Every build state in build order: (the first state that does not stand or None,
         programmes solved, total wall time in s).
 
-        One vertical-force programme of the complete column is kept in HiGHS; state k frees the
-        columns of brick k-1's contacts and imposes its equations, and the solver restarts from
-        the previous state's basis (a few pivots per placement instead of a fresh solve: 9x
-        faster on the 17-layer presets). Only where that programme needs tension does the
-        friction programme of the state decide. ``cancelled``: a callable checked between
-        states; when it returns True the sweep stops and returns (None, solved, time) early.
+        The vertical-force programme of the complete column is kept in HiGHS and grown by one
+        brick per state, restarting from the previous state's basis (a few pivots per placement
+        instead of a fresh solve: 9x faster on the 17-layer presets). Only where it needs
+        tension does the friction programme decide, grown and warm-started the same way from the
+        last state it decided. ``cancelled``: a callable checked between states; when it
+        returns True the sweep stops and returns (None, solved, time) early.
         """
-        import highspy
-
         t0, solved = time.perf_counter(), 0
-        a, cost, ub, kind, rhs, n_rows, n_dir = self.vertical
         n = self.contacts.n_bricks
-        inf = highspy.kHighsInf
-        h = highspy.Highs()
-        h.silent()
-        h.setOptionValue("presolve", "off")  # presolve would discard the basis between states
-        lp = highspy.HighsLp()
-        lp.num_col_, lp.num_row_ = a.shape[1], a.shape[0]
-        lp.col_cost_ = cost
-        lp.col_lower_ = np.zeros(a.shape[1])
-        lp.col_upper_ = np.zeros(a.shape[1])  # every contact closed ...
-        lp.row_lower_ = np.full(a.shape[0], -inf)  # ... and every brick absent
-        lp.row_upper_ = np.full(a.shape[0], inf)
-        lp.a_matrix_.format_ = highspy.MatrixFormat.kColwise
-        lp.a_matrix_.start_, lp.a_matrix_.index_, lp.a_matrix_.value_ = a.indptr, a.indices, a.data
-        h.passModel(lp)
-        upper_cols = np.where(np.isinf(ub), inf, ub)
-        first_col = n_dir * self.contacts.first_vertex[np.searchsorted(self.contacts.upper, np.arange(n + 1))]
+        first_vertex = self.contacts.first_vertex[np.searchsorted(self.contacts.upper, np.arange(n + 1))]
+        vertical, friction = _GrowingProgramme(self.vertical, first_vertex), None
         floating = set(int(b) for b in self.contacts.floating)
         for k in range(1, n + 1):
             if cancelled is not None and cancelled():
                 return None, solved, time.perf_counter() - t0
             if k - 1 in floating:
                 return self.solve_state(k), solved, time.perf_counter() - t0
-            cols = np.arange(first_col[k - 1], first_col[k], dtype=np.int32)
-            h.changeColsBounds(len(cols), cols, np.zeros(len(cols)), upper_cols[cols])
-            rows = np.arange(n_rows * (k - 1), n_rows * k, dtype=np.int32)
-            h.changeRowsBounds(len(rows), rows, np.tile(rhs, 1), np.tile(rhs, 1))
-            h.run()
             solved += 1
-            if h.getModelStatus() != highspy.HighsModelStatus.kOptimal:
-                raise RuntimeError(f"vertical-force programme of {k} bricks: {h.modelStatusToString(h.getModelStatus())}")
             # The objective bounds the tension beyond the mortar from above (mortar costs a little).
-            if h.getInfo().objective_function_value <= STANDS_TOLERANCE_W * k:
+            if vertical.solve(k) <= STANDS_TOLERANCE_W * k:
                 continue
-            r = self._solve(k, friction=True)
+            friction = friction or _GrowingProgramme(self.friction, first_vertex)
+            t1 = time.perf_counter()
+            friction.solve(k)
             solved += 1
+            kind, n_dir = friction.kind, friction.n_dir
+            n_v = int(first_vertex[k])
+            r = self._result(k, friction.solution(k), kind[:n_dir * n_v], n_dir, n_v, "friction model",
+                             (friction.n_rows * k, n_dir * n_v), time.perf_counter() - t1, least_tension=True)
             if not r.stands:
                 return r, solved, time.perf_counter() - t0
         return None, solved, time.perf_counter() - t0
@@ -387,6 +429,57 @@ class EquilibriumSystem:
             res = linprog(c, A_eq=a, b_eq=b, bounds=bounds, method="highs-ipm")
             out[i] = max(float(res.x[len(used)]), 0.0) if res.status == 0 else 0.0
         return out, time.perf_counter() - t0
+
+
+class _GrowingProgramme:
+    """One of the complete column's programmes kept in HiGHS and grown state by state.
+
+    Every column starts closed and every row free; :meth:`solve` (k) opens the columns of the
+    contacts of bricks up to k and imposes their equations, then restarts from the last basis.
+    Presolve is off: it would discard that basis.
+    """
+
+    def __init__(self, assembled, first_vertex):
+        import highspy
+
+        a, cost, ub, kind, rhs, n_rows, n_dir = assembled
+        self._highspy, self.kind, self.rhs, self.n_rows, self.n_dir = highspy, kind, rhs, n_rows, n_dir
+        self.first_col = n_dir * np.asarray(first_vertex)
+        inf = highspy.kHighsInf
+        self.upper = np.where(np.isinf(ub), inf, ub)
+        h = highspy.Highs()
+        h.silent()
+        h.setOptionValue("presolve", "off")
+        lp = highspy.HighsLp()
+        lp.num_col_, lp.num_row_ = a.shape[1], a.shape[0]
+        lp.col_cost_ = cost
+        lp.col_lower_ = np.zeros(a.shape[1])
+        lp.col_upper_ = np.zeros(a.shape[1])
+        lp.row_lower_ = np.full(a.shape[0], -inf)
+        lp.row_upper_ = np.full(a.shape[0], inf)
+        lp.a_matrix_.format_ = highspy.MatrixFormat.kColwise
+        lp.a_matrix_.start_, lp.a_matrix_.index_, lp.a_matrix_.value_ = a.indptr, a.indices, a.data
+        h.passModel(lp)
+        self.h, self.k = h, 0
+
+    def solve(self, k: int) -> float:
+        """Solve state k (k >= the last state solved); returns the optimal objective."""
+        if k > self.k:
+            cols = np.arange(self.first_col[self.k], self.first_col[k], dtype=np.int32)
+            self.h.changeColsBounds(len(cols), cols, np.zeros(len(cols)), self.upper[cols])
+            rows = np.arange(self.n_rows * self.k, self.n_rows * k, dtype=np.int32)
+            rhs = np.tile(self.rhs, k - self.k)
+            self.h.changeRowsBounds(len(rows), rows, rhs, rhs)
+            self.k = k
+        self.h.run()
+        status = self.h.getModelStatus()
+        if status != self._highspy.HighsModelStatus.kOptimal:
+            raise RuntimeError(f"equilibrium programme of {k} bricks: {self.h.modelStatusToString(status)}")
+        return self.h.getInfo().objective_function_value
+
+    def solution(self, k: int) -> np.ndarray:
+        """The last solution's values of state k's columns, clipped at 0 (solver round-off)."""
+        return np.clip(np.asarray(self.h.getSolution().col_value)[:self.first_col[k]], 0.0, None)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -538,35 +631,30 @@ def analyse_equilibrium(
     timings = {"contacts": time.perf_counter() - t0}
     sizes = {"vertical_forces": system.state_size(n, friction=False), "friction": system.state_size(n, friction=True)}
     out = dict(model=model, n_bricks=n, n_layers=column.n_layers, brick_weight_n=weight)
-    all_stand = False
+    # The complete column first, by the quickest exact proof: its verdict lands in milliseconds.
+    column_result = system.solve_state(n)
+    timings["column_verdict"] = time.perf_counter() - t0
     if build_states and n:
-        # The sweep first: a column that falls usually does so early, and then the verdict is
-        # known after a few small programmes; one whose every state stands needs no more work.
         failing, _, dt = system.first_failing_state(cancelled)
         timings["build_states"] = dt
         if cancelled is not None and cancelled():
             raise AnalysisCancelled()
         out["states_checked"] = failing.n_bricks if failing else n
-        all_stand = failing is None
         if failing is not None:
             b = failing.n_bricks - 1
             out.update(first_failing_state=failing.n_bricks, failing_brick=b, failing_layer=int(column.layer[b]),
                        failing_tension_n=failing.tension_w * weight,
                        failing_joints=_joints(contacts, failing.contact_tension_w, weight))
-    if build_states and n:
-        timings["verdict"] = time.perf_counter() - t0
-    t1 = time.perf_counter()
-    if all_stand and model.dry:  # the last state is the complete column: no tension anywhere
-        c_all, _ = contacts.n_in_state(n)
-        final = StateResult(n, True, 0.0, np.zeros(c_all), "the sweep of every build state", 0, 0, 0.0)
-    else:
+    # Where mortar must go: the least-tension map, unless the verdict's programme gave it.
+    final = column_result
+    if not column_result.least_tension:
+        t1 = time.perf_counter()
         final = system.solve_state(n, least_tension=True)
-    timings["complete_column"] = time.perf_counter() - t1
-    timings.setdefault("verdict", time.perf_counter() - t0)
+        timings["tension_map"] = time.perf_counter() - t1
     brick_tension = np.bincount(contacts.upper[:len(final.contact_tension_w)], weights=final.contact_tension_w,
                                 minlength=n) * weight
     brick_tension.setflags(write=False)
-    out.update(stands=final.stands, tension_n=final.tension_w * weight, proof=final.proof,
+    out.update(stands=final.stands, tension_n=final.tension_w * weight, proof=column_result.proof,
                joints=_joints(contacts, final.contact_tension_w, weight), brick_tension_n=brick_tension)
     if margins and final.stands and n:
         factors, dt = system.load_factor(cancelled=cancelled)
