@@ -164,7 +164,7 @@ def test_top_layers_alone_prove_a_fall_and_bound_the_tension():
     full = s.solve_state(len(c), least_tension=True)
     assert full.proof == "friction model" and not full.stands and full.least_tension
     # The window's tension is a lower bound of the whole column's (here the same joint decides).
-    assert 0 < top.tension_w <= full.tension_w * (1 + 1e-9)
+    assert 0 < top.tension_w <= full.tension_w * (1 + 1e-6)
     assert top.tension_w == pytest.approx((0.06 - L / 2) / (L - 0.06), rel=1e-6)
     # The report: the verdict by the window, the map from the full programme.
     r = analyse_equilibrium(c, margins=False)
@@ -183,7 +183,7 @@ def test_quick_verdict_equals_the_full_friction_programme(name, layers):
     full = s._solve(len(c), friction=True)  # no shortcut: the whole friction programme
     assert quick.stands == full.stands
     if quick.proof.startswith("the top"):
-        assert quick.tension_w <= full.tension_w * (1 + 1e-9)
+        assert quick.tension_w <= full.tension_w * (1 + 1e-6)
 
 
 @settings(max_examples=25, deadline=None)
@@ -217,3 +217,19 @@ def test_verdict_properties_on_random_towers(steps, turn, shift):
     if r.stands:
         assert analyse_equilibrium(c, JointModel(friction=1.2), build_states=False, margins=False).stands
         assert analyse_equilibrium(c, JointModel(joint_tensile_mpa=0.01), build_states=False, margins=False).stands
+
+
+@pytest.mark.parametrize("name, layers", [("parallel", 17), ("polynomial", 9), ("concave-decagon", 6)])
+def test_two_solvers_reach_the_same_least_tension(name, layers):
+    # Clarabel's interior point method (what the friction programmes use) against HiGHS's dual
+    # simplex (an independent solver and algorithm) on the same programme.
+    from workbench.design.equilibrium import _interior_point, _simplex
+
+    c = generate_column(preset(name, layers=layers))
+    s = EquilibriumSystem(c, column_contacts(c), JointModel())
+    block, cost, ub, kind, rhs, _, _ = s._programme(len(c), friction=True)
+    interior = _interior_point(block, cost, ub, rhs, name)
+    vertex = _simplex(block, cost, ub, rhs, name)
+    assert cost @ interior == pytest.approx(cost @ vertex, rel=1e-6, abs=1e-7)
+    for x in (interior, vertex):  # both are solutions: every brick balances
+        assert np.abs(block @ x - rhs).max() < 1e-6

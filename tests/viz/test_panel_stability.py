@@ -34,3 +34,22 @@ def test_standing_design_says_so_and_a_slider_change_reanalyses(fake_vis):
     p.controls["layers"].value = 5
     assert p.wait_for_analysis(60)
     assert p.report.n_bricks == 40 and p.report.equilibrium.n_bricks == 40
+
+
+def test_the_complete_columns_verdict_shows_before_the_build_states(monkeypatch):
+    from workbench.design import generate_column
+    from workbench.design.checks import check_column
+    from workbench.viz import panel
+
+    column = generate_column(preset("parallel"))
+    monkeypatch.setattr(panel, "_job_generation", [7])
+    stands, proof = panel._verdict_in_worker(column, 0, 7)  # what the worker sends first
+    assert not stands and proof.startswith("the top")
+    assert panel._verdict_in_worker(column, 0, 6) is None  # a stale request does no work
+    screen = check_column(column, stability="screen")
+    falls = panel.summary_html(screen, pending=True, column_verdict=(stands, proof))
+    assert "design check: FAILED" in falls and f"complete column DOES NOT STAND dry ({proof})" in falls
+    assert "build states analysing" in falls
+    ok = panel.summary_html(check_column(generate_column(preset("square")), stability="screen"), pending=True,
+                            column_verdict=(True, "vertical forces"))
+    assert "passed so far; build states analysing" in ok and "complete column stands dry (vertical forces)" in ok

@@ -17,7 +17,7 @@ verdict.
 Units inside the programmes: forces in brick weights, lengths in brick lengths, so every
 coefficient is of order one.
 
-Two facts make the analysis fast and keep it exact:
+Three facts make the analysis fast and keep it exact:
 
 * A solution with vertical forces only (no friction at all) is a solution for every friction
   coefficient. Its programme has three equations per brick (vertical force, the two tipping
@@ -40,7 +40,6 @@ from functools import cached_property
 
 import numpy as np
 import scipy.sparse as sp
-from scipy.optimize import linprog
 
 from workbench.design.column import Column
 from workbench.design.contacts import GROUND, Contacts, column_contacts
@@ -61,7 +60,8 @@ _MORTAR_COST = 1e-6
 GRAVITY_M_S2 = 9.81
 #: Layers of the first top-layers window (:meth:`EquilibriumSystem.top_layers_fail`).
 FIRST_WINDOW_LAYERS = 3
-#: From this many rows on, state programmes are solved by the interior point method.
+#: From this many rows on, vertical-force and window programmes are solved by the interior point
+#: method too (the complete friction programmes always are).
 LARGE_PROGRAMME_ROWS = 2000
 
 
@@ -132,12 +132,9 @@ class StateResult:
     least_tension: bool = True
 
 
-def _highs(a, cost, ub, rhs, what: str, interior_point: bool = False) -> np.ndarray:
-    """Solve min cost.x, a x = rhs, 0 <= x <= ub (a: CSC) with HiGHS; returns x.
+def _simplex(a, cost, ub, rhs, what: str) -> np.ndarray:
+    """Solve min cost.x, a x = rhs, 0 <= x <= ub (a: CSC) by HiGHS's dual simplex; returns x.
 
-    ``interior_point``: the interior point method without crossover to a vertex (the optimal
-    value is all a verdict needs, and from a few thousand rows on the dual simplex takes several
-    times longer: measured 3.5 s against 0.8 s on 1,000 bricks); otherwise the dual simplex.
     HiGHS is called directly: scipy's ``linprog`` adds about 4 ms per call, which is most of
     the time of a small programme.
     """
@@ -145,10 +142,8 @@ def _highs(a, cost, ub, rhs, what: str, interior_point: bool = False) -> np.ndar
 
     h = highspy.Highs()
     h.silent()
-    options = ({"solver": "ipm", "run_crossover": "off", "presolve": "off"} if interior_point
-               else {"solver": "simplex", "simplex_strategy": 1})
-    for key, value in options.items():
-        h.setOptionValue(key, value)
+    h.setOptionValue("solver", "simplex")
+    h.setOptionValue("simplex_strategy", 1)  # dual
     lp = highspy.HighsLp()
     lp.num_col_, lp.num_row_ = a.shape[1], a.shape[0]
     lp.col_cost_ = cost
@@ -159,14 +154,48 @@ def _highs(a, cost, ub, rhs, what: str, interior_point: bool = False) -> np.ndar
     lp.a_matrix_.start_, lp.a_matrix_.index_, lp.a_matrix_.value_ = a.indptr, a.indices, a.data
     h.passModel(lp)
     h.run()
-    if h.getModelStatus() == highspy.HighsModelStatus.kOptimal:
-        return np.clip(np.asarray(h.getSolution().col_value), 0.0, None)
-    if interior_point:
-        # Without crossover the interior point method sometimes stops short (measured on a
-        # 1,002-brick triangle); the dual simplex always finishes, only slower.
-        return _highs(a, cost, ub, rhs, what)
-    # Always feasible and bounded by construction; anything else is a bug.
-    raise RuntimeError(f"{what}: {h.modelStatusToString(h.getModelStatus())}")
+    if h.getModelStatus() != highspy.HighsModelStatus.kOptimal:
+        # Always feasible and bounded by construction; anything else is a bug.
+        raise RuntimeError(f"{what}: {h.modelStatusToString(h.getModelStatus())}")
+    return np.clip(np.asarray(h.getSolution().col_value), 0.0, None)
+
+
+def _interior_point(a, cost, ub, rhs, what: str, allow_infeasible: bool = False) -> np.ndarray | None:
+    """The same programme by Clarabel's interior point method (a direct sparse LDL
+    factorisation); the dual simplex if it does not finish. A programme without a solution
+    returns None with ``allow_infeasible`` (the load factor's, where even gravity alone is too
+    much) and raises RuntimeError otherwise (a bug: the tension programmes always have one).
+
+    The friction programmes are large and degenerate: HiGHS's simplex and its interior point
+    method (which solves its normal equations iteratively) took 17 to 50 s on a 600-brick
+    column that Clarabel solves in 1.1 s, and 4.8 s on a 1,000-brick one against 1.2 s. Its
+    answer is the centre of the optimal face rather than a vertex: the least total tension is
+    the same, shared among the joints more evenly.
+    """
+    import clarabel
+
+    m, n = a.shape
+    bounded = np.flatnonzero(np.isfinite(ub))
+    # Rows: a x + s = rhs with s = 0; -x + s = 0 and x + s = ub with s >= 0.
+    g = sp.vstack([a, -sp.identity(n, format="csc"),
+                   sp.csc_matrix((np.ones(len(bounded)), (np.arange(len(bounded)), bounded)), shape=(len(bounded), n))],
+                  format="csc")
+    settings = clarabel.DefaultSettings()
+    settings.verbose = False
+    solver = clarabel.DefaultSolver(sp.csc_matrix((n, n)), np.asarray(cost, float), g,
+                                    np.r_[rhs, np.zeros(n), ub[bounded]],
+                                    [clarabel.ZeroConeT(m), clarabel.NonnegativeConeT(n + len(bounded))], settings)
+    result = solver.solve()
+    if result.status == clarabel.SolverStatus.Solved:
+        return np.clip(np.asarray(result.x), 0.0, ub)
+    if allow_infeasible and result.status == clarabel.SolverStatus.PrimalInfeasible:
+        return None
+    try:
+        return _simplex(a, cost, ub, rhs, what)
+    except RuntimeError:
+        if not allow_infeasible:
+            raise
+        return None
 
 
 def _vertex_blocks(directions, r):
@@ -290,8 +319,11 @@ class EquilibriumSystem:
     def _solve(self, n_bricks: int, friction: bool) -> StateResult:
         block, cost, ub, kind, rhs, n_dir, n_v = self._programme(n_bricks, friction)
         t0 = time.perf_counter()
-        x = _highs(block, cost, ub, rhs, f"equilibrium programme of {n_bricks} bricks",
-                   interior_point=block.shape[0] > LARGE_PROGRAMME_ROWS)
+        # Mortar's small cost (least use among equal answers) lies below the interior point
+        # method's tolerance; the simplex, exact at a vertex, honours it where it can.
+        large = block.shape[0] > LARGE_PROGRAMME_ROWS
+        solve = _interior_point if large or (friction and self.model.dry) else _simplex
+        x = solve(block, cost, ub, rhs, f"equilibrium programme of {n_bricks} bricks")
         return self._result(n_bricks, x, kind, n_dir, n_v, "friction model" if friction else "vertical forces",
                             block.shape, time.perf_counter() - t0,
                             least_tension=friction or self.model.dry)
@@ -318,14 +350,14 @@ class EquilibriumSystem:
             cols = (n_dir * vertices[:, None] + np.arange(n_dir)).ravel()
             rows = (n_rows * bricks[:, None] + np.arange(n_rows)).ravel()
             window = a[:, cols][rows, :]
-            x_window = _highs(window.tocsc(), cost[cols], ub[cols], np.tile(rhs, len(bricks)),
-                              f"equilibrium programme of the top {depth} layers",
-                              interior_point=window.shape[0] > LARGE_PROGRAMME_ROWS)
-            beyond = float(np.sum(x_window[kind[cols] == 2]))
-            if beyond > STANDS_TOLERANCE_W * len(bricks):
-                x = np.zeros(n_dir * self.contacts.n_in_state(n_bricks)[1])
-                x[cols] = x_window
+            solve = _interior_point if window.shape[0] > LARGE_PROGRAMME_ROWS else _simplex
+            x_window = solve(window.tocsc(), cost[cols], ub[cols], np.tile(rhs, len(bricks)),
+                             f"equilibrium programme of the top {depth} layers")
+            # The state's own tolerance: the window's tension is a lower bound of the state's.
+            if float(np.sum(x_window[kind[cols] == 2])) > STANDS_TOLERANCE_W * n_bricks:
                 _, n_v = self.contacts.n_in_state(n_bricks)
+                x = np.zeros(n_dir * n_v)  # the state's columns, the window's filled in
+                x[cols] = x_window
                 return self._result(n_bricks, x, kind[:len(x)], n_dir, n_v, f"the top {depth} layers alone",
                                     window.shape, time.perf_counter() - t0, least_tension=False)
             depth *= 2
@@ -414,7 +446,7 @@ class EquilibriumSystem:
         chain = sp.csc_matrix((np.r_[np.ones(n - 1), -np.ones(n - 1)], (np.r_[bricks[:-1], bricks[:-1]],
                               np.r_[bricks[:-1], bricks[1:]])), shape=(max(n - 1, 0), n))
         c = np.r_[np.where(kind[used] == 1, _MORTAR_COST, 0.0), -1.0, np.zeros(n - 1)]
-        bounds = np.column_stack([np.zeros(len(c)), np.r_[ub[used], np.full(n, MAX_LOAD_FACTOR)]])
+        upper = np.r_[ub[used], np.full(n, MAX_LOAD_FACTOR)]
         b = np.r_[rhs, np.zeros(n - 1)]
         out = np.zeros(directions)
         t0 = time.perf_counter()
@@ -426,8 +458,8 @@ class EquilibriumSystem:
             a = sp.vstack([sp.hstack([a_used, load]), sp.hstack([sp.csc_matrix((n - 1, len(used))), chain])],
                           format="csc")
             # Interior point: the simplex needs about ten times the rows in pivots here (measured 4x slower).
-            res = linprog(c, A_eq=a, b_eq=b, bounds=bounds, method="highs-ipm")
-            out[i] = max(float(res.x[len(used)]), 0.0) if res.status == 0 else 0.0
+            x = _interior_point(a, c, upper, b, f"load factor of {n} bricks", allow_infeasible=True)
+            out[i] = 0.0 if x is None else max(float(x[len(used)]), 0.0)
         return out, time.perf_counter() - t0
 
 

@@ -6,10 +6,11 @@ the callbacks are testable without a browser. An invalid combination shows a mes
 panel and keeps the last valid preview; no traceback ever reaches the notebook.
 
 A slider change runs the geometric checks and the centre-of-mass screen at once (milliseconds);
-the rigid-block equilibrium analysis (every build state, the tension map, optionally the load
-factor) takes from tenths of a second to seconds, so it runs in a worker process and the summary
-says "analysing…" until it lands. A newer change makes a running analysis stop at its next
-programme; only the newest queued design is analysed next.
+the rigid-block equilibrium analysis runs in a worker process in two steps: the complete column's
+verdict (tens of milliseconds), shown as soon as it lands, then every build state, the tension
+map and optionally the load factor (tenths of a second to seconds), while the summary says
+"analysing…". A newer change makes a running analysis stop at its next programme; only the
+newest queued design is analysed next.
 """
 
 from __future__ import annotations
@@ -27,7 +28,7 @@ import numpy as np
 
 from workbench.design import FAMILIES, PRESETS, ColumnDesign, DesignError, Segment, generate_column, preset
 from workbench.design.checks import check_column, with_equilibrium
-from workbench.design.equilibrium import AnalysisCancelled, JointModel, analyse_equilibrium
+from workbench.design.equilibrium import AnalysisCancelled, EquilibriumSystem, JointModel, analyse_equilibrium
 
 #: Colours of the stability view (RGB in [0, 1]): the brick whose placement falls; the ends of
 #: the ramp of bricks whose bottom joints need tension (least to most).
@@ -50,6 +51,17 @@ _exiting = False
 def _init_worker(counter) -> None:
     global _job_generation
     _job_generation = counter
+
+
+def _verdict_in_worker(column, slot: int, generation: int):
+    """Runs in the worker process: (stands, what decided) for the complete column alone, or None
+    when a newer request of the same panel made it stale."""
+    if _job_generation[slot] != generation:
+        return None
+    from workbench.design.contacts import column_contacts
+
+    r = EquilibriumSystem(column, column_contacts(column), JointModel()).solve_state(len(column))
+    return r.stands, r.proof
 
 
 def _analyse_in_worker(column, margins: bool, slot: int, generation: int):
@@ -153,10 +165,14 @@ def design_from_values(values: dict[str, Any]) -> ColumnDesign:
     return ColumnDesign.from_dict(v)
 
 
-def _stability_rows(report, pending: bool) -> list[tuple[str, str]]:
+def _stability_rows(report, pending: bool, column_verdict=None) -> list[tuple[str, str]]:
     eq = report.equilibrium
     if pending:
-        return [("stability", "analysing…")]
+        if column_verdict is None:
+            return [("stability", "analysing…")]
+        stands, proof = column_verdict
+        return [("stability", f"complete column {'stands' if stands else 'DOES NOT STAND'} dry ({proof}); "
+                              "build states analysing…")]
     if eq is None:
         if report.n_bricks == 0:
             return []
@@ -176,18 +192,21 @@ def _stability_rows(report, pending: bool) -> list[tuple[str, str]]:
     return rows
 
 
-def summary_html(report, elapsed_s: float | None = None, pending: bool = False) -> str:
-    """The check summary; ``pending``: the equilibrium analysis has not landed yet."""
+def summary_html(report, elapsed_s: float | None = None, pending: bool = False, column_verdict=None) -> str:
+    """The check summary; ``pending``: the equilibrium analysis has not landed yet, though the
+    complete column's ``column_verdict`` (stands, what decided) may have."""
     s = report.summary()
     # While the analysis runs, the screen's "not verified" line is not a failure yet.
     failures = [f for f in report.failures if not (pending and f.startswith("stability: not verified"))]
+    if pending and column_verdict is not None and not column_verdict[0]:
+        failures.append(f"stability: the complete column is not in equilibrium dry ({column_verdict[1]})")
     ok = not failures if pending else s["passed"]
     colour = "#1a7f37" if ok else "#c62828"
     rows = [
         ("bricks", f"{s['bricks']} in {s['layers']} layers"),
         ("overlaps", str(s["overlaps"])),
         ("min support", f"{100 * s['min_support']:.1f} %"),
-        *_stability_rows(report, pending),
+        *_stability_rows(report, pending, column_verdict),
         ("screen margin", f"{s['stability_margin_mm']:.1f} mm (centre-of-mass rule)"),
         ("joints", f"{s['touching_pairs']} pairs touch, no gap" if s["touching_pairs"] else
          ("no neighbours" if s["min_joint_gap_mm"] is None else f"gap ≥ {s['min_joint_gap_mm']:.1f} mm")),
@@ -199,7 +218,7 @@ def summary_html(report, elapsed_s: float | None = None, pending: bool = False) 
     fails = "".join(f"<li>{html.escape(f)}</li>" for f in failures[:8])
     more = f"<li>… {len(failures) - 8} more</li>" if len(failures) > 8 else ""
     timing = f"<div style='color:#777;font-size:85%'>updated in {1e3 * elapsed_s:.0f} ms</div>" if elapsed_s else ""
-    status = ("passed" if ok else "FAILED") + (" so far (geometry); stability analysing…" if pending and ok else "")
+    status = ("passed" if ok else "FAILED") + (" so far; build states analysing…" if pending and ok else "")
     return (
         f"<div class='wb-summary'><div style='color:{colour};font-weight:bold'>design check: "
         f"{status}</div><table>{body}</table>"
@@ -491,11 +510,36 @@ class DesignerPanel:
         try:
             executor, counter = _analysis_worker()
             counter[self._slot] = generation
-            future = executor.submit(_analyse_in_worker, column, margins, self._slot, generation)
+            future = executor.submit(_verdict_in_worker, column, self._slot, generation)
         except RuntimeError:  # the interpreter is exiting and the worker is gone
-            with self._lock:
-                self._running = False
-                self._idle.set()
+            self._finish_running()
+            return
+        future.add_done_callback(lambda f: self._land_verdict(f, generation, screen_report, column, margins, t0))
+
+    def _finish_running(self) -> None:
+        with self._lock:
+            self._running = False
+            self._idle.set()
+
+    def _land_verdict(self, future, generation, screen_report, column, margins, t0) -> None:
+        """In the executor's thread: show the complete column's verdict, then queue the rest."""
+        try:
+            verdict = future.result()
+        except Exception:  # the full analysis reports what went wrong
+            verdict = None
+        with self._lock:
+            stale = generation != self._generation or self._pending is not None
+        if stale:
+            self._submit_pending()
+            return
+        if verdict is not None:
+            self.summary.value = summary_html(screen_report, time.perf_counter() - t0, pending=True,
+                                              column_verdict=verdict)
+        try:
+            executor, _ = _analysis_worker()
+            future = executor.submit(_analyse_in_worker, column, margins, self._slot, generation)
+        except RuntimeError:
+            self._finish_running()
             return
         future.add_done_callback(lambda f: self._land(f, generation, screen_report, column, margins, t0))
 
