@@ -16,6 +16,10 @@ engine's overhead does not). Figures:
   their imports warm) is reported apart;
 - Dask's overhead per variant: worker-seconds not spent in a stage, per variant,
   ``(workers * wall - sum of stage times) / variants``, as a share of the mean stage time;
+- the machine's own ceiling for the same work without Dask: ``--ceiling`` variants of the study
+  evaluated in this process, then split between ``--workers`` plain processes
+  (``concurrent.futures``, spawned and warmed like the workers): what two processes gain on
+  these cores, whatever runs them. The cluster's ratio over this one is the engine's efficiency;
 - the six presets built at ``--layers`` serially and on the cluster (``workbench.explore.builds``).
 
 Run it on an idle machine: other jobs on the cores move every figure.
@@ -59,6 +63,38 @@ def run_pair(studies, out: str, **kwargs):
     return wall, rows, work, results
 
 
+def ceiling(studies, n: int, workers: int):
+    """(serial s, processes s) for the first ``n`` variants of the studies, evaluated in this
+    process and then by ``workers`` plain worker processes, one variant per task."""
+    import multiprocessing as mp
+    from concurrent.futures import ProcessPoolExecutor
+
+    from workbench.explore.stages import evaluate
+
+    jobs = [(v.design_json, s.stages, s.settings) for s in studies for v in s.variants()[:n // len(studies)]]
+    start = time.perf_counter()
+    for job in jobs:
+        evaluate(*job)
+    serial = time.perf_counter() - start
+    with ProcessPoolExecutor(workers, mp_context=mp.get_context("spawn"), initializer=_import_stages) as pool:
+        list(pool.map(_import_stages_and_wait, range(workers)))  # every process up and warm
+        start = time.perf_counter()
+        list(pool.map(_evaluate, jobs))
+        parallel = time.perf_counter() - start
+    return serial, parallel
+
+
+def _evaluate(job):
+    from workbench.explore.stages import evaluate
+
+    return evaluate(*job)["status"]
+
+
+def _import_stages_and_wait(_):
+    time.sleep(0.5)  # keep this process busy so that every process gets one
+    return _import_stages()
+
+
 def warm(client):
     """Import the stages' modules on every worker (PyBullet, the planners) before timing."""
     return client.run(_import_stages)
@@ -81,6 +117,7 @@ def main(argv=None) -> int:
     parser.add_argument("--stability", default="auto", help="geometry: the equilibrium analysis' scope "
                         "(screen: the centre-of-mass rule alone, what the checks were before the analysis)")
     parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--ceiling", type=int, default=200, help="variants of the no-Dask ceiling (0: skip)")
     parser.add_argument("--layers", type=int, default=17, help="layers of the six builds")
     parser.add_argument("--skip-builds", action="store_true")
     parser.add_argument("--skip-study", action="store_true")
@@ -121,6 +158,11 @@ def main(argv=None) -> int:
         print("  per-variant stage cost (serial, mean): " + ", ".join(
             f"{k} {1e3 * v:.1f} ms" for k, v in stage_means.items() if v > 0))
         print(f"  rows identical serially and on the cluster: {same}")
+        if args.ceiling:
+            c_serial, c_parallel = ceiling(studies, args.ceiling, args.workers)
+            print(f"  the machine without Dask, {args.ceiling} of the variants: in-process {c_serial:.1f} s, "
+                  f"{args.workers} plain processes {c_parallel:.1f} s: {c_serial / c_parallel:.2f}x; the cluster's "
+                  f"{c_rate / s_rate:.2f}x is {100 * (c_rate / s_rate) / (c_serial / c_parallel):.0f} % of it")
     if not args.skip_builds:
         from workbench.design import PRESETS
         from workbench.explore.builds import build_columns

@@ -28,9 +28,12 @@ def _time(fn):
 
 
 def analyse(label, column, margins=True, states=True):
-    """One row: programme sizes, then the analysis' own timings (``EquilibriumReport.timings_s``)."""
+    """One row: programme sizes, then the analysis' own timings (``EquilibriumReport.timings_s``);
+    the verdict's is the median of three runs (it is tens of milliseconds: one run is noise)."""
+    verdict_s = sorted(analyse_equilibrium(column, JointModel(), build_states=False, margins=False)
+                       .timings_s["column_verdict"] for _ in range(3))[1]
     r = analyse_equilibrium(column, JointModel(), build_states=states, margins=margins)
-    t = r.timings_s
+    t = dict(r.timings_s, column_verdict=verdict_s)
     (vr, vc), (fr, fc) = r.sizes["vertical_forces"], r.sizes["friction"]
     verdict = f"{1e3 * t['column_verdict']:8.1f} ms {'stands' if r.stands else 'FALLS':>6} ({r.proof})"
     sweep = "-"
@@ -48,6 +51,7 @@ def main(argv=None):
     ap.add_argument("--quick", action="store_true", help="presets only, no large columns")
     ap.add_argument("--no-margins", action="store_true", help="skip the load factor")
     args = ap.parse_args(argv)
+    analyse_equilibrium(generate_column(preset("square", layers=3)))  # the solvers loaded before any timing
     print(f"{'column':<28} {'bricks':>6} {'vertical LP':>14} {'friction LP':>14} {'contacts':>10} "
           f"{'complete column: verdict (decided by)':<46} {'every build state':<24} {'tension map':>9} load factor")
     for name in PRESETS:

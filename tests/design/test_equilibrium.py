@@ -156,8 +156,8 @@ def test_sweep_agrees_with_solving_every_state_afresh(name, layers):
 
 
 def test_top_layers_alone_prove_a_fall_and_bound_the_tension():
-    # Five bricks, one per layer; the top one overhangs the one under it by 0.06 > l/2.
-    c = _stack([0.0, 0.0, 0.0, 0.01, 0.07])
+    # Six bricks, one per layer; the top one overhangs the one under it by 0.06 > l/2.
+    c = _stack([0.0, 0.0, 0.0, 0.0, 0.01, 0.07])
     s = EquilibriumSystem(c, column_contacts(c), JointModel())
     top = s.top_layers_fail(len(c))
     assert top is not None and not top.stands and top.proof == "the top 3 layers alone" and not top.least_tension
@@ -171,7 +171,7 @@ def test_top_layers_alone_prove_a_fall_and_bound_the_tension():
     assert r.proof == "the top 3 layers alone" and r.tension_brick_weights == pytest.approx(full.tension_w)
     assert {"column_verdict", "build_states", "tension_map"} <= set(r.timings_s)
     # A column that stands is never "proved" to fall.
-    ok = _stack([0.0, 0.0, 0.0, 0.01, 0.03])
+    ok = _stack([0.0, 0.0, 0.0, 0.0, 0.01, 0.03])
     assert EquilibriumSystem(ok, column_contacts(ok), JointModel()).top_layers_fail(len(ok)) is None
 
 
@@ -189,7 +189,7 @@ def test_quick_verdict_equals_the_full_friction_programme(name, layers):
 @settings(max_examples=25, deadline=None)
 @given(
     steps=st.lists(st.tuples(st.floats(-0.04, 0.04), st.floats(-0.02, 0.02), st.floats(-0.6, 0.6)),
-                   min_size=1, max_size=4),
+                   min_size=1, max_size=6),
     turn=st.floats(-math.pi, math.pi),
     shift=st.tuples(st.floats(-1, 1), st.floats(-1, 1)),
 )

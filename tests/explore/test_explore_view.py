@@ -84,3 +84,26 @@ def test_the_objective_picker_redraws_with_what_is_ticked(results):
     box.value = True
     sense.value = "min"
     assert picker.objectives == ["height_m:max", "stability_margin_m:max", "bricks:min"]
+
+
+def test_clicking_a_point_chooses_that_variant_and_opens_it(results, monkeypatch):
+    chooser = ev.VariantChooser(results, OBJ, n=1)
+    widget = chooser.linked(ev.height_vs_margin(results))
+    traces = [t for t in widget.data if t.customdata is not None]
+    assert traces and sum(len(t.customdata) for t in traces) == len(results)  # every point knows its variant
+    opened = []
+    monkeypatch.setattr(chooser, "open", lambda key=None: opened.append(chooser.key))
+    trace = traces[-1]
+    clicked = str(trace.customdata[len(trace.customdata) - 1])
+
+    class Points:  # what plotly hands a click callback
+        point_inds = [len(trace.customdata) - 1]
+
+    chooser.on_point_click(trace, Points())
+    assert chooser.key == clicked and opened == [clicked]
+    assert clicked in [v for _, v in chooser.dropdown.options]  # added when not among the best
+    Points.point_inds = []
+    chooser.on_point_click(trace, Points())  # a click beside every point changes nothing
+    assert opened == [clicked]
+    with pytest.raises(DesignError, match="no variant 'nope'"):
+        chooser.select("nope")

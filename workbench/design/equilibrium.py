@@ -60,9 +60,10 @@ _MORTAR_COST = 1e-6
 GRAVITY_M_S2 = 9.81
 #: Layers of the first top-layers window (:meth:`EquilibriumSystem.top_layers_fail`).
 FIRST_WINDOW_LAYERS = 3
-#: From this many rows on, vertical-force and window programmes are solved by the interior point
-#: method too (the complete friction programmes always are).
-LARGE_PROGRAMME_ROWS = 2000
+#: Above this many rows vertical-force and window programmes are solved by the interior point
+#: method too (the complete dry friction programmes always are): measured, it is as fast from
+#: about 300 rows (10 against 12 ms), twice as fast at 500 and 3 to 20x from 800 on.
+SIMPLEX_MAX_ROWS = 200
 
 
 class AnalysisCancelled(Exception):
@@ -321,7 +322,7 @@ class EquilibriumSystem:
         t0 = time.perf_counter()
         # Mortar's small cost (least use among equal answers) lies below the interior point
         # method's tolerance; the simplex, exact at a vertex, honours it where it can.
-        large = block.shape[0] > LARGE_PROGRAMME_ROWS
+        large = block.shape[0] > SIMPLEX_MAX_ROWS
         solve = _interior_point if large or (friction and self.model.dry) else _simplex
         x = solve(block, cost, ub, rhs, f"equilibrium programme of {n_bricks} bricks")
         return self._result(n_bricks, x, kind, n_dir, n_v, "friction model" if friction else "vertical forces",
@@ -332,25 +333,26 @@ class EquilibriumSystem:
         """A proof that the first ``n_bricks`` bricks do not stand, from their top layers alone,
         or None.
 
-        The top 3, 6, 12, ... layers of the state (fewer than all of them) stand on the layer
-        under them as if it were rigid and fixed: the friction programme of those bricks alone,
-        their contacts with that layer acting as ground. Any tension it needs, the whole state
-        needs too. The sizes double, so all of them together cost about as much as the largest;
-        the first depth is where the stack-bond presets measured fail (3 to 6 of 17 layers).
+        The top 3, 6, 12, ... layers of the state (up to half of them) stand on the layer under
+        them as if it were rigid and fixed: the friction programme of those bricks alone, their
+        contacts with that layer acting as ground. Any tension it needs, the whole state needs
+        too. The sizes double, so all of them together cost about as much as the largest, and
+        past half the state the whole programme costs little more; the first depth is where the
+        stack-bond presets measured fail (3 to 6 of 17 layers).
         """
         a, cost, ub, kind, rhs, n_rows, n_dir = self.friction
         layer = self.column.layer[:n_bricks]
         tops = np.unique(layer)[::-1]
         vertex_upper = self.contacts.upper[self.contacts.vertex_contact]
         depth = FIRST_WINDOW_LAYERS
-        while depth < len(tops):
+        while 2 * depth <= len(tops):
             t0 = time.perf_counter()
             bricks = np.flatnonzero(layer >= tops[depth - 1])
             vertices = np.flatnonzero(np.isin(vertex_upper, bricks))
             cols = (n_dir * vertices[:, None] + np.arange(n_dir)).ravel()
             rows = (n_rows * bricks[:, None] + np.arange(n_rows)).ravel()
             window = a[:, cols][rows, :]
-            solve = _interior_point if window.shape[0] > LARGE_PROGRAMME_ROWS else _simplex
+            solve = _interior_point if window.shape[0] > SIMPLEX_MAX_ROWS else _simplex
             x_window = solve(window.tocsc(), cost[cols], ub[cols], np.tile(rhs, len(bricks)),
                              f"equilibrium programme of the top {depth} layers")
             # The state's own tolerance: the window's tension is a lower bound of the state's.

@@ -194,6 +194,7 @@ def height_vs_margin(results):
 
     height, margin = results.column("height_m"), 1e3 * results.column("stability_margin_m")
     bricks, colour, hover = results.column("bricks"), _status_colour(results), np.array(_hover(results))
+    keys = np.array(results.keys, dtype=object)
     size = 8 + 22 * np.sqrt(np.nan_to_num(bricks) / max(np.nanmax(bricks, initial=1.0), 1.0))
     fig = go.Figure()
     for value, name, rgb in ((1.0, "buildable", "#1a7f37"), (0.0, "not buildable / failed", "#c62828"),
@@ -201,7 +202,7 @@ def height_vs_margin(results):
         m = colour == value
         if m.any():
             fig.add_trace(go.Scatter(x=height[m], y=margin[m], mode="markers", name=name, text=hover[m],
-                                     hovertemplate="%{text}<extra></extra>",
+                                     customdata=keys[m], hovertemplate="%{text}<extra></extra>",
                                      marker=dict(size=size[m], color=rgb, opacity=0.7, line=dict(width=0.5))))
     fig.update_layout(title="Height against stability margin (size: bricks)", xaxis_title="height (m)",
                       yaxis_title="stability margin (mm)", height=440)
@@ -216,20 +217,22 @@ def pareto_figure(results, objectives=DEFAULT_OBJECTIVES):
     objs = [parse_objective(o) for o in objectives]
     front = pareto_front(results, objs)
     ok = results.column("status") == "ok"
-    hover = np.array(_hover(results))
+    hover, keys = np.array(_hover(results)), np.array(results.keys, dtype=object)
     x = results.column(objs[0].column)
     y = results.column(objs[1].column) if len(objs) > 1 else np.zeros(len(results))
     fig = go.Figure()
     rest = ok & ~front
     fig.add_trace(go.Scatter(x=x[rest], y=y[rest], mode="markers", name="dominated", text=hover[rest],
-                             hovertemplate="%{text}<extra></extra>", marker=dict(color="#bdbdbd", size=7)))
+                             customdata=keys[rest], hovertemplate="%{text}<extra></extra>",
+                             marker=dict(color="#bdbdbd", size=7)))
     order = np.argsort(x[front])
     marker = dict(color="#c62828", size=10)
     if len(objs) > 2:
         marker = dict(color=results.column(objs[2].column)[front][order], colorscale="Viridis", size=11,
                       colorbar=dict(title=str(objs[2])), line=dict(color="#c62828", width=2))
     fig.add_trace(go.Scatter(x=x[front][order], y=y[front][order], mode="markers+lines" if len(objs) == 2 else "markers",
-                             name="Pareto front", text=hover[front][order], hovertemplate="%{text}<extra></extra>",
+                             name="Pareto front", text=hover[front][order], customdata=keys[front][order],
+                             hovertemplate="%{text}<extra></extra>",
                              marker=marker, line=dict(color="#c62828", dash="dot")))
     fig.update_layout(title=f"Pareto front of {', '.join(map(str, objs))}: {int(front.sum())} variants",
                       xaxis_title=str(objs[0]), yaxis_title=str(objs[1]) if len(objs) > 1 else "", height=440)
@@ -264,17 +267,17 @@ def _fmt(v) -> str:
 # ----- choosing a variant --------------------------------------------------------------------------
 class VariantChooser:
     """A dropdown of the best variants; **Open in designer** shows the chosen one in the
-    designer panel (notebook 01's), **Export design.json** writes it for 02_simulate."""
+    designer panel (notebook 01's), **Export design.json** writes it for 02_simulate.
+    :meth:`linked` makes a figure's points choosers too: a click selects that variant and
+    opens it."""
 
     def __init__(self, results, objectives=DEFAULT_OBJECTIVES, n: int = 20, out_dir="out"):
         import ipywidgets as w
 
         self.results, self.out_dir, self.panel = results, Path(out_dir), None
         rows = best_variants(results, [parse_objective(o) for o in objectives], n)
-        varied = _varied(results)
-        cols = {k: results.column(k) for k in varied}
-        keys = results.keys
-        options = [(f"{keys[i]}  " + ", ".join(f"{k} {_fmt(cols[k][i])}" for k in varied), keys[i]) for i in rows]
+        self._varied = {k: results.column(k) for k in _varied(results)}
+        options = [self._option(i) for i in rows]
         self.dropdown = w.Dropdown(options=options, description="variant", layout=w.Layout(width="560px"))
         self.open_button = w.Button(description="Open in designer")
         self.export_button = w.Button(description="Export design.json")
@@ -284,9 +287,41 @@ class VariantChooser:
         self.export_button.on_click(lambda _: self.export())
         self.widget = w.VBox([w.HBox([self.dropdown, self.open_button, self.export_button]), self.message, self.area])
 
+    def _option(self, i: int) -> tuple[str, str]:
+        """(label, key) of variant row ``i``: its key and varied parameters."""
+        key = self.results.keys[i]
+        return f"{key}  " + ", ".join(f"{k} {_fmt(v[i])}" for k, v in self._varied.items()), key
+
     @property
     def key(self) -> str | None:
         return self.dropdown.value
+
+    def select(self, key: str) -> None:
+        """Make ``key`` the chosen variant (added to the dropdown if it is not among the best)."""
+        if key not in self.results.keys:
+            raise DesignError(f"variant: no variant {key!r} in this study")
+        if key not in [v for _, v in self.dropdown.options]:
+            self.dropdown.options = [*self.dropdown.options, self._option(self.results.keys.index(key))]
+        self.dropdown.value = key
+
+    def on_point_click(self, trace, points, _state=None) -> None:
+        """A plotly click callback: the clicked variant (its key is the point's customdata) is
+        chosen and opened in the designer."""
+        if not points.point_inds:
+            return
+        self.select(str(trace.customdata[points.point_inds[0]]))
+        self.open()
+
+    def linked(self, figure):
+        """``figure`` (one of this module's scatter figures) as a live widget whose points
+        choose: click one and it opens in the designer below the chooser."""
+        import plotly.graph_objects as go
+
+        widget = go.FigureWidget(figure)
+        for trace in widget.data:
+            if trace.customdata is not None:
+                trace.on_click(self.on_point_click)
+        return widget
 
     def design(self, key: str | None = None) -> ColumnDesign:
         """The chosen variant's design, named after its study and key."""
