@@ -133,6 +133,23 @@ class StateResult:
     least_tension: bool = True
 
 
+def _highs_lp(a, cost, col_upper, row_lower, row_upper):
+    """A HiGHS model of min cost.x, row_lower <= a x <= row_upper, 0 <= x <= col_upper (a: CSC;
+    infinite bounds allowed)."""
+    import highspy
+
+    inf = highspy.kHighsInf
+    lp = highspy.HighsLp()
+    lp.num_col_, lp.num_row_ = a.shape[1], a.shape[0]
+    lp.col_cost_ = cost
+    lp.col_lower_ = np.zeros(a.shape[1])
+    lp.col_upper_ = np.clip(col_upper, -inf, inf)
+    lp.row_lower_, lp.row_upper_ = np.clip(row_lower, -inf, inf), np.clip(row_upper, -inf, inf)
+    lp.a_matrix_.format_ = highspy.MatrixFormat.kColwise
+    lp.a_matrix_.start_, lp.a_matrix_.index_, lp.a_matrix_.value_ = a.indptr, a.indices, a.data
+    return lp
+
+
 def _simplex(a, cost, ub, rhs, what: str) -> np.ndarray:
     """Solve min cost.x, a x = rhs, 0 <= x <= ub (a: CSC) by HiGHS's dual simplex; returns x.
 
@@ -145,15 +162,7 @@ def _simplex(a, cost, ub, rhs, what: str) -> np.ndarray:
     h.silent()
     h.setOptionValue("solver", "simplex")
     h.setOptionValue("simplex_strategy", 1)  # dual
-    lp = highspy.HighsLp()
-    lp.num_col_, lp.num_row_ = a.shape[1], a.shape[0]
-    lp.col_cost_ = cost
-    lp.col_lower_ = np.zeros(a.shape[1])
-    lp.col_upper_ = np.where(np.isinf(ub), highspy.kHighsInf, ub)
-    lp.row_lower_ = lp.row_upper_ = rhs
-    lp.a_matrix_.format_ = highspy.MatrixFormat.kColwise
-    lp.a_matrix_.start_, lp.a_matrix_.index_, lp.a_matrix_.value_ = a.indptr, a.indices, a.data
-    h.passModel(lp)
+    h.passModel(_highs_lp(a, cost, ub, rhs, rhs))
     h.run()
     if h.getModelStatus() != highspy.HighsModelStatus.kOptimal:
         # Always feasible and bounded by construction; anything else is a bug.
@@ -479,21 +488,11 @@ class _GrowingProgramme:
         a, cost, ub, kind, rhs, n_rows, n_dir = assembled
         self._highspy, self.kind, self.rhs, self.n_rows, self.n_dir = highspy, kind, rhs, n_rows, n_dir
         self.first_col = n_dir * np.asarray(first_vertex)
-        inf = highspy.kHighsInf
-        self.upper = np.where(np.isinf(ub), inf, ub)
+        self.upper = np.where(np.isinf(ub), highspy.kHighsInf, ub)
         h = highspy.Highs()
         h.silent()
         h.setOptionValue("presolve", "off")
-        lp = highspy.HighsLp()
-        lp.num_col_, lp.num_row_ = a.shape[1], a.shape[0]
-        lp.col_cost_ = cost
-        lp.col_lower_ = np.zeros(a.shape[1])
-        lp.col_upper_ = np.zeros(a.shape[1])
-        lp.row_lower_ = np.full(a.shape[0], -inf)
-        lp.row_upper_ = np.full(a.shape[0], inf)
-        lp.a_matrix_.format_ = highspy.MatrixFormat.kColwise
-        lp.a_matrix_.start_, lp.a_matrix_.index_, lp.a_matrix_.value_ = a.indptr, a.indices, a.data
-        h.passModel(lp)
+        h.passModel(_highs_lp(a, cost, np.zeros(a.shape[1]), np.full(a.shape[0], -np.inf), np.full(a.shape[0], np.inf)))
         self.h, self.k = h, 0
 
     def solve(self, k: int) -> float:
