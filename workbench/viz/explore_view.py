@@ -17,20 +17,13 @@ import numpy as np
 from workbench.design import PRESETS, ColumnDesign, DesignError, preset
 from workbench.explore import Space, StageSettings, Study, best_variants, pareto_front, parse_axis, parse_constraint
 from workbench.explore.rank import parse_objective
+from workbench.viz.panel import INT_SLIDERS, SLIDERS
 
-#: Parameters the form can vary: (min, max, step) of the range slider; the family's own come
-#: from the designer panel's table so both offer the same ranges.
-RANGES = {
-    "phi_deg": (-20.0, 20.0, 0.5),
-    "layers": (1, 60, 1),
-    "gap_m": (0.0, 0.05, 0.001),
-    "brick_length_m": (0.02, 0.40, 0.005),
-    "corner_gap_m": (0.0, 0.02, 0.0005),
-    "radius_ratio": (0.10, 0.95, 0.01),
-    "sides": (3, 16, 1),
-    "points": (3, 12, 1),
-    "bricks_per_side": (1, 8, 1),
-}
+#: Parameters the form can vary: (min, max, step) of the range slider, from the designer panel's
+#: slider tables so both offer the same ranges.
+RANGES = {k: SLIDERS[k] if k in SLIDERS else (*INT_SLIDERS[k], 1)
+          for k in ("phi_deg", "layers", "gap_m", "brick_length_m", "corner_gap_m", "radius_ratio", "sides", "points",
+                    "bricks_per_side")}
 FAMILY_RANGES = {"polygon": ("sides", "bricks_per_side", "corner_gap_m"),
                  "star": ("points", "radius_ratio", "bricks_per_side", "corner_gap_m"),
                  "segments": (), "polynomial": ()}
