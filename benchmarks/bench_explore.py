@@ -28,6 +28,7 @@ Run it on an idle machine: other jobs on the cores move every figure.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import os
 import sys
 import tempfile
@@ -95,6 +96,23 @@ def _import_stages_and_wait(_):
     return _import_stages()
 
 
+def cpu_by_process(client) -> dict:
+    """CPU seconds so far of this process (the client, and a LocalCluster's scheduler), of the
+    workers and of the rest of this process' children (nannies): where the cores went."""
+    import psutil
+
+    def cpu(p):
+        t = p.cpu_times()
+        return t.user + t.system
+
+    workers = set(client.run(os.getpid).values())
+    out = {"client and scheduler": cpu(psutil.Process()), "workers": 0.0, "nannies and other": 0.0}
+    for child in psutil.Process().children(recursive=True):
+        with contextlib.suppress(psutil.Error):
+            out["workers" if child.pid in workers else "nannies and other"] += cpu(child)
+    return out
+
+
 def warm(client):
     """Import the stages' modules on every worker (PyBullet, the planners) before timing."""
     return client.run(_import_stages)
@@ -140,7 +158,9 @@ def main(argv=None) -> int:
         with dask_client(workers=args.workers) as client:
             warm(client)
             startup = time.perf_counter() - t0
+            before = cpu_by_process(client)
             c_wall, c_rows, c_work, c_results = run_pair(studies, os.path.join(out, "cluster"), client=client)
+            cpu = {k: v - before.get(k, 0.0) for k, v in cpu_by_process(client).items()}
         s_rate, c_rate = s_rows / s_wall, c_rows / c_wall
         overhead = (args.workers * c_wall - c_work) / c_rows
         mean_work = c_work / c_rows
@@ -157,6 +177,7 @@ def main(argv=None) -> int:
               f"{100 * overhead / mean_work:.1f} % of its {1e3 * mean_work:.0f} ms of work (tail idle included)")
         print("  per-variant stage cost (serial, mean): " + ", ".join(
             f"{k} {1e3 * v:.1f} ms" for k, v in stage_means.items() if v > 0))
+        print("  cores used during the cluster run: " + ", ".join(f"{k} {v / c_wall:.2f}" for k, v in cpu.items()))
         print(f"  rows identical serially and on the cluster: {same}")
         if args.ceiling:
             c_serial, c_parallel = ceiling(studies, args.ceiling, args.workers)

@@ -26,6 +26,21 @@ from workbench.explore.study import Study, load_study, read_saved_study, write_s
 #: Pinned in every worker we start, before numpy loads (Dask sets the same by default; stated
 #: here because the rule is ours).
 ONE_THREAD_ENV = {"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
+#: The LocalCluster's workers run long compute-bound tasks on small data, and every wake-up of
+#: a worker's event loop or profiler thread takes the interpreter lock from the task. Measured on
+#: two cores with two workers (docs/explore.md): Dask's defaults make each variant's stages 8 to
+#: 15 % slower than in a plain process; these settings bring it within a few per cent. What they
+#: cost: the dashboard's profile page stays empty, its system and memory figures update every
+#: second or five, and glibc keeps freed memory for reuse instead of trimming it back to the
+#: system (Dask trims at 64 KiB by default, which also fixes glibc's mmap threshold, so every
+#: array over 128 KiB is a fresh mapping whose pages fault in anew).
+WORKER_CONFIG = {
+    "distributed.worker.profile.enabled": False,
+    "distributed.admin.tick.interval": "1s",
+    "distributed.admin.system-monitor.interval": "5s",
+    "distributed.worker.memory.monitor-interval": "1s",
+    "distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None,
+}
 #: Finished rows are written at most this long after the previous write: a killed client loses
 #: at most this much work (re-run on resume), and fast studies do not make a file per row.
 FLUSH_INTERVAL_S = 0.25
@@ -61,7 +76,8 @@ def scheduler_address(scheduler: str | None = None) -> str | None:
 def dask_client(scheduler: str | None = None, workers: int | None = None, dashboard: bool = True):
     """A ``distributed.Client``: on the cluster at ``scheduler`` (or ``$DASK_SCHEDULER_ADDRESS``),
     else on a LocalCluster of ``workers`` (default: one per core) single-threaded worker
-    processes, scheduler and dashboard on 127.0.0.1. The cluster we start we also stop."""
+    processes, scheduler and dashboard on 127.0.0.1, with ``WORKER_CONFIG``. The cluster we start
+    we also stop. An existing cluster runs with its own configuration."""
     from distributed import Client, LocalCluster
 
     address = scheduler_address(scheduler)
@@ -74,9 +90,13 @@ def dask_client(scheduler: str | None = None, workers: int | None = None, dashbo
         return
     if workers is not None and not 1 <= workers <= 1024:
         raise DesignError(f"--workers must be an integer in [1, 1024], got {workers}")
-    cluster = LocalCluster(n_workers=workers or local_cores(), threads_per_worker=1, processes=True,
-                           host="127.0.0.1", dashboard_address=_dashboard_address() if dashboard else None,
-                           env=dict(ONE_THREAD_ENV), silence_logs=logging.ERROR)
+    import dask
+
+    # The nannies read the configuration when they are made and keep it for their restarts.
+    with dask.config.set(WORKER_CONFIG), _without_env("MALLOC_TRIM_THRESHOLD_"):
+        cluster = LocalCluster(n_workers=workers or local_cores(), threads_per_worker=1, processes=True,
+                               host="127.0.0.1", dashboard_address=_dashboard_address() if dashboard else None,
+                               env=dict(ONE_THREAD_ENV), silence_logs=logging.ERROR)
     try:
         client = Client(cluster)
         try:
@@ -85,6 +105,19 @@ def dask_client(scheduler: str | None = None, workers: int | None = None, dashbo
             client.close()
     finally:
         cluster.close()
+
+
+@contextlib.contextmanager
+def _without_env(name: str):
+    """``name`` out of this process' environment for the block: a nanny copies its pre-spawn
+    variables into our environment, where a variable we asked it not to set would reach the
+    next cluster's workers."""
+    saved = os.environ.pop(name, None)
+    try:
+        yield
+    finally:
+        if saved is not None:
+            os.environ[name] = saved
 
 
 def map_unordered(client, fn, items, keys=None, **kwargs):
