@@ -20,7 +20,8 @@ engine's overhead does not). Figures:
   evaluated in this process, then split between ``--workers`` plain processes
   (``concurrent.futures``, spawned and warmed like the workers): what two processes gain on
   these cores, whatever runs them. The cluster's ratio over this one is the engine's efficiency;
-- the six presets built at ``--layers`` serially and on the cluster (``workbench.explore.builds``).
+- the six presets built at ``--layers`` serially and on the cluster (``workbench.explore.builds``),
+  and (with ``--ceiling``) in ``--workers`` plain processes, the biggest first as on the cluster.
 
 Run it on an idle machine: other jobs on the cores move every figure.
 """
@@ -83,6 +84,27 @@ def ceiling(studies, n: int, workers: int):
         list(pool.map(_evaluate, jobs))
         parallel = time.perf_counter() - start
     return serial, parallel
+
+
+def build_ceiling(designs, out: str, workers: int):
+    """(wall s, the builds' CPU s) of the builds in ``workers`` plain processes, the biggest
+    first as on the cluster (process start-up included, as the cluster's is)."""
+    import multiprocessing as mp
+    from concurrent.futures import ProcessPoolExecutor
+
+    from workbench.explore.builds import _bricks
+
+    order = sorted(designs, key=lambda d: -_bricks(d))
+    start = time.perf_counter()
+    with ProcessPoolExecutor(workers, mp_context=mp.get_context("spawn")) as pool:
+        cpus = list(pool.map(_build_cpu_s, [d.to_json() for d in order], [os.path.join(out, d.name) for d in order]))
+    return time.perf_counter() - start, sum(cpus)
+
+
+def _build_cpu_s(design_json: str, out_dir: str) -> float:
+    from workbench.explore.builds import build_task
+
+    return build_task(design_json, out_dir, 0, None).summary.get("cpu_time_s") or 0.0
 
 
 def _evaluate(job):
@@ -201,6 +223,11 @@ def main(argv=None) -> int:
         # CPU seconds of the builds over the wall time: the cores the machine actually gave them.
         print(f"  cores used: serial {cpus['serial'] / walls['serial']:.2f}, cluster "
               f"{cpus['cluster'] / walls['cluster']:.2f} (builds' CPU {cpus['serial']:.0f} s and {cpus['cluster']:.0f} s)")
+        if args.ceiling:
+            wall, cpu = build_ceiling(designs, os.path.join(out, "builds-processes"), args.workers)
+            print(f"  the machine without Dask: {args.workers} plain processes {wall:.0f} s (builds' CPU {cpu:.0f} s): "
+                  f"{walls['serial'] / wall:.2f}x; the cluster's {walls['serial'] / walls['cluster']:.2f}x is "
+                  f"{100 * wall / walls['cluster']:.0f} % of it")
     print(f"load average {os.getloadavg()[0]:.1f} at the end")
     return 0
 
