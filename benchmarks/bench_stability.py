@@ -39,11 +39,12 @@ def analyse(label, column, margins=True, states=True):
     sweep = "-"
     if states:
         sweep = f"{t['build_states']:6.2f} s (" + ("all stand" if r.first_failing_state is None else
-                                                 f"falls at {r.first_failing_state}") + ")"
+                                                 f"falls at {r.first_failing_state}") + \
+                f"; {r.states_by_load_paths} by load paths)"
     tension = f"{t['tension_map']:6.2f} s" if "tension_map" in t else "-"
     lf = f"{r.load_factor:.3f} g in {t['load_factor']:5.1f} s" if "load_factor" in t else "-"
     print(f"{label:<28} {len(column):>6} {vr:>6}x{vc:<7} {fr:>6}x{fc:<7} {1e3 * t['contacts']:7.1f} ms "
-          f"{verdict:<46} {sweep:<24} {tension:>9} {lf}", flush=True)
+          f"{verdict:<46} {sweep:<42} {tension:>9} {lf}", flush=True)
 
 
 def main(argv=None):
@@ -53,12 +54,14 @@ def main(argv=None):
     args = ap.parse_args(argv)
     analyse_equilibrium(generate_column(preset("square", layers=3)))  # the solvers loaded before any timing
     print(f"{'column':<28} {'bricks':>6} {'vertical LP':>14} {'friction LP':>14} {'contacts':>10} "
-          f"{'complete column: verdict (decided by)':<46} {'every build state':<24} {'tension map':>9} load factor")
+          f"{'complete column: verdict (decided by)':<46} {'every build state':<42} {'tension map':>9} load factor")
     for name in PRESETS:
         analyse(f"{name} (17 layers)", generate_column(preset(name)), margins=not args.no_margins)
     if args.quick:
         return
     analyse("square, 125 layers", generate_column(preset("square", layers=125)), margins=False)
+    analyse("triangle, 26 layers", generate_column(preset("triangle", layers=26)), margins=False)
+    analyse("concave-decagon, 30 layers", generate_column(preset("concave-decagon", layers=30)), margins=False)
     analyse("parallel, 125 layers", generate_column(preset("parallel", layers=125)), margins=False)
     analyse("triangle, 167 layers", generate_column(preset("triangle", layers=167)), margins=False, states=False)
     analyse("polynomial, 100 layers", generate_column(preset("polynomial", layers=100)), margins=False, states=False)

@@ -16,6 +16,7 @@ from workbench.design.equilibrium import (
     JointModel,
     analyse_equilibrium,
 )
+from workbench.design.load_paths import LoadPaths
 
 L, W, H = 0.10, 0.05, 0.025
 
@@ -143,11 +144,15 @@ def test_programme_sizes_follow_the_contacts():
     assert np.all(k.upper[:n_c] < 8) and np.all(k.upper[n_c:] >= 8) and n_v == k.first_vertex[n_c]
 
 
-@pytest.mark.parametrize("name, layers", [("parallel", 6), ("polynomial", 8), ("square", 6)])
+@pytest.mark.parametrize("name, layers", [("parallel", 6), ("polynomial", 8), ("square", 6), ("concave-decagon", 5),
+                                          ("triangle", 28)])
 def test_sweep_agrees_with_solving_every_state_afresh(name, layers):
     c = generate_column(preset(name, layers=layers))
     s = EquilibriumSystem(c, column_contacts(c), JointModel())
-    failing, _, _ = s.first_failing_state()
+    sweep = s.first_failing_state()
+    failing = sweep.failing
+    # Every state up to the first failing one is proven, by its load paths or a programme.
+    assert sweep.by_load_paths + sweep.by_programme == (failing.n_bricks if failing else len(c))
     fresh = next((k for k in range(1, len(c) + 1) if not s.solve_state(k).stands), None)
     assert (failing.n_bricks if failing else None) == fresh
     if failing is not None:  # the warm-started programme reaches the same optimum as a fresh one
@@ -233,3 +238,74 @@ def test_two_solvers_reach_the_same_least_tension(name, layers):
     assert cost @ interior == pytest.approx(cost @ vertex, rel=1e-6, abs=1e-7)
     for x in (interior, vertex):  # both are solutions: every brick balances
         assert np.abs(block @ x - rhs).max() < 1e-6
+
+
+def _load_paths(system, weights=None):
+    a, _, _, kind, rhs, _, _ = system.vertical
+    force = np.flatnonzero(kind == 0)
+    return LoadPaths(a[:, force], system.contacts.upper[system.contacts.vertex_contact], rhs, weights)
+
+
+def test_load_paths_of_one_brick_on_the_ground_share_its_weight():
+    c = _stack([0.0])
+    s = EquilibriumSystem(c, column_contacts(c), JointModel())
+    paths = _load_paths(s)
+    assert paths.stands(1) and paths.state_forces(1) == pytest.approx(np.full(4, 0.25))
+    # Weights that leave only two corners (one edge) cannot balance the brick: no rule, no proof.
+    assert not _load_paths(s, np.array([1.0, 1.0, 1e-14, 1e-14])).stands(1)
+    with pytest.raises(ValueError, match="weights"):
+        _load_paths(s, np.array([1.0, 1.0, 0.0, 1.0]))
+    with pytest.raises(ValueError, match=r"k must be an integer in \[1, 1\]"):
+        paths.stands(2)
+
+
+@pytest.mark.parametrize("name, layers", [("square", 6), ("concave-decagon", 4), ("polynomial", 6)])
+def test_load_path_proofs_balance_every_brick(name, layers):
+    # Checked from the geometry itself, not from the programme's matrix: in every state a load
+    # path proves, each brick's support forces are compressions that carry its weight and what
+    # rests on it, with no moment about its centre.
+    c = generate_column(preset(name, layers=layers))
+    k_ = column_contacts(c)
+    s = EquilibriumSystem(c, k_, JointModel())
+    paths = s._load_paths(0.1)
+    upper, lower = k_.upper[k_.vertex_contact], k_.lower[k_.vertex_contact]
+    proven = [k for k in range(1, len(c) + 1) if paths.stands(k)]
+    assert len(proven) > len(c) // 2
+    for k in proven:
+        f = paths.state_forces(k)
+        assert f.min() >= -1e-9 and np.all(f[upper >= k] == 0)
+        on_brick = lower != GROUND
+        push = np.bincount(upper, weights=f, minlength=len(c)) - np.bincount(lower[on_brick], weights=f[on_brick],
+                                                                             minlength=len(c))
+        assert push[:k] == pytest.approx(np.ones(k), abs=1e-9)
+        for axis in range(2):
+            arm_up = k_.vertex_xy_m[:, axis] - c.positions_m[upper, axis]
+            arm_low = k_.vertex_xy_m[on_brick, axis] - c.positions_m[lower[on_brick], axis]
+            moment = (np.bincount(upper, weights=f * arm_up, minlength=len(c))
+                      - np.bincount(lower[on_brick], weights=f[on_brick] * arm_low, minlength=len(c)))
+            assert np.abs(moment[:k]).max() < 1e-9
+
+
+@settings(max_examples=25, deadline=None)
+@given(
+    steps=st.lists(st.tuples(st.floats(-0.04, 0.04), st.floats(-0.02, 0.02), st.floats(-0.6, 0.6)),
+                   min_size=1, max_size=6),
+    share=st.sampled_from([1e-3, 0.1, 1.0]),
+)
+def test_a_state_its_load_paths_prove_stands(steps, share):
+    xy = np.concatenate([[[0.0, 0.0]], np.cumsum([s[:2] for s in steps], axis=0)])
+    yaw = np.concatenate([[0.0], np.cumsum([s[2] for s in steps])])
+    c = _column(xy, yaw, np.arange(len(yaw)))
+    s = EquilibriumSystem(c, column_contacts(c), JointModel(friction=0.0))
+    if len(s.contacts.floating):
+        return
+    paths = s._load_paths(share)
+    for k in range(1, len(c) + 1):
+        if paths.stands(k):
+            assert s.solve_state(k).stands
+
+
+def test_sweep_of_a_standing_column_is_proven_by_its_load_paths():
+    r = analyse_equilibrium(generate_column(preset("square", layers=17)), margins=False)
+    assert r.buildable and r.states_checked == r.states_by_load_paths == 136
+    assert r.summary()["states_by_load_paths"] == 136

@@ -17,7 +17,7 @@ verdict.
 Units inside the programmes: forces in brick weights, lengths in brick lengths, so every
 coefficient is of order one.
 
-Three facts make the analysis fast and keep it exact:
+Four facts make the analysis fast and keep it exact:
 
 * A solution with vertical forces only (no friction at all) is a solution for every friction
   coefficient. Its programme has three equations per brick (vertical force, the two tipping
@@ -30,6 +30,9 @@ Three facts make the analysis fast and keep it exact:
   the rest carry. So if the top few layers cannot balance even on a rigid, immovable layer under
   them, the whole column cannot: a small programme of the top layers proves "falls" (the
   stack-bond columns fail at the top, in 3 to 6 of 17 layers) long before the whole one would.
+* A compression-only equilibrium is a solution with no tension: the load paths of
+  :mod:`load_paths` give one for most build states of a standing column at once, from one
+  triangular solve, and only the states they leave open need a programme.
 """
 
 from __future__ import annotations
@@ -44,6 +47,7 @@ import scipy.sparse as sp
 from workbench.design.column import Column
 from workbench.design.contacts import GROUND, Contacts, column_contacts
 from workbench.design.errors import DesignError
+from workbench.design.load_paths import LoadPaths, weights_from
 
 #: Faces of the friction pyramid (generators on the cone's surface).
 FRICTION_FACES = 8
@@ -64,6 +68,15 @@ FIRST_WINDOW_LAYERS = 3
 #: method too (the complete dry friction programmes always are): measured, it is as fast from
 #: about 300 rows (10 against 12 ms), twice as fast at 500 and 3 to 20x from 800 on.
 SIMPLEX_MAX_ROWS = 200
+#: The same for the top-layers windows, whose dry friction programmes the simplex solves faster
+#: further up: measured on the 17-layer presets' 6-layer windows (288 and 360 rows), 28 and 50 ms
+#: against 37 and 62 ms by the interior point method (and 24 ms for the 360 rows without presolve).
+WINDOW_SIMPLEX_MAX_ROWS = 400
+#: The load-path rules of the build-state sweep, tried in this order: each weights a brick's
+#: supports by the complete column's interior vertical forces plus this share of their mean.
+#: Measured: 1e-3 proves every state of `square` and `triangle` up to 1,000 bricks; the wider
+#: shares prove most of `concave-decagon`'s, whose partial layers load their bricks off-centre.
+LOAD_PATH_SHARES = (1e-3, 0.1, 1.0)
 
 
 class AnalysisCancelled(Exception):
@@ -133,6 +146,18 @@ class StateResult:
     least_tension: bool = True
 
 
+@dataclass(frozen=True)
+class Sweep:
+    """Every build state in build order: the first that does not stand (None: none, or the sweep
+    was cancelled), how many states their load paths proved and how many a programme decided,
+    and the wall time in s."""
+
+    failing: StateResult | None
+    by_load_paths: int
+    by_programme: int
+    time_s: float
+
+
 def _highs_lp(a, cost, col_upper, row_lower, row_upper):
     """A HiGHS model of min cost.x, row_lower <= a x <= row_upper, 0 <= x <= col_upper (a: CSC;
     infinite bounds allowed)."""
@@ -150,7 +175,7 @@ def _highs_lp(a, cost, col_upper, row_lower, row_upper):
     return lp
 
 
-def _simplex(a, cost, ub, rhs, what: str) -> np.ndarray:
+def _simplex(a, cost, ub, rhs, what: str, presolve: bool = True) -> np.ndarray:
     """Solve min cost.x, a x = rhs, 0 <= x <= ub (a: CSC) by HiGHS's dual simplex; returns x.
 
     HiGHS is called directly: scipy's ``linprog`` adds about 4 ms per call, which is most of
@@ -162,6 +187,8 @@ def _simplex(a, cost, ub, rhs, what: str) -> np.ndarray:
     h.silent()
     h.setOptionValue("solver", "simplex")
     h.setOptionValue("simplex_strategy", 1)  # dual
+    if not presolve:
+        h.setOptionValue("presolve", "off")
     h.passModel(_highs_lp(a, cost, ub, rhs, rhs))
     h.run()
     if h.getModelStatus() != highspy.HighsModelStatus.kOptimal:
@@ -332,8 +359,11 @@ class EquilibriumSystem:
         # Mortar's small cost (least use among equal answers) lies below the interior point
         # method's tolerance; the simplex, exact at a vertex, honours it where it can.
         large = block.shape[0] > SIMPLEX_MAX_ROWS
-        solve = _interior_point if large or (friction and self.model.dry) else _simplex
-        x = solve(block, cost, ub, rhs, f"equilibrium programme of {n_bricks} bricks")
+        if large and not friction and n_bricks == self.contacts.n_bricks:
+            x = self.column_vertical_forces
+        else:
+            solve = _interior_point if large or (friction and self.model.dry) else _simplex
+            x = solve(block, cost, ub, rhs, f"equilibrium programme of {n_bricks} bricks")
         return self._result(n_bricks, x, kind, n_dir, n_v, "friction model" if friction else "vertical forces",
                             block.shape, time.perf_counter() - t0,
                             least_tension=friction or self.model.dry)
@@ -361,9 +391,12 @@ class EquilibriumSystem:
             cols = (n_dir * vertices[:, None] + np.arange(n_dir)).ravel()
             rows = (n_rows * bricks[:, None] + np.arange(n_rows)).ravel()
             window = a[:, cols][rows, :]
-            solve = _interior_point if window.shape[0] > SIMPLEX_MAX_ROWS else _simplex
-            x_window = solve(window.tocsc(), cost[cols], ub[cols], np.tile(rhs, len(bricks)),
-                             f"equilibrium programme of the top {depth} layers")
+            what = f"equilibrium programme of the top {depth} layers"
+            if window.shape[0] > WINDOW_SIMPLEX_MAX_ROWS:
+                x_window = _interior_point(window.tocsc(), cost[cols], ub[cols], np.tile(rhs, len(bricks)), what)
+            else:  # presolve finds little to remove here: off, the window solves a third faster
+                x_window = _simplex(window.tocsc(), cost[cols], ub[cols], np.tile(rhs, len(bricks)), what,
+                                    presolve=False)
             # The state's own tolerance: the window's tension is a lower bound of the state's.
             if float(np.sum(x_window[kind[cols] == 2])) > STANDS_TOLERANCE_W * n_bricks:
                 _, n_v = self.contacts.n_in_state(n_bricks)
@@ -401,42 +434,93 @@ class EquilibriumSystem:
                 return top
         return self._solve(n_bricks, friction=True)
 
-    def first_failing_state(self, cancelled=None) -> tuple[StateResult | None, int, float]:
-        """Every build state in build order: (the first state that does not stand or None,
-        programmes solved, total wall time in s).
+    @cached_property
+    def column_vertical_forces(self) -> np.ndarray:
+        """The complete column's vertical-force programme solved by the interior point method:
+        (2V or 3V,) float, brick weights. An interior solution spreads the load over every
+        support it can, where the simplex stops at a vertex with most forces zero: it is the
+        load paths' reference, and a large column's verdict."""
+        block, cost, ub, _, rhs, _, _ = self._programme(self.contacts.n_bricks, friction=False)
+        return _interior_point(block, cost, ub, rhs, "vertical-force programme of the column")
 
-        The vertical-force programme of the complete column is kept in HiGHS and grown by one
-        brick per state, restarting from the previous state's basis (a few pivots per placement
-        instead of a fresh solve: 9x faster on the 17-layer presets). Only where it needs
-        tension does the friction programme decide, grown and warm-started the same way from the
-        last state it decided. ``cancelled``: a callable checked between states; when it
-        returns True the sweep stops and returns (None, solved, time) early.
+    def first_failing_state(self, cancelled=None) -> Sweep:
+        """Every build state in build order, up to the first that does not stand.
+
+        Most states are proven to stand by their load paths (:mod:`load_paths`): one linear rule
+        per brick passes its load down, every state's forces follow from one triangular solve,
+        and a state whose forces are all compressions stands. The rules are tried in the order of
+        ``LOAD_PATH_SHARES``, each made the first time a state fails every rule before it.
+        A state no rule proves is decided by the vertical-force programme of the complete
+        column, kept in HiGHS and grown state by state, restarting from the previous basis (a
+        few pivots per placement instead of a fresh solve); only where it needs tension does
+        the friction programme decide, grown and warm-started the same way. ``cancelled``: a
+        callable checked between states; when it returns True the sweep stops early and its
+        ``failing`` is None.
         """
-        t0, solved = time.perf_counter(), 0
+        t0, by_paths, by_programme = time.perf_counter(), 0, 0
         n = self.contacts.n_bricks
         first_vertex = self.contacts.first_vertex[np.searchsorted(self.contacts.upper, np.arange(n + 1))]
-        vertical, friction = _GrowingProgramme(self.vertical, first_vertex), None
+        vertical = friction = None
         floating = set(int(b) for b in self.contacts.floating)
+        rules: list[LoadPaths] = []
+
+        def proven(k):
+            for i, share in enumerate(LOAD_PATH_SHARES):
+                if i == len(rules):
+                    rules.append(self._load_paths(share))
+                if rules[i].stands(k):
+                    return True
+            return False
+
+        def sweep(failing=None):
+            return Sweep(failing, by_paths, by_programme, time.perf_counter() - t0)
+
         for k in range(1, n + 1):
             if cancelled is not None and cancelled():
-                return None, solved, time.perf_counter() - t0
+                return sweep()
             if k - 1 in floating:
-                return self.solve_state(k), solved, time.perf_counter() - t0
-            solved += 1
+                return sweep(self.solve_state(k))
+            if proven(k):
+                by_paths += 1
+                continue
+            by_programme += 1
+            vertical = vertical or _GrowingProgramme(self.vertical, first_vertex)
             # The objective bounds the tension beyond the mortar from above (mortar costs a little).
             if vertical.solve(k) <= STANDS_TOLERANCE_W * k:
                 continue
             friction = friction or _GrowingProgramme(self.friction, first_vertex)
             t1 = time.perf_counter()
             friction.solve(k)
-            solved += 1
             kind, n_dir = friction.kind, friction.n_dir
             n_v = int(first_vertex[k])
             r = self._result(k, friction.solution(k), kind[:n_dir * n_v], n_dir, n_v, "friction model",
                              (friction.n_rows * k, n_dir * n_v), time.perf_counter() - t1, least_tension=True)
             if not r.stands:
-                return r, solved, time.perf_counter() - t0
-        return None, solved, time.perf_counter() - t0
+                return sweep(r)
+        return sweep()
+
+    @cached_property
+    def _reference_forces(self) -> np.ndarray:
+        """(V,) float: the load paths' reference, the interior vertical forces of the complete
+        column, or of the bricks before the first with nothing under it (later bricks 0)."""
+        n = int(self.contacts.floating[0]) if len(self.contacts.floating) else self.contacts.n_bricks
+        if n == self.contacts.n_bricks:
+            x = self.column_vertical_forces
+        else:
+            block, cost, ub, _, rhs, _, _ = self._programme(n, friction=False)
+            x = _interior_point(block, cost, ub, rhs, f"vertical-force programme of {n} bricks")
+        out = np.zeros(self.contacts.n_vertices)
+        compression = x[self.vertical[3][:len(x)] == 0]
+        out[:len(compression)] = compression
+        return out
+
+    def _load_paths(self, share: float) -> LoadPaths:
+        """The load-path rule weighted by the reference forces plus ``share`` of each brick's
+        mean."""
+        a, _, _, kind, rhs, _, _ = self.vertical
+        vertex_upper = self.contacts.upper[self.contacts.vertex_contact]
+        weights = weights_from(self._reference_forces, vertex_upper, share)
+        return LoadPaths(a[:, kind == 0], vertex_upper, rhs, weights, tension_tolerance_w=STANDS_TOLERANCE_W)
 
     def load_factor(self, n_bricks: int | None = None, directions: int = LOAD_DIRECTIONS, cancelled=None):
         """Largest horizontal load, as a fraction of each brick's weight, that the state resists
@@ -535,7 +619,9 @@ class EquilibriumReport:
     joints : joints carrying tension in that least-tension solution, largest first: where mortar
         or adhesive must go (with mortar: where it works).
     brick_tension_n : (N,) float, tension in each brick's bottom joints in that solution, N.
-    states_checked : build states analysed, in build order (0: the sweep did not run).
+    states_checked : build states analysed, in build order (0: the sweep did not run);
+        ``states_by_load_paths`` of them proven to stand by their load paths, the rest decided
+        by a programme.
     first_failing_state : bricks in the first build state that is not in equilibrium (None:
         every state checked stands); its last brick ``failing_brick`` in ``failing_layer``, the
         tension that state needs ``failing_tension_n`` and where ``failing_joints``.
@@ -555,6 +641,7 @@ class EquilibriumReport:
     joints: tuple[Joint, ...]
     brick_tension_n: np.ndarray
     states_checked: int = 0
+    states_by_load_paths: int = 0
     first_failing_state: int | None = None
     failing_brick: int | None = None
     failing_layer: int | None = None
@@ -615,6 +702,7 @@ class EquilibriumReport:
             "joints_in_tension": len(self.joints),
             "joints": joints(self.joints),
             "states_checked": self.states_checked,
+            "states_by_load_paths": self.states_by_load_paths,
             "every_state_stands": self.buildable,
             "first_failing_state_bricks": self.first_failing_state,
             "failing_brick": self.failing_brick,
@@ -668,11 +756,13 @@ def analyse_equilibrium(
     column_result = system.solve_state(n)
     timings["column_verdict"] = time.perf_counter() - t0
     if build_states and n:
-        failing, _, dt = system.first_failing_state(cancelled)
-        timings["build_states"] = dt
+        sweep = system.first_failing_state(cancelled)
+        failing = sweep.failing
+        timings["build_states"] = sweep.time_s
         if cancelled is not None and cancelled():
             raise AnalysisCancelled()
         out["states_checked"] = failing.n_bricks if failing else n
+        out["states_by_load_paths"] = sweep.by_load_paths
         if failing is not None:
             b = failing.n_bricks - 1
             out.update(first_failing_state=failing.n_bricks, failing_brick=b, failing_layer=int(column.layer[b]),
