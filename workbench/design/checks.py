@@ -253,10 +253,11 @@ def _stability_lines(r: CheckReport) -> list[str]:
     lines = [f"  stability         {'STANDS' if eq.verdict else 'DOES NOT STAND'} "
              f"({'mortar' if not eq.model.dry else 'dry-stacked'}); model: {eq.model.describe()}"]
     if eq.swept:
+        proofs = f"{eq.states_by_load_paths} by their load paths, the rest by the programme"
         if eq.first_failing_state is None:
-            lines.append(f"  build states      all {eq.states_checked} stand, in build order")
+            lines.append(f"  build states      all {eq.states_checked} stand, in build order ({proofs})")
         else:
-            lines.append(f"  build states      {eq.states_checked - 1} stand; state {eq.first_failing_state} "
+            lines.append(f"  build states      {eq.states_checked - 1} stand ({proofs}); state {eq.first_failing_state} "
                          f"(placing {_brick(r, eq.failing_brick)}) does not: the design stands up to "
                          f"{eq.standing_layers} complete layers")
     else:

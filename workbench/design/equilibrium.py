@@ -68,9 +68,10 @@ FIRST_WINDOW_LAYERS = 3
 #: method too (the complete dry friction programmes always are): measured, it is as fast from
 #: about 300 rows (10 against 12 ms), twice as fast at 500 and 3 to 20x from 800 on.
 SIMPLEX_MAX_ROWS = 200
-#: The same for the top-layers windows, whose dry friction programmes the simplex solves faster
-#: further up: measured on the 17-layer presets' 6-layer windows (288 and 360 rows), 28 and 50 ms
-#: against 37 and 62 ms by the interior point method (and 24 ms for the 360 rows without presolve).
+#: The same for the top-layers windows (dry friction programmes), which the simplex without
+#: presolve solves faster further up: measured on `polynomial`'s windows of 3 and 6 layers (180
+#: and 360 rows) in one run, 9 and 24 ms, against 13 and 35 ms with presolve and 17 and 36 ms by
+#: the interior point method.
 WINDOW_SIMPLEX_MAX_ROWS = 400
 #: The load-path rules of the build-state sweep, tried in this order: each weights a brick's
 #: supports by the complete column's interior vertical forces plus this share of their mean.
@@ -394,7 +395,7 @@ class EquilibriumSystem:
             what = f"equilibrium programme of the top {depth} layers"
             if window.shape[0] > WINDOW_SIMPLEX_MAX_ROWS:
                 x_window = _interior_point(window.tocsc(), cost[cols], ub[cols], np.tile(rhs, len(bricks)), what)
-            else:  # presolve finds little to remove here: off, the window solves a third faster
+            else:
                 x_window = _simplex(window.tocsc(), cost[cols], ub[cols], np.tile(rhs, len(bricks)), what,
                                     presolve=False)
             # The state's own tolerance: the window's tension is a lower bound of the state's.
