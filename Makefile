@@ -4,7 +4,7 @@ STAMP  := $(VENV)/.installed
 ROOT   := $(if $(filter 0,$(shell id -u)),--allow-root,)
 PYTEST_ARGS ?=
 
-.PHONY: lab test test-slow bench demo setup clean
+.PHONY: lab test nbval test-slow bench demo setup clean
 
 $(STAMP): pyproject.toml scripts/setup.sh
 	bash scripts/setup.sh
@@ -16,6 +16,14 @@ lab: $(STAMP)
 
 test: $(STAMP)
 	$(VENV)/bin/python -m pytest $(PYTEST_ARGS)
+	$(MAKE) --no-print-directory nbval
+
+# Every notebook through nbval (fast mode), run from a copy so that their outputs stay out of
+# the checkout.
+nbval: $(STAMP)
+	@tmp=$$(mktemp -d) && cp notebooks/*.ipynb $$tmp/ && \
+	WORKBENCH_FAST=1 $(VENV)/bin/python -m pytest -c pyproject.toml --rootdir=. --nbval-lax -p no:cacheprovider $$tmp; \
+	rc=$$?; rm -rf $$tmp; exit $$rc
 
 test-slow: $(STAMP)
 	$(VENV)/bin/python -m pytest -m slow $(PYTEST_ARGS)
