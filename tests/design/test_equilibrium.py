@@ -228,13 +228,13 @@ def test_verdict_properties_on_random_towers(steps, turn, shift):
 def test_two_solvers_reach_the_same_least_tension(name, layers):
     # Clarabel's interior point method (what the friction programmes use) against HiGHS's dual
     # simplex (an independent solver and algorithm) on the same programme.
-    from workbench.design.equilibrium import _interior_point, _simplex
+    from workbench.design.lp import interior_point, simplex
 
     c = generate_column(preset(name, layers=layers))
     s = EquilibriumSystem(c, column_contacts(c), JointModel())
     block, cost, ub, kind, rhs, _, _ = s._programme(len(c), friction=True)
-    interior = _interior_point(block, cost, ub, rhs, name)
-    vertex = _simplex(block, cost, ub, rhs, name)
+    interior = interior_point(block, cost, ub, rhs, name)
+    vertex = simplex(block, cost, ub, rhs, name)
     assert cost @ interior == pytest.approx(cost @ vertex, rel=1e-6, abs=1e-7)
     for x in (interior, vertex):  # both are solutions: every brick balances
         assert np.abs(block @ x - rhs).max() < 1e-6

@@ -48,6 +48,7 @@ from workbench.design.column import Column
 from workbench.design.contacts import GROUND, Contacts, column_contacts
 from workbench.design.errors import DesignError
 from workbench.design.load_paths import LoadPaths, weights_from
+from workbench.design.lp import GrowingProgramme, interior_point, simplex
 
 #: Faces of the friction pyramid (generators on the cone's surface).
 FRICTION_FACES = 8
@@ -157,83 +158,6 @@ class Sweep:
     by_load_paths: int
     by_programme: int
     time_s: float
-
-
-def _highs_lp(a, cost, col_upper, row_lower, row_upper):
-    """A HiGHS model of min cost.x, row_lower <= a x <= row_upper, 0 <= x <= col_upper (a: CSC;
-    infinite bounds allowed)."""
-    import highspy
-
-    inf = highspy.kHighsInf
-    lp = highspy.HighsLp()
-    lp.num_col_, lp.num_row_ = a.shape[1], a.shape[0]
-    lp.col_cost_ = cost
-    lp.col_lower_ = np.zeros(a.shape[1])
-    lp.col_upper_ = np.clip(col_upper, -inf, inf)
-    lp.row_lower_, lp.row_upper_ = np.clip(row_lower, -inf, inf), np.clip(row_upper, -inf, inf)
-    lp.a_matrix_.format_ = highspy.MatrixFormat.kColwise
-    lp.a_matrix_.start_, lp.a_matrix_.index_, lp.a_matrix_.value_ = a.indptr, a.indices, a.data
-    return lp
-
-
-def _simplex(a, cost, ub, rhs, what: str, presolve: bool = True) -> np.ndarray:
-    """Solve min cost.x, a x = rhs, 0 <= x <= ub (a: CSC) by HiGHS's dual simplex; returns x.
-
-    HiGHS is called directly: scipy's ``linprog`` adds about 4 ms per call, which is most of
-    the time of a small programme.
-    """
-    import highspy
-
-    h = highspy.Highs()
-    h.silent()
-    h.setOptionValue("solver", "simplex")
-    h.setOptionValue("simplex_strategy", 1)  # dual
-    if not presolve:
-        h.setOptionValue("presolve", "off")
-    h.passModel(_highs_lp(a, cost, ub, rhs, rhs))
-    h.run()
-    if h.getModelStatus() != highspy.HighsModelStatus.kOptimal:
-        # Always feasible and bounded by construction; anything else is a bug.
-        raise RuntimeError(f"{what}: {h.modelStatusToString(h.getModelStatus())}")
-    return np.clip(np.asarray(h.getSolution().col_value), 0.0, None)
-
-
-def _interior_point(a, cost, ub, rhs, what: str, allow_infeasible: bool = False) -> np.ndarray | None:
-    """The same programme by Clarabel's interior point method (a direct sparse LDL
-    factorisation); the dual simplex if it does not finish. A programme without a solution
-    returns None with ``allow_infeasible`` (the load factor's, where even gravity alone is too
-    much) and raises RuntimeError otherwise (a bug: the tension programmes always have one).
-
-    The friction programmes are large and degenerate: HiGHS's simplex and its interior point
-    method (which solves its normal equations iteratively) took 17 to 50 s on a 600-brick
-    column that Clarabel solves in 1.1 s, and 4.8 s on a 1,000-brick one against 1.2 s. Its
-    answer is the centre of the optimal face rather than a vertex: the least total tension is
-    the same, shared among the joints more evenly.
-    """
-    import clarabel
-
-    m, n = a.shape
-    bounded = np.flatnonzero(np.isfinite(ub))
-    # Rows: a x + s = rhs with s = 0; -x + s = 0 and x + s = ub with s >= 0.
-    g = sp.vstack([a, -sp.identity(n, format="csc"),
-                   sp.csc_matrix((np.ones(len(bounded)), (np.arange(len(bounded)), bounded)), shape=(len(bounded), n))],
-                  format="csc")
-    settings = clarabel.DefaultSettings()
-    settings.verbose = False
-    solver = clarabel.DefaultSolver(sp.csc_matrix((n, n)), np.asarray(cost, float), g,
-                                    np.r_[rhs, np.zeros(n), ub[bounded]],
-                                    [clarabel.ZeroConeT(m), clarabel.NonnegativeConeT(n + len(bounded))], settings)
-    result = solver.solve()
-    if result.status == clarabel.SolverStatus.Solved:
-        return np.clip(np.asarray(result.x), 0.0, ub)
-    if allow_infeasible and result.status == clarabel.SolverStatus.PrimalInfeasible:
-        return None
-    try:
-        return _simplex(a, cost, ub, rhs, what)
-    except RuntimeError:
-        if not allow_infeasible:
-            raise
-        return None
 
 
 def _vertex_blocks(directions, r):
@@ -363,7 +287,7 @@ class EquilibriumSystem:
         if large and not friction and n_bricks == self.contacts.n_bricks:
             x = self.column_vertical_forces
         else:
-            solve = _interior_point if large or (friction and self.model.dry) else _simplex
+            solve = interior_point if large or (friction and self.model.dry) else simplex
             x = solve(block, cost, ub, rhs, f"equilibrium programme of {n_bricks} bricks")
         return self._result(n_bricks, x, kind, n_dir, n_v, "friction model" if friction else "vertical forces",
                             block.shape, time.perf_counter() - t0,
@@ -394,9 +318,9 @@ class EquilibriumSystem:
             window = a[:, cols][rows, :]
             what = f"equilibrium programme of the top {depth} layers"
             if window.shape[0] > WINDOW_SIMPLEX_MAX_ROWS:
-                x_window = _interior_point(window.tocsc(), cost[cols], ub[cols], np.tile(rhs, len(bricks)), what)
+                x_window = interior_point(window.tocsc(), cost[cols], ub[cols], np.tile(rhs, len(bricks)), what)
             else:
-                x_window = _simplex(window.tocsc(), cost[cols], ub[cols], np.tile(rhs, len(bricks)), what,
+                x_window = simplex(window.tocsc(), cost[cols], ub[cols], np.tile(rhs, len(bricks)), what,
                                     presolve=False)
             # The state's own tolerance: the window's tension is a lower bound of the state's.
             if float(np.sum(x_window[kind[cols] == 2])) > STANDS_TOLERANCE_W * n_bricks:
@@ -442,7 +366,7 @@ class EquilibriumSystem:
         support it can, where the simplex stops at a vertex with most forces zero: it is the
         load paths' reference, and a large column's verdict."""
         block, cost, ub, _, rhs, _, _ = self._programme(self.contacts.n_bricks, friction=False)
-        return _interior_point(block, cost, ub, rhs, "vertical-force programme of the column")
+        return interior_point(block, cost, ub, rhs, "vertical-force programme of the column")
 
     def first_failing_state(self, cancelled=None) -> Sweep:
         """Every build state in build order, up to the first that does not stand.
@@ -485,11 +409,11 @@ class EquilibriumSystem:
                 by_paths += 1
                 continue
             by_programme += 1
-            vertical = vertical or _GrowingProgramme(self.vertical, first_vertex)
+            vertical = vertical or GrowingProgramme(self.vertical, first_vertex)
             # The objective bounds the tension beyond the mortar from above (mortar costs a little).
             if vertical.solve(k) <= STANDS_TOLERANCE_W * k:
                 continue
-            friction = friction or _GrowingProgramme(self.friction, first_vertex)
+            friction = friction or GrowingProgramme(self.friction, first_vertex)
             t1 = time.perf_counter()
             friction.solve(k)
             kind, n_dir = friction.kind, friction.n_dir
@@ -509,9 +433,10 @@ class EquilibriumSystem:
             x = self.column_vertical_forces
         else:
             block, cost, ub, _, rhs, _, _ = self._programme(n, friction=False)
-            x = _interior_point(block, cost, ub, rhs, f"vertical-force programme of {n} bricks")
+            x = interior_point(block, cost, ub, rhs, f"vertical-force programme of {n} bricks")
+        kind = self.vertical[3]  # per column: 0 contact force, 1 mortar, 2 beyond
         out = np.zeros(self.contacts.n_vertices)
-        compression = x[self.vertical[3][:len(x)] == 0]
+        compression = x[kind[:len(x)] == 0]
         out[:len(compression)] = compression
         return out
 
@@ -554,50 +479,9 @@ class EquilibriumSystem:
             a = sp.vstack([sp.hstack([a_used, load]), sp.hstack([sp.csc_matrix((n - 1, len(used))), chain])],
                           format="csc")
             # Interior point: the simplex needs about ten times the rows in pivots here (measured 4x slower).
-            x = _interior_point(a, c, upper, b, f"load factor of {n} bricks", allow_infeasible=True)
+            x = interior_point(a, c, upper, b, f"load factor of {n} bricks", allow_infeasible=True)
             out[i] = 0.0 if x is None else max(float(x[len(used)]), 0.0)
         return out, time.perf_counter() - t0
-
-
-class _GrowingProgramme:
-    """One of the complete column's programmes kept in HiGHS and grown state by state.
-
-    Every column starts closed and every row free; :meth:`solve` (k) opens the columns of the
-    contacts of bricks up to k and imposes their equations, then restarts from the last basis.
-    Presolve is off: it would discard that basis.
-    """
-
-    def __init__(self, assembled, first_vertex):
-        import highspy
-
-        a, cost, ub, kind, rhs, n_rows, n_dir = assembled
-        self._highspy, self.kind, self.rhs, self.n_rows, self.n_dir = highspy, kind, rhs, n_rows, n_dir
-        self.first_col = n_dir * np.asarray(first_vertex)
-        self.upper = np.where(np.isinf(ub), highspy.kHighsInf, ub)
-        h = highspy.Highs()
-        h.silent()
-        h.setOptionValue("presolve", "off")
-        h.passModel(_highs_lp(a, cost, np.zeros(a.shape[1]), np.full(a.shape[0], -np.inf), np.full(a.shape[0], np.inf)))
-        self.h, self.k = h, 0
-
-    def solve(self, k: int) -> float:
-        """Solve state k (k >= the last state solved); returns the optimal objective."""
-        if k > self.k:
-            cols = np.arange(self.first_col[self.k], self.first_col[k], dtype=np.int32)
-            self.h.changeColsBounds(len(cols), cols, np.zeros(len(cols)), self.upper[cols])
-            rows = np.arange(self.n_rows * self.k, self.n_rows * k, dtype=np.int32)
-            rhs = np.tile(self.rhs, k - self.k)
-            self.h.changeRowsBounds(len(rows), rows, rhs, rhs)
-            self.k = k
-        self.h.run()
-        status = self.h.getModelStatus()
-        if status != self._highspy.HighsModelStatus.kOptimal:
-            raise RuntimeError(f"equilibrium programme of {k} bricks: {self.h.modelStatusToString(status)}")
-        return self.h.getInfo().objective_function_value
-
-    def solution(self, k: int) -> np.ndarray:
-        """The last solution's values of state k's columns, clipped at 0 (solver round-off)."""
-        return np.clip(np.asarray(self.h.getSolution().col_value)[:self.first_col[k]], 0.0, None)
 
 
 # ---------------------------------------------------------------------------------------------
