@@ -3,7 +3,8 @@
 import numpy as np
 
 from workbench.design import preset
-from workbench.viz.panel import FAILING_RGB, DesignerPanel
+from workbench.viz.panel import DesignerPanel
+from workbench.viz.panel_summary import FAILING_RGB
 from workbench.viz.scene import BRICKS, ColumnScene
 
 
@@ -39,13 +40,13 @@ def test_standing_design_says_so_and_a_slider_change_reanalyses(fake_vis):
 def test_the_complete_columns_verdict_shows_before_the_build_states(monkeypatch):
     from workbench.design import generate_column
     from workbench.design.checks import check_column
-    from workbench.viz import panel
+    from workbench.viz import panel, panel_analysis
 
     column = generate_column(preset("parallel"))
-    monkeypatch.setattr(panel, "_job_generation", [7])
-    stands, proof = panel._verdict_in_worker(column, 0, 7)  # what the worker sends first
+    monkeypatch.setattr(panel_analysis, "_job_generation", [7])
+    stands, proof = panel_analysis.verdict_in_worker(column, 0, 7)  # what the worker sends first
     assert not stands and proof.startswith("the top")
-    assert panel._verdict_in_worker(column, 0, 6) is None  # a stale request does no work
+    assert panel_analysis.verdict_in_worker(column, 0, 6) is None  # a stale request does no work
     screen = check_column(column, stability="screen")
     falls = panel.summary_html(screen, pending=True, column_verdict=(stands, proof))
     assert "design check: FAILED" in falls and f"complete column DOES NOT STAND dry ({proof})" in falls

@@ -17,7 +17,7 @@ import numpy as np
 from workbench.design import PRESETS, ColumnDesign, DesignError, preset
 from workbench.explore import Space, StageSettings, Study, best_variants, pareto_front, parse_axis, parse_constraint
 from workbench.explore.rank import parse_objective
-from workbench.viz.panel import INT_SLIDERS, SLIDERS
+from workbench.viz.panel_values import INT_SLIDERS, SLIDERS
 
 #: Parameters the form can vary: (min, max, step) of the range slider, from the designer panel's
 #: slider tables so both offer the same ranges.

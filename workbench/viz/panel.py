@@ -1,12 +1,13 @@
 """The designer panel: ipywidgets controls, a live meshcat preview, the design-check summary.
 
-The widget-free half (:func:`design_from_values`, :func:`values_from_design`,
-:func:`summary_html`, :func:`stability_colours`) turns plain values into a design and back, so
-the callbacks are testable without a browser. An invalid combination shows a message in the
-panel and keeps the last valid preview; no traceback ever reaches the notebook.
+The widget-free parts live beside it, so the callbacks are testable without a browser:
+``panel_values`` (slider tables; plain values to a design and back), ``panel_summary`` (the check
+summary and the stability colours) and ``panel_analysis`` (the equilibrium analysis in a worker
+process). An invalid combination shows a message in the panel and keeps the last valid preview;
+no traceback ever reaches the notebook.
 
 A slider change runs the geometric checks and the centre-of-mass screen at once (milliseconds);
-the rigid-block equilibrium analysis runs in a worker process in two steps: the complete column's
+the rigid-block equilibrium analysis runs in the worker in two steps: the complete column's
 verdict (tens of milliseconds), shown as soon as it lands, then every build state, the tension
 map and optionally the load factor (tenths of a second to seconds), while the summary says
 "analysing…". A newer change makes a running analysis stop at its next programme; only the
@@ -15,9 +16,7 @@ newest queued design is analysed next.
 
 from __future__ import annotations
 
-import atexit
 import html
-import itertools
 import os
 import threading
 import time
@@ -26,109 +25,16 @@ from typing import Any
 
 import numpy as np
 
-from workbench.design import FAMILIES, PRESETS, ColumnDesign, DesignError, Segment, generate_column, preset
+from workbench.design import FAMILIES, PRESETS, ColumnDesign, generate_column, preset
 from workbench.design.checks import check_column, with_equilibrium
-from workbench.design.equilibrium import AnalysisCancelled, EquilibriumSystem, JointModel, analyse_equilibrium
+from workbench.viz import panel_analysis
+from workbench.viz.panel_analysis import PANEL_ANALYSIS_MAX_BRICKS
+from workbench.viz.panel_summary import error_html, stability_colours, summary_html
+from workbench.viz.panel_values import INT_SLIDERS, SEGMENT_FIELDS, SLIDERS, design_from_values, values_from_design
 
-#: Colours of the stability view (RGB in [0, 1]): the brick whose placement falls; the ends of
-#: the ramp of bricks whose bottom joints need tension (least to most).
-FAILING_RGB = (0.86, 0.08, 0.08)
-TENSION_LOW_RGB = (1.0, 0.85, 0.2)
-TENSION_HIGH_RGB = (0.85, 0.25, 0.05)
-#: Bricks past this count get no equilibrium analysis in the designer (as checks.STABILITY_SCOPES:
-#: above it the build-state sweep takes tens of seconds).
-PANEL_ANALYSIS_MAX_BRICKS = 400
+__all__ = ["DesignerPanel", "open_designer", "design_from_values", "values_from_design", "summary_html",
+           "stability_colours", "MESH_EXPORT_BUTTONS"]
 
-_worker = None  # (executor, shared array: the newest job token of each panel slot), started on first use
-_tokens = itertools.count(1)  # job tokens, unique across panels
-_slots = itertools.count()  # each panel's slot in the shared array
-_SLOTS = 1024
-_worker_lock = threading.Lock()
-_job_generation = None  # in the worker process: the shared array of newest tokens
-_exiting = False
-
-
-def _init_worker(counter) -> None:
-    global _job_generation
-    _job_generation = counter
-
-
-def _verdict_in_worker(column, slot: int, generation: int):
-    """Runs in the worker process: (stands, what decided) for the complete column alone, or None
-    when a newer request of the same panel made it stale."""
-    if _job_generation[slot] != generation:
-        return None
-    from workbench.design.contacts import column_contacts
-
-    r = EquilibriumSystem(column, column_contacts(column), JointModel()).solve_state(len(column))
-    return r.stands, r.proof
-
-
-def _analyse_in_worker(column, margins: bool, slot: int, generation: int):
-    """Runs in the worker process: the equilibrium analysis, or None when a newer request of the
-    same panel made it stale (checked between programmes through the shared array)."""
-    try:
-        return analyse_equilibrium(column, JointModel(), build_states=True, margins=margins,
-                                   cancelled=lambda: _job_generation[slot] != generation)
-    except AnalysisCancelled:
-        return None
-
-
-def _analysis_worker():
-    """One worker process for every panel of this kernel. The solver holds the GIL while it
-    works (measured: stalls of 0.4 to 0.5 s of the kernel's main thread per programme), so a
-    thread would freeze the sliders; a process does not."""
-    global _worker
-    with _worker_lock:
-        if _exiting:
-            raise RuntimeError("the interpreter is exiting")
-        if _worker is None:
-            import multiprocessing as mp
-            from concurrent.futures import ProcessPoolExecutor
-
-            ctx = mp.get_context("spawn")  # no fork of a kernel with zmq and widget threads
-            counter = ctx.Array("q", _SLOTS, lock=False)
-            _worker = (ProcessPoolExecutor(1, mp_context=ctx, initializer=_init_worker, initargs=(counter,)), counter)
-        return _worker
-
-
-@atexit.register
-def _stop_analyses() -> None:
-    """Stop the worker (ours, by its process ids) rather than wait for a stale analysis."""
-    global _worker, _exiting
-    _exiting = True
-    if _worker is None:
-        return
-    executor, counter = _worker
-    for i in range(_SLOTS):
-        counter[i] = -1
-    procs = list(getattr(executor, "_processes", {}).values())
-    executor.shutdown(wait=False, cancel_futures=True)
-    for proc in procs:
-        proc.terminate()
-        proc.join(5)
-    _worker = None
-
-
-#: Shared parameters and their slider ranges (min, max, step); the design validates the rest.
-SLIDERS = {
-    "phi_deg": (-20.0, 20.0, 0.5),
-    "brick_length_m": (0.02, 0.40, 0.005),
-    "brick_width_m": (0.01, 0.20, 0.005),
-    "brick_height_m": (0.005, 0.10, 0.005),
-    "gap_m": (0.0, 0.05, 0.001),
-    "kappa_m": (0.0, 0.10, 0.001),
-    "corner_gap_m": (0.0, 0.02, 0.0005),
-    "radius_ratio": (0.10, 0.95, 0.01),
-}
-INT_SLIDERS = {"layers": (1, 60), "sides": (3, 16), "bricks_per_side": (1, 8), "points": (3, 12)}
-SEGMENT_FIELDS = ("bricks", "heading_deg", "start_joint_deg", "end_joint_deg")
-FAMILY_PARAMS = {
-    "segments": ("segments",),
-    "polygon": ("sides", "bricks_per_side", "corner_gap_m"),
-    "star": ("points", "radius_ratio", "bricks_per_side", "corner_gap_m"),
-    "polynomial": ("coefficients", "domain", "kappa_m"),
-}
 #: The 3D export buttons: format (file suffix) -> (button label, tooltip).
 MESH_EXPORT_BUTTONS = {
     "glb": ("GLB", "glTF binary, Y-up: Blender, three.js, any glTF viewer; a node per brick"),
@@ -137,121 +43,6 @@ MESH_EXPORT_BUTTONS = {
     "3dm": ("3dm", "Rhino 7+ model: a layer per course, a closed box per brick with user text"),
     "ifc": ("IFC", "IFC4 for BIM (Revit, ArchiCAD, Bonsai): an assembly of brick parts"),
 }
-
-
-def values_from_design(design: ColumnDesign) -> dict[str, Any]:
-    """Plain widget values (numbers, strings, lists of segment dicts) of a design."""
-    v = design.to_dict()
-    v["coefficients"] = ", ".join(f"{c:g}" for c in design.coefficients)
-    return v
-
-
-def _parse_numbers(name: str, text: str) -> tuple[float, ...]:
-    parts = [p for p in str(text).replace(";", ",").split(",") if p.strip()]
-    try:
-        return tuple(float(p) for p in parts)
-    except ValueError:
-        raise DesignError(f"{name} must be numbers separated by commas, e.g. -0.09, 0, 1; got {text!r}") from None
-
-
-def design_from_values(values: dict[str, Any]) -> ColumnDesign:
-    """A validated design from plain values (the inverse of :func:`values_from_design`)."""
-    v = dict(values)
-    if isinstance(v.get("coefficients"), str):
-        v["coefficients"] = _parse_numbers("coefficients", v["coefficients"])
-    if "segments" in v:
-        v["segments"] = tuple(s if isinstance(s, Segment) else Segment.from_dict(s, f"segments[{i}]")
-                              for i, s in enumerate(v["segments"]))
-    return ColumnDesign.from_dict(v)
-
-
-def _stability_rows(report, pending: bool, column_verdict=None) -> list[tuple[str, str]]:
-    eq = report.equilibrium
-    if pending:
-        if column_verdict is None:
-            return [("stability", "analysing…")]
-        stands, proof = column_verdict
-        return [("stability", f"complete column {'stands' if stands else 'DOES NOT STAND'} dry ({proof}); "
-                              "build states analysing…")]
-    if eq is None:
-        if report.n_bricks == 0:
-            return []
-        return [("stability", "not analysed (too many bricks): centre-of-mass screen only, not a verdict")]
-    w = eq.brick_weight_n
-    rows = [("stability", ("stands" if eq.verdict else "DOES NOT STAND") + (" dry" if eq.model.dry else " with mortar"))]
-    if eq.swept:
-        rows.append(("stands up to", f"{eq.standing_layers} layers" + (
-            "" if eq.first_failing_state is None else
-            f" (falls placing brick {eq.failing_brick}, layer {eq.failing_layer})")))
-    if eq.joints:
-        rows.append(("tension needed" if not eq.stands else "mortar in use",
-                     f"{eq.tension_n if not eq.stands else sum(j.tension_n for j in eq.joints):.0f} N in "
-                     f"{len(eq.joints)} joints (brick weight {w:.2f} N)"))
-    if eq.load_factor is not None:
-        rows.append(("load factor", f"{eq.load_factor:.3f} g, tilt {eq.tilt_deg:.1f}°"))
-    return rows
-
-
-def summary_html(report, elapsed_s: float | None = None, pending: bool = False, column_verdict=None) -> str:
-    """The check summary; ``pending``: the equilibrium analysis has not landed yet, though the
-    complete column's ``column_verdict`` (stands, what decided) may have."""
-    s = report.summary()
-    # While the analysis runs, the screen's "not verified" line is not a failure yet.
-    failures = [f for f in report.failures if not (pending and f.startswith("stability: not verified"))]
-    if pending and column_verdict is not None and not column_verdict[0]:
-        failures.append(f"stability: the complete column is not in equilibrium dry ({column_verdict[1]})")
-    ok = not failures if pending else s["passed"]
-    colour = "#1a7f37" if ok else "#c62828"
-    rows = [
-        ("bricks", f"{s['bricks']} in {s['layers']} layers"),
-        ("overlaps", str(s["overlaps"])),
-        ("min support", f"{100 * s['min_support']:.1f} %"),
-        *_stability_rows(report, pending, column_verdict),
-        ("screen margin", f"{s['stability_margin_mm']:.1f} mm (centre-of-mass rule)"),
-        ("joints", f"{s['touching_pairs']} pairs touch, no gap" if s["touching_pairs"] else
-         ("no neighbours" if s["min_joint_gap_mm"] is None else f"gap ≥ {s['min_joint_gap_mm']:.1f} mm")),
-        ("footprint", f"{s['footprint_area_m2']:.4f} m²"),
-        ("height", f"{s['height_m']:.3f} m"),
-        ("mass", f"{s['mass_kg']:.1f} kg"),
-    ]
-    body = "".join(f"<tr><td style='padding-right:1em'>{k}</td><td><b>{val}</b></td></tr>" for k, val in rows)
-    fails = "".join(f"<li>{html.escape(f)}</li>" for f in failures[:8])
-    more = f"<li>… {len(failures) - 8} more</li>" if len(failures) > 8 else ""
-    timing = f"<div style='color:#777;font-size:85%'>updated in {1e3 * elapsed_s:.0f} ms</div>" if elapsed_s else ""
-    status = ("passed" if ok else "FAILED") + (" so far; build states analysing…" if pending and ok else "")
-    return (
-        f"<div class='wb-summary'><div style='color:{colour};font-weight:bold'>design check: "
-        f"{status}</div><table>{body}</table>"
-        + (f"<ul style='color:#c62828;margin:0.3em 0'>{fails}{more}</ul>" if fails else "")
-        + timing + "</div>"
-    )
-
-
-def stability_colours(column, report):
-    """(N, 3) float RGB per brick, or None to keep the layer ramp: bricks whose bottom joints
-    need tension on a yellow-to-red ramp (by tension), the brick whose placement falls first and
-    the bricks failing support or overlapping in red."""
-    from workbench.io.mesh import layer_colors_rgba
-
-    eq = report.equilibrium
-    flagged = report.flagged_bricks
-    if (eq is None or not len(eq.joints)) and not len(flagged):
-        return None
-    rgb = layer_colors_rgba(column.layer, column.n_layers)[:, :3].astype(float) / 255.0
-    if eq is not None and len(eq.joints):
-        t = np.asarray(eq.brick_tension_n, float)
-        need = t > 0
-        f = (t[need] / t.max())[:, None]
-        rgb[need] = (1 - f) * np.array(TENSION_LOW_RGB) + f * np.array(TENSION_HIGH_RGB)
-    rgb[flagged] = FAILING_RGB
-    return rgb
-
-
-def error_html(message: str) -> str:
-    return (
-        "<div class='wb-error' style='color:#c62828'><b>Not applied:</b> "
-        f"{html.escape(message)}<br><span style='color:#777'>The preview shows the last valid design.</span></div>"
-    )
 
 
 class DesignerPanel:
@@ -278,7 +69,7 @@ class DesignerPanel:
         self.analysing = False
         self._generation = 0
         self._pending = None  # the newest (generation, column, screen report, ...) not yet submitted
-        self._slot = next(_slots) % _SLOTS
+        self._slot = next(panel_analysis.slots) % panel_analysis.SLOTS
         self._running = False
         self._lock = threading.Lock()
         self._idle = threading.Event()
@@ -465,7 +256,7 @@ class DesignerPanel:
         self._show_colours(column, report)
         self.design, self.column, self.report, self.error = design, column, report, None
         self.message.value = ""
-        self._generation = next(_tokens)
+        self._generation = next(panel_analysis.tokens)
         analyse = 0 < len(column) <= PANEL_ANALYSIS_MAX_BRICKS
         self.analysing = analyse
         self.summary.value = summary_html(report, time.perf_counter() - t0, pending=analyse)
@@ -494,7 +285,7 @@ class DesignerPanel:
             self._pending = (generation, column, screen_report, self.load_factor_box.value, time.perf_counter())
             self._idle.clear()
             if self._running:  # the running one learns it is stale and ends at its next programme
-                _analysis_worker()[1][self._slot] = generation
+                panel_analysis.analysis_worker()[1][self._slot] = generation
                 return
         self._submit_pending()
 
@@ -508,9 +299,9 @@ class DesignerPanel:
             self._pending = None
             self._running = True
         try:
-            executor, counter = _analysis_worker()
+            executor, counter = panel_analysis.analysis_worker()
             counter[self._slot] = generation
-            future = executor.submit(_verdict_in_worker, column, self._slot, generation)
+            future = executor.submit(panel_analysis.verdict_in_worker, column, self._slot, generation)
         except RuntimeError:  # the interpreter is exiting and the worker is gone
             self._finish_running()
             return
@@ -536,8 +327,8 @@ class DesignerPanel:
             self.summary.value = summary_html(screen_report, time.perf_counter() - t0, pending=True,
                                               column_verdict=verdict)
         try:
-            executor, _ = _analysis_worker()
-            future = executor.submit(_analyse_in_worker, column, margins, self._slot, generation)
+            executor, _ = panel_analysis.analysis_worker()
+            future = executor.submit(panel_analysis.analyse_in_worker, column, margins, self._slot, generation)
         except RuntimeError:
             self._finish_running()
             return
@@ -566,10 +357,9 @@ class DesignerPanel:
         """Drop any queued or running analysis (the running one stops at its next programme)."""
         with self._lock:
             self._pending = None
-            self._generation = next(_tokens)
+            self._generation = next(panel_analysis.tokens)
             self.analysing = False
-            if _worker is not None:
-                _worker[1][self._slot] = self._generation
+            panel_analysis.mark_stale(self._slot, self._generation)
 
     def wait_for_analysis(self, timeout_s: float = 60.0) -> bool:
         """Block until no analysis is queued or running (True) or the timeout passed (False)."""

@@ -1,0 +1,94 @@
+"""The designer's equilibrium analysis in a worker process.
+
+The solver holds the GIL while it works, so the analysis runs in one spawned worker process per
+kernel (shared by every panel). Each panel owns a slot of a shared array holding the token of its
+newest request; a running analysis reads it between programmes and stops when it is stale.
+"""
+
+from __future__ import annotations
+
+import atexit
+import itertools
+import threading
+
+from workbench.design.equilibrium import AnalysisCancelled, EquilibriumSystem, JointModel, analyse_equilibrium
+
+#: Bricks past this count get no equilibrium analysis in the designer (as checks.STABILITY_SCOPES:
+#: above it the build-state sweep takes tens of seconds).
+PANEL_ANALYSIS_MAX_BRICKS = 400
+
+_worker = None  # (executor, shared array: the newest job token of each panel slot), started on first use
+tokens = itertools.count(1)  # job tokens, unique across panels
+slots = itertools.count()  # each panel's slot in the shared array
+SLOTS = 1024
+_worker_lock = threading.Lock()
+_job_generation = None  # in the worker process: the shared array of newest tokens
+_exiting = False
+
+
+def _init_worker(counter) -> None:
+    global _job_generation
+    _job_generation = counter
+
+
+def verdict_in_worker(column, slot: int, generation: int):
+    """Runs in the worker process: (stands, what decided) for the complete column alone, or None
+    when a newer request of the same panel made it stale."""
+    if _job_generation[slot] != generation:
+        return None
+    from workbench.design.contacts import column_contacts
+
+    r = EquilibriumSystem(column, column_contacts(column), JointModel()).solve_state(len(column))
+    return r.stands, r.proof
+
+
+def analyse_in_worker(column, margins: bool, slot: int, generation: int):
+    """Runs in the worker process: the equilibrium analysis, or None when a newer request of the
+    same panel made it stale (checked between programmes through the shared array)."""
+    try:
+        return analyse_equilibrium(column, JointModel(), build_states=True, margins=margins,
+                                   cancelled=lambda: _job_generation[slot] != generation)
+    except AnalysisCancelled:
+        return None
+
+
+def analysis_worker():
+    """One worker process for every panel of this kernel. The solver holds the GIL while it
+    works (measured: stalls of 0.4 to 0.5 s of the kernel's main thread per programme), so a
+    thread would freeze the sliders; a process does not."""
+    global _worker
+    with _worker_lock:
+        if _exiting:
+            raise RuntimeError("the interpreter is exiting")
+        if _worker is None:
+            import multiprocessing as mp
+            from concurrent.futures import ProcessPoolExecutor
+
+            ctx = mp.get_context("spawn")  # no fork of a kernel with zmq and widget threads
+            counter = ctx.Array("q", SLOTS, lock=False)
+            _worker = (ProcessPoolExecutor(1, mp_context=ctx, initializer=_init_worker, initargs=(counter,)), counter)
+        return _worker
+
+
+@atexit.register
+def _stop_analyses() -> None:
+    """Stop the worker (ours, by its process ids) rather than wait for a stale analysis."""
+    global _worker, _exiting
+    _exiting = True
+    if _worker is None:
+        return
+    executor, counter = _worker
+    for i in range(SLOTS):
+        counter[i] = -1
+    procs = list(getattr(executor, "_processes", {}).values())
+    executor.shutdown(wait=False, cancel_futures=True)
+    for proc in procs:
+        proc.terminate()
+        proc.join(5)
+    _worker = None
+
+
+def mark_stale(slot: int, generation: int) -> None:
+    """Tell a running analysis of ``slot`` that ``generation`` is now the newest request."""
+    if _worker is not None:
+        _worker[1][slot] = generation
