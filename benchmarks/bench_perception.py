@@ -35,7 +35,8 @@ import numpy as np
 os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from workbench.perception import PerceptionError, estimate_brick_pose, wrap_yaw_deg  # noqa: E402
+from workbench.perception import PerceptionError, estimate_brick_pose  # noqa: E402
+from workbench.design.geometry import wrap_half_turn_deg  # noqa: E402
 from workbench.perception.camera import pixel_rays_cam  # noqa: E402
 from workbench.perception.filters import raised_component  # noqa: E402
 from workbench.perception.synthetic import DepthNoise, apply_noise, random_brick_scene  # noqa: E402
@@ -74,7 +75,7 @@ def open3d_baseline(depth_m, K, cam2world, brick_dims_m, sigma_m, seed=0):
         n = -n
     axes = np.asarray(obb.R)
     axis = axes[:, int(np.argmax(np.asarray(obb.extent)))]
-    yaw = float(wrap_yaw_deg(np.degrees(np.arctan2(axis[1], axis[0]))))
+    yaw = float(wrap_half_turn_deg(np.degrees(np.arctan2(axis[1], axis[0]))))
     return np.asarray(obb.center) - 0.5 * brick_dims_m[2] * n, yaw, None
 
 
@@ -121,7 +122,7 @@ def run(n_poses: int, seed: int):
                         rec["t"].append(time.perf_counter() - t)
                         rec["cpu"].append(time.process_time() - c)
                     rec["pos"].append(np.linalg.norm(p - s.position_m))
-                    rec["yaw"].append(abs(float(wrap_yaw_deg(y - s.yaw_deg))))
+                    rec["yaw"].append(abs(float(wrap_half_turn_deg(y - s.yaw_deg))))
                     if stages is not None:
                         rec["stages"].append([getattr(stages, f) for f in STAGES])
     return [dict(res=res, noise=level, method=name, n=n_poses, fails=r["fails"],

@@ -3,14 +3,14 @@
 import numpy as np
 import pytest
 
-from workbench.perception import wrap_yaw_deg
+from workbench.design.geometry import wrap_half_turn_deg
 from workbench.perception.synthetic import apply_noise, random_brick_scene
 
 
 def pose_errors(estimate, scene):
     """(position error m, |yaw error| deg) of an estimate against the scene's truth."""
     pos = float(np.linalg.norm(estimate.position_m - scene.position_m))
-    yaw = abs(float(wrap_yaw_deg(estimate.yaw_deg - scene.yaw_deg)))
+    yaw = abs(float(wrap_half_turn_deg(estimate.yaw_deg - scene.yaw_deg)))
     return pos, yaw
 
 

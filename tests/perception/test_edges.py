@@ -3,7 +3,8 @@
 import numpy as np
 import pytest
 
-from workbench.perception import estimate_brick_pose, wrap_yaw_deg
+from workbench.perception import estimate_brick_pose
+from workbench.design.geometry import wrap_half_turn_deg
 from workbench.perception.camera import intrinsics
 from workbench.perception.synthetic import BRICK_DIMS_M, DepthNoise, apply_noise, brick2world, camera_above, render_depth
 
@@ -38,7 +39,7 @@ def test_belt_depth_does_not_matter():
     depth = apply_noise(depth, DepthNoise(0.001, 0.01), 2)
     est = estimate_brick_pose(depth, K, cam2world, BRICK_DIMS_M)
     assert np.linalg.norm(est.position_m - b2w[:3, 3]) < 0.2e-3
-    assert abs(float(wrap_yaw_deg(est.yaw_deg - 37.0))) < 0.1
+    assert abs(float(wrap_half_turn_deg(est.yaw_deg - 37.0))) < 0.1
 
 
 @pytest.mark.parametrize("yaw", [1.0, 45.0, 89.6])
@@ -52,6 +53,6 @@ def test_near_axis_yaw_from_the_long_sides_halves(yaw, xy):
     depth = render_depth(K, (480, 640), cam2world, [(b2w, BRICK_DIMS_M)])
     est = estimate_brick_pose(depth, K, cam2world, BRICK_DIMS_M)
     hull = estimate_brick_pose(depth, K, cam2world, BRICK_DIMS_M, refine=None)
-    err = abs(float(wrap_yaw_deg(est.yaw_deg - yaw)))
+    err = abs(float(wrap_half_turn_deg(est.yaw_deg - yaw)))
     assert err < 0.05
-    assert err <= abs(float(wrap_yaw_deg(hull.yaw_deg - yaw))) + 0.01
+    assert err <= abs(float(wrap_half_turn_deg(hull.yaw_deg - yaw))) + 0.01

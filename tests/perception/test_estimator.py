@@ -7,7 +7,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from workbench.perception import BrickPoseEstimate, PerceptionError, estimate_brick_pose, wrap_yaw_deg
+from workbench.perception import BrickPoseEstimate, PerceptionError, estimate_brick_pose
+from workbench.design.geometry import wrap_half_turn_deg
 from workbench.perception.camera import intrinsics
 from workbench.perception.synthetic import (
     BRICK_DIMS_M,
@@ -77,13 +78,13 @@ def test_any_pose_is_recovered(seed, method, quant, tilt):
 
 
 def test_yaw_convention_and_wrap():
-    np.testing.assert_allclose(wrap_yaw_deg([-90.0, 90.0, 91.0, -91.0, 180.0, 270.0]), [90, 90, -89, 89, 0, 90])
+    np.testing.assert_allclose(wrap_half_turn_deg([-90.0, 90.0, 91.0, -91.0, 180.0, 270.0]), [90, 90, -89, 89, 0, 90])
     K = intrinsics(640, 480, 618.62)
     cam2world = camera_above((0, 0, 0), 0.6)
     for yaw in (-89.5, -45.0, 0.0, 30.0, 90.0):
         depth = render_depth(K, (480, 640), cam2world, [(brick2world((0.1, 0.06, 0.0125), yaw), BRICK_DIMS_M)])
         est = estimate_brick_pose(depth, K, cam2world, BRICK_DIMS_M)
-        assert abs(float(wrap_yaw_deg(est.yaw_deg - yaw))) < 0.1
+        assert abs(float(wrap_half_turn_deg(est.yaw_deg - yaw))) < 0.1
         assert -90.0 < est.yaw_deg <= 90.0
 
 
@@ -95,7 +96,7 @@ def test_raised_belt_and_other_brick_size():
     depth = apply_noise(render_depth(K, (240, 320), cam2world, [(b2w, dims)], belt_z_m=0.8), LOW, 3)
     est = estimate_brick_pose(depth, K, cam2world, dims)
     assert np.linalg.norm(est.position_m - b2w[:3, 3]) < 1e-3
-    assert abs(float(wrap_yaw_deg(est.yaw_deg + 20.0))) < 0.5
+    assert abs(float(wrap_half_turn_deg(est.yaw_deg + 20.0))) < 0.5
 
 
 def test_zero_dropouts_equal_nan_dropouts():

@@ -11,6 +11,13 @@ def wrap_half_turn_rad(angle_rad):
     return np.pi / 2 - np.mod(np.pi / 2 - a, np.pi)
 
 
+def wrap_half_turn_deg(angle_deg):
+    """Wrap angles to (-90, 90] deg: the degree twin of :func:`wrap_half_turn_rad`, computed in
+    degrees so that angles people read (perception, CSV) carry no round trip through radians."""
+    y = np.mod(np.asarray(angle_deg, dtype=float) + 90.0, 180.0) - 90.0
+    return np.where(y == -90.0, 90.0, y)
+
+
 def corner_setback_m(interior_angle_rad, width_m):
     """Distance a butt-ended brick stops short of a corner, along its centerline.
 

@@ -7,7 +7,6 @@ lazily by the optional functions that use it.
 """
 
 from .errors import PerceptionError
-from .estimator import BrickPoseEstimate, StageTimes, estimate_brick_pose, wrap_yaw_deg
+from .estimator import BrickPoseEstimate, StageTimes, estimate_brick_pose
 
-__all__ = ["PerceptionError", "BrickPoseEstimate", "StageTimes", "estimate_brick_pose",
-           "wrap_yaw_deg"]
+__all__ = ["PerceptionError", "BrickPoseEstimate", "StageTimes", "estimate_brick_pose"]

@@ -40,6 +40,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from workbench.design.geometry import wrap_half_turn_deg
+
 from .camera import check_intrinsics, check_pose, normalised_coords
 from .edges import locate_sides, ring_samples
 from .errors import PerceptionError
@@ -47,7 +49,7 @@ from .filters import raised_component, statistical_outlier_mask
 from .plane_fit import METHODS, fit_plane
 from .rectangle import min_area_rectangle, pixel_hull, refine_rectangle_edges
 
-__all__ = ["StageTimes", "BrickPoseEstimate", "estimate_brick_pose", "wrap_yaw_deg"]
+__all__ = ["StageTimes", "BrickPoseEstimate", "estimate_brick_pose"]
 
 PROJECTIONS = ("ray", "orthogonal")
 REFINEMENTS = ("profile", "outline", None)
@@ -122,12 +124,6 @@ class BrickPoseEstimate:
         T = np.eye(4)
         T[:3, 0], T[:3, 1], T[:3, 2], T[:3, 3] = x, np.cross(z, x), z, self.position_m
         return T
-
-
-def wrap_yaw_deg(yaw_deg):
-    """Wrap angles of an axis (period 180 deg) into (-90, 90]."""
-    y = np.mod(np.asarray(yaw_deg, dtype=float) + 90.0, 180.0) - 90.0
-    return np.where(y == -90.0, 90.0, y)
 
 
 def _check_dims(brick_dims_m):
@@ -368,7 +364,7 @@ def estimate_brick_pose(depth_m, K, cam2world, brick_dims_m, roi=None, method: s
             f"extent_tolerance_m={tol * 1e3:.1f} mm (occluded, touching another object, or not "
             "a brick)")
 
-    yaw = float(wrap_yaw_deg(np.degrees(np.arctan2(axis[1], axis[0]))))
+    yaw = float(wrap_half_turn_deg(np.degrees(np.arctan2(axis[1], axis[0]))))
     return BrickPoseEstimate(
         position_m=top_centre - 0.5 * h * n_world,
         yaw_deg=yaw,

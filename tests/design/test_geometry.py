@@ -1,0 +1,28 @@
+"""The planar conversions of design/geometry.py: one home per transform, checked by property."""
+
+import numpy as np
+from hypothesis import given
+from hypothesis import strategies as st
+
+from workbench.design.geometry import wrap_half_turn_deg, wrap_half_turn_rad
+
+angles_deg = st.floats(min_value=-1e4, max_value=1e4, allow_nan=False)
+
+
+@given(angles_deg)
+def test_the_half_turn_wraps_agree_and_land_in_the_half_open_range(a_deg):
+    deg = float(wrap_half_turn_deg(a_deg))
+    rad = float(wrap_half_turn_rad(np.radians(a_deg)))
+    assert -90.0 < deg <= 90.0 and -np.pi / 2 < rad <= np.pi / 2
+    # the same axis: equal up to rounding, or the two ends of the range (+-90 deg)
+    d = abs(deg - np.degrees(rad))
+    assert d < 1e-7 or abs(d - 180.0) < 1e-7
+    # a half turn is the identity on an axis
+    assert abs(float(wrap_half_turn_deg(a_deg + 180.0)) - deg) < 1e-7 or abs(deg) > 90.0 - 1e-7
+
+
+def test_known_values():
+    np.testing.assert_array_equal(wrap_half_turn_deg([-90.0, 90.0, 91.0, -91.0, 180.0, 270.0, 0.0]),
+                                  [90, 90, -89, 89, 0, 90, 0])
+    np.testing.assert_allclose(wrap_half_turn_rad([-np.pi / 2, np.pi, 3 * np.pi / 4]), [np.pi / 2, 0.0, -np.pi / 4],
+                               atol=1e-15)
