@@ -104,7 +104,8 @@ def main(argv=None) -> int:
 
     from workbench.design import preset
     from workbench.explore.builds import build_columns
-    from workbench.sim.task import TaskSettings
+    from workbench.sim.robot_cell import RobotCell
+    from workbench.sim.task_settings import TaskSettings
 
     seeds = args.seeds or [args.seed]
     jobs = [(name, seed) for name in args.presets for seed in seeds]
@@ -112,7 +113,7 @@ def main(argv=None) -> int:
     outs = [os.path.join(out_root, name if len(seeds) == 1 else f"{name}-seed{seed}") for name, seed in jobs]
     start = time.perf_counter()
     results = build_columns([preset(name, layers=args.layers) for name, _ in jobs], outs, seeds=[s for _, s in jobs],
-                            task=TaskSettings(pose_source=args.pose_source), scheduler=args.scheduler,
+                            cell=RobotCell(task=TaskSettings(pose_source=args.pose_source)), scheduler=args.scheduler,
                             workers=args.workers, serial=args.serial, progress=sys.stderr.isatty())
     wall = time.perf_counter() - start
     rows = []

@@ -188,11 +188,12 @@ def _cmd_simulate(args) -> int:
     column = generate_column(design)  # a design that cannot be laid fails before PyBullet loads
     # PyBullet (and its banner) loads only now, once every argument has been checked.
     from workbench.pipeline import simulate_to_folder
-    from workbench.sim.task import TaskSettings
+    from workbench.sim.robot_cell import RobotCell
+    from workbench.sim.task_settings import TaskSettings
 
-    task = TaskSettings(freeze_below_layers=0 if args.physics == "mortar" else None)
+    cell = RobotCell(task=TaskSettings(freeze_below_layers=0 if args.physics == "mortar" else None))
     result, _ = simulate_to_folder(column, args.out, design.name, seed=args.seed, progress=not args.no_progress,
-                                   max_bricks=args.max_bricks, gui=args.gui, task=task)
+                                   max_bricks=args.max_bricks, gui=args.gui, cell=cell)
     s = result.summary
     med = {k: v.get("median") for k, v in s.get("metrics", {}).items()}
 

@@ -47,20 +47,18 @@ class LiveRun:
             self.view.send_recording(play=play)
 
 
-def panda_urdf() -> Path:
-    import pybullet_data
-
-    return Path(pybullet_data.getDataPath()) / "franka_panda" / "panda.urdf"
-
-
 def simulate_live(design: ColumnDesign, seed: int = 0, out_dir="out/run", live: bool = True,
-                  max_bricks: int | None = None, height_px: int = 520) -> LiveRun:
-    """Simulate ``design`` with a live 3D view (robot meshes from the URDF, bricks), a progress
-    bar, the run files and ``dashboard.html`` in ``out_dir``."""
+                  max_bricks: int | None = None, height_px: int = 520, cell=None) -> LiveRun:
+    """Simulate ``design`` in ``cell`` (a ``workbench.sim.RobotCell``, default the default
+    cell) with a live 3D view (the arm's meshes from its URDF, bricks), a progress bar, the run
+    files and ``dashboard.html`` in ``out_dir``."""
+    from workbench.sim.arms import simulated_arm
     from workbench.sim.live import LiveFeed, box_bodies, static_body_ids
+    from workbench.sim.robot_cell import RobotCell
 
     design, max_bricks = _short(design, max_bricks, fast_bricks=3)
     column = generate_column(design)
+    cell = cell or RobotCell()
     view = None
     if live:
         from IPython.display import HTML, display
@@ -73,7 +71,7 @@ def simulate_live(design: ColumnDesign, seed: int = 0, out_dir="out/run", live: 
         vis = server.visualizer()
         vis.delete()
         ColumnScene(vis).setup(ground_half_size_m=1.0, camera_distance_m=2.0, target_height_m=0.15)
-        view = BuildView(vis, panda_urdf(), column.brick_dims_m).load_robot()
+        view = BuildView(vis, Path(simulated_arm(cell.arm.name).viewer_urdf()), column.brick_dims_m).load_robot()
         display(HTML(f"<div><iframe class='wb-build-viewer' src='{server.web_url}' "
                      f"style='width:100%;height:{height_px}px;border:0'></iframe></div>"))
     feeds = []
@@ -86,7 +84,7 @@ def simulate_live(design: ColumnDesign, seed: int = 0, out_dir="out/run", live: 
         feeds.append(LiveFeed(cell.world, view, cell.arm.body))
 
     result, data = simulate_to_folder(column, out_dir, design.name, seed=seed, progress=True, max_bricks=max_bricks,
-                                      on_cell=on_cell)
+                                      cell=cell, on_cell=on_cell)
     slowdown = float("nan")
     if feeds:
         wall = result.summary.get("wall_time_s", float("nan"))

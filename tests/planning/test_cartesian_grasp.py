@@ -3,18 +3,22 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from workbench.planning import (
-    PANDA_FINGERS,
     build_order,
     choose_tool_yaws,
     distance_to_line_m,
     finger_footprints,
-    panda_wrist_angle_rad,
     straight_line,
     tool_quaternions_xyzw,
     tool_yaw_options,
     wrap_half_turn_rad,
 )
 from workbench.planning.grasp import MAX_FALLBACK_TURN_RAD
+from workbench.planning.panda import PANDA_ARM, PANDA_HAND, PANDA_LIMITS
+
+PANDA_FINGERS = PANDA_HAND.fingers
+# the Panda's wrist model for a base at the origin facing +x
+panda_wrist_angle_rad = PANDA_ARM.wrist_angle_rad
+PANDA_WRIST = (panda_wrist_angle_rad, PANDA_LIMITS)
 
 DIMS = np.array([0.10, 0.05, 0.025])
 
@@ -59,7 +63,7 @@ def test_choose_tool_yaws_keeps_wrist_inside_and_turns_little():
     for _ in range(200):
         pick_yaw, place_yaw = rng.uniform(-np.pi / 2, np.pi / 2, 2)
         pick_xy, place_xy = rng.uniform(-0.6, 0.6, (2, 2))
-        pick_tool, place_tool, margin = choose_tool_yaws(pick_yaw, pick_xy, place_yaw, place_xy)
+        pick_tool, place_tool, margin = choose_tool_yaws(pick_yaw, pick_xy, place_yaw, place_xy, *PANDA_WRIST)
         assert abs(place_tool - pick_tool) <= np.pi / 2 + 1e-12
         assert wrap_half_turn_rad(pick_tool - pick_yaw) == pytest.approx(0.0, abs=1e-12)
         assert wrap_half_turn_rad(place_tool - place_yaw) == pytest.approx(0.0, abs=1e-12)
@@ -74,8 +78,8 @@ def test_tool_yaw_options_are_the_half_turn_grasps_best_first():
     for _ in range(300):
         pick_yaw, place_yaw = rng.uniform(-np.pi / 2, np.pi / 2, 2)
         pick_xy, place_xy = rng.uniform(-0.6, 0.6, (2, 2))
-        options = tool_yaw_options(pick_yaw, pick_xy, place_yaw, place_xy)
-        assert options[0] == choose_tool_yaws(pick_yaw, pick_xy, place_yaw, place_xy)
+        options = tool_yaw_options(pick_yaw, pick_xy, place_yaw, place_xy, *PANDA_WRIST)
+        assert options[0] == choose_tool_yaws(pick_yaw, pick_xy, place_yaw, place_xy, *PANDA_WRIST)
         first, fallback = options[:3], options[3:]
         # the quarter-turn grasps, best wrist margin first, a half turn of the tool apart
         margins = [m for _, _, m in first]
@@ -113,7 +117,7 @@ def plus_layer():
 
 def test_build_order_places_the_bar_before_the_arms():
     positions, yaw = plus_layer()
-    result = build_order(positions, yaw, np.zeros(len(yaw), int), DIMS)
+    result = build_order(positions, yaw, np.zeros(len(yaw), int), DIMS, PANDA_FINGERS)
     assert result.conflicts == ()
     order = list(result.order)
     assert sorted(order) == list(range(9))
@@ -126,10 +130,10 @@ def test_parallel_rows_leave_room_for_the_fingers():
     # rows 0.079 m apart: the 0.029 m gap must fit one finger with its clearance
     positions = np.array([[x, y, 0.0125] for y in (0.0, 0.079) for x in (-0.105, 0.0, 0.105)])
     yaw = np.zeros(6)
-    result = build_order(positions, yaw, np.zeros(6, int), DIMS)
+    result = build_order(positions, yaw, np.zeros(6, int), DIMS, PANDA_FINGERS)
     assert result.conflicts == ()
     assert list(result.order) == list(range(6))
-    pads = finger_footprints(positions[0], 0.0, DIMS)
+    pads = finger_footprints(positions[0], 0.0, DIMS, PANDA_FINGERS)
     assert np.max(pads[:, :, 1]) < 0.079 - 0.025
     assert PANDA_FINGERS.clearance_m > 0
 
@@ -137,7 +141,7 @@ def test_parallel_rows_leave_room_for_the_fingers():
 def test_build_order_reports_impossible_pairs():
     # two bricks side by side with a 2 mm gap: neither can be gripped after the other
     positions = np.array([[0.0, 0.0, 0.0125], [0.0, 0.052, 0.0125]])
-    result = build_order(positions, np.zeros(2), np.zeros(2, int), DIMS)
+    result = build_order(positions, np.zeros(2), np.zeros(2, int), DIMS, PANDA_FINGERS)
     assert result.conflicts == ((0, 1),)
 
 

@@ -5,7 +5,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from workbench.planning import PANDA_LIMITS
+from workbench.planning.panda import PANDA_LIMITS
 from workbench.planning.kinematics import IKError, chain_from_urdf, rotation_vector, solve_ik, yaw_base2world
 
 TWO_LINK = """<robot name="planar">

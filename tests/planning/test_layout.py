@@ -3,7 +3,8 @@ import pytest
 
 from workbench.design import generate_column, preset
 from workbench.planning import blend_mask, straight_line
-from workbench.planning.layout import PANDA_TOP_DOWN_REACH, plan_layout, robot2world_xy
+from workbench.planning.layout import Mount, plan_layout, robot2world_xy
+from workbench.planning.panda import PANDA_TOP_DOWN_REACH
 
 PRESETS = ["parallel", "orthogonal", "triangle", "square", "concave-decagon", "polynomial"]
 
@@ -11,7 +12,7 @@ PRESETS = ["parallel", "orthogonal", "triangle", "square", "concave-decagon", "p
 @pytest.mark.parametrize("name", PRESETS)
 def test_every_preset_fits_inside_the_reach_envelope(name):
     column = generate_column(preset(name, layers=17))
-    layout = plan_layout(column.positions_m)
+    layout = _default_layout(column.positions_m)
     assert layout.reach_margin_m > 0
     base = np.array(layout.robot_base_xy_m)
     r = np.linalg.norm(column.positions_m[:, :2] - base, axis=1)
@@ -22,6 +23,23 @@ def test_every_preset_fits_inside_the_reach_envelope(name):
     centre = column.positions_m[:, :2].mean(axis=0)
     radius = np.max(np.linalg.norm(column.positions_m[:, :2] - centre, axis=1)) + 0.056
     assert np.linalg.norm(np.array(layout.pick_xy_m) - centre) > radius + 0.07
+
+
+def _default_layout(positions_m, mount=Mount()):
+    """The default cell's placement: the belt 0.6 m long ending at the pick station."""
+    return plan_layout(positions_m, PANDA_TOP_DOWN_REACH, mount, (-0.30, -0.45), (0.30, -0.45), 0.10,
+                       tcp_above_centre_m=0.004, approach_m=0.10)
+
+
+def test_a_fixed_mount_keeps_its_base_and_reports_its_margin():
+    column = generate_column(preset("square", layers=2))
+    planned = _default_layout(column.positions_m)
+    fixed = _default_layout(column.positions_m, Mount(base_xy_m=planned.robot_base_xy_m,
+                                                      base_yaw_rad=planned.robot_yaw_rad))
+    assert fixed == planned
+    far = _default_layout(column.positions_m + [1.0, 0.0, 0.0], Mount(base_xy_m=planned.robot_base_xy_m,
+                                                                      base_yaw_rad=planned.robot_yaw_rad))
+    assert far.robot_base_xy_m == planned.robot_base_xy_m and far.reach_margin_m < 0
 
 
 def test_robot2world_xy_rotates_then_shifts():

@@ -4,7 +4,6 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from workbench.planning import (
-    PANDA_LIMITS,
     along_path,
     limit_violation,
     min_time_s,
@@ -12,6 +11,7 @@ from workbench.planning import (
     point_to_point,
     rest_to_rest_time_s,
 )
+from workbench.planning.panda import PANDA_LIMITS
 
 DT = 1.0 / 240.0
 HOME = np.array([0.0, -np.pi / 4, 0.0, -3 * np.pi / 4, 0.0, np.pi / 2, np.pi / 4])
@@ -40,14 +40,14 @@ def random_configuration(rng):
 def test_point_to_point_respects_limits_and_bound(seed):
     rng = np.random.default_rng(seed)
     q0, q1 = random_configuration(rng), random_configuration(rng)
-    trajectory = point_to_point(q0, q1, DT)
-    violation = limit_violation(trajectory)
+    trajectory = point_to_point(q0, q1, DT, PANDA_LIMITS)
+    violation = limit_violation(trajectory, PANDA_LIMITS)
     assert violation["velocity_ratio"] <= 1 + 1e-6
     assert violation["acceleration_ratio"] <= 1 + 1e-6
     assert violation["position_excess_rad"] == 0.0
     assert np.allclose(trajectory.q_rad[0], q0) and np.allclose(trajectory.q_rad[-1], q1)
     assert trajectory.duration_s >= trajectory.lower_bound_s - 1e-9
-    assert trajectory.lower_bound_s == pytest.approx(min_time_s(q0, q1))
+    assert trajectory.lower_bound_s == pytest.approx(min_time_s(q0, q1, PANDA_LIMITS))
     # the jerk limit only adds a little to the bang-bang bound
     assert trajectory.duration_s <= 1.2 * trajectory.lower_bound_s + 0.05
 
@@ -60,8 +60,8 @@ def test_along_path_respects_limits_and_follows_waypoints(seed):
     s = np.linspace(0, 1, 40)[:, None]
     # a curved path through the joint space
     path = q0 + s * (q1 - q0) + 0.1 * np.sin(np.pi * s) * rng.standard_normal(7)
-    trajectory = along_path(path, DT)
-    violation = limit_violation(trajectory)
+    trajectory = along_path(path, DT, PANDA_LIMITS)
+    violation = limit_violation(trajectory, PANDA_LIMITS)
     assert violation["velocity_ratio"] <= 1.0
     assert violation["acceleration_ratio"] <= 1.0
     assert np.allclose(trajectory.q_rad[0], path[0], atol=1e-6)
@@ -80,10 +80,10 @@ def test_path_bound_counts_reversals():
     there = np.linspace(HOME, HOME + 0.5, 20)
     back = there[::-1]
     out_and_back = np.vstack([there, back[1:]])
-    assert path_min_time_s(out_and_back) == pytest.approx(2 * min_time_s(HOME, HOME + 0.5))
+    assert path_min_time_s(out_and_back, PANDA_LIMITS) == pytest.approx(2 * min_time_s(HOME, HOME + 0.5, PANDA_LIMITS))
     # wiggles below the tolerance do not count
     noisy = there + 1e-6 * np.random.default_rng(0).standard_normal(there.shape)
-    assert path_min_time_s(noisy) == pytest.approx(min_time_s(HOME, HOME + 0.5), rel=1e-3)
+    assert path_min_time_s(noisy, PANDA_LIMITS) == pytest.approx(min_time_s(HOME, HOME + 0.5, PANDA_LIMITS), rel=1e-3)
 
 
 @pytest.mark.parametrize("a_yaw", [2.0, 6.0])
@@ -92,14 +92,14 @@ def test_along_path_limits_a_coupled_quantity(a_yaw):
     its acceleration limit, the joints keep theirs, and the motion is slower than unconstrained."""
     q = np.linspace(HOME, HOME + np.array([1.2, 0.2, 0.1, 0.2, 0.1, 0.1, -1.0]), 25)
     yaw = q[:, 0] - q[:, 6]
-    free = along_path(q, DT)
-    held = along_path(q, DT, coupled=(yaw, [100.0], [a_yaw]))
+    free = along_path(q, DT, PANDA_LIMITS)
+    held = along_path(q, DT, PANDA_LIMITS, coupled=(yaw, [100.0], [a_yaw]))
     assert held.t_s[-1] > free.t_s[-1]
     assert np.allclose(held.q_rad[0], q[0]) and np.allclose(held.q_rad[-1], q[-1], atol=1e-6)
     yaw_t = held.q_rad[:, 0] - held.q_rad[:, 6]
     yaw_acc = np.diff(yaw_t, 2) / DT**2
     assert np.max(np.abs(yaw_acc)) < a_yaw * 1.02
-    violation = limit_violation(held)
+    violation = limit_violation(held, PANDA_LIMITS)
     assert violation["velocity_ratio"] <= 1.0 and violation["acceleration_ratio"] <= 1.0
     assert held.lower_bound_s == pytest.approx(free.lower_bound_s)
 
@@ -107,6 +107,6 @@ def test_along_path_limits_a_coupled_quantity(a_yaw):
 def test_along_path_rejects_bad_coupled_limits():
     q = np.linspace(HOME, HOME + 0.3, 5)
     with pytest.raises(ValueError, match="coupled must be"):
-        along_path(q, DT, coupled=(q[:, 0], [1.0], [0.0]))
+        along_path(q, DT, PANDA_LIMITS, coupled=(q[:, 0], [1.0], [0.0]))
     with pytest.raises(ValueError, match="coupled must be"):
-        along_path(q, DT, coupled=(q[:, :2], [1.0], [1.0]))
+        along_path(q, DT, PANDA_LIMITS, coupled=(q[:, :2], [1.0], [1.0]))

@@ -15,8 +15,6 @@ from workbench.design.presets import PRESETS
 from workbench.planning import (
     BELT_ID,
     GROUND_ID,
-    PANDA_FINGERS,
-    PANDA_GRIPPER,
     PHASES,
     CycleSettings,
     PickStation,
@@ -28,7 +26,9 @@ from workbench.planning import (
     wrap_half_turn_rad,
 )
 from workbench.design.geometry import rectangle_corners_xy as rectangle_corners
-from workbench.planning.layout import plan_layout
+from workbench.planning.panda import PANDA_HAND
+
+PANDA_FINGERS = PANDA_HAND.fingers
 
 DIMS = np.array([0.10, 0.05, 0.025])
 H = DIMS[2]
@@ -56,6 +56,7 @@ def sweep_args(**kw):
     kw["station"] = PickStation(**station)
     kw["cycle"] = CycleSettings(**cycle)
     kw.setdefault("pick_tool_yaw_rad", 0.0)
+    kw.setdefault("gripper", PANDA_HAND)
     return kw
 
 
@@ -137,7 +138,7 @@ def test_box_clearance_broadcasts():
 # -- the gripper model ---------------------------------------------------------------------
 
 def test_tool_boxes_put_the_pads_beside_the_brick():
-    boxes = PANDA_GRIPPER.tool_boxes(0.031)
+    boxes = PANDA_HAND.tool_boxes(0.031)
     assert boxes.shape == (4, 6)
     inner = np.abs(boxes[:2, 1]) - boxes[:2, 3]
     assert np.allclose(inner, 0.031)
@@ -175,7 +176,7 @@ def body_boxes_contain(points_tool, margin_m):
     """(M,) whether each point (tool frame: x, y, height above the TCP), grown by margin_m, lies
     in one of the model's body boxes."""
     inside = np.zeros(len(points_tool), bool)
-    for hx, hy, lo, hi in PANDA_GRIPPER.body_boxes_m:
+    for hx, hy, lo, hi in PANDA_HAND.body_boxes_m:
         inside |= ((np.abs(points_tool[:, 0]) + margin_m <= hx + 1e-6)
                    & (np.abs(points_tool[:, 1]) + margin_m <= hy + 1e-6)
                    & (points_tool[:, 2] - margin_m >= lo - 1e-6) & (points_tool[:, 2] + margin_m <= hi + 1e-6))
@@ -211,9 +212,9 @@ def test_model_contains_the_panda_collision_meshes():
 
 def test_model_contains_the_simulated_flat_pads():
     pytest.importorskip("pybullet")
-    from workbench.sim.robot import panda_urdf
+    from workbench.sim.panda import panda_urdf
 
-    path = panda_urdf(flat_pads=True)
+    path = panda_urdf(PANDA_HAND)
     joints = urdf_origins(path)
     links = {link.get("name"): link for link in ET.parse(path).getroot().iter("link")}
     collision = links["panda_leftfinger"].find("collision")
@@ -223,7 +224,7 @@ def test_model_contains_the_simulated_flat_pads():
     tcp_in_hand = joints["panda_grasptarget_hand"][0][2]
     pad_bottom = tcp_in_hand - (finger_z + centre[2] + size[2] / 2)
     pad_top = tcp_in_hand - (finger_z + centre[2] - size[2] / 2)
-    model = PANDA_GRIPPER.tool_boxes(0.03)[1]
+    model = PANDA_HAND.tool_boxes(0.03)[1]
     assert centre[1] - size[1] / 2 == pytest.approx(0.0)  # inner face at the joint position
     assert model[1] - model[3] == pytest.approx(0.03)
     assert 2 * model[2] >= size[0] - 1e-9 and 2 * model[3] >= size[1] - 1e-9
@@ -235,11 +236,11 @@ def test_model_contains_the_simulated_flat_pads():
 def test_model_contains_what_pybullet_collides_with():
     p = pytest.importorskip("pybullet")
     from workbench.planning import tool_quaternions_xyzw
-    from workbench.sim.robot import panda_urdf
+    from workbench.sim.panda import panda_urdf
 
     client = p.connect(p.DIRECT)
     try:
-        body = p.loadURDF(panda_urdf(flat_pads=True), [0, 0, 0], useFixedBase=True, physicsClientId=client)
+        body = p.loadURDF(panda_urdf(PANDA_HAND), [0, 0, 0], useFixedBase=True, physicsClientId=client)
         target, quat = [0.5, 0.0, 0.3], tool_quaternions_xyzw([0.0])[0].tolist()
         for _ in range(40):
             q = p.calculateInverseKinematics(body, 11, target, quat, maxNumIterations=200, residualThreshold=1e-9,
@@ -255,7 +256,7 @@ def test_model_contains_what_pybullet_collides_with():
         probe_radius = 0.0005
         probe = p.createMultiBody(0, p.createCollisionShape(p.GEOM_SPHERE, radius=probe_radius,
                                                             physicsClientId=client), physicsClientId=client)
-        model = tool_boxes_to_world(PANDA_GRIPPER.tool_boxes(opening), tcp[None], [0.0])[0]
+        model = tool_boxes_to_world(PANDA_HAND.tool_boxes(opening), tcp[None], [0.0])[0]
 
         def inside_pybullet(point):
             p.resetBasePositionAndOrientation(probe, point.tolist(), [0, 0, 0, 1], physicsClientId=client)
@@ -325,7 +326,7 @@ def plus_layer():
 
 def test_plus_layer_needs_the_bar_before_the_arms():
     positions, yaw = plus_layer()
-    order = build_order(positions, yaw, np.zeros(len(yaw), int), DIMS).order
+    order = build_order(positions, yaw, np.zeros(len(yaw), int), DIMS, PANDA_FINGERS).order
     assert sweep(positions, yaw, order).ok
     # arms first: the middle bar brick's fingers land on the arms' ends (5 mm from its faces)
     found = blocked_by(sweep(positions, yaw, [5, 6, 7, 8, 0, 1, 2, 3, 4]))
@@ -408,7 +409,7 @@ def retreat_by_sampling(positions, yaw, order, brick, step_m=5e-5):
     heights = np.arange(0.0, 0.10 + step_m / 2, step_m)
     tcp = positions[brick] + [0, 0, 0.004] + heights[:, None] * [0, 0, 1]
     place_yaw = 0.0 + wrap_half_turn_rad(yaw[brick] - 0.0)
-    hand = tool_boxes_to_world(PANDA_GRIPPER.tool_boxes(opening), tcp, np.full(len(tcp), place_yaw))
+    hand = tool_boxes_to_world(PANDA_HAND.tool_boxes(opening), tcp, np.full(len(tcp), place_yaw))
     rank = list(order).index(brick)
     placed = [np.array([*positions[j, :2], yaw[j], 0.05, 0.025, positions[j, 2] - H / 2, positions[j, 2] + H / 2])
               for j in order[:rank + 1]]
@@ -449,7 +450,7 @@ def test_sampled_carry_is_conservative(place_yaw, pick_yaw, offset_m, height_m, 
     tcp = lift + s[:, None] * (above - lift)
     tool_yaw = pick_yaw + s * (place_tool - pick_yaw)
     brick = [0, 0, 0.05, 0.025, -0.004 - H / 2, -0.004 + H / 2]
-    tool = np.vstack([PANDA_GRIPPER.tool_boxes(DIMS[1] / 2), brick])
+    tool = np.vstack([PANDA_HAND.tool_boxes(DIMS[1] / 2), brick])
     hand = tool_boxes_to_world(tool, tcp, tool_yaw)
     fine = float(np.min(box_clearance_m(hand, box(*obstacle[:2], obstacle_yaw, 0.05, 0.025, obstacle[2] - H / 2,
                                                   obstacle[2] + H / 2))))
@@ -545,18 +546,21 @@ def test_bad_input_names_the_parameter(change, message):
 def preset_sweep(name, layers=17, **kw):
     """The sweep as the simulation sets it up: build order, layout, the belt of the cell built on
     that layout, tool yaws by the wrist model of the arm on that layout, the task's cycle."""
-    from workbench.sim.conveyor import ConveyorSpec
+    from workbench.sim.robot_cell import RobotCell
 
+    cell = RobotCell()
     column = generate_column(preset(name, layers=layers))
     dims = np.asarray(column.brick_dims_m)
-    order = build_order(column.positions_m, column.yaw_rad, column.layer, dims).order
-    layout = plan_layout(column.positions_m)
-    station = ConveyorSpec.for_layout(layout).station(dims[0])
+    order = build_order(column.positions_m, column.yaw_rad, column.layer, dims, cell.gripper.fingers).order
+    layout = cell.layout(column.positions_m)
+    station = cell.belt.placed(layout).station(dims[0])
     pick_yaw, place_yaw = np.empty(len(column)), np.empty(len(column))
     for i in range(len(column)):
         place = column.positions_m[i] + [0, 0, 0.004]
         pick_yaw[i], place_yaw[i], _ = choose_tool_yaws(station.belt_yaw_rad, station.pick_xy_m, column.yaw_rad[i],
-                                                        place, wrist_angle=layout.wrist_angle_rad)
+                                                        place, lambda t, xy: layout.wrist_angle_rad(cell.arm, t, xy),
+                                                        cell.arm.limits)
+    kw.setdefault("gripper", cell.gripper)
     return column, approach_sweep(column.positions_m, column.yaw_rad, dims, order, station, pick_yaw, place_yaw, **kw)
 
 

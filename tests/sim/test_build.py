@@ -6,7 +6,9 @@ import pytest
 
 from workbench.design import generate_column, preset
 from workbench.sim.records import METRIC_COLUMNS, read_metrics_csv
+from workbench.sim.robot_cell import RobotCell
 from workbench.sim.run import check_buildable, simulate
+from workbench.sim.task_settings import TaskSettings
 
 
 @pytest.mark.parametrize("name", ["square", "orthogonal"])
@@ -49,17 +51,15 @@ def test_one_layer_build_places_every_brick_within_bounds(name, tmp_path):
 
 
 def test_same_seed_same_run(one_layer_square):
-    a = simulate(one_layer_square, seed=3, progress=False, max_bricks=2, task=_truth())
-    b = simulate(one_layer_square, seed=3, progress=False, max_bricks=2, task=_truth())
+    a = simulate(one_layer_square, seed=3, progress=False, max_bricks=2, cell=_truth())
+    b = simulate(one_layer_square, seed=3, progress=False, max_bricks=2, cell=_truth())
     for ra, rb in zip(a.records, b.records):
         assert ra.position_error_m == rb.position_error_m
         assert ra.trajectory_time_s == rb.trajectory_time_s
 
 
 def _truth():
-    from workbench.sim.task import TaskSettings
-
-    return TaskSettings(pose_source="truth")
+    return RobotCell(task=TaskSettings(pose_source="truth"))
 
 
 def test_preflight_lists_unreachable_bricks():
@@ -70,20 +70,18 @@ def test_preflight_lists_unreachable_bricks():
     positions[3] = [2.0, 0.0, 0.0125]  # far outside the arm's reach
     far = Column(positions, column.yaw_rad, column.layer, column.index, column.brick_dims_m)
     layout = _layout_for(column)
-    report = check_buildable(far, layout=layout)
+    report = check_buildable(far, cell=RobotCell().fixed_at(layout))
     assert report.unreachable == (3,)
     assert report.as_dict()["ok"] is False
 
 
 def _layout_for(column):
-    from workbench.planning.layout import plan_layout
-
-    return plan_layout(column.positions_m)
+    return RobotCell().layout(column.positions_m)
 
 
 def test_on_cell_sees_the_world_before_the_build(one_layer_square):
     seen = []
-    result = simulate(one_layer_square, progress=False, max_bricks=1, task=_truth(),
+    result = simulate(one_layer_square, progress=False, max_bricks=1, cell=_truth(),
                       on_cell=lambda cell: seen.append((cell.world.sim_time_s, cell.conveyor.serial)))
     assert seen == [(0.0, 0)]  # no brick on the belt yet
     assert result.records[0].status == "placed"
@@ -96,12 +94,13 @@ def test_preflight_sweeps_the_approach_against_placed_bricks():
 
     column = generate_column(preset("square", layers=1))
     layout = _layout_for(column)
-    clean = check_buildable(column, layout=layout)
+    clean = check_buildable(column, cell=RobotCell().fixed_at(layout))
     assert clean.ok and clean.sweep.ok
     assert np.all(clean.sweep.clearance_m >= 0.002)
-    from workbench.planning import PANDA_FINGERS, build_order
+    from workbench.planning import build_order
 
-    order = build_order(column.positions_m, column.yaw_rad, column.layer, column.brick_dims_m, PANDA_FINGERS).order
+    fingers = RobotCell().gripper.fingers
+    order = build_order(column.positions_m, column.yaw_rad, column.layer, column.brick_dims_m, fingers).order
     first, second = int(order[0]), int(order[1])
     positions = np.array(column.positions_m)
     # the second brick sits 15 mm beside the first, parallel to it: its open fingers come down on it
@@ -111,7 +110,7 @@ def test_preflight_sweeps_the_approach_against_placed_bricks():
     yaws = np.array(column.yaw_rad)
     yaws[second] = yaw
     crowded = Column(positions, yaws, column.layer, column.index, column.brick_dims_m)
-    report = check_buildable(crowded, layout=layout)
+    report = check_buildable(crowded, cell=RobotCell().fixed_at(layout))
     assert not report.ok
     hits = [b for b in report.blocked if {b.brick_id, b.blocker_id} == {first, second}]
     assert hits and all(b.clearance_m < 0.002 for b in hits)
@@ -134,12 +133,12 @@ def test_preflight_checks_only_what_will_be_built():
     positions[last] = [2.0, 0.0, positions[last, 2]]  # out of reach, but in the second layer
     far = Column(positions, column.yaw_rad, column.layer, column.index, column.brick_dims_m)
     layout = _layout_for(column)
-    assert last in check_buildable(far, layout=layout).unreachable
-    report = check_buildable(far, layout=layout, max_bricks=first_layer)
+    assert last in check_buildable(far, cell=RobotCell().fixed_at(layout)).unreachable
+    report = check_buildable(far, cell=RobotCell().fixed_at(layout), max_bricks=first_layer)
     assert report.ok
     swept = np.isfinite(report.sweep.clearance_m)
     assert swept.sum() == first_layer and not swept[column.layer == 1].any()
-    result = simulate(far, progress=False, layout=layout, max_bricks=1, task=_truth())
+    result = simulate(far, progress=False, cell=_truth().fixed_at(layout), max_bricks=1)
     assert result.summary["preflight"]["ok"] is True
     assert sum(c is not None for c in result.summary["preflight"]["sweep"]["clearance_m"]) == 1
 
@@ -149,11 +148,11 @@ def test_planned_build_times_agree_with_the_simulated_build(one_layer_square):
     those motions (from where the brick really stopped on the belt): the two agree."""
     from workbench.sim.run import plan_build
 
-    plan = plan_build(one_layer_square, task=_truth(), max_bricks=4)
+    plan = plan_build(one_layer_square, cell=_truth(), max_bricks=4)
     assert plan.preflight.ok and plan.unplannable == ()
     assert len(plan.order) == 4 and np.all(plan.cycle_time_s > plan.trajectory_time_s)
     assert plan.build_time_s == pytest.approx(plan.cycle_time_s.sum())
-    result = simulate(one_layer_square, progress=False, max_bricks=4, task=_truth())
+    result = simulate(one_layer_square, progress=False, max_bricks=4, cell=_truth())
     by_id = {r.brick_id: r for r in result.records}
     simulated = np.array([by_id[int(i)].trajectory_time_s for i in plan.order])
     # the brick arrives turned by up to 20 deg and off-centre, which the plan cannot know
@@ -167,7 +166,7 @@ def test_planned_build_times_agree_with_the_simulated_build(one_layer_square):
     positions[first] = [2.0, 0.0, positions[first, 2]]
     far = Column(positions, one_layer_square.yaw_rad, one_layer_square.layer, one_layer_square.index,
                  one_layer_square.brick_dims_m)
-    plan = plan_build(far, task=_truth(), layout=_layout_for(one_layer_square), max_bricks=2)
+    plan = plan_build(far, cell=_truth().fixed_at(_layout_for(one_layer_square)), max_bricks=2)
     assert plan.unplannable == (first,) and np.isnan(plan.build_time_s)
 
 
@@ -177,15 +176,14 @@ def test_the_physics_model_is_named_and_dry_bricks_fall_where_mortar_holds_them(
     bottom brick's end (a harmonic stack built one step too far). With mortar the second is
     fixed before the third comes, and all three stand; dry, the third tips the second over."""
     from workbench.design import Column
-    from workbench.sim.task import TaskSettings
 
     h = 0.025
     positions = np.array([[0.0, 0.0, h / 2], [0.045, 0.0, 1.5 * h], [0.09, 0.0, 2.5 * h]])
     steps = Column(positions, np.zeros(3), np.arange(3), np.zeros(3, int), (0.10, 0.05, h))
-    mortar = simulate(steps, progress=False, task=_truth())
+    mortar = simulate(steps, progress=False, cell=_truth())
     assert mortar.summary["physics"]["model"].startswith("set mortar")
     assert [r.status for r in mortar.records] == ["placed"] * 3
-    dry = simulate(steps, progress=False, task=TaskSettings(pose_source="truth", freeze_below_layers=None))
+    dry = simulate(steps, progress=False, cell=RobotCell(task=TaskSettings(pose_source="truth", freeze_below_layers=None)))
     assert dry.summary["physics"]["model"].startswith("dry")
     assert dry.records[2].reason == "misplaced"
     assert dry.records[1].drift_m > 0.003  # the second brick was dragged off its seat

@@ -2,7 +2,8 @@ import numpy as np
 import pytest
 
 from workbench.perception.camera import backproject_depth, transform_points
-from workbench.sim.camera import CameraSpec, DepthCamera, depth_buffer_to_m, intrinsics_K
+from workbench.sim.camera import DepthCamera
+from workbench.sim.camera_model import CameraSpec, depth_buffer_to_m, intrinsics_K
 from workbench.sim.world import SimWorld
 
 

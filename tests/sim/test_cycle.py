@@ -4,13 +4,14 @@
 import numpy as np
 import pytest
 
-from workbench.planning import MOVES, CycleSettings, cycle_keyframes
+from workbench.planning import KEYFRAMES, MOVES, CycleSettings, cycle_keyframes
 from workbench.planning.kinematics import chain_from_urdf, yaw_base2world
-from workbench.sim.robot import TCP_LINK_NAME, panda_urdf
+from workbench.sim.arms import simulated_arm
+from workbench.sim.robot_cell import RobotCell
 from workbench.sim.run import simulate
-from workbench.sim.task import TaskSettings
+from workbench.sim.task_settings import TaskSettings
 
-KEYS = ("grasp", "align", "lift", "above", "place", "retreat")
+KEYS = KEYFRAMES
 
 
 @pytest.fixture(scope="module")
@@ -18,14 +19,13 @@ def run(one_layer_square):
     # an unusual cycle, so that a copy of the default numbers elsewhere would show
     cycle = CycleSettings(eta_m=0.21, pick_approach_m=0.07, place_approach_m=0.12, place_clearance_m=0.001)
     task = TaskSettings(cycle=cycle, pose_source="truth")
-    return simulate(one_layer_square, seed=2, progress=False, max_bricks=3, task=task), task, one_layer_square
+    return simulate(one_layer_square, seed=2, progress=False, max_bricks=3, cell=RobotCell(task=task)), task, one_layer_square
 
 
 def test_the_executed_moves_go_through_the_cycles_keyframes(run):
     result, task, column = run
     layout = result.layout
-    with open(panda_urdf(flat_pads=True)) as handle:
-        chain = chain_from_urdf(handle.read(), TCP_LINK_NAME)
+    chain = _chain(RobotCell())
     base2world = yaw_base2world((*layout.robot_base_xy_m, layout.robot_base_z_m), layout.robot_yaw_rad)
     assert sorted(result.cycles) == sorted(int(i) for i in result.order)
     for brick_id, plan in result.cycles.items():
@@ -56,3 +56,10 @@ def test_the_sweep_checks_the_same_cycle(run):
         for name in ("grasp", "align", "lift"):
             assert sweep.keyframes.point(name)[brick_id][2] == pytest.approx(plan.keyframes.point(name)[2], abs=1e-3)
             assert np.linalg.norm(sweep.keyframes.point(name)[brick_id][:2] - plan.keyframes.point(name)[:2]) < 0.03
+
+
+def _chain(cell):
+    """The kinematic chain of the cell's arm, from the URDF it simulates."""
+    arm = simulated_arm(cell.arm.name)
+    with open(arm.urdf(cell.gripper, coarse_visuals=False)) as handle:
+        return chain_from_urdf(handle.read(), arm.tcp_link_name)

@@ -5,12 +5,15 @@ import json
 import numpy as np
 
 from workbench.sim.faults import Faults
-from workbench.sim.task import TaskSettings
+from workbench.sim.robot_cell import RobotCell
 from workbench.sim.run import simulate
+from workbench.sim.task_settings import TaskSettings
 
 
-def _run(column, faults, max_bricks=2, tmp_path=None, **kwargs):
-    return simulate(column, seed=1, progress=False, faults=faults, max_bricks=max_bricks, out_dir=tmp_path, **kwargs)
+def _run(column, faults, max_bricks=2, tmp_path=None, task=None, **kwargs):
+    cell = RobotCell(task=task) if task is not None else None
+    return simulate(column, seed=1, progress=False, faults=faults, max_bricks=max_bricks, out_dir=tmp_path, cell=cell,
+                    **kwargs)
 
 
 def first_brick(result):
@@ -21,7 +24,8 @@ def first_brick(result):
 def first_id(column):
     from workbench.planning import build_order
 
-    return int(build_order(column.positions_m, column.yaw_rad, column.layer, column.brick_dims_m).order[0])
+    fingers = RobotCell().gripper.fingers
+    return int(build_order(column.positions_m, column.yaw_rad, column.layer, column.brick_dims_m, fingers).order[0])
 
 
 def test_brick_pushed_in_the_hand_is_a_slip_and_is_retried(one_layer_square):

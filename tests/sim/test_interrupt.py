@@ -13,7 +13,8 @@ from pathlib import Path
 import pytest
 
 from workbench.sim.run import simulate
-from workbench.sim.task import TaskSettings
+from workbench.sim.robot_cell import RobotCell
+from workbench.sim.task_settings import TaskSettings
 
 
 def _signal_when(signum, count=1, gap_steps=20):
@@ -35,7 +36,7 @@ def _signal_when(signum, count=1, gap_steps=20):
 @pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
 def test_a_signal_ends_the_build_after_the_brick_being_placed(one_layer_square, tmp_path, signum):
     before = signal.getsignal(signum)
-    result = simulate(one_layer_square, progress=False, out_dir=tmp_path, task=TaskSettings(pose_source="truth"),
+    result = simulate(one_layer_square, progress=False, out_dir=tmp_path, cell=RobotCell(task=TaskSettings(pose_source="truth")),
                       on_cell=_signal_when(signum))
     assert signal.getsignal(signum) is before  # the handler is put back
     statuses = [r.status for r in result.records]
@@ -53,7 +54,7 @@ def test_a_signal_ends_the_build_after_the_brick_being_placed(one_layer_square, 
 
 def test_a_second_signal_stops_at_once_and_the_brick_is_recorded(one_layer_square, tmp_path):
     # the second signal comes 20 steps after the first, while the first brick is carried
-    result = simulate(one_layer_square, progress=False, out_dir=tmp_path, task=TaskSettings(pose_source="truth"),
+    result = simulate(one_layer_square, progress=False, out_dir=tmp_path, cell=RobotCell(task=TaskSettings(pose_source="truth")),
                       on_cell=_signal_when(signal.SIGINT, count=2))
     interrupted = [r for r in result.records if r.status == "stopped"]
     assert len(result.records) == len(one_layer_square)

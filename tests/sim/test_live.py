@@ -4,7 +4,8 @@ import numpy as np
 import pytest
 
 from workbench.sim.live import LiveFeed, box_bodies
-from workbench.sim.robot import PandaArm
+from workbench.planning.panda import PANDA_ARM, PANDA_HAND
+from workbench.sim.panda import PandaArm
 from workbench.sim.world import SimWorld
 
 
@@ -18,7 +19,7 @@ class RecordingView:
 
 def test_feed_sends_link_frames_and_only_moving_bricks():
     with SimWorld() as world:
-        arm = PandaArm(world, base_xyz_m=(0.2, -0.1, 0.15), base_yaw_rad=0.3)
+        arm = PandaArm(world, PANDA_ARM, PANDA_HAND, base_xyz_m=(0.2, -0.1, 0.15), base_yaw_rad=0.3)
         brick = world.spawn_brick((0.5, 0.0, 0.2), 0.0)  # falls to the ground, then rests
         view = RecordingView()
         feed = LiveFeed(world, view, arm.body, rate_hz=30.0)  # the ground is found static by itself

@@ -6,11 +6,11 @@ import csv
 import numpy as np
 import pytest
 
-from workbench.planning import PANDA_LIMITS
 from workbench.planning.kinematics import chain_from_urdf, yaw_base2world
-from workbench.sim.robot import TCP_LINK_NAME, panda_urdf
+from workbench.sim.arms import simulated_arm
+from workbench.sim.robot_cell import RobotCell
 from workbench.sim.run import simulate
-from workbench.sim.task import TaskSettings
+from workbench.sim.task_settings import TaskSettings
 from workbench.sim.trajectory_log import TRAJECTORY_COLUMNS, WAYPOINT_COLUMNS
 
 
@@ -18,7 +18,7 @@ from workbench.sim.trajectory_log import TRAJECTORY_COLUMNS, WAYPOINT_COLUMNS
 def run(one_layer_square, tmp_path_factory):
     out = tmp_path_factory.mktemp("run")
     task = TaskSettings(pose_source="truth")
-    result = simulate(one_layer_square, seed=3, progress=False, max_bricks=3, task=task, out_dir=out)
+    result = simulate(one_layer_square, seed=3, progress=False, max_bricks=3, cell=RobotCell(task=task), out_dir=out)
     return result, task, out
 
 
@@ -35,8 +35,7 @@ def test_the_trajectories_replay_to_the_placed_tool_poses(run):
     header, waypoints = _rows(out / "waypoints.csv")
     assert tuple(header) == WAYPOINT_COLUMNS
     layout = result.layout
-    with open(panda_urdf(flat_pads=True)) as handle:
-        chain = chain_from_urdf(handle.read(), TCP_LINK_NAME)
+    chain = _chain(RobotCell())
     base2world = yaw_base2world((*layout.robot_base_xy_m, layout.robot_base_z_m), layout.robot_yaw_rad)
     as_built = {int(b): p for b, p in zip(result.as_built.brick_id, result.as_built.positions_m)}
     placed = [r for r in result.records if r.status == "placed"]
@@ -62,7 +61,7 @@ def test_the_trajectories_replay_to_the_placed_tool_poses(run):
         q = np.array([[float(r[f"q{i}_rad"]) for i in range(1, 8)] for r in mine])
         assert np.all(np.diff(t) > 0)
         speed = np.abs(np.diff(q, axis=0)) / np.diff(t)[:, None]
-        assert np.all(speed <= PANDA_LIMITS.v_max_rad_s * 1.05)
+        assert np.all(speed <= RobotCell().arm.limits.v_max_rad_s * 1.05)
 
 
 def test_every_step_or_a_lower_rate(run):
@@ -77,3 +76,10 @@ def test_every_step_or_a_lower_rate(run):
         keys = [r[:3] for r in rows]
         return [r[3] for i, r in enumerate(rows) if i == 0 or keys[i] != keys[i - 1]] + [rows[-1][3]]
     assert ends(sixty) == ends(every)
+
+
+def _chain(cell):
+    """The kinematic chain of the cell's arm, from the URDF it simulates."""
+    arm = simulated_arm(cell.arm.name)
+    with open(arm.urdf(cell.gripper, coarse_visuals=False)) as handle:
+        return chain_from_urdf(handle.read(), arm.tcp_link_name)

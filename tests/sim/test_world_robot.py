@@ -1,10 +1,12 @@
 import numpy as np
 import pytest
 
-from workbench.planning import PANDA_LIMITS, tool_quaternions_xyzw
-from workbench.planning.layout import PANDA_TOP_DOWN_REACH
-from workbench.sim.conveyor import Conveyor, ConveyorSpec
-from workbench.sim.robot import IKError, PandaArm
+from workbench.planning import tool_quaternions_xyzw
+from workbench.planning.kinematics import IKError
+from workbench.planning.panda import PANDA_ARM, PANDA_HAND, PANDA_LIMITS, PANDA_TOP_DOWN_REACH
+from workbench.sim.belt import ConveyorSpec
+from workbench.sim.conveyor import Conveyor
+from workbench.sim.panda import PandaArm
 from workbench.sim.world import SimWorld
 
 
@@ -12,7 +14,9 @@ def test_importing_the_package_connects_nothing():
     import subprocess
     import sys
 
-    code = "import workbench, workbench.sim, sys; print('pybullet' in sys.modules)"
+    code = ("import workbench, workbench.sim, workbench.sim.robot_cell, sys; "
+            "workbench.sim.robot_cell.RobotCell.from_json(workbench.sim.robot_cell.RobotCell().to_json()); "
+            "print('pybullet' in sys.modules)")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "False"
 
@@ -20,7 +24,7 @@ def test_importing_the_package_connects_nothing():
 @pytest.fixture(scope="module")
 def arm():
     world = SimWorld(renderer="tiny")
-    arm = PandaArm(world, base_xyz_m=(0.0, 0.0, 0.15))
+    arm = PandaArm(world, PANDA_ARM, PANDA_HAND, base_xyz_m=(0.0, 0.0, 0.15))
     yield arm
     world.close()
 
@@ -29,11 +33,11 @@ def test_numpy_kinematics_match_pybullet(arm):
     """The chain read from the URDF puts the tool where PyBullet's own FK does, turned base included."""
     import pybullet as p
 
-    from workbench.sim.robot import ARM_JOINTS, TCP_LINK
+    ARM_JOINTS, TCP_LINK = PandaArm.arm_joints, PandaArm.tcp_link
 
     world = SimWorld(renderer="tiny")
     try:
-        turned = PandaArm(world, base_xyz_m=(0.3, -0.2, 0.15), base_yaw_rad=0.7)
+        turned = PandaArm(world, PANDA_ARM, PANDA_HAND, base_xyz_m=(0.3, -0.2, 0.15), base_yaw_rad=0.7)
         rng = np.random.default_rng(3)
         for arm_under_test in (arm, turned):
             lo, hi = arm_under_test.limits.q_min_rad, arm_under_test.limits.q_max_rad
@@ -48,7 +52,7 @@ def test_numpy_kinematics_match_pybullet(arm):
                 assert np.allclose(tcp, state[4], atol=1e-9)
                 assert np.allclose(tcp_batch, state[4], atol=1e-9)
                 assert abs(abs(np.dot(quat, state[5])) - 1.0) < 1e-6  # PyBullet reports float32 orientations
-            arm_under_test.reset(arm_under_test.home_rad)
+            arm_under_test.reset(arm_under_test.home_rad, PANDA_HAND.max_finger_m)
     finally:
         world.close()
 
@@ -110,7 +114,7 @@ def test_bricks_collide_as_slightly_undersized_boxes():
     joint_clearance_m shorter and narrower; the visual (what the camera sees) is full size."""
     import pybullet as p
 
-    from workbench.sim.world import BrickMaterial
+    from workbench.sim.physics import BrickMaterial
 
     with SimWorld(renderer="tiny") as world:
         body = world.spawn_brick([0.0, 0.0, 0.0125], 0.0, static=True)

@@ -15,22 +15,23 @@ from pathlib import Path
 from workbench.design import ColumnDesign, generate_column
 
 
-def build_task(design_json: str, out_dir: str, seed: int, max_bricks: int | None, task=None):
-    """One build: the column simulated into ``out_dir``; returns the ``SimulationResult``."""
+def build_task(design_json: str, out_dir: str, seed: int, max_bricks: int | None, cell=None):
+    """One build: the column simulated into ``out_dir`` in ``cell`` (a ``sim.RobotCell``,
+    default the default cell); returns the ``SimulationResult``."""
     from workbench.pipeline import simulate_to_folder
-    from workbench.sim.task import TaskSettings
 
     design = ColumnDesign.from_json(design_json)
     result, _ = simulate_to_folder(generate_column(design), out_dir, design.name, seed=seed, progress=False,
-                                   max_bricks=max_bricks, task=task or TaskSettings())
+                                   max_bricks=max_bricks, cell=cell)
     return result
 
 
-def build_columns(designs, out_dirs, seeds=0, max_bricks: int | None = None, task=None, *, client=None,
+def build_columns(designs, out_dirs, seeds=0, max_bricks: int | None = None, cell=None, *, client=None,
                   scheduler: str | None = None, workers: int | None = None, serial: bool = False,
                   progress: bool = True) -> list:
     """Simulate every design into its folder (``out_dirs``, one each; ``seeds``: one seed for
-    all, or one per design) in parallel, one task per column; returns the ``SimulationResult``s
+    all, or one per design) in parallel, one task per column, in ``cell`` (a ``sim.RobotCell``,
+    default the default cell); returns the ``SimulationResult``s
     in the designs' order. A build that cannot run raises its error here."""
     from workbench.explore.engine import dask_client, local_cores, map_unordered
 
@@ -46,7 +47,7 @@ def build_columns(designs, out_dirs, seeds=0, max_bricks: int | None = None, tas
     try:
         if serial:
             for i, job in enumerate(jobs):
-                results[i] = build_task(job, out_dirs[i], seeds[i], max_bricks, task)
+                results[i] = build_task(job, out_dirs[i], seeds[i], max_bricks, cell)
                 _tick(bar, designs[i].name)
             return results
         with contextlib.ExitStack() as stack:
@@ -57,7 +58,7 @@ def build_columns(designs, out_dirs, seeds=0, max_bricks: int | None = None, tas
             # should be a short one (the makespan is the study's wall time).
             order = sorted(range(len(jobs)), key=lambda k: -_bricks(designs[k]))
             items = [(jobs[k], out_dirs[k], seeds[k]) for k in order]
-            for j, result, error in map_unordered(client, _build_item, items, max_bricks=max_bricks, task=task):
+            for j, result, error in map_unordered(client, _build_item, items, max_bricks=max_bricks, cell=cell):
                 i = order[j]
                 if error is not None:
                     raise RuntimeError(f"{designs[i].name}: the build could not finish: {error}") from error
@@ -73,9 +74,9 @@ def _bricks(design: ColumnDesign) -> int:
     return len(generate_column(design.replace(layers=1))) * design.layers
 
 
-def _build_item(item, max_bricks=None, task=None):
+def _build_item(item, max_bricks=None, cell=None):
     design_json, out_dir, seed = item
-    return build_task(design_json, out_dir, seed, max_bricks, task)
+    return build_task(design_json, out_dir, seed, max_bricks, cell)
 
 
 def _bar(total: int, enabled: bool):

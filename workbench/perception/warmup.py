@@ -17,8 +17,8 @@ def warm_up() -> float:
     (the planner's compiled loop); seconds taken."""
     import numpy as np
 
-    from workbench.planning import PANDA_LIMITS
     from workbench.planning.kinematics import SerialChain, solve_ik
+    from workbench.planning.limits import JointLimits
 
     from .estimator import estimate_brick_pose
     from .synthetic import DepthNoise, apply_noise, random_brick_scene
@@ -32,7 +32,8 @@ def warm_up() -> float:
     fixed[1:, 2, 3] = 0.1
     chain = SerialChain(fixed, tuple(f"j{i}" for i in range(7)))
     tip = chain.fk(np.full(7, 0.3))
-    solve_ik(chain, np.eye(4), tip[:3, 3], tip[:3, :3], np.full(7, 0.2), PANDA_LIMITS, np.zeros(7))
+    limits = JointLimits(np.full(7, -3.0), np.full(7, 3.0), np.ones(7), np.ones(7))
+    solve_ik(chain, np.eye(4), tip[:3, 3], tip[:3, :3], np.full(7, 0.2), limits, np.zeros(7))
     return time.perf_counter() - t0
 
 

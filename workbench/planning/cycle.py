@@ -27,11 +27,11 @@ from and back to the ready pose stay above ``above`` and are not part of the che
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 
 import numpy as np
 
-__all__ = ["CycleSettings", "CycleKeyframes", "Move", "MOVES", "PickStation", "cycle_keyframes"]
+__all__ = ["CycleSettings", "CycleKeyframes", "KEYFRAMES", "Move", "MOVES", "PickStation", "cycle_keyframes"]
 
 
 @dataclass(frozen=True)
@@ -120,6 +120,10 @@ class CycleKeyframes:
 
     def point(self, name: str) -> np.ndarray:
         return getattr(self, f"{name}_m")
+
+
+#: The keyframes' names, in the order of ``CycleKeyframes``' fields (``point(name)``).
+KEYFRAMES = tuple(f.name.removesuffix("_m") for f in fields(CycleKeyframes))
 
 
 @dataclass(frozen=True)

@@ -16,45 +16,20 @@ from shapely.geometry import Polygon
 
 from workbench.design.geometry import rectangle_corners_xy, wrap_half_turn_rad
 
-from .limits import PANDA_LIMITS, JointLimits
+from .gripper import FingerGeometry
+from .limits import JointLimits
 
 __all__ = [
-    "FingerGeometry",
-    "PANDA_FINGERS",
     "wrap_half_turn_rad",
     "finger_footprints",
     "BuildOrder",
     "build_order",
-    "panda_wrist_angle_rad",
     "choose_tool_yaws",
     "tool_yaw_options",
 ]
 
 
-@dataclass(frozen=True)
-class FingerGeometry:
-    """Finger pad size as seen from above and how far the hand opens beyond the brick.
-
-    length_m: pad extent along the brick's long axis; thickness_m: pad extent across it (the
-    part of the finger that is level with a neighbouring brick); clearance_m: gap left between
-    each open finger and the brick face on approach; tip_below_tcp_m: fingertip below the tool
-    centre point; max_opening_m: total opening of the hand.
-    """
-
-    length_m: float = 0.021
-    thickness_m: float = 0.015
-    clearance_m: float = 0.006
-    tip_below_tcp_m: float = 0.0074
-    max_opening_m: float = 0.08
-
-
-# measured on pybullet_data's franka_panda collision mesh (finger.obj): 0.021 m wide, 0.014 m
-# thick over its lowest 0.02 m, tip 0.0538 m below the finger joint, i.e. 0.007 m below the
-# panda_grasptarget frame; the simulator's flat pads (sim.robot.panda_urdf) reach 0.4 mm lower
-PANDA_FINGERS = FingerGeometry()
-
-
-def finger_footprints(center_xy, yaw_rad: float, brick_dims_m, fingers: FingerGeometry = PANDA_FINGERS):
+def finger_footprints(center_xy, yaw_rad: float, brick_dims_m, fingers: FingerGeometry):
     """(2, 4, 2) corners of the two open fingers' footprints beside a brick's long faces."""
     width = float(brick_dims_m[1])
     c, s = np.cos(yaw_rad), np.sin(yaw_rad)
@@ -79,7 +54,7 @@ class BuildOrder:
     conflicts: tuple
 
 
-def build_order(positions_m, yaw_rad, layer, brick_dims_m, fingers: FingerGeometry = PANDA_FINGERS) -> BuildOrder:
+def build_order(positions_m, yaw_rad, layer, brick_dims_m, fingers: FingerGeometry) -> BuildOrder:
     """Order bricks layer by layer so no brick is placed beside a finger's path.
 
     positions_m: (N, 3); yaw_rad, layer: (N,). Within a layer, brick i goes before brick j
@@ -121,14 +96,6 @@ def build_order(positions_m, yaw_rad, layer, brick_dims_m, fingers: FingerGeomet
     return BuildOrder(np.asarray(order, dtype=int), tuple(conflicts))
 
 
-def panda_wrist_angle_rad(tool_yaw_rad, xy_m) -> np.ndarray:
-    """Approximate joint 7 angle of a top-down Panda grasp: the base joint points the arm at the
-    target, and joint 7 turns the hand against it (q7 = pi/4 at yaw 0 straight ahead)."""
-    xy = np.asarray(xy_m, dtype=float)
-    azimuth = np.arctan2(xy[..., 1], xy[..., 0])
-    return np.pi / 4 + azimuth - np.asarray(tool_yaw_rad, dtype=float)
-
-
 #: Longest hand turn a fallback grasp may ask for (the quarter-turn grasps come first).
 MAX_FALLBACK_TURN_RAD = 2.0 * np.pi / 3.0
 
@@ -138,8 +105,8 @@ def tool_yaw_options(
     pick_xy_m,
     place_yaw_rad: float,
     place_xy_m,
-    wrist_angle=panda_wrist_angle_rad,
-    limits: JointLimits = PANDA_LIMITS,
+    wrist_angle,
+    limits: JointLimits,
 ) -> list[tuple[float, float, float]]:
     """The grasps for picking a brick at one yaw and placing it at another, best first.
 
@@ -151,7 +118,9 @@ def tool_yaw_options(
     round, where that turn is at most ``MAX_FALLBACK_TURN_RAD`` (a target a quarter turn from
     the brick can be reached turning either way, and one way may keep the wrist in range when
     the other does not). Returns [(pick_tool_yaw_rad, place_tool_yaw_rad, wrist_margin_rad)];
-    a negative margin means the model puts the wrist outside its range.
+    a negative margin means the model puts the wrist outside its range. wrist_angle(tool_yaw,
+    xy): the arm's wrist model (the last joint's angle, world tool yaw and xy); limits: the
+    arm's joint limits (the last joint's range).
     """
     turn = float(wrap_half_turn_rad(place_yaw_rad - pick_yaw_rad))
     other_way = turn - np.copysign(np.pi, turn) if turn != 0.0 else np.pi
@@ -176,8 +145,8 @@ def choose_tool_yaws(
     pick_xy_m,
     place_yaw_rad: float,
     place_xy_m,
-    wrist_angle=panda_wrist_angle_rad,
-    limits: JointLimits = PANDA_LIMITS,
+    wrist_angle,
+    limits: JointLimits,
 ) -> tuple[float, float, float]:
     """The best quarter-turn grasp of :func:`tool_yaw_options`: (pick_tool_yaw_rad,
     place_tool_yaw_rad, wrist_margin_rad)."""

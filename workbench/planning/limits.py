@@ -1,8 +1,7 @@
-"""Joint limits of the Franka Emika Panda and the motion times they imply.
+"""Joint limits of an arm and the motion times they imply.
 
-The numbers are Franka's published datasheet values ("Robot and interface specifications"), the
-ones a real controller enforces; the pybullet_data URDF carries slightly wider position limits,
-which we do not use.
+An arm's own numbers live with its model (``planning.panda`` for the arm built in); this module
+holds what any set of limits does.
 """
 
 from __future__ import annotations
@@ -11,7 +10,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-__all__ = ["JointLimits", "PANDA_LIMITS", "rest_to_rest_time_s", "min_time_s", "path_min_time_s"]
+__all__ = ["JointLimits", "rest_to_rest_time_s", "min_time_s", "path_min_time_s"]
 
 
 def _frozen(values) -> np.ndarray:
@@ -64,14 +63,26 @@ class JointLimits:
         q = np.asarray(q_rad, dtype=float)
         return np.all((q >= self.q_min_rad + margin_rad) & (q <= self.q_max_rad - margin_rad), axis=-1)
 
+    def to_dict(self) -> dict:
+        """JSON-ready: every limit as a list (the jerk limit None when absent)."""
+        return {name: None if getattr(self, name) is None else [float(v) for v in getattr(self, name)]
+                for name in _LIMIT_FIELDS}
 
-PANDA_LIMITS = JointLimits(
-    q_min_rad=[-2.8973, -1.7628, -2.8973, -3.0718, -2.8973, -0.0175, -2.8973],
-    q_max_rad=[2.8973, 1.7628, 2.8973, -0.0698, 2.8973, 3.7525, 2.8973],
-    v_max_rad_s=[2.1750, 2.1750, 2.1750, 2.1750, 2.6100, 2.6100, 2.6100],
-    a_max_rad_s2=[15.0, 7.5, 10.0, 12.5, 15.0, 20.0, 20.0],
-    j_max_rad_s3=[7500.0, 3750.0, 5000.0, 6250.0, 7500.0, 10000.0, 10000.0],
-)
+    @classmethod
+    def from_dict(cls, data) -> "JointLimits":
+        """The limits ``to_dict`` wrote; an unknown or missing key is an error naming it."""
+        if not isinstance(data, dict):
+            raise ValueError(f"joint limits must be a mapping of {', '.join(_LIMIT_FIELDS)}, got {type(data).__name__}")
+        unknown = sorted(set(data) - set(_LIMIT_FIELDS))
+        if unknown:
+            raise ValueError(f"unknown joint limit field(s) {unknown}; known: {list(_LIMIT_FIELDS)}")
+        missing = [name for name in _LIMIT_FIELDS[:4] if name not in data]
+        if missing:
+            raise ValueError(f"joint limits need {missing}")
+        return cls(**data)
+
+
+_LIMIT_FIELDS = ("q_min_rad", "q_max_rad", "v_max_rad_s", "a_max_rad_s2", "j_max_rad_s3")
 
 
 def rest_to_rest_time_s(distance_rad: np.ndarray, v_max: np.ndarray, a_max: np.ndarray) -> np.ndarray:
@@ -87,7 +98,7 @@ def rest_to_rest_time_s(distance_rad: np.ndarray, v_max: np.ndarray, a_max: np.n
     return np.where(triangular, 2.0 * np.sqrt(d / a), d / v + v / a)
 
 
-def min_time_s(q_start_rad: np.ndarray, q_end_rad: np.ndarray, limits: JointLimits = PANDA_LIMITS) -> float:
+def min_time_s(q_start_rad: np.ndarray, q_end_rad: np.ndarray, limits: JointLimits) -> float:
     """Lower bound on the duration of any rest-to-rest motion between two (n,) configurations.
 
     Each joint must cover at least its own displacement, so no path, however clever, beats the
@@ -98,7 +109,7 @@ def min_time_s(q_start_rad: np.ndarray, q_end_rad: np.ndarray, limits: JointLimi
 
 
 def path_min_time_s(
-    q_path_rad: np.ndarray, limits: JointLimits = PANDA_LIMITS, tolerance_rad: float = 1e-4
+    q_path_rad: np.ndarray, limits: JointLimits, tolerance_rad: float = 1e-4
 ) -> float:
     """Lower bound on the duration of any rest-to-rest traversal of a joint path.
 

@@ -1,15 +1,11 @@
 """Pre-flight approach sweep: does the hand, and the brick it carries, stay clear of the bricks
 already placed, the belt and the ground on every move of the task loop?
 
-Geometry. The tool always points straight down and every brick is a box turned only about z,
-so every solid here is a *z-box*: a rectangle turned by a yaw about z, extruded over a z
-interval. Boxes are (..., 7) arrays ``(x_m, y_m, yaw_rad, half_length_m, half_width_m,
-z_low_m, z_high_m)`` in the world frame, the half length along the yaw. The signed distance
-of two z-boxes is exact: the 2D signed distance of the rectangles (separating axes when they
-overlap, corner distances when apart) combined with the gap of the z intervals. A vertical move
-of a z-box sweeps a z-box (its z interval stretched), so descents and retreats are checked
-exactly; the carry line turns the hand, so it is sampled and every sample's boxes are inflated
-by how far any of their points can move before the next sample (a conservative check).
+Geometry: the hand (``gripper.GripperModel.tool_boxes``), the carried brick and every obstacle
+are z-boxes (``planning.zbox``: exact clearances). A vertical move of a z-box sweeps a z-box
+(its z interval stretched), so descents and retreats are checked exactly; the carry line turns
+the hand, so it is sampled and every sample's boxes are inflated by how far any of their points
+can move before the next sample (a conservative check). Found: ``planning.sweep_report``.
 
 Moves of one brick's cycle: those of ``planning.cycle`` (``MOVES``, keyframes from
 ``cycle_keyframes``, the same the simulator executes), grouped into four phases:
@@ -30,9 +26,8 @@ it. It also ends touching the neighbours whose faces or corners the design makes
 (the polygon presets' corner bricks touch): such a contact is no collision unless the move
 pushes into it. The fingers and the hand are held to the full clearance against everything.
 
-Not modelled: the arm above ``panda_link7`` (``panda_link6`` starts 0.16 m above the TCP,
-whatever joint 7 does; the runtime contact test in the simulation still counts every link),
-the pedestal, the next brick riding the belt, the moves from and back to the ready pose (never
+Not modelled: the arm above the gripper's body boxes (the links that turn with the wrist; the
+runtime contact test in the simulation still counts every link), the pedestal, the next brick riding the belt, the moves from and back to the ready pose (never
 lower than ``above``), the corners the simulator rounds (within ``blend_radius_m`` of ``above``) and the
 deviation of the joint-space spline from the straight carry line between IK waypoints.
 """
@@ -44,180 +39,23 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial import cKDTree
 
-from workbench.design.geometry import rectangle_signed_distance_m, wrap_half_turn_rad
+from workbench.design.geometry import wrap_half_turn_rad
 
-from .cycle import MOVES, CycleKeyframes, CycleSettings, PickStation, cycle_keyframes
-from .grasp import PANDA_FINGERS, FingerGeometry
+from .cycle import KEYFRAMES, MOVES, CycleKeyframes, CycleSettings, PickStation, cycle_keyframes
+from .gripper import GripperModel
+from .sweep_report import BELT_ID, GROUND_ID, PHASES, Blocked, SweepReport
+from .zbox import aabb_half_xy, aabbs_within, box_clearance_m, pairs_within, tool_boxes_to_world
 
-__all__ = [
-    "PHASES",
-    "BELT_ID",
-    "GROUND_ID",
-    "GripperModel",
-    "PANDA_GRIPPER",
-    "box_clearance_m",
-    "tool_boxes_to_world",
-    "Blocked",
-    "SweepReport",
-    "approach_sweep",
-]
+__all__ = ["approach_sweep"]
 
-PHASES = ("pick", "carry", "descend", "retreat")
 # the sweep's phase of each move of the cycle
 _PHASE_OF_MOVE = {"pick_descent": "pick", "lift": "pick", "carry": "carry", "place_descent": "descend",
                   "retreat": "retreat"}
-BELT_ID = -1
-GROUND_ID = -2
 
 _BRICKS_PER_BATCH = 256
 # bricks this close are touching by design (designed layers and corners meet exactly, up to
 # rounding)
 _CONTACT_TOLERANCE_M = 1e-6
-
-
-@dataclass(frozen=True)
-class GripperModel:
-    """The Panda hand as z-boxes in the tool frame: tool pointing down, tool x along the brick's
-    long axis, the fingers moving along tool y; heights are measured up from the TCP.
-
-    fingers: pad length (along x), thickness (along y) and fingertip depth below the TCP
-    (``planning.grasp``); pad_height_m: how far each pad reaches up from the fingertip;
-    body_boxes_m: ``(half_x_m, half_y_m, bottom_m, top_m)`` boxes centred on the tool axis.
-    Every box has a mirror twin or is centred, so the model is symmetric under a half turn about
-    the tool axis: a tool yaw and that yaw + pi give the same clearances (the wrist choice of
-    ``choose_tool_yaws`` does not matter here).
-    """
-
-    fingers: FingerGeometry = PANDA_FINGERS
-    pad_height_m: float = 0.036
-    body_boxes_m: tuple = ((0.0327, 0.1050, 0.0380, 0.1320), (0.0449, 0.0890, 0.1041, 0.1611))
-
-    def tool_boxes(self, opening_m: float) -> np.ndarray:
-        """(2 + B, 6) boxes in the tool frame, rows (x_m, y_m, half_x_m, half_y_m, bottom_m,
-        top_m): the two finger pads with their inner faces opening_m from the tool axis (the
-        finger joint position), then the body boxes."""
-        f = self.fingers
-        bottom = -f.tip_below_tcp_m
-        top = bottom + self.pad_height_m
-        y = opening_m + f.thickness_m / 2
-        pads = [(0.0, s * y, f.length_m / 2, f.thickness_m / 2, bottom, top) for s in (-1.0, 1.0)]
-        body = [(0.0, 0.0, hx, hy, lo, hi) for hx, hy, lo, hi in self.body_boxes_m]
-        return np.array(pads + body, dtype=float)
-
-
-# Measured on pybullet_data's franka_panda (collision meshes with trimesh, the URDF's joint
-# origins, PyBullet's getClosestPoints for its 1 mm collision margin on meshes), rounded out to
-# 0.1 mm (tests/planning/test_sweep.py re-measures):
-# - pads: the flat 21 x 14 x 36 mm boxes of sim.robot.panda_urdf(flat_pads=True), inner face at
-#   the finger joint position, 7.4 mm below to 28.6 mm above the TCP; taken from PANDA_FINGERS
-#   (15 mm thick, tip 7 mm below the TCP) and 36 mm tall;
-# - hand: convex hull of hand.obj, x +-0.0316, y -0.1040..0.1004, 0.0390..0.1309 m above the
-#   TCP (panda_grasptarget is 0.105 m below the hand origin), + 1 mm margin, y made symmetric;
-# - flange: convex hull of link7.obj in the hand frame (0.107 m above it, turned 45 deg),
-#   x +-0.0439, y -0.0539..0.0879 (the drive housing on one side), 0.1052..0.1600 m above the
-#   TCP, + 1 mm margin, y made symmetric.
-PANDA_GRIPPER = GripperModel()
-
-
-def box_clearance_m(a, b) -> np.ndarray:
-    """Signed distance between z-boxes a and b, (..., 7) each (broadcast): the separating
-    distance when apart, minus the penetration depth (the shortest move that separates them)
-    when they overlap. Exact."""
-    a = np.asarray(a, dtype=float)
-    b = np.asarray(b, dtype=float)
-    dxy = rectangle_signed_distance_m(a, b)
-    dz = np.maximum(a[..., 5] - b[..., 6], b[..., 5] - a[..., 6])
-    # the Minkowski difference of two z-boxes is a rectangle times an interval: apart in either
-    # factor, the distances add in quadrature; overlapping in both, the shallower one separates
-    outside = np.maximum(dxy, dz)
-    return np.where(outside > 0, np.hypot(np.maximum(dxy, 0.0), np.maximum(dz, 0.0)), outside)
-
-
-def tool_boxes_to_world(tool_boxes, tcp_m, yaw_rad, rise_m=0.0) -> np.ndarray:
-    """Tool-frame boxes (K, 6) (``GripperModel.tool_boxes``), or (P, K, 6) one set per pose, at
-    TCP poses -> world z-boxes (P, K, 7).
-
-    tcp_m: (P, 3); yaw_rad: (P,) tool yaw (tool x at yaw, tool y at yaw - pi/2, as in
-    ``cartesian.tool_quaternions_xyzw``); rise_m: (P,) or scalar >= 0, a vertical sweep from the
-    pose up by that much (the boxes' z intervals stretched).
-    """
-    boxes = np.asarray(tool_boxes, dtype=float)
-    tcp = np.atleast_2d(np.asarray(tcp_m, dtype=float))
-    yaw = np.broadcast_to(np.asarray(yaw_rad, dtype=float), tcp.shape[:1])[:, None]
-    rise = np.broadcast_to(np.asarray(rise_m, dtype=float), tcp.shape[:1])[:, None]
-    c, s = np.cos(yaw), np.sin(yaw)
-    out = np.empty((tcp.shape[0], boxes.shape[-2], 7))
-    out[..., 0] = tcp[:, 0:1] + c * boxes[..., 0] + s * boxes[..., 1]
-    out[..., 1] = tcp[:, 1:2] + s * boxes[..., 0] - c * boxes[..., 1]
-    out[..., 2] = yaw
-    out[..., 3] = boxes[..., 2]
-    out[..., 4] = boxes[..., 3]
-    out[..., 5] = tcp[:, 2:3] + boxes[..., 4]
-    out[..., 6] = tcp[:, 2:3] + rise + boxes[..., 5]
-    return out
-
-
-@dataclass(frozen=True)
-class Blocked:
-    """A move of brick_id's cycle closer than the required clearance to blocker_id (a brick
-    id, itself: on the belt when picked or once released; ``BELT_ID``; ``GROUND_ID``)."""
-
-    brick_id: int
-    blocker_id: int
-    phase: str
-    clearance_m: float
-
-
-@dataclass(frozen=True)
-class SweepReport:
-    """phase_clearance_m: (N, 4) smallest clearance of each brick's moves (rows by brick id,
-    columns ``PHASES``), metres, negative = penetration depth; ``inf`` where nothing lies within
-    horizon_m. blocked: every (brick, blocker, phase) closer than required_clearance_m, with its
-    smallest clearance, in build order, then phase, then blocker. keyframes: the cycles checked
-    (``planning.cycle.CycleKeyframes``, (N, 3) arrays by brick id)."""
-
-    phase_clearance_m: np.ndarray
-    blocked: tuple
-    required_clearance_m: float
-    horizon_m: float
-    keyframes: CycleKeyframes | None = None
-
-    @property
-    def clearance_m(self) -> np.ndarray:
-        """(N,) smallest clearance over a brick's whole cycle, by brick id."""
-        return np.min(self.phase_clearance_m, axis=1, initial=np.inf)
-
-    @property
-    def ok(self) -> bool:
-        return not self.blocked
-
-    @property
-    def blocked_bricks(self) -> tuple:
-        """Ids of the bricks with a blocked move, in build order."""
-        return tuple(dict.fromkeys(b.brick_id for b in self.blocked))
-
-    def as_dict(self) -> dict:
-        """JSON-ready; clearances beyond the horizon are null."""
-
-        def metres(value):
-            return float(value) if np.isfinite(value) else None
-
-        return {
-            "ok": self.ok,
-            "required_clearance_m": float(self.required_clearance_m),
-            "horizon_m": float(self.horizon_m),
-            "min_clearance_m": metres(np.min(self.clearance_m, initial=np.inf)),
-            "phase_min_clearance_m": {
-                phase: metres(np.min(self.phase_clearance_m[:, k], initial=np.inf)) for k, phase in enumerate(PHASES)
-            },
-            "blocked_bricks": [int(i) for i in self.blocked_bricks],
-            "blocked": [
-                {"brick_id": int(b.brick_id), "blocker_id": int(b.blocker_id), "phase": b.phase,
-                 "clearance_m": float(b.clearance_m)}
-                for b in self.blocked
-            ],
-            "clearance_m": [metres(c) for c in self.clearance_m],
-        }
 
 
 def approach_sweep(
@@ -234,7 +72,7 @@ def approach_sweep(
     horizon_m: float = 0.05,
     step_m: float = 0.005,
     step_rad: float = np.deg2rad(2.0),
-    gripper: GripperModel = PANDA_GRIPPER,
+    gripper: GripperModel,
 ) -> SweepReport:
     """Check every move of every brick's cycle against what is in place at that moment.
 
@@ -425,7 +263,7 @@ def _cycle_poses(x: _Inputs, ids) -> _Poses:
     """The poses of the cycles of bricks ids (M,)."""
     m = len(ids)
     pick_yaw, place_yaw = x.pick_yaw[ids], x.place_yaw[ids]
-    key = {name: x.keyframes.point(name)[ids] for name in ("grasp", "align", "lift", "above", "place", "retreat")}
+    key = {name: x.keyframes.point(name)[ids] for name in KEYFRAMES}
     moves = {move.name: move for move in MOVES}
     lift, above = key["lift"], key["above"]
 
@@ -551,7 +389,7 @@ def _against_ground(boxes: _Boxes):
 
 def _against_belt(x: _Inputs, boxes: _Boxes):
     belt = np.broadcast_to(x.belt_box, boxes.boxes.shape)
-    index = np.flatnonzero(_aabbs_within(boxes.boxes, belt, x.horizon))
+    index = np.flatnonzero(aabbs_within(boxes.boxes, belt, x.horizon))
     distance = box_clearance_m(boxes.boxes[index], x.belt_box)
     keep = ~_designed_contact(boxes, index, belt[index], distance)
     return _found(boxes, index[keep], BELT_ID, distance[keep])
@@ -573,7 +411,7 @@ def _against_placed(x: _Inputs, boxes: _Boxes, trees):
     released = (other == owner) & (boxes.phase[index] == PHASES.index("retreat"))
     keep = (x.rank[other] < x.rank[owner]) | released
     index, other = index[keep], other[keep]
-    keep = _aabbs_within(boxes.boxes[index], placed[other], x.horizon)
+    keep = aabbs_within(boxes.boxes[index], placed[other], x.horizon)
     index, other = index[keep], other[keep]
     distance = box_clearance_m(boxes.boxes[index], placed[other])
     keep = ~_designed_contact(boxes, index, placed[other], distance)
@@ -585,49 +423,18 @@ def _near_placed(x: _Inputs, b, trees):
     bounding spheres around the brick centres; a box taller than wide (the lift from the belt
     to the top of a tall column) is bounded by a vertical cylinder instead."""
     length, width, height = x.dims
-    half_xy = np.hypot(*_aabb_half_xy(b))
+    half_xy = np.hypot(*aabb_half_xy(b))
     half_z = (b[:, 6] - b[:, 5]) / 2
     mid_z = (b[:, 5] + b[:, 6]) / 2
     disc = half_xy + np.hypot(length, width) / 2 + x.horizon
     tall = half_z > disc
     short = np.flatnonzero(~tall)
-    i, j = _pairs_within(np.column_stack([b[short, :2], mid_z[short]]),
+    i, j = pairs_within(np.column_stack([b[short, :2], mid_z[short]]),
                          np.hypot(half_xy[short], half_z[short]) + np.linalg.norm(x.dims) / 2 + x.horizon, trees[0])
     index, other = [short[i]], [j]
     tall = np.flatnonzero(tall)
-    i, j = _pairs_within(b[tall, :2], disc[tall], trees[1])
+    i, j = pairs_within(b[tall, :2], disc[tall], trees[1])
     near_z = np.abs(x.positions[j, 2] - mid_z[tall[i]]) <= half_z[tall[i]] + height / 2 + x.horizon
     index.append(tall[i[near_z]])
     other.append(j[near_z])
     return np.concatenate(index), np.concatenate(other)
-
-
-def _pairs_within(centres, radii, tree):
-    """(i, j): centre i within radii[i] of the tree's point j. Radii are binned (25 % wide) so
-    each bin is one vectorised ``sparse_distance_matrix`` query."""
-    if len(centres) == 0:
-        return np.zeros(0, int), np.zeros(0, int)
-    bins = np.floor(np.log(radii / np.min(radii)) / np.log(1.25)).astype(int)
-    out_i, out_j = [], []
-    for k in np.unique(bins):
-        sel = np.flatnonzero(bins == k)
-        pairs = cKDTree(centres[sel]).sparse_distance_matrix(tree, float(np.max(radii[sel])), output_type="ndarray")
-        ok = pairs["v"] <= radii[sel][pairs["i"]]
-        out_i.append(sel[pairs["i"][ok]])
-        out_j.append(pairs["j"][ok])
-    return np.concatenate(out_i), np.concatenate(out_j)
-
-
-def _aabb_half_xy(b):
-    """(half x, half y) of the axis-aligned bounding rectangles of z-boxes (M, 7)."""
-    c, s = np.abs(np.cos(b[:, 2])), np.abs(np.sin(b[:, 2]))
-    return c * b[:, 3] + s * b[:, 4], s * b[:, 3] + c * b[:, 4]
-
-
-def _aabbs_within(a, b, gap_m) -> np.ndarray:
-    """(M,) whether the axis-aligned bounding boxes of z-boxes a and b (M, 7) are within gap_m
-    in every axis (if not, the boxes are farther apart than gap_m)."""
-    ax, ay = _aabb_half_xy(a)
-    bx, by = _aabb_half_xy(b)
-    return ((np.abs(a[:, 0] - b[:, 0]) <= ax + bx + gap_m) & (np.abs(a[:, 1] - b[:, 1]) <= ay + by + gap_m)
-            & (a[:, 5] <= b[:, 6] + gap_m) & (b[:, 5] <= a[:, 6] + gap_m))

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .limits import PANDA_LIMITS, JointLimits, min_time_s, path_min_time_s
+from .limits import JointLimits, min_time_s, path_min_time_s
 
 __all__ = ["JointTrajectory", "point_to_point", "along_path", "hold", "limit_violation"]
 
@@ -70,7 +70,7 @@ def hold(q_rad, duration_s: float, dt_s: float) -> JointTrajectory:
 
 
 def point_to_point(
-    q_start_rad, q_end_rad, dt_s: float, limits: JointLimits = PANDA_LIMITS, use_jerk: bool = True
+    q_start_rad, q_end_rad, dt_s: float, limits: JointLimits, use_jerk: bool = True
 ) -> JointTrajectory:
     """Time-optimal rest-to-rest joint move (ruckig), all joints synchronised to finish together."""
     from ruckig import InputParameter, Result, Ruckig, Trajectory
@@ -105,7 +105,7 @@ def point_to_point(
     return JointTrajectory(t, q, qd, qdd, min_time_s(q0, q1, limits))
 
 
-def along_path(q_path_rad, dt_s: float, limits: JointLimits = PANDA_LIMITS, coupled=None) -> JointTrajectory:
+def along_path(q_path_rad, dt_s: float, limits: JointLimits, coupled=None) -> JointTrajectory:
     """Time-optimal rest-to-rest traversal of a joint path (toppra).
 
     q_path_rad: (N, n) waypoints, e.g. IK solutions of a densely sampled Cartesian line. The
@@ -166,7 +166,7 @@ def along_path(q_path_rad, dt_s: float, limits: JointLimits = PANDA_LIMITS, coup
     return JointTrajectory(t, q, qd, qdd, path_min_time_s(q_path[:, :n], limits))
 
 
-def limit_violation(trajectory: JointTrajectory, limits: JointLimits = PANDA_LIMITS) -> dict:
+def limit_violation(trajectory: JointTrajectory, limits: JointLimits) -> dict:
     """Largest ratio of |velocity| and |acceleration| to their limits, and worst position excess
     (rad, 0 when inside); a ratio above 1 is a violation."""
     q = trajectory.q_rad

@@ -1,6 +1,8 @@
-"""PyBullet simulation of the robotic build: world, belt, depth camera, Panda, task loop,
-records (docs/architecture.md says which module owns what). The only package that imports pybullet; importing ``workbench.sim`` itself does not
-(the names below load their modules on first use), and no client is connected until a
+"""PyBullet simulation of the robotic build: the robot cell (``RobotCell``), world, belt, depth
+camera, arm, task loop, records (docs/architecture.md says which module owns what). The only
+package that imports pybullet; importing ``workbench.sim`` itself does not (the names below
+load their modules on first use), nor do the cell's specs (``robot_cell``, ``arms``, ``belt``,
+``camera_model``, ``physics``, ``task_settings``), and no client is connected until a
 ``SimWorld`` is made.
 """
 
@@ -10,19 +12,20 @@ _EXPORTS = {
     "simulate": "run",
     "SimulationResult": "run",
     "PreflightReport": "run",
+    "RobotCell": "robot_cell",
     "SimWorld": "world",
-    "PhysicsSettings": "world",
-    "BrickMaterial": "world",
-    "TaskSettings": "task",
-    "Target": "task",
+    "PhysicsSettings": "physics",
+    "BrickMaterial": "physics",
+    "TaskSettings": "task_settings",
+    "Target": "task_settings",
     "BuildTask": "task",
     "Faults": "faults",
     "BuildCell": "cell",
     "FailureReason": "records",
-    "CameraSpec": "camera",
+    "CameraSpec": "camera_model",
     "DepthCamera": "camera",
-    "ConveyorSpec": "conveyor",
-    "PandaArm": "robot",
+    "ConveyorSpec": "belt",
+    "SimulatedArm": "arm",
     "BrickRecord": "records",
 }
 

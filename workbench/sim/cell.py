@@ -1,9 +1,9 @@
-"""The robot cell: the scene a build runs in.
+"""The robot cell built: the scene a build runs in.
 
-A ``BuildCell`` assembles, in one ``SimWorld``: the Panda on its pedestal where the layout puts
-it, the belt to the pick station, the depth camera above the station, and the arm's ready pose.
-It steps the physics and calls the hooks that watch every step (the sensor waiting for a brick,
-the contact guard); what happens in the cell is the task's (``workbench.sim.task``).
+A ``BuildCell`` builds a ``RobotCell`` in one ``SimWorld``: the arm on its pedestal where the
+layout puts it, the belt to the pick station, the depth camera above the station, and the arm's
+ready pose. It steps the physics and calls the hooks that watch every step (the sensor waiting
+for a brick, the contact guard); what happens in the cell is the task's (``workbench.sim.task``).
 """
 
 from __future__ import annotations
@@ -12,17 +12,14 @@ from dataclasses import replace
 
 import numpy as np
 
-from workbench.planning import PANDA_FINGERS
-from workbench.planning.cycle import CycleSettings
-
-from .camera import CameraSpec, DepthCamera, window_around
-from .conveyor import Conveyor, ConveyorSpec
+from .arms import simulated_arm
+from .camera import DepthCamera, window_around
+from .conveyor import Conveyor
 from .motion import MotionPlanner
-from .robot import PandaArm
+from .robot_cell import RobotCell
 
 __all__ = ["BuildCell"]
 
-_PEDESTAL_HALF_XY_M = 0.12
 # ready pose in the robot's frame: at lift height, out of the camera's view (0.23 m from its
 # axis), just outside a 0.31 m column footprint, between belt and column
 _READY_ROBOT_XY_M = np.array([0.28, -0.22])
@@ -31,41 +28,42 @@ _READY_ROBOT_XY_M = np.array([0.28, -0.22])
 class BuildCell:
     """World, arm on its pedestal, belt, camera, the motion planner of the arm, its ready pose.
 
-    world: a ``SimWorld``; layout: a ``planning.layout.Layout``; cycle: the cycle's settings (the
-    ready pose is at the lift height above the belt); camera: resolution, height, noise and
-    renderer (it always looks at the pick station); conveyor: the belt (default: the layout's);
-    roi_half_size_m: half the side of the square around the pick station read out of the
-    sensor (None: the whole sensor); seed: belt and depth noise.
+    world: a ``SimWorld`` (made with the cell's physics); spec: the ``RobotCell``; layout: its
+    ``planning.layout.Layout`` for the column (``spec.layout``); seed: belt and depth noise.
+    The camera always looks at the pick station; the sensor window read out is the square of
+    half side ``spec.task.roi_half_size_m`` around it (None: the whole sensor).
     """
 
-    def __init__(self, world, layout, cycle: CycleSettings = CycleSettings(), camera: CameraSpec | None = None,
-                 conveyor: ConveyorSpec | None = None, roi_half_size_m: float | None = 0.09, seed: int = 0):
+    def __init__(self, world, spec: RobotCell, layout, seed: int = 0):
         self.world = world
+        self.spec = spec
         self.layout = layout
+        cycle = spec.cycle
         self.dims_m = np.asarray(world.material.dims_m, dtype=float)
         self.base_xy_m = np.asarray(layout.robot_base_xy_m, dtype=float)
         if layout.robot_base_z_m > 0:
-            world.add_static_box([_PEDESTAL_HALF_XY_M, _PEDESTAL_HALF_XY_M, layout.robot_base_z_m / 2],
-                                 [*self.base_xy_m, layout.robot_base_z_m / 2])
-        self.arm = PandaArm(world, (*self.base_xy_m, layout.robot_base_z_m), layout.robot_yaw_rad)
+            half = spec.mount.pedestal_half_xy_m
+            world.add_static_box([half, half, layout.robot_base_z_m / 2], [*self.base_xy_m, layout.robot_base_z_m / 2])
+        self.arm = simulated_arm(spec.arm.name)(world, spec.arm, spec.gripper, (*self.base_xy_m, layout.robot_base_z_m),
+                                                layout.robot_yaw_rad)
         self.motion = MotionPlanner(self.arm, layout, cycle, world.dt_s)
-        self.conveyor_spec = conveyor or ConveyorSpec.for_layout(layout)
+        self.conveyor_spec = spec.belt.placed(layout)
         self.conveyor = Conveyor(world, self.conveyor_spec, seed=seed)
         self.station = self.conveyor_spec.station(self.dims_m[0])
         # the camera looks at where a brick stopped by the sensor has its centre
         self.look_xyz_m = np.array([*self.station.pick_xy_m, self.conveyor_spec.top_z_m])
-        self.camera_spec = replace(camera or CameraSpec(), target_m=tuple(self.look_xyz_m))
+        self.camera_spec = replace(spec.camera, target_m=tuple(self.look_xyz_m))
         self.camera = DepthCamera(world, self.camera_spec, seed=seed)
-        self.roi = window_around(self.camera, self.look_xyz_m, roi_half_size_m)
+        self.roi = window_around(self.camera, self.look_xyz_m, spec.task.roi_half_size_m)
         ready_xy = layout.robot2world_xy(_READY_ROBOT_XY_M)
         self.ready_tcp_m = np.array([*ready_xy, self.conveyor_spec.top_z_m + self.dims_m[2] / 2 + cycle.eta_m])
         # hand square to the arm (wrist mid-range)
         self.ready_yaw_rad = float(layout.robot_yaw_rad + np.arctan2(_READY_ROBOT_XY_M[1], _READY_ROBOT_XY_M[0]))
         self.q_ready = self.arm.ik(self.ready_tcp_m, self.ready_yaw_rad,
                                    self.motion.seed(self.ready_tcp_m, self.ready_yaw_rad))
-        self.arm.reset(self.q_ready, 0.04)
+        self.arm.reset(self.q_ready, spec.gripper.max_finger_m)
         # open: each finger this far out from the tool axis, just clear of the brick's faces
-        self.opening_m = self.dims_m[1] / 2 + PANDA_FINGERS.clearance_m
+        self.opening_m = self.dims_m[1] / 2 + spec.gripper.clearance_m
         self._after_step = []
 
     def add_after_step(self, hook):

@@ -26,7 +26,7 @@ class Faults:
     know); refuse the place descent of the first grasps (how many: as when the wrist runs out of
     range where the wrist model said it would not); pull the held brick along its length with a
     force (newtons) for 0.1 s after the lift (friction can hold up to lateral friction x the
-    squeeze of both fingers: 80 N for the Panda's pads)."""
+    squeeze of both fingers: 80 N for the default hand's pads)."""
 
     push_in_hand: set = field(default_factory=set)
     drop_after_lift: set = field(default_factory=set)
@@ -71,7 +71,7 @@ class FaultInjector:
                 self.cell.step()
         if brick_id in self.faults.drop_after_lift:
             self.faults.drop_after_lift.discard(brick_id)
-            self.cell.arm.set_fingers(0.04)
+            self.cell.arm.set_fingers(self.cell.arm.gripper.max_finger_m)
             self.cell.step(int(0.3 / world.dt_s))
 
     def obstacle_in_carry(self, brick_id: int, lift_m, above_m, tcp_above_centre_m: float) -> int | None:

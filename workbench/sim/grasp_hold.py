@@ -4,7 +4,7 @@ PyBullet's friction contacts let a brick held between two pads creep about the v
 the hand turns hard (docs/simulation.md, "brick turning in the hand"), with friction that could
 hold about a thousand times the torque involved: an artefact of the iterative contact solver,
 not of the grasp. So once the fingers have closed and both pads touch the brick and have
-stopped, the brick is fixed to the tool where it sits (``PandaArm.hold``): a constraint that can
+stopped, the brick is fixed to the tool where it sits (``SimulatedArm.hold``): a constraint that can
 pull with at most what the pads' friction can (lateral friction x squeeze of both fingers).
 
 Real slips still happen and are still seen. When the brick has moved in the hand more than

@@ -14,9 +14,9 @@ import numpy as np
 
 from workbench.planning import MOVES, along_path, blend_mask, straight_line, tool_yaw_options
 from workbench.planning.cycle import CycleKeyframes, CycleSettings
+from workbench.planning.kinematics import IKError
 
 from .records import FailureReason
-from .robot import IKError
 
 __all__ = ["CyclePlan", "MotionPlanner", "PlanningFailed"]
 
@@ -35,7 +35,7 @@ class PlanningFailed(RuntimeError):
 @dataclass(frozen=True)
 class CyclePlan:
     """A cycle planned whole before the arm moves: its keyframes, the grasp (tool yaws at the
-    pick and the place), the joint path (N, 7) of each move of ``planning.cycle.MOVES`` up to the
+    pick and the place), the joint path (N, n) of each move of ``planning.cycle.MOVES`` up to the
     release (by name; the retreat is planned after it) and whether the carry runs in joint
     space (no straight line was found)."""
 
@@ -50,7 +50,8 @@ class CyclePlan:
 
 
 class MotionPlanner:
-    """IK and timing of the cycle's moves for ``arm`` standing on ``layout``."""
+    """IK and timing of the cycle's moves for ``arm`` (a ``sim.arm.SimulatedArm``) standing on
+    ``layout``."""
 
     def __init__(self, arm, layout, cycle: CycleSettings, dt_s: float):
         self.arm = arm
@@ -60,15 +61,15 @@ class MotionPlanner:
 
     # -- IK -------------------------------------------------------------------------------
     def wrist_angle_rad(self, tool_yaw_rad, xy_m):
-        """Joint 7 model of the arm on its layout (``planning.grasp.panda_wrist_angle_rad``)."""
-        return self.layout.wrist_angle_rad(tool_yaw_rad, xy_m)
+        """The arm model's wrist model on its layout (``planning.arm_model.ArmModel``)."""
+        return self.layout.wrist_angle_rad(self.arm.model, tool_yaw_rad, xy_m)
 
     def seed(self, position_m, tool_yaw_rad) -> np.ndarray:
         """An IK seed on the wanted branch: base turned to the target, wrist per the model."""
         rel = self.layout.world2robot_xy(position_m)
         q = self.arm.home_rad.copy()
         q[0] = np.arctan2(rel[1], rel[0])
-        q[6] = float(self.wrist_angle_rad(tool_yaw_rad, position_m))
+        q[-1] = float(self.wrist_angle_rad(tool_yaw_rad, position_m))
         return q
 
     def ik(self, position_m, yaw_rad, q_seed) -> np.ndarray:
@@ -97,7 +98,7 @@ class MotionPlanner:
 
     @staticmethod
     def joint_leg(q_start, q_end, step_rad: float = 0.05) -> np.ndarray:
-        """A straight line in joint space, (M, 7) samples (free moves between Cartesian lines)."""
+        """A straight line in joint space, (M, n) samples (free moves between Cartesian lines)."""
         n = int(max(2, np.ceil(np.max(np.abs(np.asarray(q_end) - np.asarray(q_start))) / step_rad) + 1))
         return np.linspace(q_start, q_end, n)
 
@@ -114,7 +115,7 @@ class MotionPlanner:
         reason = FailureReason.PICK_UNREACHABLE
         error = None
         align, grasp, above, place = keys.align_m, keys.grasp_m, keys.above_m, keys.place_m
-        options = tool_yaw_options(brick_yaw_rad, grasp, target_yaw_rad, place, wrist_angle=self.wrist_angle_rad)
+        options = tool_yaw_options(brick_yaw_rad, grasp, target_yaw_rad, place, self.wrist_angle_rad, self.arm.limits)
         for k, (pick_yaw, place_yaw, _) in enumerate(options):
             try:
                 q_align = self.ik(align, pick_yaw, self.seed(align, pick_yaw))
@@ -147,7 +148,7 @@ class MotionPlanner:
         target and the target (IK, the task's order of grasps): the pre-flight's reach test."""
         above, place = keys.above_m, keys.place_m
         for _, place_yaw, _ in tool_yaw_options(brick_yaw_rad, keys.grasp_m, target_yaw_rad, place,
-                                                wrist_angle=self.wrist_angle_rad):
+                                                self.wrist_angle_rad, self.arm.limits):
             try:
                 self.arm.ik(place, place_yaw, self.ik(above, place_yaw, self.seed(place, place_yaw)))
                 return True

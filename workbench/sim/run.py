@@ -18,19 +18,22 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 from threadpoolctl import threadpool_limits
 
-from workbench.planning import PANDA_FINGERS, build_order, choose_tool_yaws, cycle_keyframes
-from workbench.planning.layout import Layout, plan_layout
-from workbench.planning.sweep import BELT_ID, GROUND_ID, SweepReport, approach_sweep
+from workbench.planning import KEYFRAMES, build_order, choose_tool_yaws, cycle_keyframes
+from workbench.planning.kinematics import IKError
+from workbench.planning.layout import Layout
+from workbench.planning.sweep import approach_sweep
+from workbench.planning.sweep_report import BELT_ID, GROUND_ID, SweepReport
 
-from .camera import CameraSpec
 from .cell import BuildCell
 from .faults import Faults
 from .motion import PlanningFailed
-from .robot import IKError
+from .physics import BrickMaterial
 from .records import FailureReason, summarize, write_metrics_csv, write_summary_json
-from .task import BuildTask, Target, TaskSettings
+from .robot_cell import RobotCell
+from .task import BuildTask
+from .task_settings import Target
 from .trajectory_log import write_trajectories_csv, write_waypoints_csv
-from .world import BrickMaterial, PhysicsSettings, SimWorld
+from .world import SimWorld
 
 __all__ = ["PreflightReport", "BuildPlan", "SimulationResult", "preflight", "check_buildable", "plan_build", "simulate"]
 
@@ -98,8 +101,7 @@ class SimulationResult:
     files: dict = field(default_factory=dict)
 
 
-def preflight(cell: BuildCell, targets, column, settings: TaskSettings = TaskSettings(),
-              blocked_pairs=()) -> PreflightReport:
+def preflight(cell: BuildCell, targets, column, blocked_pairs=()) -> PreflightReport:
     """Check the cycles of ``targets`` (the bricks of ``column`` that will be built, in build
     order: the first bricks of the column's build order) before the arm moves: IK of every
     placement (tool down, at the point above the target and at the target) for a brick
@@ -109,6 +111,7 @@ def preflight(cell: BuildCell, targets, column, settings: TaskSettings = TaskSet
     task's clearance, for the grasp of a brick arriving straight). Both take the cycle's
     keyframes from ``planning.cycle``, as the task does. Bricks that will not be built are not
     checked (their rows of the sweep's clearances are inf)."""
+    settings = cell.spec.task
     station, cycle, motion = cell.station, settings.cycle, cell.motion
     belt_yaw, spawn_rad = station.belt_yaw_rad, station.max_spawn_yaw_rad
     pick_centre = station.pick_centre_m(cell.dims_m[2])
@@ -118,20 +121,21 @@ def preflight(cell: BuildCell, targets, column, settings: TaskSettings = TaskSet
     for k, target in enumerate(targets):
         keys = cycle_keyframes(cycle, pick_centre, target.position_m)
         pick_tool[k], place_tool[k], _ = choose_tool_yaws(belt_yaw, station.pick_xy_m, target.yaw_rad, keys.place_m,
-                                                          wrist_angle=motion.wrist_angle_rad)
+                                                          motion.wrist_angle_rad, cell.arm.limits)
         if not all(motion.place_reachable(keys, belt_yaw + d, target.yaw_rad) for d in (0.0, -spawn_rad, spawn_rad)):
             unreachable.append(target.brick_id)
-    sweep = _prefix_sweep(column, built, station, pick_tool, place_tool, cycle, settings.approach_clearance_m)
+    sweep = _prefix_sweep(column, built, station, pick_tool, place_tool, cell.spec)
     return PreflightReport(tuple(unreachable), tuple(blocked_pairs), cell.layout.reach_margin_m, sweep)
 
 
-def _prefix_sweep(column, built, station, pick_tool, place_tool, cycle, clearance_m) -> SweepReport:
+def _prefix_sweep(column, built, station, pick_tool, place_tool, spec: RobotCell) -> SweepReport:
     """The approach sweep of the bricks ``built`` (ids, a prefix of the build order: whatever a
     brick can meet was placed before it, so the prefix alone is exact), reported by the
-    column's brick ids."""
+    column's brick ids; the cell's cycle, hand and clearance."""
     positions = np.asarray(column.positions_m)[built]
     sub = approach_sweep(positions, np.asarray(column.yaw_rad)[built], column.brick_dims_m, np.arange(len(built)),
-                         station, pick_tool, place_tool, cycle=cycle, clearance_m=clearance_m)
+                         station, pick_tool, place_tool, cycle=spec.cycle, clearance_m=spec.task.approach_clearance_m,
+                         gripper=spec.gripper)
     if len(built) == len(column) and np.array_equal(built, np.arange(len(column))):
         return sub
     n = len(column)
@@ -142,24 +146,24 @@ def _prefix_sweep(column, built, station, pick_tool, place_tool, cycle, clearanc
                     for b in sub.blocked)
     keys = sub.keyframes
     full = {}
-    for name in ("grasp", "align", "lift", "above", "place", "retreat"):
+    for name in KEYFRAMES:
         points = np.full((n, 3), np.nan)
         points[built] = keys.point(name)
         full[f"{name}_m"] = points
     return replace(sub, phase_clearance_m=phase, blocked=blocked, keyframes=type(keys)(**full))
 
 
-def check_buildable(column, task: TaskSettings = TaskSettings(), layout: Layout | None = None,
-                    physics: PhysicsSettings = PhysicsSettings(), material: BrickMaterial | None = None,
+def check_buildable(column, cell: RobotCell | None = None, material: BrickMaterial | None = None,
                     max_bricks: int | None = None) -> PreflightReport:
-    """The pre-flight of ``simulate`` alone, in a cell set up as it would be, without building:
-    reach and the approach sweep of the first max_bricks bricks of the build order (all by
-    default)."""
-    order_plan, targets, layout, material = _build_plan(column, task, layout, material, max_bricks)
+    """The pre-flight of ``simulate`` alone, in the cell (a ``RobotCell``, default the default
+    one) set up as it would be, without building: reach and the approach sweep of the first
+    max_bricks bricks of the build order (all by default)."""
+    cell = cell or RobotCell()
+    order_plan, targets, layout, material = _build_plan(column, cell, material, max_bricks)
     # nothing is rendered: the TinyRenderer saves loading the EGL plugin (0.3 s)
-    with SimWorld(physics, material, renderer="tiny") as world:
-        cell = BuildCell(world, layout, task.cycle, roi_half_size_m=task.roi_half_size_m)
-        return preflight(cell, targets, column, task, order_plan.conflicts)
+    with SimWorld(cell.physics, material, renderer="tiny") as world:
+        built = BuildCell(world, cell, layout)
+        return preflight(built, targets, column, order_plan.conflicts)
 
 
 @dataclass(frozen=True)
@@ -187,24 +191,25 @@ class BuildPlan:
         return float(np.sum(self.cycle_time_s)) if len(self.cycle_time_s) else 0.0
 
 
-def plan_build(column, task: TaskSettings = TaskSettings(), layout: Layout | None = None,
-               physics: PhysicsSettings = PhysicsSettings(), material: BrickMaterial | None = None,
+def plan_build(column, cell: RobotCell | None = None, material: BrickMaterial | None = None,
                max_bricks: int | None = None) -> BuildPlan:
     """Pre-flight and the planned cycle time of every brick of ``column`` (the first
-    max_bricks of the build order), in a cell set up as ``simulate`` would, without stepping
-    the physics (a few ms of IK and timing per brick)."""
-    order_plan, targets, layout, material = _build_plan(column, task, layout, material, max_bricks)
-    with SimWorld(physics, material, renderer="tiny") as world:  # nothing is rendered
-        cell = BuildCell(world, layout, task.cycle, roi_half_size_m=task.roi_half_size_m)
-        report = preflight(cell, targets, column, task, order_plan.conflicts)
-        times = np.array([_planned_times_s(cell, task, target) for target in targets], dtype=float).reshape(-1, 2)
+    max_bricks of the build order), in the cell (a ``RobotCell``, default the default one) set
+    up as ``simulate`` would, without stepping the physics (a few ms of IK and timing per
+    brick)."""
+    cell = cell or RobotCell()
+    order_plan, targets, layout, material = _build_plan(column, cell, material, max_bricks)
+    with SimWorld(cell.physics, material, renderer="tiny") as world:  # nothing is rendered
+        built = BuildCell(world, cell, layout)
+        report = preflight(built, targets, column, order_plan.conflicts)
+        times = np.array([_planned_times_s(built, target) for target in targets], dtype=float).reshape(-1, 2)
     order = np.array([t.brick_id for t in targets], dtype=int)
     return BuildPlan(report, order, times[:, 0], times[:, 1], tuple(int(i) for i in order[np.isnan(times[:, 1])]))
 
 
-def _planned_times_s(cell: BuildCell, task: TaskSettings, target: Target) -> tuple[float, float]:
+def _planned_times_s(cell: BuildCell, target: Target) -> tuple[float, float]:
     """(trajectory, cycle) seconds of a target's planned cycle, NaN when it cannot be planned."""
-    station, motion = cell.station, cell.motion
+    station, motion, task = cell.station, cell.motion, cell.spec.task
     keys = cycle_keyframes(task.cycle, station.pick_centre_m(cell.dims_m[2]), target.position_m)
     try:
         plan = motion.plan_cycle(keys, station.belt_yaw_rad, target.yaw_rad)
@@ -218,21 +223,18 @@ def _planned_times_s(cell: BuildCell, task: TaskSettings, target: Target) -> tup
     return trajectory, trajectory + back.duration_s
 
 
-def _build_plan(column, task: TaskSettings, layout, material, max_bricks):
-    """(build order plan, targets in build order, layout, brick material) of a column."""
+def _build_plan(column, cell: RobotCell, material, max_bricks):
+    """(build order plan, targets in build order, layout, brick material) of a column in a cell."""
     dims = np.asarray(column.brick_dims_m, dtype=float)
     material = material or BrickMaterial(dims_m=tuple(map(float, dims)))
-    order_plan = build_order(column.positions_m, column.yaw_rad, column.layer, dims, PANDA_FINGERS)
+    order_plan = build_order(column.positions_m, column.yaw_rad, column.layer, dims, cell.gripper.fingers)
     order = order_plan.order if max_bricks is None else order_plan.order[:max_bricks]
     targets = [
         Target(int(i), int(column.layer[i]), int(column.index[i]), np.asarray(column.positions_m[i]),
                float(column.yaw_rad[i]))
         for i in order
     ]
-    if layout is None:
-        layout = plan_layout(column.positions_m, tcp_above_centre_m=task.cycle.tcp_above_centre_m,
-                             approach_m=task.cycle.place_approach_m)
-    return order_plan, targets, layout, material
+    return order_plan, targets, cell.layout(column.positions_m), material
 
 
 def simulate(
@@ -240,11 +242,8 @@ def simulate(
     seed: int = 0,
     out_dir=None,
     progress: bool = True,
-    task: TaskSettings = TaskSettings(),
-    physics: PhysicsSettings = PhysicsSettings(),
+    cell: RobotCell | None = None,
     material: BrickMaterial | None = None,
-    camera: CameraSpec | None = None,
-    layout: Layout | None = None,
     gui: bool = False,
     renderer: str = "auto",
     faults: Faults | None = None,
@@ -254,7 +253,9 @@ def simulate(
 ) -> SimulationResult:
     """Build ``column`` (a ``workbench.design.Column``) brick by brick in a fresh PyBullet world.
 
-    seed: seeds the belt (spawn yaw and offset), depth noise and the estimator; the same
+    cell: the robot cell (``RobotCell``: arm, hand, mount, belt, camera, physics, task; default
+    the default cell), recorded in ``summary["cell"]``; material: the bricks' contact
+    properties (default ``BrickMaterial`` with the column's brick size). seed: seeds the belt (spawn yaw and offset), depth noise and the estimator; the same
     column, seed and settings give the same run. out_dir: when given, writes metrics.csv,
     summary.json, poses.csv, as_built.csv, trajectories.csv and waypoints.csv there
     (atomically; docs/simulation.md, "Records"). max_bricks: build only the
@@ -267,7 +268,9 @@ def simulate(
     brick (live viewers hook the world's step callbacks here).
     """
     wall_start, cpu_start = time.perf_counter(), time.process_time()
-    order_plan, targets, layout, material = _build_plan(column, task, layout, material, max_bricks)
+    spec = cell or RobotCell()
+    task, physics = spec.task, spec.physics
+    order_plan, targets, layout, material = _build_plan(column, spec, material, max_bricks)
     order = np.array([t.brick_id for t in targets], dtype=int)
     # One BLAS thread while the world runs: the simulator is single-threaded, and for the
     # estimator's few thousand points OpenBLAS's second thread costs more to wake than it
@@ -276,11 +279,11 @@ def simulate(
     blas = threadpool_limits(limits=1, user_api="blas")
     bar = None
     try:
-        cell = BuildCell(world, layout, task.cycle, camera=camera, roi_half_size_m=task.roi_half_size_m, seed=seed)
-        builder = BuildTask(cell, task, faults=faults, seed=seed)
+        cell = BuildCell(world, spec, layout, seed=seed)
+        builder = BuildTask(cell, faults=faults, seed=seed)
         if on_cell is not None:
             on_cell(cell)
-        report = preflight(cell, targets, column, task, order_plan.conflicts)
+        report = preflight(cell, targets, column, order_plan.conflicts)
         if progress and not report.ok:
             print("pre-flight found problems:\n  " + "\n  ".join(report.lines()), file=sys.stderr, flush=True)
         callback = None
@@ -335,6 +338,7 @@ def simulate(
                 "freeze_below_layers": task.freeze_below_layers,
                 "model": task.physics_model,
             },
+            "cell": spec.to_dict(),
         },
     )
     result = SimulationResult(records, summary, np.asarray(order), layout, report, as_built, dict(builder.cycles),

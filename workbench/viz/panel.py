@@ -372,10 +372,11 @@ class DesignerPanel:
             self.reach.value = ""
             self.scene.show_robot_site(None, 0.0, visible=False)
             return
-        from workbench.planning.layout import PANDA_TOP_DOWN_REACH, plan_layout
+        from workbench.sim.robot_cell import RobotCell  # the cell's specs only: no simulator
 
-        self.layout = plan_layout(self.column.positions_m)
-        self.scene.show_robot_site(self.layout.robot_base_xy_m, max(PANDA_TOP_DOWN_REACH.r_max_m))
+        cell = RobotCell()
+        self.layout = cell.layout(self.column.positions_m)
+        self.scene.show_robot_site(self.layout.robot_base_xy_m, max(cell.arm.reach.r_max_m))
         m = 1e3 * self.layout.reach_margin_m
         colour = "#1a7f37" if m > 0 else "#c62828"
         self.reach.value = (f"<div class='wb-reach' style='color:{colour}'>reach margin {m:.0f} mm"
