@@ -1,7 +1,7 @@
 """Motion planning without a simulator: joint limits, Cartesian paths, time parameterisation,
 the arm and gripper models, grasp choice, build order, the pick-and-place cycle and the
 pre-flight approach sweep. Pure numpy (plus ruckig/toppra/shapely/scipy); no PyBullet here.
-No module but an arm's own (``planning.panda``) holds that arm's numbers."""
+No module but an arm's own (``sim.arms`` lists them) holds that arm's numbers."""
 
 from .arm_model import ArmModel, ReachEnvelope
 from .cartesian import CartesianPath, blend_mask, concatenate, distance_to_line_m, straight_line, tool_quaternions_xyzw

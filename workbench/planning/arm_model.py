@@ -1,8 +1,8 @@
 """What the planners know of an arm: its joint limits, home posture, top-down reach and wrist.
 
 An ``ArmModel`` is plain data (``to_dict`` / ``from_dict``); the numbers of a particular arm
-live in that arm's own module (``planning.panda`` for the arm built in). Nothing here knows
-which arm it describes.
+live in that arm's own module (``sim.arms`` lists the arms). Nothing here knows which arm it
+describes.
 """
 
 from __future__ import annotations

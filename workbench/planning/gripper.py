@@ -4,7 +4,7 @@ One ``GripperModel`` serves every user of the hand: the build order and the gras
 open fingers (``fingers``) clear of neighbours, the pre-flight sweep checks the hand's boxes
 (``tool_boxes``) along every move, and the simulator builds its pads from ``pad_size_m`` and
 grips with the force and contact settings. The numbers of a particular hand live in its arm's
-module (``planning.panda``).
+own module (``sim.arms`` lists the arms).
 
 Tool frame: tool z down, tool x along the brick's long axis, the fingers moving along tool y;
 heights are measured up from the tool centre point (TCP).

@@ -1,7 +1,7 @@
 """Joint limits of an arm and the motion times they imply.
 
-An arm's own numbers live with its model (``planning.panda`` for the arm built in); this module
-holds what any set of limits does.
+An arm's own numbers live with its model, in that arm's own module (``sim.arms`` lists the
+arms); this module holds what any set of limits does.
 """
 
 from __future__ import annotations
