@@ -27,7 +27,8 @@ FELL_M = 0.003
 
 def drop(column, seconds: float, iterations: int) -> float:
     """Largest displacement (m) of any brick after ``seconds`` of a dry PyBullet stack."""
-    from workbench.sim.world import BrickMaterial, PhysicsSettings, SimWorld
+    from workbench.sim.physics import BrickMaterial, PhysicsSettings
+    from workbench.sim.world import SimWorld
 
     settings = PhysicsSettings(solver_iterations=iterations, sleeping=False)
     material = BrickMaterial(dims_m=tuple(map(float, column.brick_dims_m)))

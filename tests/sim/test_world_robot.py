@@ -139,3 +139,22 @@ def test_a_sleeping_brick_wakes_when_touched():
         p.resetBaseVelocity(mover, [1.5, 0.0, 0.0], [0.0, 0.0, 0.0], physicsClientId=world.client)
         world.step(240)
         assert world.pose(resting)[0][0] - before[0] > 0.005
+
+
+def test_the_simulated_pads_are_the_hands_model():
+    """The flat pads in the URDF come from the gripper model: the Panda hand's are the measured
+    21 x 14 x 36 mm boxes, and another pad size changes the URDF (and the sweep) alike."""
+    from dataclasses import replace
+
+    from workbench.sim.panda import panda_urdf
+
+    with open(panda_urdf(PANDA_HAND)) as handle:
+        text = handle.read()
+    assert text.count('<origin rpy="0 0 0" xyz="0 0.007 0.036"/>') == 1
+    assert text.count('<origin rpy="0 0 3.14159265359" xyz="0 -0.007 0.036"/>') == 1
+    assert text.count('<box size="0.021 0.014 0.036"/>') == 2
+    smaller = replace(PANDA_HAND, pad_size_m=(0.018, 0.012, 0.03))
+    with open(panda_urdf(smaller)) as handle:
+        text = handle.read()
+    assert text.count('<box size="0.018 0.012 0.03"/>') == 2 and 'xyz="0 0.006 ' in text
+    assert smaller.tool_boxes(0.03)[0, 3] * 2 == pytest.approx(0.012 + smaller.pad_margin_m)
