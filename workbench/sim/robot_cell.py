@@ -99,8 +99,11 @@ class RobotCell:
         problems += [f"cell.gripper: {p}" for p in self.gripper.problems()]
         for section, ranges in _RANGES.items():
             spec = getattr(self, section)
+            optional = {f.name for f in fields(spec) if "None" in str(f.type)}
             for name, (lo, hi, lo_in, hi_in) in ranges.items():
-                problems += _range_problem(f"cell.{section}.{name}", getattr(spec, name), lo, hi, lo_in, hi_in)
+                value = getattr(spec, name)
+                if not (value is None and name in optional):
+                    problems += _range_problem(f"cell.{section}.{name}", value, lo, hi, lo_in, hi_in)
         for (section, name), allowed in _CHOICES.items():
             value = getattr(getattr(self, section), name)
             if value not in allowed:
@@ -203,8 +206,6 @@ class RobotCell:
 
 
 def _range_problem(name, value, lo, hi, lo_in, hi_in) -> list[str]:
-    if value is None and name in ("cell.task.freeze_below_layers", "cell.task.roi_half_size_m"):
-        return []
     ok = isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, bool) and \
         np.isfinite(value) and (value >= lo if lo_in else value > lo) and (value <= hi if hi_in else value < hi)
     if ok:
