@@ -129,7 +129,7 @@ def test_a_symlinked_output_is_written_through_and_files_honour_the_umask(tmp_pa
 
 
 def test_a_failure_half_way_through_a_multi_file_export_keeps_the_old_files(tmp_path, capsys, monkeypatch):
-    import workbench.io.mesh as mesh
+    import workbench.io.exports as exports
     from workbench.io.atomic import atomic_path
 
     for name in ("p.csv", "c.glb"):
@@ -140,7 +140,7 @@ def test_a_failure_half_way_through_a_multi_file_export_keeps_the_old_files(tmp_
             tmp.write_bytes(b"half a mesh")
             raise OSError(28, "No space left on device")
 
-    monkeypatch.setattr(mesh, "export_mesh", full_disk)
+    monkeypatch.setattr(exports, "export_mesh", full_disk)
     rc, _, err = run(capsys, "design", "square", "--out", tmp_path / "p.csv", "--mesh", tmp_path / "c.glb",
                      "--json", tmp_path / "d.json")
     line = _one_line_error(rc, err)

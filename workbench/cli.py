@@ -24,9 +24,6 @@ from workbench.io.atomic import (
 #: numpy's generators take any non-negative integer; 32 bits is what people type and what every
 #: other seeded tool (PyBullet, legacy numpy) accepts.
 MAX_SEED = 2**32 - 1
-#: The files of a run folder (``workbench simulate --out DIR``).
-RUN_FILES = ("poses.csv", "as_built.csv", "metrics.csv", "summary.json", "dashboard.html", "trajectories.csv",
-             "waypoints.csv")
 EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT, EXIT_CANNOT_RUN, EXIT_INTERRUPTED, EXIT_CLOSED_PIPE = 0, 1, 2, 3, 130, 141
 
 
@@ -79,6 +76,14 @@ def _add_design_args(p):
     )
 
 
+def _mesh_help() -> str:
+    from workbench.io.exports import EXPORT_FORMATS
+
+    names = [f".{f.suffix} ({f.client})" if f.client else f".{f.suffix}" for f in EXPORT_FORMATS.values()]
+    listed = names[0] if len(names) == 1 else f"{', '.join(names[:-1])} or {names[-1]}"
+    return f"also write the column for 3D/CAD/BIM tools; the suffix picks the format: {listed}"
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="workbench", description="Spiral brick column workbench.")
     sub = parser.add_subparsers(dest="command", parser_class=_Parser)
@@ -87,9 +92,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("design", help="generate a column and export brick poses, mesh and JSON")
     _add_design_args(p)
     p.add_argument("--out", required=True, metavar="poses.csv", help="brick-pose CSV to write")
-    p.add_argument("--mesh", metavar="column.glb",
-                   help="also write the column for 3D/CAD/BIM tools; the suffix picks the format: "
-                        ".glb, .obj, .stl, .3dm (Rhino) or .ifc (IFC4)")
+    p.add_argument("--mesh", metavar="column.glb", help=_mesh_help())
     p.add_argument("--json", metavar="design.json", help="also write the design JSON")
 
     p = sub.add_parser("check", help="run the design checks and print the report")
@@ -168,12 +171,14 @@ def _check_outputs(outputs: dict[str, str | None]) -> None:
 
 
 def _check_run_folder(args) -> None:
+    from workbench.io.run_folder import RUN_FILE_NAMES
+
     if args.max_bricks is not None and args.max_bricks < 1:
         raise InputError(f"--max-bricks must be an integer >= 1, got {args.max_bricks}")
     if not 0 <= args.seed <= MAX_SEED:
         raise InputError(f"--seed must be an integer in [0, {MAX_SEED}], got {args.seed}")
     try:
-        output_folder(args.out, RUN_FILES)
+        output_folder(args.out, RUN_FILE_NAMES)
     except OutputPathError as exc:
         raise InputError(f"--out {exc}") from None
     # PyBullet's GUI needs an X display on Linux; without one it prints an X error and the run
@@ -236,12 +241,15 @@ def _cmd_presets(args) -> int:
 
 def _cmd_design(args) -> int:
     from workbench.io.design_json import write_design_json
-    from workbench.io.mesh import MESH_FORMATS, export_mesh
+    from workbench.io.exports import ExportFormatError, export_format, export_mesh, suffix_list
     from workbench.io.poses_csv import write_poses_csv
 
     design = _load_design(args)
-    if args.mesh and Path(args.mesh).suffix.lower().lstrip(".") not in MESH_FORMATS:
-        raise InputError(f"--mesh must end in one of {', '.join('.' + f for f in MESH_FORMATS)}, got {args.mesh!r}")
+    if args.mesh:
+        try:
+            export_format(args.mesh)
+        except ExportFormatError:
+            raise InputError(f"--mesh must end in one of {suffix_list()}, got {args.mesh!r}") from None
     outputs = {"--out": args.out, "--mesh": args.mesh, "--json": args.json}
     _check_outputs(outputs)
     column = generate_column(design)

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from workbench.design import ColumnDesign, generate_column
-from workbench.io.run_files import RunData
+from workbench.io.run_folder import RunData
 from workbench.pipeline import simulate_to_folder
 
 
@@ -102,7 +102,7 @@ def simulate_runs(designs, seed: int = 0, out_root="out/runs", layers: int | Non
     share ``out_root`` with this machine), one run folder each under ``out_root``; the designs'
     layer counts are replaced by ``layers`` when given. Returns the runs read back, in order."""
     from workbench.explore.builds import build_columns
-    from workbench.io.run_files import load_run
+    from workbench.io.run_folder import load_run
     from workbench.viz.dashboard import write_dashboard_html
 
     pairs = [_short(d.replace(layers=layers) if layers is not None else d, max_bricks, fast_bricks=2)

@@ -21,7 +21,8 @@ from workbench.cli import main
 from workbench.design import Column, generate_column, preset
 from workbench.io import read_poses_csv, write_poses_csv
 from workbench.io.brick_labels import brick_names
-from workbench.io.mesh import MESH_FORMATS, export_mesh, layer_colors_rgba
+from workbench.io.brick_geometry import layer_colors_rgba
+from workbench.io.exports import EXPORT_FORMATS, export_mesh
 
 BRICK_NAME = re.compile(r"^L\d{2}_B\d{3}$")
 needs_assimp = pytest.mark.skipif(shutil.which("assimp") is None,
@@ -42,7 +43,7 @@ def csv(square, tmp_path_factory):
 @pytest.fixture(scope="module")
 def files(square, tmp_path_factory):
     folder = tmp_path_factory.mktemp("exports")
-    return {fmt: export_mesh(square, folder / f"square.{fmt}") for fmt in MESH_FORMATS}
+    return {fmt: export_mesh(square, folder / f"square.{fmt}") for fmt in EXPORT_FORMATS}
 
 
 def _assimp_info(path) -> str:
@@ -309,7 +310,7 @@ def test_cli_design_writes_the_format_of_the_mesh_suffix(tmp_path, capsys):
 def test_poses_read_from_a_csv_export_too(tmp_path, csv):
     """A column without its design (poses from a file or a build) is exported under the name "column"."""
     column = csv.to_column()
-    for fmt in MESH_FORMATS:
+    for fmt in EXPORT_FORMATS:
         export_mesh(column, tmp_path / f"c.{fmt}")
     assert trimesh.load_scene(tmp_path / "c.glb").graph.transforms.parents["L05"] == "column"
     assert len(rhino3dm.File3dm.Read(str(tmp_path / "c.3dm")).Objects) == 136

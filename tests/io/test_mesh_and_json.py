@@ -6,7 +6,8 @@ import trimesh
 
 from workbench.design import ColumnDesign, DesignError, generate_column, preset
 from workbench.io import read_design_json, write_design_json
-from workbench.io.mesh import column_mesh, export_mesh
+from workbench.io.exports import export_mesh
+from workbench.io.mesh import column_mesh
 
 
 @pytest.mark.parametrize("name", ["orthogonal", "concave-decagon", "polynomial"])

@@ -9,7 +9,7 @@ import pytest
 
 from workbench.design import generate_column, preset
 from workbench.io import write_poses_csv
-from workbench.io.run_files import load_run, read_table_csv
+from workbench.io.run_folder import load_run, read_table_csv
 from workbench.viz.dashboard import (
     PANELS, brick_scatter3d, comparison_rows, layer_heatmap, paper_panels, write_dashboard_html,
 )

@@ -38,7 +38,7 @@ import workbench
 from workbench.design.column import Column
 from workbench.io.atomic import atomic_path
 from workbench.io.brick_labels import brick_attributes, brick_names
-from workbench.io.mesh import brick_transforms, layer_colors_rgba
+from workbench.io.brick_geometry import brick_transforms, layer_colors_rgba
 
 __all__ = ["BRICK_PSET", "column_ifc", "write_ifc"]
 

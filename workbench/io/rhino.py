@@ -1,7 +1,7 @@
 """The column as a Rhino model (.3dm) through McNeel's rhino3dm: what Rhino/Grasshopper users open.
 
 Model units metres, z up, the world frame of the pose CSV. One Rhino layer per course
-(``Course 05``, coloured with :func:`~workbench.io.mesh.layer_colors_rgba`, with a render
+(``Course 05``, coloured with :func:`~workbench.io.brick_geometry.layer_colors_rgba`, with a render
 material of the same name and colour). Each brick is a closed box, a capped
 :class:`rhino3dm.Extrusion` (Rhino's own light-weight solid: about 1 KB a brick where a Brep box
 takes 13 KB), on its course's layer, named like the glTF nodes (``L05_B042``), with user text
@@ -20,7 +20,7 @@ import workbench
 from workbench.design.column import Column
 from workbench.io.atomic import atomic_path
 from workbench.io.brick_labels import brick_attributes, brick_names, course_names
-from workbench.io.mesh import brick_transforms, layer_colors_rgba
+from workbench.io.brick_geometry import brick_transforms, layer_colors_rgba
 
 __all__ = ["RHINO_FILE_VERSION", "column_3dm", "write_3dm"]
 

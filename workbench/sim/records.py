@@ -1,24 +1,24 @@
 """Per-brick records of a simulated build and the files they are written to.
 
 One ``BrickRecord`` per target brick, always (a brick that could not be placed is a row with
-status ``failed`` and its reason; one never tried has status ``stopped``). ``write_metrics_csv`` and ``write_summary_json`` write
-atomically (temporary file, then rename), so a stopped run never leaves half a file.
+status ``failed`` and its reason; one never tried has status ``stopped``). ``metrics_table`` and
+``summarize`` give metrics.csv's rows and summary.json's dict, which ``workbench.io.run_folder``
+writes.
 Definitions: docs/simulation.md ("Records").
 """
 
 from __future__ import annotations
 
 import csv
-import json
 import math
-from dataclasses import asdict, dataclass, fields
+from dataclasses import dataclass, fields
 from enum import StrEnum
 
 import numpy as np
 
-from workbench.io.atomic import atomic_write
+from workbench.io.run_folder import Table
 
-__all__ = ["BrickStatus", "FailureReason", "BrickRecord", "METRIC_COLUMNS", "write_metrics_csv", "read_metrics_csv", "summarize", "write_summary_json"]
+__all__ = ["BrickStatus", "FailureReason", "BrickRecord", "METRIC_COLUMNS", "metrics_table", "read_metrics_csv", "summarize"]
 
 
 class BrickStatus(StrEnum):
@@ -99,24 +99,9 @@ _STATS_COLUMNS = [
 ]
 
 
-def _format(value) -> str:
-    if isinstance(value, float):
-        return "" if math.isnan(value) else repr(value)
-    return str(value)
-
-
-def write_metrics_csv(path, records) -> None:
-    """One header row and one row per record, floats written with repr (exact round trip),
-    NaN as an empty field."""
-    import io
-
-    buffer = io.StringIO()
-    writer = csv.writer(buffer, lineterminator="\n")
-    writer.writerow(METRIC_COLUMNS)
-    for record in records:
-        row = asdict(record)
-        writer.writerow([_format(row[c]) for c in METRIC_COLUMNS])
-    atomic_write(path, buffer.getvalue())
+def metrics_table(records) -> Table:
+    """metrics.csv's table (``workbench.io.run_folder`` writes it): one row per record."""
+    return Table(METRIC_COLUMNS, [[getattr(record, c) for c in METRIC_COLUMNS] for record in records])
 
 
 def read_metrics_csv(path) -> list[BrickRecord]:
@@ -183,7 +168,3 @@ def summarize(records, sim_time_s: float, wall_time_s: float, extra: dict | None
     if extra:
         summary.update(extra)
     return summary
-
-
-def write_summary_json(path, summary: dict) -> None:
-    atomic_write(path, json.dumps(summary, indent=2, sort_keys=False, allow_nan=False) + "\n")

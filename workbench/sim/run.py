@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import contextlib
 import math
-import os
 import signal
 import sys
 import threading
@@ -18,6 +17,8 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 from threadpoolctl import threadpool_limits
 
+from workbench.io.poses_csv import PoseTable, long_axis_yaw_deg
+from workbench.io.run_folder import RunContent, write_run_folder
 from workbench.planning import PANDA_FINGERS, build_order, choose_tool_yaws, cycle_keyframes
 from workbench.planning.layout import Layout, plan_layout
 from workbench.planning.sweep import BELT_ID, GROUND_ID, SweepReport, approach_sweep
@@ -27,9 +28,9 @@ from .cell import BuildCell
 from .faults import Faults
 from .motion import PlanningFailed
 from .robot import IKError
-from .records import FailureReason, summarize, write_metrics_csv, write_summary_json
+from .records import FailureReason, metrics_table, summarize
 from .task import BuildTask, Target, TaskSettings
-from .trajectory_log import write_trajectories_csv, write_waypoints_csv
+from .trajectory_log import trajectories_table, waypoints_table
 from .world import BrickMaterial, PhysicsSettings, SimWorld
 
 __all__ = ["PreflightReport", "BuildPlan", "SimulationResult", "preflight", "check_buildable", "plan_build", "simulate"]
@@ -344,38 +345,22 @@ def simulate(
     return result
 
 
+def run_content(result: SimulationResult, column) -> RunContent:
+    """The run folder's content (``workbench.io.run_folder``) of a simulation of ``column``."""
+    log = result.trajectory_log
+    return RunContent(targets=column, metrics=metrics_table(result.records), summary=result.summary,
+                      waypoints=waypoints_table(result.cycles),
+                      trajectories=None if log is None else trajectories_table(log), as_built=result.as_built)
+
+
 def write_outputs(out_dir, result: SimulationResult, column) -> dict:
-    os.makedirs(out_dir, exist_ok=True)
-    files = {
-        "metrics": os.path.join(out_dir, "metrics.csv"),
-        "summary": os.path.join(out_dir, "summary.json"),
-        "waypoints": os.path.join(out_dir, "waypoints.csv"),
-    }
-    write_metrics_csv(files["metrics"], result.records)
-    write_summary_json(files["summary"], result.summary)
-    write_waypoints_csv(files["waypoints"], result.cycles)
-    if result.trajectory_log is not None:
-        files["trajectories"] = os.path.join(out_dir, "trajectories.csv")
-        write_trajectories_csv(files["trajectories"], result.trajectory_log)
-    try:
-        from workbench.io.poses_csv import write_poses_csv
-    except ImportError:
-        return files
-    files["poses"] = os.path.join(out_dir, "poses.csv")
-    write_poses_csv(files["poses"], column)
-    if result.as_built is not None:
-        files["as_built"] = os.path.join(out_dir, "as_built.csv")
-        write_poses_csv(files["as_built"], result.as_built)
-    return files
+    """Write the run folder into ``out_dir``; returns the files' paths by key (``"metrics"``, ...)."""
+    return write_run_folder(out_dir, run_content(result, column))
 
 
 def _as_built(world, placed: dict, column):
     """Settled poses of the placed bricks (body ids by brick id) at the end of the build, as a
     PoseTable."""
-    try:
-        from workbench.io.poses_csv import PoseTable, long_axis_yaw_deg
-    except ImportError:
-        return None
     poses = {brick_id: world.pose(body) for brick_id, body in placed.items()}
     # a body the solver blew up has no pose to write (its record keeps the NaN drift)
     ids = sorted(i for i, (position, quaternion) in poses.items()

@@ -18,18 +18,19 @@ centre point.
 
 from __future__ import annotations
 
-import csv
-import io
+from dataclasses import fields
 
 import numpy as np
 
-from workbench.io.atomic import atomic_write
+from workbench.io.run_folder import Table
+from workbench.planning.cycle import MOVES, CycleKeyframes
 
-__all__ = ["TrajectoryLog", "TRAJECTORY_COLUMNS", "WAYPOINT_COLUMNS", "write_trajectories_csv", "write_waypoints_csv"]
+__all__ = ["TrajectoryLog", "KEYFRAMES", "TRAJECTORY_COLUMNS", "WAYPOINT_COLUMNS", "trajectories_table", "waypoints_table"]
 
 TRAJECTORY_COLUMNS = ("brick_id", "attempt", "segment", "t_s", *(f"q{i}_rad" for i in range(1, 8)), "gripper_width_m")
 WAYPOINT_COLUMNS = ("brick_id", "keyframe", "x_m", "y_m", "z_m", "tool_yaw_deg")
-_KEYFRAMES = ("grasp", "align", "lift", "above", "place", "retreat")
+#: The cycle's keyframes in waypoints.csv's order: ``planning.cycle.CycleKeyframes``' fields.
+KEYFRAMES = tuple(f.name.removesuffix("_m") for f in fields(CycleKeyframes))
 
 
 class TrajectoryLog:
@@ -78,25 +79,28 @@ class TrajectoryLog:
         return out
 
 
-def write_trajectories_csv(path, log: TrajectoryLog, rate_hz: float = 60.0):
-    """trajectories.csv (see the module docstring), atomically; floats written with repr."""
-    buffer = io.StringIO()
-    writer = csv.writer(buffer, lineterminator="\n")
-    writer.writerow(TRAJECTORY_COLUMNS)
-    for brick_id, attempt, segment, t, q, gripper in log.rows(rate_hz):
-        writer.writerow([brick_id, attempt, segment, repr(float(t)), *(repr(float(v)) for v in q), repr(float(gripper))])
-    atomic_write(path, buffer.getvalue())
+def trajectories_table(log: TrajectoryLog, rate_hz: float = 60.0) -> Table:
+    """trajectories.csv's table (see the module docstring; ``workbench.io.run_folder`` writes it)."""
+    return Table(TRAJECTORY_COLUMNS, [
+        [brick_id, attempt, segment, float(t), *(float(v) for v in q), float(gripper)]
+        for brick_id, attempt, segment, t, q, gripper in log.rows(rate_hz)
+    ])
 
 
-def write_waypoints_csv(path, cycles: dict):
-    """waypoints.csv of the cycles that placed the bricks (``motion.CyclePlan`` by brick id)."""
-    buffer = io.StringIO()
-    writer = csv.writer(buffer, lineterminator="\n")
-    writer.writerow(WAYPOINT_COLUMNS)
+def _keyframe_yaws(plan) -> dict[str, float]:
+    """The tool yaw at each keyframe of a planned cycle (rad): the yaw its moves hold there."""
+    yaws = {}
+    for move in MOVES:
+        yaws[move.start], yaws[move.end] = move.yaws(plan.pick_yaw_rad, plan.place_yaw_rad)
+    return yaws
+
+
+def waypoints_table(cycles: dict) -> Table:
+    """waypoints.csv's table of the cycles that placed the bricks (``motion.CyclePlan`` by brick id)."""
+    rows = []
     for brick_id in sorted(cycles):
         plan = cycles[brick_id]
-        for name in _KEYFRAMES:
-            yaw = plan.pick_yaw_rad if name in ("grasp", "align", "lift") else plan.place_yaw_rad
-            writer.writerow([brick_id, name, *(repr(float(v)) for v in plan.keyframes.point(name)),
-                             repr(float(np.rad2deg(yaw)))])
-    atomic_write(path, buffer.getvalue())
+        yaws = _keyframe_yaws(plan)
+        for name in KEYFRAMES:
+            rows.append([brick_id, name, *(float(v) for v in plan.keyframes.point(name)), float(np.rad2deg(yaws[name]))])
+    return Table(WAYPOINT_COLUMNS, rows)

@@ -1,6 +1,7 @@
 """Plotly dashboards of simulation runs: the paper's Fig. 4 panels and more, one trace per run.
 
-Every function takes :class:`~workbench.io.run_files.RunData` (read with ``load_run``) and returns
+Every function takes :class:`~workbench.io.run_folder.RunData` (read with ``load_run``, or ``run_data``
+from a run in memory) and returns
 a plotly figure; :func:`write_dashboard_html` puts them all in one standalone HTML file with
 plotly.js embedded, so it opens offline.
 """
@@ -13,7 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from workbench.io.atomic import atomic_write
-from workbench.io.run_files import RunData
+from workbench.io.run_folder import RunData
 
 #: The paper's results figure, read per brick over its six models (docs/paper.md).
 PAPER_VALUES = {

@@ -33,16 +33,7 @@ from workbench.viz.panel_summary import error_html, stability_colours, summary_h
 from workbench.viz.panel_values import INT_SLIDERS, SEGMENT_FIELDS, SLIDERS, design_from_values, values_from_design
 
 __all__ = ["DesignerPanel", "open_designer", "design_from_values", "values_from_design", "summary_html",
-           "stability_colours", "MESH_EXPORT_BUTTONS"]
-
-#: The 3D export buttons: format (file suffix) -> (button label, tooltip).
-MESH_EXPORT_BUTTONS = {
-    "glb": ("GLB", "glTF binary, Y-up: Blender, three.js, any glTF viewer; a node per brick"),
-    "obj": ("OBJ", "Wavefront OBJ, z-up metres: an object per brick"),
-    "stl": ("STL", "STL, z-up metres: one solid (the format has no objects)"),
-    "3dm": ("3dm", "Rhino 7+ model: a layer per course, a closed box per brick with user text"),
-    "ifc": ("IFC", "IFC4 for BIM (Revit, ArchiCAD, Bonsai): an assembly of brick parts"),
-}
+           "stability_colours"]
 
 
 class DesignerPanel:
@@ -55,6 +46,8 @@ class DesignerPanel:
     def __init__(self, scene, design: ColumnDesign | None = None, *, viewer_url: str | None = None,
                  out_dir="out", show_robot: bool = False):
         import ipywidgets as w
+
+        from workbench.io.exports import EXPORT_FORMATS
 
         self._w = w
         self.scene = scene
@@ -113,12 +106,12 @@ class DesignerPanel:
         self.export_design_button = w.Button(description="Export design", icon="file")
         self.export_csv_button.on_click(lambda _: self.export_csv())
         self.export_design_button.on_click(lambda _: self.export_design())
-        # One button per 3D format (the suffix picks the writer); GLB is the plain "mesh" export.
+        # One button per registered 3D format (the suffix picks the writer); GLB is the plain "mesh" export.
         self.export_mesh_buttons = {}
-        for fmt, (label, tip) in MESH_EXPORT_BUTTONS.items():
-            button = w.Button(description=label, tooltip=tip, layout=w.Layout(width="60px"))
-            button.on_click(lambda _, fmt=fmt: self.export_mesh(fmt=fmt))
-            self.export_mesh_buttons[fmt] = button
+        for fmt in EXPORT_FORMATS.values():
+            button = w.Button(description=fmt.label, tooltip=fmt.tooltip, layout=w.Layout(width="60px"))
+            button.on_click(lambda _, suffix=fmt.suffix: self.export_mesh(fmt=suffix))
+            self.export_mesh_buttons[fmt.suffix] = button
         self.export_mesh_button = self.export_mesh_buttons["glb"]
         self.exported = w.HTML()
         self.summary = w.HTML()
@@ -391,8 +384,9 @@ class DesignerPanel:
         return self._export(lambda p: write_poses_csv(p, self.column), path or self.out_dir / f"{self._stem()}_poses.csv")
 
     def export_mesh(self, path=None, fmt: str = "glb") -> Path | None:
-        """The column as ``out/<name>.<fmt>`` (.glb .obj .stl .3dm .ifc; docs/export.md), or ``path``."""
-        from workbench.io.mesh import export_mesh
+        """The column as ``out/<name>.<fmt>`` (a suffix of ``workbench.io.exports.EXPORT_FORMATS``;
+        docs/export.md), or ``path``."""
+        from workbench.io.exports import export_mesh
 
         return self._export(lambda p: export_mesh(self.column, p), path or self.out_dir / f"{self._stem()}.{fmt}")
 

@@ -79,7 +79,7 @@ def stability_colours(column, report):
     """(N, 3) float RGB per brick, or None to keep the layer ramp: bricks whose bottom joints
     need tension on a yellow-to-red ramp (by tension), the brick whose placement falls first and
     the bricks failing support or overlapping in red."""
-    from workbench.io.mesh import layer_colors_rgba
+    from workbench.io.brick_geometry import layer_colors_rgba
 
     eq = report.equilibrium
     flagged = report.flagged_bricks

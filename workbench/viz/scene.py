@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 
 from workbench.design.column import Column
-from workbench.io.mesh import column_box_arrays, layer_colors_rgba
+from workbench.io.brick_geometry import column_box_arrays, layer_colors_rgba
 
 ROOT = "workbench"
 BRICKS = f"{ROOT}/column/bricks"
