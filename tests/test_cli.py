@@ -11,6 +11,7 @@ import pytest
 
 from workbench.cli import main
 from workbench.io import read_poses_csv
+from workbench.io.run_folder import RUN_FILE_NAMES
 
 
 def run(capsys, *argv):
@@ -91,8 +92,7 @@ def test_simulate_writes_the_run_folder(tmp_path, capsys):
     rc, text, err = run(capsys, "simulate", "square", "--set", "layers=1", "--max-bricks", "2", "--seed", "3",
                         "--out", str(out), "--no-progress")
     assert rc == 0, err
-    for name in ("poses.csv", "as_built.csv", "metrics.csv", "summary.json", "dashboard.html"):
-        assert (out / name).exists(), name
+    assert sorted(p.name for p in out.iterdir()) == sorted(RUN_FILE_NAMES)  # every file, nothing else
     summary = json.loads((out / "summary.json").read_text())
     assert summary["placed"] == 2 and summary["seed"] == 3
     assert "2/2 bricks placed" in text and "median position error" in text
