@@ -1,8 +1,8 @@
 """The column as a Rhino model (.3dm) through McNeel's rhino3dm: what Rhino/Grasshopper users open.
 
 Model units metres, z up, the world frame of the pose CSV. One Rhino layer per course
-(``Course 05``, coloured with :func:`~workbench.io.brick_geometry.layer_colors_rgba`, with a render
-material of the same name and colour). Each brick is a closed box, a capped
+(``Course 05``, coloured with :func:`~workbench.io.brick_geometry.layer_colors_rgba`, with a
+render material of the same name and colour). Each brick is a closed box, a capped
 :class:`rhino3dm.Extrusion` (Rhino's own light-weight solid: about 1 KB a brick where a Brep box
 takes 13 KB), on its course's layer, named like the glTF nodes (``L05_B042``), with user text
 ``brick_id``, ``layer``, ``index`` and ``yaw_deg`` (the CSV's values; see
