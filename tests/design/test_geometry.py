@@ -26,3 +26,13 @@ def test_known_values():
                                   [90, 90, -89, 89, 0, 90, 0])
     np.testing.assert_allclose(wrap_half_turn_rad([-np.pi / 2, np.pi, 3 * np.pi / 4]), [np.pi / 2, 0.0, -np.pi / 4],
                                atol=1e-15)
+
+
+@given(st.floats(-10, 10), st.floats(-10, 10), st.floats(-7, 7))
+def test_rotate_xy_keeps_lengths_and_turns_counter_clockwise(x, y, yaw):
+    from workbench.design.geometry import rotate_xy
+
+    out = rotate_xy([x, y], yaw)
+    assert abs(np.hypot(*out) - np.hypot(x, y)) < 1e-9
+    np.testing.assert_allclose(rotate_xy(out, -yaw), [x, y], atol=1e-9)
+    np.testing.assert_allclose(rotate_xy([1.0, 0.0], np.pi / 2), [0.0, 1.0], atol=1e-15)

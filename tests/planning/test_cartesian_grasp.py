@@ -145,11 +145,14 @@ def test_build_order_reports_impossible_pairs():
     assert result.conflicts == ((0, 1),)
 
 
-def test_tool_rotation_matrix_is_the_tool_quaternion():
+def test_tool_rotation_matrix_and_quaternion_are_rz_yaw_rx_pi():
     from scipy.spatial.transform import Rotation
 
     from workbench.planning.cartesian import tool_quaternions_xyzw, tool_rotation_matrix
 
-    for yaw in np.linspace(-4.0, 4.0, 17):
-        expected = Rotation.from_quat(tool_quaternions_xyzw([yaw])[0]).as_matrix()
-        np.testing.assert_allclose(tool_rotation_matrix(yaw), expected, atol=1e-12)
+    yaws = np.linspace(-4.0, 4.0, 17)
+    expected = (Rotation.from_euler("z", yaws[:, None]) * Rotation.from_euler("x", np.pi)).as_matrix()  # scipy's own
+    np.testing.assert_allclose(tool_rotation_matrix(yaws), expected, atol=1e-12)
+    np.testing.assert_allclose(Rotation.from_quat(tool_quaternions_xyzw(yaws)).as_matrix(), expected, atol=1e-12)
+    for yaw, R in zip(yaws, expected):
+        np.testing.assert_allclose(tool_rotation_matrix(yaw), R, atol=1e-12)

@@ -18,6 +18,14 @@ def wrap_half_turn_deg(angle_deg):
     return np.where(y == -90.0, 90.0, y)
 
 
+def rotate_xy(xy, yaw_rad):
+    """Points (..., 2) turned counter-clockwise by yaw_rad about the origin (z up); yaw_rad
+    broadcasts against ``xy[..., 0]``. The one home of the planar rotation."""
+    xy = np.asarray(xy, dtype=float)
+    c, s = np.cos(yaw_rad), np.sin(yaw_rad)
+    return np.stack([c * xy[..., 0] - s * xy[..., 1], s * xy[..., 0] + c * xy[..., 1]], axis=-1)
+
+
 def corner_setback_m(interior_angle_rad, width_m):
     """Distance a butt-ended brick stops short of a corner, along its centerline.
 

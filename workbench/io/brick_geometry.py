@@ -12,6 +12,7 @@ from __future__ import annotations
 import numpy as np
 
 from workbench.design.column import Column
+from workbench.design.geometry import rotate_xy
 
 __all__ = ["BOX_FACES", "UNIT_BOX_CORNERS", "brick_transforms", "column_box_arrays", "layer_colors_rgba"]
 
@@ -45,10 +46,8 @@ def column_box_arrays(column: Column):
     """Vertices (8N, 3) float metres, world frame, and faces (12N, 3) int of every brick."""
     n = len(column)
     local = UNIT_BOX_CORNERS * np.asarray(column.brick_dims_m)[None, :]
-    c, s = np.cos(column.yaw_rad)[:, None], np.sin(column.yaw_rad)[:, None]
     v = np.empty((n, 8, 3))
-    v[..., 0] = c * local[None, :, 0] - s * local[None, :, 1]
-    v[..., 1] = s * local[None, :, 0] + c * local[None, :, 1]
+    v[..., :2] = rotate_xy(local[None, :, :2], column.yaw_rad[:, None])
     v[..., 2] = local[None, :, 2]
     v += column.positions_m[:, None, :]
     faces = BOX_FACES[None, :, :] + 8 * np.arange(n)[:, None, None]

@@ -10,7 +10,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.spatial.transform import Rotation
 
 __all__ = ["CartesianPath", "straight_line", "tool_quaternions_xyzw", "concatenate", "distance_to_line_m", "blend_mask"]
 
@@ -39,22 +38,29 @@ class CartesianPath:
         return float(np.sum(np.linalg.norm(np.diff(self.positions_m, axis=0), axis=1)))
 
 
-def tool_quaternions_xyzw(yaw_rad) -> np.ndarray:
-    """(N,) yaw -> (N, 4) quaternions of a tool pointing down (tool z = -world z) turned by yaw.
+def tool_rotation_matrix(yaw_rad) -> np.ndarray:
+    """(..., 3, 3) rotation tool -> world of a tool pointing down turned by yaw: Rz(yaw) Rx(pi).
 
-    Tool frame = Rz(yaw) * Rx(pi): tool x along the heading, tool y opposite to the heading's
-    left, tool z down.
+    Tool x along the heading, tool y at yaw - pi/2, tool z down (= -world z). The one home of
+    the tool's orientation: the IK asks for it at every waypoint, the sweep turns the hand's
+    boxes by its top-left block, ``tool_quaternions_xyzw`` is the same rotation.
     """
-    yaw = np.atleast_1d(np.asarray(yaw_rad, dtype=float))
-    rot = Rotation.from_euler("z", yaw[:, None]) * Rotation.from_euler("x", np.pi)
-    return rot.as_quat()
+    yaw = np.asarray(yaw_rad, dtype=float)
+    c, s = np.cos(yaw), np.sin(yaw)
+    R = np.zeros(yaw.shape + (3, 3))
+    R[..., 0, 0], R[..., 0, 1] = c, s
+    R[..., 1, 0], R[..., 1, 1] = s, -c
+    R[..., 2, 2] = -1.0
+    return R
 
 
-def tool_rotation_matrix(yaw_rad: float) -> np.ndarray:
-    """(3, 3) rotation of a tool pointing down turned by yaw: Rz(yaw) Rx(pi), as
-    ``tool_quaternions_xyzw`` (written out: the IK asks for it at every waypoint)."""
-    c, s = np.cos(yaw_rad), np.sin(yaw_rad)
-    return np.array([[c, s, 0.0], [s, -c, 0.0], [0.0, 0.0, -1.0]])
+def tool_quaternions_xyzw(yaw_rad) -> np.ndarray:
+    """(N,) yaw -> (N, 4) scalar-last quaternions of :func:`tool_rotation_matrix`:
+    Rz(yaw) Rx(pi) = (cos(yaw/2), sin(yaw/2), 0, 0)."""
+    half = 0.5 * np.atleast_1d(np.asarray(yaw_rad, dtype=float))
+    q = np.zeros(half.shape + (4,))
+    q[..., 0], q[..., 1] = np.cos(half), np.sin(half)
+    return q
 
 
 def straight_line(

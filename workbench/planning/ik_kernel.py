@@ -32,7 +32,9 @@ def _frames(fixed, q, frames, tip):
 
 
 @njit(cache=True, nogil=True)
-def _rotation_vector(R):
+def rotation_vector(R):
+    """Axis * angle (3,) of a 3x3 rotation matrix (angles below pi); compiled, so that the IK's
+    Newton steps and the Python callers share one home."""
     cos = min(max((R[0, 0] + R[1, 1] + R[2, 2] - 1.0) / 2.0, -1.0), 1.0)
     angle = np.arccos(cos)
     axis = np.array([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]])
@@ -66,7 +68,7 @@ def solve_ik_kernel(fixed, target_base, R_target, q_seed, lo, hi, rest, toleranc
             J[4, k] = ay
             J[5, k] = az
         dp = target_base - tip[:3, 3]
-        dr = _rotation_vector(R_target @ np.ascontiguousarray(tip[:3, :3].T))
+        dr = rotation_vector(R_target @ np.ascontiguousarray(tip[:3, :3].T))
         error_m = np.sqrt(np.sum(dp * dp))
         error_rad = np.sqrt(np.sum(dr * dr))
         if error_m < tolerance_m and error_rad < tolerance_rad:

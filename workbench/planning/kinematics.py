@@ -167,15 +167,12 @@ def solve_ik(
     return q
 
 
-def rotation_vector(R: np.ndarray) -> np.ndarray:
-    """Axis * angle (3,) of a 3x3 rotation matrix (angles below pi)."""
-    cos = np.clip((np.trace(R) - 1.0) / 2.0, -1.0, 1.0)
-    angle = np.arccos(cos)
-    axis = np.array([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]])
-    sin = np.sin(angle)
-    if sin < 1e-9:
-        return axis / 2.0
-    return axis * (angle / (2.0 * sin))
+def rotation_vector(R) -> np.ndarray:
+    """Axis * angle (3,) of a 3x3 rotation matrix (angles below pi): the IK kernel's own, loaded
+    on first use like the kernel (numba stays out of the import)."""
+    from .ik_kernel import rotation_vector as compiled
+
+    return compiled(np.ascontiguousarray(R, dtype=float))
 
 
 def rpy_xyz_to_matrix(rpy, xyz) -> np.ndarray:

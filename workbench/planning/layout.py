@@ -12,6 +12,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from workbench.design.geometry import rotate_xy
+
 from .arm_model import ReachEnvelope
 
 __all__ = ["Mount", "Layout", "plan_layout", "robot2world_xy"]
@@ -64,8 +66,7 @@ class Layout:
     def world2robot_xy(self, xy_m) -> np.ndarray:
         """(..., 2+) world points (extra coordinates ignored) -> (..., 2) in the robot's base frame."""
         xy = np.asarray(xy_m, dtype=float)[..., :2] - np.asarray(self.robot_base_xy_m, dtype=float)
-        c, s = np.cos(-self.robot_yaw_rad), np.sin(-self.robot_yaw_rad)
-        return np.stack([c * xy[..., 0] - s * xy[..., 1], s * xy[..., 0] + c * xy[..., 1]], axis=-1)
+        return rotate_xy(xy, -self.robot_yaw_rad)
 
     def wrist_angle_rad(self, arm, tool_yaw_rad, xy_m) -> np.ndarray:
         """The wrist model of ``arm`` (a ``planning.arm_model.ArmModel``) standing on this
@@ -75,11 +76,7 @@ class Layout:
 
 def robot2world_xy(base_xy_m, yaw_rad: float, xy_robot) -> np.ndarray:
     """(..., 2) points in the robot's base frame -> world frame."""
-    c, s = np.cos(yaw_rad), np.sin(yaw_rad)
-    xy = np.asarray(xy_robot, dtype=float)
-    return np.stack([c * xy[..., 0] - s * xy[..., 1], s * xy[..., 0] + c * xy[..., 1]], axis=-1) + np.asarray(
-        base_xy_m, dtype=float
-    )
+    return rotate_xy(xy_robot, yaw_rad) + np.asarray(base_xy_m, dtype=float)
 
 
 def plan_layout(

@@ -15,6 +15,8 @@ from scipy.spatial import cKDTree
 
 from workbench.design.geometry import rectangle_signed_distance_m
 
+from .cartesian import tool_rotation_matrix
+
 __all__ = ["box_clearance_m", "tool_boxes_to_world", "aabb_half_xy", "aabbs_within", "pairs_within"]
 
 
@@ -37,17 +39,17 @@ def tool_boxes_to_world(tool_boxes, tcp_m, yaw_rad, rise_m=0.0) -> np.ndarray:
     TCP poses -> world z-boxes (P, K, 7).
 
     tcp_m: (P, 3); yaw_rad: (P,) tool yaw (tool x at yaw, tool y at yaw - pi/2, as in
-    ``cartesian.tool_quaternions_xyzw``); rise_m: (P,) or scalar >= 0, a vertical sweep from the
+    ``cartesian.tool_rotation_matrix``); rise_m: (P,) or scalar >= 0, a vertical sweep from the
     pose up by that much (the boxes' z intervals stretched).
     """
     boxes = np.asarray(tool_boxes, dtype=float)
     tcp = np.atleast_2d(np.asarray(tcp_m, dtype=float))
     yaw = np.broadcast_to(np.asarray(yaw_rad, dtype=float), tcp.shape[:1])[:, None]
     rise = np.broadcast_to(np.asarray(rise_m, dtype=float), tcp.shape[:1])[:, None]
-    c, s = np.cos(yaw), np.sin(yaw)
+    R = tool_rotation_matrix(yaw)
     out = np.empty((tcp.shape[0], boxes.shape[-2], 7))
-    out[..., 0] = tcp[:, 0:1] + c * boxes[..., 0] + s * boxes[..., 1]
-    out[..., 1] = tcp[:, 1:2] + s * boxes[..., 0] - c * boxes[..., 1]
+    out[..., 0] = tcp[:, 0:1] + R[..., 0, 0] * boxes[..., 0] + R[..., 0, 1] * boxes[..., 1]
+    out[..., 1] = tcp[:, 1:2] + R[..., 1, 0] * boxes[..., 0] + R[..., 1, 1] * boxes[..., 1]
     out[..., 2] = yaw
     out[..., 3] = boxes[..., 2]
     out[..., 4] = boxes[..., 3]
