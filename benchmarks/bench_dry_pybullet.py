@@ -41,10 +41,10 @@ def drop(column, seconds: float, iterations: int) -> float:
 def states_of(name: str, layers: int):
     """(label, column, equilibrium says it stands) for the states of a preset to drop."""
     from workbench.design import Column, generate_column, preset
-    from workbench.design.equilibrium import analyse_equilibrium
+    from workbench.design.stability import StabilityAnalysis
 
     column = generate_column(preset(name, layers=layers))
-    report = analyse_equilibrium(column, margins=False)
+    report = StabilityAnalysis(column).report(load_factor=False)
     out = [(f"{layers} layers", column, report.stands)]
     k = getattr(report, "first_failing_state", None)
     if k:

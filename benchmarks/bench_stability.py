@@ -18,7 +18,7 @@ import time
 
 from workbench.design import PRESETS, generate_column, preset
 from workbench.design.checks import check_column
-from workbench.design.equilibrium import JointModel, analyse_equilibrium
+from workbench.design.stability import JointModel, StabilityAnalysis
 
 
 def _time(fn):
@@ -30,9 +30,9 @@ def _time(fn):
 def analyse(label, column, margins=True, states=True):
     """One row: programme sizes, then the analysis' own timings (``EquilibriumReport.timings_s``);
     the verdict's is the median of three runs (it is tens of milliseconds: one run is noise)."""
-    verdict_s = sorted(analyse_equilibrium(column, JointModel(), build_states=False, margins=False)
+    verdict_s = sorted(StabilityAnalysis(column, JointModel()).report(build_states=False, load_factor=False)
                        .timings_s["column_verdict"] for _ in range(3))[1]
-    r = analyse_equilibrium(column, JointModel(), build_states=states, margins=margins)
+    r = StabilityAnalysis(column, JointModel()).report(build_states=states, load_factor=margins)
     t = dict(r.timings_s, column_verdict=verdict_s)
     (vr, vc), (fr, fc) = r.sizes["vertical_forces"], r.sizes["friction"]
     verdict = f"{1e3 * t['column_verdict']:8.1f} ms {'stands' if r.stands else 'FALLS':>6} ({r.proof})"
@@ -52,7 +52,7 @@ def main(argv=None):
     ap.add_argument("--quick", action="store_true", help="presets only, no large columns")
     ap.add_argument("--no-margins", action="store_true", help="skip the load factor")
     args = ap.parse_args(argv)
-    analyse_equilibrium(generate_column(preset("square", layers=3)))  # the solvers loaded before any timing
+    StabilityAnalysis(generate_column(preset("square", layers=3))).report()  # the solvers loaded before any timing
     print(f"{'column':<28} {'bricks':>6} {'vertical LP':>14} {'friction LP':>14} {'contacts':>10} "
           f"{'complete column: verdict (decided by)':<46} {'every build state':<42} {'tension map':>9} load factor")
     for name in PRESETS:

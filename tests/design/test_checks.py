@@ -25,7 +25,8 @@ def test_every_preset_passes_the_geometric_checks_and_gets_the_true_stability_ve
     r = check_column(c, stability="states")
     assert r.overlaps == ()
     assert r.min_support >= 0.5
-    assert r.stability_margin_m > 0.005  # the centre-of-mass screen passes them all: not a verdict
+    assert r.com_screen_margin_m > 0.005  # the centre-of-mass screen passes them all: not a verdict
+    assert r.summary()["com_screen_margin_mm"] == round(1e3 * r.com_screen_margin_m, 2)
     assert r.stands is (name not in FALL_DRY)
     assert r.passed is (name not in FALL_DRY)
     assert r.n_bricks == len(c) and r.n_layers == 17
@@ -256,31 +257,3 @@ def test_joint_gap_known_answers():
     lonely = check_column(_column([[0.0, 0.0]], [0.0], [0]))
     assert lonely.min_joint_gap_m == np.inf and lonely.summary()["min_joint_gap_mm"] is None
     assert "no neighbours in a layer" in str(lonely)
-
-
-def test_interface_sweep_matches_every_state_evaluated_one_by_one():
-    """The block-bounded sweep (near-linear) finds the same worst state as a brute-force pass."""
-    rng = np.random.default_rng(12)
-    base = generate_column(preset("square", layers=150))
-    drift = np.cumsum(rng.normal(0.0, 4e-4, (len(base), 2)), axis=0)  # a wandering centre of mass
-    c = Column(positions_m=base.positions_m + np.column_stack([drift, np.zeros(len(base))]), yaw_rad=base.yaw_rad,
-               layer=base.layer, index=base.index, brick_dims_m=base.brick_dims_m)
-    r = check_column(c, min_support=0.0, stability="screen")
-    assert len(c) > 2 * 512  # more than one block of states per interface
-    bounds = c.layer_bounds()
-    hulls = shapely.convex_hull(shapely.multipoints(
-        [np.concatenate([c.footprints_xy()[bounds[0]:bounds[1]].reshape(-1, 2)])]))
-    for k in (0, 1, 40, 149):
-        t = np.arange(bounds[k + 1] - 1, len(c))
-        com = np.array([c.positions_m[bounds[k]:i + 1, :2].mean(axis=0) for i in t])
-        if k == 0:
-            hull = hulls[0]
-        else:
-            from workbench.design.contacts import contact_pieces
-            up, _, v, cnt, _ = contact_pieces(c)
-            mine = c.layer[up] == k
-            hull = shapely.convex_hull(shapely.multipoints(np.concatenate([v[i, :cnt[i]] for i in np.flatnonzero(mine)])))
-        pts = shapely.points(com)
-        d = shapely.distance(pts, shapely.boundary(hull)) * np.where(shapely.contains_properly(hull, pts), 1, -1)
-        assert r.interface_margin_m[k] == pytest.approx(d.min(), abs=1e-12)
-        assert r.interface_worst_brick[k] == t[np.argmin(d)]

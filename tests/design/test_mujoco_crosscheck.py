@@ -12,8 +12,9 @@ import numpy as np
 import pytest
 
 from workbench.design import generate_column, preset
-from workbench.design.contacts import column_contacts
-from workbench.design.equilibrium import EquilibriumSystem, JointModel
+from workbench.design.stability import JointModel
+from workbench.design.stability.contacts import column_contacts
+from workbench.design.stability.programmes import EquilibriumSystem
 
 mujoco = pytest.importorskip("mujoco")
 

@@ -15,7 +15,7 @@ pytest.importorskip("ipywidgets")
 
 from workbench.viz import explore_view as ev  # noqa: E402
 
-OBJ = ("height_m:max", "stability_margin_m:max")
+OBJ = ("height_m:max", "com_screen_margin_m:max")
 
 
 @pytest.fixture(scope="module")
@@ -83,7 +83,7 @@ def test_the_objective_picker_redraws_with_what_is_ticked(results):
     box, sense = picker.toggles["bricks"]
     box.value = True
     sense.value = "min"
-    assert picker.objectives == ["height_m:max", "stability_margin_m:max", "bricks:min"]
+    assert picker.objectives == ["height_m:max", "com_screen_margin_m:max", "bricks:min"]
 
 
 def test_clicking_a_point_chooses_that_variant_and_opens_it(results, monkeypatch):

@@ -130,10 +130,10 @@ def test_pareto_mask_keeps_exactly_the_undominated_rows():
 
 def test_front_and_best_follow_the_objectives(tmp_path):
     results = run_study(small_study(), tmp_path, serial=True, progress=False)
-    front = pareto_front(results, ["height_m:max", "stability_margin_m:max"])
+    front = pareto_front(results, ["height_m:max", "com_screen_margin_m:max"])
     status = results.column("status")
     assert front.any() and not front[status != "ok"].any()
-    best = best_variants(results, ["height_m:max", "stability_margin_m:max"], n=3)
+    best = best_variants(results, ["height_m:max", "com_screen_margin_m:max"], n=3)
     assert all(front[best[: int(front.sum())]]) and len(best) == min(3, int((status == "ok").sum()))
     with pytest.raises(DesignError, match="objective column"):
         pareto_front(results, ["speed:max"])
@@ -149,3 +149,39 @@ def test_a_screen_only_study_passes_geometry_without_a_verdict(tmp_path):
     assert set(screened.column("stability_scope")) == {"screen"} and np.all(full.column("load_factor") > 0)
     with pytest.raises(DesignError, match="stability must be one of"):
         StageSettings(stability="quick")
+
+
+def test_a_dataset_written_before_the_rename_reads_under_the_new_column_name(tmp_path):
+    import pyarrow.parquet as pq
+
+    study = Study(preset("square"), Space((parse_axis("layers=2:4:3"),)), settings=StageSettings(stability="screen"))
+    new = run_study(study, tmp_path, serial=True, progress=False)
+    margins = dict(zip(new.keys, new.column("com_screen_margin_m")))
+    assert all(m > 0 for m in margins.values())
+    # As the code before issue 21 wrote it: the same schema, the screen's margin as stability_margin_m.
+    for part in ResultStore(tmp_path).part_files():
+        table = pq.read_table(part)
+        pq.write_table(table.rename_columns([{"com_screen_margin_m": "stability_margin_m"}.get(c, c)
+                                             for c in table.column_names]), part)
+    assert "stability_margin_m" in pq.read_schema(ResultStore(tmp_path).part_files()[0]).names
+    old = load_study(tmp_path)
+    assert dict(zip(old.keys, old.column("com_screen_margin_m"))) == margins
+    assert "stability_margin_m" not in old.table.column_names and old.table.schema == new.table.schema
+    assert ResultStore(tmp_path).read(["key", "com_screen_margin_m"]).column_names == ["key", "com_screen_margin_m"]
+    # Resumed with more variants, old and new part files read as one table.
+    more = Study(study.base, Space((parse_axis("layers=2:5:4"),)), settings=study.settings)
+    evaluated = []
+    both = run_study(more, tmp_path, serial=True, progress=False, on_row=lambda r: evaluated.append(r["key"]))
+    assert len(evaluated) == 1 and len(both) == 4 and np.all(both.column("com_screen_margin_m") > 0)
+
+
+def test_an_objective_or_constraint_naming_the_old_margin_says_what_to_write(tmp_path):
+    from workbench.explore import parse_constraint, parse_objective
+    from workbench.explore.space import SpaceError
+
+    with pytest.raises(DesignError, match="'stability_margin_m' is now called 'com_screen_margin_m'; "
+                                          "write com_screen_margin_m:max"):
+        parse_objective("stability_margin_m:max")
+    # Constraints name design parameters only (they are checked before a variant runs).
+    with pytest.raises(SpaceError, match="'stability_margin_m' is not one of .*height_m"):
+        parse_constraint("stability_margin_m >= 0.01")

@@ -12,6 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from workbench.design import DesignError
+from workbench.explore.store import RENAMED_COLUMNS
 
 SENSES = ("max", "min")
 
@@ -22,6 +23,9 @@ class Objective:
     sense: str = "max"
 
     def __post_init__(self):
+        if self.column in RENAMED_COLUMNS:
+            new = RENAMED_COLUMNS[self.column]
+            raise DesignError(f"objective column {self.column!r} is now called {new!r}; write {new}:{self.sense}")
         if self.sense not in SENSES:
             raise DesignError(f"objective {self.column}: sense must be max or min, got {self.sense!r}")
 

@@ -27,7 +27,7 @@ STAGES = ("geometry", "buildable", "simulate")
 OUTCOMES: dict[str, str] = {
     "status": "s", "failed_stage": "s", "reason": "s", "stages": "s",
     # geometry
-    "bricks": "i", "height_m": "f", "footprint_area_m2": "f", "mass_kg": "f", "stability_margin_m": "f",
+    "bricks": "i", "height_m": "f", "footprint_area_m2": "f", "mass_kg": "f", "com_screen_margin_m": "f",
     "min_support": "f", "overlaps": "i", "touching_pairs": "i", "min_joint_gap_m": "f", "checks_passed": "b",
     "stands": "b", "load_factor": "f", "stability_scope": "s",
     # buildable
@@ -120,38 +120,25 @@ def _first_line(text: str) -> str:
 def geometry_outcome(report) -> tuple[dict, list[str]]:
     """The geometry columns and the failure lines of a ``check_column`` report (without the
     "not verified" note of a screen-only check: a study that asks for the screen wants its
-    fast first pass, and ``stands`` stays None in the row).
-
-    The report is being reworked (rigid-block equilibrium stability); only this function reads
-    it, by attribute with defaults, so a renamed field changes one place.
-    """
-    def num(name, default=math.nan):
-        value = getattr(report, name, default)
-        return math.nan if value is None else float(value)
-
-    def count(name):
-        value = getattr(report, name, None)
-        return None if value is None else (len(value) if hasattr(value, "__len__") else int(value))
-
-    gap = num("min_joint_gap_m")
-    load_factor = getattr(getattr(report, "equilibrium", None), "load_factor", None)
-    stands = getattr(report, "stands", None)
+    fast first pass, and ``stands`` stays None in the row)."""
+    eq, stands = report.equilibrium, report.stands
+    gap = float(report.min_joint_gap_m)
     out = {
-        "bricks": int(getattr(report, "n_bricks", 0)),
-        "height_m": num("height_m"),
-        "footprint_area_m2": num("footprint_area_m2"),
-        "mass_kg": num("mass_kg"),
-        "stability_margin_m": num("stability_margin_m"),
-        "min_support": num("min_support"),
-        "overlaps": count("overlaps"),
-        "touching_pairs": count("touching_pairs"),
+        "bricks": int(report.n_bricks),
+        "height_m": float(report.height_m),
+        "footprint_area_m2": float(report.footprint_area_m2),
+        "mass_kg": float(report.mass_kg),
+        "com_screen_margin_m": float(report.com_screen_margin_m),
+        "min_support": float(report.min_support),
+        "overlaps": len(report.overlaps),
+        "touching_pairs": len(report.touching_pairs),
         "min_joint_gap_m": gap if math.isfinite(gap) else math.nan,  # inf: no neighbours to measure
-        "checks_passed": bool(getattr(report, "passed", not getattr(report, "failures", ()))),
+        "checks_passed": bool(report.passed),
         "stands": None if stands is None else bool(stands),  # None: the screen alone, not a verdict
-        "load_factor": math.nan if load_factor is None else float(load_factor),
-        "stability_scope": getattr(report, "stability_scope", None),
+        "load_factor": math.nan if eq is None or eq.load_factor is None else float(eq.load_factor),
+        "stability_scope": report.stability_scope,
     }
-    failures = [str(f) for f in getattr(report, "failures", ())]
+    failures = list(report.failures)
     if stands is None:  # the screen alone was asked for: its "not verified" note is not a failure here
         failures = [f for f in failures if not f.startswith("stability: not verified")]
     return out, failures

@@ -5,7 +5,8 @@ file, written under a dot-name and renamed into place, so a study killed at any 
 only whole files (readers skip dot-files). Rows are never rewritten: a resumed study reads the
 keys already there and evaluates only the others, which is what makes "a variant is never
 written twice" hold. The schema is fixed (key, design JSON, the design's scalar parameters, the
-outcomes of ``stages.OUTCOMES``), so part files of every run of a study read as one table.
+outcomes of ``stages.OUTCOMES``), so part files of every run of a study read as one table; part
+files written before a column was renamed (:data:`RENAMED_COLUMNS`) read under the new name.
 """
 
 from __future__ import annotations
@@ -26,6 +27,9 @@ _ARROW = {"f": "float64", "i": "int64", "b": "bool_", "s": "string"}
 DESIGN_COLUMNS = {f.name: {"int": "i", "float": "f", "str": "s"}[f.type]
                   for f in dataclasses.fields(ColumnDesign) if f.type in ("int", "float", "str")}
 COLUMNS: dict[str, str] = {"key": "s", "design_json": "s", **DESIGN_COLUMNS, **OUTCOMES, "worker": "s"}
+#: Columns of older datasets, by their old name: the centre-of-mass screen's margin was called a
+#: stability margin, which it is not.
+RENAMED_COLUMNS = {"stability_margin_m": "com_screen_margin_m"}
 
 
 def schema():
@@ -74,15 +78,13 @@ class ResultStore:
 
     def read(self, columns: list[str] | None = None):
         """Every row as a ``pyarrow.Table`` (empty, with the schema, before the first row)."""
-        import pyarrow.parquet as pq
-
         parts = self.part_files()
         if not parts:
             table = schema().empty_table()
             return table.select(columns) if columns else table
         import pyarrow as pa
 
-        return pa.concat_tables([pq.read_table(p, columns=columns, schema=schema()) for p in parts])
+        return pa.concat_tables([_read_part(p, columns) for p in parts])
 
     def keys(self) -> set[str]:
         return set(self.read(["key"]).column("key").to_pylist())
@@ -104,6 +106,24 @@ class ResultStore:
             os.fsync(fh.fileno())
         os.replace(tmp, self.dir / name)
         return self.dir / name
+
+
+def _read_part(path: Path, columns: list[str] | None):
+    """One part file as a table of the schema (its ``columns``), old column names renamed;
+    columns the file does not have are missing values, as ``read_table`` with a schema makes them."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    names = pq.read_schema(path).names
+    old = {o: n for o, n in RENAMED_COLUMNS.items() if o in names}
+    if not old:
+        return pq.read_table(path, columns=columns, schema=schema())
+    table = pq.read_table(path).rename_columns([old.get(name, name) for name in names])
+    target = schema()
+    if columns:
+        target = pa.schema([target.field(name) for name in columns])
+    return pa.table([table.column(f.name).cast(f.type) if f.name in table.column_names else pa.nulls(len(table), f.type)
+                     for f in target], schema=target)
 
 
 def is_missing(value) -> bool:

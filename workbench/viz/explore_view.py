@@ -1,7 +1,7 @@
 """Views of a design-space study for notebook 04: the study form (family and ranges), plotly
-figures (parallel coordinates, height against stability margin, the Pareto front of picked
-objectives, the best variants), and a chooser that opens a variant in the designer panel or
-exports it as ``design.json`` for the simulate notebook.
+figures (parallel coordinates, height against the centre-of-mass screen margin, the Pareto front
+of picked objectives, the best variants), and a chooser that opens a variant in the designer
+panel or exports it as ``design.json`` for the simulate notebook.
 
 The figures take a ``workbench.explore.StudyResults`` and return plain ``plotly`` figures, so
 they work on results loaded later (``load_study``) as well as on a study just run.
@@ -28,10 +28,10 @@ FAMILY_RANGES = {"polygon": ("sides", "bricks_per_side", "corner_gap_m"),
                  "star": ("points", "radius_ratio", "bricks_per_side", "corner_gap_m"),
                  "segments": (), "polynomial": ()}
 #: Outcomes a user can rank by, with the sense that is usually wanted.
-OBJECTIVES = {"height_m": "max", "stability_margin_m": "max", "build_time_s": "min", "bricks": "max",
+OBJECTIVES = {"height_m": "max", "com_screen_margin_m": "max", "build_time_s": "min", "bricks": "max",
               "mass_kg": "min", "footprint_area_m2": "min", "cycle_time_median_s": "min", "min_support": "max",
               "success_rate": "max", "position_error_median_m": "min"}
-DEFAULT_OBJECTIVES = ("height_m:max", "build_time_s:min", "stability_margin_m:max")
+DEFAULT_OBJECTIVES = ("height_m:max", "build_time_s:min", "com_screen_margin_m:max")
 
 
 def default_ranges(fast: bool | None = None) -> dict:
@@ -148,7 +148,7 @@ def _status_colour(results) -> np.ndarray:
     return np.where(np.isnan(buildable), np.where(failed_early, 0.0, 0.5), buildable)
 
 
-def parallel_coordinates(results, outcomes=("height_m", "bricks", "stability_margin_m", "build_time_s")):
+def parallel_coordinates(results, outcomes=("height_m", "bricks", "com_screen_margin_m", "build_time_s")):
     """Parallel coordinates over the varied parameters and ``outcomes``; lines coloured
     green where the column is buildable, red where it failed."""
     import plotly.graph_objects as go
@@ -182,10 +182,11 @@ def _hover(results) -> list[str]:
 
 
 def height_vs_margin(results):
-    """Height against stability margin, coloured by buildable, sized by the brick count."""
+    """Height against the centre-of-mass screen margin (a necessary condition for standing, not a
+    stability margin), coloured by buildable, sized by the brick count."""
     import plotly.graph_objects as go
 
-    height, margin = results.column("height_m"), 1e3 * results.column("stability_margin_m")
+    height, margin = results.column("height_m"), 1e3 * results.column("com_screen_margin_m")
     bricks, colour, hover = results.column("bricks"), _status_colour(results), np.array(_hover(results))
     keys = np.array(results.keys, dtype=object)
     size = 8 + 22 * np.sqrt(np.nan_to_num(bricks) / max(np.nanmax(bricks, initial=1.0), 1.0))
@@ -197,8 +198,8 @@ def height_vs_margin(results):
             fig.add_trace(go.Scatter(x=height[m], y=margin[m], mode="markers", name=name, text=hover[m],
                                      customdata=keys[m], hovertemplate="%{text}<extra></extra>",
                                      marker=dict(size=size[m], color=rgb, opacity=0.7, line=dict(width=0.5))))
-    fig.update_layout(title="Height against stability margin (size: bricks)", xaxis_title="height (m)",
-                      yaxis_title="stability margin (mm)", height=440)
+    fig.update_layout(title="Height against centre-of-mass screen margin (size: bricks)", xaxis_title="height (m)",
+                      yaxis_title="centre-of-mass screen margin (mm)", height=440)
     return fig
 
 

@@ -3,6 +3,8 @@
 The solver holds the GIL while it works, so the analysis runs in one spawned worker process per
 kernel (shared by every panel). Each panel owns a slot of a shared array holding the token of its
 newest request; a running analysis reads it between programmes and stops when it is stale.
+The worker runs the stages of one :class:`~workbench.design.stability.StabilityAnalysis` in two
+requests (the complete column's verdict, then the rest), keeping it in between.
 """
 
 from __future__ import annotations
@@ -11,7 +13,7 @@ import atexit
 import itertools
 import threading
 
-from workbench.design.equilibrium import AnalysisCancelled, EquilibriumSystem, JointModel, analyse_equilibrium
+from workbench.design.stability import AnalysisCancelled, JointModel, StabilityAnalysis
 
 #: Bricks past this count get no equilibrium analysis in the designer (as checks.STABILITY_SCOPES:
 #: above it the build-state sweep takes tens of seconds).
@@ -23,6 +25,7 @@ slots = itertools.count()  # each panel's slot in the shared array
 SLOTS = 1024
 _worker_lock = threading.Lock()
 _job_generation = None  # in the worker process: the shared array of newest tokens
+_last = None  # in the worker process: (slot, token, StabilityAnalysis) of the last verdict, for the rest
 _exiting = False
 
 
@@ -31,23 +34,33 @@ def _init_worker(counter) -> None:
     _job_generation = counter
 
 
+def _stale(slot: int, generation: int):
+    return lambda: _job_generation[slot] != generation
+
+
 def verdict_in_worker(column, slot: int, generation: int):
     """Runs in the worker process: (stands, what decided) for the complete column alone, or None
     when a newer request of the same panel made it stale."""
-    if _job_generation[slot] != generation:
+    global _last
+    analysis = StabilityAnalysis(column, JointModel())
+    try:
+        verdict = analysis.column_verdict(cancelled=_stale(slot, generation))
+    except AnalysisCancelled:
         return None
-    from workbench.design.contacts import column_contacts
-
-    r = EquilibriumSystem(column, column_contacts(column), JointModel()).solve_state(len(column))
-    return r.stands, r.proof
+    _last = (slot, generation, analysis)
+    return verdict.stands, verdict.proof
 
 
 def analyse_in_worker(column, margins: bool, slot: int, generation: int):
-    """Runs in the worker process: the equilibrium analysis, or None when a newer request of the
-    same panel made it stale (checked between programmes through the shared array)."""
+    """Runs in the worker process: the equilibrium analysis (continuing the verdict's, when it
+    was this request's), or None when a newer request of the same panel made it stale (checked
+    between programmes through the shared array)."""
+    global _last
+    same = _last is not None and _last[:2] == (slot, generation)
+    analysis = _last[2] if same else StabilityAnalysis(column, JointModel())
+    _last = None
     try:
-        return analyse_equilibrium(column, JointModel(), build_states=True, margins=margins,
-                                   cancelled=lambda: _job_generation[slot] != generation)
+        return analysis.report(build_states=True, load_factor=margins, cancelled=_stale(slot, generation))
     except AnalysisCancelled:
         return None
 

@@ -55,7 +55,7 @@ def summary_html(report, elapsed_s: float | None = None, pending: bool = False, 
         ("overlaps", str(s["overlaps"])),
         ("min support", f"{100 * s['min_support']:.1f} %"),
         *_stability_rows(report, pending, column_verdict),
-        ("screen margin", f"{s['stability_margin_mm']:.1f} mm (centre-of-mass rule)"),
+        ("screen margin", f"{s['com_screen_margin_mm']:.1f} mm (centre-of-mass rule)"),
         ("joints", f"{s['touching_pairs']} pairs touch, no gap" if s["touching_pairs"] else
          ("no neighbours" if s["min_joint_gap_mm"] is None else f"gap ≥ {s['min_joint_gap_mm']:.1f} mm")),
         ("footprint", f"{s['footprint_area_m2']:.4f} m²"),

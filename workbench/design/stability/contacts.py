@@ -9,6 +9,10 @@ understate what the column carries.
 Contacts are sorted by their upper brick, and a lower brick always comes earlier in the build
 order than the brick resting on it, so the contacts of the build state "the first k bricks" are a
 prefix of the arrays (:meth:`Contacts.n_in_state`).
+
+Two forms: :class:`ContactPieces`, the pieces as clipped (what the support shares and the
+centre-of-mass screen read), and :class:`Contacts`, the same with the ground contacts added and
+repeated vertices merged (what the equilibrium programmes read), made from the pieces.
 """
 
 from __future__ import annotations
@@ -44,18 +48,32 @@ def layer_lifted_points(column: Column, layer_offset: int = 0):
     return p, reach
 
 
-def contact_pieces(column: Column, corners=None):
-    """Intersections of every brick (layer >= 1) with the bricks of the layer below.
+@dataclass(frozen=True, eq=False)
+class ContactPieces:
+    """The contacts between bricks as clipped, before :class:`Contacts` flattens them, and the
+    footprints they were clipped from (the centre-of-mass screen's hulls and the support shares
+    are computed from these).
 
-    corners : (N, 4, 2) footprints (``column.footprints_xy()`` when None). Returns (upper (m,) int,
-    lower (m,) int, vertices (m, 8, 2) float, count (m,) int, area (m,) float) for the nonempty
-    intersections, sorted by upper brick (stable: within one upper brick, by lower brick).
+    footprints_xy : (N, 4, 2) float, every brick's footprint corners, world frame.
+    Per piece (m of them, sorted by upper brick, stable: within one upper brick, by lower brick):
+    ``upper``, ``lower`` (m,) int; ``vertices_xy_m`` (m, 8, 2) float, the first ``count`` (m,) int
+    of them real; ``area_m2`` (m,) float. Only nonempty intersections are pieces.
     """
-    if corners is None:
-        corners = column.footprints_xy()
+
+    footprints_xy: np.ndarray
+    upper: np.ndarray
+    lower: np.ndarray
+    vertices_xy_m: np.ndarray
+    count: np.ndarray
+    area_m2: np.ndarray
+
+
+def contact_pieces(column: Column) -> ContactPieces:
+    """Intersections of every brick (layer >= 1) with the bricks of the layer below."""
+    corners = column.footprints_xy()
     if len(column) == 0:
-        return (np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros((0, 8, 2)), np.zeros(0, np.int64),
-                np.zeros(0))
+        return ContactPieces(corners, np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros((0, 8, 2)),
+                             np.zeros(0, np.int64), np.zeros(0))
     pts, reach = layer_lifted_points(column)
     below, _ = layer_lifted_points(column, layer_offset=1)
     # A brick of layer k-1 lifted by one layer sits where layer k's bricks are.
@@ -64,7 +82,10 @@ def contact_pieces(column: Column, corners=None):
     vertices, count, area = clip_convex_quads(corners[upper], corners[lower])
     keep = np.flatnonzero(area > MIN_CONTACT_AREA_M2)
     keep = keep[np.lexsort((lower[keep], upper[keep]))]
-    return upper[keep], lower[keep], vertices[keep], count[keep], area[keep]
+    out = ContactPieces(corners, upper[keep], lower[keep], vertices[keep], count[keep], area[keep])
+    for a in (out.footprints_xy, out.upper, out.lower, out.vertices_xy_m, out.count, out.area_m2):
+        a.setflags(write=False)
+    return out
 
 
 @dataclass(frozen=True, eq=False)
@@ -104,12 +125,14 @@ class Contacts:
         return c, int(self.first_vertex[c])
 
 
-def column_contacts(column: Column) -> Contacts:
-    """The contact polygons of ``column`` (see :class:`Contacts`)."""
+def column_contacts(column: Column, pieces: ContactPieces | None = None) -> Contacts:
+    """The contact polygons of ``column`` (see :class:`Contacts`), from its ``pieces``
+    (:func:`contact_pieces` of ``column`` when None)."""
     n = len(column)
-    corners = column.footprints_xy()
+    pieces = contact_pieces(column) if pieces is None else pieces
+    corners = pieces.footprints_xy
     h = float(column.brick_dims_m[2])
-    upper, lower, vertices, count, area = contact_pieces(column, corners)
+    upper, lower, vertices, count, area = pieces.upper, pieces.lower, pieces.vertices_xy_m, pieces.count, pieces.area_m2
     ground = np.flatnonzero(column.layer == 0)
     # Layer 0 stands on its whole footprint. Ground contacts go in front of the pieces of their
     # own brick; both lists are sorted by brick and every ground brick precedes layer 1.

@@ -12,7 +12,7 @@ forces of every build state: the state of the first k bricks is the sum of the f
 own load paths, each carried down to the ground.
 
 A state all of whose forces are compressions is proven to stand: a compression-only equilibrium
-without friction is a solution of every equilibrium programme of :mod:`equilibrium` with no
+without friction is a solution of every equilibrium programme of :mod:`programmes` with no
 tension at all, for any friction and any mortar. Each such proof is checked by its residual
 (every equation of the state, recomputed from the forces). Where a force would pull, nothing is
 proven either way, and the linear programme decides that state. The weights only steer how often
@@ -20,7 +20,7 @@ the rule succeeds: with the forces of one equilibrium of the complete column as 
 reproduces that equilibrium exactly (its vertical-force row is all ones), and the partial states
 differ from it by the loads not yet placed.
 
-Units as in :mod:`equilibrium`: forces in brick weights, lengths in brick lengths.
+Units as in :mod:`programmes`: forces in brick weights, lengths in brick lengths.
 """
 
 from __future__ import annotations

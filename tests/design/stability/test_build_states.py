@@ -1,0 +1,40 @@
+"""The build-state sweep: against every state solved afresh, and how its states are proven."""
+
+import pytest
+
+from workbench.design import generate_column, preset
+from workbench.design.stability import AnalysisCancelled, JointModel, StabilityAnalysis
+from workbench.design.stability.build_states import sweep_build_states
+from workbench.design.stability.contacts import column_contacts
+from workbench.design.stability.programmes import EquilibriumSystem
+
+
+@pytest.mark.parametrize("name, layers", [("parallel", 6), ("polynomial", 8), ("square", 6), ("concave-decagon", 5),
+                                          ("triangle", 28)])
+def test_sweep_agrees_with_solving_every_state_afresh(name, layers):
+    c = generate_column(preset(name, layers=layers))
+    s = EquilibriumSystem(c, column_contacts(c), JointModel())
+    sweep = sweep_build_states(s)
+    failing = sweep.failing
+    # Every state up to the first failing one is proven, by its load paths or a programme.
+    assert sweep.by_load_paths + sweep.by_programme == (failing.n_bricks if failing else len(c))
+    fresh = next((k for k in range(1, len(c) + 1) if not s.solve_state(k).stands), None)
+    assert (failing.n_bricks if failing else None) == fresh
+    if failing is not None:  # the warm-started programme reaches the same optimum as a fresh one
+        exact = s.solve_state(fresh, least_tension=True)
+        assert failing.least_tension and failing.tension_w == pytest.approx(exact.tension_w, rel=1e-6)
+
+
+def test_sweep_of_a_standing_column_is_proven_by_its_load_paths():
+    r = StabilityAnalysis(generate_column(preset("square", layers=17))).report(load_factor=False)
+    assert r.buildable and r.states_checked == r.states_by_load_paths == 136
+    assert r.summary()["states_by_load_paths"] == 136
+
+
+def test_a_sweep_stops_between_states_when_cancelled():
+    c = generate_column(preset("parallel", layers=6))
+    s = EquilibriumSystem(c, column_contacts(c), JointModel())
+    asked = []
+    with pytest.raises(AnalysisCancelled):
+        sweep_build_states(s, cancelled=lambda: asked.append(1) or len(asked) > 5)
+    assert len(asked) == 6  # once per state, up to the sixth

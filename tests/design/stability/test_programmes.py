@@ -1,0 +1,88 @@
+"""The equilibrium programmes: their bookkeeping, and every shortcut to a state's verdict
+against the full friction programme."""
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from workbench.design import DesignError, generate_column, preset
+from workbench.design.stability import JointModel
+from workbench.design.stability.contacts import column_contacts
+from workbench.design.stability.model import FRICTION_FACES
+from workbench.design.stability.programmes import EquilibriumSystem
+
+L, W, H = 0.10, 0.05, 0.025
+
+
+def _system(column, model=None):
+    return EquilibriumSystem(column, column_contacts(column), model or JointModel())
+
+
+def test_joint_model_rejects_bad_values(tower):
+    for kwargs, fragment in (({"friction": -0.1}, "friction must be a number in [0, 5]"),
+                             ({"friction": float("inf")}, "friction must be a number in [0, 5]"),
+                             ({"joint_tensile_mpa": 101}, "joint_tensile_mpa must be a number in [0, 100]"),
+                             ({"density_kg_m3": 0}, "density_kg_m3 must be a number in (0, 30000]")):
+        with pytest.raises(DesignError) as e:
+            JointModel(**kwargs)
+        assert fragment in str(e.value)
+    with pytest.raises(DesignError, match=r"n_bricks must be an integer in \[0, 1\]"):
+        _system(tower.stack([0.0])).solve_state(2)
+
+
+def test_programme_sizes_follow_the_contacts():
+    c = generate_column(preset("square", layers=3))
+    s = _system(c)
+    k = s.contacts
+    assert s.state_size(len(c)) == (6 * len(c), (FRICTION_FACES + 1) * k.n_vertices)
+    assert s.state_size(len(c), friction=False) == (3 * len(c), 2 * k.n_vertices)
+
+
+def test_top_layers_alone_prove_a_fall_and_bound_the_tension(tower):
+    # Six bricks, one per layer; the top one overhangs the one under it by 0.06 > l/2.
+    c = tower.stack([0.0, 0.0, 0.0, 0.0, 0.01, 0.07])
+    s = _system(c)
+    top = s.top_layers_fail(len(c))
+    assert top is not None and not top.stands and top.proof == "the top 3 layers alone" and not top.least_tension
+    full = s.solve_state(len(c), least_tension=True)
+    assert full.proof == "friction model" and not full.stands and full.least_tension
+    # The window's tension is a lower bound of the whole column's (here the same joint decides).
+    assert 0 < top.tension_w <= full.tension_w * (1 + 1e-6)
+    assert top.tension_w == pytest.approx((0.06 - L / 2) / (L - 0.06), rel=1e-6)
+    # A column that stands is never "proved" to fall.
+    assert _system(tower.stack([0.0, 0.0, 0.0, 0.0, 0.01, 0.03])).top_layers_fail(6) is None
+
+
+def test_the_report_takes_the_verdict_from_the_window_and_the_map_from_the_full_programme(tower):
+    from workbench.design.stability import StabilityAnalysis
+
+    c = tower.stack([0.0, 0.0, 0.0, 0.0, 0.01, 0.07])
+    r = StabilityAnalysis(c).report(load_factor=False)
+    full = _system(c).solve_state(len(c), least_tension=True)
+    assert r.proof == "the top 3 layers alone" and r.tension_brick_weights == pytest.approx(full.tension_w)
+    assert {"column_verdict", "build_states", "tension_map"} <= set(r.timings_s)
+
+
+@pytest.mark.parametrize("name, layers", [("parallel", 17), ("orthogonal", 9), ("polynomial", 17), ("triangle", 12)])
+def test_quick_verdict_equals_the_full_friction_programme(name, layers):
+    s = _system(generate_column(preset(name, layers=layers)))
+    n = s.contacts.n_bricks
+    quick = s.solve_state(n)
+    full = s.solve_programme(n, friction=True)  # no shortcut: the whole friction programme
+    assert quick.stands == full.stands
+    if quick.proof.startswith("the top"):
+        assert quick.tension_w <= full.tension_w * (1 + 1e-6)
+
+
+@settings(max_examples=25, deadline=None)
+@given(
+    steps=st.lists(st.tuples(st.floats(-0.04, 0.04), st.floats(-0.02, 0.02), st.floats(-0.6, 0.6)),
+                   min_size=1, max_size=6),
+)
+def test_every_shortcut_agrees_with_the_full_friction_programme_on_random_towers(tower, steps):
+    xy = np.concatenate([[[0.0, 0.0]], np.cumsum([s[:2] for s in steps], axis=0)])
+    yaw = np.concatenate([[0.0], np.cumsum([s[2] for s in steps])])
+    s = _system(tower.column(xy, yaw, np.arange(len(yaw))))
+    n = s.contacts.n_bricks
+    assert s.solve_state(n).stands == s.solve_programme(n, friction=True).stands

@@ -1,0 +1,76 @@
+"""The horizontal load factor: the largest sideways load, as a fraction of each brick's weight,
+that a build state resists in each of a few directions; the column's stability margin.
+
+The load acts at every brick's centre, like the weight: tilting the column by atan(factor)
+loads it the same way (exactly so for dry joints). One friction programme per direction, with
+no tension beyond the mortar's capacity, maximises the factor.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.sparse as sp
+
+from workbench.design.stability.lp import interior_point
+from workbench.design.stability.model import MORTAR_COST, AnalysisCancelled
+from workbench.design.stability.programmes import EquilibriumSystem
+
+#: Horizontal load directions tried for the load factor (every 45 degrees).
+LOAD_DIRECTIONS = 8
+#: Largest load factor searched (a fraction of g); beyond it the column counts as unbounded.
+MAX_LOAD_FACTOR = 10.0
+
+
+@dataclass(frozen=True)
+class LoadFactor:
+    """factors : (D,) float, the load factor in each of D evenly spaced directions (world frame,
+    from +x towards +y, the first along +x), fractions of g: 0 where the state does not even
+    stand under gravity alone, :data:`MAX_LOAD_FACTOR` where it resists more than that.
+    time_s : the wall time of the programmes."""
+
+    factors: np.ndarray
+    time_s: float
+
+    @property
+    def worst(self) -> float:
+        return float(self.factors[int(np.argmin(self.factors))])
+
+    @property
+    def worst_direction_deg(self) -> float:
+        return 360.0 * int(np.argmin(self.factors)) / len(self.factors)
+
+
+def load_factors(system: EquilibriumSystem, n_bricks: int | None = None, directions: int = LOAD_DIRECTIONS,
+                 cancelled=None) -> LoadFactor:
+    """The load factor of the first ``n_bricks`` bricks (all when None) in each of ``directions``
+    directions. ``cancelled``: a callable checked between directions; when it returns True,
+    :class:`~workbench.design.stability.model.AnalysisCancelled` is raised."""
+    n = system.contacts.n_bricks if n_bricks is None else n_bricks
+    block, cost, ub, kind, rhs, n_dir, n_v = system.programme(n, friction=True)
+    used = np.flatnonzero(kind < 2)  # no tension beyond the mortar's capacity
+    a_used = block[:, used]
+    # One load-factor variable per brick, chained equal: a single variable would be a dense
+    # column, which makes the interior-point normal equations dense (measured 2x slower).
+    bricks = np.arange(n)
+    chain = sp.csc_matrix((np.r_[np.ones(n - 1), -np.ones(n - 1)], (np.r_[bricks[:-1], bricks[:-1]],
+                          np.r_[bricks[:-1], bricks[1:]])), shape=(max(n - 1, 0), n))
+    c = np.r_[np.where(kind[used] == 1, MORTAR_COST, 0.0), -1.0, np.zeros(n - 1)]
+    upper = np.r_[ub[used], np.full(n, MAX_LOAD_FACTOR)]
+    b = np.r_[rhs, np.zeros(n - 1)]
+    out = np.zeros(directions)
+    t0 = time.perf_counter()
+    for i, ang in enumerate(2 * np.pi * np.arange(directions) / directions):
+        if cancelled is not None and cancelled():
+            raise AnalysisCancelled()
+        load = sp.csc_matrix((np.r_[np.full(n, np.cos(ang)), np.full(n, np.sin(ang))],
+                              (np.r_[6 * bricks, 6 * bricks + 1], np.r_[bricks, bricks])), shape=(6 * n, n))
+        a = sp.vstack([sp.hstack([a_used, load]), sp.hstack([sp.csc_matrix((n - 1, len(used))), chain])],
+                      format="csc")
+        # Interior point: the simplex needs about ten times the rows in pivots here (measured 4x slower).
+        x = interior_point(a, c, upper, b, f"load factor of {n} bricks", allow_infeasible=True)
+        out[i] = 0.0 if x is None else max(float(x[len(used)]), 0.0)
+    out.setflags(write=False)
+    return LoadFactor(out, time.perf_counter() - t0)
