@@ -40,7 +40,9 @@ class EquilibriumReport:
     load_factor : worst horizontal load factor of the complete column over ``LOAD_DIRECTIONS``
         directions, a fraction of g (None: not computed, or the column does not stand);
         ``load_direction_deg`` the worst direction, world frame.
-    timings_s, sizes : wall times (s) and programme sizes (rows, columns), by name.
+    timings_s, sizes : wall times (s) of the stages run (``contacts``, ``column_verdict``: from
+        the start, contacts included, ``build_states``, ``tension_map``, ``load_factor``) and
+        programme sizes (rows, columns), by name.
     """
 
     model: JointModel
