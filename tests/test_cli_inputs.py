@@ -17,7 +17,7 @@ from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from workbench.cli import main
-from workbench.design.spec import FIELD_NAMES
+from workbench.design import design_parameters
 
 WORKBENCH = [sys.executable, "-m", "workbench.cli"]
 ENV = {**os.environ, "PYTHONPATH": os.pathsep.join(p for p in sys.path if p)}
@@ -259,7 +259,8 @@ _values = st.one_of(
                      '[{"bricks": 2}]', '[{"bricks": 0}]', "polygon", "star", "segments", "polynomial"]),
     _garbage,
 )
-_keys = st.one_of(st.sampled_from(FIELD_NAMES), st.sampled_from(["segments.0.bricks", "segments.1.heading_deg",
+_names = ["family", "name", *(p.name for p in design_parameters())]
+_keys = st.one_of(st.sampled_from(_names), st.sampled_from(["segments.0.bricks", "segments.1.heading_deg",
                                                                   "segments.x.bricks", "segments.9.bricks",
                                                                   "segments.0.colour", ".", "colour"]),
                   _garbage.filter(lambda k: "=" not in k))

@@ -159,7 +159,8 @@ def test_preset_takes_the_design_name_as_an_override():
 
 
 def test_the_total_brick_count_is_limited_before_any_array_is_made():
-    from workbench.design.spec import MAX_BRICKS, MAX_LAYERS
+    from workbench.design.parameters import MAX_LAYERS
+    from workbench.design.spec import MAX_BRICKS
 
     with pytest.raises(DesignError, match=r"^layers: 100,000 layers of 40,000 bricks \(sides x bricks_per_side\) "
                                           r"make 4,000,000,000 bricks, at most 1,000,000 are allowed"):

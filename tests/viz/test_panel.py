@@ -114,13 +114,22 @@ def test_robot_site_toggle_shows_the_planned_base_and_reach(fake_vis):
     assert p.layout.reach_margin_m < 0 and "out of the arm" in p.reach.value
 
 
-def test_only_kappa_hides_outside_the_polynomial_family(fake_vis):
+def test_the_family_area_shows_the_familys_own_widgets_and_hides_none(fake_vis):
     p = _panel(fake_vis, "square")
-    hidden = [name for name, c in p.controls.items() if c.layout.display == "none"]
-    assert hidden == ["kappa_m"]
-    assert p.preset.layout.display != "none" and p.family.layout.display != "none"
+
+    def shown():
+        return list(p.family_area.children[0].children)
+
+    c = p.controls
+    assert shown() == [c["sides"], c["bricks_per_side"], c["corner_gap_m"]]
+    assert all(ctrl.layout.display != "none" for ctrl in c.values())  # one Layout per widget
+    p.family.value = "star"
+    assert shown() == [c["points"], c["radius_ratio"], c["bricks_per_side"], c["corner_gap_m"]]
     p.family.value = "polynomial"
-    assert all(c.layout.display != "none" for c in p.controls.values())
+    assert shown() == [c["coefficients"], c["domain_a"], c["domain_b"], c["kappa_m"]]
+    assert c["domain_a"].description == "domain a" and "ascending powers" in c["coefficients"].placeholder
+    p.family.value = "segments"
+    assert p.segment_rows in shown() and "180 = free end" in shown()[0].value
 
 
 def test_one_export_button_per_3d_format_writes_that_format(fake_vis, tmp_path):

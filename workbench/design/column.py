@@ -8,6 +8,7 @@ from typing import Optional
 import numpy as np
 
 from workbench.design.errors import DesignError
+from workbench.design.families import family
 from workbench.design.geometry import rectangle_corners_xy, wrap_half_turn_rad, yaw_to_quaternion_xyzw
 from workbench.design.spec import ColumnDesign, check_total_bricks
 
@@ -99,17 +100,7 @@ class Column:
 
 def layer_zero(design: ColumnDesign):
     """The family's layer 0 centred on its centroid: (centres (n, 2), yaw (n,))."""
-    from workbench.design.polygon import polygon_layer, star_layer
-    from workbench.design.polynomial import polynomial_layer
-    from workbench.design.segments import segments_layer
-
-    make = {
-        "segments": segments_layer,
-        "polygon": polygon_layer,
-        "star": star_layer,
-        "polynomial": polynomial_layer,
-    }[design.family]
-    centres, yaw = make(design)
+    centres, yaw = family(design.family).layer(design)
     # The layer turns about its centroid: the mean brick centre, i.e. the layer's centre of mass.
     return centres - centres.mean(axis=0), yaw
 
@@ -118,8 +109,9 @@ def generate_column(design: ColumnDesign) -> Column:
     """All bricks of ``design``: layer k is layer 0 turned by k*phi about the axis, raised k*h."""
     centres, yaw0 = layer_zero(design)
     n, layers = len(yaw0), design.layers
-    # The design checked every family's count but the polynomial's, known only now.
-    check_total_bricks(layers, n, "the polynomial loop's layout")
+    # The design checked the count of every family that knows it before its layout; the others
+    # are known only now.
+    check_total_bricks(layers, n, family(design.family).counted_as)
     k = np.arange(layers)
     turn = np.deg2rad(design.phi_deg) * k + np.deg2rad(design.base_yaw_deg)
     c, s = np.cos(turn)[:, None], np.sin(turn)[:, None]

@@ -13,7 +13,11 @@ from __future__ import annotations
 
 import numpy as np
 
+from workbench.design.families import Family
 from workbench.design.geometry import corner_setback_m, interior_angles_rad, wrap_half_turn_rad
+from workbench.design.parameters import MAX_BRICKS_PER_SIDE, MAX_MARGIN_M, Parameter
+
+MAX_SIDES = 10_000
 
 
 def bricks_on_polygon(unit_vertices_xy, bricks_per_side, length_m, width_m, gap_m, corner_gap_m=0.0):
@@ -77,3 +81,32 @@ def star_layer(design):
         design.brick_length_m, design.brick_width_m, design.gap_m, design.corner_gap_m,
     )
     return c, yaw
+
+
+#: Shared by the polygon and the star: the same Parameter, declared once.
+BRICKS_PER_SIDE = Parameter("bricks_per_side", "int", 2, (1, MAX_BRICKS_PER_SIDE), slider=(1, 8, 1),
+                            help="bricks on each side")
+CORNER_GAP = Parameter("corner_gap_m", "float", 0.0, (0.0, MAX_MARGIN_M), slider=(0.0, 0.02, 0.0005), unit="m",
+                       help="the joint left where two sides meet (0: the two corner bricks touch)")
+
+POLYGON = Family(
+    name="polygon",
+    parameters=(Parameter("sides", "int", 4, (3, MAX_SIDES), slider=(3, 16, 1), help="sides of the regular polygon"),
+                BRICKS_PER_SIDE, CORNER_GAP),
+    layer=polygon_layer,
+    bricks_per_layer=lambda design: design.sides * design.bricks_per_side,
+    counted_as="sides x bricks_per_side",
+    in_every_design=True,
+)
+STAR = Family(
+    name="star",
+    parameters=(Parameter("points", "int", 5, (3, MAX_SIDES), slider=(3, 12, 1),
+                          help="tips of the star (its polygon has twice as many sides)"),
+                Parameter("radius_ratio", "float", 0.5, (0.0, 1.0), open_bounds=(True, True),
+                          slider=(0.10, 0.95, 0.01), help="inner radius over outer radius"),
+                BRICKS_PER_SIDE, CORNER_GAP),
+    layer=star_layer,
+    bricks_per_layer=lambda design: 2 * design.points * design.bricks_per_side,
+    counted_as="2 x points x bricks_per_side",
+    in_every_design=True,
+)

@@ -20,9 +20,16 @@ from dataclasses import dataclass
 import numpy as np
 
 from workbench.design.errors import DesignError
+from workbench.design.families import Family
 from workbench.design.geometry import wrap_half_turn_rad
+from workbench.design.parameters import MAX_MARGIN_M, Parameter
 
 SAMPLES_PER_BRANCH = 512
+MAX_COEFFICIENTS = 16
+MAX_DOMAIN_M = 100.0
+#: Bricks in one layer: the layout marches brick by brick in Python (about 0.4 ms a brick), so
+#: 10,000 bricks take a few seconds; the count is bounded from the loop's length before laying any.
+MAX_POLYNOMIAL_BRICKS_PER_LAYER = 10_000
 
 
 def _tolerance(coefficients, domain) -> float:
@@ -301,3 +308,37 @@ def polynomial_layer(design):
         design.coefficients, design.domain, design.brick_length_m, design.brick_width_m, design.kappa_m
     )
     return lay.centres_xy, lay.yaw_rad
+
+
+def _check_polynomial(design) -> None:
+    """The loop closes, and is short enough to lay (each brick takes at least its length of the
+    loop and each gap at least kappa_m)."""
+    a, b = design.domain
+    if not a < b:
+        raise DesignError(f"domain must satisfy a < b, got {design.domain!r}")
+    validate_polynomial(design.coefficients, design.domain)
+    bound = loop_length_m(design.coefficients, design.domain) / (design.brick_length_m + design.kappa_m)
+    if not bound <= MAX_POLYNOMIAL_BRICKS_PER_LAYER:
+        raise DesignError(
+            f"coefficients, domain and brick_length_m: the loop is long enough for about {bound:.3g} "
+            f"bricks a layer, at most {MAX_POLYNOMIAL_BRICKS_PER_LAYER:,} are laid (shorten the loop "
+            "or lengthen the bricks)"
+        )
+
+
+POLYNOMIAL = Family(
+    name="polynomial",
+    parameters=(
+        Parameter("coefficients", "numbers", (-0.09, 0.0, 1.0), max_items=MAX_COEFFICIENTS,
+                  help="c0, c1, c2, ... (ascending powers)"),
+        Parameter("domain", "pair", (-0.3, 0.3), (-MAX_DOMAIN_M, MAX_DOMAIN_M), unit="m",
+                  help="a and b, with f(a) = f(b) = 0"),
+        Parameter("kappa_m", "float", 0.012, (0.0, MAX_MARGIN_M), slider=(0.0, 0.10, 0.001), unit="m",
+                  help="the paper's kappa: the gap between bricks, beyond the allowance for their turn"),
+    ),
+    layer=polynomial_layer,
+    bricks_per_layer=None,
+    counted_as="the polynomial loop's layout",
+    check=_check_polynomial,
+    in_every_design=True,
+)

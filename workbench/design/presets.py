@@ -4,7 +4,8 @@ from __future__ import annotations
 
 from typing import Any
 
-from workbench.design.spec import ColumnDesign, DesignError, Segment
+from workbench.design.segments import Segment
+from workbench.design.spec import ColumnDesign, DesignError
 
 # Rows of the original "twisted line" stand 0.19 of their 0.415 m length apart.
 _PARALLEL_ROW_SPACING_M = 0.079

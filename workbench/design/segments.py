@@ -2,11 +2,88 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
+from dataclasses import dataclass
+from typing import Any, Mapping
 
 import numpy as np
 
+from workbench.design.errors import DesignError
+from workbench.design.families import Family
 from workbench.design.geometry import corner_setback_m, wrap_half_turn_rad
+from workbench.design.parameters import MAX_BRICKS_PER_SIDE, MAX_COORD_M, Parameter, in_range, int_in_range, pair
+
+
+def _joint(name: str, value: Any) -> float:
+    return in_range(name, value, 0.0, 360.0, lo_open=True, hi_open=True)
+
+
+@dataclass(frozen=True)
+class Segment:
+    """One straight run of bricks in a segment-based layer.
+
+    Bricks are laid end to end along ``heading_deg`` from the segment's start, separated by the
+    design's ``gap_m``. At a joint of interior angle theta (degrees, 180 = free end) the first or
+    last brick is set back ``(w/2)*|cot(theta/2)| + gap_m`` so that it clears the brick it butts
+    against (see docs/design.md).
+
+    Attributes
+    ----------
+    bricks : int, number of bricks on the segment (B_i), >= 1.
+    anchor_xy_m : (2,) float, metres, layer frame: the segment's start, or its midpoint when
+        ``align == "center"``.
+    heading_deg : float, direction of the segment in the layer frame.
+    start_joint_deg, end_joint_deg : float in (0, 360), interior angle at each end.
+    align : "start" or "center".
+    """
+
+    bricks: int
+    anchor_xy_m: tuple[float, float] = (0.0, 0.0)
+    heading_deg: float = 0.0
+    start_joint_deg: float = 180.0
+    end_joint_deg: float = 180.0
+    align: str = "start"
+
+    def validated(self, prefix: str) -> "Segment":
+        if self.align not in ("start", "center"):
+            raise DesignError(f"{prefix}.align must be 'start' or 'center', got {self.align!r}")
+        return Segment(
+            bricks=int_in_range(f"{prefix}.bricks", self.bricks, 1, MAX_BRICKS_PER_SIDE),
+            anchor_xy_m=pair(f"{prefix}.anchor_xy_m", self.anchor_xy_m, -MAX_COORD_M, MAX_COORD_M),
+            heading_deg=in_range(f"{prefix}.heading_deg", self.heading_deg, -360.0, 360.0),
+            start_joint_deg=_joint(f"{prefix}.start_joint_deg", self.start_joint_deg),
+            end_joint_deg=_joint(f"{prefix}.end_joint_deg", self.end_joint_deg),
+            align=self.align,
+        )
+
+    def to_dict(self) -> dict:
+        d = dataclasses.asdict(self)
+        d["anchor_xy_m"] = list(self.anchor_xy_m)
+        return d
+
+    @classmethod
+    def from_dict(cls, d: Mapping[str, Any], prefix: str = "segment") -> "Segment":
+        if not isinstance(d, Mapping):
+            raise DesignError(f"{prefix} must be an object with keys bricks, anchor_xy_m, ...")
+        known = {f.name for f in dataclasses.fields(cls)}
+        unknown = sorted(set(d) - known)
+        if unknown:
+            raise DesignError(f"{prefix}: unknown key {unknown[0]!r}; allowed: {', '.join(sorted(known))}")
+        if "bricks" not in d:
+            raise DesignError(f"{prefix}.bricks is required")
+        kw = dict(d)
+        if isinstance(kw.get("anchor_xy_m"), list):
+            kw["anchor_xy_m"] = tuple(kw["anchor_xy_m"])
+        return cls(**kw).validated(prefix)
+
+
+def read_segments(name: str, value: Any) -> tuple[Segment, ...]:
+    """Segments, or segment objects as JSON gives them, validated; each error names its row."""
+    if isinstance(value, (str, Mapping)) or not hasattr(value, "__iter__"):
+        raise DesignError(f"{name} must be a list of segment objects")
+    return tuple(s.validated(f"{name}[{i}]") if isinstance(s, Segment) else Segment.from_dict(s, f"{name}[{i}]")
+                 for i, s in enumerate(value))
 
 
 def joint_setback_m(joint_deg, width_m, gap_m):
@@ -45,3 +122,20 @@ def segments_layer(design):
         centres.append(start[None, :] + along[:, None] * u[None, :])
         headings.append(np.full(seg.bricks, h))
     return np.concatenate(centres), wrap_half_turn_rad(np.concatenate(headings))
+
+
+def _check_segments(design) -> None:
+    if not design.segments:
+        raise DesignError("segments must hold at least one segment for the segments family")
+
+
+SEGMENTS = Family(
+    name="segments",
+    parameters=(Parameter("segments", "segments", (), read=read_segments,
+                          help="bricks, heading, joint angles (deg; 180 = free end)"),),
+    layer=segments_layer,
+    bricks_per_layer=lambda design: sum(s.bricks for s in design.segments),
+    counted_as="the sum of segments[i].bricks",
+    check=_check_segments,
+    in_every_design=True,
+)

@@ -22,12 +22,11 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from workbench.design import ColumnDesign, DesignError, Segment, layer_zero
+from workbench.design import ColumnDesign, DesignError, Segment, design_parameters, layer_zero
 
 SAMPLINGS = ("grid", "random", "sobol")
 MAX_VARIANTS = 1_000_000
 
-_DESIGN_TYPES = {f.name: f.type for f in dataclasses.fields(ColumnDesign)}
 _SEGMENT_TYPES = {f.name: f.type for f in dataclasses.fields(Segment)}
 #: Sizes a constraint may use besides the numeric design parameters (cheap: from layer 0 only).
 DERIVED = ("height_m", "bricks", "bricks_per_layer")
@@ -44,10 +43,11 @@ def _field_type(key: str) -> str:
             raise SpaceError(f"{key}: segment keys are written segments.N.field with field one of "
                              f"{', '.join(_SEGMENT_TYPES)}")
         return _SEGMENT_TYPES[parts[2]]
-    if key not in _DESIGN_TYPES:
-        raise SpaceError(f"--vary key must be a design parameter ({', '.join(_DESIGN_TYPES)} or "
+    kinds = _design_kinds()
+    if key not in kinds:
+        raise SpaceError(f"--vary key must be a design parameter ({', '.join(kinds)} or "
                          f"segments.N.field), got {key!r}")
-    return _DESIGN_TYPES[key]
+    return kinds[key]
 
 
 def _number(key: str, text: str, what: str) -> float:
@@ -202,13 +202,20 @@ class Constraint:
 
     def holds(self, values: Mapping[str, float]) -> bool:
         def val(t):
+            if isinstance(t, str) and t not in values:  # a parameter of another family
+                raise SpaceError(f"constraint {self.text!r}: the design has no {t}")
             return float(values[t]) if isinstance(t, str) else t
 
         return all(bool(_OPS[op](val(a), val(b))) for a, b, op in zip(self.terms, self.terms[1:], self.ops))
 
 
+def _design_kinds() -> dict[str, str]:
+    """Each design parameter's kind (design/parameters.py), the registered families' included."""
+    return {"family": "str", "name": "str", **{p.name: p.kind for p in design_parameters()}}
+
+
 def _numeric_names() -> tuple[str, ...]:
-    return tuple(k for k, t in _DESIGN_TYPES.items() if t in ("int", "float")) + DERIVED
+    return tuple(k for k, t in _design_kinds().items() if t in ("int", "float")) + DERIVED
 
 
 def parse_constraint(text: str) -> Constraint:
@@ -242,7 +249,8 @@ def parse_constraint(text: str) -> Constraint:
 
 def constraint_values(design: ColumnDesign) -> dict[str, float]:
     """What a constraint can name, for one design: its numeric parameters and derived sizes."""
-    values = {k: float(getattr(design, k)) for k, t in _DESIGN_TYPES.items() if t in ("int", "float")}
+    held = {**dict(design.shared_values()), **dict(design.family_values)}
+    values = {k: float(held[k]) for k, t in _design_kinds().items() if t in ("int", "float") and k in held}
     per_layer = len(layer_zero(design)[0])
     values.update(height_m=design.layers * design.brick_height_m, bricks=per_layer * design.layers,
                   bricks_per_layer=float(per_layer))

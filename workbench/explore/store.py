@@ -10,7 +10,6 @@ outcomes of ``stages.OUTCOMES``), so part files of every run of a study read as 
 
 from __future__ import annotations
 
-import dataclasses
 import json
 import math
 import os
@@ -18,13 +17,14 @@ import time
 from pathlib import Path
 from typing import Iterable
 
-from workbench.design import ColumnDesign
+from workbench.design.spec import common_parameters
 from workbench.explore.stages import OUTCOMES
 
 _ARROW = {"f": "float64", "i": "int64", "b": "bool_", "s": "string"}
-#: The design's scalar parameters, each a column (tuples live in design_json only).
-DESIGN_COLUMNS = {f.name: {"int": "i", "float": "f", "str": "s"}[f.type]
-                  for f in dataclasses.fields(ColumnDesign) if f.type in ("int", "float", "str")}
+#: The scalar parameters every design holds, each a column (tuples, and the parameters of a
+#: family not in every design, live in design_json only), so the schema stays fixed.
+DESIGN_COLUMNS = {"family": "s", "name": "s", **{p.name: {"int": "i", "float": "f"}[p.kind]
+                                                for p in common_parameters() if p.kind in ("int", "float")}}
 COLUMNS: dict[str, str] = {"key": "s", "design_json": "s", **DESIGN_COLUMNS, **OUTCOMES, "worker": "s"}
 
 

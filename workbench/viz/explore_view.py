@@ -14,19 +14,28 @@ from pathlib import Path
 
 import numpy as np
 
-from workbench.design import PRESETS, ColumnDesign, DesignError, preset
+from workbench.design import PRESETS, ColumnDesign, DesignError, families, family, preset
+from workbench.design.families import family_parameters
+from workbench.design.parameters import SHARED_PARAMETERS
 from workbench.explore import Space, StageSettings, Study, best_variants, pareto_front, parse_axis, parse_constraint
 from workbench.explore.rank import parse_objective
-from workbench.viz.panel_values import INT_SLIDERS, SLIDERS
 
-#: Parameters the form can vary: (min, max, step) of the range slider, from the designer panel's
-#: slider tables so both offer the same ranges.
-RANGES = {k: SLIDERS[k] if k in SLIDERS else (*INT_SLIDERS[k], 1)
-          for k in ("phi_deg", "layers", "gap_m", "brick_length_m", "corner_gap_m", "radius_ratio", "sides", "points",
-                    "bricks_per_side")}
-FAMILY_RANGES = {"polygon": ("sides", "bricks_per_side", "corner_gap_m"),
-                 "star": ("points", "radius_ratio", "bricks_per_side", "corner_gap_m"),
-                 "segments": (), "polynomial": ()}
+#: The shared parameters the form offers to vary, beside its family's numbers.
+SHARED_RANGES = ("phi_deg", "layers", "gap_m", "brick_length_m")
+
+
+def family_ranges(name: str) -> tuple[str, ...]:
+    """The parameters of family ``name`` the form can vary: its integers and floats."""
+    return tuple(p.name for p in family(name).parameters if p.kind in ("int", "float"))
+
+
+def _ranged():
+    """Every parameter the form can vary, each with the (min, max, step) of its slider, the
+    designer's, so that both offer the same ranges."""
+    shared = [p for p in SHARED_PARAMETERS if p.name in SHARED_RANGES]
+    return [*shared, *(p for p in family_parameters() if p.kind in ("int", "float"))]
+
+
 #: Outcomes a user can rank by, with the sense that is usually wanted.
 OBJECTIVES = {"height_m": "max", "stability_margin_m": "max", "build_time_s": "min", "bricks": "max",
               "mass_kg": "min", "footprint_area_m2": "min", "cycle_time_median_s": "min", "min_support": "max",
@@ -60,14 +69,14 @@ class StudyForm:
         style = {"description_width": "110px"}
         self.preset = w.Dropdown(options=list(PRESETS), value=base.name if base.name in PRESETS else None,
                                  description="preset", style=style)
-        self.family = w.Dropdown(options=[f for f in ("polygon", "star", "segments", "polynomial")],
-                                 value=base.family, description="family", style=style)
+        self.family = w.Dropdown(options=[f.name for f in families()], value=base.family, description="family",
+                                 style=style)
         self.base = base
         self.rows: dict[str, tuple] = {}
-        for key, (lo, hi, step) in RANGES.items():
-            is_int = isinstance(step, int)
+        for param in _ranged():
+            key, (lo, hi, step), is_int = param.name, param.slider, param.kind == "int"
             init = start["vary"].get(key)
-            value = getattr(base, key)
+            value = getattr(base, key, param.default)
             a, b = (init[0], init[1]) if init else (value, value)
             slider = (w.IntRangeSlider if is_int else w.FloatRangeSlider)(
                 min=lo, max=hi, step=step, value=(min(max(a, lo), hi), min(max(b, lo), hi)), description=key,
@@ -89,7 +98,7 @@ class StudyForm:
         self.preset.observe(self._on_preset, names="value")
         self.family.observe(lambda _: self._show_family(), names="value")
         self._show_family()
-        shared = [w.HBox(self.rows[k]) for k in ("phi_deg", "layers", "gap_m", "brick_length_m")]
+        shared = [w.HBox(self.rows[k]) for k in SHARED_RANGES]
         self.widget = w.VBox([w.HBox([self.preset, self.family]), *shared, self.family_box,
                               w.HBox([self.sampling]), w.HBox([self.samples, self.seed]),
                               w.HTML("<b>stages</b>: geometry (always)"), self.buildable, self.simulate,
@@ -101,13 +110,13 @@ class StudyForm:
             self.family.value = self.base.family
 
     def _show_family(self):
-        self.family_box.children = [self._w.HBox(self.rows[k]) for k in FAMILY_RANGES[self.family.value]]
+        self.family_box.children = [self._w.HBox(self.rows[k]) for k in family_ranges(self.family.value)]
 
     def study(self) -> Study:
         """The Study the widgets describe (DesignError, with its message shown, when they do not)."""
         try:
             base = self.base if self.base.family == self.family.value else self.base.replace(family=self.family.value)
-            shown = {"phi_deg", "layers", "gap_m", "brick_length_m", *FAMILY_RANGES[self.family.value]}
+            shown = {*SHARED_RANGES, *family_ranges(self.family.value)}
             axes = []
             for key, (vary, slider, count) in self.rows.items():
                 if key not in shown or not vary.value:

@@ -20,17 +20,20 @@ import html
 import os
 import threading
 import time
+from functools import partial
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from workbench.design import FAMILIES, PRESETS, ColumnDesign, generate_column, preset
+from workbench.design import PRESETS, ColumnDesign, design_parameters, families, generate_column, preset
 from workbench.design.checks import check_column, with_equilibrium
+from workbench.design.families import family_parameters
+from workbench.design.parameters import SHARED_PARAMETERS
 from workbench.viz import panel_analysis
 from workbench.viz.panel_analysis import PANEL_ANALYSIS_MAX_BRICKS
 from workbench.viz.panel_summary import error_html, stability_colours, summary_html
-from workbench.viz.panel_values import INT_SLIDERS, SEGMENT_FIELDS, SLIDERS, design_from_values, values_from_design
+from workbench.viz.panel_values import SEGMENT_FIELDS, design_from_values, values_from_design
 
 __all__ = ["DesignerPanel", "open_designer", "design_from_values", "values_from_design", "summary_html",
            "stability_colours", "MESH_EXPORT_BUTTONS"]
@@ -75,22 +78,14 @@ class DesignerPanel:
         self._idle = threading.Event()
         self._idle.set()
 
-        def lay():  # one Layout per widget: a shared one would hide them all with kappa_m
+        def lay():  # one Layout per widget: hiding one must not hide the others
             return w.Layout(width="340px")
 
         style = {"description_width": "120px"}
         self.controls: dict[str, Any] = {}
         self.preset = w.Dropdown(options=list(PRESETS), description="preset", layout=lay(), style=style)
-        self.family = w.Dropdown(options=list(FAMILIES), description="family", layout=lay(), style=style)
-        for name, (lo, hi, step) in SLIDERS.items():
-            self.controls[name] = w.FloatSlider(min=lo, max=hi, step=step, description=name, readout_format=".3f",
-                                                layout=lay(), style=style, continuous_update=True)
-        for name, (lo, hi) in INT_SLIDERS.items():
-            self.controls[name] = w.IntSlider(min=lo, max=hi, description=name, layout=lay(), style=style)
-        self.controls["coefficients"] = w.Text(description="coefficients", layout=lay(), style=style,
-                                               placeholder="c0, c1, c2, ... (ascending powers)", continuous_update=False)
-        self.controls["domain_a"] = w.FloatText(description="domain a", layout=lay(), style=style)
-        self.controls["domain_b"] = w.FloatText(description="domain b", layout=lay(), style=style)
+        self.family = w.Dropdown(options=[f.name for f in families()], description="family", layout=lay(),
+                                 style=style)
         self.segment_rows = w.VBox()
         self.add_segment = w.Button(description="add segment", layout=w.Layout(width="160px"))
         self.remove_segment = w.Button(description="remove last", layout=w.Layout(width="160px"))
@@ -100,14 +95,11 @@ class DesignerPanel:
         self.load_factor_box = w.Checkbox(description="load factor (seconds per change)", value=False, indent=False)
         self.reach = w.HTML()
 
-        c = self.controls
-        self.family_boxes = {
-            "segments": w.VBox([w.HTML("<b>segments</b>: bricks, heading, joint angles (deg; 180 = free end)"),
-                                self.segment_rows, w.HBox([self.add_segment, self.remove_segment])]),
-            "polygon": w.VBox([c["sides"], c["bricks_per_side"], c["corner_gap_m"]]),
-            "star": w.VBox([c["points"], c["radius_ratio"], c["bricks_per_side"], c["corner_gap_m"]]),
-            "polynomial": w.VBox([c["coefficients"], c["domain_a"], c["domain_b"], c["kappa_m"]]),
-        }
+        # Widgets by the parameter's kind; a parameter two families share is one widget in both boxes.
+        shown = {p.name: self._parameter_widgets(p, lay, style)
+                 for p in (*(p for p in SHARED_PARAMETERS if p.slider is not None), *family_parameters())}
+        self.family_boxes = {f.name: w.VBox([cell for p in f.parameters for cell in shown[p.name]])
+                             for f in families()}
         self.family_area = w.VBox()
         self.export_csv_button = w.Button(description="Export CSV", icon="table", button_style="primary")
         self.export_design_button = w.Button(description="Export design", icon="file")
@@ -123,7 +115,7 @@ class DesignerPanel:
         self.exported = w.HTML()
         self.summary = w.HTML()
         self.message = w.HTML()
-        shared = [c[k] for k in ("phi_deg", "layers", "brick_length_m", "brick_width_m", "brick_height_m", "gap_m")]
+        shared = [cell for p in SHARED_PARAMETERS if p.slider is not None for cell in shown[p.name]]
         self.export_csv_button.layout.width = "112px"
         self.export_design_button.layout.width = "120px"
         left = w.VBox([self.preset, self.family, *shared, self.family_area, self.show_robot, self.reach,
@@ -148,6 +140,29 @@ class DesignerPanel:
         self.set_design(self.design)
 
     # ----- values <-> widgets ----------------------------------------------------------------
+    def _parameter_widgets(self, param, lay, style) -> list:
+        """The widgets that show ``param``, by its kind, each in ``self.controls`` (a pair as
+        ``NAME_a`` and ``NAME_b``); segment rows are the segment editor."""
+        w = self._w
+        tip = f"{param.help} ({param.unit})" if param.help and param.unit else param.help or param.unit
+        common = dict(layout=lay(), style=style, tooltip=tip)
+        if param.kind == "segments":
+            return [w.HTML(f"<b>{html.escape(param.label)}</b>: {html.escape(param.help)}"), self.segment_rows,
+                    w.HBox([self.add_segment, self.remove_segment])]
+        if param.kind == "pair":
+            cells = {f"{param.name}_{end}": w.FloatText(description=f"{param.label} {end}", **common)
+                     for end in ("a", "b")}
+        elif param.kind == "numbers":
+            cells = {param.name: w.Text(description=param.label, placeholder=param.help, continuous_update=False,
+                                        **common)}
+        else:
+            lo, hi, step = param.slider
+            slider = w.IntSlider if param.kind == "int" else partial(w.FloatSlider, readout_format=".3f")
+            cells = {param.name: slider(min=lo, max=hi, step=step, value=param.default, description=param.label,
+                                        continuous_update=True, **common)}
+        self.controls.update(cells)
+        return list(cells.values())
+
     def _segment_row(self, seg: dict):
         w = self._w
         cells = [w.BoundedIntText(value=int(seg["bricks"]), min=1, max=50, description="B", layout=w.Layout(width="110px"),
@@ -161,22 +176,28 @@ class DesignerPanel:
         row.segment = dict(seg)  # anchor and align are kept from the design
         return row
 
-    def values(self) -> dict[str, Any]:
-        """The widgets' current values as plain design parameters."""
-        c = self.controls
-        v = values_from_design(self.design)
-        v["family"] = self.family.value
-        for name in (*SLIDERS, *INT_SLIDERS):
-            v[name] = c[name].value
-        v["coefficients"] = c["coefficients"].value
-        v["domain"] = [c["domain_a"].value, c["domain_b"].value]
+    def _segment_values(self) -> list[dict]:
         segs = []
         for row in self.segment_rows.children:
             seg = dict(row.segment)
             for key, cell in zip(SEGMENT_FIELDS, row.children):
                 seg[key] = cell.value
             segs.append(seg)
-        v["segments"] = segs
+        return segs
+
+    def values(self) -> dict[str, Any]:
+        """The widgets' current values as plain design parameters (every family's: the design
+        keeps those of its own)."""
+        c = self.controls
+        v = values_from_design(self.design)
+        v["family"] = self.family.value
+        for param in design_parameters():
+            if param.kind == "segments":
+                v[param.name] = self._segment_values()
+            elif param.kind == "pair" and f"{param.name}_a" in c:
+                v[param.name] = [c[f"{param.name}_a"].value, c[f"{param.name}_b"].value]
+            elif param.name in c:
+                v[param.name] = c[param.name].value
         return v
 
     def set_design(self, design: ColumnDesign) -> None:
@@ -187,14 +208,16 @@ class DesignerPanel:
             if design.name in PRESETS:
                 self.preset.value = design.name
             self.family.value = design.family
+            for param in design_parameters():
+                if param.kind == "pair" and param.name in v:
+                    v[f"{param.name}_a"], v[f"{param.name}_b"] = v[param.name]
             for name, ctrl in self.controls.items():
                 if name in v:
                     lo, hi = getattr(ctrl, "min", None), getattr(ctrl, "max", None)
                     if lo is not None and not lo <= v[name] <= hi:  # keep the slider able to show it
                         ctrl.min, ctrl.max = min(lo, v[name]), max(hi, v[name])
                     ctrl.value = v[name]
-            self.controls["domain_a"].value, self.controls["domain_b"].value = design.domain
-            segs = [s.to_dict() for s in design.segments] or [s.to_dict() for s in PRESETS["parallel"].segments]
+            segs = v.get("segments") or [s.to_dict() for s in PRESETS["parallel"].segments]
             self.segment_rows.children = [self._segment_row(s) for s in segs]
             self._show_family_box(design.family)
             self.design = design
@@ -204,7 +227,6 @@ class DesignerPanel:
 
     def _show_family_box(self, family: str) -> None:
         self.family_area.children = [self.family_boxes[family]]
-        self.controls["kappa_m"].layout.display = None if family == "polynomial" else "none"
 
     # ----- callbacks ---------------------------------------------------------------------------
     def _on_preset(self, change) -> None:
@@ -222,11 +244,9 @@ class DesignerPanel:
             self.refresh()
 
     def _change_segments(self, delta: int) -> None:
-        rows = list(self.segment_rows.children)
+        rows, segs = list(self.segment_rows.children), self._segment_values()
         if delta > 0:
-            last = dict(rows[-1].segment) if rows else {"anchor_xy_m": [0.0, 0.0], "align": "start"}
-            for key, cell in zip(SEGMENT_FIELDS, rows[-1].children if rows else ()):
-                last[key] = cell.value
+            last = segs[-1] if segs else {"anchor_xy_m": [0.0, 0.0], "align": "start"}
             last.update(heading_deg=(last.get("heading_deg", 0.0) + 90.0) % 360.0, bricks=last.get("bricks", 2),
                         start_joint_deg=90.0, end_joint_deg=180.0, anchor_xy_m=[0.0, 0.0], align="start")
             rows.append(self._segment_row(last))
