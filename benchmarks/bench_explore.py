@@ -20,7 +20,7 @@ engine's overhead does not). Figures:
   evaluated in this process, then split between ``--workers`` plain processes
   (``concurrent.futures``, spawned and warmed like the workers): what two processes gain on
   these cores, whatever runs them. The cluster's ratio over this one is the engine's efficiency;
-- the six presets built at ``--layers`` serially and on the cluster (``workbench.explore.builds``),
+- the six presets built at ``--layers`` serially and on the cluster (``workbench.pipeline.build_columns``),
   and (with ``--ceiling``) in ``--workers`` plain processes, the biggest first as on the cluster.
 
 Run it on an idle machine: other jobs on the cores move every figure.
@@ -92,7 +92,7 @@ def build_ceiling(designs, out: str, workers: int):
     import multiprocessing as mp
     from concurrent.futures import ProcessPoolExecutor
 
-    from workbench.explore.builds import _bricks
+    from workbench.pipeline import _bricks
 
     order = sorted(designs, key=lambda d: -_bricks(d))
     start = time.perf_counter()
@@ -102,7 +102,7 @@ def build_ceiling(designs, out: str, workers: int):
 
 
 def _build_cpu_s(design_json: str, out_dir: str) -> float:
-    from workbench.explore.builds import build_task
+    from workbench.pipeline import build_task
 
     return build_task(design_json, out_dir, 0, None).summary.get("cpu_time_s") or 0.0
 
@@ -208,7 +208,7 @@ def main(argv=None) -> int:
                   f"{c_rate / s_rate:.2f}x is {100 * (c_rate / s_rate) / (c_serial / c_parallel):.0f} % of it")
     if not args.skip_builds:
         from workbench.design import PRESETS
-        from workbench.explore.builds import build_columns
+        from workbench.pipeline import build_columns
 
         designs = [d.replace(layers=args.layers) for d in PRESETS.values()]
         walls, cpus = {}, {}

@@ -5,7 +5,7 @@
     python benchmarks/bench_simulate.py --out /tmp/bench     # keep metrics.csv etc. per preset
     python benchmarks/bench_simulate.py --seeds 0 1 2        # every preset with three seeds
 
-The builds run in parallel on Dask (``workbench.explore.builds``): a LocalCluster of one
+The builds run in parallel on Dask (``workbench.pipeline.build_columns``): a LocalCluster of one
 single-threaded worker per core (``--workers N``), or the cluster at ``--scheduler`` /
 ``$DASK_SCHEDULER_ADDRESS``; ``--serial`` builds them one after another in this process.
 
@@ -103,7 +103,7 @@ def main(argv=None) -> int:
     import tempfile
 
     from workbench.design import preset
-    from workbench.explore.builds import build_columns
+    from workbench.pipeline import build_columns
     from workbench.sim.robot_cell import RobotCell
     from workbench.sim.task_settings import TaskSettings
 

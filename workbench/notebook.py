@@ -9,19 +9,13 @@ executes the notebooks it sets ``WORKBENCH_FAST=1`` and these helpers build shor
 
 from __future__ import annotations
 
-import os
 from dataclasses import dataclass
 from pathlib import Path
 
 from workbench.design import ColumnDesign, generate_column
+from workbench.fast_mode import fast_mode
 from workbench.io.run_folder import RunData
 from workbench.pipeline import simulate_to_folder
-
-
-def fast_mode() -> bool:
-    """True when the notebook helpers build short runs (``WORKBENCH_FAST=1``: the test suite
-    executing the notebooks sets it; the notebooks themselves never mention it)."""
-    return os.environ.get("WORKBENCH_FAST", "") == "1"
 
 
 def _short(design: ColumnDesign, max_bricks: int | None, fast_bricks: int) -> tuple[ColumnDesign, int | None]:
@@ -99,7 +93,7 @@ def simulate_runs(designs, seed: int = 0, out_root="out/runs", layers: int | Non
     worker per core, or the cluster at ``scheduler`` / ``$DASK_SCHEDULER_ADDRESS``, which must
     share ``out_root`` with this machine), one run folder each under ``out_root``; the designs'
     layer counts are replaced by ``layers`` when given. Returns the runs read back, in order."""
-    from workbench.explore.builds import build_columns
+    from workbench.pipeline import build_columns
     from workbench.io.run_folder import load_run
     from workbench.viz.dashboard import write_dashboard_html
 

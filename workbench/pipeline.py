@@ -1,16 +1,26 @@
-"""A simulated build written as a run folder: the one sequence the CLI and the notebooks share.
+"""Simulated builds written as run folders: the sequences the CLI, the notebooks and the
+benchmarks share.
 
 ``simulate_to_folder`` builds a column in PyBullet (``workbench.sim.run.simulate``), writes the
 run folder (``workbench.io.run_folder``) and draws ``dashboard.html`` beside it from the run in
-memory, as the dashboards would read it back from the folder. It joins the simulator and the
-viewers, so it imports both when called, never at import.
+memory, as the dashboards would read it back from the folder. ``build_columns`` runs many such
+builds in parallel on the exploration's Dask engine (``workbench.explore.engine``), one task per
+column; the run folders are written by the workers: on a LocalCluster that is this machine's
+disk, on a remote cluster ``out_dir`` must be a path the workers share with the client. This
+module joins the simulator, the engine and the viewers, so it imports them when called, never at
+import.
 """
 
 from __future__ import annotations
 
+import contextlib
 import os
+import sys
+from pathlib import Path
 
-__all__ = ["simulate_to_folder"]
+from workbench.design import ColumnDesign, generate_column
+
+__all__ = ["simulate_to_folder", "build_task", "build_columns"]
 
 
 def simulate_to_folder(column, out_dir, name: str, title: str | None = None, seed: int = 0, **simulate_kwargs):
@@ -29,3 +39,81 @@ def simulate_to_folder(column, out_dir, name: str, title: str | None = None, see
     result.files[DASHBOARD.key] = os.path.join(out_dir, DASHBOARD.name)
     write_dashboard_html([data], result.files[DASHBOARD.key], title=title or f"{name}: simulated build (seed {seed})")
     return result, data
+
+
+def build_task(design_json: str, out_dir: str, seed: int, max_bricks: int | None, cell=None):
+    """One build: the column simulated into ``out_dir`` in ``cell`` (a ``sim.RobotCell``,
+    default the default cell); returns the ``SimulationResult``."""
+    design = ColumnDesign.from_json(design_json)
+    result, _ = simulate_to_folder(generate_column(design), out_dir, design.name, seed=seed, progress=False,
+                                   max_bricks=max_bricks, cell=cell)
+    return result
+
+
+def build_columns(designs, out_dirs, seeds=0, max_bricks: int | None = None, cell=None, *, client=None,
+                  scheduler: str | None = None, workers: int | None = None, serial: bool = False,
+                  progress: bool = True) -> list:
+    """Simulate every design into its folder (``out_dirs``, one each; ``seeds``: one seed for
+    all, or one per design) in parallel, one task per column, in ``cell`` (a ``sim.RobotCell``,
+    default the default cell); returns the ``SimulationResult``s
+    in the designs' order. A build that cannot run raises its error here."""
+    from workbench.explore.engine import dask_client, local_cores, map_unordered
+
+    designs = list(designs)
+    out_dirs = [str(Path(p)) for p in out_dirs]
+    seeds = list(seeds) if isinstance(seeds, (list, tuple)) else [seeds] * len(designs)
+    if not len(designs) == len(out_dirs) == len(seeds):
+        raise ValueError(f"designs, out_dirs and seeds must have one entry per column, got "
+                         f"{len(designs)}, {len(out_dirs)} and {len(seeds)}")
+    jobs = [d.to_json() for d in designs]
+    bar = _bar(len(jobs), progress)
+    results: list = [None] * len(jobs)
+    try:
+        if serial:
+            for i, job in enumerate(jobs):
+                results[i] = build_task(job, out_dirs[i], seeds[i], max_bricks, cell)
+                _tick(bar, designs[i].name)
+            return results
+        with contextlib.ExitStack() as stack:
+            if client is None:
+                n = workers or min(len(jobs), local_cores())
+                client = stack.enter_context(dask_client(scheduler, n))
+            # The biggest columns first: with more columns than workers, the last one to start
+            # should be a short one (the makespan is the study's wall time).
+            order = sorted(range(len(jobs)), key=lambda k: -_bricks(designs[k]))
+            items = [(jobs[k], out_dirs[k], seeds[k]) for k in order]
+            for j, result, error in map_unordered(client, _build_item, items, max_bricks=max_bricks, cell=cell):
+                i = order[j]
+                if error is not None:
+                    raise RuntimeError(f"{designs[i].name}: the build could not finish: {error}") from error
+                results[i] = result
+                _tick(bar, designs[i].name)
+    finally:
+        if bar is not None:
+            bar.close()
+    return results
+
+
+def _bricks(design: ColumnDesign) -> int:
+    return len(generate_column(design.replace(layers=1))) * design.layers
+
+
+def _build_item(item, max_bricks=None, cell=None):
+    design_json, out_dir, seed = item
+    return build_task(design_json, out_dir, seed, max_bricks, cell)
+
+
+def _bar(total: int, enabled: bool):
+    if not enabled:
+        return None
+    try:
+        from tqdm.auto import tqdm
+    except ImportError:
+        return None
+    return tqdm(total=total, desc="columns", unit="column", file=sys.stderr)
+
+
+def _tick(bar, name: str):
+    if bar is not None:
+        bar.update(1)
+        bar.set_postfix_str(f"{name} built")

@@ -69,6 +69,7 @@ def test_a_later_family_is_held_by_its_own_designs_only(registered):
     registered(_family("toy", Parameter("knots", "float", 0.5, (0.0, 1.0), slider=(0.0, 1.0, 0.1))))
     toy = ColumnDesign(family="toy", knots=0.25)
     assert toy.knots == 0.25 and toy.to_dict()["knots"] == 0.25 and toy.sides == 4  # the shipped ones: every design
+    assert list(toy.to_dict())[-1] == "knots"  # after the parameters design files have always had
     square = preset("square")
     assert square.replace(knots=0.75) == square and "knots" not in square.to_dict()  # validated, then dropped
     with pytest.raises(DesignError, match=r"^knots must be in \[0, 1\], got 2$"):
@@ -80,7 +81,7 @@ def test_a_later_family_is_held_by_its_own_designs_only(registered):
     assert [p.name for p in common_parameters()][:len(SHARED_PARAMETERS)] == [p.name for p in SHARED_PARAMETERS]
 
 
-# Computed by the checkout before the registry (/work/base, commit 064caf3): a study folder resumes by these.
+# Computed by commit 064caf3, before the registry: a study folder resumes by these.
 BASELINE_KEYS = {
     "parallel": "0d395960f3121102", "orthogonal": "fee2123d58f3f31d", "triangle": "8e3f9ea943b5d258",
     "square": "28bae09ddbb04c19", "concave-decagon": "94e24be9f44a3dc2", "polynomial": "4f17a221dccc6454",
@@ -115,5 +116,6 @@ def test_old_design_json_reads_unchanged_and_writes_the_same_keys():
     square = ColumnDesign.from_json(OLD_SQUARE_JSON)
     assert square == PRESETS["square"]
     assert square.to_dict() == json.loads(OLD_SQUARE_JSON)
+    assert list(square.to_dict()) == list(json.loads(OLD_SQUARE_JSON))  # in the same order: saved files diff cleanly
     for name, design in PRESETS.items():
         assert ColumnDesign.from_json(design.to_json()) == design

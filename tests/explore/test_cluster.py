@@ -117,7 +117,7 @@ def test_ctrl_c_on_the_cluster_keeps_what_finished(dask_cluster, tmp_path):
 
 
 def test_builds_come_back_in_the_designs_order(dask_cluster, tmp_path):
-    from workbench.explore.builds import build_columns
+    from workbench.pipeline import build_columns
 
     designs = [preset("triangle", layers=1), preset("concave-decagon", layers=2)]  # the second is bigger: first out
     outs = [tmp_path / d.name for d in designs]

@@ -14,6 +14,7 @@ pytest.importorskip("plotly")
 pytest.importorskip("ipywidgets")
 
 from workbench.viz import explore_view as ev  # noqa: E402
+from workbench.viz import study_figures as sf  # noqa: E402
 
 OBJ = ("height_m:max", "com_screen_margin_m:max")
 
@@ -52,17 +53,17 @@ def test_fast_mode_is_a_small_study_read_inside_the_package(monkeypatch):
 
 def test_figures_show_every_variant(results):
     n = len(results)
-    pc = ev.parallel_coordinates(results)
+    pc = sf.parallel_coordinates(results)
     labels = [d.label for d in pc.data[0].dimensions]
     assert labels[:2] == ["phi_deg", "layers"] and all(len(d.values) == n for d in pc.data[0].dimensions)
-    scatter = ev.height_vs_margin(results)
+    scatter = sf.height_vs_margin(results)
     assert sum(len(t.x) for t in scatter.data) == n
-    pareto = ev.pareto_figure(results, OBJ)
+    pareto = sf.pareto_figure(results, OBJ)
     ok = int(np.sum(results.column("status") == "ok"))
     assert sum(len(t.x) for t in pareto.data) == ok
     front = [t for t in pareto.data if t.name == "Pareto front"][0]
     assert len(front.x) >= 1 and np.all(np.diff(front.x) >= 0)
-    table = ev.best_table(results, OBJ, n=5)
+    table = sf.best_table(results, OBJ, n=5)
     assert len(table.data[0].cells.values[0]) == min(5, ok)
 
 
@@ -88,7 +89,7 @@ def test_the_objective_picker_redraws_with_what_is_ticked(results):
 
 def test_clicking_a_point_chooses_that_variant_and_opens_it(results, monkeypatch):
     chooser = ev.VariantChooser(results, OBJ, n=1)
-    widget = chooser.linked(ev.height_vs_margin(results))
+    widget = chooser.linked(sf.height_vs_margin(results))
     traces = [t for t in widget.data if t.customdata is not None]
     assert traces and sum(len(t.customdata) for t in traces) == len(results)  # every point knows its variant
     opened = []

@@ -9,7 +9,7 @@ import numpy as np
 
 from workbench.design.errors import DesignError
 from workbench.design.families import family
-from workbench.design.geometry import rectangle_corners_xy, wrap_half_turn_rad, yaw_to_quaternion_xyzw
+from workbench.design.geometry import rectangle_corners_xy, rotate_xy, wrap_half_turn_rad, yaw_to_quaternion_xyzw
 from workbench.design.spec import ColumnDesign, check_total_bricks
 
 
@@ -114,10 +114,8 @@ def generate_column(design: ColumnDesign) -> Column:
     check_total_bricks(layers, n, family(design.family).counted_as)
     k = np.arange(layers)
     turn = np.deg2rad(design.phi_deg) * k + np.deg2rad(design.base_yaw_deg)
-    c, s = np.cos(turn)[:, None], np.sin(turn)[:, None]
     pos = np.empty((layers, n, 3))
-    pos[..., 0] = c * centres[None, :, 0] - s * centres[None, :, 1] + design.base_xy_m[0]
-    pos[..., 1] = s * centres[None, :, 0] + c * centres[None, :, 1] + design.base_xy_m[1]
+    pos[..., :2] = rotate_xy(centres[None, :, :], turn[:, None]) + np.asarray(design.base_xy_m, dtype=float)
     pos[..., 2] = (0.5 + k[:, None]) * design.brick_height_m
     return Column(
         positions_m=pos.reshape(-1, 3),

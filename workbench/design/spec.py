@@ -103,6 +103,14 @@ def _allowed() -> str:
     return ", ".join(sorted(["family", "name", *(p.name for p in design_parameters())]))
 
 
+#: The order in which design files have always listed the parameters, so that a saved design
+#: diffs cleanly against one written by an earlier version; the parameters of families
+#: registered later follow, in their declared order.
+FILE_ORDER = ("layers", "phi_deg", "brick_length_m", "brick_width_m", "brick_height_m", "gap_m", "kappa_m",
+              "corner_gap_m", "bricks_per_side", "sides", "points", "radius_ratio", "coefficients", "domain",
+              "segments", "base_xy_m", "base_yaw_deg")
+
+
 @dataclass(frozen=True, init=False, repr=False)
 class ColumnDesign:
     """A spiral brick column: a layer family, its parameters, and the spiral.
@@ -210,11 +218,11 @@ class ColumnDesign:
 
     # ----------------------------------------------------------------------------------------
     def to_dict(self) -> dict[str, Any]:
-        """JSON data: family, name, the shared parameters, the family parameters it holds."""
-        d: dict[str, Any] = {"family": self.family, "name": self.name}
-        for key, value in (*self.shared_values(), *self.family_values):
-            d[key] = _json_value(value)
-        return d
+        """JSON data: family, name, the shared parameters, the family parameters it holds (in
+        the order design files have always had, :data:`FILE_ORDER`)."""
+        values = dict((*self.shared_values(), *self.family_values))
+        order = sorted(values, key=lambda k: FILE_ORDER.index(k) if k in FILE_ORDER else len(FILE_ORDER))
+        return {"family": self.family, "name": self.name, **{k: _json_value(values[k]) for k in order}}
 
     def to_json(self, indent: int = 2) -> str:
         return json.dumps(self.to_dict(), indent=indent)

@@ -3,8 +3,7 @@ figures (parallel coordinates, height against the centre-of-mass screen margin, 
 of picked objectives, the best variants), and a chooser that opens a variant in the designer
 panel or exports it as ``design.json`` for the simulate notebook.
 
-The figures take a ``workbench.explore.StudyResults`` and return plain ``plotly`` figures, so
-they work on results loaded later (``load_study``) as well as on a study just run.
+The figures are ``viz.study_figures``'; this module holds the widgets around them.
 """
 
 from __future__ import annotations
@@ -17,8 +16,19 @@ import numpy as np
 from workbench.design import PRESETS, ColumnDesign, DesignError, families, family, preset
 from workbench.design.families import family_parameters
 from workbench.design.parameters import SHARED_PARAMETERS
-from workbench.explore import Space, StageSettings, Study, best_variants, pareto_front, parse_axis, parse_constraint
+from workbench.explore import Space, StageSettings, Study, best_variants, parse_axis, parse_constraint
 from workbench.explore.rank import parse_objective
+from workbench.fast_mode import fast_mode
+from workbench.viz.study_figures import (
+    DEFAULT_OBJECTIVES,
+    OBJECTIVES,
+    best_table,
+    format_cell,
+    height_vs_margin,
+    parallel_coordinates,
+    pareto_figure,
+    varied_parameters,
+)
 
 #: The shared parameters the form offers to vary, beside its family's numbers.
 SHARED_RANGES = ("phi_deg", "layers", "gap_m", "brick_length_m")
@@ -36,20 +46,11 @@ def _ranged():
     return [*shared, *(p for p in family_parameters() if p.kind in ("int", "float"))]
 
 
-#: Outcomes a user can rank by, with the sense that is usually wanted.
-OBJECTIVES = {"height_m": "max", "com_screen_margin_m": "max", "build_time_s": "min", "bricks": "max",
-              "mass_kg": "min", "footprint_area_m2": "min", "cycle_time_median_s": "min", "min_support": "max",
-              "success_rate": "max", "position_error_median_m": "min"}
-DEFAULT_OBJECTIVES = ("height_m:max", "build_time_s:min", "com_screen_margin_m:max")
-
-
 def default_ranges(fast: bool | None = None) -> dict:
     """The form's starting study: {key: (start, stop, count)} and its settings. In fast mode
     (``WORKBENCH_FAST=1``, the test suite) a 2 x 2 study of one- and two-layer columns, the
     buildable stage on their first two bricks."""
     if fast is None:
-        from workbench.notebook import fast_mode
-
         fast = fast_mode()
     if fast:
         return {"vary": {"phi_deg": (0.0, 8.0, 2), "layers": (1, 2, 2)}, "max_bricks": 2}
@@ -144,129 +145,6 @@ class StudyForm:
         display(self.widget)
 
 
-# ----- figures -----------------------------------------------------------------------------------
-def _varied(results) -> list[str]:
-    study = results.study
-    return list(study.space.keys) if study is not None else []
-
-
-def _status_colour(results) -> np.ndarray:
-    """1 buildable, 0 not (or failed earlier), 0.5 where the buildable stage did not run."""
-    buildable = results.column("buildable")
-    failed_early = results.column("status") == "failed"
-    return np.where(np.isnan(buildable), np.where(failed_early, 0.0, 0.5), buildable)
-
-
-def parallel_coordinates(results, outcomes=("height_m", "bricks", "com_screen_margin_m", "build_time_s")):
-    """Parallel coordinates over the varied parameters and ``outcomes``; lines coloured
-    green where the column is buildable, red where it failed."""
-    import plotly.graph_objects as go
-
-    dims = []
-    for name in [*_varied(results), *outcomes]:
-        v = results.column(name)
-        if v.dtype == object:
-            labels = sorted({str(x) for x in v})
-            codes = np.array([labels.index(str(x)) for x in v], dtype=float)
-            dims.append(dict(label=name, values=codes, tickvals=list(range(len(labels))), ticktext=labels))
-        elif np.isfinite(v).any():
-            dims.append(dict(label=name, values=v))
-    fig = go.Figure(go.Parcoords(dimensions=dims, line=dict(color=_status_colour(results), cmin=0, cmax=1,
-                                                            colorscale=[[0, "#c62828"], [0.5, "#9e9e9e"],
-                                                                        [1, "#1a7f37"]])))
-    fig.update_layout(title=f"{len(results)} variants: parameters and outcomes (green buildable, red failed)",
-                      height=420)
-    return fig
-
-
-def _hover(results) -> list[str]:
-    keys, varied = results.keys, _varied(results)
-    cols = {k: results.column(k) for k in varied}
-    reason = results.column("reason")
-    out = []
-    for i, key in enumerate(keys):
-        parts = [f"{k} = {cols[k][i]:.4g}" if isinstance(cols[k][i], float) else f"{k} = {cols[k][i]}" for k in varied]
-        out.append("<br>".join([key, *parts] + ([html.escape(str(reason[i]))] if reason[i] else [])))
-    return out
-
-
-def height_vs_margin(results):
-    """Height against the centre-of-mass screen margin (a necessary condition for standing, not a
-    stability margin), coloured by buildable, sized by the brick count."""
-    import plotly.graph_objects as go
-
-    height, margin = results.column("height_m"), 1e3 * results.column("com_screen_margin_m")
-    bricks, colour, hover = results.column("bricks"), _status_colour(results), np.array(_hover(results))
-    keys = np.array(results.keys, dtype=object)
-    size = 8 + 22 * np.sqrt(np.nan_to_num(bricks) / max(np.nanmax(bricks, initial=1.0), 1.0))
-    fig = go.Figure()
-    for value, name, rgb in ((1.0, "buildable", "#1a7f37"), (0.0, "not buildable / failed", "#c62828"),
-                             (0.5, "buildable not evaluated", "#9e9e9e")):
-        m = colour == value
-        if m.any():
-            fig.add_trace(go.Scatter(x=height[m], y=margin[m], mode="markers", name=name, text=hover[m],
-                                     customdata=keys[m], hovertemplate="%{text}<extra></extra>",
-                                     marker=dict(size=size[m], color=rgb, opacity=0.7, line=dict(width=0.5))))
-    fig.update_layout(title="Height against centre-of-mass screen margin (size: bricks)", xaxis_title="height (m)",
-                      yaxis_title="centre-of-mass screen margin (mm)", height=440)
-    return fig
-
-
-def pareto_figure(results, objectives=DEFAULT_OBJECTIVES):
-    """The first two objectives against each other, every successful variant grey and the
-    Pareto front of all the objectives picked in red (a third objective colours the front)."""
-    import plotly.graph_objects as go
-
-    objs = [parse_objective(o) for o in objectives]
-    front = pareto_front(results, objs)
-    ok = results.column("status") == "ok"
-    hover, keys = np.array(_hover(results)), np.array(results.keys, dtype=object)
-    x = results.column(objs[0].column)
-    y = results.column(objs[1].column) if len(objs) > 1 else np.zeros(len(results))
-    fig = go.Figure()
-    rest = ok & ~front
-    fig.add_trace(go.Scatter(x=x[rest], y=y[rest], mode="markers", name="dominated", text=hover[rest],
-                             customdata=keys[rest], hovertemplate="%{text}<extra></extra>",
-                             marker=dict(color="#bdbdbd", size=7)))
-    order = np.argsort(x[front])
-    marker = dict(color="#c62828", size=10)
-    if len(objs) > 2:
-        marker = dict(color=results.column(objs[2].column)[front][order], colorscale="Viridis", size=11,
-                      colorbar=dict(title=str(objs[2])), line=dict(color="#c62828", width=2))
-    fig.add_trace(go.Scatter(x=x[front][order], y=y[front][order], mode="markers+lines" if len(objs) == 2 else "markers",
-                             name="Pareto front", text=hover[front][order], customdata=keys[front][order],
-                             hovertemplate="%{text}<extra></extra>",
-                             marker=marker, line=dict(color="#c62828", dash="dot")))
-    fig.update_layout(title=f"Pareto front of {', '.join(map(str, objs))}: {int(front.sum())} variants",
-                      xaxis_title=str(objs[0]), yaxis_title=str(objs[1]) if len(objs) > 1 else "", height=440)
-    return fig
-
-
-def best_table(results, objectives=DEFAULT_OBJECTIVES, n: int = 10):
-    """A table of the ``n`` best variants (the Pareto front first)."""
-    import plotly.graph_objects as go
-
-    objs = [parse_objective(o) for o in objectives]
-    rows = best_variants(results, objs, n)
-    front = pareto_front(results, objs)
-    names = ["key", *_varied(results), *[o.column for o in objs], "bricks", "buildable"]
-    names = list(dict.fromkeys(names))
-    cells = []
-    for name in names:
-        v = results.column(name) if name != "key" else np.array(results.keys, dtype=object)
-        cells.append([_fmt(v[i]) + (" *" if name == "key" and front[i] else "") for i in rows])
-    fig = go.Figure(go.Table(header=dict(values=names, fill_color="#e8eef7", align="left"),
-                             cells=dict(values=cells, align="left")))
-    fig.update_layout(title=f"The best {len(rows)} variants (* on the Pareto front)", height=120 + 28 * len(rows))
-    return fig
-
-
-def _fmt(v) -> str:
-    if isinstance(v, float):
-        return "" if np.isnan(v) else f"{v:.4g}"
-    return str(v)
-
-
 # ----- choosing a variant --------------------------------------------------------------------------
 class VariantChooser:
     """A dropdown of the best variants; **Open in designer** shows the chosen one in the
@@ -279,7 +157,7 @@ class VariantChooser:
 
         self.results, self.out_dir, self.panel = results, Path(out_dir), None
         rows = best_variants(results, [parse_objective(o) for o in objectives], n)
-        self._varied = {k: results.column(k) for k in _varied(results)}
+        self._varied = {k: results.column(k) for k in varied_parameters(results)}
         options = [self._option(i) for i in rows]
         self.dropdown = w.Dropdown(options=options, description="variant", layout=w.Layout(width="560px"))
         self.open_button = w.Button(description="Open in designer")
@@ -293,7 +171,7 @@ class VariantChooser:
     def _option(self, i: int) -> tuple[str, str]:
         """(label, key) of variant row ``i``: its key and varied parameters."""
         key = self.results.keys[i]
-        return f"{key}  " + ", ".join(f"{k} {_fmt(v[i])}" for k, v in self._varied.items()), key
+        return f"{key}  " + ", ".join(f"{k} {format_cell(v[i])}" for k, v in self._varied.items()), key
 
     @property
     def key(self) -> str | None:
