@@ -48,7 +48,7 @@ PYTHONWARNINGS="ignore:Editable installation" \
 "$VENV/bin/python" -c "import workbench, numpy, shapely, trimesh, pybullet, open3d, meshcat, plotly, ipywidgets, rhino3dm, ifcopenshell" \
   || { echo "setup: error: the environment is incomplete (see the messages above)" >&2; exit 1; }
 # numba compiles the perception kernels on first use (~15 s) and caches them: do it now
-"$VENV/bin/python" -m workbench.perception.warmup
+"$VENV/bin/python" -m workbench.warmup
 # open3d's dependency dash ships a JupyterLab extension that asks for a rebuild ("Build
 # Recommended" on every start); we never rebuild the lab, so turn the check off for this venv.
 mkdir -p "$VENV/etc/jupyter/labconfig"

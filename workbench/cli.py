@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from workbench.design import PRESET_DESCRIPTIONS, PRESETS, ColumnDesign, generate_column, preset
+from workbench.io.run_folder import RUN_FILE_NAMES
 from workbench.io.atomic import (
     OutputPathError, OutputWriteError, atomic_files, file_identity, output_folder, output_target, probe_writable,
 )
@@ -110,8 +111,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_design_args(p)
     p.add_argument("--seed", type=int, default=0,
                    help=f"seeds the belt, the sensor noise and the estimator; an integer in [0, {MAX_SEED}]")
-    p.add_argument("--out", required=True, metavar="DIR", help="folder for poses.csv, as_built.csv, metrics.csv, "
-                   "summary.json and dashboard.html")
+    p.add_argument("--out", required=True, metavar="DIR", help=f"folder for the run: {', '.join(RUN_FILE_NAMES)}")
     p.add_argument("--max-bricks", type=int, metavar="N", help="build only the first N bricks of the build order")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--gui", action="store_true", help="open the PyBullet GUI (needs a display)")
@@ -171,7 +171,6 @@ def _check_outputs(outputs: dict[str, str | None]) -> None:
 
 
 def _check_run_folder(args) -> None:
-    from workbench.io.run_folder import RUN_FILE_NAMES
 
     if args.max_bricks is not None and args.max_bricks < 1:
         raise InputError(f"--max-bricks must be an integer >= 1, got {args.max_bricks}")

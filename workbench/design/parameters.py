@@ -24,7 +24,7 @@ MAX_BRICK_SIZE_M = 2.0
 MAX_MARGIN_M = 1.0
 MAX_COORD_M = 1.0e4
 #: Smallest brick edge. The simulator's collision boxes are 0.5 mm shorter and narrower than the
-#: brick (sim.world.BrickMaterial.joint_clearance_m, which must stay under half the width) and
+#: brick (sim.physics.BrickMaterial.joint_clearance_m, which must stay under half the width) and
 #: the designer's sliders start at 5 mm; a 1 mm brick is not a brick the cell can grasp.
 MIN_BRICK_SIZE_M = 0.005
 

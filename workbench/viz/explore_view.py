@@ -1,9 +1,10 @@
-"""Views of a design-space study for notebook 04: the study form (family and ranges), plotly
-figures (parallel coordinates, height against the centre-of-mass screen margin, the Pareto front
-of picked objectives, the best variants), and a chooser that opens a variant in the designer
-panel or exports it as ``design.json`` for the simulate notebook.
+"""Views of a design-space study for notebook 04: the study form (family and ranges), the
+objective picker that redraws the Pareto front, and a chooser that opens a variant in the
+designer panel or exports it as ``design.json`` for the simulate notebook.
 
-The figures are ``viz.study_figures``'; this module holds the widgets around them.
+The figures themselves (parallel coordinates, height against the centre-of-mass screen margin,
+the Pareto front, the best variants) are ``viz.study_figures``'; this module holds the widgets
+around them.
 """
 
 from __future__ import annotations

@@ -1,5 +1,5 @@
-"""Compile (or load) the numba kernels (perception, and the planner's IK):
-``python -m workbench.perception.warmup``.
+"""Compile (or load) the project's numba kernels, perception's and the planner's IK:
+``python -m workbench.warmup``.
 
 numba compiles the kernels on their first use, about 15 s on this project's 2-core machine,
 and caches the machine code in ``__pycache__``, where later processes load it in a fraction of
@@ -20,8 +20,8 @@ def warm_up() -> float:
     from workbench.planning.kinematics import SerialChain, solve_ik
     from workbench.planning.limits import JointLimits
 
-    from .estimator import estimate_brick_pose
-    from .synthetic import DepthNoise, apply_noise, random_brick_scene
+    from workbench.perception.estimator import estimate_brick_pose
+    from workbench.perception.synthetic import DepthNoise, apply_noise, random_brick_scene
 
     t0 = time.perf_counter()
     scene = random_brick_scene(0, 640, 480)
@@ -38,4 +38,4 @@ def warm_up() -> float:
 
 
 if __name__ == "__main__":
-    print(f"perception kernels ready ({warm_up():.1f} s)")
+    print(f"numba kernels ready ({warm_up():.1f} s)")
