@@ -36,3 +36,17 @@ def test_rotate_xy_keeps_lengths_and_turns_counter_clockwise(x, y, yaw):
     assert abs(np.hypot(*out) - np.hypot(x, y)) < 1e-9
     np.testing.assert_allclose(rotate_xy(out, -yaw), [x, y], atol=1e-9)
     np.testing.assert_allclose(rotate_xy([1.0, 0.0], np.pi / 2), [0.0, 1.0], atol=1e-15)
+
+
+def test_the_pose_matrix_is_rotate_xy_with_a_translation():
+    from workbench.design.geometry import rotate_xy, yaw_to_pose_matrix
+
+    yaws = np.array([0.0, 0.3, -2.0])
+    positions = np.array([[1.0, 2.0, 3.0], [0.0, -1.0, 0.5], [0.2, 0.1, 0.0]])
+    T = yaw_to_pose_matrix(positions, yaws)
+    assert T.shape == (3, 4, 4)
+    p = np.array([0.4, -0.7])
+    for Ti, yaw, pos in zip(T, yaws, positions):
+        np.testing.assert_allclose((Ti @ [*p, 0.0, 1.0])[:2], rotate_xy(p, yaw) + pos[:2], atol=1e-15)
+        np.testing.assert_allclose(Ti[:3, :3] @ Ti[:3, :3].T, np.eye(3), atol=1e-15)
+    assert yaw_to_pose_matrix([0.0, 0.0, 1.0], 0.5).shape == (4, 4)

@@ -26,6 +26,19 @@ def rotate_xy(xy, yaw_rad):
     return np.stack([c * xy[..., 0] - s * xy[..., 1], s * xy[..., 0] + c * xy[..., 1]], axis=-1)
 
 
+def yaw_to_pose_matrix(position_m, yaw_rad) -> np.ndarray:
+    """(..., 4, 4) poses turned by yaw_rad about +z and placed at position_m (..., 3): the
+    matrix form of :func:`rotate_xy`, for exporters and scenes that take 4x4 transforms."""
+    yaw = np.asarray(yaw_rad, dtype=float)
+    position = np.asarray(position_m, dtype=float)
+    c, s = np.cos(yaw), np.sin(yaw)
+    T = np.zeros(np.broadcast_shapes(yaw.shape, position.shape[:-1]) + (4, 4))
+    T[..., 0, 0], T[..., 0, 1], T[..., 1, 0], T[..., 1, 1] = c, -s, s, c
+    T[..., 2, 2] = T[..., 3, 3] = 1.0
+    T[..., :3, 3] = position
+    return T
+
+
 def corner_setback_m(interior_angle_rad, width_m):
     """Distance a butt-ended brick stops short of a corner, along its centerline.
 

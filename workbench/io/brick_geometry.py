@@ -12,7 +12,7 @@ from __future__ import annotations
 import numpy as np
 
 from workbench.design.column import Column
-from workbench.design.geometry import rotate_xy
+from workbench.design.geometry import rotate_xy, yaw_to_pose_matrix
 
 __all__ = ["BOX_FACES", "UNIT_BOX_CORNERS", "brick_transforms", "column_box_arrays", "layer_colors_rgba"]
 
@@ -56,10 +56,4 @@ def column_box_arrays(column: Column):
 
 def brick_transforms(column: Column) -> np.ndarray:
     """(N, 4, 4) float: each brick's pose, brick frame -> world frame (z up, metres)."""
-    n = len(column)
-    c, s = np.cos(column.yaw_rad), np.sin(column.yaw_rad)
-    t = np.zeros((n, 4, 4))
-    t[:, 0, 0], t[:, 0, 1], t[:, 1, 0], t[:, 1, 1] = c, -s, s, c
-    t[:, 2, 2] = t[:, 3, 3] = 1.0
-    t[:, :3, 3] = column.positions_m
-    return t
+    return yaw_to_pose_matrix(column.positions_m, column.yaw_rad)

@@ -12,6 +12,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from workbench.design.geometry import yaw_to_pose_matrix
+
 from .camera import check_intrinsics, check_pose, intrinsics, look_at_cam2world
 
 __all__ = [
@@ -105,11 +107,7 @@ class BrickScene:
 
 def brick2world(position_m, yaw_deg: float) -> np.ndarray:
     """4x4 pose of a brick centred at ``position_m`` with its long (box x) axis at ``yaw_deg``."""
-    a = np.deg2rad(yaw_deg)
-    T = np.eye(4)
-    T[:2, :2] = [[np.cos(a), -np.sin(a)], [np.sin(a), np.cos(a)]]
-    T[:3, 3] = np.asarray(position_m, dtype=float)
-    return T
+    return yaw_to_pose_matrix(position_m, np.deg2rad(yaw_deg))
 
 
 def _camera_rays_world(K, shape, cam2world):
