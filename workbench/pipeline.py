@@ -19,6 +19,7 @@ import sys
 from pathlib import Path
 
 from workbench.design import ColumnDesign, generate_column
+from workbench.interrupts import BEFORE_THE_FIRST_BRICK, WHILE_WRITING, signal_received, signals_deferred
 
 __all__ = ["simulate_to_folder", "build_task", "build_columns"]
 
@@ -32,12 +33,19 @@ def simulate_to_folder(column, out_dir, name: str, title: str | None = None, see
     from workbench.sim.run import run_content, simulate
     from workbench.viz.dashboard import write_dashboard_html
 
-    result = simulate(column, seed=seed, **simulate_kwargs)
-    content = run_content(result, column)
-    result.files = write_run_folder(out_dir, content)
-    data = run_data(content, name)
-    result.files[DASHBOARD.key] = os.path.join(out_dir, DASHBOARD.name)
-    write_dashboard_html([data], result.files[DASHBOARD.key], title=title or f"{name}: simulated build (seed {seed})")
+    # A signal from here on stops the build (before its first brick, or after the brick being
+    # placed) but never the writing: the folder is written whole, then the caller is stopped.
+    with signals_deferred(BEFORE_THE_FIRST_BRICK):
+        result = simulate(column, seed=seed, **simulate_kwargs)
+        with signals_deferred(WHILE_WRITING):
+            content = run_content(result, column)
+            result.files = write_run_folder(out_dir, content)
+            data = run_data(content, name)
+            result.files[DASHBOARD.key] = os.path.join(out_dir, DASHBOARD.name)
+            write_dashboard_html([data], result.files[DASHBOARD.key],
+                                 title=title or f"{name}: simulated build (seed {seed})")
+    if signal_received() and not result.summary.get("interrupted"):
+        raise KeyboardInterrupt  # it came while the finished build was written: the folder is whole
     return result, data
 
 

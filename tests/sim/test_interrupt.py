@@ -89,3 +89,72 @@ def test_ctrl_c_in_the_command_writes_the_run_folder_and_exits_130(tmp_path):
 
 def statuses_placed(result):
     return sum(r.status == "placed" for r in result.records)
+
+
+def test_a_signal_during_set_up_builds_nothing_and_writes_the_folder(one_layer_square, tmp_path):
+    def signal_at_once(cell):  # the cell is set up; the first brick has not been asked for
+        os.kill(os.getpid(), signal.SIGTERM)
+
+    result = simulate(one_layer_square, progress=False, out_dir=tmp_path, cell=RobotCell(task=TaskSettings(pose_source="truth")),
+                      on_cell=signal_at_once)
+    assert [r.status for r in result.records] == ["stopped"] * len(one_layer_square)
+    assert {r.reason for r in result.records} == {"interrupted"}
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert summary["interrupted"] is True and summary["stopped"] == len(one_layer_square)
+    assert len(list(csv.DictReader((tmp_path / "metrics.csv").open()))) == len(one_layer_square)
+
+
+def _signal_after_writing(monkeypatch, name, signum):
+    """Send ``signum`` to this process right after the run folder's file ``name`` is written."""
+    from workbench.io import run_folder
+    from workbench.viz import dashboard
+
+    write, draw = run_folder.atomic_write, dashboard.write_dashboard_html
+
+    def atomic_write(path, *args, **kwargs):
+        out = write(path, *args, **kwargs)
+        if Path(path).name == name:
+            os.kill(os.getpid(), signum)
+        return out
+
+    def write_dashboard_html(runs, path, *args, **kwargs):
+        out = draw(runs, path, *args, **kwargs)
+        if Path(path).name == name:
+            os.kill(os.getpid(), signum)
+        return out
+
+    monkeypatch.setattr(run_folder, "atomic_write", atomic_write)
+    monkeypatch.setattr(dashboard, "write_dashboard_html", write_dashboard_html)
+
+
+@pytest.mark.parametrize("name, signum", [("metrics.csv", signal.SIGTERM), ("summary.json", signal.SIGINT),
+                                          ("trajectories.csv", signal.SIGTERM), ("dashboard.html", signal.SIGINT)])
+def test_a_signal_while_the_run_folder_is_written_finishes_it_then_exits_130(monkeypatch, tmp_path, capsys, name, signum):
+    from workbench import cli
+    from workbench.io.run_folder import RUN_FILE_NAMES
+
+    _signal_after_writing(monkeypatch, name, signum)
+    before = signal.getsignal(signum)
+    out = tmp_path / "run"
+    code = cli.main(["simulate", "square", "--set", "layers=1", "--max-bricks", "2", "--no-progress", "--out", str(out)])
+    assert code == 130, capsys.readouterr().err[-500:]
+    assert signal.getsignal(signum) is before
+    assert sorted(p.name for p in out.iterdir()) == sorted(RUN_FILE_NAMES)  # whole, nothing half-written
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["placed"] == 2 and summary["interrupted"] is False  # the build itself had finished
+    assert "finishing the run folder's files" in capsys.readouterr().err
+
+
+def test_the_api_finishes_its_files_before_the_interrupt_reaches_the_caller(monkeypatch, one_layer_square, tmp_path):
+    from workbench.io.run_folder import RUN_FILE_NAMES
+    from workbench.pipeline import simulate_to_folder
+
+    _signal_after_writing(monkeypatch, "waypoints.csv", signal.SIGINT)
+    with pytest.raises(KeyboardInterrupt):
+        simulate_to_folder(one_layer_square, tmp_path, "square", progress=False, max_bricks=1,
+                           cell=RobotCell(task=TaskSettings(pose_source="truth")))
+    assert sorted(p.name for p in tmp_path.iterdir()) == sorted(RUN_FILE_NAMES)
+    with pytest.raises(KeyboardInterrupt):  # simulate(out_dir=...) alike, without the dashboard
+        simulate(one_layer_square, progress=False, out_dir=tmp_path / "plain", max_bricks=1,
+                 cell=RobotCell(task=TaskSettings(pose_source="truth")))
+    assert (tmp_path / "plain" / "as_built.csv").is_file()

@@ -6,17 +6,21 @@ CLI (``workbench simulate``) and notebooks.
 
 from __future__ import annotations
 
-import contextlib
 import math
-import signal
 import sys
-import threading
 import time
 from dataclasses import dataclass, field, replace
 
 import numpy as np
 from threadpoolctl import threadpool_limits
 
+from workbench.interrupts import (
+    BEFORE_THE_FIRST_BRICK,
+    DURING_THE_BUILD,
+    WHILE_WRITING,
+    signal_received,
+    signals_deferred,
+)
 from workbench.io.poses_csv import PoseTable, long_axis_yaw_deg
 from workbench.io.run_folder import RunContent, write_run_folder
 from workbench.planning import KEYFRAMES, build_order, choose_tool_yaws, cycle_keyframes
@@ -256,27 +260,43 @@ def simulate(
 
     cell: the robot cell (``RobotCell``: arm, hand, mount, belt, camera, physics, task; default
     the default cell), recorded in ``summary["cell"]``; material: the bricks' contact
-    properties (default ``BrickMaterial`` with the column's brick size). seed: seeds the belt (spawn yaw and offset), depth noise and the estimator; the same
-    column, seed and settings give the same run. out_dir: when given, writes metrics.csv,
-    summary.json, poses.csv, as_built.csv, trajectories.csv and waypoints.csv there
-    (atomically; docs/simulation.md, "Records"). max_bricks: build only the
-    first bricks of the build order (the rest are not targets). stop(): checked before each
-    brick; when it returns True the remaining targets are recorded with status "stopped".
-    SIGINT and SIGTERM (Ctrl-C, a kernel interrupt, a kill) end the build after the brick being
-    placed (a second one at once): the remaining targets are recorded as stopped, reason
-    "interrupted", every file is written as usual and ``summary["interrupted"]`` is True.
+    properties (default ``BrickMaterial`` with the column's brick size). seed: seeds the belt
+    (spawn yaw and offset), depth noise and the estimator; the same column, seed and settings
+    give the same run. out_dir: when given, writes metrics.csv, summary.json, poses.csv,
+    as_built.csv, trajectories.csv and waypoints.csv there (atomically; docs/simulation.md,
+    "Records"). max_bricks: build only the first bricks of the build order (the rest are not
+    targets). stop(): checked before each brick; when it returns True the remaining targets are
+    recorded with status "stopped".
+    SIGINT and SIGTERM (Ctrl-C, a kernel interrupt, a kill; ``workbench.interrupts``) never lose
+    the build: during set-up, no brick is built; during the build, the brick being placed is
+    finished (a second signal cuts it short); either way the remaining targets are recorded as
+    stopped, reason "interrupted", every file is written and ``summary["interrupted"]`` is True.
+    A signal while the files are written lets them finish, then raises KeyboardInterrupt.
     on_cell(cell): called with the ``BuildCell`` once the world is set up, before the first
     brick (live viewers hook the world's step callbacks here).
     """
+    with signals_deferred(BEFORE_THE_FIRST_BRICK):
+        result = _build(column, seed, progress, cell, material, gui, renderer, faults, max_bricks, stop, on_cell)
+        if out_dir is not None:
+            with signals_deferred(WHILE_WRITING):
+                result.files = write_outputs(out_dir, result, column)
+    if out_dir is not None and signal_received() and not result.summary["interrupted"]:
+        raise KeyboardInterrupt  # it came while the finished build was written: the folder is whole
+    return result
+
+
+def _build(column, seed, progress, cell, material, gui, renderer, faults, max_bricks, stop, on_cell) -> SimulationResult:
+    """``simulate`` without its files: set up the world and the cell, pre-flight, build every
+    target (stopping before the next one once a signal came), the result."""
     wall_start, cpu_start = time.perf_counter(), time.process_time()
     spec = cell or RobotCell()
-    task, physics = spec.task, spec.physics
     order_plan, targets, layout, material = _build_plan(column, spec, material, max_bricks)
+    task, physics = spec.task, spec.physics
     order = np.array([t.brick_id for t in targets], dtype=int)
+    world = SimWorld(physics, material, gui=gui, renderer=renderer)
     # One BLAS thread while the world runs: the simulator is single-threaded, and for the
     # estimator's few thousand points OpenBLAS's second thread costs more to wake than it
     # gives (in-loop pose estimation 0.4 ms faster at the median, less than half the CPU time).
-    world = SimWorld(physics, material, gui=gui, renderer=renderer)
     blas = threadpool_limits(limits=1, user_api="blas")
     bar = None
     try:
@@ -295,9 +315,9 @@ def simulate(
                     bar.update(1)
                     bar.set_postfix_str(f"{record.status} {record.reason}".strip())
         sim_start = world.sim_time_s
-        with _interrupts() as interrupted:
+        with signals_deferred(DURING_THE_BUILD, stop_at_once=True):
             def stop_now():
-                return FailureReason.INTERRUPTED if interrupted() else (stop() if stop is not None else None)
+                return FailureReason.INTERRUPTED if signal_received() else (stop() if stop is not None else None)
 
             built = builder.build(targets, progress=callback, stop=stop_now)
         sim_time = world.sim_time_s - sim_start
@@ -342,11 +362,8 @@ def simulate(
             "cell": spec.to_dict(),
         },
     )
-    result = SimulationResult(records, summary, np.asarray(order), layout, report, as_built, dict(builder.cycles),
-                              builder.log)
-    if out_dir is not None:
-        result.files = write_outputs(out_dir, result, column)
-    return result
+    return SimulationResult(records, summary, np.asarray(order), layout, report, as_built, dict(builder.cycles),
+                            builder.log)
 
 
 def run_content(result: SimulationResult, column) -> RunContent:
@@ -383,32 +400,6 @@ def _as_built(world, placed: dict, column):
         yaw_deg=long_axis_yaw_deg(quaternions) if len(ids) else np.zeros(0),
         dims_m=np.broadcast_to(np.asarray(column.brick_dims_m, dtype=float), (len(ids), 3)),
     )
-
-
-@contextlib.contextmanager
-def _interrupts():
-    """While the block runs, the first SIGINT or SIGTERM only sets a flag (``interrupted()``
-    turns True: the build stops before its next brick); a second raises KeyboardInterrupt (the
-    build records the brick it was placing as interrupted). Off the main thread, where signal
-    handlers cannot be set, signals keep their usual effect."""
-    count = [0]
-    if threading.current_thread() is not threading.main_thread():
-        yield lambda: False
-        return
-
-    def handler(signum, frame):
-        count[0] += 1
-        if count[0] > 1:
-            raise KeyboardInterrupt
-        print(f"\n{signal.Signals(signum).name}: stopping after the brick being placed and writing what was "
-              "built (again to stop at once)", file=sys.stderr, flush=True)
-
-    previous = {sig: signal.signal(sig, handler) for sig in (signal.SIGINT, signal.SIGTERM)}
-    try:
-        yield lambda: count[0] > 0
-    finally:
-        for sig, old in previous.items():
-            signal.signal(sig, old)
 
 
 def _progress_bar(total: int):
