@@ -20,6 +20,7 @@ from pathlib import Path
 
 from workbench.design import DesignError
 from workbench.explore.stages import StageSettings, evaluate, invalid_outcome
+from workbench.explore.lock import study_folder_lock
 from workbench.explore.store import ResultStore, full_row
 from workbench.explore.study import Study, load_study, read_saved_study, write_study
 
@@ -226,6 +227,9 @@ def _check_resume(out_dir: Path, study: Study) -> None:
     saved = read_saved_study(out_dir)
     if saved is None:
         return
+    if saved.base.to_dict() != study.base.to_dict():  # a folder holds one study
+        raise DesignError(f"--out {str(out_dir)!r} holds a study of another base design ({saved.base.name!r}, "
+                          f"family {saved.base.family}); give another folder, or the same base (and --set) to resume")
     if saved.stages != study.stages or saved.settings != study.settings:
         raise DesignError(f"--out {str(out_dir)!r} holds a study with stages {','.join(saved.stages)} and settings "
                           f"{saved.settings.to_dict()}; give another folder, or the same stages and settings to resume")
@@ -242,9 +246,16 @@ def run_study(study: Study, out_dir, *, client=None, scheduler: str | None = Non
     on_row(row): called with every finished row, after it is buffered.
     """
     out_dir = Path(out_dir)
-    _check_resume(out_dir, study)
+    with study_folder_lock(out_dir):
+        _check_resume(out_dir, study)
+        store = ResultStore(out_dir)
+        store.remove_stale_parts()
+        return _run_locked(study, out_dir, store, client, scheduler, workers, serial, progress, on_row)
+
+
+def _run_locked(study: Study, out_dir: Path, store: ResultStore, client, scheduler, workers, serial, progress, on_row):
+    """``run_study`` while it holds the folder's lock."""
     variants = study.variants()
-    store = ResultStore(out_dir)
     existing = store.read(["key", "status"])
     have = dict(zip(existing.column("key").to_pylist(), existing.column("status").to_pylist()))
     write_study(out_dir, study)

@@ -77,14 +77,31 @@ class ResultStore:
         return sorted(p for p in self.dir.glob("part-*.parquet")) if self.dir.is_dir() else []
 
     def read(self, columns: list[str] | None = None):
-        """Every row as a ``pyarrow.Table`` (empty, with the schema, before the first row)."""
+        """Every row as a ``pyarrow.Table`` (empty, with the schema, before the first row), each
+        key once: should a key stand in two part files (two runs that once shared the folder,
+        before it was locked), its first row, in the order the parts were written."""
         parts = self.part_files()
         if not parts:
             table = schema().empty_table()
             return table.select(columns) if columns else table
+        import numpy as np
         import pyarrow as pa
 
-        return pa.concat_tables([_read_part(p, columns) for p in parts])
+        wanted = columns if columns is None or "key" in columns else ["key", *columns]
+        table = pa.concat_tables([_read_part(p, wanted) for p in parts])
+        keys = table.column("key").to_pylist()
+        first = dict(zip(reversed(keys), range(len(keys) - 1, -1, -1)))
+        if len(first) < len(keys):
+            table = table.take(pa.array(np.sort(np.fromiter(first.values(), dtype=np.int64))))
+        return table if wanted is columns else table.select(columns)
+
+    def remove_stale_parts(self) -> list[Path]:
+        """Remove part files a killed run left under their dot-names (never renamed into place, so
+        never read); call it only while holding the folder's lock. Returns what was removed."""
+        stale = sorted(self.dir.glob(".part-*.tmp")) if self.dir.is_dir() else []
+        for path in stale:
+            path.unlink(missing_ok=True)
+        return stale
 
     def keys(self) -> set[str]:
         return set(self.read(["key"]).column("key").to_pylist())
