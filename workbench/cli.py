@@ -171,7 +171,6 @@ def _check_outputs(outputs: dict[str, str | None]) -> None:
 
 
 def _check_run_folder(args) -> None:
-
     if args.max_bricks is not None and args.max_bricks < 1:
         raise InputError(f"--max-bricks must be an integer >= 1, got {args.max_bricks}")
     if not 0 <= args.seed <= MAX_SEED:

@@ -10,8 +10,8 @@ from workbench.planning import (
     straight_line,
     tool_quaternions_xyzw,
     tool_yaw_options,
-    wrap_half_turn_rad,
 )
+from workbench.design.geometry import wrap_half_turn_rad
 from workbench.planning.grasp import MAX_FALLBACK_TURN_RAD
 from workbench.planning.panda import PANDA_ARM, PANDA_HAND, PANDA_LIMITS
 

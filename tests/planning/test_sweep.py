@@ -23,8 +23,8 @@ from workbench.planning import (
     build_order,
     choose_tool_yaws,
     tool_boxes_to_world,
-    wrap_half_turn_rad,
 )
+from workbench.design.geometry import wrap_half_turn_rad
 from workbench.design.geometry import rectangle_corners_xy as rectangle_corners
 from workbench.planning.panda import PANDA_HAND
 

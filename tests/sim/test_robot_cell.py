@@ -19,7 +19,8 @@ def test_the_default_cell_round_trips_through_json():
     cell = RobotCell()
     text = cell.to_json()
     back = RobotCell.from_json(text)
-    assert back.to_dict() == cell.to_dict()
+    assert back.to_dict() == cell.to_dict() and back == cell and hash(back) == hash(cell)  # compared as data
+    assert back != RobotCell(mount=Mount(ready_xy_m=(0.3, -0.2)))
     assert json.loads(back.to_json()) == json.loads(text)
     assert set(cell.to_dict()) == {"arm", "gripper", "mount", "belt", "camera", "physics", "task"}
     assert "target_m" not in cell.to_dict()["camera"]  # the cell aims its camera
@@ -62,6 +63,7 @@ def test_a_partial_cell_takes_the_rest_from_the_default():
     ({"camera": {"far_m": 0.01}}, r"cell\.camera\.far_m must exceed"),
     ({"mount": {"base_xy_m": [0.1, 0.2]}}, r"give both or neither"),
     ({"mount": {"distances_m": []}}, r"cell\.mount\.distances_m must be a non-empty list"),
+    ({"mount": {"ready_xy_m": [0.3]}}, r"cell\.mount\.ready_xy_m must be two finite numbers"),
     ({"belt": {"start_xy_m": [0.3, -0.45]}}, r"must be distinct points"),
     ({"arm": {"name": "robby"}}, r"arm must be one of \["),
     ({"arm": {"home_rad": [0.0, 0.0]}}, r"cell\.arm: home_rad must have 7 joint angles"),

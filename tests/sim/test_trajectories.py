@@ -11,7 +11,7 @@ from workbench.sim.arms import simulated_arm
 from workbench.sim.robot_cell import RobotCell
 from workbench.sim.run import simulate
 from workbench.sim.task_settings import TaskSettings
-from workbench.sim.trajectory_log import TRAJECTORY_COLUMNS, WAYPOINT_COLUMNS
+from workbench.sim.trajectory_log import WAYPOINT_COLUMNS, trajectory_columns
 
 
 @pytest.fixture(scope="module")
@@ -31,7 +31,8 @@ def _rows(path):
 def test_the_trajectories_replay_to_the_placed_tool_poses(run):
     result, task, out = run
     header, rows = _rows(out / "trajectories.csv")
-    assert tuple(header) == TRAJECTORY_COLUMNS
+    assert tuple(header) == trajectory_columns(7)  # the Panda's seven joints
+    assert trajectory_columns(6)[4:] == ("q1_rad", "q2_rad", "q3_rad", "q4_rad", "q5_rad", "q6_rad", "gripper_width_m")
     header, waypoints = _rows(out / "waypoints.csv")
     assert tuple(header) == WAYPOINT_COLUMNS
     layout = result.layout

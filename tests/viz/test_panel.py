@@ -5,7 +5,8 @@ import pytest
 
 from workbench.design import PRESETS, preset
 from workbench.io import read_poses_csv
-from workbench.viz.panel import DesignerPanel, design_from_values, values_from_design
+from workbench.viz.panel import DesignerPanel
+from workbench.viz.panel_values import design_from_values, values_from_design
 from workbench.viz.scene import BRICKS, ColumnScene
 
 

@@ -40,7 +40,7 @@ def test_standing_design_says_so_and_a_slider_change_reanalyses(fake_vis):
 def test_the_complete_columns_verdict_shows_before_the_build_states(monkeypatch):
     from workbench.design import generate_column
     from workbench.design.checks import check_column
-    from workbench.viz import panel, panel_analysis
+    from workbench.viz import panel_analysis, panel_summary
 
     column = generate_column(preset("parallel"))
     monkeypatch.setattr(panel_analysis, "_job_generation", [7])
@@ -48,9 +48,9 @@ def test_the_complete_columns_verdict_shows_before_the_build_states(monkeypatch)
     assert not stands and proof.startswith("the top")
     assert panel_analysis.verdict_in_worker(column, 0, 6) is None  # a stale request does no work
     screen = check_column(column, stability="screen")
-    falls = panel.summary_html(screen, pending=True, column_verdict=(stands, proof))
+    falls = panel_summary.summary_html(screen, pending=True, column_verdict=(stands, proof))
     assert "design check: FAILED" in falls and f"complete column DOES NOT STAND dry ({proof})" in falls
     assert "build states analysing" in falls
-    ok = panel.summary_html(check_column(generate_column(preset("square")), stability="screen"), pending=True,
+    ok = panel_summary.summary_html(check_column(generate_column(preset("square")), stability="screen"), pending=True,
                             column_verdict=(True, "vertical forces"))
     assert "passed so far; build states analysing" in ok and "complete column stands dry (vertical forces)" in ok

@@ -13,7 +13,7 @@ def wrap_half_turn_rad(angle_rad):
 
 def wrap_half_turn_deg(angle_deg):
     """Wrap angles to (-90, 90] deg: the degree twin of :func:`wrap_half_turn_rad`, computed in
-    degrees so that angles people read (perception, CSV) carry no round trip through radians."""
+    degrees so that the angles perception reports carry no round trip through radians."""
     y = np.mod(np.asarray(angle_deg, dtype=float) + 90.0, 180.0) - 90.0
     return np.where(y == -90.0, 90.0, y)
 

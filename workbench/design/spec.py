@@ -76,8 +76,6 @@ def _name(value: Any) -> str:
     return value
 
 
-
-
 def design_parameters() -> tuple[Parameter, ...]:
     """Every parameter a design can be given (besides ``family`` and ``name``): the shared ones,
     then those of every registered family."""

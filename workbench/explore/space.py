@@ -88,7 +88,7 @@ class Axis:
         if self.start is None or self.stop is None:
             raise SpaceError(f"{self.key}: give START:STOP[:COUNT] or a list a,b,c")
         if kind not in ("int", "float"):
-            raise SpaceError(f"{self.key}: a range needs a numeric parameter; give a list for a {kind}")
+            raise SpaceError(f"{self.key}: a range needs a numeric parameter; give a list for a parameter of kind {kind!r}")
         if self.count is not None:
             if not 1 <= self.count <= MAX_VARIANTS:
                 raise SpaceError(f"{self.key}: COUNT must be an integer in [1, {MAX_VARIANTS}], got {self.count}")

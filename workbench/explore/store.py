@@ -18,14 +18,23 @@ import time
 from pathlib import Path
 from typing import Iterable
 
-from workbench.design.spec import common_parameters
+from workbench.design.spec import FILE_ORDER, common_parameters
 from workbench.explore.stages import OUTCOMES
 
 _ARROW = {"f": "float64", "i": "int64", "b": "bool_", "s": "string"}
+
+
+def _file_position(parameter) -> int:
+    """Columns in the order design files list their keys (``spec.FILE_ORDER``), as datasets have
+    always had them; parameters of later families after."""
+    return FILE_ORDER.index(parameter.name) if parameter.name in FILE_ORDER else len(FILE_ORDER)
+
+
 #: The scalar parameters every design holds, each a column (tuples, and the parameters of a
 #: family not in every design, live in design_json only), so the schema stays fixed.
 DESIGN_COLUMNS = {"family": "s", "name": "s", **{p.name: {"int": "i", "float": "f"}[p.kind]
-                                                for p in common_parameters() if p.kind in ("int", "float")}}
+                                                for p in sorted(common_parameters(), key=_file_position)
+                                                if p.kind in ("int", "float")}}
 COLUMNS: dict[str, str] = {"key": "s", "design_json": "s", **DESIGN_COLUMNS, **OUTCOMES, "worker": "s"}
 #: Columns of older datasets, by their old name: the centre-of-mass screen's margin was called a
 #: stability margin, which it is not.

@@ -12,7 +12,6 @@ from .grasp import (
     choose_tool_yaws,
     tool_yaw_options,
     finger_footprints,
-    wrap_half_turn_rad,
 )
 from .gripper import FingerGeometry, GripperModel
 from .limits import JointLimits, min_time_s, path_min_time_s, rest_to_rest_time_s
@@ -44,7 +43,6 @@ __all__ = [
     "choose_tool_yaws",
     "tool_yaw_options",
     "finger_footprints",
-    "wrap_half_turn_rad",
     "JointLimits",
     "min_time_s",
     "path_min_time_s",

@@ -20,7 +20,6 @@ from .gripper import FingerGeometry
 from .limits import JointLimits
 
 __all__ = [
-    "wrap_half_turn_rad",
     "finger_footprints",
     "BuildOrder",
     "build_order",

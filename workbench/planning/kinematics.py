@@ -14,6 +14,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from workbench.design.geometry import yaw_to_pose_matrix
+
 from .limits import JointLimits
 
 __all__ = ["SerialChain", "IKError", "chain_from_urdf", "solve_ik", "rotation_vector", "rpy_xyz_to_matrix",
@@ -121,11 +123,7 @@ def chain_from_urdf(urdf_text: str, tip_link: str, root_link: str | None = None)
 
 def yaw_base2world(base_xyz_m, base_yaw_rad: float) -> np.ndarray:
     """(4, 4) transform of a robot base standing at base_xyz_m turned by base_yaw_rad about z."""
-    c, s = np.cos(base_yaw_rad), np.sin(base_yaw_rad)
-    T = np.eye(4)
-    T[:2, :2] = [[c, -s], [s, c]]
-    T[:3, 3] = np.asarray(base_xyz_m, dtype=float)
-    return T
+    return yaw_to_pose_matrix(base_xyz_m, base_yaw_rad)
 
 
 def solve_ik(

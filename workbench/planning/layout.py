@@ -31,6 +31,9 @@ class Mount:
     (``plan_layout``): the base faces the column's centre from one of the distances_m, on an
     azimuth every azimuth_step_deg, the one keeping every placement deepest inside the reach
     envelope. base_xy_m and base_yaw_rad, when given (both), fix the base in the world instead.
+    ready_xy_m: where the tool waits between bricks, in the base's frame, at lift height with
+    the hand square to the arm (the default: out of the camera's view, 0.23 m from its axis,
+    just outside a 0.31 m column footprint, between belt and column).
     """
 
     pedestal_height_m: float = 0.15
@@ -39,6 +42,7 @@ class Mount:
     azimuth_step_deg: float = 5.0
     base_xy_m: tuple | None = None
     base_yaw_rad: float | None = None
+    ready_xy_m: tuple = (0.28, -0.22)
 
     @property
     def fixed(self) -> bool:

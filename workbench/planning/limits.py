@@ -19,10 +19,11 @@ def _frozen(values) -> np.ndarray:
     return array
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class JointLimits:
     """Per-joint limits, each an (n,) array: position (rad), velocity (rad/s),
-    acceleration (rad/s^2) and jerk (rad/s^3)."""
+    acceleration (rad/s^2) and jerk (rad/s^3). Equal (and hashed) by value, so that the
+    models and cells holding them compare as data."""
 
     q_min_rad: np.ndarray
     q_max_rad: np.ndarray
@@ -62,6 +63,12 @@ class JointLimits:
         """(..., n) joint vectors -> (...) bool, True where every joint is inside its range."""
         q = np.asarray(q_rad, dtype=float)
         return np.all((q >= self.q_min_rad + margin_rad) & (q <= self.q_max_rad - margin_rad), axis=-1)
+
+    def __eq__(self, other) -> bool:
+        return isinstance(other, JointLimits) and self.to_dict() == other.to_dict()
+
+    def __hash__(self) -> int:
+        return hash(tuple(None if v is None else tuple(v) for v in self.to_dict().values()))
 
     def to_dict(self) -> dict:
         """JSON-ready: every limit as a list (the jerk limit None when absent)."""

@@ -58,8 +58,6 @@ def tool_boxes_to_world(tool_boxes, tcp_m, yaw_rad, rise_m=0.0) -> np.ndarray:
     return out
 
 
-
-
 def aabb_half_xy(b):
     """(half x, half y) of the axis-aligned bounding rectangles of z-boxes (M, 7)."""
     c, s = np.abs(np.cos(b[:, 2])), np.abs(np.sin(b[:, 2]))

@@ -20,10 +20,6 @@ from .robot_cell import RobotCell
 
 __all__ = ["BuildCell"]
 
-# ready pose in the robot's frame: at lift height, out of the camera's view (0.23 m from its
-# axis), just outside a 0.31 m column footprint, between belt and column
-_READY_ROBOT_XY_M = np.array([0.28, -0.22])
-
 
 class BuildCell:
     """World, arm on its pedestal, belt, camera, the motion planner of the arm, its ready pose.
@@ -55,10 +51,11 @@ class BuildCell:
         self.camera_spec = replace(spec.camera, target_m=tuple(self.look_xyz_m))
         self.camera = DepthCamera(world, self.camera_spec, seed=seed)
         self.roi = window_around(self.camera, self.look_xyz_m, spec.task.roi_half_size_m)
-        ready_xy = layout.robot2world_xy(_READY_ROBOT_XY_M)
+        ready_robot_xy = np.asarray(spec.mount.ready_xy_m, dtype=float)
+        ready_xy = layout.robot2world_xy(ready_robot_xy)
         self.ready_tcp_m = np.array([*ready_xy, self.conveyor_spec.top_z_m + self.dims_m[2] / 2 + cycle.eta_m])
         # hand square to the arm (wrist mid-range)
-        self.ready_yaw_rad = float(layout.robot_yaw_rad + np.arctan2(_READY_ROBOT_XY_M[1], _READY_ROBOT_XY_M[0]))
+        self.ready_yaw_rad = float(layout.robot_yaw_rad + np.arctan2(ready_robot_xy[1], ready_robot_xy[0]))
         self.q_ready = self.arm.ik(self.ready_tcp_m, self.ready_yaw_rad,
                                    self.motion.seed(self.ready_tcp_m, self.ready_yaw_rad))
         self.arm.reset(self.q_ready, spec.gripper.max_finger_m)

@@ -80,7 +80,7 @@ class MotionPlanner:
             return self.arm.ik(position_m, yaw_rad, self.seed(position_m, yaw_rad))
 
     def line(self, start, end, yaw0, yaw1, q_seed) -> np.ndarray:
-        """Joint path (N, 7) of a straight tool line; where the joints move fast (close to the
+        """Joint path (N, dof) of a straight tool line; where the joints move fast (close to the
         base) the 2 cm waypoints look like a branch jump, so a failure is retried at 5 mm."""
         try:
             path = straight_line(start, end, yaw0, yaw1, max_step_m=self.cycle.cartesian_step_m)

@@ -118,6 +118,9 @@ class RobotCell:
         distances = np.asarray(mount.distances_m, dtype=float)
         if distances.ndim != 1 or len(distances) == 0 or not np.all(np.isfinite(distances)) or np.any(distances <= 0):
             out.append(f"cell.mount.distances_m must be a non-empty list of distances > 0 m, got {mount.distances_m!r}")
+        if np.shape(mount.ready_xy_m) != (2,) or not np.all(np.isfinite(mount.ready_xy_m)):
+            out.append(f"cell.mount.ready_xy_m must be two finite numbers (x, y in the robot's frame), got "
+                       f"{mount.ready_xy_m!r}")
         if (mount.base_xy_m is None) != (mount.base_yaw_rad is None):
             out.append("cell.mount.base_xy_m and cell.mount.base_yaw_rad fix the base together: give both or neither")
         elif mount.fixed and (np.shape(mount.base_xy_m) != (2,) or not np.all(np.isfinite(mount.base_xy_m))

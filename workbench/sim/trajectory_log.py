@@ -2,7 +2,8 @@
 and gripper opening of every physics step, by brick, attempt and segment of the cycle, and the
 planned Cartesian keyframes of each placed brick's cycle.
 
-``trajectories.csv``: ``brick_id, attempt, segment, t_s, q1_rad .. q7_rad, gripper_width_m``
+``trajectories.csv``: ``brick_id, attempt, segment, t_s, q1_rad .. qn_rad, gripper_width_m``
+(one ``q`` column per joint of the cell's arm)
 (the commanded distance between the fingers, metres), simulated seconds from the start of the
 simulation. Rows are written at ``rate_hz`` (every step at 0, the physics rate), always with
 the first and last set-point of each segment, so a replay ends exactly where the arm stopped.
@@ -23,9 +24,14 @@ import numpy as np
 from workbench.io.run_folder import Table
 from workbench.planning.cycle import KEYFRAMES, MOVES
 
-__all__ = ["TrajectoryLog", "TRAJECTORY_COLUMNS", "WAYPOINT_COLUMNS", "trajectories_table", "waypoints_table"]
+__all__ = ["TrajectoryLog", "trajectory_columns", "WAYPOINT_COLUMNS", "trajectories_table", "waypoints_table"]
 
-TRAJECTORY_COLUMNS = ("brick_id", "attempt", "segment", "t_s", *(f"q{i}_rad" for i in range(1, 8)), "gripper_width_m")
+
+def trajectory_columns(dof: int) -> tuple[str, ...]:
+    """trajectories.csv's header for an arm of ``dof`` joints."""
+    return ("brick_id", "attempt", "segment", "t_s", *(f"q{i}_rad" for i in range(1, dof + 1)), "gripper_width_m")
+
+
 WAYPOINT_COLUMNS = ("brick_id", "keyframe", "x_m", "y_m", "z_m", "tool_yaw_deg")
 
 
@@ -36,7 +42,7 @@ class TrajectoryLog:
     def __init__(self, cell):
         self.cell = cell
         self._open: tuple | None = None  # (brick_id, attempt, segment)
-        self._rows: list[tuple] = []  # (brick_id, attempt, segment, t, q (7,), gripper)
+        self._rows: list[tuple] = []  # (brick_id, attempt, segment, t, q (dof,), gripper)
 
     def start(self, brick_id: int, attempt: int, segment: str):
         self._open = (int(brick_id), int(attempt), segment)
@@ -77,7 +83,7 @@ class TrajectoryLog:
 
 def trajectories_table(log: TrajectoryLog, rate_hz: float = 60.0) -> Table:
     """trajectories.csv's table (see the module docstring; ``workbench.io.run_folder`` writes it)."""
-    return Table(TRAJECTORY_COLUMNS, [
+    return Table(trajectory_columns(log.cell.arm.dof), [
         [brick_id, attempt, segment, float(t), *(float(v) for v in q), float(gripper)]
         for brick_id, attempt, segment, t, q, gripper in log.rows(rate_hz)
     ])

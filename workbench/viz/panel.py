@@ -1,7 +1,7 @@
 """The designer panel: ipywidgets controls, a live meshcat preview, the design-check summary.
 
 The widget-free parts live beside it, so the callbacks are testable without a browser:
-``panel_values`` (slider tables; plain values to a design and back), ``panel_summary`` (the check
+``panel_values`` (plain values to a design and back), ``panel_summary`` (the check
 summary and the stability colours) and ``panel_analysis`` (the equilibrium analysis in a worker
 process). An invalid combination shows a message in the panel and keeps the last valid preview;
 no traceback ever reaches the notebook.
@@ -35,8 +35,7 @@ from workbench.viz.panel_analysis import PANEL_ANALYSIS_MAX_BRICKS
 from workbench.viz.panel_summary import error_html, stability_colours, summary_html
 from workbench.viz.panel_values import SEGMENT_FIELDS, design_from_values, values_from_design
 
-__all__ = ["DesignerPanel", "open_designer", "design_from_values", "values_from_design", "summary_html",
-           "stability_colours"]
+__all__ = ["DesignerPanel", "open_designer"]
 
 
 class DesignerPanel:

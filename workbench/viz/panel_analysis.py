@@ -13,11 +13,12 @@ import atexit
 import itertools
 import threading
 
+from workbench.design.checks import STABILITY_SCOPES
 from workbench.design.stability import AnalysisCancelled, JointModel, StabilityAnalysis
 
-#: Bricks past this count get no equilibrium analysis in the designer (as checks.STABILITY_SCOPES:
-#: above it the build-state sweep takes tens of seconds).
-PANEL_ANALYSIS_MAX_BRICKS = 400
+#: Bricks past this count get no equilibrium analysis in the designer: the check's own limit of
+#: its build-state sweep (checks.STABILITY_SCOPES; above it the sweep takes tens of seconds).
+PANEL_ANALYSIS_MAX_BRICKS = dict(STABILITY_SCOPES)["states"]
 
 _worker = None  # (executor, shared array: the newest job token of each panel slot), started on first use
 tokens = itertools.count(1)  # job tokens, unique across panels

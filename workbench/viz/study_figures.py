@@ -21,7 +21,6 @@ OBJECTIVES = {"height_m": "max", "com_screen_margin_m": "max", "build_time_s": "
 DEFAULT_OBJECTIVES = ("height_m:max", "build_time_s:min", "com_screen_margin_m:max")
 
 
-
 def varied_parameters(results) -> list[str]:
     """The keys the study varied (none for results without their study)."""
     study = results.study

@@ -88,9 +88,8 @@ class StabilityAnalysis:
         the top layers alone, or the friction programme)."""
         if self._verdict is None:
             _check(cancelled)
-            system = self._system
             t0 = time.perf_counter()
-            self._verdict = system.solve_state(len(self.column))
+            self._verdict = self._system.solve_state(len(self.column))
             # What a caller waits for from the start: the contacts, then the verdict.
             self._timings_s["column_verdict"] = self._timings_s["contacts"] + time.perf_counter() - t0
         return self._verdict
