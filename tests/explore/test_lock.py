@@ -71,10 +71,10 @@ def test_a_stale_part_file_is_removed_by_the_next_run(tmp_path):
 
 def test_a_key_written_twice_is_read_once(tmp_path):
     first = run_study(small_study(), tmp_path, serial=True, progress=False)
-    part = ResultStore(tmp_path).part_files()[0]
-    shutil.copy(part, part.with_name(part.name.replace("part-", "part-9")))  # as a second writer once did
+    parts = ResultStore(tmp_path).part_files()  # one or more: rows are flushed every 0.25 s
+    shutil.copy(parts[0], parts[0].with_name(parts[0].name.replace("part-", "part-9")))  # as a second writer once did
     again = load_study(tmp_path)
-    assert len(ResultStore(tmp_path).part_files()) == 2
+    assert len(ResultStore(tmp_path).part_files()) == len(parts) + 1
     assert sorted(again.keys) == sorted(first.keys) and len(again) == len(first) == 6
     assert ResultStore(tmp_path).read(["status"]).column_names == ["status"]  # a column asked for, key or not
 
