@@ -18,13 +18,13 @@ import numpy as np
 
 from workbench.design import PRESET_DESCRIPTIONS, PRESETS, ColumnDesign, generate_column, preset
 from workbench.io.run_folder import RUN_FILE_NAMES
+from workbench.seeds import MAX_SEED
 from workbench.io.atomic import (
     OutputPathError, OutputWriteError, atomic_files, file_identity, output_folder, output_target, probe_writable,
 )
 
 #: numpy's generators take any non-negative integer; 32 bits is what people type and what every
 #: other seeded tool (PyBullet, legacy numpy) accepts.
-MAX_SEED = 2**32 - 1
 EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT, EXIT_CANNOT_RUN, EXIT_INTERRUPTED, EXIT_CLOSED_PIPE = 0, 1, 2, 3, 130, 141
 
 
@@ -300,8 +300,10 @@ def _explore_study(args):
         raise InputError(f"--samples must be an integer >= 1, got {args.samples}")
     if args.max_bricks is not None and args.max_bricks < 1:
         raise InputError(f"--max-bricks must be an integer >= 1, got {args.max_bricks}")
-    if args.seed is not None and args.seed < 0:
-        raise InputError(f"--seed must be an integer >= 0, got {args.seed}")
+    if args.seed is not None and not 0 <= args.seed <= MAX_SEED:
+        raise InputError(f"--seed must be an integer in [0, {MAX_SEED}], got {args.seed}")
+    if args.stages is not None and not args.stages.strip(" ,"):
+        raise InputError("--stages must name at least one stage: geometry[,buildable][,simulate]")
     space = Space(
         axes=tuple(parse_axis(v) for v in args.vary) if args.vary else space.axes,
         sampling=args.sample or space.sampling,
@@ -323,6 +325,8 @@ def _cmd_explore(args) -> int:
     from workbench.explore import load_study, run_study
 
     study = _explore_study(args)
+    if not args.out.strip():  # Path("") is the current folder
+        raise InputError("--out must name the study's folder, got ''")
     if Path(args.out).exists() and not Path(args.out).is_dir():
         raise InputError(f"--out must be a folder, {args.out!r} is a file")
     if args.workers is not None and args.workers < 1:

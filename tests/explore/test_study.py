@@ -48,7 +48,7 @@ def test_a_toml_and_a_json_study_file_read_the_same(tmp_path):
     ('base = "hexagon"', "base must be one of"),
     ('base = "square"\nstages = ["simulate"]', "stages must start with geometry"),
     ('base = "square"\nlayrs = 3', "unknown key 'layrs'"),
-    ('base = "square"\n[settings]\nseed = -1', "seed must be an integer >= 0"),
+    ('base = "square"\n[settings]\nseed = -1', "seed must be an integer in [0, 4294967295]"),
     ('base = "square"\n[vary]\nphi_deg = "0:1:x"', "COUNT must be an integer"),
     ("base = ", "not valid TOML"),
 ])

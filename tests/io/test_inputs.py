@@ -33,8 +33,13 @@ def test_design_files_with_a_utf8_mark_are_read_and_endless_files_refused(tmp_pa
     p = tmp_path / "d.json"
     p.write_bytes(codecs.BOM_UTF8 + b'{"family": "polygon", "layers": 3}')
     assert read_design_json(p).layers == 3
-    with pytest.raises(DesignError, match=r"^design file '/dev/zero' is larger than 10 MB"):
-        read_design_json("/dev/zero")
+    with pytest.raises(DesignError, match=r"^design file '/dev/zero' is a character device, not a file"):
+        read_design_json("/dev/zero")  # endless: refused before it is read
+    big = tmp_path / "big.json"
+    with open(big, "wb") as fh:
+        fh.truncate(11_000_000)  # sparse: no disk used
+    with pytest.raises(DesignError, match=r"^design file '.*big.json' is larger than 10 MB"):
+        read_design_json(big)
 
 
 def test_pose_files_that_are_not_utf8_are_named(tmp_path):

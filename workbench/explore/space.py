@@ -23,6 +23,7 @@ from typing import Any, Mapping
 import numpy as np
 
 from workbench.design import ColumnDesign, DesignError, Segment, design_parameters, layer_zero
+from workbench.seeds import MAX_SEED
 
 SAMPLINGS = ("grid", "random", "sobol")
 MAX_VARIANTS = 1_000_000
@@ -60,6 +61,21 @@ def _number(key: str, text: str, what: str) -> float:
     return value
 
 
+def _numbers_in(values):
+    """Every float in ``values`` (and every text that reads as one), lists within them included
+    (a pair, a list of numbers)."""
+    for v in values:
+        if isinstance(v, float):
+            yield v
+        elif isinstance(v, str):  # "nan" and "inf" are not JSON: they arrive as text
+            try:
+                yield float(v)
+            except ValueError:
+                pass
+        elif isinstance(v, (list, tuple)):
+            yield from _numbers_in(v)
+
+
 def _list_value(text: str) -> Any:
     text = text.strip()
     try:
@@ -84,6 +100,9 @@ class Axis:
         if self.values:
             if self.start is not None or self.stop is not None:
                 raise SpaceError(f"{self.key}: give a list or a range, not both")
+            bad = next((v for v in _numbers_in(self.values) if not math.isfinite(v)), None)
+            if bad is not None:  # NaN, inf, or a literal past the float range (1e400)
+                raise SpaceError(f"{self.key}: values must be finite numbers, got {bad!r}")
             return
         if self.start is None or self.stop is None:
             raise SpaceError(f"{self.key}: give START:STOP[:COUNT] or a list a,b,c")
@@ -275,6 +294,8 @@ class Space:
     def __post_init__(self) -> None:
         if self.sampling not in SAMPLINGS:
             raise SpaceError(f"sampling must be one of {', '.join(SAMPLINGS)}, got {self.sampling!r}")
+        if isinstance(self.seed, bool) or not isinstance(self.seed, int) or not 0 <= self.seed <= MAX_SEED:
+            raise SpaceError(f"seed must be an integer in [0, {MAX_SEED}], got {self.seed!r}")
         keys = [a.key for a in self.axes]
         dup = sorted({k for k in keys if keys.count(k) > 1})
         if dup:

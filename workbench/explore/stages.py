@@ -20,6 +20,8 @@ from typing import Any, Mapping
 
 import numpy as np
 
+from workbench.seeds import MAX_SEED
+
 STAGES = ("geometry", "buildable", "simulate")
 
 #: Outcome columns and their types ("f" float, "i" integer, "b" bool, "s" text); None/NaN
@@ -65,8 +67,8 @@ class StageSettings:
             raise DesignError(f"density_kg_m3 must be a positive number, got {self.density_kg_m3!r}")
         if not (isinstance(self.min_support, (int, float)) and 0.0 <= self.min_support <= 1.0):
             raise DesignError(f"min_support must be in [0, 1], got {self.min_support!r}")
-        if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
-            raise DesignError(f"seed must be an integer >= 0, got {self.seed!r}")
+        if isinstance(self.seed, bool) or not isinstance(self.seed, int) or not 0 <= self.seed <= MAX_SEED:
+            raise DesignError(f"seed must be an integer in [0, {MAX_SEED}], got {self.seed!r}")
         if self.max_bricks is not None and (isinstance(self.max_bricks, bool) or not isinstance(self.max_bricks, int)
                                             or self.max_bricks < 1):
             raise DesignError(f"max_bricks must be an integer >= 1, got {self.max_bricks!r}")

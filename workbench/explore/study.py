@@ -26,6 +26,7 @@ reads back without the preset table) and ``results/`` (the Parquet dataset, ``st
 from __future__ import annotations
 
 import json
+import sys
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -76,6 +77,10 @@ class Study:
         unknown = sorted(set(d) - _STUDY_KEYS)
         if unknown:
             raise DesignError(f"study: unknown key {unknown[0]!r}; allowed: {', '.join(sorted(_STUDY_KEYS))}")
+        _check_plain(d, "study")
+        for key, kinds, words in _STUDY_TYPES:
+            if key in d and not isinstance(d[key], kinds):
+                raise DesignError(f"study: {key} must be {words}, got {_shown(d[key])}")
         base = _base(d, root)
         sets = d.get("set", {})
         if not isinstance(sets, Mapping):
@@ -87,8 +92,50 @@ class Study:
                    settings=StageSettings.from_dict(d.get("settings", {})), name=str(d.get("name", "")))
 
 
+#: What each key of a study file holds: (key, the types it may have, in words).
+_STUDY_TYPES = (
+    ("name", str, "text"),
+    ("base", (str, Mapping), "a preset name or a design table"),
+    ("design", str, "the path of a design file"),
+    ("set", Mapping, "a table of parameter = value"),
+    ("stages", (str, list), "a list of stage names or a comma-separated string"),
+    ("vary", (Mapping, list), "a table of parameter = range or list (or a list of KEY=SPEC strings)"),
+    ("sampling", str, "text (grid, random or sobol)"),
+    ("constraints", (str, list), "a list of constraint expressions"),
+    ("settings", Mapping, "a table of the stages' settings"),
+)
+#: Tables and lists deeper than this in a study file are refused (a study is three levels deep).
+MAX_STUDY_DEPTH = 16
+
+
+def _shown(value) -> str:
+    text = repr(value)
+    return text if len(text) <= 60 else text[:57] + "..."
+
+
+def _check_plain(value, where: str, depth: int = 0) -> None:
+    """DesignError, naming where, for anything in a study file that is not text, a number, a
+    flag, null, a list or a table (TOML dates and times), or nesting past MAX_STUDY_DEPTH."""
+    if depth > MAX_STUDY_DEPTH:
+        raise DesignError(f"{where} is nested more than {MAX_STUDY_DEPTH} levels deep (a study is three levels deep)")
+    if isinstance(value, Mapping):
+        for key, item in value.items():
+            _check_plain(item, f"{where}.{key}", depth + 1)
+    elif isinstance(value, list):
+        for i, item in enumerate(value):
+            _check_plain(item, f"{where}[{i}]", depth + 1)
+    elif not (value is None or isinstance(value, (str, int, float, bool))):  # None: JSON's null
+        raise DesignError(f"{where} must be a number, text, a list or a table, got a {type(value).__name__} "
+                          f"({str(value)[:60]})")
+
+
 def _stage_list(value) -> list[str]:
-    return [s.strip() for s in value.split(",")] if isinstance(value, str) else list(value)
+    if isinstance(value, str):
+        return [s.strip() for s in value.split(",")]
+    bad = next((s for s in value if not isinstance(s, str)), None)
+    if bad is not None:
+        raise DesignError(f"study: stages must name stages (geometry, buildable, simulate), got {_shown(bad)}")
+    return list(value)
 
 
 def _base(d: Mapping, root: Path | None) -> ColumnDesign:
@@ -111,16 +158,20 @@ def _base(d: Mapping, root: Path | None) -> ColumnDesign:
 
 def read_study_file(path) -> Study:
     """A study from a ``.toml`` or ``.json`` file."""
+    from workbench.io.input_file import read_input_text
+
     path = Path(path)
+    text = read_input_text(path, "study file", "a UTF-8 TOML or JSON study")
+    kind = "JSON" if path.suffix.lower() == ".json" else "TOML"
     try:
-        text = path.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise DesignError(f"study file {str(path)!r} cannot be read: {exc.strerror}") from None
-    try:
-        data = json.loads(text) if path.suffix.lower() == ".json" else tomllib.loads(text)
-    except (json.JSONDecodeError, tomllib.TOMLDecodeError) as exc:
-        raise DesignError(f"{path.name}: not valid {'JSON' if path.suffix.lower() == '.json' else 'TOML'}: "
-                          f"{str(exc).splitlines()[0]}") from None
+        data = json.loads(text) if kind == "JSON" else tomllib.loads(text)
+    except RecursionError:
+        raise DesignError(f"{path.name}: nested too deeply to read (a study is three levels deep)") from None
+    except ValueError as exc:  # a decode error, or an integer past Python's digit limit
+        reason = str(exc).splitlines()[0]
+        if "integer string conversion" in reason:
+            reason = f"it holds an integer of more than {sys.get_int_max_str_digits()} digits"
+        raise DesignError(f"{path.name}: not valid {kind}: {reason}") from None
     try:
         return Study.from_dict(data, root=path.parent)
     except DesignError as exc:
