@@ -329,8 +329,16 @@ def _cmd_explore(args) -> int:
         raise InputError("--out must name the study's folder, got ''")
     if Path(args.out).exists() and not Path(args.out).is_dir():
         raise InputError(f"--out must be a folder, {args.out!r} is a file")
+    try:
+        output_folder(args.out)  # it accepts new files (a read-only mount, /proc, no rights: refused now)
+    except OutputPathError as exc:
+        raise InputError(f"--out {exc}") from None
     if args.workers is not None and args.workers < 1:
         raise InputError(f"--workers must be an integer >= 1, got {args.workers}")
+    if not args.serial:
+        from workbench.explore.engine import scheduler_address
+
+        scheduler_address(args.scheduler)  # a malformed address is refused before the folder is made
     try:
         results = run_study(study, args.out, scheduler=args.scheduler, workers=args.workers, serial=args.serial,
                             progress=not args.no_progress)

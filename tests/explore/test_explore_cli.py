@@ -44,7 +44,7 @@ def test_sampling_from_the_command_line(tmp_path):
     (["--vary", "phi_deg=0:1:2", "--stages", "simulate"], "stages must start with geometry"),
     (["--vary", "phi_deg=0:1:2", "--constraint", "__import__('os') < 1"], "constraint"),
     (["--vary", "phi_deg=0:1:2", "--samples", "0"], "--samples must be"),
-    (["--vary", "phi_deg=0:1:2", "--scheduler", "nowhere"], "--scheduler must be an address"),
+    (["--vary", "phi_deg=0:1:2", "--scheduler", "nowhere"], "--scheduler must be a Dask scheduler's address"),
     (["--vary", "phi_deg=0:1:2", "--workers", "0"], "--workers must be"),
 ])
 def test_bad_input_exits_2_naming_the_parameter(tmp_path, capsys, extra, words):

@@ -84,3 +84,45 @@ def test_options_out_of_range_are_refused(tmp_path, capsys, monkeypatch, argv, w
     code, err = _explore(capsys, "square", "--vary", "phi_deg=0:2:2", *argv)
     assert code == 2 and words in err, err
     assert not any(tmp_path.iterdir())  # nothing written, least of all into the current folder
+
+
+@pytest.mark.parametrize("address, words", [
+    (":", "it is not HOST:PORT"), ("tcp://", "it is not HOST:PORT"), ("tcp://[::1:8786", "it is not HOST:PORT"),
+    ("inproc://x", "it is not HOST:PORT"), ("udp://127.0.0.1:8786", "the protocol udp:// is not supported"),
+    ("tls://127.0.0.1:8786", "the protocol tls:// is not supported"), ("tcp://127.0.0.1:99999", "port 99999 is out of range"),
+    ("tcp://300.1.1.1:8786", "'300.1.1.1' is not a host name or an IP address"),
+])
+def test_a_malformed_scheduler_address_is_refused_at_once(tmp_path, capsys, address, words):
+    code = cli.main(["explore", "square", "--vary", "phi_deg=0:2:2", "--out", str(tmp_path / "out"), "--scheduler",
+                     address, "--no-progress"])
+    err = capsys.readouterr().err
+    assert code == 2 and err.count("\n") == 1 and "--scheduler must be a Dask scheduler's address" in err, err
+    assert words in err and not (tmp_path / "out").exists()
+
+
+def test_well_formed_addresses_are_taken_as_tcp(monkeypatch):
+    from workbench.explore.engine import SCHEDULER_ENV, scheduler_address
+
+    assert scheduler_address("localhost:8786") == "tcp://localhost:8786"
+    assert scheduler_address("tcp://[::1]:8786") == "tcp://[::1]:8786"
+    monkeypatch.setenv(SCHEDULER_ENV, "tcp://h:0")
+    with pytest.raises(ValueError, match=r"^\$DASK_SCHEDULER_ADDRESS must be .*port 0 is out of range"):
+        scheduler_address(None)
+
+
+def test_an_unwritable_out_or_a_full_disk_names_the_folder(tmp_path, capsys, monkeypatch):
+    import errno
+
+    import pyarrow.parquet as pq
+
+    code, err = _explore(capsys, "square", "--vary", "phi_deg=0:2:2", "--out", "/proc/workbench-study")
+    assert code == 2 and "--out '/proc/workbench-study' cannot be made in '/proc'" in err
+
+    def full(*args, **kwargs):
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    monkeypatch.setattr(pq, "write_table", full)
+    out = tmp_path / "out"
+    code, err = _explore(capsys, "square", "--vary", "phi_deg=0:2:2", "--out", str(out))
+    assert code == 2 and f"cannot write the study's rows into '{out / 'results'}': No space left on device" in err
+    assert not list((out / "results").glob(".part-*"))  # no half-written part left behind

@@ -13,6 +13,7 @@ from __future__ import annotations
 import contextlib
 import logging
 import os
+import re
 import socket
 import sys
 import time
@@ -68,9 +69,43 @@ def scheduler_address(scheduler: str | None = None) -> str | None:
     """The cluster to use: ``scheduler``, else ``$DASK_SCHEDULER_ADDRESS``, else None (start a
     LocalCluster)."""
     address = scheduler or os.environ.get(SCHEDULER_ENV) or None
-    if address is not None and "://" not in address and ":" not in address:
-        raise DesignError(f"--scheduler must be an address like tcp://HOST:8786, got {address!r}")
-    return address
+    if address is None:
+        return None
+    problem = _address_problem(address)
+    if problem is not None:
+        given = "--scheduler" if scheduler else f"${SCHEDULER_ENV}"
+        raise DesignError(f"{given} must be a Dask scheduler's address, tcp://HOST:PORT (PORT in [1, 65535]): "
+                          f"{problem}, got {address!r}")
+    return address if "://" in address else f"tcp://{address}"
+
+
+_ADDRESS = re.compile(r"^(?:(?P<protocol>[A-Za-z][A-Za-z0-9+.-]*)://)?(?:\[(?P<ipv6>[^\]]*)\]|(?P<host>[^:/\[\]]+))"
+                      r":(?P<port>\d{1,5})$")
+
+
+def _address_problem(address: str) -> str | None:
+    """What is wrong with a scheduler address, in words, or None: only plain TCP is spoken
+    (a TLS cluster needs certificates the workbench does not pass), the host must be a name or a
+    valid IP address and the port in range, so that a typo is refused at once instead of being
+    retried until the connection times out."""
+    import ipaddress
+
+    m = _ADDRESS.match(address.strip())
+    if m is None:
+        return "it is not HOST:PORT"
+    if (m["protocol"] or "tcp").lower() != "tcp":
+        return f"the protocol {m['protocol']}:// is not supported (only tcp://)"
+    if not 1 <= int(m["port"]) <= 65535:
+        return f"port {m['port']} is out of range"
+    host = m["ipv6"] if m["ipv6"] is not None else m["host"]
+    try:
+        ipaddress.ip_address(host)
+        return None
+    except ValueError:
+        pass
+    if m["ipv6"] is not None or re.fullmatch(r"[\d.]+", host) or not re.fullmatch(r"[A-Za-z0-9.-]+", host):
+        return f"{host!r} is not a host name or an IP address"
+    return None
 
 
 @contextlib.contextmanager

@@ -75,6 +75,13 @@ def full_row(key: str, design_json: str, outcome: dict, worker: str | None = Non
     return {name: _cell(row.get(name), kind) for name, kind in COLUMNS.items()}
 
 
+class ResultsWriteError(OSError):
+    """A part file could not be written; the message names the dataset's folder."""
+
+    def __str__(self) -> str:
+        return self.strerror
+
+
 class ResultStore:
     """The Parquet dataset under ``DIR/results``."""
 
@@ -127,10 +134,16 @@ class ResultStore:
         self._seq += 1
         name = f"part-{time.time_ns():020d}-{os.getpid()}-{self._seq:06d}.parquet"
         tmp = self.dir / f".{name}.tmp"
-        pq.write_table(pa.Table.from_pylist(rows, schema=schema()), tmp)
-        with open(tmp, "rb") as fh:  # on disk before it is visible: a crash leaves whole files only
-            os.fsync(fh.fileno())
-        os.replace(tmp, self.dir / name)
+        try:
+            pq.write_table(pa.Table.from_pylist(rows, schema=schema()), tmp)
+            with open(tmp, "rb") as fh:  # on disk before it is visible: a crash leaves whole files only
+                os.fsync(fh.fileno())
+            os.replace(tmp, self.dir / name)
+        except OSError as exc:  # a full disk, a folder gone read-only: say where, keep what was written
+            tmp.unlink(missing_ok=True)
+            raise ResultsWriteError(exc.errno, f"cannot write the study's rows into {str(self.dir)!r}: "
+                                    f"{exc.strerror or exc}; the rows written before are kept (free the space "
+                                    "and run the same command to resume)") from None
         return self.dir / name
 
 
