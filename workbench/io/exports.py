@@ -74,6 +74,24 @@ def register_export(fmt: ExportFormat) -> ExportFormat:
     return fmt
 
 
+def library_write_failed(library: str, tmp, reason: str = "") -> OSError:
+    """The error of a writer library that failed without saying why (rhino3dm returns False,
+    ifcopenshell raises a bare RuntimeError): the likely reason, the space left, named."""
+    import errno
+    import os
+
+    folder = Path(tmp).parent
+    try:
+        st = os.statvfs(folder)
+        free = st.f_bavail * st.f_frsize
+    except OSError:
+        free = None
+    if free is not None and free < 1_000_000:
+        return OSError(errno.ENOSPC, f"{library} could not write it: the disk holding {str(folder)!r} is full "
+                                     f"({free:,} bytes free)")
+    return OSError(errno.EIO, f"{library} could not write it" + (f": {reason}" if reason else ""))
+
+
 def suffix_list() -> str:
     """The registered suffixes as text: ``".glb, .obj, .stl, .3dm, .ifc"``."""
     return ", ".join("." + suffix for suffix in EXPORT_FORMATS)

@@ -37,6 +37,7 @@ from ifcopenshell.util.shape_builder import ShapeBuilder
 import workbench
 from workbench.design.column import Column
 from workbench.io.atomic import atomic_path
+from workbench.io.exports import library_write_failed
 from workbench.io.brick_labels import brick_attributes, brick_names
 from workbench.io.brick_geometry import brick_transforms, layer_colors_rgba
 
@@ -169,5 +170,8 @@ def write_ifc(column: Column, path) -> Path:
     f = column_ifc(column)
     f.header.file_name.name = Path(path).name  # the header names the file, not its temporary
     with atomic_path(path) as tmp:
-        f.write(str(tmp))
+        try:
+            f.write(str(tmp))
+        except RuntimeError as exc:  # ifcopenshell's C++ error, a full disk among them
+            raise library_write_failed("ifcopenshell", tmp, str(exc).splitlines()[0] if str(exc) else "") from None
     return Path(path)

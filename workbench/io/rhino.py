@@ -19,6 +19,7 @@ import rhino3dm
 import workbench
 from workbench.design.column import Column
 from workbench.io.atomic import atomic_path
+from workbench.io.exports import library_write_failed
 from workbench.io.brick_labels import brick_attributes, brick_names, course_names
 from workbench.io.brick_geometry import brick_transforms, layer_colors_rgba
 
@@ -91,5 +92,5 @@ def write_3dm(column: Column, path) -> Path:
     model = column_3dm(column)
     with atomic_path(path) as tmp:
         if not model.Write(str(tmp), RHINO_FILE_VERSION):
-            raise OSError(f"rhino3dm could not write {Path(path).name}")
+            raise library_write_failed("rhino3dm", tmp)
     return Path(path)
