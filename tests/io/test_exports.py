@@ -338,7 +338,7 @@ def test_failed_3dm_write_keeps_the_old_file_and_leaves_no_temp(tmp_path, square
     target = tmp_path / "column.3dm"
     target.write_bytes(b"previous export")
     monkeypatch.setattr(rhino3dm.File3dm, "Write", lambda self, path, version=0: False)
-    with pytest.raises(OSError, match="could not write column.3dm"):
+    with pytest.raises(OSError, match=r"cannot write .*column.3dm.: rhino3dm could not write it"):
         export_mesh(square, target)
     assert target.read_bytes() == b"previous export"
     assert [p.name for p in tmp_path.iterdir()] == ["column.3dm"]
