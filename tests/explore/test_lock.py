@@ -84,3 +84,18 @@ def test_a_folder_holds_one_study_another_base_is_refused(tmp_path):
     with pytest.raises(ValueError, match=r"holds a study of another base design \('square', family polygon\)"):
         run_study(small_study(preset("triangle")), tmp_path, serial=True, progress=False)
     assert len(load_study(tmp_path)) == 6 and load_study(tmp_path).study.base.name == "square"
+
+
+def test_a_foreign_parquet_file_in_results_is_named_not_read_as_nulls(tmp_path):
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    run_study(small_study(), tmp_path, serial=True, progress=False)
+    foreign = ResultStore(tmp_path).dir / "part-zzz-foreign.parquet"
+    pq.write_table(pa.table({"x": [1, 2, 3]}), foreign)
+    with pytest.raises(ValueError, match=r"part-zzz-foreign.parquet is not a part of a workbench study \(it has no "
+                                         r"design_json, key, status column\)"):
+        load_study(tmp_path)
+    foreign.write_bytes(b"not parquet at all")
+    with pytest.raises(ValueError, match=r"part-zzz-foreign.parquet is not a Parquet file of this study"):
+        load_study(tmp_path)

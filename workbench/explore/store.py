@@ -18,6 +18,7 @@ import time
 from pathlib import Path
 from typing import Iterable
 
+from workbench.design.errors import DesignError
 from workbench.design.spec import FILE_ORDER, common_parameters
 from workbench.explore.stages import OUTCOMES
 
@@ -153,7 +154,15 @@ def _read_part(path: Path, columns: list[str] | None):
     import pyarrow as pa
     import pyarrow.parquet as pq
 
-    names = pq.read_schema(path).names
+    try:
+        names = pq.read_schema(path).names
+    except (OSError, pa.ArrowException) as exc:
+        raise DesignError(f"{path} is not a Parquet file of this study ({str(exc).splitlines()[0]}); "
+                          "move it out of results/") from None
+    missing = sorted({"key", "design_json", "status"} - {RENAMED_COLUMNS.get(n, n) for n in names})
+    if missing:  # another program's table would read as rows of nulls
+        raise DesignError(f"{path} is not a part of a workbench study (it has no {', '.join(missing)} column); "
+                          "move it out of results/")
     old = {o: n for o, n in RENAMED_COLUMNS.items() if o in names}
     if not old:
         return pq.read_table(path, columns=columns, schema=schema())
