@@ -13,6 +13,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from workbench.design import ColumnDesign, generate_column
+from workbench.design.errors import check_type
 from workbench.fast_mode import fast_mode
 from workbench.io.run_folder import RunData
 from workbench.pipeline import simulate_to_folder
@@ -46,6 +47,7 @@ def simulate_live(design: ColumnDesign, seed: int = 0, out_dir="out/run", live: 
     """Simulate ``design`` in ``cell`` (a ``workbench.sim.RobotCell``, default the default
     cell) with a live 3D view (the arm's meshes from its URDF, bricks), a progress bar, the run
     files and ``dashboard.html`` in ``out_dir``."""
+    check_type("design", design, ColumnDesign, "a ColumnDesign, e.g. preset('square')")
     from workbench.sim.arms import simulated_arm
     from workbench.sim.live import LiveFeed, box_bodies, static_body_ids
     from workbench.sim.robot_cell import RobotCell

@@ -24,7 +24,7 @@ from scipy.spatial import cKDTree
 
 from workbench.design.check_text import failure_lines, format_report
 from workbench.design.column import Column
-from workbench.design.errors import DesignError
+from workbench.design.errors import DesignError, check_type
 from workbench.design.geometry import rectangle_rows, rectangle_separation_m, rectangle_signed_distance_m
 from workbench.design.stability import EquilibriumReport, JointModel, StabilityAnalysis
 from workbench.design.stability.contacts import layer_lifted_points
@@ -301,6 +301,7 @@ def check_column(
         factor), "column" (the complete column only), "screen" (the centre-of-mass rule only:
         not a verdict), or "auto" (by size, :data:`STABILITY_SCOPES`).
     """
+    check_type("column", column, Column, "a Column, e.g. generate_column(design)")
     if not (np.isfinite(density_kg_m3) and density_kg_m3 > 0):
         raise DesignError(f"density_kg_m3 must be a positive finite number, got {density_kg_m3!r}")
     if not (np.isfinite(min_support) and 0.0 <= min_support <= 1.0):

@@ -7,7 +7,7 @@ from typing import Optional
 
 import numpy as np
 
-from workbench.design.errors import DesignError
+from workbench.design.errors import DesignError, check_type
 from workbench.design.families import family
 from workbench.design.geometry import rectangle_corners_xy, rotate_xy, wrap_half_turn_rad, yaw_to_quaternion_xyzw
 from workbench.design.spec import ColumnDesign, check_total_bricks
@@ -107,6 +107,7 @@ def layer_zero(design: ColumnDesign):
 
 def generate_column(design: ColumnDesign) -> Column:
     """All bricks of ``design``: layer k is layer 0 turned by k*phi about the axis, raised k*h."""
+    check_type("design", design, ColumnDesign, "a ColumnDesign, e.g. preset('square') or ColumnDesign.from_json(text)")
     centres, yaw0 = layer_zero(design)
     n, layers = len(yaw0), design.layers
     # The design checked the count of every family that knows it before its layout; the others

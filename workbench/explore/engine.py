@@ -21,6 +21,7 @@ from pathlib import Path
 
 from workbench.design import DesignError
 from workbench.explore.stages import StageSettings, evaluate, invalid_outcome
+from workbench.design.errors import check_type
 from workbench.explore.lock import study_folder_lock
 from workbench.explore.store import ResultStore, full_row
 from workbench.explore.study import Study, load_study, read_saved_study, write_study
@@ -280,6 +281,8 @@ def run_study(study: Study, out_dir, *, client=None, scheduler: str | None = Non
     variant after another, without Dask (the baseline the benchmarks compare against).
     on_row(row): called with every finished row, after it is buffered.
     """
+    check_type("study", study, Study, "a Study, e.g. Study(preset('square'), Space(...))")
+    check_type("out_dir", out_dir, (str, os.PathLike), "a folder path")
     out_dir = Path(out_dir)
     with study_folder_lock(out_dir):
         _check_resume(out_dir, study)

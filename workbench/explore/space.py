@@ -23,6 +23,7 @@ from typing import Any, Mapping
 import numpy as np
 
 from workbench.design import ColumnDesign, DesignError, Segment, design_parameters, layer_zero
+from workbench.design.errors import check_type
 from workbench.seeds import MAX_SEED
 
 SAMPLINGS = ("grid", "random", "sobol")
@@ -292,6 +293,14 @@ class Space:
     constraints: tuple[Constraint, ...] = ()
 
     def __post_init__(self) -> None:
+        check_type("axes", self.axes, tuple, "a tuple of Axis, e.g. (parse_axis('phi_deg=0:12:7'),)")
+        for axis in self.axes:
+            check_type("axes[i]", axis, Axis, "an Axis, e.g. parse_axis('phi_deg=0:12:7')")
+        check_type("constraints", self.constraints, tuple, "a tuple of Constraint, e.g. (parse_constraint('height_m <= 2'),)")
+        for constraint in self.constraints:
+            check_type("constraints[i]", constraint, Constraint, "a Constraint, e.g. parse_constraint('height_m <= 2')")
+        if isinstance(self.samples, bool) or not isinstance(self.samples, int):
+            raise SpaceError(f"samples must be an integer, got {self.samples!r}")
         if self.sampling not in SAMPLINGS:
             raise SpaceError(f"sampling must be one of {', '.join(SAMPLINGS)}, got {self.sampling!r}")
         if isinstance(self.seed, bool) or not isinstance(self.seed, int) or not 0 <= self.seed <= MAX_SEED:

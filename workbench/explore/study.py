@@ -35,6 +35,7 @@ from typing import Any, Mapping
 import numpy as np
 
 from workbench.design import PRESETS, ColumnDesign, DesignError, preset
+from workbench.design.errors import check_type
 from workbench.explore.space import Space
 from workbench.explore.stages import StageSettings, check_stages
 from workbench.explore.store import COLUMNS, ResultStore
@@ -57,6 +58,10 @@ class Study:
     name: str = ""
 
     def __post_init__(self) -> None:
+        check_type("base", self.base, ColumnDesign, "a ColumnDesign, e.g. preset('square')")
+        check_type("space", self.space, Space, "a Space, e.g. Space((parse_axis('phi_deg=0:12:7'),))")
+        check_type("settings", self.settings, StageSettings, "a StageSettings")
+        check_type("name", self.name, str, "text")
         object.__setattr__(self, "stages", check_stages(self.stages))
 
     def variants(self) -> list[Variant]:
@@ -198,6 +203,9 @@ class StudyResults:
     def column(self, name: str) -> np.ndarray:
         """A column as numpy: float (NaN where missing) for numbers and flags, else objects.
         ``segments.N.field`` and other parameters without a column are read from the designs."""
+        if name not in self.table.column_names and name.split(".")[0] not in _design_keys():
+            raise DesignError(f"results have no column {name!r}; columns: {', '.join(self.table.column_names)} "
+                              "(and any design parameter, segments.N.field)")
         if name not in self.table.column_names:
             return np.array([_path_value(json.loads(t), name) for t in self.table.column("design_json").to_pylist()],
                             dtype=object)
@@ -218,6 +226,12 @@ class StudyResults:
 
     def rows(self) -> list[dict]:
         return self.table.to_pylist()
+
+
+def _design_keys() -> set[str]:
+    from workbench.design import design_parameters
+
+    return {"family", "name", *(p.name for p in design_parameters())}
 
 
 def _path_value(design: dict, key: str):

@@ -14,6 +14,8 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 from threadpoolctl import threadpool_limits
 
+from workbench.design.column import Column
+from workbench.design.errors import check_type
 from workbench.interrupts import (
     BEFORE_THE_FIRST_BRICK,
     DURING_THE_BUILD,
@@ -275,6 +277,7 @@ def simulate(
     on_cell(cell): called with the ``BuildCell`` once the world is set up, before the first
     brick (live viewers hook the world's step callbacks here).
     """
+    check_type("column", column, Column, "a Column, e.g. generate_column(design)")
     with signals_deferred(BEFORE_THE_FIRST_BRICK):
         result = _build(column, seed, progress, cell, material, gui, renderer, faults, max_bricks, stop, on_cell)
         if out_dir is not None:
