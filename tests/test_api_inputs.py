@@ -6,6 +6,9 @@ import pytest
 from workbench.design import generate_column, preset
 from workbench.design.checks import check_column
 from workbench.explore import Space, Study, load_study, parse_axis, run_study
+from workbench.io import export_mesh, read_design_json, read_poses_csv, write_poses_csv
+from workbench.io.design_json import write_design_json
+from workbench.io.run_folder import load_run
 
 
 @pytest.mark.parametrize("call, words", [
@@ -43,3 +46,21 @@ def test_simulate_and_the_notebook_helper_name_their_design():
         simulate(preset("square"))
     with pytest.raises(TypeError, match=r"^design must be a ColumnDesign.*got str 'square'$"):
         simulate_live("square", live=False)
+
+
+SQUARE_1 = generate_column(preset("square", layers=1))
+
+
+@pytest.mark.parametrize("call, words", [
+    (lambda: write_poses_csv(None, SQUARE_1), r"^path must be a file path, got NoneType None$"),
+    (lambda: write_poses_csv("p.csv", "square"), r"^table must be a Column"),
+    (lambda: export_mesh(SQUARE_1, None), r"^path must be a file path ending in one of \.glb"),
+    (lambda: read_design_json(None), r"^path must be the path of a design file"),
+    (lambda: read_poses_csv(None), r"^path must be the path of a pose CSV"),
+    (lambda: write_design_json(None, preset("square")), r"^path must be a file path"),
+    (lambda: load_study(None), r"^out_dir must be the path of a study folder, got NoneType None$"),
+    (lambda: load_run(None), r"^folder must be the path of a run"),
+])
+def test_none_as_a_path_is_named(call, words):
+    with pytest.raises(TypeError, match=words):
+        call()

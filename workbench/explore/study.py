@@ -26,6 +26,7 @@ reads back without the preset table) and ``results/`` (the Parquet dataset, ``st
 from __future__ import annotations
 
 import json
+import os
 import sys
 import tomllib
 from dataclasses import dataclass, field
@@ -255,6 +256,7 @@ def read_saved_study(out_dir) -> Study | None:
 
 def load_study(out_dir) -> StudyResults:
     """A study's results from its output folder, without recomputing anything."""
+    check_type("out_dir", out_dir, (str, os.PathLike), "the path of a study folder")
     out_dir = Path(out_dir)
     if not out_dir.is_dir():
         raise DesignError(f"study folder {str(out_dir)!r} does not exist")
