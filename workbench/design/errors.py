@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-__all__ = ["DesignError", "check_type"]
+__all__ = ["DesignError", "check_path", "check_type"]
 
 
 class DesignError(ValueError):
@@ -18,3 +18,11 @@ def check_type(name: str, value, expected, what: str) -> None:
         shown = repr(value)
         shown = shown if len(shown) <= 60 else shown[:57] + "..."
         raise TypeError(f"{name} must be {what}, got {type(value).__name__} {shown}")
+
+
+def check_path(name: str, value, what: str) -> None:
+    """TypeError naming the parameter unless ``value`` is a path (text or ``os.PathLike``);
+    ``what`` says which ("the path of a pose CSV")."""
+    import os
+
+    check_type(name, value, (str, os.PathLike), what)

@@ -21,7 +21,7 @@ from pathlib import Path
 
 from workbench.design import DesignError
 from workbench.explore.stages import StageSettings, evaluate, invalid_outcome
-from workbench.design.errors import check_type
+from workbench.design.errors import check_path, check_type
 from workbench.explore.lock import study_folder_lock
 from workbench.explore.store import ResultStore, full_row
 from workbench.explore.study import Study, load_study, read_saved_study, write_study
@@ -282,7 +282,7 @@ def run_study(study: Study, out_dir, *, client=None, scheduler: str | None = Non
     on_row(row): called with every finished row, after it is buffered.
     """
     check_type("study", study, Study, "a Study, e.g. Study(preset('square'), Space(...))")
-    check_type("out_dir", out_dir, (str, os.PathLike), "a folder path")
+    check_path("out_dir", out_dir, "a folder path")
     out_dir = Path(out_dir)
     with study_folder_lock(out_dir):
         _check_resume(out_dir, study)

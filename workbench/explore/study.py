@@ -26,7 +26,6 @@ reads back without the preset table) and ``results/`` (the Parquet dataset, ``st
 from __future__ import annotations
 
 import json
-import os
 import sys
 import tomllib
 from dataclasses import dataclass, field
@@ -36,7 +35,7 @@ from typing import Any, Mapping
 import numpy as np
 
 from workbench.design import PRESETS, ColumnDesign, DesignError, preset
-from workbench.design.errors import check_type
+from workbench.design.errors import check_path, check_type
 from workbench.explore.space import Space
 from workbench.explore.stages import StageSettings, check_stages
 from workbench.explore.store import COLUMNS, ResultStore
@@ -256,7 +255,7 @@ def read_saved_study(out_dir) -> Study | None:
 
 def load_study(out_dir) -> StudyResults:
     """A study's results from its output folder, without recomputing anything."""
-    check_type("out_dir", out_dir, (str, os.PathLike), "the path of a study folder")
+    check_path("out_dir", out_dir, "the path of a study folder")
     out_dir = Path(out_dir)
     if not out_dir.is_dir():
         raise DesignError(f"study folder {str(out_dir)!r} does not exist")

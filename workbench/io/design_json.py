@@ -2,17 +2,16 @@
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
 
-from workbench.design.errors import check_type
+from workbench.design.errors import check_path, check_type
 from workbench.design.spec import ColumnDesign, DesignError
 from workbench.io.atomic import atomic_write
 from workbench.io.input_file import read_input_text
 
 
 def write_design_json(path, design: ColumnDesign) -> Path:
-    check_type("path", path, (str, os.PathLike), "a file path")
+    check_path("path", path, "a file path")
     check_type("design", design, ColumnDesign, "a ColumnDesign, e.g. preset('square')")
     return atomic_write(path, design.to_json() + "\n")
 

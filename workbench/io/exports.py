@@ -14,12 +14,11 @@ trimesh, rhino3dm or ifcopenshell.
 from __future__ import annotations
 
 import importlib
-import os
 import re
 from dataclasses import dataclass
 from pathlib import Path
 
-from workbench.design.errors import check_type
+from workbench.design.errors import check_path
 
 __all__ = ["EXPORT_FORMATS", "ExportFormat", "ExportFormatError", "export_format", "export_mesh", "register_export",
            "suffix_list"]
@@ -110,7 +109,7 @@ def export_format(path) -> ExportFormat:
 
 def export_mesh(column, path) -> Path:
     """Write the column atomically in the format its suffix names (:data:`EXPORT_FORMATS`)."""
-    check_type("path", path, (str, os.PathLike), "a file path ending in one of " + suffix_list())
+    check_path("path", path, "a file path ending in one of " + suffix_list())
     path = Path(path)
     fmt = export_format(path)
     if len(column) == 0:

@@ -12,7 +12,7 @@ import os
 import stat
 from pathlib import Path
 
-from workbench.design.errors import DesignError, check_type
+from workbench.design.errors import DesignError, check_path
 
 __all__ = ["MAX_INPUT_FILE_BYTES", "read_input_text"]
 
@@ -29,7 +29,7 @@ _NOT_REGULAR = ((stat.S_ISDIR, "a folder"), (stat.S_ISCHR, "a character device")
 def read_input_text(path, what: str, expected: str) -> str:
     """The text of the input file ``path``; DesignError naming it (``what``: "design file") and
     saying what was found otherwise. expected: what it should be ("a UTF-8 JSON design")."""
-    check_type("path", path, (str, os.PathLike), f"the path of a {what}")
+    check_path("path", path, f"the path of a {what}")
     path = Path(path)
     try:
         mode = os.stat(path).st_mode  # stat, unlike open, does not wait on a FIFO

@@ -14,14 +14,13 @@ from __future__ import annotations
 import csv
 import io
 import math
-import os
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from workbench.design.column import Column
-from workbench.design.errors import check_type
+from workbench.design.errors import check_path, check_type
 from workbench.design.geometry import wrap_half_turn_rad, yaw_from_quaternion_xyzw
 from workbench.io.atomic import atomic_write
 
@@ -158,7 +157,7 @@ def write_poses_csv(path, table: PoseTable | Column) -> Path:
     Raises :class:`CsvFormatError` (naming the line the row would take) for a row that
     :func:`read_poses_csv` would refuse, such as a NaN position: a pose file always reads back.
     """
-    check_type("path", path, (str, os.PathLike), "a file path")
+    check_path("path", path, "a file path")
     check_type("table", table, (PoseTable, Column), "a Column (generate_column(design)) or a PoseTable")
     if isinstance(table, Column):
         table = pose_table(table)
@@ -171,7 +170,7 @@ def write_poses_csv(path, table: PoseTable | Column) -> Path:
 
 def read_poses_csv(path) -> PoseTable:
     """Read and validate a pose CSV; raise :class:`CsvFormatError` at the first bad line."""
-    check_type("path", path, (str, os.PathLike), "the path of a pose CSV")
+    check_path("path", path, "the path of a pose CSV")
     path = Path(path)
     try:
         text = path.read_text(encoding="utf-8")

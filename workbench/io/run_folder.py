@@ -32,7 +32,7 @@ from typing import Sequence
 import numpy as np
 
 from workbench.design.column import Column
-from workbench.design.errors import check_type
+from workbench.design.errors import check_path
 from workbench.io.atomic import atomic_write
 from workbench.io.poses_csv import PoseTable, pose_table, read_poses_csv, write_poses_csv
 
@@ -202,7 +202,7 @@ def run_data(content: RunContent, name: str) -> RunData:
 def load_run(folder, name: str | None = None) -> RunData:
     """Read a run folder; ``metrics.csv`` is required, the other files are read when present.
     name: the run's name in the dashboards (default: the summary's design, else the folder's)."""
-    check_type("folder", folder, (str, os.PathLike), "the path of a run folder")
+    check_path("folder", folder, "the path of a run folder")
     folder = Path(folder)
     metrics_path = folder / METRICS.name
     if not metrics_path.exists():
