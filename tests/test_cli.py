@@ -142,3 +142,43 @@ def test_check_full_reports_the_load_factor(capsys):
 def test_check_bad_stability_options_exit_2(capsys, args, fragment):
     rc, _, err = run(capsys, *args)
     assert rc == 2 and fragment in err and len(err.strip().splitlines()) == 1
+
+
+def test_suggest_json_answers_what_makes_it_stand(capsys):
+    rc, out, err = run(capsys, "suggest", "orthogonal", "--set", "layers=6", "--json", "--variants", "2")
+    assert rc == 1, err  # it does not stand: the exit code of check
+    d = json.loads(out)
+    assert d["stands"] is False and d["standing_layers"] < 6
+    assert d["mortar_mpa"] > 0 and d["mortar_binding_state"] >= 1 and 0 < d["phi_max_dry_deg"] < 4
+    assert 1 <= len(d["variants"]) <= 2
+    for v in d["variants"]:
+        assert v["stands"] is True and v["load_factor"] >= 0.1
+        assert set(v["changes"]) <= set(d["searched"]) and all(len(pair) == 2 for pair in v["changes"].values())
+        for key, (old, new) in v["changes"].items():
+            assert v["design"][key] == new and old != new
+    # The design JSON of a variant drives the check, which passes.
+    from workbench.design import ColumnDesign, generate_column
+    from workbench.design.checks import check_column
+
+    variant = ColumnDesign.from_dict(d["variants"][0]["design"])
+    assert check_column(generate_column(variant), stability="full").passed
+
+
+def test_suggest_in_words_for_a_design_that_stands(capsys):
+    rc, out, err = run(capsys, "suggest", "triangle", "--set", "layers=4", "--variants", "1", "--pin", "gap_m")
+    assert rc == 0, err
+    assert "stands dry in every build state" in out and "sideways load" in out
+
+
+@pytest.mark.parametrize("args, fragment", [
+    (["suggest", "square", "--variants", "0"], "--variants must be an integer >= 1"),
+    (["suggest", "square", "--pin", "sides2"], "pin: 'sides2' is not a parameter"),
+    (["suggest", "square", "--min-load-factor", "-1"], "min_load_factor must be a number in [0, 10]"),
+    (["suggest", "square", "--friction", "9"], "friction must be a number in [0, 5]"),
+    (["suggest", "square", "--workers", "0"], "--workers must be an integer >= 1"),
+    (["suggest", "square", "--scheduler", "udp://x"], "scheduler"),
+    (["check", "square", "--min-load-factor", "nan"], "min_load_factor"),
+])
+def test_suggest_bad_input_exit_2(capsys, args, fragment):
+    rc, _, err = run(capsys, *args)
+    assert rc == 2 and fragment in err and len(err.strip().splitlines()) == 1

@@ -106,7 +106,25 @@ def build_parser() -> argparse.ArgumentParser:
                    help="tensile strength of mortar joints in MPa, in [0, 100] (default 0: dry-stacked)")
     p.add_argument("--stability", default="auto", metavar="SCOPE",
                    help="auto (by size), full, states, column or screen (the centre-of-mass rule only, no verdict)")
+    p.add_argument("--min-load-factor", type=float, default=0.1, metavar="G",
+                   help="the verdict's margin: a column whose load factor is below G (a fraction of g, in [0, 10]; "
+                        "default 0.1) stands, but only just, and fails the check")
     p.add_argument("--json-report", action="store_true", help="print the summary as JSON")
+
+    p = sub.add_parser("suggest", help="what makes the design stand: its margin, the least mortar, its dry limits "
+                                       "and the nearest standing variants")
+    _add_design_args(p)
+    p.add_argument("--friction", type=float, default=0.6, metavar="MU",
+                   help="Coulomb friction coefficient of the joints, in [0, 5] (default 0.6)")
+    p.add_argument("--density", type=float, default=1800.0, help="brick density in kg/m^3 (default 1800)")
+    p.add_argument("--min-load-factor", type=float, default=0.1, metavar="G",
+                   help="the margin a variant must have, a fraction of g (default 0.1)")
+    p.add_argument("--pin", action="append", metavar="KEY", help="a parameter the variants keep (repeatable)")
+    p.add_argument("--variants", type=int, default=3, metavar="N", help="standing variants to find (default 3)")
+    p.add_argument("--scheduler", metavar="tcp://HOST:8786",
+                   help="search the variants on an existing Dask scheduler (default: in this process)")
+    p.add_argument("--workers", type=int, metavar="N", help="search the variants on a LocalCluster of N processes")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
     p = sub.add_parser("simulate", help="build the column in PyBullet and measure every brick")
     _add_design_args(p)
     p.add_argument("--seed", type=int, default=0,
@@ -274,13 +292,63 @@ def _cmd_check(args) -> int:
 
     design = _load_design(args)
     report = check_column(generate_column(design), density_kg_m3=args.density, min_support=args.min_support,
-                          friction=args.friction, joint_tensile_mpa=args.joint_tensile_mpa, stability=args.stability)
+                          friction=args.friction, joint_tensile_mpa=args.joint_tensile_mpa, stability=args.stability,
+                          min_load_factor=args.min_load_factor)
     if args.json_report:
         print(json.dumps({"design": design.name, **report.summary(), "failures": list(report.failures)}, indent=2))
     else:
         print(f"{design.name} ({design.family})")
         print(report)
     return 0 if report.passed else 1
+
+
+def _cmd_suggest(args) -> int:
+    import contextlib
+
+    from workbench.design.remedy import make_it_stand
+    from workbench.explore import StageSettings
+    from workbench.explore.standing import search_standing_variants, searchable
+
+    design = _load_design(args)
+    searchable(design, args.pin or ())  # an unknown pin is refused before the analysis
+    if args.variants < 1:
+        raise InputError(f"--variants must be an integer >= 1, got {args.variants}")
+    if args.workers is not None and args.workers < 1:
+        raise InputError(f"--workers must be an integer >= 1, got {args.workers}")
+    settings = StageSettings(density_kg_m3=args.density, friction=args.friction, min_load_factor=args.min_load_factor)
+    if args.scheduler is not None:
+        from workbench.explore.engine import scheduler_address
+
+        scheduler_address(args.scheduler)
+    remedy = make_it_stand(design, friction=args.friction, density_kg_m3=args.density,
+                           min_load_factor=args.min_load_factor)
+    with contextlib.ExitStack() as stack:
+        client = None
+        if args.scheduler is not None or args.workers is not None:
+            from workbench.explore.engine import dask_client
+
+            client = stack.enter_context(dask_client(args.scheduler, args.workers))
+        search = search_standing_variants(design, pinned=args.pin or (), want=args.variants, settings=settings,
+                                          client=client)
+    stands = remedy.stands and not remedy.only_just
+    if args.json:
+        out = {**remedy.summary(), "stands": remedy.stands, "variants": [v.summary() for v in search.variants],
+               "variants_analysed": search.analysed, "searched": list(search.searched)}
+        print(json.dumps(out, indent=2))
+    else:
+        print(f"{design.name} ({design.family})")
+        for line in remedy.sentences():
+            print(f"  {line}")
+        if search.variants:
+            print(f"  Nearest designs that stand dry in every build state with a load factor of at least "
+                  f"{args.min_load_factor:g} g ({search.analysed} analysed, changing {', '.join(search.searched)}):")
+            for v in search.variants:
+                changes = ", ".join(f"{k} {old:g} -> {new:g}" for k, (old, new) in v.changes.items())
+                print(f"    {changes}   (load factor {v.load_factor:.3f} g)")
+        else:
+            print(f"  No design near it stands dry with a load factor of at least {args.min_load_factor:g} g "
+                  f"({search.analysed} analysed, changing {', '.join(search.searched) or 'nothing'}).")
+    return 0 if stands else 1
 
 
 def _explore_study(args):
@@ -314,7 +382,8 @@ def _explore_study(args):
     settings = StageSettings(density_kg_m3=settings.density_kg_m3, min_support=settings.min_support,
                              seed=args.seed if args.seed is not None else settings.seed,
                              max_bricks=args.max_bricks if args.max_bricks is not None else settings.max_bricks,
-                             stability=args.stability or settings.stability)
+                             stability=args.stability or settings.stability, friction=settings.friction,
+                             min_load_factor=settings.min_load_factor)
     name = study.name if args.study else ""
     return Study(base=base, space=space, stages=args.stages or stages, settings=settings, name=name)
 
@@ -359,8 +428,8 @@ def _cmd_explore(args) -> int:
     return 0
 
 
-COMMANDS = {"presets": _cmd_presets, "design": _cmd_design, "check": _cmd_check, "simulate": _cmd_simulate,
-            "explore": _cmd_explore}
+COMMANDS = {"presets": _cmd_presets, "design": _cmd_design, "check": _cmd_check, "suggest": _cmd_suggest,
+            "simulate": _cmd_simulate, "explore": _cmd_explore}
 
 
 def _first_line(exc: BaseException) -> str:

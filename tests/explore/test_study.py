@@ -185,3 +185,28 @@ def test_an_objective_or_constraint_naming_the_old_margin_says_what_to_write(tmp
     # Constraints name design parameters only (they are checked before a variant runs).
     with pytest.raises(SpaceError, match="'stability_margin_m' is not one of .*height_m"):
         parse_constraint("stability_margin_m >= 0.01")
+
+
+def test_the_verdict_margin_and_the_mortar_are_outcomes(tmp_path):
+    from workbench.design.stability import MIN_LOAD_FACTOR
+
+    assert StageSettings().min_load_factor == MIN_LOAD_FACTOR  # stages.py holds a copy, to load light
+    space = Space((parse_axis("phi_deg=1,4"),))
+    results = run_study(Study(preset("parallel", layers=6), space), tmp_path / "m", serial=True, progress=False)
+    by_phi = {row["phi_deg"]: row for row in results.rows()}
+    falls, stands = by_phi[4.0], by_phi[1.0]
+    assert falls["stands"] is False and falls["mortar_mpa"] > 0 and falls["standing_layers"] < 6
+    assert np.isnan(falls["tilt_deg"]) and falls["only_just"] is None
+    assert stands["stands"] is True and stands["standing_layers"] == 6 and np.isnan(stands["mortar_mpa"])
+    assert stands["tilt_deg"] == pytest.approx(np.degrees(np.arctan(stands["load_factor"])))
+    assert stands["only_just"] is (stands["load_factor"] < MIN_LOAD_FACTOR)
+
+
+def test_a_study_sets_the_margin_and_the_friction(tmp_path):
+    settings = StageSettings(min_load_factor=0.0, friction=0.8)
+    study = Study(preset("square", gap_m=0.05, layers=17), Space((parse_axis("phi_deg=4"),)), settings=settings)
+    row = run_study(study, tmp_path / "s", serial=True, progress=False).rows()[0]
+    assert row["status"] == "ok" and row["only_just"] is False
+    for bad in ({"min_load_factor": -1}, {"friction": 7.0}):
+        with pytest.raises(DesignError, match=next(iter(bad))):
+            StageSettings(**bad)

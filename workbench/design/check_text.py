@@ -65,6 +65,10 @@ def failure_lines(r: CheckReport) -> list[str]:
         out.append(f"stability: build state {eq.first_failing_state} (placing {_brick(r, b)}) is not in equilibrium: "
                    f"it needs {eq.failing_tension_n:.1f} N ({eq.failing_tension_n / w:.2f} brick weights) of tension"
                    + (f", most at {where}" if where else ""))
+    if r.only_just:
+        out.append(f"stability: stands, but only just: the complete column's horizontal load factor is "
+                   f"{eq.load_factor:.3f} g (it topples if tilted {eq.tilt_deg:.1f} deg), below the "
+                   f"{r.min_load_factor:g} g asked for; the slightest push or tilt could bring it down")
     if not eq.stands and not len(r.floating_bricks):
         where = "; ".join(_joint_text(r, j, w) for j in eq.joints[:3])
         out.append(f"stability: the complete column is not in equilibrium ({eq.model.describe()}): it needs "
@@ -82,7 +86,8 @@ def _stability_lines(r: CheckReport) -> list[str]:
         verdict = "FALLS (the screen fails)" if r.screen_failed else "NOT VERIFIED"
         return [f"  stability         {verdict}: equilibrium not analysed ({r.scope_reason})", screen]
     w = eq.brick_weight_n
-    lines = [f"  stability         {'STANDS' if eq.verdict else 'DOES NOT STAND'} "
+    verdict = "STANDS, BUT ONLY JUST" if r.only_just else "STANDS" if eq.verdict else "DOES NOT STAND"
+    lines = [f"  stability         {verdict} "
              f"({'mortar' if not eq.model.dry else 'dry-stacked'}); model: {eq.model.describe()}"]
     if eq.swept:
         proofs = f"{eq.states_by_load_paths} by their load paths, the rest by the programme"
@@ -103,7 +108,8 @@ def _stability_lines(r: CheckReport) -> list[str]:
         lines.append(f"    tension         {_joint_text(r, j, w)}")
     if eq.load_factor is not None:
         lines.append(f"  stability margin  horizontal load factor {eq.load_factor:.3f} g (worst of "
-                     f"{LOAD_DIRECTIONS} directions, at {eq.load_direction_deg:.0f} deg), tilt at failure {eq.tilt_deg:.1f} deg")
+                     f"{LOAD_DIRECTIONS} directions, at {eq.load_direction_deg:.0f} deg), tilt at failure {eq.tilt_deg:.1f} deg"
+                     f" ({'below' if r.only_just else 'at least'} the {r.min_load_factor:g} g asked for)")
     elif eq.stands:
         lines.append(f"  stability margin  load factor not computed ({r.scope_reason})")
     t = eq.timings_s

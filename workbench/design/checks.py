@@ -26,7 +26,7 @@ from workbench.design.check_text import failure_lines, format_report
 from workbench.design.column import Column
 from workbench.design.errors import DesignError, check_type
 from workbench.design.geometry import rectangle_rows, rectangle_separation_m, rectangle_signed_distance_m
-from workbench.design.stability import EquilibriumReport, JointModel, StabilityAnalysis
+from workbench.design.stability import MAX_LOAD_FACTOR, MIN_LOAD_FACTOR, EquilibriumReport, JointModel, StabilityAnalysis
 from workbench.design.stability.contacts import layer_lifted_points
 
 #: Bricks closer than this (metres of penetration) count as touching, not overlapping.
@@ -73,6 +73,8 @@ class CheckReport:
     min_joint_gap_m : smallest distance between neighbours of one layer (bricks whose bounding
         circles come within ``JOINT_HORIZON_M``; inf with none).
     floating_bricks : bricks of layer >= 1 with nothing under them.
+    min_load_factor : the verdict's margin, a fraction of g: a column that stands with a lower
+        load factor "stands, but only just" (``only_just``), which fails the check.
     """
 
     n_bricks: int
@@ -99,6 +101,16 @@ class CheckReport:
     scope_reason: str = ""
     layer_of: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
     index_of: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
+    min_load_factor: float = MIN_LOAD_FACTOR
+
+    @property
+    def only_just(self) -> bool | None:
+        """It stands, but its complete column's load factor is below ``min_load_factor`` (None:
+        the load factor was not computed, or it does not stand)."""
+        eq = self.equilibrium
+        if eq is None or not eq.verdict or eq.load_factor is None:
+            return None
+        return bool(eq.load_factor < self.min_load_factor)
 
     @property
     def passed(self) -> bool:
@@ -160,6 +172,8 @@ class CheckReport:
         return {
             "passed": self.passed,
             "stands": self.stands,
+            "only_just": self.only_just,
+            "min_load_factor": self.min_load_factor,
             "stability_scope": self.stability_scope,
             "bricks": self.n_bricks,
             "layers": self.n_layers,
@@ -290,6 +304,7 @@ def check_column(
     friction: float = 0.6,
     joint_tensile_mpa: float = 0.0,
     stability: str = "auto",
+    min_load_factor: float = MIN_LOAD_FACTOR,
 ) -> CheckReport:
     """Run every design check on ``column``; see the module docstring for the models.
 
@@ -300,12 +315,19 @@ def check_column(
     stability : "full" (complete column, every build state, load factor), "states" (no load
         factor), "column" (the complete column only), "screen" (the centre-of-mass rule only:
         not a verdict), or "auto" (by size, :data:`STABILITY_SCOPES`).
+    min_load_factor : the verdict's margin in [0, 10], a fraction of g (default
+        :data:`~workbench.design.stability.MIN_LOAD_FACTOR`): below it the column "stands, but
+        only just" and the check fails. The margin is the complete column's load factor.
     """
     check_type("column", column, Column, "a Column, e.g. generate_column(design)")
     if not (np.isfinite(density_kg_m3) and density_kg_m3 > 0):
         raise DesignError(f"density_kg_m3 must be a positive finite number, got {density_kg_m3!r}")
     if not (np.isfinite(min_support) and 0.0 <= min_support <= 1.0):
         raise DesignError(f"min_support must be in [0, 1], got {min_support!r}")
+    if isinstance(min_load_factor, bool) or not isinstance(min_load_factor, (int, float, np.floating)) or not (
+            np.isfinite(min_load_factor) and 0.0 <= min_load_factor <= MAX_LOAD_FACTOR):
+        raise DesignError(f"min_load_factor must be a number in [0, {MAX_LOAD_FACTOR:g}] (a fraction of g), "
+                          f"got {min_load_factor!r}")
     model = JointModel(friction=friction, joint_tensile_mpa=joint_tensile_mpa, density_kg_m3=density_kg_m3)
     n = len(column)
     scope, reason = _stability_scope(stability, n)
@@ -365,5 +387,6 @@ def check_column(
         scope_reason=reason,
         layer_of=column.layer,
         index_of=column.index,
+        min_load_factor=float(min_load_factor),
     )
     return replace(report, failures=tuple(failure_lines(report)))

@@ -31,7 +31,8 @@ OUTCOMES: dict[str, str] = {
     # geometry
     "bricks": "i", "height_m": "f", "footprint_area_m2": "f", "mass_kg": "f", "com_screen_margin_m": "f",
     "min_support": "f", "overlaps": "i", "touching_pairs": "i", "min_joint_gap_m": "f", "checks_passed": "b",
-    "stands": "b", "load_factor": "f", "stability_scope": "s",
+    "stands": "b", "load_factor": "f", "tilt_deg": "f", "only_just": "b", "standing_layers": "i", "mortar_mpa": "f",
+    "stability_scope": "s",
     # buildable
     "buildable": "b", "unreachable": "i", "blocked": "i", "reach_margin_m": "f", "build_time_s": "f",
     "cycle_time_median_s": "f", "cycle_time_max_s": "f", "unplannable": "i",
@@ -48,16 +49,19 @@ MEASUREMENTS = ("geometry_s", "buildable_s", "simulate_s", "real_time_factor")
 
 @dataclass(frozen=True)
 class StageSettings:
-    """density_kg_m3, min_support, stability: the design checks' settings (stability: the
-    equilibrium analysis' scope, ``checks.STABILITY_CHOICES``; "screen" is the fast
-    centre-of-mass rule alone, no verdict); seed: the simulation's seed; max_bricks: buildable
-    and simulate look at the first N bricks of the build order only."""
+    """density_kg_m3, min_support, stability, friction, min_load_factor: the design checks'
+    settings (stability: the equilibrium analysis' scope, ``checks.STABILITY_CHOICES``; "screen"
+    is the fast centre-of-mass rule alone, no verdict; min_load_factor: the verdict's margin, a
+    fraction of g); seed: the simulation's seed; max_bricks: buildable and simulate look at the
+    first N bricks of the build order only."""
 
     density_kg_m3: float = 1800.0
     min_support: float = 0.5
     seed: int = 0
     max_bricks: int | None = None
     stability: str = "auto"
+    friction: float = 0.6
+    min_load_factor: float = 0.1  # stability.MIN_LOAD_FACTOR (a test holds them equal; this module loads light)
 
     def __post_init__(self) -> None:
         from workbench.design import DesignError
@@ -76,6 +80,13 @@ class StageSettings:
 
         if self.stability not in STABILITY_CHOICES:
             raise DesignError(f"stability must be one of {', '.join(STABILITY_CHOICES)}, got {self.stability!r}")
+        from workbench.design.stability import MAX_LOAD_FACTOR, JointModel
+
+        JointModel(friction=self.friction)  # names the range
+        if isinstance(self.min_load_factor, bool) or not isinstance(self.min_load_factor, (int, float)) or not (
+                math.isfinite(self.min_load_factor) and 0.0 <= self.min_load_factor <= MAX_LOAD_FACTOR):
+            raise DesignError(f"min_load_factor must be a number in [0, {MAX_LOAD_FACTOR:g}] (a fraction of g), "
+                              f"got {self.min_load_factor!r}")
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -138,6 +149,10 @@ def geometry_outcome(report) -> tuple[dict, list[str]]:
         "checks_passed": bool(report.passed),
         "stands": None if stands is None else bool(stands),  # None: the screen alone, not a verdict
         "load_factor": math.nan if eq is None or eq.load_factor is None else float(eq.load_factor),
+        "tilt_deg": math.nan if eq is None or eq.tilt_deg is None else float(eq.tilt_deg),
+        "only_just": report.only_just,
+        "standing_layers": None if eq is None or eq.standing_layers is None else int(eq.standing_layers),
+        "mortar_mpa": math.nan,
         "stability_scope": report.stability_scope,
     }
     failures = list(report.failures)
@@ -158,8 +173,18 @@ def _geometry(ctx: dict, row: dict, settings: StageSettings) -> str | None:
     column = generate_column(ColumnDesign.from_json(ctx["design_json"]))
     ctx["column"] = column
     report = check_column(column, density_kg_m3=settings.density_kg_m3, min_support=settings.min_support,
-                          stability=settings.stability)
+                          stability=settings.stability, friction=settings.friction,
+                          min_load_factor=settings.min_load_factor)
     outcome, failures = geometry_outcome(report)
+    if report.stands is False and report.equilibrium is not None and report.equilibrium.swept \
+            and not len(report.floating_bricks):
+        # What it would take: the least mortar for every build state (the sweep ran, so the
+        # variant is within the size the analysis covers).
+        from workbench.design.stability import JointModel, StabilityAnalysis
+
+        model = JointModel(friction=settings.friction, density_kg_m3=settings.density_kg_m3)
+        mortar = StabilityAnalysis(column, model).least_mortar()
+        outcome["mortar_mpa"] = math.nan if mortar.mpa is None else float(mortar.mpa)
     row.update(outcome)
     return _more(failures) if failures else None
 

@@ -11,14 +11,15 @@ them into an :class:`EquilibriumReport`. Behind it, one module per job:
 - ``programmes``: the equilibrium programmes, assembled once, and the proof of one state;
 - ``build_states``: the sweep over the build states; ``load_paths``: its proofs without a
   programme;
-- ``load_factor``: the horizontal load factor;
+- ``load_factor``: the horizontal load factor, and the verdict's default margin;
+- ``least_mortar``: the least joint strength that makes every build state stand;
 - ``lp``: the solvers (HiGHS, Clarabel);
 - ``report``: the record of what the analysis found.
 """
 
 from workbench.design.stability.analysis import StabilityAnalysis
-from workbench.design.stability.load_factor import LOAD_DIRECTIONS
+from workbench.design.stability.load_factor import LOAD_DIRECTIONS, MAX_LOAD_FACTOR, MIN_LOAD_FACTOR
 from workbench.design.stability.model import AnalysisCancelled, JointModel
 from workbench.design.stability.report import EquilibriumReport, Joint
 
-__all__ = ["LOAD_DIRECTIONS", "AnalysisCancelled", "EquilibriumReport", "Joint", "JointModel", "StabilityAnalysis"]
+__all__ = ["LOAD_DIRECTIONS", "MAX_LOAD_FACTOR", "MIN_LOAD_FACTOR", "AnalysisCancelled", "EquilibriumReport", "Joint", "JointModel", "StabilityAnalysis"]

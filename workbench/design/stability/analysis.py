@@ -5,6 +5,7 @@
     analysis.column_verdict()            # the complete column: tens of milliseconds
     analysis.build_states(cancelled)     # every build state, up to the first that falls
     analysis.load_factor(cancelled)      # the complete column's horizontal load factor
+    analysis.least_mortar(cancelled)     # the least mortar that makes every build state stand
     analysis.report(...)                 # the stages asked for, as one EquilibriumReport
 
 Each stage is computed once and kept; a later stage reuses what an earlier one built (the
@@ -16,6 +17,7 @@ and keeps nothing, so the designer drops analyses that a newer slider value has 
 from __future__ import annotations
 
 import time
+from dataclasses import replace
 from functools import cached_property
 
 import numpy as np
@@ -23,6 +25,7 @@ import numpy as np
 from workbench.design.column import Column
 from workbench.design.stability.build_states import Sweep, sweep_build_states
 from workbench.design.stability.contacts import ContactPieces, Contacts, column_contacts, contact_pieces
+from workbench.design.stability.least_mortar import LeastMortar, least_mortar
 from workbench.design.stability.load_factor import LoadFactor, load_factors
 from workbench.design.stability.model import AnalysisCancelled, JointModel
 from workbench.design.stability.programmes import EquilibriumSystem, StateResult
@@ -49,6 +52,7 @@ class StabilityAnalysis:
         self._tension_map: StateResult | None = None
         self._sweep: Sweep | None = None
         self._load_factor: LoadFactor | None = None
+        self._least_mortar: LeastMortar | None = None
 
     # ----- what every stage shares ----------------------------------------------------------
     @cached_property
@@ -124,6 +128,22 @@ class StabilityAnalysis:
             self._load_factor = load_factors(self._system, cancelled=cancelled)
             self._timings_s["load_factor"] = self._load_factor.time_s
         return self._load_factor
+
+    def least_mortar(self, cancelled=None) -> LeastMortar:
+        """The least joint tensile strength at which every build state stands, and the courses
+        to mortar (:mod:`~workbench.design.stability.least_mortar`), with this analysis'
+        friction and density; the dry build states are this analysis' own when it is dry."""
+        if self._least_mortar is None:
+            if self.model.dry:
+                failing = self.build_states(cancelled).failing
+                self._least_mortar = least_mortar(self._system, cancelled,
+                                                  dry_failing=None if failing is None else failing.n_bricks)
+            else:
+                dry = EquilibriumSystem(self.column, self.contacts, replace(self.model, joint_tensile_mpa=0.0,
+                                                                            mortar_layers=None))
+                self._least_mortar = least_mortar(dry, cancelled)
+            self._timings_s["least_mortar"] = self._least_mortar.time_s
+        return self._least_mortar
 
     # ----- the record -----------------------------------------------------------------------
     def report(self, *, build_states: bool = True, load_factor: bool = True, cancelled=None) -> EquilibriumReport:

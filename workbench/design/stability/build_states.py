@@ -50,47 +50,64 @@ def load_path_rule(system: EquilibriumSystem, share: float) -> LoadPaths:
     return LoadPaths(a[:, kind == 0], vertex_upper, rhs, weights, tension_tolerance_w=STANDS_TOLERANCE_W)
 
 
-def sweep_build_states(system: EquilibriumSystem, cancelled=None) -> Sweep:
-    """Every build state of ``system``'s column in build order, up to the first that does not
-    stand (see the module docstring). ``cancelled``: a callable checked between states; when it
-    returns True, :class:`~workbench.design.stability.model.AnalysisCancelled` is raised."""
-    t0, by_paths, by_programme = time.perf_counter(), 0, 0
-    contacts = system.contacts
-    n = contacts.n_bricks
-    first_vertex = contacts.first_vertex[np.searchsorted(contacts.upper, np.arange(n + 1))]
-    vertical = friction = None
-    floating = set(int(b) for b in contacts.floating)
-    rules: list[LoadPaths] = []
+class DryProofs:
+    """The quick proofs that a build state of ``system`` stands: its load paths, then the
+    vertical-force programme grown state by state. ``stands(k)`` is False where neither proves
+    it (the friction programme must decide); states must be asked in build order."""
 
-    def proven(k):
+    def __init__(self, system: EquilibriumSystem):
+        self.system = system
+        contacts = system.contacts
+        self.first_vertex = contacts.first_vertex[np.searchsorted(contacts.upper, np.arange(contacts.n_bricks + 1))]
+        self._rules: list[LoadPaths] = []
+        self._vertical: GrowingProgramme | None = None
+        self.by_load_paths = 0
+
+    def by_paths(self, k: int) -> bool:
         for i, share in enumerate(LOAD_PATH_SHARES):
-            if i == len(rules):
-                rules.append(load_path_rule(system, share))
-            if rules[i].stands(k):
+            if i == len(self._rules):
+                self._rules.append(load_path_rule(self.system, share))
+            if self._rules[i].stands(k):
+                self.by_load_paths += 1
                 return True
         return False
 
-    def sweep(failing=None):
-        return Sweep(failing, by_paths, by_programme, time.perf_counter() - t0)
+    def stands(self, k: int) -> bool:
+        if self.by_paths(k):
+            return True
+        self._vertical = self._vertical or GrowingProgramme(self.system.vertical, self.first_vertex)
+        # The objective bounds the tension beyond the mortar from above (mortar costs a little).
+        return self._vertical.solve(k) <= STANDS_TOLERANCE_W * k
 
-    for k in range(1, n + 1):
+
+def sweep_build_states(system: EquilibriumSystem, cancelled=None, start: int = 1) -> Sweep:
+    """Every build state of ``system``'s column in build order from the first ``start`` bricks,
+    up to the first that does not stand (see the module docstring). ``cancelled``: a callable
+    checked between states; when it returns True,
+    :class:`~workbench.design.stability.model.AnalysisCancelled` is raised."""
+    t0 = time.perf_counter()
+    n = system.contacts.n_bricks
+    proofs = DryProofs(system)
+    friction = None
+    floating = set(int(b) for b in system.contacts.floating)
+    checked = 0
+
+    def sweep(failing=None):
+        return Sweep(failing, proofs.by_load_paths, checked - proofs.by_load_paths, time.perf_counter() - t0)
+
+    for k in range(start, n + 1):
         if cancelled is not None and cancelled():
             raise AnalysisCancelled()
         if k - 1 in floating:
             return sweep(system.solve_state(k))
-        if proven(k):
-            by_paths += 1
+        checked += 1
+        if proofs.stands(k):
             continue
-        by_programme += 1
-        vertical = vertical or GrowingProgramme(system.vertical, first_vertex)
-        # The objective bounds the tension beyond the mortar from above (mortar costs a little).
-        if vertical.solve(k) <= STANDS_TOLERANCE_W * k:
-            continue
-        friction = friction or GrowingProgramme(system.friction, first_vertex)
+        friction = friction or GrowingProgramme(system.friction, proofs.first_vertex)
         t1 = time.perf_counter()
         friction.solve(k)
         kind, n_dir = friction.kind, friction.n_dir
-        n_v = int(first_vertex[k])
+        n_v = int(proofs.first_vertex[k])
         r = system.state_result(k, friction.solution(k), kind[:n_dir * n_v], n_dir, n_v, "friction model",
                                 (friction.n_rows * k, n_dir * n_v), time.perf_counter() - t1, least_tension=True)
         if not r.stands:

@@ -22,6 +22,13 @@ from workbench.design.stability.programmes import EquilibriumSystem
 LOAD_DIRECTIONS = 8
 #: Largest load factor searched (a fraction of g); beyond it the column counts as unbounded.
 MAX_LOAD_FACTOR = 10.0
+#: The verdict's default margin: a column whose complete state resists less than this sideways
+#: load (fraction of g) "stands, but only just". 0.1 g is a sideways pull of a tenth of every
+#: brick's weight, or a tilt of the column's base by atan(0.1) = 5.7 deg; for scale, Eurocode 8
+#: (EN 1998-1, 3.2.1) calls sites whose design ground acceleration times the soil factor is up to
+#: 0.10 g "low seismicity". A judgement for a free-standing, dry-stacked model column that a robot
+#: leans on while it builds, not a design code's value; the user sets it.
+MIN_LOAD_FACTOR = 0.1
 
 
 @dataclass(frozen=True)
@@ -36,18 +43,20 @@ class LoadFactor:
 
     @property
     def worst(self) -> float:
-        return float(self.factors[int(np.argmin(self.factors))])
+        return float(self.factors[int(np.nanargmin(self.factors))])
 
     @property
     def worst_direction_deg(self) -> float:
-        return 360.0 * int(np.argmin(self.factors)) / len(self.factors)
+        return 360.0 * int(np.nanargmin(self.factors)) / len(self.factors)
 
 
 def load_factors(system: EquilibriumSystem, n_bricks: int | None = None, directions: int = LOAD_DIRECTIONS,
-                 cancelled=None) -> LoadFactor:
+                 cancelled=None, stop_below: float | None = None) -> LoadFactor:
     """The load factor of the first ``n_bricks`` bricks (all when None) in each of ``directions``
     directions. ``cancelled``: a callable checked between directions; when it returns True,
-    :class:`~workbench.design.stability.model.AnalysisCancelled` is raised."""
+    :class:`~workbench.design.stability.model.AnalysisCancelled` is raised. ``stop_below``: stop
+    at the first direction whose factor is below it (the directions not computed are NaN; the
+    worst is then that direction's, an upper bound of the true worst)."""
     n = system.contacts.n_bricks if n_bricks is None else n_bricks
     block, cost, ub, kind, rhs, n_dir, n_v = system.programme(n, friction=True)
     used = np.flatnonzero(kind < 2)  # no tension beyond the mortar's capacity
@@ -72,5 +81,8 @@ def load_factors(system: EquilibriumSystem, n_bricks: int | None = None, directi
         # Interior point: the simplex needs about ten times the rows in pivots here (measured 4x slower).
         x = interior_point(a, c, upper, b, f"load factor of {n} bricks", allow_infeasible=True)
         out[i] = 0.0 if x is None else max(float(x[len(used)]), 0.0)
+        if stop_below is not None and out[i] < stop_below:
+            out[i + 1:] = np.nan
+            break
     out.setflags(write=False)
     return LoadFactor(out, time.perf_counter() - t0)

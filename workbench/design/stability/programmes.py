@@ -139,7 +139,15 @@ class EquilibriumSystem:
         r_low[on_brick] = (p[on_brick] - self.column.positions_m[lower[on_brick]]) / scale
         per_contact = np.diff(k.first_vertex)
         cap = self.model.joint_tensile_mpa * 1e6 * k.area_m2[c] / per_contact[c] / self.brick_weight_n
+        if self.model.mortar_layers is not None:
+            cap = np.where(np.isin(self.column.layer[upper], self.model.mortar_layers), cap, 0.0)
         return upper, lower, r_up, r_low, cap
+
+    @property
+    def vertex_capacity_w(self) -> np.ndarray:
+        """(V,) float: the tension each vertex's mortar carries, brick weights (its share of its
+        joint's strength x area; 0 dry or outside the mortared layers)."""
+        return self._geometry[4]
 
     def _directions(self, friction: bool):
         if friction:

@@ -1,0 +1,254 @@
+"""Standing variants near a design: the closest designs, in its family's own parameters, whose
+every build state stands dry with the verdict's margin.
+
+In the spirit of Whiting, Ochsendorf and Durand ("Procedural modeling of structurally-sound
+masonry buildings", SIGGRAPH Asia 2009), who tune a procedural model's free parameters until it
+stands, but by search rather than by gradient: our verdict is a yes or no per build state.
+
+Each free parameter (the rotation, the gap, the brick's size, the family's own parameters; the
+caller pins any) gets a ladder of values on both sides of the design's, 1, 2, 4 and 8 slider
+steps away within the slider's range. A change costs its distance, the step over the slider's
+span, summed over the parameters changed. Round one tries single changes, nearest first; if it
+finds fewer standing variants than asked for, round two combines the single changes that came
+closest to standing (the most courses standing), two at a time; round three pulls each change of
+every variant found back towards the base, one ladder value at a time, while that still stands.
+The search is local, not exhaustive: a nearer standing design can exist that no ladder reaches. Each candidate is the explore
+engine's ``geometry`` stage with the full analysis (overlaps, support, every build state, the
+load factor): a variant is shown only when its design check passes, margin included. On a Dask
+client the candidates of a round run on the cluster.
+
+A rotation of 0 is not offered: the column would not be a spiral.
+"""
+
+from __future__ import annotations
+
+import itertools
+from dataclasses import dataclass
+from typing import Any, Callable, Iterable
+
+from workbench.design import ColumnDesign, DesignError
+from workbench.design.families import family as find_family
+from workbench.design.parameters import SHARED_PARAMETERS, Parameter
+from workbench.explore.stages import StageSettings
+
+#: Slider steps of the ladder on each side of a parameter's value.
+LADDER_STEPS = (1, 2, 4, 8)
+#: The rotation's ladder: these fractions of the design's (snapped to the slider's step).
+PHI_FACTORS = (0.75, 1.25, 0.5, 1.5, 0.25, 2.0, 0.125)
+#: Parameters never searched: where the column stands and how it is turned as a whole change
+#: nothing about whether it stands; the layers are its height, which the user asked for.
+NOT_SEARCHED = ("layers", "base_xy_m", "base_yaw_deg")
+#: The single changes of each parameter combined in round two: those nearest to standing (the
+#: most courses standing, then the largest load factor).
+PAIR_SOURCES_PER_PARAMETER = 2
+#: Rounds of pulling the changes of the variants found back towards the base.
+REFINE_ROUNDS = 2
+
+
+@dataclass(frozen=True)
+class StandingVariant:
+    """A design near the base whose every build state stands dry with the margin.
+
+    changes : {parameter: (old, new)}; distance : the sum of |new - old| / slider span;
+    load_factor : its complete column's horizontal load factor, fraction of g.
+    """
+
+    design: ColumnDesign
+    changes: dict
+    distance: float
+    load_factor: float
+
+    def summary(self) -> dict:
+        return {"design": self.design.to_dict(), "changes": {k: list(v) for k, v in self.changes.items()},
+                "stands": True, "load_factor": round(self.load_factor, 4), "distance": round(self.distance, 4)}
+
+
+@dataclass(frozen=True)
+class Search:
+    """The variants found (nearest first), the candidates analysed, the parameters searched."""
+
+    variants: tuple[StandingVariant, ...]
+    analysed: int
+    searched: tuple[str, ...]
+
+
+def searchable(design: ColumnDesign, pinned: Iterable[str] = ()) -> tuple[Parameter, ...]:
+    """The parameters of ``design`` the search may change: numbers with a slider, not pinned."""
+    pinned = set(pinned)
+    known = {p.name for p in SHARED_PARAMETERS} | {p.name for p in find_family(design.family).parameters}
+    unknown = sorted(pinned - known)
+    if unknown:
+        raise DesignError(f"pin: {unknown[0]!r} is not a parameter of a {design.family} design; "
+                          f"allowed: {', '.join(sorted(known))}")
+    params = SHARED_PARAMETERS + find_family(design.family).parameters
+    return tuple(p for p in params if p.kind in ("int", "float") and p.slider is not None
+                 and p.name not in NOT_SEARCHED and p.name not in pinned)
+
+
+def _span(p: Parameter) -> float:
+    lo, hi, _ = p.slider
+    return float(hi - lo)
+
+
+def ladder(design: ColumnDesign, p: Parameter) -> list[Any]:
+    """The values tried for ``p``, nearest first: :data:`LADDER_STEPS` slider steps either side
+    (the rotation: :data:`PHI_FACTORS` of it), snapped to the slider's step, within its range
+    and the parameter's bounds (rotation 0 left out)."""
+    lo, hi, step = p.slider
+    here = getattr(design, p.name)
+    if p.name == "phi_deg":  # the rotation in proportion: a smaller turn is the usual remedy
+        values = [here * f for f in PHI_FACTORS]
+    else:
+        values = [here + sign * k * step for k in LADDER_STEPS for sign in (-1, 1)]
+    out = []
+    for v in values:
+        v = int(round(v)) if p.kind == "int" else round(round(float(v) / step) * step, 9)
+        if not (lo <= v <= hi) or v == here or v in out or (p.name == "phi_deg" and v == 0):
+            continue
+        try:
+            p.validated(v)
+        except DesignError:
+            continue
+        out.append(v)
+    return out
+
+
+def _distance(changes: dict, by_name: dict[str, Parameter]) -> float:
+    return sum(abs(new - old) / _span(by_name[k]) for k, (old, new) in changes.items())
+
+
+def _named(base: ColumnDesign, changes: dict) -> ColumnDesign:
+    words = ", ".join(f"{k} {new:g}" for k, (_, new) in changes.items())
+    return base.replace(name=f"{base.name} ({words})", **{k: new for k, (_, new) in changes.items()})
+
+
+def search_standing_variants(design: ColumnDesign, *, pinned: Iterable[str] = (), want: int = 3,
+                             settings: StageSettings | None = None, client=None,
+                             cancelled: Callable[[], bool] | None = None) -> Search:
+    """The ``want`` nearest designs to ``design`` that pass the design check with the full
+    analysis (see the module docstring). ``settings``: the check's friction, density, support
+    and margin (``stability`` is always "full"); ``client``: a ``distributed.Client`` to run the
+    candidates on (None: in this process); ``cancelled``: checked between candidates."""
+    if isinstance(want, bool) or not isinstance(want, int) or want < 1:
+        raise DesignError(f"want must be an integer >= 1, got {want!r}")
+    settings = StageSettings(**{**(settings or StageSettings()).to_dict(), "stability": "full"})
+    params = searchable(design, pinned)
+    by_name = {p.name: p for p in params}
+    tried: set[str] = set()
+    analysed = [0]
+    found: list[StandingVariant] = []
+    closeness: list[tuple[tuple, dict]] = []  # ((courses standing, load factor), changes)
+
+    chunk = 1 if client is None else max(2 * len(client.nthreads()), 1)
+
+    def enough(distance: float) -> bool:
+        """``want`` variants found, all nearer than ``distance``: the rest cannot rank higher."""
+        return len(found) >= want and sorted(v.distance for v in found)[want - 1] < distance
+
+    def run(candidates: list[dict]) -> None:
+        todo = []
+        for changes in sorted(candidates, key=lambda c: _distance(c, by_name)):
+            try:
+                d = _named(design, changes)
+            except DesignError:
+                continue  # the family refuses the combination (a loop that no longer closes, ...)
+            key = d.replace(name=design.name).to_json()
+            if key not in tried:
+                tried.add(key)
+                todo.append((changes, d))
+        for start in range(0, len(todo), chunk):
+            batch = todo[start:start + chunk]
+            if enough(_distance(batch[0][0], by_name)):
+                return
+            rows = _evaluate_all([d.to_json() for _, d in batch], settings, client, cancelled)
+            analysed[0] += len(batch)
+            for (changes, d), row in zip(batch, rows):
+                if row.get("passed"):
+                    found.append(StandingVariant(d, changes, _distance(changes, by_name), float(row["load_factor"])))
+                elif row.get("standing_layers") is not None and not row.get("overlaps"):
+                    closeness.append(((row["standing_layers"], row.get("load_factor") or 0.0), changes))
+
+    singles = [{p.name: (getattr(design, p.name), v)} for p in params for v in ladder(design, p)]
+    run(singles)
+    if len(found) < want:
+        # The single changes nearest to standing, PAIR_SOURCES_PER_PARAMETER of each parameter,
+        # combined across parameters.
+        near: dict[str, list[dict]] = {}
+        for _, changes in sorted(closeness, key=lambda t: t[0], reverse=True):
+            per = near.setdefault(next(iter(changes)), [])
+            if len(per) < PAIR_SOURCES_PER_PARAMETER:
+                per.append(changes)
+        sources = [c for per in near.values() for c in per]
+        run([{**a, **b} for a, b in itertools.combinations(sources, 2) if not set(a) & set(b)])
+    # Round three: each variant found, each change pulled back towards the base along its
+    # ladder (a smaller change that still stands ranks higher).
+    for _ in range(REFINE_ROUNDS):
+        before = len(found)
+        pulled = []
+        for v in found:
+            for k, (old, new) in v.changes.items():
+                for value in ladder(design, by_name[k]):
+                    if min(old, new) < value < max(old, new):
+                        pulled.append({**v.changes, k: (old, value)})
+        run(pulled)
+        if len(found) == before:
+            break
+    found.sort(key=lambda v: (v.distance, -v.load_factor))
+    return Search(tuple(found[:want]), analysed[0], tuple(by_name))
+
+
+def standing_outcome(design_json: str, settings: StageSettings) -> dict:
+    """One candidate, as the search needs it: the design check with every build state
+    (overlaps, support, the sweep) and, when that passes, the complete column's load factor.
+    Keys: ``passed`` (the check with the margin), ``standing_layers``, ``load_factor``."""
+    from threadpoolctl import threadpool_limits
+
+    from workbench.design import generate_column
+    from workbench.design.checks import check_column
+    from workbench.design.stability import JointModel, StabilityAnalysis
+    from workbench.design.stability.load_factor import load_factors
+
+    with threadpool_limits(limits=1):
+        try:
+            column = generate_column(ColumnDesign.from_json(design_json))
+            # The geometry checks alone; the sweep below is the verdict (its last state is the
+            # complete column), which stops at the first state that falls.
+            report = check_column(column, density_kg_m3=settings.density_kg_m3, min_support=settings.min_support,
+                                  stability="screen")
+        except (DesignError, MemoryError) as exc:
+            return {"passed": False, "standing_layers": None, "load_factor": None, "reason": str(exc)}
+        out = {"passed": False, "standing_layers": None, "load_factor": None, "overlaps": len(report.overlaps)}
+        if report.overlaps or len(report.low_support_bricks) or len(report.floating_bricks):
+            return out
+        analysis = StabilityAnalysis(column, JointModel(friction=settings.friction, density_kg_m3=settings.density_kg_m3))
+        failing = analysis.build_states().failing
+        out["standing_layers"] = design_layers(column) if failing is None else int(column.layer[failing.n_bricks - 1])
+        if failing is None:
+            factor = load_factors(analysis._system, stop_below=settings.min_load_factor)
+            out["load_factor"] = factor.worst
+            out["passed"] = factor.worst >= settings.min_load_factor
+        return out
+
+
+def design_layers(column) -> int:
+    return int(column.layer.max()) + 1 if len(column) else 0
+
+
+def _evaluate_all(design_jsons: list[str], settings: StageSettings, client, cancelled) -> list[dict]:
+    """The outcomes of ``design_jsons``, in order: in this process, or on ``client``."""
+    if client is None:
+        out = []
+        for text in design_jsons:
+            if cancelled is not None and cancelled():
+                from workbench.design.stability import AnalysisCancelled
+
+                raise AnalysisCancelled()
+            out.append(standing_outcome(text, settings))
+        return out
+    from workbench.explore.engine import map_unordered
+
+    out: list[dict | None] = [None] * len(design_jsons)
+    for i, row, error in map_unordered(client, standing_outcome, design_jsons, settings=settings):
+        out[i] = row if error is None else {"passed": False, "standing_layers": None, "load_factor": None,
+                                            "reason": f"{type(error).__name__}: {error}"}
+    return [r if r is not None else {"passed": False, "standing_layers": None} for r in out]
