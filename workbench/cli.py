@@ -343,7 +343,8 @@ def _cmd_suggest(args) -> int:
             print(f"  Nearest designs that stand dry in every build state with a load factor of at least "
                   f"{args.min_load_factor:g} g ({search.analysed} analysed, changing {', '.join(search.searched)}):")
             for v in search.variants:
-                changes = ", ".join(f"{k} {old:g} -> {new:g}" for k, (old, new) in v.changes.items())
+                changes = ", ".join(f"{k} {old} -> {new}" if isinstance(new, str) else f"{k} {old:g} -> {new:g}"
+                                    for k, (old, new) in v.changes.items())
                 print(f"    {changes}   (load factor {v.load_factor:.3f} g)")
         else:
             print(f"  No design near it stands dry with a load factor of at least {args.min_load_factor:g} g "

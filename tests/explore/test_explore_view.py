@@ -16,7 +16,7 @@ pytest.importorskip("ipywidgets")
 from workbench.viz import explore_view as ev  # noqa: E402
 from workbench.viz import study_figures as sf  # noqa: E402
 
-OBJ = ("height_m:max", "com_screen_margin_m:max")
+OBJ = ("height_m:max", "load_factor:max")
 
 
 @pytest.fixture(scope="module")
@@ -28,11 +28,11 @@ def results(tmp_path_factory):
 
 def test_the_form_makes_the_study_its_widgets_show():
     form = ev.StudyForm("square", fast=False)
-    assert form.study().space.size() == 7 * 4
+    assert form.study().space.size() == 6 * 4
     vary, slider, count = form.rows["sides"]
     vary.value, slider.value, count.value = True, (3, 6), 4
     study = form.study()
-    assert study.space.keys == ("phi_deg", "layers", "sides") and study.space.size() == 7 * 4 * 4
+    assert study.space.keys == ("phi_deg", "layers", "sides") and study.space.size() == 6 * 4 * 4
     form.buildable.value = False
     assert form.study().stages == ("geometry",)
     form.family.value = "star"  # sides belongs to polygons: no longer offered, no longer varied
@@ -51,6 +51,24 @@ def test_fast_mode_is_a_small_study_read_inside_the_package(monkeypatch):
     assert len(study.variants()) == 4 and study.settings.max_bricks == 2
 
 
+def test_the_form_varies_the_bond_where_the_family_takes_it():
+    form = ev.StudyForm("polynomial", fast=True)
+    form.bond.value = "both"
+    assert "bond" in form.study().space.keys
+    form.bond.value = "running"
+    assert form.study().base.bond == "running"
+    form.preset.value = "square"
+    with pytest.raises(DesignError, match="half bricks"):
+        form.study()
+    assert "half bricks" in form.message.value
+
+
+@pytest.mark.parametrize("fast", [True, False])
+def test_the_default_study_rotates_every_variant(fast):
+    phis = {dict(v.params)["phi_deg"] for v in ev.StudyForm("square", fast=fast).study().variants()}
+    assert phis and min(phis) > 0  # a spiral in every variant
+
+
 def test_figures_show_every_variant(results):
     n = len(results)
     pc = sf.parallel_coordinates(results)
@@ -58,6 +76,13 @@ def test_figures_show_every_variant(results):
     assert labels[:2] == ["phi_deg", "layers"] and all(len(d.values) == n for d in pc.data[0].dimensions)
     scatter = sf.height_vs_margin(results)
     assert sum(len(t.x) for t in scatter.data) == n
+    # The margin is the load factor: points at their verdict's height, falling ones at 0.
+    verdict, factor = sf.verdicts(results), results.column("load_factor")
+    assert set(verdict) <= {name for name, _, _ in sf.VERDICT_STYLES}
+    standing = next(t for t in scatter.data if t.name in ("stands", "stands, but only just"))
+    assert np.allclose(sorted(standing.y), sorted(factor[verdict == standing.name]))
+    assert all(y == 0 for t in scatter.data if t.name == "falls" for y in t.y)
+    assert sf.DEFAULT_OBJECTIVES[-1] == "load_factor:max"
     pareto = sf.pareto_figure(results, OBJ)
     ok = int(np.sum(results.column("status") == "ok"))
     assert sum(len(t.x) for t in pareto.data) == ok
@@ -84,7 +109,7 @@ def test_the_objective_picker_redraws_with_what_is_ticked(results):
     box, sense = picker.toggles["bricks"]
     box.value = True
     sense.value = "min"
-    assert picker.objectives == ["height_m:max", "com_screen_margin_m:max", "bricks:min"]
+    assert picker.objectives == ["height_m:max", "load_factor:max", "bricks:min"]
 
 
 def test_clicking_a_point_chooses_that_variant_and_opens_it(results, monkeypatch):
@@ -108,3 +133,14 @@ def test_clicking_a_point_chooses_that_variant_and_opens_it(results, monkeypatch
     assert opened == [clicked]
     with pytest.raises(DesignError, match="no variant 'nope'"):
         chooser.select("nope")
+
+
+def test_a_falling_variant_sits_at_zero_and_the_margin_is_drawn(tmp_path):
+    study = Study(preset("parallel", layers=6), Space((parse_axis("phi_deg=1,4"),)))
+    results = run_study(study, tmp_path, serial=True, progress=False)
+    verdict = dict(zip(results.column("phi_deg"), sf.verdicts(results)))
+    assert verdict[4.0] == "falls" and verdict[1.0].startswith("stands")
+    fig = sf.height_vs_margin(results)
+    falls = next(t for t in fig.data if t.name == "falls")
+    assert list(falls.y) == [0.0]
+    assert fig.layout.shapes and fig.layout.shapes[0].y0 == study.settings.min_load_factor

@@ -54,3 +54,77 @@ def test_the_complete_columns_verdict_shows_before_the_build_states(monkeypatch)
     ok = panel_summary.summary_html(check_column(generate_column(preset("square")), stability="screen"), pending=True,
                             column_verdict=(True, "vertical forces"))
     assert "passed so far; build states analysing" in ok and "complete column stands dry (vertical forces)" in ok
+
+
+def test_the_view_draws_the_tension_joints_with_a_legend_in_units(fake_vis):
+    from workbench.viz.panel_summary import tension_joints_xy
+    from workbench.viz.scene import JOINTS
+
+    p = _panel(fake_vis, "parallel", layers=6)
+    assert p.wait_for_analysis(60)
+    eq = p.report.equilibrium
+    legend = p.legend.value
+    assert "the brick whose placement falls first" in legend and f"brick {eq.failing_brick}" in legend
+    assert "tension needed in the bed joint" in legend and " N " in legend and "every other brick" in legend
+    joints = fake_vis.objects(JOINTS)
+    assert joints, "the joints that need tension are drawn"
+    drawn = tension_joints_xy(p.column, p.report)
+    assert len(drawn) == len(eq.joints)  # every joint in tension is somewhere in the view
+    for poly, z, _ in drawn:  # at the bottom of the brick resting on it
+        assert 0 <= z <= p.column.positions_m[:, 2].max() and len(poly) >= 3
+    # A design that stands shows the layer ramp, no legend and no joints.
+    p.set_design(preset("square", layers=4))
+    assert p.wait_for_analysis(60)
+    assert p.legend.value == ""
+    assert [k for k, path, _ in fake_vis.log if path == JOINTS][-1] == "delete"
+
+
+def test_the_verdict_in_words_and_its_remedies_one_click_away(fake_vis):
+    p = _panel(fake_vis, "parallel", layers=6)
+    assert p.wait_for_analysis(60)
+    assert p.remedy.wait(120)  # a falling design asks for its remedies by itself
+    words = p.remedy.words.value
+    assert "does not stand dry" in words and "MPa" in words and "deg per course" in words
+    buttons = {b.description: b for b in p.remedy.actions.children}
+    turn = next(b for d, b in buttons.items() if d.startswith("turn "))
+    phi_max = p.remedy.remedy.limits.phi_max_dry_deg
+    turn.click()
+    assert p.design.phi_deg == phi_max and p.wait_for_analysis(60)
+    assert p.report.stands  # the rotation the answer gave stands, as it said
+    assert p.remedy.remedy is None  # the answers were for the design before
+
+
+def test_the_least_mortar_applied_makes_the_analysis_stand(fake_vis):
+    p = _panel(fake_vis, "parallel", layers=6)
+    assert p.wait_for_analysis(60) and p.remedy.wait(120)
+    m = p.remedy.remedy.mortar
+    next(b for b in p.remedy.actions.children if b.description.startswith("mortar ")).click()
+    assert p.wait_for_analysis(60)
+    assert p.joint_model.joint_tensile_mpa == m.mpa and p.joint_model.mortar_layers == m.layers
+    assert p.report.stands and "with mortar" in p.summary.value and "MPa" in p.mortar.value
+    p.dry_button.click()
+    assert p.wait_for_analysis(60) and p.joint_model.dry and not p.report.stands
+
+
+def test_standing_variants_are_searched_on_the_button_and_applied_on_a_click(fake_vis):
+    p = _panel(fake_vis, "orthogonal", layers=4)
+    assert p.wait_for_analysis(60) and p.remedy.wait(120)
+    p.remedy.button.click()
+    assert p.remedy.wait(180)
+    rows = p.remedy.variants.children[1:]
+    assert rows and p.remedy.search.variants
+    chosen = p.remedy.search.variants[0]
+    rows[0].children[0].click()
+    assert p.design == chosen.design and p.wait_for_analysis(60)
+    assert p.report.passed
+
+
+def test_the_bond_is_a_drop_down_and_a_family_that_cannot_take_it_says_why(fake_vis):
+    p = _panel(fake_vis, "polynomial", layers=4)
+    assert p.controls["bond"].options == ("stack", "running")
+    p.controls["bond"].value = "running"
+    assert p.design.bond == "running" and p.error is None and p.wait_for_analysis(60)
+    assert p.report.stands
+    p.set_design(preset("square", layers=3))
+    p.controls["bond"].value = "running"
+    assert p.design.bond == "stack" and "half bricks" in p.message.value  # the last valid design is kept

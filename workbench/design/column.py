@@ -105,24 +105,49 @@ def layer_zero(design: ColumnDesign):
     return centres - centres.mean(axis=0), yaw
 
 
+def courses(design: ColumnDesign):
+    """The layouts the courses repeat, in order, each centred on layer 0's centroid: one (stack
+    bond) or two (running bond: even courses, odd courses). A list of (centres (n, 2), yaw (n,))."""
+    own = family(design.family)
+    centres, yaw = own.layer(design)
+    # Every course turns about layer 0's centroid (its centre of mass), the odd ones too.
+    centroid = centres.mean(axis=0)
+    out = [(centres - centroid, yaw)]
+    if design.bond == "running":
+        odd, odd_yaw = own.running_layer(design)
+        out.append((odd - centroid, odd_yaw))
+    return out
+
+
 def generate_column(design: ColumnDesign) -> Column:
-    """All bricks of ``design``: layer k is layer 0 turned by k*phi about the axis, raised k*h."""
+    """All bricks of ``design``: layer k is its course layout (layer 0's, or with a running bond
+    the shifted one on odd k) turned by k*phi about the axis, raised k*h."""
     check_type("design", design, ColumnDesign, "a ColumnDesign, e.g. preset('square') or ColumnDesign.from_json(text)")
-    centres, yaw0 = layer_zero(design)
-    n, layers = len(yaw0), design.layers
+    layouts = courses(design)
+    layers = design.layers
+    per = np.array([len(layouts[k % len(layouts)][1]) for k in range(min(layers, len(layouts)))])
     # The design checked the count of every family that knows it before its layout; the others
     # are known only now.
-    check_total_bricks(layers, n, family(design.family).counted_as)
-    k = np.arange(layers)
-    turn = np.deg2rad(design.phi_deg) * k + np.deg2rad(design.base_yaw_deg)
-    pos = np.empty((layers, n, 3))
-    pos[..., :2] = rotate_xy(centres[None, :, :], turn[:, None]) + np.asarray(design.base_xy_m, dtype=float)
-    pos[..., 2] = (0.5 + k[:, None]) * design.brick_height_m
+    check_total_bricks(layers, int(per.max()), family(design.family).counted_as)
+    k_all = np.arange(layers)
+    turn_all = np.deg2rad(design.phi_deg) * k_all + np.deg2rad(design.base_yaw_deg)
+    parts = []
+    for i, (centres, yaw0) in enumerate(layouts):
+        k = k_all[i::len(layouts)]
+        turn = turn_all[k]
+        pos = np.empty((len(k), len(yaw0), 3))
+        pos[..., :2] = rotate_xy(centres[None, :, :], turn[:, None]) + np.asarray(design.base_xy_m, dtype=float)
+        pos[..., 2] = (0.5 + k[:, None]) * design.brick_height_m
+        parts.append((np.repeat(k, len(yaw0)), pos.reshape(-1, 3),
+                      wrap_half_turn_rad(yaw0[None, :] + turn[:, None]).reshape(-1),
+                      np.tile(np.arange(len(yaw0)), len(k))))
+    layer = np.concatenate([p[0] for p in parts])
+    order = np.argsort(layer, kind="stable")  # build order: layer by layer, each in its layout's order
     return Column(
-        positions_m=pos.reshape(-1, 3),
-        yaw_rad=wrap_half_turn_rad(yaw0[None, :] + turn[:, None]).reshape(-1),
-        layer=np.repeat(k, n),
-        index=np.tile(np.arange(n), layers),
+        positions_m=np.concatenate([p[1] for p in parts])[order],
+        yaw_rad=np.concatenate([p[2] for p in parts])[order],
+        layer=layer[order],
+        index=np.concatenate([p[3] for p in parts])[order],
         brick_dims_m=np.array(design.brick_dims_m),
         design=design,
     )

@@ -32,6 +32,9 @@ class Family:
         ("sides x bricks_per_side").
     check : ``check(design)`` raises DesignError, naming the parameters, for what their ranges
         cannot say (a polynomial loop that does not close, no segments); None when nothing.
+    running_layer : ``running_layer(design) -> (centres, yaw)`` like ``layer``: the odd courses of
+        a running bond, every brick half a pitch further along its run; None: the family offers
+        only the stack bond.
     in_every_design : its parameters are held and written by every design, whatever its family.
         True for the four families design JSON has always written in full: study folders key
         their variants by the hash of that JSON. A family added since leaves it False, so its
@@ -44,6 +47,7 @@ class Family:
     bricks_per_layer: Callable | None
     counted_as: str
     check: Callable | None = None
+    running_layer: Callable | None = None
     in_every_design: bool = False
 
 

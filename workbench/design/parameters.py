@@ -14,8 +14,9 @@ from workbench.design.errors import DesignError
 
 #: What a parameter's value is, and so which widget shows it: an integer or a float (a slider),
 #: a pair of numbers (two number boxes), a list of numbers (text, comma-separated), rows of
-#: :class:`~workbench.design.segments.Segment` (the segment editor).
-KINDS = ("int", "float", "pair", "numbers", "segments")
+#: :class:`~workbench.design.segments.Segment` (the segment editor), one of a few words (a
+#: drop-down).
+KINDS = ("int", "float", "pair", "numbers", "segments", "choice")
 
 #: Upper bounds that keep a design physically meaningful and its arrays a sane size.
 MAX_LAYERS = 100_000
@@ -98,6 +99,10 @@ class Parameter:
         segment editor's heading.
     read : for a kind without a reader here (segment rows): ``read(name, value)`` returns the
         validated value or raises DesignError naming ``name``.
+    choices : the words a choice takes.
+    written_when_default : False for a parameter added after design files and study keys
+        existed: a design writes it only when it is not the default, so every design that does
+        not use it keeps the JSON (and the study key) it always had.
     """
 
     name: str
@@ -111,12 +116,16 @@ class Parameter:
     unit: str = ""
     help: str = ""
     read: Callable[[str, Any], Any] | None = None
+    choices: tuple[str, ...] = ()
+    written_when_default: bool = True
 
     def __post_init__(self) -> None:
         if self.kind not in KINDS:
             raise ValueError(f"parameter {self.name}: kind must be one of {', '.join(KINDS)}, got {self.kind!r}")
         if self.kind == "segments" and self.read is None:
             raise ValueError(f"parameter {self.name}: segment rows need a reader")
+        if self.kind == "choice" and self.default not in self.choices:
+            raise ValueError(f"parameter {self.name}: a choice needs choices holding its default")
         if not self.label:
             object.__setattr__(self, "label", self.name)
 
@@ -131,6 +140,10 @@ class Parameter:
             return in_range(self.name, value, lo, hi, lo_open=self.open_bounds[0], hi_open=self.open_bounds[1])
         if self.kind == "pair":
             return pair(self.name, value, lo, hi)
+        if self.kind == "choice":
+            if not isinstance(value, str) or value not in self.choices:
+                raise DesignError(f"{self.name} must be one of {', '.join(self.choices)}, got {value!r}")
+            return value
         if not is_list_like(value) or not 1 <= len(value) <= self.max_items:
             raise DesignError(f"{self.name} must be a list of 1 to {self.max_items} numbers, got {value!r}")
         return tuple(finite(f"{self.name}[{i}]", c) for i, c in enumerate(value))
@@ -152,4 +165,7 @@ SHARED_PARAMETERS = (
     Parameter("base_xy_m", "pair", (0.0, 0.0), (-MAX_COORD_M, MAX_COORD_M), unit="m",
               help="where the column's axis stands"),
     Parameter("base_yaw_deg", "float", 0.0, (-360.0, 360.0), unit="deg", help="the turn of layer 0"),
+    Parameter("bond", "choice", "stack", choices=("stack", "running"), written_when_default=False,
+              help="stack: every course alike; running: every other course shifted half a brick along its runs "
+                   "(one brick fewer on each open run), so that each brick rests on two"),
 )

@@ -164,7 +164,7 @@ class _Loop:
         )
 
 
-def _next_brick(loop: _Loop, e0, p0, d0, l, gap):
+def _next_brick(loop: _Loop, e0, p0, d0, l, gap, total=None):
     """(start, end, end point, direction) of the brick after the one ending at arc e0.
 
     p0 = point(e0), d0 the previous brick's direction. The gap rule depends on the next brick's
@@ -172,9 +172,10 @@ def _next_brick(loop: _Loop, e0, p0, d0, l, gap):
     F(s) = chord(e0, gap(d0, d1(s))). Iterating F from the collinear guess contracts
     (about 20x a step) onto the nearest root; a spurious root across a thin loop (a brick laid
     backwards on the other branch) is never reached. Aitken's extrapolation of three iterates
-    saves most of the steps.
+    saves most of the steps. ``total``: the arc where the layout ends (its start + the loop's
+    length; the loop's length when None).
     """
-    total = loop.length
+    total = loop.length if total is None else total
 
     def brick_from(s1, x1, y1):
         e1, xe, ye = loop.chord(s1, l, x1, y1)
@@ -207,8 +208,8 @@ def _next_brick(loop: _Loop, e0, p0, d0, l, gap):
     return cur
 
 
-def _layout(loop: _Loop, l, w, kappa, delta, count=None):
-    """Lay bricks from s = 0 with every gap = rule + delta.
+def _layout(loop: _Loop, l, w, kappa, delta, count=None, start=0.0):
+    """Lay bricks from arc ``start`` with every gap = rule + delta.
 
     Returns (starts, ends, closing_residual_m): the residual is the closing gap minus its rule
     (>= 0 means the loop closes without overlap). With ``count`` None, lays as many as close.
@@ -218,24 +219,25 @@ def _layout(loop: _Loop, l, w, kappa, delta, count=None):
         turn = math.acos(max(-1.0, min(1.0, d0[0] * d1[0] + d0[1] * d1[1])))
         return w * math.sin(0.5 * turn) + kappa + delta
 
-    x0, y0, _ = loop.point(0.0)
-    e, xe, ye = loop.chord(0.0, l, x0, y0)
-    starts, ends, end_points = [0.0], [e], [(xe, ye)]
+    end = start + loop.length
+    x0, y0, _ = loop.point(start)
+    e, xe, ye = loop.chord(start, l, x0, y0)
+    starts, ends, end_points = [start], [e], [(xe, ye)]
     dirs = [((xe - x0) / l, (ye - y0) / l)]
     first_dir = dirs[0]
 
     def closing_residual(e, d):
-        if e >= loop.length:  # past the first brick's start: negative, and continuous in e
-            return -(e - loop.length) - gap(d, first_dir)
+        if e >= end:  # past the first brick's start: negative, and continuous in e
+            return -(e - end) - gap(d, first_dir)
         x, y, _ = loop.point(e)
         return math.hypot(x0 - x, y0 - y) - gap(d, first_dir)
 
     while count is None or len(starts) < count:
-        s1, e1, p1, d1 = _next_brick(loop, ends[-1], end_points[-1], dirs[-1], l, gap)
-        if s1 >= loop.length:
+        s1, e1, p1, d1 = _next_brick(loop, ends[-1], end_points[-1], dirs[-1], l, gap, end)
+        if s1 >= end:
             if count is None:
                 break
-            return starts, ends, -(s1 - loop.length) - l
+            return starts, ends, -(s1 - end) - l
         if count is None and closing_residual(e1, d1) < 0:
             break
         starts.append(s1)
@@ -277,19 +279,31 @@ def _spread_leftover(residual, r0, tol_m=2e-5, resolution_m=1e-7):
     return b, r_b
 
 
-def polynomial_layout(coefficients, domain, length_m, width_m, kappa_m) -> PolynomialLayout:
-    """Bricks on the loop of f and -f; see the module docstring."""
+def polynomial_layout(coefficients, domain, length_m, width_m, kappa_m, running: bool = False) -> PolynomialLayout:
+    """Bricks on the loop of f and -f; see the module docstring. ``running``: the odd courses of
+    a running bond, laid from half a brick pitch further along the loop (their count may differ
+    from layer 0's by the closing)."""
 
     loop = _Loop(coefficients, domain)
-    starts, ends, r0 = _layout(loop, length_m, width_m, kappa_m, 0.0)
+    start = 0.0
+    if running:
+        first = polynomial_layout(coefficients, domain, length_m, width_m, kappa_m)
+        start = 0.5 * loop.length / len(first.yaw_rad)
+    starts, ends, r0 = _layout(loop, length_m, width_m, kappa_m, 0.0, start=start)
     n = len(starts)
+    if running and n < len(first.yaw_rad):
+        # Laid from elsewhere the loop may close one brick short; keep layer 0's count where it fits.
+        more = _layout(loop, length_m, width_m, kappa_m, 0.0, len(first.yaw_rad), start)
+        if len(more[0]) == len(first.yaw_rad) and more[2] >= 0:
+            starts, ends, r0 = more
+            n = len(starts)
     if n < 3 or r0 < 0:
         raise DesignError(
             f"coefficients and domain: the loop ({loop.length:.4g} m) holds fewer than 3 bricks of "
             f"length {length_m:g} m with kappa_m = {kappa_m:g}; widen the domain or shorten the bricks"
         )
-    delta, leftover = _spread_leftover(lambda d: _layout(loop, length_m, width_m, kappa_m, d, n)[2], r0)
-    starts, ends, _ = _layout(loop, length_m, width_m, kappa_m, delta, n)
+    delta, leftover = _spread_leftover(lambda d: _layout(loop, length_m, width_m, kappa_m, d, n, start)[2], r0)
+    starts, ends, _ = _layout(loop, length_m, width_m, kappa_m, delta, n, start)
     p0 = np.array([loop.point(s)[:2] for s in starts])
     p1 = np.array([loop.point(e)[:2] for e in ends])
     d = p1 - p0
@@ -302,10 +316,11 @@ def polynomial_layout(coefficients, domain, length_m, width_m, kappa_m) -> Polyn
     )
 
 
-def polynomial_layer(design):
-    """Layer 0 of the ``polynomial`` family: (centres (n, 2), yaw (n,))."""
+def polynomial_layer(design, running: bool = False):
+    """Layer 0 of the ``polynomial`` family (with ``running``, the odd courses of a running
+    bond): (centres (n, 2), yaw (n,))."""
     lay = polynomial_layout(
-        design.coefficients, design.domain, design.brick_length_m, design.brick_width_m, design.kappa_m
+        design.coefficients, design.domain, design.brick_length_m, design.brick_width_m, design.kappa_m, running
     )
     return lay.centres_xy, lay.yaw_rad
 
@@ -338,6 +353,7 @@ POLYNOMIAL = Family(
     ),
     layer=polynomial_layer,
     bricks_per_layer=None,
+    running_layer=lambda design: polynomial_layer(design, running=True),
     counted_as="the polynomial loop's layout",
     check=_check_polynomial,
     in_every_design=True,

@@ -106,7 +106,7 @@ def _allowed() -> str:
 #: registered later follow, in their declared order.
 FILE_ORDER = ("layers", "phi_deg", "brick_length_m", "brick_width_m", "brick_height_m", "gap_m", "kappa_m",
               "corner_gap_m", "bricks_per_side", "sides", "points", "radius_ratio", "coefficients", "domain",
-              "segments", "base_xy_m", "base_yaw_deg")
+              "segments", "base_xy_m", "base_yaw_deg", "bond")
 
 
 @dataclass(frozen=True, init=False, repr=False)
@@ -138,6 +138,7 @@ class ColumnDesign:
     gap_m: float
     base_xy_m: tuple[float, float]
     base_yaw_deg: float
+    bond: str
     family_values: tuple[tuple[str, Any], ...]
 
     def __init__(self, family: str, name: str = "custom", **parameters: Any):
@@ -160,6 +161,11 @@ class ColumnDesign:
             object.__setattr__(self, key, value)
         if own.check is not None:
             own.check(self)
+        if self.bond != "stack" and own.running_layer is None:
+            raise DesignError(f"bond={self.bond!r} is not offered for the {own.name} family yet: its runs have ends, "
+                              "and a running bond closes them with half bricks, which the workbench does not lay "
+                              "yet (whole bricks there rest on half a brick and fall); the polynomial family's "
+                              "closed loop takes it")
         if own.bricks_per_layer is not None:
             check_total_bricks(self.layers, own.bricks_per_layer(self), own.counted_as)
 
@@ -219,6 +225,9 @@ class ColumnDesign:
         """JSON data: family, name, the shared parameters, the family parameters it holds (in
         the order design files have always had, :data:`FILE_ORDER`)."""
         values = dict((*self.shared_values(), *self.family_values))
+        for p in SHARED_PARAMETERS:
+            if not p.written_when_default and values[p.name] == p.default:
+                del values[p.name]
         order = sorted(values, key=lambda k: FILE_ORDER.index(k) if k in FILE_ORDER else len(FILE_ORDER))
         return {"family": self.family, "name": self.name, **{k: _json_value(values[k]) for k in order}}
 

@@ -5,10 +5,11 @@ In the spirit of Whiting, Ochsendorf and Durand ("Procedural modeling of structu
 masonry buildings", SIGGRAPH Asia 2009), who tune a procedural model's free parameters until it
 stands, but by search rather than by gradient: our verdict is a yes or no per build state.
 
-Each free parameter (the rotation, the gap, the brick's size, the family's own parameters; the
-caller pins any) gets a ladder of values on both sides of the design's, 1, 2, 4 and 8 slider
-steps away within the slider's range. A change costs its distance, the step over the slider's
-span, summed over the parameters changed. Round one tries single changes, nearest first; if it
+Each free parameter (the rotation, the gap, the brick's size, the bond, the family's own
+parameters; the caller pins any) gets a ladder of values on both sides of the design's, 1, 2, 4
+and 8 slider steps away within the slider's range (a choice: its other values). A change costs
+its distance, the step over the slider's span (a choice: :data:`CHOICE_DISTANCE`), summed over
+the parameters changed. Round one tries single changes, nearest first; if it
 finds fewer standing variants than asked for, round two combines the single changes that came
 closest to standing (the most courses standing), two at a time; round three pulls each change of
 every variant found back towards the base, one ladder value at a time, while that still stands.
@@ -33,6 +34,9 @@ from workbench.explore.stages import StageSettings
 
 #: Slider steps of the ladder on each side of a parameter's value.
 LADDER_STEPS = (1, 2, 4, 8)
+#: What changing a choice (the bond) costs, against a number's step over its slider's span:
+#: about as much as turning 4 deg more or less per course.
+CHOICE_DISTANCE = 0.1
 #: The rotation's ladder: these fractions of the design's (snapped to the slider's step).
 PHI_FACTORS = (0.75, 1.25, 0.5, 1.5, 0.25, 2.0, 0.125)
 #: Parameters never searched: where the column stands and how it is turned as a whole change
@@ -81,21 +85,25 @@ def searchable(design: ColumnDesign, pinned: Iterable[str] = ()) -> tuple[Parame
         raise DesignError(f"pin: {unknown[0]!r} is not a parameter of a {design.family} design; "
                           f"allowed: {', '.join(sorted(known))}")
     params = SHARED_PARAMETERS + find_family(design.family).parameters
-    return tuple(p for p in params if p.kind in ("int", "float") and p.slider is not None
+    return tuple(p for p in params if (p.kind in ("int", "float") and p.slider is not None or p.kind == "choice")
                  and p.name not in NOT_SEARCHED and p.name not in pinned)
 
 
-def _span(p: Parameter) -> float:
+def _step_distance(p: Parameter, old, new) -> float:
+    if p.kind == "choice":
+        return CHOICE_DISTANCE
     lo, hi, _ = p.slider
-    return float(hi - lo)
+    return abs(new - old) / float(hi - lo)
 
 
 def ladder(design: ColumnDesign, p: Parameter) -> list[Any]:
     """The values tried for ``p``, nearest first: :data:`LADDER_STEPS` slider steps either side
     (the rotation: :data:`PHI_FACTORS` of it), snapped to the slider's step, within its range
     and the parameter's bounds (rotation 0 left out)."""
-    lo, hi, step = p.slider
     here = getattr(design, p.name)
+    if p.kind == "choice":
+        return [c for c in p.choices if c != here]
+    lo, hi, step = p.slider
     if p.name == "phi_deg":  # the rotation in proportion: a smaller turn is the usual remedy
         values = [here * f for f in PHI_FACTORS]
     else:
@@ -114,11 +122,11 @@ def ladder(design: ColumnDesign, p: Parameter) -> list[Any]:
 
 
 def _distance(changes: dict, by_name: dict[str, Parameter]) -> float:
-    return sum(abs(new - old) / _span(by_name[k]) for k, (old, new) in changes.items())
+    return sum(_step_distance(by_name[k], old, new) for k, (old, new) in changes.items())
 
 
 def _named(base: ColumnDesign, changes: dict) -> ColumnDesign:
-    words = ", ".join(f"{k} {new:g}" for k, (_, new) in changes.items())
+    words = ", ".join(f"{k} {new:g}" if not isinstance(new, str) else f"{k} {new}" for k, (_, new) in changes.items())
     return base.replace(name=f"{base.name} ({words})", **{k: new for k, (_, new) in changes.items()})
 
 
@@ -187,6 +195,8 @@ def search_standing_variants(design: ColumnDesign, *, pinned: Iterable[str] = ()
         pulled = []
         for v in found:
             for k, (old, new) in v.changes.items():
+                if by_name[k].kind == "choice":
+                    continue
                 for value in ladder(design, by_name[k]):
                     if min(old, new) < value < max(old, new):
                         pulled.append({**v.changes, k: (old, value)})

@@ -238,6 +238,10 @@ def _path_value(design: dict, key: str):
     value: Any = design
     for part in key.split("."):
         value = value[int(part)] if isinstance(value, list) else value.get(part)
+    if value is None and "." not in key:  # a parameter written only when it is not its default (bond)
+        from workbench.design import design_parameters
+
+        value = next((p.default for p in design_parameters() if p.name == key and not p.written_when_default), None)
     return value
 
 

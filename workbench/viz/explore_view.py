@@ -2,8 +2,8 @@
 objective picker that redraws the Pareto front, and a chooser that opens a variant in the
 designer panel or exports it as ``design.json`` for the simulate notebook.
 
-The figures themselves (parallel coordinates, height against the centre-of-mass screen margin,
-the Pareto front, the best variants) are ``viz.study_figures``'; this module holds the widgets
+The figures themselves (parallel coordinates, height against the stability margin, the Pareto
+front, the best variants) are ``viz.study_figures``'; this module holds the widgets
 around them.
 """
 
@@ -50,12 +50,13 @@ def _ranged():
 def default_ranges(fast: bool | None = None) -> dict:
     """The form's starting study: {key: (start, stop, count)} and its settings. In fast mode
     (``WORKBENCH_FAST=1``, the test suite) a 2 x 2 study of one- and two-layer columns, the
-    buildable stage on their first two bricks."""
+    buildable stage on their first two bricks. Every rotation is a spiral's (phi > 0): a
+    straight stack always stands, and would win every ranking by stability."""
     if fast is None:
         fast = fast_mode()
     if fast:
-        return {"vary": {"phi_deg": (0.0, 8.0, 2), "layers": (1, 2, 2)}, "max_bricks": 2}
-    return {"vary": {"phi_deg": (0.0, 12.0, 7), "layers": (5, 20, 4)}, "max_bricks": None}
+        return {"vary": {"phi_deg": (2.0, 8.0, 2), "layers": (1, 2, 2)}, "max_bricks": 2}
+    return {"vary": {"phi_deg": (2.0, 12.0, 6), "layers": (5, 20, 4)}, "max_bricks": None}
 
 
 class StudyForm:
@@ -93,6 +94,9 @@ class StudyForm:
         self.seed = w.BoundedIntText(value=0, min=0, max=2**31 - 1, description="seed", style=style)
         self.buildable = w.Checkbox(value=True, description="buildable (robot pre-flight, planned build time)")
         self.simulate = w.Checkbox(value=False, description="simulate (PyBullet, slow: for a short list)")
+        self.bond = w.ToggleButtons(options=["stack", "running", "both"], value=base.bond, description="bond",
+                                    style=style, tooltip="running: odd courses half a brick along the loop "
+                                                         "(the polynomial family); both: vary it")
         self.constraint = w.Text(value="", placeholder="e.g. height_m <= 2.5", description="constraint", style=style)
         self.max_bricks = start["max_bricks"]
         self.message = w.HTML()
@@ -101,7 +105,7 @@ class StudyForm:
         self.family.observe(lambda _: self._show_family(), names="value")
         self._show_family()
         shared = [w.HBox(self.rows[k]) for k in SHARED_RANGES]
-        self.widget = w.VBox([w.HBox([self.preset, self.family]), *shared, self.family_box,
+        self.widget = w.VBox([w.HBox([self.preset, self.family]), *shared, self.family_box, self.bond,
                               w.HBox([self.sampling]), w.HBox([self.samples, self.seed]),
                               w.HTML("<b>stages</b>: geometry (always)"), self.buildable, self.simulate,
                               self.constraint, self.message])
@@ -118,6 +122,8 @@ class StudyForm:
         """The Study the widgets describe (DesignError, with its message shown, when they do not)."""
         try:
             base = self.base if self.base.family == self.family.value else self.base.replace(family=self.family.value)
+            if self.bond.value != "both" and base.bond != self.bond.value:
+                base = base.replace(bond=self.bond.value)
             shown = {*SHARED_RANGES, *family_ranges(self.family.value)}
             axes = []
             for key, (vary, slider, count) in self.rows.items():
@@ -128,6 +134,8 @@ class StudyForm:
                     axes.append(parse_axis(f"{key}={lo!r}:{hi!r}:{count.value if lo != hi else 1}"))
                 else:
                     axes.append(parse_axis(f"{key}={lo!r}:{hi!r}"))
+            if self.bond.value == "both":
+                axes.append(parse_axis("bond=stack,running"))
             constraints = (parse_constraint(self.constraint.value),) if self.constraint.value.strip() else ()
             space = Space(tuple(axes), sampling=self.sampling.value, samples=self.samples.value,
                           seed=self.seed.value, constraints=constraints)

@@ -30,9 +30,18 @@ from workbench.design import PRESETS, ColumnDesign, design_parameters, families,
 from workbench.design.checks import check_column, with_equilibrium
 from workbench.design.families import family_parameters
 from workbench.design.parameters import SHARED_PARAMETERS
+from workbench.design.stability import JointModel
+from workbench.design.stability.model import courses_text
 from workbench.viz import panel_analysis
 from workbench.viz.panel_analysis import PANEL_ANALYSIS_MAX_BRICKS
-from workbench.viz.panel_summary import error_html, stability_colours, summary_html
+from workbench.viz.panel_summary import (
+    error_html,
+    legend_html,
+    stability_colours,
+    summary_html,
+    tension_joints_xy,
+    tension_rgb,
+)
 from workbench.viz.panel_values import SEGMENT_FIELDS, design_from_values, values_from_design
 
 __all__ = ["DesignerPanel", "open_designer"]
@@ -65,6 +74,7 @@ class DesignerPanel:
         self._generation = 0
         self._pending = None  # the newest (generation, column, screen report, ...) not yet submitted
         self._slot = next(panel_analysis.slots) % panel_analysis.SLOTS
+        self.joint_model = JointModel()  # dry, until a mortar is applied
         self._running = False
         self._lock = threading.Lock()
         self._idle = threading.Event()
@@ -88,8 +98,7 @@ class DesignerPanel:
         self.reach = w.HTML()
 
         # Widgets by the parameter's kind; a parameter two families share is one widget in both boxes.
-        shown = {p.name: self._parameter_widgets(p, lay, style)
-                 for p in (*(p for p in SHARED_PARAMETERS if p.slider is not None), *family_parameters())}
+        shown = {p.name: self._parameter_widgets(p, lay, style) for p in (*self._shared_shown(), *family_parameters())}
         self.family_boxes = {f.name: w.VBox([cell for p in f.parameters for cell in shown[p.name]])
                              for f in families()}
         self.family_area = w.VBox()
@@ -107,7 +116,14 @@ class DesignerPanel:
         self.exported = w.HTML()
         self.summary = w.HTML()
         self.message = w.HTML()
-        shared = [cell for p in SHARED_PARAMETERS if p.slider is not None for cell in shown[p.name]]
+        self.legend = w.HTML()
+        self.mortar = w.HTML()
+        self.dry_button = w.Button(description="back to dry joints", layout=w.Layout(width="160px", display="none"))
+        self.dry_button.on_click(lambda _: self.set_mortar(0.0))
+        from workbench.viz.panel_remedy import RemedyPanel
+
+        self.remedy = RemedyPanel(self)
+        shared = [cell for p in self._shared_shown() for cell in shown[p.name]]
         self.export_csv_button.layout.width = "112px"
         self.export_design_button.layout.width = "120px"
         left = w.VBox([self.preset, self.family, *shared, self.family_area, self.show_robot, self.reach,
@@ -120,7 +136,8 @@ class DesignerPanel:
         viewer = [w.HTML(
             f"<iframe class='wb-viewer' src='{viewer_url}' style='width:100%;height:520px;border:0'></iframe>"
         )] if viewer_url else []
-        right = w.VBox([*viewer, self.message, self.summary], layout=w.Layout(flex="1", min_width="420px"))
+        right = w.VBox([*viewer, self.legend, self.message, w.HBox([self.mortar, self.dry_button]), self.summary,
+                        self.remedy.widget], layout=w.Layout(flex="1", min_width="420px"))
         self.widget = w.HBox([left, right])
 
         self.preset.observe(self._on_preset, names="value")
@@ -132,6 +149,11 @@ class DesignerPanel:
         self.set_design(self.design)
 
     # ----- values <-> widgets ----------------------------------------------------------------
+    @staticmethod
+    def _shared_shown():
+        """The shared parameters the panel shows: those with a slider, and the choices."""
+        return tuple(p for p in SHARED_PARAMETERS if p.slider is not None or p.kind == "choice")
+
     def _parameter_widgets(self, param, lay, style) -> list:
         """The widgets that show ``param``, by its kind, each in ``self.controls`` (a pair as
         ``NAME_a`` and ``NAME_b``); segment rows are the segment editor."""
@@ -144,6 +166,9 @@ class DesignerPanel:
         if param.kind == "pair":
             cells = {f"{param.name}_{end}": w.FloatText(description=f"{param.label} {end}", **common)
                      for end in ("a", "b")}
+        elif param.kind == "choice":
+            cells = {param.name: w.Dropdown(options=list(param.choices), value=param.default, description=param.label,
+                                            **common)}
         elif param.kind == "numbers":
             cells = {param.name: w.Text(description=param.label, placeholder=param.help, continuous_update=False,
                                         **common)}
@@ -266,6 +291,7 @@ class DesignerPanel:
         self.scene.show_column(column)
         report = check_column(column, stability="screen")
         self._show_colours(column, report)
+        self.remedy.stale(design)
         self.design, self.column, self.report, self.error = design, column, report, None
         self.message.value = ""
         self._generation = next(panel_analysis.tokens)
@@ -279,17 +305,33 @@ class DesignerPanel:
         return True
 
     def _show_colours(self, column, report) -> None:
+        """The stability colours, the joints that carry tension and the legend of both."""
+        self.legend.value = legend_html(column, report)
         rgb = stability_colours(column, report)
         if rgb is None:
             return
-        import meshcat.geometry as mg
+        joints = tension_joints_xy(column, report)
+        most = float(np.max(report.equilibrium.brick_tension_n)) if joints else 0.0
+        self.scene.show_colours(column, rgb, [(poly, z) for poly, z, _ in joints],
+                                tension_rgb([t for *_, t in joints], most) if joints else ())
 
-        from workbench.viz.scene import BRICKS, column_scene_arrays
+    @property
+    def slot(self) -> int:
+        """This panel's slot in the analysis workers' shared arrays."""
+        return self._slot
 
-        v, f, _ = column_scene_arrays(column)
-        colours = np.repeat(np.asarray(rgb, np.float32), 8, axis=0)
-        material = mg.MeshLambertMaterial(vertexColors=True, flatShading=True)
-        self.scene.vis[BRICKS].set_object(mg.TriangularMeshGeometry(v, f, color=colours), material)
+    def set_mortar(self, mpa: float, layers=None) -> None:
+        """Analyse with mortar of ``mpa`` MPa in the bed joints of ``layers`` (layer indices;
+        None: every joint); 0 is dry-stacked again."""
+        self.joint_model = JointModel(joint_tensile_mpa=mpa, mortar_layers=None if layers is None else tuple(layers))
+        if self.joint_model.dry:
+            self.mortar.value, self.dry_button.layout.display = "", "none"
+        else:
+            where = "every joint" if layers is None else f"the bed joints of {courses_text(layers)}"
+            self.mortar.value = (f"<div class='wb-mortar' style='line-height:28px'>analysed with mortar of "
+                                 f"<b>{mpa:.3g} MPa</b> in {where}</div>")
+            self.dry_button.layout.display = None
+        self.refresh()
 
     def _start_analysis(self, generation: int, column, screen_report) -> None:
         """Queue the analysis of this design; only the newest request is ever run next."""
@@ -313,7 +355,8 @@ class DesignerPanel:
         try:
             executor, counter = panel_analysis.analysis_worker()
             counter[self._slot] = generation
-            future = executor.submit(panel_analysis.verdict_in_worker, column, self._slot, generation)
+            future = executor.submit(panel_analysis.verdict_in_worker, column, self._slot, generation,
+                                     self.joint_model)
         except RuntimeError:  # the interpreter is exiting and the worker is gone
             self._finish_running()
             return
@@ -340,7 +383,8 @@ class DesignerPanel:
                                               column_verdict=verdict)
         try:
             executor, _ = panel_analysis.analysis_worker()
-            future = executor.submit(panel_analysis.analyse_in_worker, column, margins, self._slot, generation)
+            future = executor.submit(panel_analysis.analyse_in_worker, column, margins, self._slot, generation,
+                                     self.joint_model)
         except RuntimeError:
             self._finish_running()
             return
@@ -363,6 +407,8 @@ class DesignerPanel:
                 self._show_colours(column, report)
                 self.summary.value = summary_html(report, time.perf_counter() - t0)
                 self.analysing = False
+                if (eq.swept and not eq.verdict or report.only_just) and self.joint_model.dry:
+                    self.remedy.start(variants=False)  # the verdict's remedies, in words, by themselves
         self._submit_pending()
 
     def cancel_analysis(self) -> None:

@@ -39,11 +39,11 @@ def _stale(slot: int, generation: int):
     return lambda: _job_generation[slot] != generation
 
 
-def verdict_in_worker(column, slot: int, generation: int):
+def verdict_in_worker(column, slot: int, generation: int, model: JointModel | None = None):
     """Runs in the worker process: (stands, what decided) for the complete column alone, or None
-    when a newer request of the same panel made it stale."""
+    when a newer request of the same panel made it stale. ``model``: the panel's joints (dry)."""
     global _last
-    analysis = StabilityAnalysis(column, JointModel())
+    analysis = StabilityAnalysis(column, model or JointModel())
     try:
         verdict = analysis.column_verdict(cancelled=_stale(slot, generation))
     except AnalysisCancelled:
@@ -52,13 +52,13 @@ def verdict_in_worker(column, slot: int, generation: int):
     return verdict.stands, verdict.proof
 
 
-def analyse_in_worker(column, margins: bool, slot: int, generation: int):
+def analyse_in_worker(column, margins: bool, slot: int, generation: int, model: JointModel | None = None):
     """Runs in the worker process: the equilibrium analysis (continuing the verdict's, when it
     was this request's), or None when a newer request of the same panel made it stale (checked
     between programmes through the shared array)."""
     global _last
     same = _last is not None and _last[:2] == (slot, generation)
-    analysis = _last[2] if same else StabilityAnalysis(column, JointModel())
+    analysis = _last[2] if same else StabilityAnalysis(column, model or JointModel())
     _last = None
     try:
         return analysis.report(build_states=True, load_factor=margins, cancelled=_stale(slot, generation))
@@ -87,22 +87,68 @@ def analysis_worker():
 @atexit.register
 def _stop_analyses() -> None:
     """Stop the worker (ours, by its process ids) rather than wait for a stale analysis."""
-    global _worker, _exiting
+    global _worker, _remedy_worker, _exiting
     _exiting = True
-    if _worker is None:
-        return
-    executor, counter = _worker
-    for i in range(SLOTS):
-        counter[i] = -1
-    procs = list(getattr(executor, "_processes", {}).values())
-    executor.shutdown(wait=False, cancel_futures=True)
-    for proc in procs:
-        proc.terminate()
-        proc.join(5)
-    _worker = None
+    for worker in (_worker, _remedy_worker):
+        if worker is None:
+            continue
+        executor, counter = worker
+        for i in range(SLOTS):
+            counter[i] = -1
+        procs = list(getattr(executor, "_processes", {}).values())
+        executor.shutdown(wait=False, cancel_futures=True)
+        for proc in procs:
+            proc.terminate()
+            proc.join(5)
+    _worker = _remedy_worker = None
 
 
 def mark_stale(slot: int, generation: int) -> None:
     """Tell a running analysis of ``slot`` that ``generation`` is now the newest request."""
-    if _worker is not None:
-        _worker[1][slot] = generation
+    for worker in (_worker, _remedy_worker):
+        if worker is not None:
+            worker[1][slot] = generation
+
+
+# ----- the "make it stand" answers: a second worker, so the slider analyses never wait for them --
+_remedy_worker = None
+
+
+def remedy_worker():
+    """The worker process of the "make it stand" answers (seconds to tens of seconds): apart from
+    the analyses' worker, so a slider's analysis never queues behind a search."""
+    global _remedy_worker
+    with _worker_lock:
+        if _exiting:
+            raise RuntimeError("the interpreter is exiting")
+        if _remedy_worker is None:
+            import multiprocessing as mp
+            from concurrent.futures import ProcessPoolExecutor
+
+            ctx = mp.get_context("spawn")
+            counter = ctx.Array("q", SLOTS, lock=False)
+            _remedy_worker = (ProcessPoolExecutor(1, mp_context=ctx, initializer=_init_worker, initargs=(counter,)),
+                              counter)
+        return _remedy_worker
+
+
+def remedy_in_worker(design, slot: int, generation: int):
+    """Runs in the remedy worker: :func:`~workbench.design.remedy.make_it_stand` of ``design``,
+    or None when the panel's design changed meanwhile."""
+    from workbench.design.remedy import make_it_stand
+
+    try:
+        return make_it_stand(design, cancelled=_stale(slot, generation))
+    except AnalysisCancelled:
+        return None
+
+
+def variants_in_worker(design, slot: int, generation: int, want: int = 3):
+    """Runs in the remedy worker: the standing variants near ``design``
+    (:func:`~workbench.explore.standing.search_standing_variants`), or None when stale."""
+    from workbench.explore.standing import search_standing_variants
+
+    try:
+        return search_standing_variants(design, want=want, cancelled=_stale(slot, generation))
+    except AnalysisCancelled:
+        return None

@@ -6,11 +6,17 @@ import html
 
 import numpy as np
 
-#: Colours of the stability view (RGB in [0, 1]): the brick whose placement falls; the ends of
-#: the ramp of bricks whose bottom joints need tension (least to most).
-FAILING_RGB = (0.86, 0.08, 0.08)
-TENSION_LOW_RGB = (1.0, 0.85, 0.2)
-TENSION_HIGH_RGB = (0.85, 0.25, 0.05)
+from workbench.viz.scene import FLAGGED_RGB
+
+#: Colours of the stability view (RGB in [0, 1]). Where it shows anything, the bricks without a
+#: finding turn light grey, so that the findings stand out: the brick whose placement is the
+#: first build state that falls, in magenta; bricks that overlap, lack support or rest on
+#: nothing, in red; joints that carry tension, and the bricks resting on them, on a ramp from
+#: light to dark blue by the tension.
+PLAIN_RGB = (0.82, 0.82, 0.80)
+FAILING_RGB = (0.85, 0.0, 0.85)
+TENSION_LOW_RGB = (0.62, 0.79, 0.95)
+TENSION_HIGH_RGB = (0.03, 0.19, 0.52)
 
 
 def _stability_rows(report, pending: bool, column_verdict=None) -> list[tuple[str, str]]:
@@ -75,24 +81,82 @@ def summary_html(report, elapsed_s: float | None = None, pending: bool = False, 
     )
 
 
-def stability_colours(column, report):
-    """(N, 3) float RGB per brick, or None to keep the layer ramp: bricks whose bottom joints
-    need tension on a yellow-to-red ramp (by tension), the brick whose placement falls first and
-    the bricks failing support or overlapping in red."""
-    from workbench.io.brick_geometry import layer_colors_rgba
+def tension_rgb(tension_n, most_n: float) -> np.ndarray:
+    """(k, 3) float RGB of tensions ``tension_n`` (k,) N on the ramp up to ``most_n``."""
+    f = np.clip(np.asarray(tension_n, float) / max(most_n, 1e-12), 0.0, 1.0)[:, None]
+    return (1 - f) * np.array(TENSION_LOW_RGB) + f * np.array(TENSION_HIGH_RGB)
 
+
+def stability_colours(column, report):
+    """(N, 3) float RGB per brick, or None to keep the layer ramp (nothing to show): see the
+    colours above; a brick's tension is that of its bed joints (the joints under it)."""
     eq = report.equilibrium
     flagged = report.flagged_bricks
     if (eq is None or not len(eq.joints)) and not len(flagged):
         return None
-    rgb = layer_colors_rgba(column.layer, column.n_layers)[:, :3].astype(float) / 255.0
+    rgb = np.tile(np.array(PLAIN_RGB), (len(column), 1))
     if eq is not None and len(eq.joints):
         t = np.asarray(eq.brick_tension_n, float)
         need = t > 0
-        f = (t[need] / t.max())[:, None]
-        rgb[need] = (1 - f) * np.array(TENSION_LOW_RGB) + f * np.array(TENSION_HIGH_RGB)
-    rgb[flagged] = FAILING_RGB
+        rgb[need] = tension_rgb(t[need], t.max())
+    rgb[flagged] = FLAGGED_RGB
+    if eq is not None and eq.failing_brick is not None:
+        rgb[eq.failing_brick] = FAILING_RGB
     return rgb
+
+
+def tension_joints_xy(column, report):
+    """The joints that carry tension, where they are: a list of (polygon (k, 2) float metres
+    world frame, z of the joint plane in metres, tension N), from the analysis' joints."""
+    from workbench.design.stability.contacts import GROUND, contact_pieces
+
+    eq = report.equilibrium
+    if eq is None or not len(eq.joints):
+        return []
+    pieces = contact_pieces(column)
+    where = {(int(u), int(lo)): i for i, (u, lo) in enumerate(zip(pieces.upper, pieces.lower))}
+    h = float(column.brick_dims_m[2])
+    out = []
+    for j in eq.joints:
+        z = float(column.positions_m[j.upper, 2]) - h / 2
+        if j.lower == GROUND:
+            out.append((pieces.footprints_xy[j.upper], z, j.tension_n))
+        elif (j.upper, j.lower) in where:
+            i = where[(j.upper, j.lower)]
+            out.append((pieces.vertices_xy_m[i, :pieces.count[i]], z, j.tension_n))
+    return out
+
+
+def _swatch(rgb) -> str:
+    r, g, b = (int(round(255 * c)) for c in rgb)
+    return f"<span style='display:inline-block;width:14px;height:14px;background:rgb({r},{g},{b});" \
+           "vertical-align:middle;border:1px solid #999;margin-right:4px'></span>"
+
+
+def legend_html(column, report) -> str:
+    """The legend of every colour the 3D view uses, with units ("" when it shows the layer ramp)."""
+    if stability_colours(column, report) is None:
+        return ""
+    eq = report.equilibrium
+    items = []
+    if eq is not None and eq.failing_brick is not None:
+        items.append(f"{_swatch(FAILING_RGB)}the brick whose placement falls first (build state "
+                     f"{eq.first_failing_state}: brick {eq.failing_brick}, course {eq.failing_layer + 1})")
+    flagged = set(map(int, report.flagged_bricks)) - ({eq.failing_brick} if eq is not None else set())
+    if flagged:
+        items.append(f"{_swatch(FLAGGED_RGB)}{len(flagged)} brick{'s' if len(flagged) > 1 else ''} that overlap, "
+                     "lack support or rest on nothing")
+    if eq is not None and len(eq.joints):
+        most = float(np.max(eq.brick_tension_n))
+        r0, r1 = (tuple(int(round(255 * c)) for c in rgb) for rgb in (TENSION_LOW_RGB, TENSION_HIGH_RGB))
+        ramp = (f"<span style='display:inline-block;width:90px;height:12px;vertical-align:middle;"
+                f"border:1px solid #999;background:linear-gradient(to right, rgb{r0}, rgb{r1})'></span>")
+        what = "tension the mortar carries" if eq.stands else "tension needed"
+        items.append(f"{what} in the bed joint under a brick (and the joint drawn there): 0 N {ramp} "
+                     f"{most:.0f} N ({len(eq.joints)} joints; a brick weighs {eq.brick_weight_n:.2f} N)")
+    items.append(f"{_swatch(PLAIN_RGB)}every other brick")
+    return ("<div class='wb-legend' style='font-size:90%;line-height:1.6'><b>colours</b><br>"
+            + "<br>".join(items) + "</div>")
 
 
 def error_html(message: str) -> str:

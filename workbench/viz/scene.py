@@ -16,6 +16,10 @@ ROOT = "workbench"
 BRICKS = f"{ROOT}/column/bricks"
 GROUND = f"{ROOT}/ground"
 ROBOT = f"{ROOT}/robot_site"
+JOINTS = f"{ROOT}/column/joints"
+#: Thickness of a joint as drawn (m): the bed joint itself has none; this shows it between the
+#: translucent bricks.
+JOINT_THICKNESS_M = 0.003
 FLAGGED_RGB = (0.86, 0.08, 0.08)
 
 
@@ -32,6 +36,34 @@ def column_scene_arrays(column: Column, flagged=()):
     if flagged.size:
         rgb[flagged] = FLAGGED_RGB
     return v.astype(np.float32), f.astype(np.uint32), np.repeat(rgb, 8, axis=0)
+
+
+def joint_scene_arrays(joints, rgb, thickness_m: float = JOINT_THICKNESS_M):
+    """Mesh arrays of ``joints``, a list of (polygon (k, 2) float metres world frame, convex and
+    counter-clockwise; z of its plane, metres), each a slab ``thickness_m`` thick around its
+    plane in the colour of ``rgb`` (len(joints), 3): vertices (V, 3) float32, faces (F, 3)
+    uint32, per-vertex colours (V, 3) float32."""
+    verts, faces, colours = [], [], []
+    base = 0
+    for (poly, z), colour in zip(joints, rgb):
+        poly = np.asarray(poly, float)
+        k = len(poly)
+        if k < 3:
+            continue
+        lo = np.column_stack([poly, np.full(k, z - thickness_m / 2)])
+        hi = np.column_stack([poly, np.full(k, z + thickness_m / 2)])
+        verts += [lo, hi]
+        fan = np.array([[0, i, i + 1] for i in range(1, k - 1)])
+        faces += [base + fan[:, ::-1], base + k + fan]  # bottom faces down, top faces up
+        for i in range(k):  # the sides
+            a, b = i, (i + 1) % k
+            faces.append(base + np.array([[a, b, k + b], [a, k + b, k + a]]))
+        colours.append(np.tile(np.asarray(colour, float), (2 * k, 1)))
+        base += 2 * k
+    if not verts:
+        return np.zeros((0, 3), np.float32), np.zeros((0, 3), np.uint32), np.zeros((0, 3), np.float32)
+    return (np.vstack(verts).astype(np.float32), np.vstack(faces).astype(np.uint32),
+            np.vstack(colours).astype(np.float32))
 
 
 def grid_segments(half_size_m: float = 1.0, spacing_m: float = 0.1) -> np.ndarray:
@@ -80,6 +112,7 @@ class ColumnScene:
     def show_column(self, column: Column, flagged=()) -> None:
         import meshcat.geometry as mg
 
+        self.vis[JOINTS].delete()
         if len(column) == 0:
             self.vis[BRICKS].delete()
             self.n_bricks_shown = 0
@@ -88,6 +121,30 @@ class ColumnScene:
         material = mg.MeshLambertMaterial(vertexColors=True, flatShading=True)
         self.vis[BRICKS].set_object(mg.TriangularMeshGeometry(v, f, color=c), material)
         self.n_bricks_shown = len(column)
+
+    def show_colours(self, column: Column, rgb, joints=(), joint_rgb=()) -> None:
+        """The column in per-brick colours ``rgb`` (N, 3) in [0, 1]; with ``joints`` (see
+        :func:`joint_scene_arrays`) the bricks turn translucent and the joints are drawn in
+        ``joint_rgb``."""
+        import meshcat.geometry as mg
+
+        v, f, _ = column_scene_arrays(column)
+        colours = np.repeat(np.asarray(rgb, np.float32), 8, axis=0)
+        see_through = dict(transparent=True, opacity=0.45) if len(joints) else {}
+        self.vis[BRICKS].set_object(mg.TriangularMeshGeometry(v, f, color=colours),
+                                    mg.MeshLambertMaterial(vertexColors=True, flatShading=True, **see_through))
+        self.show_joints(joints, joint_rgb)
+
+    def show_joints(self, joints=(), rgb=()) -> None:
+        """Draw ``joints`` (:func:`joint_scene_arrays`) in ``rgb``, or remove them when empty."""
+        import meshcat.geometry as mg
+
+        v, f, c = joint_scene_arrays(joints, rgb)
+        if not len(f):
+            self.vis[JOINTS].delete()
+            return
+        self.vis[JOINTS].set_object(mg.TriangularMeshGeometry(v, f, color=c),
+                                    mg.MeshLambertMaterial(vertexColors=True, flatShading=True))
 
     def show_robot_site(self, base_xy_m, reach_m: float, visible: bool = True) -> None:
         """The arm's base footprint (a disc) and its reach circle on the ground."""

@@ -1,5 +1,5 @@
-"""The figures of a design-space study: parallel coordinates, height against the centre-of-mass
-screen margin, the Pareto front of picked objectives, the best variants.
+"""The figures of a design-space study: parallel coordinates, height against the stability margin
+(the horizontal load factor), the Pareto front of picked objectives, the best variants.
 
 Each takes a ``workbench.explore.StudyResults`` and returns a plain ``plotly`` figure, so they
 work on results loaded later (``load_study``) as well as on a study just run.
@@ -15,10 +15,13 @@ from workbench.explore import best_variants, pareto_front
 from workbench.explore.rank import parse_objective
 
 #: Outcomes a user can rank by, with the sense that is usually wanted.
-OBJECTIVES = {"height_m": "max", "com_screen_margin_m": "max", "build_time_s": "min", "bricks": "max",
-              "mass_kg": "min", "footprint_area_m2": "min", "cycle_time_median_s": "min", "min_support": "max",
-              "success_rate": "max", "position_error_median_m": "min"}
-DEFAULT_OBJECTIVES = ("height_m:max", "build_time_s:min", "com_screen_margin_m:max")
+OBJECTIVES = {"height_m": "max", "load_factor": "max", "tilt_deg": "max", "mortar_mpa": "min",
+              "standing_layers": "max", "build_time_s": "min", "bricks": "max", "mass_kg": "min",
+              "footprint_area_m2": "min", "cycle_time_median_s": "min", "min_support": "max",
+              "com_screen_margin_m": "max", "success_rate": "max", "position_error_median_m": "min"}
+#: The stability margin is the load factor (the equilibrium analysis), not the centre-of-mass
+#: screen, which is only a necessary condition: ranked by it, a straight stack wins.
+DEFAULT_OBJECTIVES = ("height_m:max", "build_time_s:min", "load_factor:max")
 
 
 def varied_parameters(results) -> list[str]:
@@ -34,7 +37,7 @@ def _status_colour(results) -> np.ndarray:
     return np.where(np.isnan(buildable), np.where(failed_early, 0.0, 0.5), buildable)
 
 
-def parallel_coordinates(results, outcomes=("height_m", "bricks", "com_screen_margin_m", "build_time_s")):
+def parallel_coordinates(results, outcomes=("height_m", "bricks", "load_factor", "build_time_s")):
     """Parallel coordinates over the varied parameters and ``outcomes``; lines coloured
     green where the column is buildable, red where it failed."""
     import plotly.graph_objects as go
@@ -67,25 +70,53 @@ def _hover(results) -> list[str]:
     return out
 
 
+#: The verdicts of the height-against-margin figure: (name, colour, marker). Where the load
+#: factor was not computed (the analysis' scope) or the column falls, the point sits at 0.
+VERDICT_STYLES = (("stands", "#1a7f37", "circle"), ("stands, but only just", "#e69500", "circle"),
+                  ("stands (load factor not computed)", "#1a7f37", "x"), ("falls", "#c62828", "circle"),
+                  ("not analysed", "#9e9e9e", "x"))
+
+
+def verdicts(results) -> np.ndarray:
+    """Each variant's verdict, one of :data:`VERDICT_STYLES`' names."""
+    stands, only_just = results.column("stands"), results.column("only_just")
+    factor = results.column("load_factor")
+    out = np.full(len(results), "not analysed", dtype=object)
+    out[stands == 0.0] = "falls"
+    up = stands == 1.0
+    out[up & np.isnan(factor)] = "stands (load factor not computed)"
+    out[up & np.isfinite(factor)] = "stands"
+    out[up & np.isfinite(factor) & (only_just == 1.0)] = "stands, but only just"
+    return out
+
+
 def height_vs_margin(results):
-    """Height against the centre-of-mass screen margin (a necessary condition for standing, not a
-    stability margin), coloured by buildable, sized by the brick count."""
+    """Height against the stability margin, the horizontal load factor of the complete column (a
+    fraction of g), coloured by the verdict, sized by the brick count; the margin the study
+    asked for as a dotted line."""
     import plotly.graph_objects as go
 
-    height, margin = results.column("height_m"), 1e3 * results.column("com_screen_margin_m")
-    bricks, colour, hover = results.column("bricks"), _status_colour(results), np.array(_hover(results))
+    height, factor = results.column("height_m"), results.column("load_factor")
+    verdict = verdicts(results)
+    factor = np.where(np.isin(verdict, ("stands", "stands, but only just")), factor, 0.0)
+    bricks, hover = results.column("bricks"), np.array(_hover(results))
     keys = np.array(results.keys, dtype=object)
     size = 8 + 22 * np.sqrt(np.nan_to_num(bricks) / max(np.nanmax(bricks, initial=1.0), 1.0))
     fig = go.Figure()
-    for value, name, rgb in ((1.0, "buildable", "#1a7f37"), (0.0, "not buildable / failed", "#c62828"),
-                             (0.5, "buildable not evaluated", "#9e9e9e")):
-        m = colour == value
+    for name, rgb, symbol in VERDICT_STYLES:
+        m = verdict == name
         if m.any():
-            fig.add_trace(go.Scatter(x=height[m], y=margin[m], mode="markers", name=name, text=hover[m],
+            fig.add_trace(go.Scatter(x=height[m], y=factor[m], mode="markers", name=name, text=hover[m],
                                      customdata=keys[m], hovertemplate="%{text}<extra></extra>",
-                                     marker=dict(size=size[m], color=rgb, opacity=0.7, line=dict(width=0.5))))
-    fig.update_layout(title="Height against centre-of-mass screen margin (size: bricks)", xaxis_title="height (m)",
-                      yaxis_title="centre-of-mass screen margin (mm)", height=440)
+                                     marker=dict(size=size[m], color=rgb, opacity=0.7, line=dict(width=0.5),
+                                                 symbol=symbol)))
+    study = results.study
+    if study is not None:
+        fig.add_hline(y=study.settings.min_load_factor, line=dict(color="#e69500", dash="dot"),
+                      annotation_text=f"margin asked for: {study.settings.min_load_factor:g} g",
+                      annotation_position="top left")
+    fig.update_layout(title="Height against stability margin (load factor; size: bricks)", xaxis_title="height (m)",
+                      yaxis_title="horizontal load factor (g; 0: falls or not computed)", height=440)
     return fig
 
 
