@@ -145,7 +145,7 @@ def test_check_bad_stability_options_exit_2(capsys, args, fragment):
 
 
 def test_suggest_json_answers_what_makes_it_stand(capsys):
-    rc, out, err = run(capsys, "suggest", "orthogonal", "--set", "layers=6", "--json", "--variants", "2")
+    rc, out, err = run(capsys, "suggest", "orthogonal", "--set", "layers=6", "--json", "--variants", "2", "--serial")
     assert rc == 1, err  # it does not stand: the exit code of check
     d = json.loads(out)
     assert d["stands"] is False and d["standing_layers"] < 6
@@ -165,7 +165,7 @@ def test_suggest_json_answers_what_makes_it_stand(capsys):
 
 
 def test_suggest_in_words_for_a_design_that_stands(capsys):
-    rc, out, err = run(capsys, "suggest", "triangle", "--set", "layers=4", "--variants", "1", "--pin", "gap_m")
+    rc, out, err = run(capsys, "suggest", "triangle", "--set", "layers=4", "--variants", "1", "--pin", "gap_m", "--serial")
     assert rc == 0, err
     assert "stands dry in every build state" in out and "sideways load" in out
 

@@ -122,8 +122,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--pin", action="append", metavar="KEY", help="a parameter the variants keep (repeatable)")
     p.add_argument("--variants", type=int, default=3, metavar="N", help="standing variants to find (default 3)")
     p.add_argument("--scheduler", metavar="tcp://HOST:8786",
-                   help="search the variants on an existing Dask scheduler (default: in this process)")
-    p.add_argument("--workers", type=int, metavar="N", help="search the variants on a LocalCluster of N processes")
+                   help="search the variants on an existing Dask scheduler (default: a LocalCluster, one worker "
+                        "process per core)")
+    p.add_argument("--workers", type=int, metavar="N", help="LocalCluster worker processes (default: one per core)")
+    p.add_argument("--serial", action="store_true", help="search in this process, without Dask")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p = sub.add_parser("simulate", help="build the column in PyBullet and measure every brick")
     _add_design_args(p)
@@ -316,20 +318,24 @@ def _cmd_suggest(args) -> int:
     if args.workers is not None and args.workers < 1:
         raise InputError(f"--workers must be an integer >= 1, got {args.workers}")
     settings = StageSettings(density_kg_m3=args.density, friction=args.friction, min_load_factor=args.min_load_factor)
-    if args.scheduler is not None:
+    remedy_args = dict(friction=args.friction, density_kg_m3=args.density, min_load_factor=args.min_load_factor)
+    if not args.serial:
         from workbench.explore.engine import scheduler_address
 
-        scheduler_address(args.scheduler)
-    remedy = make_it_stand(design, friction=args.friction, density_kg_m3=args.density,
-                           min_load_factor=args.min_load_factor)
+        scheduler_address(args.scheduler)  # a malformed address is refused before the work
     with contextlib.ExitStack() as stack:
-        client = None
-        if args.scheduler is not None or args.workers is not None:
+        if args.serial:
+            remedy = make_it_stand(design, **remedy_args)
+            search = search_standing_variants(design, pinned=args.pin or (), want=args.variants, settings=settings)
+        else:
             from workbench.explore.engine import dask_client
 
-            client = stack.enter_context(dask_client(args.scheduler, args.workers))
-        search = search_standing_variants(design, pinned=args.pin or (), want=args.variants, settings=settings,
-                                          client=client)
+            client = stack.enter_context(dask_client(args.scheduler, args.workers, dashboard=False))
+            # The remedy on one worker while the search keeps the others (and it) busy.
+            pending = client.submit(make_it_stand, design, pure=False, **remedy_args)
+            search = search_standing_variants(design, pinned=args.pin or (), want=args.variants, settings=settings,
+                                              client=client)
+            remedy = pending.result()
     stands = remedy.stands and not remedy.only_just
     if args.json:
         out = {**remedy.summary(), "stands": remedy.stands, "variants": [v.summary() for v in search.variants],

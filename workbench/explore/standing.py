@@ -15,8 +15,10 @@ closest to standing (the most courses standing), two at a time; round three pull
 every variant found back towards the base, one ladder value at a time, while that still stands.
 The search is local, not exhaustive: a nearer standing design can exist that no ladder reaches. Each candidate is the explore
 engine's ``geometry`` stage with the full analysis (overlaps, support, every build state, the
-load factor): a variant is shown only when its design check passes, margin included. On a Dask
-client the candidates of a round run on the cluster.
+load factor): a variant is shown only when its design check passes, margin included. The
+candidates are screened in 4 of the 8 load directions (:data:`SCREEN_DIRECTIONS`) and the
+nearest that pass are checked in all 8 before they are shown. On a Dask client the candidates
+of a round run on the cluster.
 
 A rotation of 0 is not offered: the column would not be a spiral.
 """
@@ -24,7 +26,7 @@ A rotation of 0 is not offered: the column would not be a spiral.
 from __future__ import annotations
 
 import itertools
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any, Callable, Iterable
 
 from workbench.design import ColumnDesign, DesignError
@@ -47,6 +49,10 @@ NOT_SEARCHED = ("layers", "base_xy_m", "base_yaw_deg")
 PAIR_SOURCES_PER_PARAMETER = 2
 #: Rounds of pulling the changes of the variants found back towards the base.
 REFINE_ROUNDS = 2
+#: The load directions a candidate is screened in (every 90 deg of the 8): the margin there is
+#: an upper bound of the margin in all 8, so a candidate below it fails; one that passes is
+#: shown only once all 8 directions hold (the nearest first, until enough have).
+SCREEN_DIRECTIONS = (0, 2, 4, 6)
 
 
 @dataclass(frozen=True)
@@ -85,7 +91,8 @@ def searchable(design: ColumnDesign, pinned: Iterable[str] = ()) -> tuple[Parame
         raise DesignError(f"pin: {unknown[0]!r} is not a parameter of a {design.family} design; "
                           f"allowed: {', '.join(sorted(known))}")
     params = SHARED_PARAMETERS + find_family(design.family).parameters
-    return tuple(p for p in params if (p.kind in ("int", "float") and p.slider is not None or p.kind == "choice")
+    return tuple(p for p in params if (p.kind in ("int", "float") and p.slider is not None
+                                       or p.kind == "choice" and ladder(design, p))
                  and p.name not in NOT_SEARCHED and p.name not in pinned)
 
 
@@ -101,8 +108,8 @@ def ladder(design: ColumnDesign, p: Parameter) -> list[Any]:
     (the rotation: :data:`PHI_FACTORS` of it), snapped to the slider's step, within its range
     and the parameter's bounds (rotation 0 left out)."""
     here = getattr(design, p.name)
-    if p.kind == "choice":
-        return [c for c in p.choices if c != here]
+    if p.kind == "choice":  # the other words the family takes (a segments design has no running bond)
+        return [c for c in p.choices if c != here and _accepts(design, p.name, c)]
     lo, hi, step = p.slider
     if p.name == "phi_deg":  # the rotation in proportion: a smaller turn is the usual remedy
         values = [here * f for f in PHI_FACTORS]
@@ -121,6 +128,14 @@ def ladder(design: ColumnDesign, p: Parameter) -> list[Any]:
     return out
 
 
+def _accepts(design: ColumnDesign, name: str, value) -> bool:
+    try:
+        design.replace(**{name: value})
+    except DesignError:
+        return False
+    return True
+
+
 def _distance(changes: dict, by_name: dict[str, Parameter]) -> float:
     return sum(_step_distance(by_name[k], old, new) for k, (old, new) in changes.items())
 
@@ -135,11 +150,12 @@ def search_standing_variants(design: ColumnDesign, *, pinned: Iterable[str] = ()
                              cancelled: Callable[[], bool] | None = None) -> Search:
     """The ``want`` nearest designs to ``design`` that pass the design check with the full
     analysis (see the module docstring). ``settings``: the check's friction, density, support
-    and margin (``stability`` is always "full"); ``client``: a ``distributed.Client`` to run the
+    and margin (its stability scope is not read: every candidate gets every build state);
+    ``client``: a ``distributed.Client`` to run the
     candidates on (None: in this process); ``cancelled``: checked between candidates."""
     if isinstance(want, bool) or not isinstance(want, int) or want < 1:
         raise DesignError(f"want must be an integer >= 1, got {want!r}")
-    settings = StageSettings(**{**(settings or StageSettings()).to_dict(), "stability": "full"})
+    settings = settings or StageSettings()
     params = searchable(design, pinned)
     by_name = {p.name: p for p in params}
     tried: set[str] = set()
@@ -147,7 +163,7 @@ def search_standing_variants(design: ColumnDesign, *, pinned: Iterable[str] = ()
     found: list[StandingVariant] = []
     closeness: list[tuple[tuple, dict]] = []  # ((courses standing, load factor), changes)
 
-    chunk = 1 if client is None else max(2 * len(client.nthreads()), 1)
+    chunk = 1 if client is None else max(8 * len(client.nthreads()), 1)
 
     def enough(distance: float) -> bool:
         """``want`` variants found, all nearer than ``distance``: the rest cannot rank higher."""
@@ -168,7 +184,7 @@ def search_standing_variants(design: ColumnDesign, *, pinned: Iterable[str] = ()
             batch = todo[start:start + chunk]
             if enough(_distance(batch[0][0], by_name)):
                 return
-            rows = _evaluate_all([d.to_json() for _, d in batch], settings, client, cancelled)
+            rows = _evaluate_all([d.to_json() for _, d in batch], settings, client, cancelled, SCREEN_DIRECTIONS)
             analysed[0] += len(batch)
             for (changes, d), row in zip(batch, rows):
                 if row.get("passed"):
@@ -203,20 +219,31 @@ def search_standing_variants(design: ColumnDesign, *, pinned: Iterable[str] = ()
         run(pulled)
         if len(found) == before:
             break
+    # The screened, nearest first, checked in every direction until ``want`` hold.
     found.sort(key=lambda v: (v.distance, -v.load_factor))
-    return Search(tuple(found[:want]), analysed[0], tuple(by_name))
+    shown: list[StandingVariant] = []
+    for start in range(0, len(found), max(chunk, want)):
+        if len(shown) >= want:
+            break
+        batch = found[start:start + max(chunk, want - len(shown))]
+        rows = _evaluate_all([v.design.to_json() for v in batch], settings, client, cancelled)
+        shown += [replace(v, load_factor=float(row["load_factor"])) for v, row in zip(batch, rows) if row.get("passed")]
+    shown.sort(key=lambda v: (v.distance, -v.load_factor))
+    return Search(tuple(shown[:want]), analysed[0], tuple(by_name))
 
 
-def standing_outcome(design_json: str, settings: StageSettings) -> dict:
+def standing_outcome(design_json: str, settings: StageSettings, which=None) -> dict:
     """One candidate, as the search needs it: the design check with every build state
     (overlaps, support, the sweep) and, when that passes, the complete column's load factor.
-    Keys: ``passed`` (the check with the margin), ``standing_layers``, ``load_factor``."""
+    Keys: ``passed`` (the check with the margin), ``standing_layers`` (None before the sweep),
+    ``load_factor`` (None where it falls; where it stands only just, the first direction found
+    below the margin), ``overlaps``, and ``reason`` where the design cannot be made. ``which``:
+    the load directions to try (None: all; the search screens with :data:`SCREEN_DIRECTIONS`)."""
     from threadpoolctl import threadpool_limits
 
     from workbench.design import generate_column
     from workbench.design.checks import check_column
     from workbench.design.stability import JointModel, StabilityAnalysis
-    from workbench.design.stability.load_factor import load_factors
 
     with threadpool_limits(limits=1):
         try:
@@ -234,9 +261,9 @@ def standing_outcome(design_json: str, settings: StageSettings) -> dict:
         failing = analysis.build_states().failing
         out["standing_layers"] = design_layers(column) if failing is None else int(column.layer[failing.n_bricks - 1])
         if failing is None:
-            factor = load_factors(analysis._system, stop_below=settings.min_load_factor)
-            out["load_factor"] = factor.worst
-            out["passed"] = factor.worst >= settings.min_load_factor
+            factor = analysis.load_factor(stop_below=settings.min_load_factor, which=which)
+            out["load_factor"] = None if factor is None else factor.worst
+            out["passed"] = factor is not None and factor.worst >= settings.min_load_factor
         return out
 
 
@@ -244,7 +271,7 @@ def design_layers(column) -> int:
     return int(column.layer.max()) + 1 if len(column) else 0
 
 
-def _evaluate_all(design_jsons: list[str], settings: StageSettings, client, cancelled) -> list[dict]:
+def _evaluate_all(design_jsons: list[str], settings: StageSettings, client, cancelled, which=None) -> list[dict]:
     """The outcomes of ``design_jsons``, in order: in this process, or on ``client``."""
     if client is None:
         out = []
@@ -253,12 +280,12 @@ def _evaluate_all(design_jsons: list[str], settings: StageSettings, client, canc
                 from workbench.design.stability import AnalysisCancelled
 
                 raise AnalysisCancelled()
-            out.append(standing_outcome(text, settings))
+            out.append(standing_outcome(text, settings, which))
         return out
     from workbench.explore.engine import map_unordered
 
     out: list[dict | None] = [None] * len(design_jsons)
-    for i, row, error in map_unordered(client, standing_outcome, design_jsons, settings=settings):
+    for i, row, error in map_unordered(client, standing_outcome, design_jsons, settings=settings, which=which):
         out[i] = row if error is None else {"passed": False, "standing_layers": None, "load_factor": None,
                                             "reason": f"{type(error).__name__}: {error}"}
     return [r if r is not None else {"passed": False, "standing_layers": None} for r in out]

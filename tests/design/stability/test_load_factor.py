@@ -44,3 +44,31 @@ def test_every_direction_has_its_factor(tower):
     assert f.factors.shape == (LOAD_DIRECTIONS,) and not f.factors.flags.writeable
     assert f.factors[0] == pytest.approx(3.0, abs=1e-6)  # along its length it slides first (tipping: l/h = 4)
     assert f.worst == pytest.approx(W / H, abs=1e-6) and f.worst_direction_deg == 90.0
+
+
+def test_a_half_turn_symmetric_column_computes_half_the_directions_and_the_same_factors(monkeypatch):
+    import numpy as np
+
+    from workbench.design import generate_column, preset
+    from workbench.design.stability import StabilityAnalysis
+    from workbench.design.stability import load_factor as module
+
+    column = generate_column(preset("square", layers=5, gap_m=0.03))
+    assert module.half_turn_symmetric(column) and not module.half_turn_symmetric(generate_column(preset("triangle")))
+    with_twins = StabilityAnalysis(column).load_factor().factors
+    monkeypatch.setattr(module, "half_turn_symmetric", lambda *a, **k: False)
+    every_direction = StabilityAnalysis(column).load_factor().factors
+    assert np.allclose(with_twins, every_direction, atol=1e-6)
+
+
+def test_a_brick_moved_off_its_twin_breaks_the_symmetry():
+    import numpy as np
+
+    from workbench.design import Column, generate_column, preset
+    from workbench.design.stability.load_factor import half_turn_symmetric
+
+    c = generate_column(preset("parallel", layers=3))
+    pos = c.positions_m.copy()
+    pos[5, 0] += 1e-4
+    moved = Column(positions_m=pos, yaw_rad=c.yaw_rad, layer=c.layer, index=c.index, brick_dims_m=c.brick_dims_m)
+    assert half_turn_symmetric(c) and not half_turn_symmetric(moved)

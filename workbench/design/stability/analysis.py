@@ -118,15 +118,21 @@ class StabilityAnalysis:
             self._timings_s["build_states"] = self._sweep.time_s
         return self._sweep
 
-    def load_factor(self, cancelled=None) -> LoadFactor | None:
+    def load_factor(self, cancelled=None, stop_below: float | None = None, which=None) -> LoadFactor | None:
         """The complete column's horizontal load factor in every direction of
         :data:`~workbench.design.stability.load_factor.LOAD_DIRECTIONS`; None where the complete
-        column does not stand (or has no bricks)."""
+        column does not stand (or has no bricks). ``stop_below``, ``which``: stop at the first
+        direction below it, compute only those directions (a search that asks whether a margin
+        holds, :func:`~workbench.design.stability.load_factor.load_factors`); a partial answer
+        is not kept."""
         if self._load_factor is None:
             if not len(self.column) or not self.tension_map(cancelled).stands:
                 return None
-            self._load_factor = load_factors(self._system, cancelled=cancelled)
-            self._timings_s["load_factor"] = self._load_factor.time_s
+            factor = load_factors(self._system, cancelled=cancelled, stop_below=stop_below, which=which)
+            if not np.isnan(factor.factors).any():
+                self._load_factor = factor
+                self._timings_s["load_factor"] = factor.time_s
+            return factor
         return self._load_factor
 
     def least_mortar(self, cancelled=None) -> LeastMortar:

@@ -3,7 +3,8 @@ that a build state resists in each of a few directions; the column's stability m
 
 The load acts at every brick's centre, like the weight: tilting the column by atan(factor)
 loads it the same way (exactly so for dry joints). One friction programme per direction, with
-no tension beyond the mortar's capacity, maximises the factor.
+no tension beyond the mortar's capacity, maximises the factor. A column that maps onto itself
+turned half a turn has the same factor in opposite directions: half the programmes suffice.
 """
 
 from __future__ import annotations
@@ -50,13 +51,39 @@ class LoadFactor:
         return 360.0 * int(np.nanargmin(self.factors)) / len(self.factors)
 
 
+def half_turn_symmetric(column, n_bricks: int | None = None, tol_m: float = 1e-9) -> bool:
+    """The first ``n_bricks`` bricks (all when None) map onto themselves turned half a turn about
+    the vertical axis through their mean centre: every brick has a twin in its layer at the
+    mirrored centre, turned the same way (yaw modulo a half turn). Then a load in direction d
+    and one in -d meet the same structure, and the load factor in opposite directions is equal.
+    (Parallel rows, the plus sign, the square and the polynomial loop are; the triangle and the
+    5-point star are not.)"""
+    from scipy.spatial import cKDTree
+
+    n = len(column) if n_bricks is None else n_bricks
+    if n == 0:
+        return False
+    xy = column.positions_m[:n, :2]
+    centre = xy.mean(axis=0)
+    yaw = np.mod(column.yaw_rad[:n], np.pi)
+    scale = float(column.brick_dims_m[0])
+    # One point per brick: xy, the layer far apart, the yaw as a direction (a half turn maps a
+    # brick's axis onto itself), all in metres.
+    def points(p):
+        return np.column_stack([p, 1e3 * scale * column.layer[:n], scale * np.cos(2 * yaw), scale * np.sin(2 * yaw)])
+    tree = cKDTree(points(xy))
+    d, _ = tree.query(points(2 * centre - xy), distance_upper_bound=1e3 * tol_m + 1e-12)
+    return bool(np.all(d <= max(tol_m * 10, 1e-9)))
+
+
 def load_factors(system: EquilibriumSystem, n_bricks: int | None = None, directions: int = LOAD_DIRECTIONS,
-                 cancelled=None, stop_below: float | None = None) -> LoadFactor:
+                 cancelled=None, stop_below: float | None = None, which=None) -> LoadFactor:
     """The load factor of the first ``n_bricks`` bricks (all when None) in each of ``directions``
     directions. ``cancelled``: a callable checked between directions; when it returns True,
     :class:`~workbench.design.stability.model.AnalysisCancelled` is raised. ``stop_below``: stop
     at the first direction whose factor is below it (the directions not computed are NaN; the
-    worst is then that direction's, an upper bound of the true worst)."""
+    worst is then that direction's, an upper bound of the true worst). ``which``: the indices of
+    the directions to compute, in that order (None: all); the others are NaN."""
     n = system.contacts.n_bricks if n_bricks is None else n_bricks
     block, cost, ub, kind, rhs, n_dir, n_v = system.programme(n, friction=True)
     used = np.flatnonzero(kind < 2)  # no tension beyond the mortar's capacity
@@ -69,9 +96,15 @@ def load_factors(system: EquilibriumSystem, n_bricks: int | None = None, directi
     c = np.r_[np.where(kind[used] == 1, MORTAR_COST, 0.0), -1.0, np.zeros(n - 1)]
     upper = np.r_[ub[used], np.full(n, MAX_LOAD_FACTOR)]
     b = np.r_[rhs, np.zeros(n - 1)]
-    out = np.zeros(directions)
+    out = np.full(directions, np.nan)
     t0 = time.perf_counter()
-    for i, ang in enumerate(2 * np.pi * np.arange(directions) / directions):
+    order = list(range(directions) if which is None else which)
+    twin = directions // 2 if directions % 2 == 0 and half_turn_symmetric(system.column, n) else None
+    for i in order:
+        if twin is not None and not np.isnan(out[(i + twin) % directions]):
+            out[i] = out[(i + twin) % directions]  # the opposite direction, on the same structure
+            continue
+        ang = 2 * np.pi * i / directions
         if cancelled is not None and cancelled():
             raise AnalysisCancelled()
         load = sp.csc_matrix((np.r_[np.full(n, np.cos(ang)), np.full(n, np.sin(ang))],
@@ -82,7 +115,6 @@ def load_factors(system: EquilibriumSystem, n_bricks: int | None = None, directi
         x = interior_point(a, c, upper, b, f"load factor of {n} bricks", allow_infeasible=True)
         out[i] = 0.0 if x is None else max(float(x[len(used)]), 0.0)
         if stop_below is not None and out[i] < stop_below:
-            out[i + 1:] = np.nan
             break
     out.setflags(write=False)
     return LoadFactor(out, time.perf_counter() - t0)
