@@ -167,7 +167,7 @@ def test_suggest_json_answers_what_makes_it_stand(capsys):
 def test_suggest_in_words_for_a_design_that_stands(capsys):
     rc, out, err = run(capsys, "suggest", "triangle", "--set", "layers=4", "--variants", "1", "--pin", "gap_m", "--serial")
     assert rc == 0, err
-    assert "stands dry in every build state" in out and "sideways load" in out
+    assert "stands dry in every build state" in out and "sideways load" in out and "no variant is needed" in out
 
 
 @pytest.mark.parametrize("args, fragment", [

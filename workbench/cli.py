@@ -323,29 +323,31 @@ def _cmd_suggest(args) -> int:
         from workbench.explore.engine import scheduler_address
 
         scheduler_address(args.scheduler)  # a malformed address is refused before the work
-    with contextlib.ExitStack() as stack:
-        if args.serial:
-            remedy = make_it_stand(design, **remedy_args)
-            search = search_standing_variants(design, pinned=args.pin or (), want=args.variants, settings=settings)
-        else:
-            from workbench.explore.engine import dask_client
+    remedy = make_it_stand(design, **remedy_args)
+    search = None  # a design that stands with its margin needs no variant
+    if not remedy.stands or remedy.only_just:
+        with contextlib.ExitStack() as stack:
+            client = None
+            if not args.serial:
+                from workbench.explore.engine import dask_client
 
-            client = stack.enter_context(dask_client(args.scheduler, args.workers, dashboard=False))
-            # The remedy on one worker while the search keeps the others (and it) busy.
-            pending = client.submit(make_it_stand, design, pure=False, **remedy_args)
+                client = stack.enter_context(dask_client(args.scheduler, args.workers, dashboard=False))
             search = search_standing_variants(design, pinned=args.pin or (), want=args.variants, settings=settings,
                                               client=client)
-            remedy = pending.result()
     stands = remedy.stands and not remedy.only_just
     if args.json:
-        out = {**remedy.summary(), "stands": remedy.stands, "variants": [v.summary() for v in search.variants],
-               "variants_analysed": search.analysed, "searched": list(search.searched)}
+        out = {**remedy.summary(), "stands": remedy.stands,
+               "variants": [] if search is None else [v.summary() for v in search.variants],
+               "variants_analysed": 0 if search is None else search.analysed,
+               "searched": [] if search is None else list(search.searched)}
         print(json.dumps(out, indent=2))
     else:
         print(f"{design.name} ({design.family})")
         for line in remedy.sentences():
             print(f"  {line}")
-        if search.variants:
+        if search is None:
+            print(f"  It stands with the margin asked for ({args.min_load_factor:g} g): no variant is needed.")
+        elif search.variants:
             print(f"  Nearest designs that stand dry in every build state with a load factor of at least "
                   f"{args.min_load_factor:g} g ({search.analysed} analysed, changing {', '.join(search.searched)}):")
             for v in search.variants:

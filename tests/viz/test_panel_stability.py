@@ -128,3 +128,12 @@ def test_the_bond_is_a_drop_down_and_a_family_that_cannot_take_it_says_why(fake_
     p.set_design(preset("square", layers=3))
     p.controls["bond"].value = "running"
     assert p.design.bond == "stack" and "half bricks" in p.message.value  # the last valid design is kept
+
+
+def test_a_design_that_stands_with_its_margin_needs_no_variant(fake_vis):
+    p = _panel(fake_vis, "square", layers=4)
+    assert p.wait_for_analysis(60)
+    p.remedy.button.click()
+    assert p.remedy.wait(120)
+    assert "stands dry in every build state" in p.remedy.words.value
+    assert "no variant is needed" in p.remedy.status.value and p.remedy.search is None

@@ -163,7 +163,7 @@ def search_standing_variants(design: ColumnDesign, *, pinned: Iterable[str] = ()
     found: list[StandingVariant] = []
     closeness: list[tuple[tuple, dict]] = []  # ((courses standing, load factor), changes)
 
-    chunk = 1 if client is None else max(8 * len(client.nthreads()), 1)
+    chunk = 1 if client is None else max(2 * len(client.nthreads()), 1)
 
     def enough(distance: float) -> bool:
         """``want`` variants found, all nearer than ``distance``: the rest cannot rank higher."""

@@ -56,7 +56,8 @@ class RemedyPanel:
         ``variants``, the standing designs near it (the remedies already shown are kept)."""
         design = self.panel.design
         if self.remedy is not None and self._asked == design:
-            if variants and self.search is None and self._idle.is_set():
+            if variants and self.search is None and self._idle.is_set() and (not self.remedy.stands
+                                                                                 or self.remedy.only_just):
                 self._search(design, self._generation)
             return
         self._asked, self._want_variants = design, variants
@@ -109,10 +110,12 @@ class RemedyPanel:
         self.words.value = "<div class='wb-remedy'>" + "".join(
             f"<p style='margin:0.2em 0'>{html.escape(s)}</p>" for s in remedy.sentences()) + "</div>"
         self.actions.children = self._remedy_buttons(remedy)
-        if self._want_variants:
+        if self._want_variants and (not remedy.stands or remedy.only_just):
             self._search(design, generation)
         else:
-            self.status.value = ""
+            self.status.value = ("" if not self._want_variants else
+                                 f"<i>it stands with the margin asked for ({remedy.min_load_factor:g} g): "
+                                 "no variant is needed</i>")
             self._idle.set()
 
     def _search(self, design, generation) -> None:
