@@ -404,7 +404,10 @@ class DesignerPanel:
                 report = with_equilibrium(screen_report, eq, "full" if margins else "states",
                                           "the designer's analysis")
                 self.report = report
-                self._show_colours(column, report)
+                try:
+                    self._show_colours(column, report)
+                except Exception as exc:  # the viewer went away: say so, never a traceback
+                    self.message.value = error_html(f"the 3D view could not be updated: {type(exc).__name__}: {exc}")
                 self.summary.value = summary_html(report, time.perf_counter() - t0)
                 self.analysing = False
                 if (eq.swept and not eq.verdict or report.only_just) and self.joint_model.dry:

@@ -7,6 +7,9 @@ merged mesh (measured: docs/viz.md). Setting an object on the same path replaces
 
 from __future__ import annotations
 
+import functools
+import threading
+
 import numpy as np
 
 from workbench.design.column import Column
@@ -83,13 +86,30 @@ def circle_points(centre_xy, radius_m: float, n: int = 96, z_m: float = 0.001) -
                       np.full(n, z_m)]).astype(np.float32)
 
 
+def _one_at_a_time(method):
+    """Runs ``method`` under the scene's lock: meshcat talks over one ZeroMQ request socket,
+    which two threads must not use at once (the designer draws from its widget callbacks and
+    from the thread where its analysis lands; interleaved, the socket raises "Operation cannot
+    be accomplished in current state")."""
+
+    @functools.wraps(method)
+    def locked(self, *args, **kwargs):
+        with self._lock:
+            return method(self, *args, **kwargs)
+
+    return locked
+
+
 class ColumnScene:
-    """Draws and updates a column in a meshcat visualizer (anything with meshcat's path API)."""
+    """Draws and updates a column in a meshcat visualizer (anything with meshcat's path API).
+    Safe to call from several threads: one drawing at a time."""
 
     def __init__(self, vis):
         self.vis = vis
         self.n_bricks_shown = 0
+        self._lock = threading.RLock()
 
+    @_one_at_a_time
     def setup(self, ground_half_size_m: float = 1.0, camera_distance_m: float = 0.9,
               target_height_m: float = 0.2) -> "ColumnScene":
         """Ground grid, no default grid, a camera looking at a column standing at the origin."""
@@ -109,6 +129,7 @@ class ColumnScene:
         self.vis["/Cameras/default/rotated/<object>"].set_property("position", [0.8 * d, 0.5 * d, 0.8 * d])
         return self
 
+    @_one_at_a_time
     def show_column(self, column: Column, flagged=()) -> None:
         import meshcat.geometry as mg
 
@@ -122,6 +143,7 @@ class ColumnScene:
         self.vis[BRICKS].set_object(mg.TriangularMeshGeometry(v, f, color=c), material)
         self.n_bricks_shown = len(column)
 
+    @_one_at_a_time
     def show_colours(self, column: Column, rgb, joints=(), joint_rgb=()) -> None:
         """The column in per-brick colours ``rgb`` (N, 3) in [0, 1]; with ``joints`` (see
         :func:`joint_scene_arrays`) the bricks turn translucent and the joints are drawn in
@@ -135,6 +157,7 @@ class ColumnScene:
                                     mg.MeshLambertMaterial(vertexColors=True, flatShading=True, **see_through))
         self.show_joints(joints, joint_rgb)
 
+    @_one_at_a_time
     def show_joints(self, joints=(), rgb=()) -> None:
         """Draw ``joints`` (:func:`joint_scene_arrays`) in ``rgb``, or remove them when empty."""
         import meshcat.geometry as mg
@@ -146,6 +169,7 @@ class ColumnScene:
         self.vis[JOINTS].set_object(mg.TriangularMeshGeometry(v, f, color=c),
                                     mg.MeshLambertMaterial(vertexColors=True, flatShading=True))
 
+    @_one_at_a_time
     def show_robot_site(self, base_xy_m, reach_m: float, visible: bool = True) -> None:
         """The arm's base footprint (a disc) and its reach circle on the ground."""
         import meshcat.geometry as mg

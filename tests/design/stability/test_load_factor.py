@@ -62,7 +62,6 @@ def test_a_half_turn_symmetric_column_computes_half_the_directions_and_the_same_
 
 
 def test_a_brick_moved_off_its_twin_breaks_the_symmetry():
-    import numpy as np
 
     from workbench.design import Column, generate_column, preset
     from workbench.design.stability.load_factor import half_turn_symmetric
