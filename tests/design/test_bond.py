@@ -67,3 +67,11 @@ def test_the_study_and_the_search_vary_the_bond(tmp_path):
     assert sorted(results.column("bond")) == ["running", "stack"] and len(set(results.keys)) == 2
     bond = {p.name: p for p in searchable(preset("polynomial"))}["bond"]
     assert ladder(preset("polynomial"), bond) == ["running"]
+
+
+def test_a_study_constraint_counts_the_bricks_of_each_course():
+    from workbench.explore.space import constraint_values
+
+    for layers in (1, 4, 5):
+        d = preset("polynomial", bond="running", kappa_m=0.02, layers=layers)  # odd courses hold one fewer
+        assert constraint_values(d)["bricks"] == len(generate_column(d))

@@ -22,7 +22,8 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from workbench.design import ColumnDesign, DesignError, Segment, design_parameters, layer_zero
+from workbench.design import ColumnDesign, DesignError, Segment, design_parameters
+from workbench.design.column import courses
 from workbench.design.errors import check_type
 from workbench.seeds import MAX_SEED
 
@@ -271,9 +272,11 @@ def constraint_values(design: ColumnDesign) -> dict[str, float]:
     """What a constraint can name, for one design: its numeric parameters and derived sizes."""
     held = {**dict(design.shared_values()), **dict(design.family_values)}
     values = {k: float(held[k]) for k, t in _design_kinds().items() if t in ("int", "float") and k in held}
-    per_layer = len(layer_zero(design)[0])
-    values.update(height_m=design.layers * design.brick_height_m, bricks=per_layer * design.layers,
-                  bricks_per_layer=float(per_layer))
+    counts = [len(yaw) for _, yaw in courses(design)]  # a running bond's odd courses may hold fewer
+    full, rest = divmod(design.layers, len(counts))
+    bricks = full * sum(counts) + sum(counts[:rest])
+    values.update(height_m=design.layers * design.brick_height_m, bricks=float(bricks),
+                  bricks_per_layer=float(counts[0]))
     return values
 
 
