@@ -323,17 +323,24 @@ def _cmd_suggest(args) -> int:
         from workbench.explore.engine import scheduler_address
 
         scheduler_address(args.scheduler)  # a malformed address is refused before the work
-    remedy = make_it_stand(design, **remedy_args)
-    search = None  # a design that stands with its margin needs no variant
-    if not remedy.stands or remedy.only_just:
-        with contextlib.ExitStack() as stack:
-            client = None
-            if not args.serial:
-                from workbench.explore.engine import dask_client
+    with contextlib.ExitStack() as stack:
+        cluster = None
+        if not args.serial:
+            # The cluster starts (seconds) while the remedy is worked out here; a design that
+            # stands with its margin closes it unused.
+            from concurrent.futures import ThreadPoolExecutor
 
-                client = stack.enter_context(dask_client(args.scheduler, args.workers, dashboard=False))
+            from workbench.explore.engine import dask_client
+
+            starter = stack.enter_context(ThreadPoolExecutor(1))
+            opened = dask_client(args.scheduler, args.workers, dashboard=False)
+            cluster = starter.submit(opened.__enter__)
+            stack.callback(lambda: cluster.exception() is None and opened.__exit__(None, None, None))
+        remedy = make_it_stand(design, **remedy_args)
+        search = None  # a design that stands with its margin needs no variant
+        if not remedy.stands or remedy.only_just:
             search = search_standing_variants(design, pinned=args.pin or (), want=args.variants, settings=settings,
-                                              client=client)
+                                              client=None if cluster is None else cluster.result())
     stands = remedy.stands and not remedy.only_just
     if args.json:
         out = {**remedy.summary(), "stands": remedy.stands,

@@ -71,3 +71,14 @@ def test_the_cluster_finds_what_one_process_finds(dask_cluster):
     serial = search_standing_variants(design, want=1)
     clustered = search_standing_variants(design, want=1, client=dask_cluster.client)
     assert [v.changes for v in clustered.variants] == [v.changes for v in serial.variants]
+
+
+def test_the_screen_and_the_check_together_cover_every_load_direction():
+    from workbench.design.stability import LOAD_DIRECTIONS
+    from workbench.design.stability.load_factor import narrowest_first
+    from workbench.explore.standing import OTHER_DIRECTIONS, SCREEN_DIRECTIONS
+
+    assert sorted(SCREEN_DIRECTIONS + OTHER_DIRECTIONS) == list(range(LOAD_DIRECTIONS))
+    # Two rows along x are narrowest across them: the direction along y (index 2) comes first.
+    order = narrowest_first(generate_column(preset("parallel", layers=2, phi_deg=0.0)), SCREEN_DIRECTIONS)
+    assert sorted(order) == sorted(SCREEN_DIRECTIONS) and order[0] in (2, 6)

@@ -17,7 +17,7 @@ The search is local, not exhaustive: a nearer standing design can exist that no 
 engine's ``geometry`` stage with the full analysis (overlaps, support, every build state, the
 load factor): a variant is shown only when its design check passes, margin included. The
 candidates are screened in 4 of the 8 load directions (:data:`SCREEN_DIRECTIONS`) and the
-nearest that pass are checked in all 8 before they are shown. On a Dask client the candidates
+nearest that pass are checked in the other 4 before they are shown. On a Dask client the candidates
 of a round run on the cluster.
 
 A rotation of 0 is not offered: the column would not be a spiral.
@@ -53,6 +53,8 @@ REFINE_ROUNDS = 2
 #: an upper bound of the margin in all 8, so a candidate below it fails; one that passes is
 #: shown only once all 8 directions hold (the nearest first, until enough have).
 SCREEN_DIRECTIONS = (0, 2, 4, 6)
+#: The other four, computed for the candidates shown.
+OTHER_DIRECTIONS = (1, 3, 5, 7)
 
 
 @dataclass(frozen=True)
@@ -163,8 +165,6 @@ def search_standing_variants(design: ColumnDesign, *, pinned: Iterable[str] = ()
     found: list[StandingVariant] = []
     closeness: list[tuple[tuple, dict]] = []  # ((courses standing, load factor), changes)
 
-    chunk = 1 if client is None else max(2 * len(client.nthreads()), 1)
-
     def enough(distance: float) -> bool:
         """``want`` variants found, all nearer than ``distance``: the rest cannot rank higher."""
         return len(found) >= want and sorted(v.distance for v in found)[want - 1] < distance
@@ -180,17 +180,25 @@ def search_standing_variants(design: ColumnDesign, *, pinned: Iterable[str] = ()
             if key not in tried:
                 tried.add(key)
                 todo.append((changes, d))
-        for start in range(0, len(todo), chunk):
-            batch = todo[start:start + chunk]
-            if enough(_distance(batch[0][0], by_name)):
-                return
-            rows = _evaluate_all([d.to_json() for _, d in batch], settings, client, cancelled, SCREEN_DIRECTIONS)
-            analysed[0] += len(batch)
-            for (changes, d), row in zip(batch, rows):
+        # Nearest first; the farther candidates are dropped (on a cluster: cancelled) once
+        # enough are found nearer than every one still to come.
+        pending = {i: _distance(changes, by_name) for i, (changes, _) in enumerate(todo)}
+        if not pending or enough(min(pending.values())):
+            return
+        outcomes = _outcomes([d.to_json() for _, d in todo], settings, client, cancelled, SCREEN_DIRECTIONS)
+        try:
+            for i, row in outcomes:
+                changes, d = todo[i]
+                del pending[i]
+                analysed[0] += 1
                 if row.get("passed"):
                     found.append(StandingVariant(d, changes, _distance(changes, by_name), float(row["load_factor"])))
                 elif row.get("standing_layers") is not None and not row.get("overlaps"):
                     closeness.append(((row["standing_layers"], row.get("load_factor") or 0.0), changes))
+                if not pending or enough(min(pending.values())):
+                    return
+        finally:
+            outcomes.close()
 
     singles = [{p.name: (getattr(design, p.name), v)} for p in params for v in ladder(design, p)]
     run(singles)
@@ -219,15 +227,17 @@ def search_standing_variants(design: ColumnDesign, *, pinned: Iterable[str] = ()
         run(pulled)
         if len(found) == before:
             break
-    # The screened, nearest first, checked in every direction until ``want`` hold.
+    # The screened, nearest first, checked in the other four directions until ``want`` hold.
     found.sort(key=lambda v: (v.distance, -v.load_factor))
     shown: list[StandingVariant] = []
-    for start in range(0, len(found), max(chunk, want)):
+    step = want if client is None else max(want, 2 * len(client.nthreads()))
+    for start in range(0, len(found), step):
         if len(shown) >= want:
             break
-        batch = found[start:start + max(chunk, want - len(shown))]
-        rows = _evaluate_all([v.design.to_json() for v in batch], settings, client, cancelled)
-        shown += [replace(v, load_factor=float(row["load_factor"])) for v, row in zip(batch, rows) if row.get("passed")]
+        batch = found[start:start + step]
+        outcomes = _outcomes([v.design.to_json() for v in batch], settings, client, cancelled, OTHER_DIRECTIONS)
+        shown += [replace(batch[i], load_factor=min(batch[i].load_factor, float(row["load_factor"])))
+                  for i, row in outcomes if row.get("passed")]
     shown.sort(key=lambda v: (v.distance, -v.load_factor))
     return Search(tuple(shown[:want]), analysed[0], tuple(by_name))
 
@@ -244,6 +254,7 @@ def standing_outcome(design_json: str, settings: StageSettings, which=None) -> d
     from workbench.design import generate_column
     from workbench.design.checks import check_column
     from workbench.design.stability import JointModel, StabilityAnalysis
+    from workbench.design.stability.load_factor import narrowest_first
 
     with threadpool_limits(limits=1):
         try:
@@ -261,6 +272,8 @@ def standing_outcome(design_json: str, settings: StageSettings, which=None) -> d
         failing = analysis.build_states().failing
         out["standing_layers"] = design_layers(column) if failing is None else int(column.layer[failing.n_bricks - 1])
         if failing is None:
+            if which is not None:
+                which = narrowest_first(column, which)
             factor = analysis.load_factor(stop_below=settings.min_load_factor, which=which)
             out["load_factor"] = None if factor is None else factor.worst
             out["passed"] = factor is not None and factor.worst >= settings.min_load_factor
@@ -271,21 +284,19 @@ def design_layers(column) -> int:
     return int(column.layer.max()) + 1 if len(column) else 0
 
 
-def _evaluate_all(design_jsons: list[str], settings: StageSettings, client, cancelled, which=None) -> list[dict]:
-    """The outcomes of ``design_jsons``, in order: in this process, or on ``client``."""
+def _outcomes(design_jsons: list[str], settings: StageSettings, client, cancelled, which=None):
+    """(index, outcome) of ``design_jsons`` as they finish: in this process in order, or on
+    ``client`` (closing the generator cancels the tasks not yet finished)."""
     if client is None:
-        out = []
-        for text in design_jsons:
+        for i, text in enumerate(design_jsons):
             if cancelled is not None and cancelled():
                 from workbench.design.stability import AnalysisCancelled
 
                 raise AnalysisCancelled()
-            out.append(standing_outcome(text, settings, which))
-        return out
+            yield i, standing_outcome(text, settings, which)
+        return
     from workbench.explore.engine import map_unordered
 
-    out: list[dict | None] = [None] * len(design_jsons)
     for i, row, error in map_unordered(client, standing_outcome, design_jsons, settings=settings, which=which):
-        out[i] = row if error is None else {"passed": False, "standing_layers": None, "load_factor": None,
+        yield i, row if error is None else {"passed": False, "standing_layers": None, "load_factor": None,
                                             "reason": f"{type(error).__name__}: {error}"}
-    return [r if r is not None else {"passed": False, "standing_layers": None} for r in out]

@@ -76,6 +76,19 @@ def half_turn_symmetric(column, n_bricks: int | None = None, tol_m: float = 1e-9
     return bool(np.all(d <= max(tol_m * 10, 1e-9)))
 
 
+def narrowest_first(column, which, directions: int = LOAD_DIRECTIONS) -> tuple[int, ...]:
+    """The direction indices ``which``, those across which the column's first course is narrowest
+    first: a column usually tips across its narrow side, so a search that stops at the first
+    direction below its margin (``stop_below``) meets it sooner."""
+    corners = column.footprints_xy()[column.layer == 0].reshape(-1, 2)
+    if not len(corners):
+        return tuple(which)
+    ang = 2 * np.pi * np.asarray(which, float) / directions
+    proj = corners @ np.vstack([np.cos(ang), np.sin(ang)])
+    width = proj.max(axis=0) - proj.min(axis=0)
+    return tuple(int(which[i]) for i in np.argsort(width, kind="stable"))
+
+
 def load_factors(system: EquilibriumSystem, n_bricks: int | None = None, directions: int = LOAD_DIRECTIONS,
                  cancelled=None, stop_below: float | None = None, which=None) -> LoadFactor:
     """The load factor of the first ``n_bricks`` bricks (all when None) in each of ``directions``
