@@ -1,4 +1,5 @@
 """Widget logic without a browser: values become designs, designs reach the scene."""
+import json
 
 import numpy as np
 import pytest
@@ -150,3 +151,50 @@ def test_one_export_button_per_3d_format_writes_that_format(fake_vis, tmp_path):
     assert len(rhino3dm.File3dm.Read(str(tmp_path / "triangle.3dm")).Objects) == n
     assert len(ifcopenshell.open(str(tmp_path / "triangle.ifc")).by_type("IfcBuildingElementPart")) == n
     assert p.export_mesh(tmp_path / "triangle.fbx") is None and ".3dm, .ifc" in p.exported.value
+
+
+def test_after_an_edit_the_design_is_custom_and_the_preset_box_follows(fake_vis, tmp_path):
+    p = _panel(fake_vis, "square", out_dir=tmp_path)
+    assert p.preset.value == "square" and p.design.name == "square"
+    p.family.value = "star"  # the preset no longer describes it
+    assert p.preset.value is None and p.design.name == "custom" and p.name.value == "custom"
+    p.export_design()
+    assert json.loads((tmp_path / "design.json").read_text())["name"] == "custom"
+    assert p.export_mesh().name == "custom.glb"
+    p.preset.value = "square"  # choosing the preset again brings it back
+    assert p.design == preset("square") and p.family.value == "polygon"
+    p.controls["layers"].value = 9
+    assert p.design.name == "custom" and p.preset.value is None
+    p.controls["layers"].value = 17  # back where the preset is: it is the preset again
+    assert p.design.name == "square" and p.preset.value == "square"
+
+
+def test_a_name_the_user_gives_is_kept_and_names_the_exports(fake_vis, tmp_path):
+    p = _panel(fake_vis, "square", out_dir=tmp_path)
+    p.name.value = "Atrium pier 3"
+    p.controls["phi_deg"].value = 6.0
+    assert p.design.name == "Atrium pier 3" and p.preset.value is None
+    assert p.export_csv().name == "Atrium_pier_3_poses.csv"
+
+
+def test_the_view_refits_as_the_column_grows_and_shows_its_size(fake_vis):
+    p = _panel(fake_vis, "square")
+    framed = p.scene.framed_size_m
+    aims = len([1 for kind, path, _ in fake_vis.log if kind == "set_transform" and path == "/Cameras/default"])
+    p.controls["phi_deg"].value = 5.0  # the same size: the camera stays where the user put it
+    assert p.scene.framed_size_m == framed
+    p.controls["layers"].value = 60  # 1.5 m: refitted
+    assert p.scene.framed_size_m > 3 * framed
+    assert len([1 for kind, path, _ in fake_vis.log if kind == "set_transform" and path == "/Cameras/default"]) > aims
+    assert "height <b>1.500 m</b>" in p.dimensions.value and "plan <b>" in p.dimensions.value
+    assert "on the ground" in p.summary.value and "first course's bricks" in p.summary.value
+
+
+def test_too_many_bricks_to_analyse_is_said_in_plain_words(fake_vis):
+    from workbench.viz.panel_analysis import PANEL_ANALYSIS_MAX_BRICKS
+
+    p = _panel(fake_vis, "concave-decagon")
+    p.controls["layers"].value = 60  # 600 bricks
+    assert len(p.column) > PANEL_ANALYSIS_MAX_BRICKS and not p.analysing
+    assert f"the designer analyses up to {PANEL_ANALYSIS_MAX_BRICKS} bricks while you edit" in p.summary.value
+    assert "stability='screen' was asked for" not in p.summary.value

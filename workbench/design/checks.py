@@ -289,6 +289,13 @@ def _stability_scope(stability: str, n: int) -> tuple[str, str]:
     return "screen", f"{n} bricks exceed the {limit} that the default analyses; use stability='column' or 'states'"
 
 
+def with_scope_reason(report: CheckReport, reason: str) -> CheckReport:
+    """``report`` with its scope explained by ``reason`` (why the equilibrium was not analysed),
+    its failure lines saying so."""
+    out = replace(report, scope_reason=reason, failures=())
+    return replace(out, failures=tuple(failure_lines(out)))
+
+
 def with_equilibrium(report: CheckReport, equilibrium: EquilibriumReport, scope: str, reason: str) -> CheckReport:
     """``report`` (typically a ``stability="screen"`` one) with an equilibrium analysis run apart,
     e.g. in the background: the same figures, the verdict and failures of the analysis."""

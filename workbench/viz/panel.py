@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import html
 import os
+import re
 import threading
 import time
 from functools import partial
@@ -26,8 +27,8 @@ from typing import Any
 
 import numpy as np
 
-from workbench.design import PRESETS, ColumnDesign, design_parameters, families, generate_column, preset
-from workbench.design.checks import check_column, with_equilibrium
+from workbench.design import PRESETS, ColumnDesign, design_parameters, families, family, generate_column, preset
+from workbench.design.checks import check_column, with_equilibrium, with_scope_reason
 from workbench.design.families import family_parameters
 from workbench.design.parameters import SHARED_PARAMETERS
 from workbench.design.stability import JointModel
@@ -35,6 +36,7 @@ from workbench.design.stability.model import courses_text
 from workbench.viz import panel_analysis
 from workbench.viz.panel_analysis import PANEL_ANALYSIS_MAX_BRICKS
 from workbench.viz.panel_summary import (
+    dimensions_html,
     error_html,
     legend_html,
     stability_colours,
@@ -86,6 +88,8 @@ class DesignerPanel:
         style = {"description_width": "120px"}
         self.controls: dict[str, Any] = {}
         self.preset = w.Dropdown(options=list(PRESETS), description="preset", layout=lay(), style=style)
+        self.name = w.Text(description="name", placeholder="custom", layout=lay(), style=style, continuous_update=False,
+                           tooltip="the design's name: its exports are named after it")
         self.family = w.Dropdown(options=[f.name for f in families()], description="family", layout=lay(),
                                  style=style)
         self.segment_rows = w.VBox()
@@ -117,6 +121,7 @@ class DesignerPanel:
         self.summary = w.HTML()
         self.message = w.HTML()
         self.legend = w.HTML()
+        self.dimensions = w.HTML()
         self.mortar = w.HTML()
         self.dry_button = w.Button(description="back to dry joints", layout=w.Layout(width="160px", display="none"))
         self.dry_button.on_click(lambda _: self.set_mortar(0.0))
@@ -126,7 +131,7 @@ class DesignerPanel:
         shared = [cell for p in self._shared_shown() for cell in shown[p.name]]
         self.export_csv_button.layout.width = "112px"
         self.export_design_button.layout.width = "120px"
-        left = w.VBox([self.preset, self.family, *shared, self.family_area, self.show_robot, self.reach,
+        left = w.VBox([self.preset, self.name, self.family, *shared, self.family_area, self.show_robot, self.reach,
                        self.load_factor_box,
                        w.HBox([self.export_csv_button, self.export_design_button]),
                        w.HBox([w.HTML("<span style='line-height:28px'>3D:</span>"),
@@ -136,11 +141,12 @@ class DesignerPanel:
         viewer = [w.HTML(
             f"<iframe class='wb-viewer' src='{viewer_url}' style='width:100%;height:520px;border:0'></iframe>"
         )] if viewer_url else []
-        right = w.VBox([*viewer, self.legend, self.message, w.HBox([self.mortar, self.dry_button]), self.summary,
+        right = w.VBox([*viewer, self.dimensions, self.legend, self.message, w.HBox([self.mortar, self.dry_button]), self.summary,
                         self.remedy.widget], layout=w.Layout(flex="1", min_width="420px"))
         self.widget = w.HBox([left, right])
 
         self.preset.observe(self._on_preset, names="value")
+        self.name.observe(self._on_value, names="value")
         self.family.observe(self._on_family, names="value")
         for ctrl in self.controls.values():
             ctrl.observe(self._on_value, names="value")
@@ -203,12 +209,17 @@ class DesignerPanel:
         return segs
 
     def values(self) -> dict[str, Any]:
-        """The widgets' current values as plain design parameters (every family's: the design
-        keeps those of its own)."""
+        """The widgets' current values as plain design parameters: the shared ones and those of
+        the chosen family; another family's stay as the design holds them (the segment editor
+        keeps rows for every family, which must not leak into a polygon's JSON)."""
         c = self.controls
         v = values_from_design(self.design)
         v["family"] = self.family.value
+        v["name"] = self.name.value.strip() or "custom"
+        shown = {q.name for q in SHARED_PARAMETERS} | {q.name for q in family(self.family.value).parameters}
         for param in design_parameters():
+            if param.name not in shown:
+                continue
             if param.kind == "segments":
                 v[param.name] = self._segment_values()
             elif param.kind == "pair" and f"{param.name}_a" in c:
@@ -222,8 +233,8 @@ class DesignerPanel:
         self._suspend = True
         try:
             v = values_from_design(design)
-            if design.name in PRESETS:
-                self.preset.value = design.name
+            self.preset.value = _preset_of(design)
+            self.name.value = design.name
             self.family.value = design.family
             for param in design_parameters():
                 if param.kind == "pair" and param.name in v:
@@ -242,12 +253,26 @@ class DesignerPanel:
             self._suspend = False
         self.refresh()
 
+    def _named(self, design: ColumnDesign) -> ColumnDesign:
+        """After an edit the design is "custom", unless the user named it or it is still a
+        preset; the preset box and the name box follow (without a cascade of updates)."""
+        if design.name in PRESETS or design.name == "custom":
+            match = _preset_of(design)
+            design = design.replace(name=match or "custom")
+        self._suspend, suspended = True, self._suspend
+        try:
+            self.preset.value = _preset_of(design)
+            self.name.value = design.name
+        finally:
+            self._suspend = suspended
+        return design
+
     def _show_family_box(self, family: str) -> None:
         self.family_area.children = [self.family_boxes[family]]
 
     # ----- callbacks ---------------------------------------------------------------------------
     def _on_preset(self, change) -> None:
-        if not self._suspend:
+        if not self._suspend and change["new"] is not None:
             self.set_design(PRESETS[change["new"]])
 
     def _on_family(self, change) -> None:
@@ -281,7 +306,7 @@ class DesignerPanel:
         """
         t0 = time.perf_counter()
         try:
-            design = design_from_values(self.values())
+            design = self._named(design_from_values(self.values()))
             column = generate_column(design)
         except ValueError as exc:
             self.error = str(exc)
@@ -292,10 +317,16 @@ class DesignerPanel:
         report = check_column(column, stability="screen")
         self._show_colours(column, report)
         self.remedy.stale(design)
+        self.dimensions.value = dimensions_html(report)
         self.design, self.column, self.report, self.error = design, column, report, None
         self.message.value = ""
         self._generation = next(panel_analysis.tokens)
         analyse = 0 < len(column) <= PANEL_ANALYSIS_MAX_BRICKS
+        if len(column) > PANEL_ANALYSIS_MAX_BRICKS:
+            self.report = report = with_scope_reason(report, (
+                f"the designer analyses up to {PANEL_ANALYSIS_MAX_BRICKS} bricks while you edit and this column has "
+                f"{len(column)}; export the design and run `workbench check --design design.json --stability "
+                "states` for its verdict"))
         self.analysing = analyse
         self.summary.value = summary_html(report, time.perf_counter() - t0, pending=analyse)
         self.updates += 1
@@ -445,7 +476,8 @@ class DesignerPanel:
 
     # ----- exports -------------------------------------------------------------------------------
     def _stem(self) -> str:
-        return self.design.name if self.design.name != "custom" else self.design.family
+        """The design's name as a file name: letters, digits, '.', '-' and '_' kept, the rest '_'."""
+        return re.sub(r"[^A-Za-z0-9._-]+", "_", self.design.name).strip("._") or "custom"
 
     def export_csv(self, path=None) -> Path | None:
         from workbench.io import write_poses_csv
@@ -478,6 +510,17 @@ class DesignerPanel:
         from IPython.display import display
 
         display(self.widget)
+
+
+def _preset_of(design: ColumnDesign) -> str | None:
+    """The preset ``design`` is (whatever its name, and whatever it holds of other families'
+    parameters: the segment editor keeps its rows for every family), or None."""
+    own = [q.name for q in family(design.family).parameters]
+
+    def key(d):
+        return d.family, d.shared_values(), tuple(getattr(d, n) for n in own)
+
+    return next((name for name, p in PRESETS.items() if p.family == design.family and key(p) == key(design)), None)
 
 
 def open_designer(design: ColumnDesign | str | None = None, **kwargs) -> DesignerPanel:

@@ -30,7 +30,8 @@ def _stability_rows(report, pending: bool, column_verdict=None) -> list[tuple[st
     if eq is None:
         if report.n_bricks == 0:
             return []
-        return [("stability", "not analysed (too many bricks): centre-of-mass screen only, not a verdict")]
+        return [("stability", f"not analysed: {html.escape(report.scope_reason)}; the centre-of-mass screen "
+                              "is not a verdict")]
     w = eq.brick_weight_n
     rows = [("stability", ("stands" if eq.verdict else "DOES NOT STAND") + (" dry" if eq.model.dry else " with mortar"))]
     if eq.swept:
@@ -44,6 +45,20 @@ def _stability_rows(report, pending: bool, column_verdict=None) -> list[tuple[st
     if eq.load_factor is not None:
         rows.append(("load factor", f"{eq.load_factor:.3f} g, tilt {eq.tilt_deg:.1f}°"))
     return rows
+
+
+def plan_size_m(summary) -> tuple[float, float]:
+    """(x, y) extent of the column in plan, metres, from a check summary's bounding box."""
+    (x0, y0, _), (x1, y1, _) = summary["bbox_m"]
+    return x1 - x0, y1 - y0
+
+
+def dimensions_html(report) -> str:
+    """The column's size under the view: height, plan outline, bricks, mass."""
+    s = report.summary()
+    x, y = plan_size_m(s)
+    return (f"<div class='wb-dimensions' style='color:#444'>height <b>{s['height_m']:.3f} m</b> · plan "
+            f"<b>{x:.3f} × {y:.3f} m</b> · {s['bricks']} bricks in {s['layers']} courses · {s['mass_kg']:.1f} kg</div>")
 
 
 def summary_html(report, elapsed_s: float | None = None, pending: bool = False, column_verdict=None) -> str:
@@ -64,7 +79,8 @@ def summary_html(report, elapsed_s: float | None = None, pending: bool = False, 
         ("screen margin", f"{s['com_screen_margin_mm']:.1f} mm (centre-of-mass rule)"),
         ("joints", f"{s['touching_pairs']} pairs touch, no gap" if s["touching_pairs"] else
          ("no neighbours" if s["min_joint_gap_mm"] is None else f"gap ≥ {s['min_joint_gap_mm']:.1f} mm")),
-        ("footprint", f"{s['footprint_area_m2']:.4f} m²"),
+        ("on the ground", f"{s['footprint_area_m2']:.4f} m² (the first course's bricks)"),
+        ("plan", "{:.3f} × {:.3f} m (outline of every course)".format(*plan_size_m(s))),
         ("height", f"{s['height_m']:.3f} m"),
         ("mass", f"{s['mass_kg']:.1f} kg"),
     ]

@@ -23,6 +23,9 @@ JOINTS = f"{ROOT}/column/joints"
 #: Thickness of a joint as drawn (m): the bed joint itself has none; this shows it between the
 #: translucent bricks.
 JOINT_THICKNESS_M = 0.003
+#: The camera stands this many times the column's size (its height or plan, the larger) away:
+#: the 17-layer presets (0.43 m) are seen from about 0.9 m, as before.
+FRAME_DISTANCE_PER_SIZE = 2.1
 FLAGGED_RGB = (0.86, 0.08, 0.08)
 
 
@@ -107,6 +110,7 @@ class ColumnScene:
     def __init__(self, vis):
         self.vis = vis
         self.n_bricks_shown = 0
+        self.framed_size_m = None  # the size the camera was last aimed for (None: not yet)
         self._lock = threading.RLock()
 
     @_one_at_a_time
@@ -120,14 +124,29 @@ class ColumnScene:
             mg.LineSegments(mg.PointsGeometry(grid_segments(ground_half_size_m, 0.1)),
                             mg.LineBasicMaterial(color=0xB0B0B0))
         )
+        self._aim(camera_distance_m, target_height_m)
+        return self
+
+    def _aim(self, distance_m: float, target_height_m: float, centre_xy=(0.0, 0.0)) -> None:
         import meshcat.transformations as tf
 
-        d = camera_distance_m
+        d = distance_m
         # The camera orbits /Cameras/default, lifted to the column's middle; its position is in
         # a y-up frame.
-        self.vis["/Cameras/default"].set_transform(tf.translation_matrix([0.0, 0.0, target_height_m]))
+        self.vis["/Cameras/default"].set_transform(tf.translation_matrix([centre_xy[0], centre_xy[1], target_height_m]))
         self.vis["/Cameras/default/rotated/<object>"].set_property("position", [0.8 * d, 0.5 * d, 0.8 * d])
-        return self
+
+    def _frame(self, column: Column) -> None:
+        """Aim the camera at the whole column when it has outgrown the view (or shrunk far
+        inside it): at its middle, from a distance proportional to its size."""
+        lo, hi = column.positions_m.min(axis=0), column.positions_m.max(axis=0)
+        size = max(float(hi[2] - lo[2]) + float(column.brick_dims_m[2]), float(np.max(hi[:2] - lo[:2])) +
+                   float(column.brick_dims_m[0]), 0.2)
+        framed = self.framed_size_m
+        if framed is not None and 0.6 * framed <= size <= 1.25 * framed:
+            return
+        self.framed_size_m = size
+        self._aim(FRAME_DISTANCE_PER_SIZE * size, 0.5 * (float(hi[2]) + float(lo[2])), 0.5 * (lo[:2] + hi[:2]))
 
     @_one_at_a_time
     def show_column(self, column: Column, flagged=()) -> None:
@@ -142,6 +161,7 @@ class ColumnScene:
         material = mg.MeshLambertMaterial(vertexColors=True, flatShading=True)
         self.vis[BRICKS].set_object(mg.TriangularMeshGeometry(v, f, color=c), material)
         self.n_bricks_shown = len(column)
+        self._frame(column)
 
     @_one_at_a_time
     def show_colours(self, column: Column, rgb, joints=(), joint_rgb=()) -> None:
