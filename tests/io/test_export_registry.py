@@ -59,7 +59,8 @@ def test_a_registered_format_is_offered_by_the_cli_and_the_panel(toy, tmp_path, 
     button = panel.export_mesh_buttons["toy"]
     assert (button.description, button.tooltip) == ("Toy", "a toy format: the brick count")
     button.click()
-    assert (tmp_path / "out" / "square.toy").read_text() == "16 bricks\n" and "square.toy" in panel.exported.value
+    # Two layers of the square is not the square preset: the designer calls it "custom".
+    assert (tmp_path / "out" / "custom.toy").read_text() == "16 bricks\n" and "custom.toy" in panel.exported.value
 
 
 def test_the_registry_lists_the_five_formats_in_order():
