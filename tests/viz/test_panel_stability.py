@@ -137,3 +137,11 @@ def test_a_design_that_stands_with_its_margin_needs_no_variant(fake_vis):
     assert p.remedy.wait(120)
     assert "stands dry in every build state" in p.remedy.words.value
     assert "no variant is needed" in p.remedy.status.value and p.remedy.search is None
+
+
+def test_a_load_factor_is_explained_and_only_just_is_said(fake_vis):
+    p = _panel(fake_vis, "square", gap_m=0.05)
+    p.load_factor_box.value = True
+    assert p.wait_for_analysis(120)
+    s = p.summary.value
+    assert "stands dry, but only just" in s and "the slightest push or tilt could bring it down" in s

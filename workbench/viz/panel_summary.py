@@ -33,7 +33,8 @@ def _stability_rows(report, pending: bool, column_verdict=None) -> list[tuple[st
         return [("stability", f"not analysed: {html.escape(report.scope_reason)}; the centre-of-mass screen "
                               "is not a verdict")]
     w = eq.brick_weight_n
-    rows = [("stability", ("stands" if eq.verdict else "DOES NOT STAND") + (" dry" if eq.model.dry else " with mortar"))]
+    verdict = ("stands" if eq.verdict else "DOES NOT STAND") + (" dry" if eq.model.dry else " with mortar")
+    rows = [("stability", verdict + (", but only just" if report.only_just else ""))]
     if eq.swept:
         rows.append(("stands up to", f"{eq.standing_layers} layers" + (
             "" if eq.first_failing_state is None else
@@ -43,7 +44,9 @@ def _stability_rows(report, pending: bool, column_verdict=None) -> list[tuple[st
                      f"{eq.tension_n if not eq.stands else sum(j.tension_n for j in eq.joints):.0f} N in "
                      f"{len(eq.joints)} joints (brick weight {w:.2f} N)"))
     if eq.load_factor is not None:
-        rows.append(("load factor", f"{eq.load_factor:.3f} g, tilt {eq.tilt_deg:.1f}°"))
+        meaning = (f"below the {report.min_load_factor:g} g asked for: the slightest push or tilt could bring it down"
+                   if report.only_just else f"it resists a sideways push of {eq.load_factor:.2f} of its weight")
+        rows.append(("load factor", f"{eq.load_factor:.3f} g, tilt {eq.tilt_deg:.1f}° ({meaning})"))
     return rows
 
 
