@@ -198,3 +198,23 @@ def test_too_many_bricks_to_analyse_is_said_in_plain_words(fake_vis):
     assert len(p.column) > PANEL_ANALYSIS_MAX_BRICKS and not p.analysing
     assert f"the designer analyses up to {PANEL_ANALYSIS_MAX_BRICKS} bricks while you edit" in p.summary.value
     assert "stability='screen' was asked for" not in p.summary.value
+
+
+def test_a_button_warns_before_replacing_a_file_or_exporting_a_failing_design(fake_vis, tmp_path):
+    p = _panel(fake_vis, "square", out_dir=tmp_path)
+    p.export_mesh_button.click()
+    first = tmp_path / "square.glb"
+    assert first.exists() and "wrote" in p.exported.value
+    stamp = first.stat().st_mtime_ns
+    p.export_mesh_button.click()  # the file is there: not replaced without a second word
+    assert "exists and would be replaced" in p.exported.value and first.stat().st_mtime_ns == stamp
+    assert p.export_anyway.layout.display is None
+    p.export_anyway.click()
+    assert "wrote" in p.exported.value and p.export_anyway.layout.display == "none"
+    p.set_design(preset("parallel", layers=6))
+    assert p.wait_for_analysis(60) and not p.report.passed
+    p.export_csv_button.click()
+    assert "fails its checks" in p.exported.value and not (tmp_path / "custom_poses.csv").exists()
+    p.export_anyway.click()
+    assert (tmp_path / "custom_poses.csv").exists()  # six layers of parallel is a custom design
+    assert p.export_csv(tmp_path / "code.csv") is not None  # code that asks for an export gets it

@@ -108,16 +108,20 @@ class DesignerPanel:
         self.family_area = w.VBox()
         self.export_csv_button = w.Button(description="Export CSV", icon="table", button_style="primary")
         self.export_design_button = w.Button(description="Export design", icon="file")
-        self.export_csv_button.on_click(lambda _: self.export_csv())
-        self.export_design_button.on_click(lambda _: self.export_design())
+        self.export_csv_button.on_click(lambda _: self.export_csv(confirmed=False))
+        self.export_design_button.on_click(lambda _: self.export_design(confirmed=False))
         # One button per registered 3D format (the suffix picks the writer); GLB is the plain "mesh" export.
         self.export_mesh_buttons = {}
         for fmt in EXPORT_FORMATS.values():
             button = w.Button(description=fmt.label, tooltip=fmt.tooltip, layout=w.Layout(width="60px"))
-            button.on_click(lambda _, suffix=fmt.suffix: self.export_mesh(fmt=suffix))
+            button.on_click(lambda _, suffix=fmt.suffix: self.export_mesh(fmt=suffix, confirmed=False))
             self.export_mesh_buttons[fmt.suffix] = button
         self.export_mesh_button = self.export_mesh_buttons["glb"]
         self.exported = w.HTML()
+        self.export_anyway = w.Button(description="export anyway", button_style="warning",
+                                      layout=w.Layout(width="140px", display="none"))
+        self.export_anyway.on_click(lambda _: self._export_pending())
+        self._pending_export = None
         self.summary = w.HTML()
         self.message = w.HTML()
         self.legend = w.HTML()
@@ -136,7 +140,7 @@ class DesignerPanel:
                        w.HBox([self.export_csv_button, self.export_design_button]),
                        w.HBox([w.HTML("<span style='line-height:28px'>3D:</span>"),
                                *self.export_mesh_buttons.values()]),
-                       self.exported],
+                       self.exported, self.export_anyway],
                       layout=w.Layout(width="360px"))
         viewer = [w.HTML(
             f"<iframe class='wb-viewer' src='{viewer_url}' style='width:100%;height:520px;border:0'></iframe>"
@@ -479,32 +483,62 @@ class DesignerPanel:
         """The design's name as a file name: letters, digits, '.', '-' and '_' kept, the rest '_'."""
         return re.sub(r"[^A-Za-z0-9._-]+", "_", self.design.name).strip("._") or "custom"
 
-    def export_csv(self, path=None) -> Path | None:
+    def export_csv(self, path=None, confirmed: bool = True) -> Path | None:
         from workbench.io import write_poses_csv
 
-        return self._export(lambda p: write_poses_csv(p, self.column), path or self.out_dir / f"{self._stem()}_poses.csv")
+        return self._export(lambda p: write_poses_csv(p, self.column),
+                            path or self.out_dir / f"{self._stem()}_poses.csv", confirmed)
 
-    def export_mesh(self, path=None, fmt: str = "glb") -> Path | None:
+    def export_mesh(self, path=None, fmt: str = "glb", confirmed: bool = True) -> Path | None:
         """The column as ``out/<name>.<fmt>`` (a suffix of ``workbench.io.exports.EXPORT_FORMATS``;
         docs/export.md), or ``path``."""
         from workbench.io.exports import export_mesh
 
-        return self._export(lambda p: export_mesh(self.column, p), path or self.out_dir / f"{self._stem()}.{fmt}")
+        return self._export(lambda p: export_mesh(self.column, p), path or self.out_dir / f"{self._stem()}.{fmt}",
+                            confirmed)
 
-    def export_design(self, path=None) -> Path | None:
+    def export_design(self, path=None, confirmed: bool = True) -> Path | None:
         """The design JSON; ``out/design.json`` is what the simulate notebook picks up."""
         from workbench.io import write_design_json
 
-        return self._export(lambda p: write_design_json(p, self.design), path or self.out_dir / "design.json")
+        return self._export(lambda p: write_design_json(p, self.design), path or self.out_dir / "design.json",
+                            confirmed)
 
-    def _export(self, write, path) -> Path | None:
+    def _export(self, write, path, confirmed: bool = True) -> Path | None:
+        """Write ``path``. Unconfirmed (a button), a design that fails its checks or a file that
+        exists is first named, with an "export anyway" button; code that calls an export has
+        asked for it and is not stopped."""
+        path = Path(path)
+        if not confirmed:
+            doubts = []
+            # What is known to fail: while the analysis runs, "not verified" is not a failure yet.
+            failures = [f for f in (self.report.failures if self.report is not None else ())
+                        if not (self.analysing and f.startswith("stability: not verified"))]
+            if failures:
+                doubts.append(f"the design fails its checks ({failures[0]})")
+            if path.exists():
+                doubts.append(f"{path} exists and would be replaced")
+            if doubts:
+                self._pending_export = (write, path)
+                self.exported.value = ("<div class='wb-export-warning' style='color:#a15c00'><b>Not written yet:</b> "
+                                       + "; ".join(html.escape(d) for d in doubts) + ".</div>")
+                self.export_anyway.layout.display = None
+                return None
+        self._pending_export = None
+        self.export_anyway.layout.display = "none"
         try:
-            out = write(Path(path))
+            out = write(path)
         except (ValueError, OSError) as exc:
             self.exported.value = error_html(f"export failed: {exc}")
             return None
         self.exported.value = f"<div class='wb-exported'>wrote <code>{html.escape(os.path.abspath(out))}</code></div>"
         return out
+
+    def _export_pending(self) -> Path | None:
+        if self._pending_export is None:
+            return None
+        write, path = self._pending_export
+        return self._export(write, path)
 
     def _ipython_display_(self):  # display(panel) shows the widget
         from IPython.display import display
