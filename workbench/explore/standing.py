@@ -170,7 +170,7 @@ def search_standing_variants(design: ColumnDesign, *, pinned: Iterable[str] = ()
         return len(found) >= want and sorted(v.distance for v in found)[want - 1] < distance
 
     def run(candidates: list[dict]) -> None:
-        todo = []
+        queued = []
         for changes in sorted(candidates, key=lambda c: _distance(c, by_name)):
             try:
                 d = _named(design, changes)
@@ -179,16 +179,16 @@ def search_standing_variants(design: ColumnDesign, *, pinned: Iterable[str] = ()
             key = d.replace(name=design.name).to_json()
             if key not in tried:
                 tried.add(key)
-                todo.append((changes, d))
+                queued.append((changes, d))
         # Nearest first; the farther candidates are dropped (on a cluster: cancelled) once
         # enough are found nearer than every one still to come.
-        pending = {i: _distance(changes, by_name) for i, (changes, _) in enumerate(todo)}
+        pending = {i: _distance(changes, by_name) for i, (changes, _) in enumerate(queued)}
         if not pending or enough(min(pending.values())):
             return
-        outcomes = _outcomes([d.to_json() for _, d in todo], settings, client, cancelled, SCREEN_DIRECTIONS)
+        outcomes = _outcomes([d.to_json() for _, d in queued], settings, client, cancelled, SCREEN_DIRECTIONS)
         try:
             for i, row in outcomes:
-                changes, d = todo[i]
+                changes, d = queued[i]
                 del pending[i]
                 analysed[0] += 1
                 if row.get("passed"):

@@ -1,0 +1,77 @@
+"""The designer's exports: the files a button or a call writes, named after the design, and
+what a button says first (a design that fails its checks, a file it would replace)."""
+
+from __future__ import annotations
+
+import html
+import os
+import re
+from pathlib import Path
+
+from workbench.viz.panel_summary import error_html
+
+
+class PanelExports:
+    """Mixed into :class:`~workbench.viz.panel.DesignerPanel`: reads its ``design``, ``column``,
+    ``report``, ``analysing`` and ``out_dir``, writes its ``exported`` and ``export_anyway``."""
+
+    def _stem(self) -> str:
+        """The design's name as a file name: letters, digits, '.', '-' and '_' kept, the rest '_'."""
+        return re.sub(r"[^A-Za-z0-9._-]+", "_", self.design.name).strip("._") or "custom"
+
+    def export_csv(self, path=None, confirmed: bool = True) -> Path | None:
+        from workbench.io import write_poses_csv
+
+        return self._export(lambda p: write_poses_csv(p, self.column),
+                            path or self.out_dir / f"{self._stem()}_poses.csv", confirmed)
+
+    def export_mesh(self, path=None, fmt: str = "glb", confirmed: bool = True) -> Path | None:
+        """The column as ``out/<name>.<fmt>`` (a suffix of ``workbench.io.exports.EXPORT_FORMATS``;
+        docs/export.md), or ``path``."""
+        from workbench.io.exports import export_mesh
+
+        return self._export(lambda p: export_mesh(self.column, p), path or self.out_dir / f"{self._stem()}.{fmt}",
+                            confirmed)
+
+    def export_design(self, path=None, confirmed: bool = True) -> Path | None:
+        """The design JSON; ``out/design.json`` is what the simulate notebook picks up."""
+        from workbench.io import write_design_json
+
+        return self._export(lambda p: write_design_json(p, self.design), path or self.out_dir / "design.json",
+                            confirmed)
+
+    def _export(self, write, path, confirmed: bool = True) -> Path | None:
+        """Write ``path``. Unconfirmed (a button), a design that fails its checks or a file that
+        exists is first named, with an "export anyway" button; code that calls an export has
+        asked for it and is not stopped."""
+        path = Path(path)
+        if not confirmed:
+            doubts = []
+            # What is known to fail: while the analysis runs, "not verified" is not a failure yet.
+            failures = [f for f in (self.report.failures if self.report is not None else ())
+                        if not (self.analysing and f.startswith("stability: not verified"))]
+            if failures:
+                doubts.append(f"the design fails its checks ({failures[0]})")
+            if path.exists():
+                doubts.append(f"{path} exists and would be replaced")
+            if doubts:
+                self._pending_export = (write, path)
+                self.exported.value = ("<div class='wb-export-warning' style='color:#a15c00'><b>Not written yet:</b> "
+                                       + "; ".join(html.escape(d) for d in doubts) + ".</div>")
+                self.export_anyway.layout.display = None
+                return None
+        self._pending_export = None
+        self.export_anyway.layout.display = "none"
+        try:
+            out = write(path)
+        except (ValueError, OSError) as exc:
+            self.exported.value = error_html(f"export failed: {exc}")
+            return None
+        self.exported.value = f"<div class='wb-exported'>wrote <code>{html.escape(os.path.abspath(out))}</code></div>"
+        return out
+
+    def _export_pending(self) -> Path | None:
+        if self._pending_export is None:
+            return None
+        write, path = self._pending_export
+        return self._export(write, path)
