@@ -26,6 +26,9 @@ def _one(**change):
         ({"brick_dims_m": [0.0, 0.05, 0.025]}, r"^Column.brick_dims_m must be three finite lengths > 0"),
         ({"brick_dims_m": [0.1, np.nan, 0.025]}, r"^Column.brick_dims_m must be three finite lengths > 0"),
         ({"positions_m": [[0.0, 0.0]]}, r"^Column.positions_m must have shape \(1, 3\)"),
+        ({"brick_dims_m": "brick"}, r"^Column.brick_dims_m must hold finite numbers"),
+        ({"lengths_m": [-0.05]}, r"^Column.lengths_m must be finite lengths > 0, brick 0 has -0.05$"),
+        ({"lengths_m": [0.05, 0.05]}, r"^Column.lengths_m must have shape \(1,\)"),
     ],
 )
 def test_bad_columns_are_refused_naming_the_field(change, message):

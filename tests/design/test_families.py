@@ -31,13 +31,13 @@ def test_presets_have_the_papers_brick_counts_and_dimensions():
 
 def test_triangle_side_is_the_papers_equation():
     # m = B*l + tau*w + lambda*(B - 1), tau = 1/tan(theta/2), theta = 60 deg, B = 2, lambda = 0.01
-    _, _, side = bricks_on_polygon(regular_polygon_vertices(3), 2, L, W, 0.01)
+    _, _, side, _ = bricks_on_polygon(regular_polygon_vertices(3), 2, L, W, 0.01)
     assert side == pytest.approx(2 * L + W / math.tan(math.radians(30)) + 0.01, abs=1e-12)
     assert side == pytest.approx(0.2966, abs=1e-4)  # the reference drawing's 0.297
 
 
 def test_square_side_is_the_papers_equation():
-    _, _, side = bricks_on_polygon(regular_polygon_vertices(4), 2, L, W, 0.01)
+    _, _, side, _ = bricks_on_polygon(regular_polygon_vertices(4), 2, L, W, 0.01)
     assert side == pytest.approx(2 * L + W * 1.0 + 0.01, abs=1e-12)  # tau = 1 at 90 deg
 
 
@@ -48,7 +48,7 @@ def test_star_side_uses_cot_at_both_corner_kinds():
     beta = (2 * p - 2) * math.pi / p - alpha  # interior angles of a 2p-gon sum to (2p - 2) pi
     assert math.degrees(beta) > 180  # reflex
     expected = L + 0.5 * W * (1 / math.tan(alpha / 2) + abs(1 / math.tan(beta / 2)))
-    _, _, side = bricks_on_polygon(star_vertices(p, r), 1, L, W, 0.01)
+    _, _, side, _ = bricks_on_polygon(star_vertices(p, r), 1, L, W, 0.01)
     assert side == pytest.approx(expected, abs=1e-12)
     assert side == pytest.approx(0.164, abs=5e-4)  # the reference drawing's decagon side
 
@@ -56,8 +56,8 @@ def test_star_side_uses_cot_at_both_corner_kinds():
 def test_corner_gap_lengthens_each_side_by_its_two_setbacks():
     # square, 90 deg corners: each end set back g / (2 sin 45 deg) more
     g = 0.004
-    _, _, side0 = bricks_on_polygon(regular_polygon_vertices(4), 2, L, W, 0.01)
-    _, _, side = bricks_on_polygon(regular_polygon_vertices(4), 2, L, W, 0.01, corner_gap_m=g)
+    _, _, side0, _ = bricks_on_polygon(regular_polygon_vertices(4), 2, L, W, 0.01)
+    _, _, side, _ = bricks_on_polygon(regular_polygon_vertices(4), 2, L, W, 0.01, corner_gap_m=g)
     assert side - side0 == pytest.approx(2 * g / (2 * math.sin(math.pi / 4)), abs=1e-12)
 
 
@@ -81,7 +81,7 @@ def test_corner_gap_is_the_closest_distance_at_every_corner(family, n, bricks, r
 
 
 def test_regular_polygon_bricks_sit_on_the_sides_with_gap_between_them():
-    c, yaw, side = bricks_on_polygon(regular_polygon_vertices(4), 3, L, W, 0.02)
+    c, yaw, side, _ = bricks_on_polygon(regular_polygon_vertices(4), 3, L, W, 0.02)
     # Consecutive bricks on a side: centres l + gap apart, same heading.
     d = np.linalg.norm(c[1] - c[0])
     assert d == pytest.approx(L + 0.02)

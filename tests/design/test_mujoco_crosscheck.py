@@ -25,12 +25,11 @@ MU = 0.6
 
 
 def _mjcf(column, n_bricks: int, density_kg_m3: float = 1800.0) -> str:
-    l, w, h = (float(v) for v in column.brick_dims_m)
     q = column.quaternions_xyzw()[:n_bricks]
     bodies = "\n".join(
         f'<body pos="{p[0]:.9g} {p[1]:.9g} {p[2]:.9g}" quat="{qi[3]:.9g} {qi[0]:.9g} {qi[1]:.9g} {qi[2]:.9g}">'
         f'<freejoint/><geom type="box" size="{l / 2:.9g} {w / 2:.9g} {h / 2:.9g}" density="{density_kg_m3:g}"/></body>'
-        for p, qi in zip(column.positions_m[:n_bricks], q))
+        for p, qi, (l, w, h) in zip(column.positions_m[:n_bricks], q, column.dims_m()[:n_bricks]))
     return f"""<mujoco>
   <option timestep="{TIMESTEP_S}" cone="elliptic" gravity="0 0 -9.81"/>
   <default><geom friction="{MU} 0.005 0.0001" solref="0.001 1" condim="3"/></default>
@@ -66,6 +65,10 @@ NEAR_THE_EDGE = [
     ("orthogonal", 4, 27, True), ("orthogonal", 4, 28, False),
     ("polynomial", 7, 60, True), ("polynomial", 7, 61, False),
 ]
+#: The running bond (half bricks closing the runs) at 17 layers, as measured by both: parallel
+#: and the star stand complete; orthogonal first falls at brick 59.
+RUNNING_BOND = [("parallel", 152, True), ("orthogonal", 58, True), ("orthogonal", 59, False),
+                ("concave-decagon", 250, True)]
 PRESETS_17 = [("parallel", False), ("orthogonal", False), ("polynomial", False),
               ("triangle", True), ("square", True), ("concave-decagon", True)]
 
@@ -77,6 +80,20 @@ def test_small_cross_check_the_parallel_pile_that_tips():
         assert equilibrium_stands(c, k) is stands
         fell, moved, _ = dry_drop(c, k, duration_s=0.3)
         assert fell is (not stands), f"{k} bricks: moved {1e3 * moved:.2f} mm"
+
+
+def test_small_cross_check_a_half_brick_weighs_half():
+    """Fast suite: a brick overhanging its support by 2 cm is held by a whole brick on its inner
+    end and not by a half brick there (tests/design/test_bond.py has the analytic answer)."""
+    from workbench.design import Column
+
+    for counterweight_m, stands in ((0.1, True), (0.045, False)):
+        c = Column(positions_m=[[0.0, 0, 0.0125], [0.07, 0, 0.0375], [0.025, 0, 0.0625]], yaw_rad=np.zeros(3),
+                   layer=[0, 1, 2], index=[0, 0, 0], brick_dims_m=[0.1, 0.05, 0.025],
+                   lengths_m=[0.1, 0.1, counterweight_m])
+        assert equilibrium_stands(c, 3) is stands
+        fell, moved, _ = dry_drop(c, 3, duration_s=0.3)
+        assert fell is (not stands), f"counterweight {counterweight_m} m: moved {1e3 * moved:.2f} mm"
 
 
 @pytest.mark.slow
@@ -95,3 +112,12 @@ def test_cross_check_the_six_presets_at_17_layers(name, stands):
     assert equilibrium_stands(c, len(c)) is stands
     fell, moved, _ = dry_drop(c, len(c))
     assert fell is (not stands), f"{name}: moved {1e3 * moved:.2f} mm"
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name, k, stands", RUNNING_BOND)
+def test_cross_check_the_running_bond_with_its_half_bricks(name, k, stands):
+    c = generate_column(preset(name, bond="running"))
+    assert equilibrium_stands(c, k) is stands
+    fell, moved, _ = dry_drop(c, k)
+    assert fell is (not stands), f"{name} running, {k} bricks: moved {1e3 * moved:.2f} mm"

@@ -51,16 +51,18 @@ def test_fast_mode_is_a_small_study_read_inside_the_package(monkeypatch):
     assert len(study.variants()) == 4 and study.settings.max_bricks == 2
 
 
-def test_the_form_varies_the_bond_where_the_family_takes_it():
+def test_the_form_varies_the_bond_and_says_why_a_design_cannot_take_it():
     form = ev.StudyForm("polynomial", fast=True)
     form.bond.value = "both"
     assert "bond" in form.study().space.keys
     form.bond.value = "running"
     assert form.study().base.bond == "running"
     form.preset.value = "square"
+    assert form.study().base.bond == "running"  # a polygon's sides take it, closed by half bricks
+    form.base = preset("square", brick_length_m=0.03, gap_m=0.04)
     with pytest.raises(DesignError, match="half bricks"):
         form.study()
-    assert "half bricks" in form.message.value
+    assert "gap_m must be below brick_length_m" in form.message.value
 
 
 @pytest.mark.parametrize("fast", [True, False])

@@ -188,3 +188,27 @@ def test_the_physics_model_is_named_and_dry_bricks_fall_where_mortar_holds_them(
     assert dry.records[2].reason == "misplaced"
     assert dry.records[1].drift_m > 0.003  # the second brick was dragged off its seat
     assert any("column disturbed" in e for e in dry.summary["events"])
+
+
+def test_half_bricks_are_named_by_the_preflight_and_recorded_as_not_on_the_belt(tmp_path):
+    """The belt brings one brick size: a running bond's half bricks are said before the build,
+    recorded (never dropped) as not tried, and left out of the robot's planned time."""
+    from workbench.sim.run import plan_build
+
+    column = generate_column(preset("parallel", bond="running", layers=2))
+    halves = np.flatnonzero(column.lengths_m < column.brick_dims_m[0])
+    assert len(halves) == 4
+    report = check_buildable(column)
+    assert not report.ok and report.not_on_belt == tuple(int(i) for i in halves)
+    assert any("4 bricks are 47.5 x 50 x 25 mm" in line and "the belt brings only 100 x 50 x 25 mm" in line
+               for line in report.lines())
+    plan = plan_build(column)
+    assert np.isfinite(plan.build_time_s) and not plan.unplannable
+    robot = ~np.isin(plan.order, halves)
+    assert plan.build_time_s == pytest.approx(float(np.sum(plan.cycle_time_s[robot])))
+    result = simulate(column, seed=0, out_dir=tmp_path, progress=False, cell=_truth())
+    by_id = {r.brick_id: r for r in result.records}
+    assert len(result.records) == len(column)
+    assert all(by_id[int(i)].status == "failed" and by_id[int(i)].reason == "not_on_belt" for i in halves)
+    assert all(by_id[i].status == "placed" for i in range(8))  # the whole first course is built
+    assert json.loads((tmp_path / "summary.json").read_text())["reasons"]["not_on_belt"] == 4

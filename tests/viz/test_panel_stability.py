@@ -119,13 +119,18 @@ def test_standing_variants_are_searched_on_the_button_and_applied_on_a_click(fak
     assert p.report.passed
 
 
-def test_the_bond_is_a_drop_down_and_a_family_that_cannot_take_it_says_why(fake_vis):
+def test_the_bond_is_a_drop_down_and_a_design_that_cannot_take_it_says_why(fake_vis):
     p = _panel(fake_vis, "polynomial", layers=4)
     assert p.controls["bond"].options == ("stack", "running")
     p.controls["bond"].value = "running"
     assert p.design.bond == "running" and p.error is None and p.wait_for_analysis(60)
     assert p.report.stands
-    p.set_design(preset("square", layers=3))
+    p.set_design(preset("parallel", layers=3))
+    p.controls["bond"].value = "running"
+    assert p.design.bond == "running" and p.error is None  # runs with ends: closed by half bricks
+    assert len(p.column) == 8 + 10 + 8
+    assert "26 bricks (4 half bricks, 47.5 mm)" in p.dimensions.value
+    p.set_design(preset("square", layers=3, brick_length_m=0.03, gap_m=0.04))
     p.controls["bond"].value = "running"
     assert p.design.bond == "stack" and "half bricks" in p.message.value  # the last valid design is kept
 

@@ -130,6 +130,8 @@ def format_report(r: CheckReport) -> str:
     lines = [
         f"design check: {status}",
         f"  bricks            {r.n_bricks} in {r.n_layers} layers ({', '.join(map(str, per_layer)) or 0} per layer)",
+        *(["  brick sizes       " + ", ".join(f"{n} of {' x '.join(f'{1e3 * v:g}' for v in dims)} mm"
+                                              for dims, n in r.brick_sizes)] if len(r.brick_sizes) > 1 else []),
         f"  overlaps          {len(r.overlaps)}",
         f"  min support       {100 * r.min_support:.1f} % of a footprint (required {100 * r.min_support_required:.0f} %)",
     ]

@@ -102,6 +102,7 @@ class CheckReport:
     layer_of: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
     index_of: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
     min_load_factor: float = MIN_LOAD_FACTOR
+    brick_sizes: tuple = ()
 
     @property
     def only_just(self) -> bool | None:
@@ -176,6 +177,7 @@ class CheckReport:
             "min_load_factor": self.min_load_factor,
             "stability_scope": self.stability_scope,
             "bricks": self.n_bricks,
+            "brick_sizes": [{"dims_m": [round(v, 6) for v in dims], "count": n} for dims, n in self.brick_sizes],
             "layers": self.n_layers,
             "overlaps": len(self.overlaps),
             "min_support": round(self.min_support, 4),
@@ -196,26 +198,30 @@ class CheckReport:
 
 
 # ---------------------------------------------------------------------------------------------
-def rectangle_overlap_depth_m(ca, yaw_a, cb, yaw_b, length_m, width_m):
-    """Exact separating-axis overlap of pairs of equal rectangles.
+def rectangle_overlap_depth_m(ca, yaw_a, cb, yaw_b, length_m, width_m, length_b_m=None):
+    """Exact separating-axis overlap of pairs of rectangles of one width.
 
-    ca, cb : (n, 2) float centres; yaw_a, yaw_b : (n,) float. Returns (n,) float: the
-    penetration depth when positive and minus the separation along the best separating axis
-    when negative (``geometry.rectangle_separation_m``, sign turned).
+    ca, cb : (n, 2) float centres; yaw_a, yaw_b : (n,) float; length_m : the first rectangles'
+    lengths, scalar or (n,), and ``length_b_m`` the second's (None: the same). Returns (n,)
+    float: the penetration depth when positive and minus the separation along the best
+    separating axis when negative (``geometry.rectangle_separation_m``, sign turned).
     """
+    length_b_m = length_m if length_b_m is None else length_b_m
     return -rectangle_separation_m(rectangle_rows(ca, yaw_a, length_m, width_m),
-                                   rectangle_rows(cb, yaw_b, length_m, width_m))
+                                   rectangle_rows(cb, yaw_b, length_b_m, width_m))
 
 
-def rectangle_distance_m(ca, yaw_a, cb, yaw_b, length_m, width_m):
-    """Euclidean distance between pairs of equal rectangles (0 where they touch or overlap).
+def rectangle_distance_m(ca, yaw_a, cb, yaw_b, length_m, width_m, length_b_m=None):
+    """Euclidean distance between pairs of rectangles of one width (0 where they touch or
+    overlap); arguments as :func:`rectangle_overlap_depth_m`.
 
-    ca, cb : (n, 2) float centres; yaw_a, yaw_b : (n,) float. Returns (n,) float
-    (``geometry.rectangle_signed_distance_m``, at least 0). The separating-axis depth is smaller
-    where the closest points are two corners (the joint at a polygon's corner).
+    Returns (n,) float (``geometry.rectangle_signed_distance_m``, at least 0). The
+    separating-axis depth is smaller where the closest points are two corners (the joint at a
+    polygon's corner).
     """
+    length_b_m = length_m if length_b_m is None else length_b_m
     d = rectangle_signed_distance_m(rectangle_rows(ca, yaw_a, length_m, width_m),
-                                    rectangle_rows(cb, yaw_b, length_m, width_m))
+                                    rectangle_rows(cb, yaw_b, length_b_m, width_m))
     return np.maximum(d, 0.0)
 
 
@@ -230,13 +236,13 @@ def _joints(column: Column, pair_i, pair_j, pair_depth):
     apart = np.flatnonzero(pair_depth <= TOUCH_TOLERANCE_M)
     if len(apart) == 0:
         return apart, float("inf")
-    l, w, _ = column.brick_dims_m
+    lengths, w = column.lengths_m, column.brick_dims_m[1]
     separation = -pair_depth[apart]
 
     def distance(idx):
         i, j = pair_i[idx], pair_j[idx]
         return rectangle_distance_m(column.positions_m[i, :2], column.yaw_rad[i],
-                                    column.positions_m[j, :2], column.yaw_rad[j], l, w)
+                                    column.positions_m[j, :2], column.yaw_rad[j], lengths[i], w, lengths[j])
 
     closest = apart[np.argsort(separation)[:64]]
     best = float(np.min(distance(closest)))
@@ -255,10 +261,9 @@ def _neighbour_depths(column: Column, margin_m: float = 0.0):
     if len(pairs) == 0:
         return np.zeros(0, int), np.zeros(0, int), np.zeros(0)
     i, j = pairs[:, 0], pairs[:, 1]
-    l, w, _ = column.brick_dims_m
-    depth = rectangle_overlap_depth_m(
-        column.positions_m[i, :2], column.yaw_rad[i], column.positions_m[j, :2], column.yaw_rad[j], l, w
-    )
+    lengths, w = column.lengths_m, column.brick_dims_m[1]
+    depth = rectangle_overlap_depth_m(column.positions_m[i, :2], column.yaw_rad[i], column.positions_m[j, :2],
+                                      column.yaw_rad[j], lengths[i], w, lengths[j])
     return i, j, depth
 
 
@@ -338,7 +343,7 @@ def check_column(
     model = JointModel(friction=friction, joint_tensile_mpa=joint_tensile_mpa, density_kg_m3=density_kg_m3)
     n = len(column)
     scope, reason = _stability_scope(stability, n)
-    l, w, h = (float(v) for v in column.brick_dims_m)
+    _, w, h = (float(v) for v in column.brick_dims_m)
     bounds = column.layer_bounds()
     n_layers = column.n_layers
     per_layer = tuple(int(v) for v in np.diff(bounds))
@@ -351,7 +356,7 @@ def check_column(
     pieces = analysis.pieces
     corners = pieces.footprints_xy
     area = np.bincount(pieces.upper, weights=pieces.area_m2, minlength=n)
-    support = np.where(column.layer == 0, 1.0, np.clip(area / (l * w), 0.0, 1.0))
+    support = np.where(column.layer == 0, 1.0, np.clip(area / (column.lengths_m * w), 0.0, 1.0))
     floating = np.flatnonzero((column.layer > 0) & (area <= 1e-12))
     screen = analysis.screen()
 
@@ -384,7 +389,7 @@ def check_column(
         height_m=float(bbox_max[2] - bbox_min[2]),
         bbox_min_m=tuple(float(v) for v in bbox_min),
         bbox_max_m=tuple(float(v) for v in bbox_max),
-        mass_kg=float(n * l * w * h * density_kg_m3),
+        mass_kg=float(column.lengths_m.sum() * w * h * density_kg_m3),
         density_kg_m3=float(density_kg_m3),
         touching_pairs=touching,
         min_joint_gap_m=min_gap,
@@ -395,5 +400,6 @@ def check_column(
         layer_of=column.layer,
         index_of=column.index,
         min_load_factor=float(min_load_factor),
+        brick_sizes=tuple(column.sizes()),
     )
     return replace(report, failures=tuple(failure_lines(report)))

@@ -40,8 +40,11 @@ class Column:
     positions_m : (N, 3) float, brick centres, metres, world frame (z = h/2 + k*h).
     yaw_rad : (N,) float, long-axis heading about +z, in (-pi/2, pi/2].
     layer : (N,) int, layer k of each brick. index : (N,) int, position within its layer.
-    brick_dims_m : (3,) float, (length, width, height).
+    brick_dims_m : (3,) float, (length, width, height) of the whole brick.
     design : the design it was generated from, or None for poses read from a file or a build.
+    lengths_m : (N,) float, each brick's length, metres (None: every brick whole). A running bond
+        closes the ends of its runs with half bricks, shorter than ``brick_dims_m[0]``; width and
+        height are the whole brick's.
     """
 
     positions_m: np.ndarray
@@ -50,15 +53,23 @@ class Column:
     index: np.ndarray
     brick_dims_m: np.ndarray
     design: Optional[ColumnDesign] = None
+    lengths_m: Optional[np.ndarray] = None
 
     def __post_init__(self):
         n = len(self.yaw_rad)
+        if self.lengths_m is None:  # every brick whole (bad brick_dims_m are named below)
+            try:
+                whole = float(np.asarray(self.brick_dims_m, dtype=float).reshape(-1)[0])
+            except (TypeError, ValueError, IndexError):
+                whole = np.nan
+            object.__setattr__(self, "lengths_m", np.full(n, whole))
         for name, value, dtype, shape in (
             ("positions_m", self.positions_m, float, (n, 3)),
             ("yaw_rad", self.yaw_rad, float, (n,)),
             ("layer", self.layer, np.int64, (n,)),
             ("index", self.index, np.int64, (n,)),
             ("brick_dims_m", self.brick_dims_m, float, (3,)),
+            ("lengths_m", self.lengths_m, float, (n,)),
         ):
             arr = _readonly(name, value, dtype)
             if arr.shape != shape:
@@ -76,6 +87,8 @@ class Column:
         dims = self.brick_dims_m
         if not (np.all(np.isfinite(dims)) and np.all(dims > 0)):
             raise DesignError(f"Column.brick_dims_m must be three finite lengths > 0, got {dims.tolist()!r}")
+        _first_bad("lengths_m", ~(np.isfinite(self.lengths_m) & (self.lengths_m > 0)), self.lengths_m,
+                   "must be finite lengths > 0")
 
     def __len__(self) -> int:
         return len(self.yaw_rad)
@@ -90,8 +103,29 @@ class Column:
 
     def footprints_xy(self) -> np.ndarray:
         """(N, 4, 2) float, metres, world frame: each brick's footprint corners (CCW)."""
-        l, w, _ = self.brick_dims_m
-        return rectangle_corners_xy(self.positions_m[:, :2], self.yaw_rad, l, w)
+        return rectangle_corners_xy(self.positions_m[:, :2], self.yaw_rad, self.lengths_m, self.brick_dims_m[1])
+
+    def dims_m(self) -> np.ndarray:
+        """(N, 3) float, metres: each brick's (length, width, height)."""
+        out = np.repeat(self.brick_dims_m[None, :], len(self), axis=0)
+        out[:, 0] = self.lengths_m
+        return out
+
+    def relative_mass(self) -> np.ndarray:
+        """(N,) float: each brick's mass in whole bricks (a half brick about 0.5)."""
+        return self.lengths_m / self.brick_dims_m[0]
+
+    @property
+    def whole(self) -> bool:
+        """Every brick is a whole brick (``brick_dims_m``)."""
+        return bool(np.all(self.lengths_m == self.brick_dims_m[0]))
+
+    def sizes(self) -> list[tuple[tuple[float, float, float], int]]:
+        """The brick sizes it is built of, ``[((length, width, height) metres, count), ...]``,
+        longest first."""
+        lengths, counts = np.unique(np.round(self.lengths_m, 9), return_counts=True)  # one size, computed twice
+        w, h = (float(v) for v in self.brick_dims_m[1:])
+        return [((float(l), w, h), int(c)) for l, c in zip(lengths[::-1], counts[::-1])]
 
     def layer_bounds(self) -> np.ndarray:
         """(n_layers + 1,) int: bricks of layer k are ``slice(b[k], b[k + 1])`` (build order)."""
@@ -107,15 +141,17 @@ def layer_zero(design: ColumnDesign):
 
 def courses(design: ColumnDesign):
     """The layouts the courses repeat, in order, each centred on layer 0's centroid: one (stack
-    bond) or two (running bond: even courses, odd courses). A list of (centres (n, 2), yaw (n,))."""
+    bond) or two (running bond: even courses, odd courses). A list of (centres (n, 2), yaw (n,),
+    lengths (n,) metres): the odd courses of a running bond close their runs with half bricks."""
     own = family(design.family)
     centres, yaw = own.layer(design)
     # Every course turns about layer 0's centroid (its centre of mass), the odd ones too.
     centroid = centres.mean(axis=0)
-    out = [(centres - centroid, yaw)]
+    out = [(centres - centroid, yaw, np.full(len(yaw), float(design.brick_length_m)))]
     if design.bond == "running":
-        odd, odd_yaw = own.running_layer(design)
-        out.append((odd - centroid, odd_yaw))
+        odd, odd_yaw, lengths = own.running_layer(design)
+        lengths = np.full(len(odd_yaw), float(design.brick_length_m)) if lengths is None else lengths
+        out.append((odd - centroid, odd_yaw, lengths))
     return out
 
 
@@ -132,7 +168,7 @@ def generate_column(design: ColumnDesign) -> Column:
     k_all = np.arange(layers)
     turn_all = np.deg2rad(design.phi_deg) * k_all + np.deg2rad(design.base_yaw_deg)
     parts = []
-    for i, (centres, yaw0) in enumerate(layouts):
+    for i, (centres, yaw0, lengths) in enumerate(layouts):
         k = k_all[i::len(layouts)]
         turn = turn_all[k]
         pos = np.empty((len(k), len(yaw0), 3))
@@ -140,7 +176,7 @@ def generate_column(design: ColumnDesign) -> Column:
         pos[..., 2] = (0.5 + k[:, None]) * design.brick_height_m
         parts.append((np.repeat(k, len(yaw0)), pos.reshape(-1, 3),
                       wrap_half_turn_rad(yaw0[None, :] + turn[:, None]).reshape(-1),
-                      np.tile(np.arange(len(yaw0)), len(k))))
+                      np.tile(np.arange(len(yaw0)), len(k)), np.tile(lengths, len(k))))
     layer = np.concatenate([p[0] for p in parts])
     order = np.argsort(layer, kind="stable")  # build order: layer by layer, each in its layout's order
     return Column(
@@ -150,4 +186,5 @@ def generate_column(design: ColumnDesign) -> Column:
         index=np.concatenate([p[3] for p in parts])[order],
         brick_dims_m=np.array(design.brick_dims_m),
         design=design,
+        lengths_m=np.concatenate([p[4] for p in parts])[order],
     )

@@ -32,9 +32,10 @@ class Family:
         ("sides x bricks_per_side").
     check : ``check(design)`` raises DesignError, naming the parameters, for what their ranges
         cannot say (a polynomial loop that does not close, no segments); None when nothing.
-    running_layer : ``running_layer(design) -> (centres, yaw)`` like ``layer``: the odd courses of
-        a running bond, every brick half a pitch further along its run; None: the family offers
-        only the stack bond.
+    running_layer : ``running_layer(design) -> (centres, yaw, lengths)`` like ``layer``: the odd
+        courses of a running bond, every brick half a pitch further along its run, with ``lengths``
+        (n,) float metres (the half bricks that close a run's ends are shorter) or None (every
+        brick whole); None: the family offers only the stack bond.
     in_every_design : its parameters are held and written by every design, whatever its family.
         True for the four families design JSON has always written in full: study folders key
         their variants by the hash of that JSON. A family added since leaves it False, so its

@@ -69,15 +69,16 @@ def rectangle_corners_xy(centres_xy, yaw_rad, length_m, width_m):
 
     centres_xy : (n, 2) float, metres (extra trailing coordinates such as z are ignored), or one
     centre (2,); yaw_rad : (n,) float or scalar, long-axis heading. Returns (n, 4, 2) float, or
-    (4, 2) for one centre, counter-clockwise, starting at the (+l/2, -w/2) corner.
+    (4, 2) for one centre, counter-clockwise, starting at the (+l/2, -w/2) corner. ``length_m``
+    and ``width_m``: scalars, or (n,) one per rectangle.
     """
     c = np.asarray(centres_xy, dtype=float)
     if c.ndim == 1:
         return rectangle_corners_xy(c[None, :2], np.reshape(yaw_rad, (1,)), length_m, width_m)[0]
     c = c[:, :2]
     yaw = np.broadcast_to(np.asarray(yaw_rad, dtype=float), c.shape[:1])
-    u = np.stack([np.cos(yaw), np.sin(yaw)], axis=-1) * (0.5 * length_m)
-    v = np.stack([-np.sin(yaw), np.cos(yaw)], axis=-1) * (0.5 * width_m)
+    u = np.stack([np.cos(yaw), np.sin(yaw)], axis=-1) * (0.5 * np.asarray(length_m, dtype=float))[..., None]
+    v = np.stack([-np.sin(yaw), np.cos(yaw)], axis=-1) * (0.5 * np.asarray(width_m, dtype=float))[..., None]
     signs = np.array([[1.0, -1.0], [1.0, 1.0], [-1.0, 1.0], [-1.0, -1.0]])
     return c[:, None, :] + signs[None, :, 0, None] * u[:, None, :] + signs[None, :, 1, None] * v[:, None, :]
 
@@ -169,10 +170,12 @@ def rectangle_signed_distance_m(a, b) -> np.ndarray:
 
 
 def rectangle_rows(centres_xy, yaw_rad, length_m, width_m) -> np.ndarray:
-    """(n, 5) rows ``(x, y, yaw, half length, half width)`` of equal rectangles (bricks)."""
+    """(n, 5) rows ``(x, y, yaw, half length, half width)`` of rectangles (bricks); ``length_m``
+    and ``width_m`` scalars or (n,)."""
     c = np.asarray(centres_xy, dtype=float)[..., :2]
     yaw = np.broadcast_to(np.asarray(yaw_rad, dtype=float), c.shape[:-1])
-    half = np.broadcast_to([0.5 * length_m, 0.5 * width_m], c.shape[:-1] + (2,))
+    half = np.stack(np.broadcast_arrays(0.5 * np.asarray(length_m, dtype=float), 0.5 * np.asarray(width_m, dtype=float),
+                                        yaw)[:2], axis=-1)
     return np.concatenate([c, yaw[..., None], half], axis=-1)
 
 

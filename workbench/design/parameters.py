@@ -166,6 +166,6 @@ SHARED_PARAMETERS = (
               help="where the column's axis stands"),
     Parameter("base_yaw_deg", "float", 0.0, (-360.0, 360.0), unit="deg", help="the turn of layer 0"),
     Parameter("bond", "choice", "stack", choices=("stack", "running"), written_when_default=False,
-              help="stack: every course alike; running: every other course shifted half a brick along its runs "
-                   "(one brick fewer on each open run), so that each brick rests on two"),
+              help="stack: every course alike; running: every other course shifted half a brick along its runs, "
+                   "a run with ends closed by a half brick at each end, so that each brick rests on two"),
 )

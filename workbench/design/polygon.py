@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from workbench.design.bond import run_offsets
 from workbench.design.families import Family
 from workbench.design.geometry import corner_setback_m, interior_angles_rad, wrap_half_turn_rad
 from workbench.design.parameters import MAX_BRICKS_PER_SIDE, MAX_MARGIN_M, Parameter
@@ -20,14 +21,18 @@ from workbench.design.parameters import MAX_BRICKS_PER_SIDE, MAX_MARGIN_M, Param
 MAX_SIDES = 10_000
 
 
-def bricks_on_polygon(unit_vertices_xy, bricks_per_side, length_m, width_m, gap_m, corner_gap_m=0.0):
+def bricks_on_polygon(unit_vertices_xy, bricks_per_side, length_m, width_m, gap_m, corner_gap_m=0.0,
+                      running: bool = False):
     """Lay ``bricks_per_side`` bricks on each side of a polygon whose sides are all equal.
 
     corner_gap_m : float >= 0, the joint between the two bricks at each corner (0: they touch).
+    running : lay the odd course of the running bond instead: each side a half brick, B - 1
+        whole bricks and a half brick (:mod:`~workbench.design.bond`), in the same side length.
 
     unit_vertices_xy : (n, 2) float, counter-clockwise, any scale: the polygon is scaled so that
     each side has exactly the length its bricks and corner setbacks need.
-    Returns (centres (n*B, 2) float metres, yaw (n*B,) float radians, side_length_m float).
+    Returns (centres (n*k, 2) float metres, yaw (n*k,) float radians, side_length_m float,
+    lengths (n*k,) float metres), k bricks a side (B, or B + 1 with ``running``).
     """
     v = np.asarray(unit_vertices_xy, dtype=float)
     theta = interior_angles_rad(v)
@@ -43,10 +48,11 @@ def bricks_on_polygon(unit_vertices_xy, bricks_per_side, length_m, width_m, gap_
     v = v * (side_m / side[0])
     d = np.roll(v, -1, axis=0) - v
     u = d / np.linalg.norm(d, axis=1, keepdims=True)
-    along = setback_start[:, None] + 0.5 * length_m + np.arange(b)[None, :] * (length_m + gap_m)
+    offsets, lengths = run_offsets(b, length_m, gap_m, running)
+    along = setback_start[:, None] + offsets[None, :]
     centres = v[:, None, :] + along[:, :, None] * u[:, None, :]
-    heading = np.repeat(np.arctan2(u[:, 1], u[:, 0]), b)
-    return centres.reshape(-1, 2), wrap_half_turn_rad(heading), float(side_m)
+    heading = np.repeat(np.arctan2(u[:, 1], u[:, 0]), len(offsets))
+    return centres.reshape(-1, 2), wrap_half_turn_rad(heading), float(side_m), np.tile(lengths, len(v))
 
 
 def regular_polygon_vertices(sides):
@@ -65,22 +71,21 @@ def star_vertices(points, radius_ratio):
     return np.stack([r * np.cos(a), r * np.sin(a)], axis=1)
 
 
-def polygon_layer(design):
-    """Layer 0 of the ``polygon`` family: (centres (n, 2), yaw (n,))."""
-    c, yaw, _ = bricks_on_polygon(
-        regular_polygon_vertices(design.sides), design.bricks_per_side,
-        design.brick_length_m, design.brick_width_m, design.gap_m, design.corner_gap_m,
-    )
-    return c, yaw
+def _on_polygon(design, unit_vertices_xy, running):
+    c, yaw, _, lengths = bricks_on_polygon(unit_vertices_xy, design.bricks_per_side, design.brick_length_m,
+                                           design.brick_width_m, design.gap_m, design.corner_gap_m, running)
+    return (c, yaw, lengths) if running else (c, yaw)
 
 
-def star_layer(design):
-    """Layer 0 of the ``star`` family: (centres (n, 2), yaw (n,))."""
-    c, yaw, _ = bricks_on_polygon(
-        star_vertices(design.points, design.radius_ratio), design.bricks_per_side,
-        design.brick_length_m, design.brick_width_m, design.gap_m, design.corner_gap_m,
-    )
-    return c, yaw
+def polygon_layer(design, running: bool = False):
+    """Layer 0 of the ``polygon`` family: (centres (n, 2), yaw (n,)); with ``running`` the odd
+    courses of the running bond, (centres, yaw, lengths (n,) metres)."""
+    return _on_polygon(design, regular_polygon_vertices(design.sides), running)
+
+
+def star_layer(design, running: bool = False):
+    """Layer 0 of the ``star`` family, as :func:`polygon_layer`."""
+    return _on_polygon(design, star_vertices(design.points, design.radius_ratio), running)
 
 
 #: Shared by the polygon and the star: the same Parameter, declared once.
@@ -94,8 +99,9 @@ POLYGON = Family(
     parameters=(Parameter("sides", "int", 4, (3, MAX_SIDES), slider=(3, 16, 1), help="sides of the regular polygon"),
                 BRICKS_PER_SIDE, CORNER_GAP),
     layer=polygon_layer,
-    bricks_per_layer=lambda design: design.sides * design.bricks_per_side,
+    bricks_per_layer=lambda design: design.sides * (design.bricks_per_side + (design.bond == "running")),
     counted_as="sides x bricks_per_side",
+    running_layer=lambda design: polygon_layer(design, running=True),
     in_every_design=True,
 )
 STAR = Family(
@@ -106,7 +112,8 @@ STAR = Family(
                           slider=(0.10, 0.95, 0.01), help="inner radius over outer radius"),
                 BRICKS_PER_SIDE, CORNER_GAP),
     layer=star_layer,
-    bricks_per_layer=lambda design: 2 * design.points * design.bricks_per_side,
+    bricks_per_layer=lambda design: 2 * design.points * (design.bricks_per_side + (design.bond == "running")),
     counted_as="2 x points x bricks_per_side",
+    running_layer=lambda design: star_layer(design, running=True),
     in_every_design=True,
 )

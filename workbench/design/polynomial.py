@@ -353,7 +353,7 @@ POLYNOMIAL = Family(
     ),
     layer=polynomial_layer,
     bricks_per_layer=None,
-    running_layer=lambda design: polynomial_layer(design, running=True),
+    running_layer=lambda design: (*polynomial_layer(design, running=True), None),  # whole bricks only
     counted_as="the polynomial loop's layout",
     check=_check_polynomial,
     in_every_design=True,

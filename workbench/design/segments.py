@@ -9,6 +9,7 @@ from typing import Any, Mapping
 
 import numpy as np
 
+from workbench.design.bond import run_offsets
 from workbench.design.errors import DesignError
 from workbench.design.families import Family
 from workbench.design.geometry import corner_setback_m, wrap_half_turn_rad
@@ -108,20 +109,25 @@ def segment_length_m(segment, length_m, width_m, gap_m):
     )
 
 
-def segments_layer(design):
-    """Layer 0 of the ``segments`` family: (centres (n, 2), yaw (n,)), segment by segment."""
+def segments_layer(design, running: bool = False):
+    """Layer 0 of the ``segments`` family: (centres (n, 2), yaw (n,)), segment by segment. With
+    ``running``, the odd courses of the running bond: (centres, yaw, lengths (n,) metres), each
+    segment closed by a half brick at both ends (:mod:`~workbench.design.bond`)."""
     l, w, g = design.brick_length_m, design.brick_width_m, design.gap_m
-    centres, headings = [], []
+    centres, headings, lengths = [], [], []
     for seg in design.segments:
         h = math.radians(seg.heading_deg)
         u = np.array([math.cos(h), math.sin(h)])
         start = np.asarray(seg.anchor_xy_m, dtype=float)
         if seg.align == "center":
             start = start - 0.5 * segment_length_m(seg, l, w, g) * u
-        along = joint_setback_m(seg.start_joint_deg, w, g) + 0.5 * l + np.arange(seg.bricks) * (l + g)
+        offsets, own = run_offsets(seg.bricks, l, g, running)
+        along = joint_setback_m(seg.start_joint_deg, w, g) + offsets
         centres.append(start[None, :] + along[:, None] * u[None, :])
-        headings.append(np.full(seg.bricks, h))
-    return np.concatenate(centres), wrap_half_turn_rad(np.concatenate(headings))
+        headings.append(np.full(len(own), h))
+        lengths.append(own)
+    out = np.concatenate(centres), wrap_half_turn_rad(np.concatenate(headings))
+    return (*out, np.concatenate(lengths)) if running else out
 
 
 def _check_segments(design) -> None:
@@ -134,8 +140,10 @@ SEGMENTS = Family(
     parameters=(Parameter("segments", "segments", (), read=read_segments,
                           help="bricks, heading, joint angles (deg; 180 = free end)"),),
     layer=segments_layer,
-    bricks_per_layer=lambda design: sum(s.bricks for s in design.segments),
+    bricks_per_layer=lambda design: sum(s.bricks for s in design.segments) + len(design.segments) * (
+        design.bond == "running"),  # the odd courses: one brick more on each segment (two halves)
     counted_as="the sum of segments[i].bricks",
     check=_check_segments,
+    running_layer=lambda design: segments_layer(design, running=True),
     in_every_design=True,
 )

@@ -162,12 +162,15 @@ class ColumnDesign:
         if own.check is not None:
             own.check(self)
         if self.bond != "stack" and own.running_layer is None:
-            raise DesignError(f"bond={self.bond!r} is not offered for the {own.name} family yet: its runs have ends, "
-                              "and a running bond closes them with half bricks, which the workbench does not lay "
-                              "yet (whole bricks there rest on half a brick and fall); the polynomial family's "
-                              "closed loop takes it")
+            raise DesignError(f"bond={self.bond!r} is not offered for the {own.name} family: it lays every course "
+                              "alike; use bond='stack'")
+        if self.bond == "running" and own.name != "polynomial" and not self.gap_m < self.brick_length_m:
+            raise DesignError(f"bond='running' closes its runs with half bricks (brick_length_m - gap_m) / 2 long, "
+                              f"so gap_m must be below brick_length_m = {self.brick_length_m:g} m, "
+                              f"got gap_m = {self.gap_m:g} m")
         if own.bricks_per_layer is not None:
-            check_total_bricks(self.layers, own.bricks_per_layer(self), own.counted_as)
+            counted_as = own.counted_as + (", one more a run in the odd courses" if self.bond == "running" else "")
+            check_total_bricks(self.layers, own.bricks_per_layer(self), counted_as)
 
     def __getattr__(self, key: str) -> Any:
         values = self.__dict__.get("_values")  # absent while a pickle is read back

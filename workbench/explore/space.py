@@ -272,7 +272,7 @@ def constraint_values(design: ColumnDesign) -> dict[str, float]:
     """What a constraint can name, for one design: its numeric parameters and derived sizes."""
     held = {**dict(design.shared_values()), **dict(design.family_values)}
     values = {k: float(held[k]) for k, t in _design_kinds().items() if t in ("int", "float") and k in held}
-    counts = [len(yaw) for _, yaw in courses(design)]  # a running bond's odd courses may hold fewer
+    counts = [len(yaw) for _, yaw, _ in courses(design)]  # a running bond's odd courses may hold fewer
     full, rest = divmod(design.layers, len(counts))
     bricks = full * sum(counts) + sum(counts[:rest])
     values.update(height_m=design.layers * design.brick_height_m, bricks=float(bricks),

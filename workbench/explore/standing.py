@@ -110,7 +110,7 @@ def ladder(design: ColumnDesign, p: Parameter) -> list[Any]:
     (the rotation: :data:`PHI_FACTORS` of it), snapped to the slider's step, within its range
     and the parameter's bounds (rotation 0 left out)."""
     here = getattr(design, p.name)
-    if p.kind == "choice":  # the other words the family takes (a segments design has no running bond)
+    if p.kind == "choice":  # the other words the design takes
         return [c for c in p.choices if c != here and _accepts(design, p.name, c)]
     lo, hi, step = p.slider
     if p.name == "phi_deg":  # the rotation in proportion: a smaller turn is the usual remedy

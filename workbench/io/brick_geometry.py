@@ -45,10 +45,10 @@ def layer_colors_rgba(layer, n_layers: int) -> np.ndarray:
 def column_box_arrays(column: Column):
     """Vertices (8N, 3) float metres, world frame, and faces (12N, 3) int of every brick."""
     n = len(column)
-    local = UNIT_BOX_CORNERS * np.asarray(column.brick_dims_m)[None, :]
+    local = UNIT_BOX_CORNERS[None, :, :] * column.dims_m()[:, None, :]  # (N, 8, 3): half bricks are shorter
     v = np.empty((n, 8, 3))
-    v[..., :2] = rotate_xy(local[None, :, :2], column.yaw_rad[:, None])
-    v[..., 2] = local[None, :, 2]
+    v[..., :2] = rotate_xy(local[..., :2], column.yaw_rad[:, None])
+    v[..., 2] = local[..., 2]
     v += column.positions_m[:, None, :]
     faces = BOX_FACES[None, :, :] + 8 * np.arange(n)[:, None, None]
     return v.reshape(-1, 3), faces.reshape(-1, 3)

@@ -8,7 +8,8 @@ group node is ``L05``; its Rhino layer and glTF material are ``Course 05``.
 
 Per-brick attributes are the pose CSV's keys with the CSV's values: ``brick_id`` (0..N-1),
 ``layer``, ``index`` (position within the layer) and ``yaw_deg`` (the long axis' heading about
-+z in degrees, ``degrees(yaw_rad)``, exactly as the CSV writes it).
++z in degrees, ``degrees(yaw_rad)``, exactly as the CSV writes it); a column with bricks of more
+than one length (a running bond's half bricks) adds ``length_m``, the CSV's ``length_m``.
 """
 
 from __future__ import annotations
@@ -44,9 +45,14 @@ def brick_names(column: Column) -> tuple[str, ...]:
 
 
 def brick_attributes(column: Column) -> list[dict]:
-    """One dict per brick (build order): brick_id, layer, index (int) and yaw_deg (float)."""
+    """One dict per brick (build order): brick_id, layer, index (int), yaw_deg (float), and
+    length_m (float) when the column's bricks differ in length."""
     yaw_deg = np.degrees(column.yaw_rad).tolist()
-    return [
+    out = [
         {"brick_id": i, "layer": k, "index": j, "yaw_deg": y}
         for i, (k, j, y) in enumerate(zip(column.layer.tolist(), column.index.tolist(), yaw_deg))
     ]
+    if not column.whole:
+        for attrs, length in zip(out, column.lengths_m.tolist()):
+            attrs["length_m"] = length
+    return out

@@ -59,6 +59,8 @@ def _stable_global_ids(f: ifcopenshell.file, column: Column) -> None:
     h = hashlib.sha256()
     for a in (column.positions_m, column.yaw_rad, column.layer, column.index, column.brick_dims_m):
         h.update(a.tobytes())
+    if not column.whole:  # a column of whole bricks keeps the ids it always had
+        h.update(column.lengths_m.tobytes())
     key = h.hexdigest()
     for n, entity in enumerate(sorted(f.by_type("IfcRoot"), key=lambda e: e.id())):
         entity.GlobalId = ifcopenshell.guid.compress(uuid.uuid5(_GUID_NAMESPACE, f"{key}/{n}").hex)
@@ -82,8 +84,21 @@ def _spatial_tree(f: ifcopenshell.file, name: str):
     return body, parent
 
 
-def _brick_type(f: ifcopenshell.file, body, dims_m):
-    """The brick part type: one solid in a representation map, the Brick material and its colour."""
+def _brick_material(f: ifcopenshell.file, body):
+    """The Brick material, with its colour: the mid colour of the export's layer ramp (BIM tools
+    colour by material, not by course)."""
+    brick = ifcopenshell.api.material.add_material(f, name="Brick", category="brick")
+    r, g, b, _ = layer_colors_rgba(np.array([1]), 3)[0] / 255.0
+    style = ifcopenshell.api.style.add_style(f, name="Brick")
+    ifcopenshell.api.style.add_surface_style(
+        f, style=style, ifc_class="IfcSurfaceStyleShading",
+        attributes={"SurfaceColour": {"Name": None, "Red": float(r), "Green": float(g), "Blue": float(b)}})
+    ifcopenshell.api.style.assign_material_style(f, material=brick, style=style, context=body)
+    return brick
+
+
+def _brick_type(f: ifcopenshell.file, body, dims_m, material):
+    """A brick part type: one solid in a representation map, of ``material``."""
     l, w, h = (float(x) for x in dims_m)
     brick_type = ifcopenshell.api.root.create_entity(
         f, ifc_class="IfcBuildingElementPartType", name=f"brick {l:g} x {w:g} x {h:g} m",
@@ -95,15 +110,7 @@ def _brick_type(f: ifcopenshell.file, body, dims_m):
     solid = builder.extrude(profile, magnitude=h, position=(0.0, 0.0, -h / 2))
     ifcopenshell.api.geometry.assign_representation(
         f, product=brick_type, representation=builder.get_representation(body, [solid]))
-    brick = ifcopenshell.api.material.add_material(f, name="Brick", category="brick")
-    ifcopenshell.api.material.assign_material(f, products=[brick_type], material=brick)
-    # The mid colour of the export's layer ramp: BIM tools colour by material, not by course.
-    r, g, b, _ = layer_colors_rgba(np.array([1]), 3)[0] / 255.0
-    style = ifcopenshell.api.style.add_style(f, name="Brick")
-    ifcopenshell.api.style.add_surface_style(
-        f, style=style, ifc_class="IfcSurfaceStyleShading",
-        attributes={"SurfaceColour": {"Name": None, "Red": float(r), "Green": float(g), "Blue": float(b)}})
-    ifcopenshell.api.style.assign_material_style(f, material=brick, style=style, context=body)
+    ifcopenshell.api.material.assign_material(f, products=[brick_type], material=material)
     return brick_type
 
 
@@ -138,28 +145,35 @@ def column_ifc(column: Column) -> ifcopenshell.file:
     assembly.AssemblyPlace = "SITE"  # laid in place by the robot, not prefabricated
     ifcopenshell.api.spatial.assign_container(f, products=[assembly], relating_structure=storey)
     ifcopenshell.api.geometry.edit_object_placement(f, product=assembly)
-    brick_type = _brick_type(f, body, column.brick_dims_m)
+    # One part type a brick size (whole bricks, a running bond's half bricks).
+    sizes = [dims for dims, _ in column.sizes()]
+    material = _brick_material(f, body)
+    types = [_brick_type(f, body, dims, material) for dims in sizes]
+    size_of = np.searchsorted(-np.array([d[0] for d in sizes]), -np.round(column.lengths_m, 9))
 
     # The api's per-object calls (placement, aggregation, type mapping) recompute placements and
     # cost milliseconds a brick (34 s for 10,000 bricks); the parts' placements, property sets,
     # aggregation and mapped representations are therefore created here as plain entities, the
     # same ones the api would write, and only the typing relationship goes through the api.
     history = assembly.OwnerHistory
-    rep_map = brick_type.RepresentationMaps[0]
+    rep_maps = [t.RepresentationMaps[0] for t in types]
     identity = f.createIfcCartesianTransformationOperator3D(None, None, f.createIfcCartesianPoint((0.0, 0.0, 0.0)))
     parts = []
-    for brick_name, attrs, pose in zip(brick_names(column), brick_attributes(column), brick_transforms(column)):
+    for brick_name, attrs, pose, size in zip(brick_names(column), brick_attributes(column), brick_transforms(column),
+                                             size_of.tolist()):
         part = f.createIfcBuildingElementPart(ifcopenshell.guid.new(), history, brick_name)
         part.Tag = str(attrs["brick_id"])
         part.ObjectPlacement = _placement(f, pose, assembly.ObjectPlacement)
         shape = f.createIfcShapeRepresentation(body, "Body", "MappedRepresentation",
-                                               [f.createIfcMappedItem(rep_map, identity)])
+                                               [f.createIfcMappedItem(rep_maps[size], identity)])
         part.Representation = f.createIfcProductDefinitionShape(None, None, [shape])
         _brick_pset(f, history, part, attrs)
         parts.append(part)
     f.createIfcRelAggregates(ifcopenshell.guid.new(), history, None, None, assembly, parts)
-    ifcopenshell.api.type.assign_type(f, related_objects=parts, relating_type=brick_type,
-                                      should_map_representations=False)
+    for size, brick_type in enumerate(types):
+        typed = [part for part, s in zip(parts, size_of.tolist()) if s == size]
+        ifcopenshell.api.type.assign_type(f, related_objects=typed, relating_type=brick_type,
+                                          should_map_representations=False)
     _stable_global_ids(f, column)
     f.header.file_name.originating_system = f"spiral brick column workbench {workbench.__version__}"
     return f

@@ -58,15 +58,16 @@ def srgb_to_linear_rgba(rgba) -> np.ndarray:
     return np.round(lin * 255.0).astype(np.uint8)
 
 
-def _gltf_brick_box(column: Column):
-    """One brick as a ``Trimesh`` in glTF coordinates of the brick frame (x long, +Y up).
+def _gltf_brick_box(dims_m):
+    """One brick of size ``dims_m`` (3,) as a ``Trimesh`` in glTF coordinates of the brick frame
+    (x long, +Y up).
 
     Unwelded (three vertices per triangle), so that every vertex normal written is its face's
     normal and viewers shade a brick flat instead of rounding its edges.
     """
     import trimesh
 
-    corners = (UNIT_BOX_CORNERS * np.asarray(column.brick_dims_m)[None, :]) @ Z_UP_TO_Y_UP[:3, :3].T
+    corners = (UNIT_BOX_CORNERS * np.asarray(dims_m, dtype=float)[None, :]) @ Z_UP_TO_Y_UP[:3, :3].T
     box = trimesh.Trimesh(vertices=corners, faces=BOX_FACES, process=False)
     box.unmerge_vertices()
     return box
@@ -78,7 +79,8 @@ def gltf_scene(column: Column):
     Y-up: node matrices and mesh vertices are in glTF coordinates (x, z, -y) of the world's
     (x, y, z). A brick node's matrix is ``F @ pose @ F.T`` (F = :data:`Z_UP_TO_Y_UP`): a turn by
     the brick's yaw about +Y and the brick centre. Every brick of layer k instances the mesh
-    ``brick_L..`` of its course, whose PBR material ``Course ..`` has the layer colour.
+    ``brick_L..`` of its course (a shorter brick, a running bond's half brick, ``brick_L.._47.5mm``),
+    whose PBR material ``Course ..`` has the layer colour.
     """
     import trimesh
     from trimesh.visual import TextureVisuals
@@ -94,21 +96,27 @@ def gltf_scene(column: Column):
         metadata={"n_bricks": len(column), "n_layers": column.n_layers, "brick_dims_m": [l, w, h]},
     )
     layer_nodes = layer_names(column)
-    geom_names = [f"brick_{name}" for name in layer_nodes]
     colours = srgb_to_linear_rgba(layer_colors_rgba(np.arange(column.n_layers), column.n_layers))
-    for geom_name, layer_node, course, rgba in zip(geom_names, layer_nodes, course_names(column), colours):
-        mesh = _gltf_brick_box(column)
-        # Fired clay: not metallic, rough.
-        mesh.visual = TextureVisuals(material=PBRMaterial(
-            name=course, baseColorFactor=rgba, metallicFactor=0.0, roughnessFactor=0.9))
-        # Identical boxes: trimesh writes their vertex and index data once, shared by all meshes.
-        scene.geometry[geom_name] = mesh
+    # One mesh a course and brick size: brick_L03 (whole bricks), brick_L03_47.5mm (shorter ones).
+    lengths = np.round(column.lengths_m, 9)
+    whole = float(np.round(column.brick_dims_m[0], 9))
+    geom_of = {}
+    for k, (layer_node, course, rgba) in enumerate(zip(layer_nodes, course_names(column), colours)):
         scene.graph.update(frame_to=layer_node, frame_from=root, matrix=np.eye(4))
+        for length in np.unique(lengths[column.layer == k])[::-1].tolist():
+            name = f"brick_{layer_node}" if length == whole else f"brick_{layer_node}_{1e3 * length:g}mm"
+            mesh = _gltf_brick_box((length, w, h))
+            # Fired clay: not metallic, rough.
+            mesh.visual = TextureVisuals(material=PBRMaterial(
+                name=course, baseColorFactor=rgba, metallicFactor=0.0, roughnessFactor=0.9))
+            # Identical boxes: trimesh writes their vertex and index data once, shared by all meshes.
+            scene.geometry[name] = mesh
+            geom_of[k, length] = name
     matrices = Z_UP_TO_Y_UP[None, :, :] @ brick_transforms(column) @ Z_UP_TO_Y_UP.T[None, :, :]
-    for name, attrs, matrix in zip(brick_names(column), brick_attributes(column), matrices):
+    for name, attrs, matrix, length in zip(brick_names(column), brick_attributes(column), matrices, lengths.tolist()):
         k = attrs["layer"]
         scene.graph.update(frame_to=name, frame_from=layer_nodes[k], matrix=matrix,
-                           geometry=geom_names[k], metadata=attrs)
+                           geometry=geom_of[k, length], metadata=attrs)
     return scene
 
 

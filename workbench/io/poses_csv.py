@@ -62,16 +62,24 @@ class PoseTable:
         return len(self.brick_id)
 
     def to_column(self) -> Column:
-        """A :class:`Column` of these poses (requires one brick size for all bricks)."""
-        if len(self) and not np.all(self.dims_m == self.dims_m[0]):
-            raise ValueError("pose table holds bricks of several sizes; a Column needs one size")
-        dims = self.dims_m[0] if len(self) else np.array([0.1, 0.05, 0.025])
+        """A :class:`Column` of these poses: its whole brick the longest, every brick that wide
+        and high (the half bricks of a running bond are only shorter)."""
+        if not len(self):
+            return Column(np.zeros((0, 3)), np.zeros(0), np.zeros(0, int), np.zeros(0, int), [0.1, 0.05, 0.025])
+        longest = int(np.argmax(self.dims_m[:, 0]))
+        dims = self.dims_m[longest]
+        other = np.flatnonzero(np.any(self.dims_m[:, 1:] != dims[1:], axis=1))
+        if len(other):
+            raise ValueError(f"pose table: brick {int(self.brick_id[other[0]])} is {self.dims_m[other[0]].tolist()} m, "
+                             f"brick {int(self.brick_id[longest])} {dims.tolist()} m; a column's bricks may differ "
+                             "in length only (whole and half bricks), not in width or height")
         return Column(
             positions_m=self.positions_m,
             yaw_rad=np.deg2rad(self.yaw_deg),
             layer=self.layer,
             index=self.index,
             brick_dims_m=dims,
+            lengths_m=self.dims_m[:, 0],
         )
 
 
@@ -89,7 +97,7 @@ def pose_table(column: Column) -> PoseTable:
         positions_m=column.positions_m,
         quaternions_xyzw=column.quaternions_xyzw(),
         yaw_deg=np.degrees(column.yaw_rad),
-        dims_m=np.broadcast_to(column.brick_dims_m, (n, 3)),
+        dims_m=column.dims_m(),
     )
 
 

@@ -76,14 +76,14 @@ def column_3dm(column: Column) -> rhino3dm.File3dm:
         layer.RenderMaterialIndex = model.Materials.Add(material)
         layer_index.append(model.Layers.Add(layer))
     poses = brick_transforms(column)
-    for name, attrs, pose in zip(brick_names(column), brick_attributes(column), poses):
+    for name, attrs, pose, dims in zip(brick_names(column), brick_attributes(column), poses, column.dims_m()):
         oa = rhino3dm.ObjectAttributes()
         oa.Name = name
         oa.LayerIndex = layer_index[attrs["layer"]]
         for key, value in attrs.items():
             # repr: the shortest text that reads back as the same float (as the pose CSV).
             oa.SetUserString(key, repr(value))
-        model.Objects.AddExtrusion(_brick_solid(column.brick_dims_m, pose), oa)
+        model.Objects.AddExtrusion(_brick_solid(dims, pose), oa)
     return model
 
 

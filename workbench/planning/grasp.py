@@ -53,22 +53,24 @@ class BuildOrder:
     conflicts: tuple
 
 
-def build_order(positions_m, yaw_rad, layer, brick_dims_m, fingers: FingerGeometry) -> BuildOrder:
+def build_order(positions_m, yaw_rad, layer, brick_dims_m, fingers: FingerGeometry, lengths_m=None) -> BuildOrder:
     """Order bricks layer by layer so no brick is placed beside a finger's path.
 
-    positions_m: (N, 3); yaw_rad, layer: (N,). Within a layer, brick i goes before brick j
+    positions_m: (N, 3); yaw_rad, layer: (N,); lengths_m: (N,) each brick's length (None: all
+    ``brick_dims_m[0]``, the half bricks of a running bond are shorter). Within a layer, brick i goes before brick j
     whenever j's footprint overlaps i's finger footprints; ties keep the given order (a stable
     topological sort). Bricks of lower layers are under the fingertips, not beside them.
     """
     positions = np.asarray(positions_m, dtype=float)
     yaw = np.asarray(yaw_rad, dtype=float)
     layers = np.asarray(layer)
-    length, width = float(brick_dims_m[0]), float(brick_dims_m[1])
+    width = float(brick_dims_m[1])
+    length = np.full(len(yaw), float(brick_dims_m[0])) if lengths_m is None else np.asarray(lengths_m, dtype=float)
     order: list[int] = []
     conflicts: list[tuple[int, int]] = []
     for k in np.unique(layers):
         members = [int(i) for i in np.flatnonzero(layers == k)]
-        bodies = {i: Polygon(rectangle_corners_xy(positions[i], yaw[i], length, width)) for i in members}
+        bodies = {i: Polygon(rectangle_corners_xy(positions[i], yaw[i], length[i], width)) for i in members}
         pads = {
             i: [Polygon(c) for c in finger_footprints(positions[i], yaw[i], brick_dims_m, fingers)] for i in members
         }

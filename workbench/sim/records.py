@@ -45,6 +45,7 @@ class FailureReason(StrEnum):
     MISPLACED = "misplaced"  # settled too far from its target or tilted (not retried: it lies there)
     BELT_TIMEOUT = "belt_timeout"  # no brick reached the pick station in time
     COLUMN_COLLAPSED = "column_collapsed"  # not tried: the column had collapsed
+    NOT_ON_BELT = "not_on_belt"  # not tried: the belt delivers no brick of its size (a running bond's half brick)
     STOPPED = "stopped"  # not tried: the run was stopped by its caller
     INTERRUPTED = "interrupted"  # not tried, or cut short: the run was interrupted (SIGINT, SIGTERM)
 

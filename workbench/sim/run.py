@@ -52,12 +52,16 @@ class PreflightReport:
     crowd each other's fingers whatever the order; and the approach sweep
     (``planning.sweep.SweepReport``: every move of every cycle against the bricks already
     placed and the belt), whose ``blocked`` entries name the brick, what it hits and in which
-    move."""
+    move; and the bricks the belt does not deliver (``not_on_belt``: shorter ones, a running
+    bond's half bricks; the belt brings one size, ``belt_brick_m``)."""
 
     unreachable: tuple = ()
     blocked_pairs: tuple = ()
     reach_margin_m: float = math.nan
     sweep: SweepReport | None = None
+    not_on_belt: tuple = ()
+    not_on_belt_m: tuple = ()
+    belt_brick_m: tuple = ()
 
     @property
     def blocked(self) -> tuple:
@@ -65,7 +69,7 @@ class PreflightReport:
 
     @property
     def ok(self) -> bool:
-        return not self.unreachable and not self.blocked_pairs and not self.blocked
+        return not self.unreachable and not self.blocked_pairs and not self.blocked and not self.not_on_belt
 
     def as_dict(self) -> dict:
         return {
@@ -73,12 +77,19 @@ class PreflightReport:
             "unreachable": [int(i) for i in self.unreachable],
             "blocked_pairs": [[int(i), int(j)] for i, j in self.blocked_pairs],
             "reach_margin_m": float(self.reach_margin_m),
+            "not_on_belt": [int(i) for i in self.not_on_belt],
             "sweep": None if self.sweep is None else self.sweep.as_dict(),
         }
 
     def lines(self) -> list[str]:
         """One line per problem, for people: empty when the pre-flight passed."""
         out = [f"brick {i}: placement or the point above it out of reach" for i in self.unreachable]
+        if self.not_on_belt:
+            sizes = " and ".join(_mm(d) for d in self.not_on_belt_m)
+            out.append(f"{len(self.not_on_belt)} bricks are {sizes} (bricks {_ids(self.not_on_belt)}): the belt "
+                       f"brings only {_mm(self.belt_brick_m)} bricks, so they are recorded as not tried "
+                       f"({FailureReason.NOT_ON_BELT}); cut them from whole bricks and lay them by hand, or "
+                       "use bond=stack")
         out += [f"bricks {i} and {j}: each crowds the other's fingers, no build order keeps both clear"
                 for i, j in self.blocked_pairs]
         for b in self.blocked:
@@ -108,6 +119,15 @@ class SimulationResult:
     files: dict = field(default_factory=dict)
 
 
+def _mm(dims_m) -> str:
+    return " x ".join(f"{1e3 * v:g}" for v in dims_m) + " mm"
+
+
+def _ids(ids, shown: int = 8) -> str:
+    listed = ", ".join(str(int(i)) for i in ids[:shown])
+    return listed + (f", ... ({len(ids) - shown} more)" if len(ids) > shown else "")
+
+
 def preflight(cell: BuildCell, targets, column, blocked_pairs=()) -> PreflightReport:
     """Check the cycles of ``targets`` (the bricks of ``column`` that will be built, in build
     order: the first bricks of the column's build order) before the arm moves: IK of every
@@ -117,7 +137,8 @@ def preflight(cell: BuildCell, targets, column, blocked_pairs=()) -> PreflightRe
     against the bricks placed before and the belt (``planning.sweep.approach_sweep``, at the
     task's clearance, for the grasp of a brick arriving straight). Both take the cycle's
     keyframes from ``planning.cycle``, as the task does. Bricks that will not be built are not
-    checked (their rows of the sweep's clearances are inf)."""
+    checked (their rows of the sweep's clearances are inf), nor are the bricks the belt does not
+    deliver (``not_on_belt``), which are never placed."""
     settings = cell.spec.task
     station, cycle, motion = cell.station, settings.cycle, cell.motion
     belt_yaw, spawn_rad = station.belt_yaw_rad, station.max_spawn_yaw_rad
@@ -126,13 +147,20 @@ def preflight(cell: BuildCell, targets, column, blocked_pairs=()) -> PreflightRe
     unreachable = []
     pick_tool, place_tool = np.empty(len(built)), np.empty(len(built))
     for k, target in enumerate(targets):
+        if not target.on_belt:
+            continue
         keys = cycle_keyframes(cycle, pick_centre, target.position_m)
         pick_tool[k], place_tool[k], _ = choose_tool_yaws(belt_yaw, station.pick_xy_m, target.yaw_rad, keys.place_m,
                                                           motion.wrist_angle_rad, cell.arm.limits)
         if not all(motion.place_reachable(keys, belt_yaw + d, target.yaw_rad) for d in (0.0, -spawn_rad, spawn_rad)):
             unreachable.append(target.brick_id)
-    sweep = _prefix_sweep(column, built, station, pick_tool, place_tool, cell.spec)
-    return PreflightReport(tuple(unreachable), tuple(blocked_pairs), cell.layout.reach_margin_m, sweep)
+    delivered = np.array([t.on_belt for t in targets], dtype=bool)
+    sweep = _prefix_sweep(column, built[delivered], station, pick_tool[delivered], place_tool[delivered], cell.spec)
+    missing = built[~delivered]
+    _, w, h = (float(v) for v in column.brick_dims_m)
+    sizes = tuple((float(length), w, h) for length in np.unique(np.round(column.lengths_m[missing], 9))[::-1])
+    return PreflightReport(tuple(unreachable), tuple(blocked_pairs), cell.layout.reach_margin_m, sweep,
+                           tuple(int(i) for i in missing), sizes, tuple(float(v) for v in cell.dims_m))
 
 
 def _prefix_sweep(column, built, station, pick_tool, place_tool, spec: RobotCell) -> SweepReport:
@@ -183,7 +211,7 @@ class BuildPlan:
     ready pose to the release (the simulation's ``trajectory_time_s``: the pick and carry
     motions, the two settle holds, the fingers closing and opening); cycle_time_s: that plus the
     return to the ready pose (the belt brings the next brick meanwhile); NaN where no grasp
-    reaches (``unplannable``).
+    reaches (``unplannable``) and for the bricks the belt does not deliver.
     """
 
     preflight: PreflightReport
@@ -194,8 +222,10 @@ class BuildPlan:
 
     @property
     def build_time_s(self) -> float:
-        """The whole build's planned time (NaN when a brick is unplannable)."""
-        return float(np.sum(self.cycle_time_s)) if len(self.cycle_time_s) else 0.0
+        """The robot's planned time for the whole build (NaN when a brick is unplannable); the
+        bricks the belt does not deliver (``preflight.not_on_belt``, NaN times) are not in it."""
+        robot = ~np.isin(self.order, self.preflight.not_on_belt)
+        return float(np.sum(self.cycle_time_s[robot])) if robot.any() else 0.0
 
 
 def plan_build(column, cell: RobotCell | None = None, material: BrickMaterial | None = None,
@@ -209,9 +239,12 @@ def plan_build(column, cell: RobotCell | None = None, material: BrickMaterial | 
     with SimWorld(cell.physics, material, renderer="tiny") as world:  # nothing is rendered
         built = BuildCell(world, cell, layout)
         report = preflight(built, targets, column, order_plan.conflicts)
-        times = np.array([_planned_times_s(built, target) for target in targets], dtype=float).reshape(-1, 2)
+        times = np.array([_planned_times_s(built, target) if target.on_belt else (math.nan, math.nan)
+                          for target in targets], dtype=float).reshape(-1, 2)
     order = np.array([t.brick_id for t in targets], dtype=int)
-    return BuildPlan(report, order, times[:, 0], times[:, 1], tuple(int(i) for i in order[np.isnan(times[:, 1])]))
+    on_belt = np.array([t.on_belt for t in targets], dtype=bool)
+    return BuildPlan(report, order, times[:, 0], times[:, 1],
+                     tuple(int(i) for i in order[np.isnan(times[:, 1]) & on_belt]))
 
 
 def _planned_times_s(cell: BuildCell, target: Target) -> tuple[float, float]:
@@ -234,11 +267,14 @@ def _build_plan(column, cell: RobotCell, material, max_bricks):
     """(build order plan, targets in build order, layout, brick material) of a column in a cell."""
     dims = np.asarray(column.brick_dims_m, dtype=float)
     material = material or BrickMaterial(dims_m=tuple(map(float, dims)))
-    order_plan = build_order(column.positions_m, column.yaw_rad, column.layer, dims, cell.gripper.fingers)
+    order_plan = build_order(column.positions_m, column.yaw_rad, column.layer, dims, cell.gripper.fingers,
+                             lengths_m=column.lengths_m)
     order = order_plan.order if max_bricks is None else order_plan.order[:max_bricks]
+    # The belt brings bricks of the material's size: a shorter one (a half brick) is not on it.
+    on_belt = np.abs(column.lengths_m - material.dims_m[0]) <= 1e-9
     targets = [
         Target(int(i), int(column.layer[i]), int(column.index[i]), np.asarray(column.positions_m[i]),
-               float(column.yaw_rad[i]))
+               float(column.yaw_rad[i]), bool(on_belt[i]))
         for i in order
     ]
     return order_plan, targets, cell.layout(column.positions_m), material

@@ -110,6 +110,11 @@ class BuildTask:
             if stopped is not None:
                 record.status, record.reason = BrickStatus.STOPPED, stopped
                 continue
+            if not target.on_belt:
+                record.reason = FailureReason.NOT_ON_BELT
+                if progress is not None:
+                    progress(record)
+                continue
             self._freeze_lower_layers(target.layer)
             self.target_layer[target.brick_id] = target.layer
             try:

@@ -64,10 +64,13 @@ class TaskSettings:
 
 @dataclass(frozen=True)
 class Target:
-    """One brick to place: id, layer, index, centre (3,) and yaw (rad), world frame."""
+    """One brick to place: id, layer, index, centre (3,) and yaw (rad), world frame. on_belt:
+    False for a brick the belt does not deliver (shorter than the belt's bricks: a running
+    bond's half brick), which is recorded as not tried."""
 
     brick_id: int
     layer: int
     index: int
     position_m: np.ndarray
     yaw_rad: float
+    on_belt: bool = True

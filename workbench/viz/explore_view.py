@@ -95,8 +95,8 @@ class StudyForm:
         self.buildable = w.Checkbox(value=True, description="buildable (robot pre-flight, planned build time)")
         self.simulate = w.Checkbox(value=False, description="simulate (PyBullet, slow: for a short list)")
         self.bond = w.ToggleButtons(options=["stack", "running", "both"], value=base.bond, description="bond",
-                                    style=style, tooltip="running: odd courses half a brick along the loop "
-                                                         "(the polynomial family); both: vary it")
+                                    style=style, tooltip="running: odd courses half a brick along their runs, "
+                                                         "runs with ends closed by half bricks; both: vary it")
         self.constraint = w.Text(value="", placeholder="e.g. height_m <= 2.5", description="constraint", style=style)
         self.max_bricks = start["max_bricks"]
         self.message = w.HTML()

@@ -61,7 +61,14 @@ def dimensions_html(report) -> str:
     s = report.summary()
     x, y = plan_size_m(s)
     return (f"<div class='wb-dimensions' style='color:#444'>height <b>{s['height_m']:.3f} m</b> · plan "
-            f"<b>{x:.3f} × {y:.3f} m</b> · {s['bricks']} bricks in {s['layers']} courses · {s['mass_kg']:.1f} kg</div>")
+            f"<b>{x:.3f} × {y:.3f} m</b> · {s['bricks']} bricks{half_bricks_words(s)} in {s['layers']} courses · {s['mass_kg']:.1f} kg</div>")
+
+
+def half_bricks_words(summary: dict) -> str:
+    """" (32 half bricks, 47.5 mm)" after a brick count, or "" for bricks of one size."""
+    sizes = summary.get("brick_sizes", [])
+    shorter = ", ".join(f"{s['count']} half bricks, {1e3 * s['dims_m'][0]:g} mm" for s in sizes[1:])
+    return f" ({shorter})" if shorter else ""
 
 
 def summary_html(report, elapsed_s: float | None = None, pending: bool = False, column_verdict=None) -> str:
@@ -75,7 +82,7 @@ def summary_html(report, elapsed_s: float | None = None, pending: bool = False, 
     ok = not failures if pending else s["passed"]
     colour = "#1a7f37" if ok else "#c62828"
     rows = [
-        ("bricks", f"{s['bricks']} in {s['layers']} layers"),
+        ("bricks", f"{s['bricks']} in {s['layers']} layers{half_bricks_words(s)}"),
         ("overlaps", str(s["overlaps"])),
         ("min support", f"{100 * s['min_support']:.1f} %"),
         *_stability_rows(report, pending, column_verdict),

@@ -40,8 +40,8 @@ def layer_lifted_points(column: Column, layer_offset: int = 0):
     A k-d tree over these finds pairs within one layer (offset 0) or, with the lower column
     lifted by one layer (offset 1), pairs of a brick and a brick of the layer below.
     """
-    l, w, _ = column.brick_dims_m
-    reach = float(np.hypot(l, w))
+    l = max(float(column.brick_dims_m[0]), float(column.lengths_m.max(initial=0.0)))
+    reach = float(np.hypot(l, column.brick_dims_m[1]))
     p = np.empty((len(column), 3))
     p[:, :2] = column.positions_m[:, :2]
     p[:, 2] = (column.layer + layer_offset) * (4.0 * reach)
@@ -141,7 +141,7 @@ def column_contacts(column: Column, pieces: ContactPieces | None = None) -> Cont
     lower = np.concatenate([np.full(len(ground), GROUND), lower])
     vertices = np.concatenate([g_vertices, vertices]) if len(ground) else vertices
     count = np.concatenate([np.full(len(ground), 4), count])
-    area = np.concatenate([np.full(len(ground), float(column.brick_dims_m[0] * column.brick_dims_m[1])), area])
+    area = np.concatenate([column.lengths_m[ground] * float(column.brick_dims_m[1]), area])
     z = column.positions_m[upper, 2] - h / 2  # every contact is the upper brick's bottom face
 
     # Drop repeated vertices: a vertex equal to the next real one (cyclically) adds a column to

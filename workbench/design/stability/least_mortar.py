@@ -98,7 +98,7 @@ class _LeastStrength(GrowingProgramme):
         a = self._a
         block = sp.csc_matrix((a.data[:a.indptr[m]], a.indices[:a.indptr[m]], a.indptr[:m + 1]),
                               shape=(self.n_rows * k, m))
-        return float(np.max(np.abs(block @ x - np.tile(self._rhs_rows, k)), initial=0.0))
+        return float(np.max(np.abs(block @ x - self._rhs_rows[:self.n_rows * k]), initial=0.0))
 
 
 def least_mortar(dry: EquilibriumSystem, cancelled=None, dry_failing: int | None | bool = False) -> LeastMortar:

@@ -109,6 +109,7 @@ def load_factors(system: EquilibriumSystem, n_bricks: int | None = None, directi
     c = np.r_[np.where(kind[used] == 1, MORTAR_COST, 0.0), -1.0, np.zeros(n - 1)]
     upper = np.r_[ub[used], np.full(n, MAX_LOAD_FACTOR)]
     b = np.r_[rhs, np.zeros(n - 1)]
+    mass = system.column.relative_mass()[:n]  # the load is a fraction of each brick's own weight
     out = np.full(directions, np.nan)
     t0 = time.perf_counter()
     order = list(range(directions) if which is None else which)
@@ -120,7 +121,7 @@ def load_factors(system: EquilibriumSystem, n_bricks: int | None = None, directi
         ang = 2 * np.pi * i / directions
         if cancelled is not None and cancelled():
             raise AnalysisCancelled()
-        load = sp.csc_matrix((np.r_[np.full(n, np.cos(ang)), np.full(n, np.sin(ang))],
+        load = sp.csc_matrix((np.r_[mass * np.cos(ang), mass * np.sin(ang)],
                               (np.r_[6 * bricks, 6 * bricks + 1], np.r_[bricks, bricks])), shape=(6 * n, n))
         a = sp.vstack([sp.hstack([a_used, load]), sp.hstack([sp.csc_matrix((n - 1, len(used))), chain])],
                       format="csc")

@@ -56,7 +56,8 @@ class LoadPaths:
         force at vertex v on its upper brick's rows (vertical force, two moments) and, negated,
         on its lower brick's; bricks in build order, vertices sorted by upper brick.
     vertex_upper : (V,) int, the brick each vertex carries.
-    brick_rhs : (3,) float, what each brick's rows must sum to (its weight, no moment).
+    brick_rhs : (3,) or (3n,) float, what each brick's rows (or all bricks' rows, brick-major)
+        must sum to (its weight, no moment).
     weights : (V,) float > 0, the rule's weights (None: all equal).
     tension_tolerance_w : a state passes with at most this many brick weights of pull per brick.
     """
@@ -65,7 +66,7 @@ class LoadPaths:
         a = sp.csc_matrix(a_force)
         n3, n_v = a.shape
         self.n_bricks = n = n3 // 3
-        self.brick_rhs = np.asarray(brick_rhs, float)
+        self.rhs = np.broadcast_to(np.asarray(brick_rhs, float).reshape(-1, 3), (n, 3)).ravel()
         self.tolerance_w = tension_tolerance_w
         w = np.ones(n_v) if weights is None else np.asarray(weights, float)
         if w.shape != (n_v,) or not np.all(w > 0):
@@ -116,7 +117,8 @@ class LoadPaths:
         """(3n, k1 - k0): column j the rows of brick k0 + j's own load alone."""
         out = np.zeros((3 * self.n_bricks, k1 - k0))
         for i in range(3):
-            out[3 * np.arange(k0, k1) + i, np.arange(k1 - k0)] = self.brick_rhs[i]
+            rows = 3 * np.arange(k0, k1) + i
+            out[rows, np.arange(k1 - k0)] = self.rhs[rows]
         return out
 
     def _wrenches(self, loads):
@@ -151,7 +153,7 @@ class LoadPaths:
         tension = -np.minimum(f, 0.0).sum(axis=0)
         # The proof is checked against the state's equations themselves, not the rule.
         expected = np.where((np.arange(3 * n) // 3)[:, None] < count[None, :],
-                            np.tile(self.brick_rhs, n)[:, None], 0.0)
+                            self.rhs[:, None], 0.0)
         residual = np.abs(np.asarray(self.a @ f) - expected).max(axis=0)
         self.tension_w[k0:k1] = tension
         self._stands[k0:k1] = ((tension <= self.tolerance_w * count) & (residual <= RESIDUAL_TOLERANCE_W * count)

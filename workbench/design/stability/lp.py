@@ -116,7 +116,7 @@ class GrowingProgramme:
             cols = np.arange(self.first_col[self.k], self.first_col[k], dtype=np.int32)
             self.h.changeColsBounds(len(cols), cols, np.zeros(len(cols)), self.upper[cols])
             rows = np.arange(self.n_rows * self.k, self.n_rows * k, dtype=np.int32)
-            rhs = np.tile(self.rhs, k - self.k)
+            rhs = self.rhs[rows]
             self.h.changeRowsBounds(len(rows), rows, rhs, rhs)
             self.k = k
         self.h.run()

@@ -160,8 +160,9 @@ class EquilibriumSystem:
         return gens, np.vstack([gens, tension])
 
     def _assemble(self, friction: bool):
-        """The full column's equality matrix (CSC), columns vertex-major, and per column its
-        cost, upper bound and kind (0 contact force, 1 mortar tension, 2 tension beyond)."""
+        """The full column's equality matrix (CSC), columns vertex-major, per column its cost,
+        upper bound and kind (0 contact force, 1 mortar tension, 2 tension beyond), and the
+        right-hand side (rows,): each brick's weight in whole-brick weights, no moment."""
         upper, lower, r_up, r_low, cap = self._geometry
         gens, dirs = self._directions(friction)
         kinds = np.r_[np.zeros(len(gens), int), [1] * (not self.model.dry), 2]
@@ -187,9 +188,9 @@ class EquilibriumSystem:
         ub = np.full(v * n_dir, np.inf)
         if not self.model.dry:
             ub[kind == 1] = np.repeat(cap, n_dir)[kind == 1]
-        rhs = np.zeros(n_rows)
-        rhs[list(rows).index(2)] = 1.0  # the contacts carry the brick's weight
-        return a, cost, ub, kind, rhs, n_rows, n_dir
+        rhs = np.zeros((self.contacts.n_bricks, n_rows))
+        rhs[:, list(rows).index(2)] = self.column.relative_mass()  # the contacts carry the brick's weight
+        return a, cost, ub, kind, rhs.ravel(), n_rows, n_dir
 
     @cached_property
     def vertical(self):
@@ -214,7 +215,7 @@ class EquilibriumSystem:
         # Columns of the state's contacts touch only rows of its bricks (lower < upper < k).
         block = sp.csc_matrix((a.data[:a.indptr[m]], a.indices[:a.indptr[m]], a.indptr[:m + 1]),
                               shape=(n_rows * n_bricks, m))
-        return block, cost[:m], ub[:m], kind[:m], np.tile(rhs, n_bricks), n_dir, n_v
+        return block, cost[:m], ub[:m], kind[:m], rhs[:n_rows * n_bricks], n_dir, n_v
 
     def state_result(self, n_bricks: int, x, kind, n_dir: int, n_v: int, proof: str, shape, dt: float,
                      least_tension: bool) -> StateResult:
@@ -268,9 +269,9 @@ class EquilibriumSystem:
             window = a[:, cols][rows, :]
             what = f"equilibrium programme of the top {depth} layers"
             if window.shape[0] > WINDOW_SIMPLEX_MAX_ROWS:
-                x_window = interior_point(window.tocsc(), cost[cols], ub[cols], np.tile(rhs, len(bricks)), what)
+                x_window = interior_point(window.tocsc(), cost[cols], ub[cols], rhs[rows], what)
             else:
-                x_window = simplex(window.tocsc(), cost[cols], ub[cols], np.tile(rhs, len(bricks)), what,
+                x_window = simplex(window.tocsc(), cost[cols], ub[cols], rhs[rows], what,
                                     presolve=False)
             # The state's own tolerance: the window's tension is a lower bound of the state's.
             if float(np.sum(x_window[kind[cols] == 2])) > STANDS_TOLERANCE_W * n_bricks:

@@ -68,7 +68,9 @@ def _margins(column: Column, bounds, all_xy, all_count, all_owner):
     if n == 0:
         return brick_margin, np.zeros(0), np.zeros(0, np.int64)
     origin = column.positions_m[:, :2].mean(axis=0)
-    csum = np.concatenate([[[0.0, 0.0]], np.cumsum(column.positions_m[:, :2] - origin, axis=0)])
+    mass = column.relative_mass()  # half bricks weigh half
+    csum = np.concatenate([[[0.0, 0.0]], np.cumsum(mass[:, None] * (column.positions_m[:, :2] - origin), axis=0)])
+    msum = np.concatenate([[0.0], np.cumsum(mass)])
     hull_per_layer = _grouped_hulls(all_xy, all_count, column.layer[all_owner], n_layers)
 
     def planes_of(k):
@@ -78,11 +80,11 @@ def _margins(column: Column, bounds, all_xy, all_count, all_owner):
         normals, offsets = planes
         return normals, offsets - normals @ origin  # the same half-planes, about the shifted origin
 
-    interface_margin, interface_worst = _interface_sweep(csum, bounds, n, planes_of, lambda k: bounds[k + 1] - 1)
+    interface_margin, interface_worst = _interface_sweep(csum, msum, bounds, n, planes_of, lambda k: bounds[k + 1] - 1)
     for k in np.flatnonzero(np.isfinite(interface_margin) & (interface_margin < 0)):
         # Outside: the half-plane value only bounds the distance; measure it.
         t, b = interface_worst[k], bounds[k]
-        com = (csum[t + 1] - csum[b]) / (t + 1 - b) + origin
+        com = (csum[t + 1] - csum[b]) / (msum[t + 1] - msum[b]) + origin
         interface_margin[k] = float(_signed_distance_to_hulls(com[None, :], np.array([hull_per_layer[k]]))[0])
     return brick_margin, interface_margin, interface_worst
 
@@ -130,13 +132,13 @@ def _hull_halfplanes(hull):
 SWEEP_BLOCK = 512
 
 
-def _interface_sweep(csum, bounds, n, planes_of, start_of):
+def _interface_sweep(csum, msum, bounds, n, planes_of, start_of):
     """Worst centre-of-mass margin of every interface over its build states, in near-linear time.
 
-    csum : (N + 1, 2) cumulative sums of brick centres (shifted to the column's mean, so that the
-    bounds below stay tight); for interface k the states are the last brick placed
-    t in [start_of(k), N), the centre of mass (csum[t + 1] - csum[b]) / (t + 1 - b) with b the
-    interface's first brick; planes_of(k) gives its hull's half-planes (normals (m, 2), offsets
+    csum : (N + 1, 2) cumulative mass-weighted sums of brick centres (shifted to the column's mean,
+    so that the bounds below stay tight) and msum (N + 1,) the cumulative masses (> 0 each); for
+    interface k the states are the last brick placed t in [start_of(k), N), the centre of mass
+    (csum[t + 1] - csum[b]) / (msum[t + 1] - msum[b]) with b the interface's first brick; planes_of(k) gives its hull's half-planes (normals (m, 2), offsets
     (m,)) or None. Returns (margin (L,), worst state (L,)), margins as half-plane values.
 
     Every block of SWEEP_BLOCK states has the range of csum precomputed; the centre of mass of
@@ -155,7 +157,7 @@ def _interface_sweep(csum, bounds, n, planes_of, start_of):
     hi = np.maximum.reduceat(csum[1:], blocks, axis=0)
 
     def exact(t, b, normals, offsets):
-        com = (csum[t + 1] - csum[b]) / (t + 1 - b)[:, None]
+        com = (csum[t + 1] - csum[b]) / (msum[t + 1] - msum[b])[:, None]
         m = np.min(com @ normals.T - offsets[None, :], axis=1)
         i = int(np.argmin(m))
         return float(m[i]), int(t[i])
@@ -171,8 +173,8 @@ def _interface_sweep(csum, bounds, n, planes_of, start_of):
         best, best_t = exact(np.arange(e, first_end), b, normals, offsets)
         later = np.arange(first_end // SWEEP_BLOCK, len(blocks)) if first_end < n else np.zeros(0, int)
         if len(later):
-            d_lo = (blocks[later] + 1 - b).astype(float)[:, None]
-            d_hi = (ends[later] - b).astype(float)[:, None]
+            d_lo = (msum[blocks[later] + 1] - msum[b])[:, None]
+            d_hi = (msum[ends[later]] - msum[b])[:, None]
             num_lo, num_hi = lo[later] - csum[b], hi[later] - csum[b]
             q = np.stack([num_lo / d_lo, num_lo / d_hi, num_hi / d_lo, num_hi / d_hi])  # (4, J, 2)
             box_lo, box_hi = q.min(axis=0), q.max(axis=0)
