@@ -9,7 +9,7 @@ from workbench.design import DesignError, generate_column, preset
 from workbench.design.checks import check_column
 from workbench.design.dry_limits import PHI_SEARCH_MAX_DEG, PHI_TOLERANCE_DEG, dry_limits, every_state_stands
 from workbench.design.remedy import MORTAR_BOND_STRENGTHS_MPA, make_it_stand
-from workbench.design.stability import MIN_LOAD_FACTOR, JointModel
+from workbench.design.stability import MIN_LOAD_FACTOR, JointModel, StabilityAnalysis
 
 
 def test_the_rotation_limit_against_a_brute_force_scan():
@@ -53,9 +53,13 @@ def test_no_rotation_when_not_even_a_straight_column_stands(monkeypatch):
     # column stands: the answer "no rotation works" needs a sweep that says otherwise.
     import workbench.design.dry_limits as module
 
-    monkeypatch.setattr(module, "every_state_stands", lambda design, model, cancelled=None: False)
+    probed = []
+    monkeypatch.setattr(module, "every_state_stands", lambda design, model, cancelled=None: probed.append(
+        design.phi_deg) or False)
     limits = module.dry_limits(preset("parallel", layers=6))
-    assert limits.phi_max_dry_deg is None and not limits.phi_limit_found and limits.designs_analysed == 1
+    assert limits.phi_max_dry_deg is None and not limits.phi_limit_found
+    # Every rotation probed fell, down to 0.05 deg; only then is the straight column analysed.
+    assert probed[-1] == 0.0 and 0 < min(probed[:-1]) <= 0.05 and limits.designs_analysed == len(probed)
 
 
 def test_standing_only_just_fails_the_check_and_says_so():
@@ -89,12 +93,36 @@ def test_the_remedy_of_a_column_that_falls():
     column = generate_column(r.design)
     assert check_column(column, stability="states", joint_tensile_mpa=r.mortar.mpa).stands
     assert every_state_stands(r.design.replace(phi_deg=s["phi_max_dry_deg"]), JointModel())
+    # The running bond: 12 half bricks, every state stands; its narrowest side's load factor
+    # bounds the complete column's worst from above.
+    bond = s["running_bond"]
+    assert bond["stands"] and bond["half_bricks"] == 12 and r.running.design.bond == "running"
+    full = check_column(generate_column(r.running.design), stability="full").equilibrium
+    assert full.buildable and full.load_factor <= r.running.load_factor + 1e-9
+    assert "With a running bond" in text and "12 half bricks" in text
+
+
+def test_the_remedy_says_when_a_running_bond_does_not_help():
+    r = make_it_stand(preset("orthogonal", layers=6))
+    assert not r.running.stands and r.summary()["running_bond"]["first_failing_state"] == 59
+    assert StabilityAnalysis(generate_column(r.running.design)).build_states().failing.n_bricks == 59
+    assert "it still falls: build state 59 of 63" in " ".join(r.sentences())
 
 
 def test_the_remedy_of_a_column_that_stands():
     r = make_it_stand(preset("triangle", layers=5))
     assert r.stands and r.mortar is None and r.load_factor > 0 and r.summary()["mortar_mpa"] is None
     assert "stands dry in every build state" in r.sentences()[0]
+    assert r.running is None and r.summary()["running_bond"] is None  # no remedy needed
+
+
+def test_the_running_bond_answer_names_a_support_below_the_check():
+    r = make_it_stand(preset("polynomial", layers=8))
+    bond = r.summary()["running_bond"]
+    assert bond["stands"] and bond["half_bricks"] == 0 and bond["min_support"] < 0.5
+    report = check_column(generate_column(r.running.design), stability="states")
+    assert report.stands and report.min_support == pytest.approx(bond["min_support"], abs=1e-4)
+    assert f"only {100 * bond['min_support']:.0f} % of its footprint" in r.sentences()[-1]
 
 
 def test_mortar_figures_name_their_sources():

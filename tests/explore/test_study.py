@@ -188,9 +188,11 @@ def test_an_objective_or_constraint_naming_the_old_margin_says_what_to_write(tmp
 
 
 def test_the_verdict_margin_and_the_mortar_are_outcomes(tmp_path):
+    from workbench.design.checks import MIN_SUPPORT
     from workbench.design.stability import MIN_LOAD_FACTOR
 
     assert StageSettings().min_load_factor == MIN_LOAD_FACTOR  # stages.py holds a copy, to load light
+    assert StageSettings().min_support == MIN_SUPPORT
     space = Space((parse_axis("phi_deg=1,4"),))
     results = run_study(Study(preset("parallel", layers=6), space), tmp_path / "m", serial=True, progress=False)
     by_phi = {row["phi_deg"]: row for row in results.rows()}

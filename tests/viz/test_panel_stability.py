@@ -94,6 +94,15 @@ def test_the_verdict_in_words_and_its_remedies_one_click_away(fake_vis):
     assert p.remedy.remedy is None  # the answers were for the design before
 
 
+def test_the_running_bond_is_one_click_away_and_stands_as_it_said(fake_vis):
+    p = _panel(fake_vis, "parallel", layers=6)
+    assert p.wait_for_analysis(60) and p.remedy.wait(120)
+    assert "With a running bond" in p.remedy.words.value
+    next(b for b in p.remedy.actions.children if b.description.startswith("use a running bond")).click()
+    assert p.design.bond == "running" and p.wait_for_analysis(60)
+    assert p.report.stands and "half bricks" in p.dimensions.value
+
+
 def test_the_least_mortar_applied_makes_the_analysis_stand(fake_vis):
     p = _panel(fake_vis, "parallel", layers=6)
     assert p.wait_for_analysis(60) and p.remedy.wait(120)

@@ -29,6 +29,9 @@ from workbench.design.geometry import rectangle_rows, rectangle_separation_m, re
 from workbench.design.stability import MAX_LOAD_FACTOR, MIN_LOAD_FACTOR, EquilibriumReport, JointModel, StabilityAnalysis
 from workbench.design.stability.contacts import layer_lifted_points
 
+#: The share of its footprint every brick above the first course must rest on, by default: a
+#: brick on less than half its length hangs over its support's end (the check's ``min_support``).
+MIN_SUPPORT = 0.5
 #: Bricks closer than this (metres of penetration) count as touching, not overlapping.
 TOUCH_TOLERANCE_M = 1e-7
 #: Neighbours of one layer closer than this count as touching: real bricks, with their
@@ -308,11 +311,19 @@ def with_equilibrium(report: CheckReport, equilibrium: EquilibriumReport, scope:
     return replace(out, failures=tuple(failure_lines(out)))
 
 
+def support_shares(column: Column, pieces) -> tuple[np.ndarray, np.ndarray]:
+    """Each brick's share of its own footprint resting on the bricks below (1 on the ground),
+    (N,) in [0, 1], and that contact area, (N,) m^2, from the column's contact ``pieces``."""
+    area = np.bincount(pieces.upper, weights=pieces.area_m2, minlength=len(column))
+    share = np.clip(area / (column.lengths_m * column.brick_dims_m[1]), 0.0, 1.0)
+    return np.where(column.layer == 0, 1.0, share), area
+
+
 def check_column(
     column: Column,
     *,
     density_kg_m3: float = 1800.0,
-    min_support: float = 0.5,
+    min_support: float = MIN_SUPPORT,
     friction: float = 0.6,
     joint_tensile_mpa: float = 0.0,
     stability: str = "auto",
@@ -355,8 +366,7 @@ def check_column(
     analysis = StabilityAnalysis(column, model)
     pieces = analysis.pieces
     corners = pieces.footprints_xy
-    area = np.bincount(pieces.upper, weights=pieces.area_m2, minlength=n)
-    support = np.where(column.layer == 0, 1.0, np.clip(area / (column.lengths_m * w), 0.0, 1.0))
+    support, area = support_shares(column, pieces)
     floating = np.flatnonzero((column.layer > 0) & (area <= 1e-12))
     screen = analysis.screen()
 

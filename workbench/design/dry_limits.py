@@ -79,20 +79,23 @@ def dry_limits(design: ColumnDesign, model: JointModel | None = None, analysis: 
         return DryLimits(standing, phi_max, found, analysed, time.perf_counter() - t0)
 
     here = abs(design.phi_deg)
-    if failing is None:
-        lo, hi, step = here, None, _FIRST_STEP_DEG
-        while hi is None and lo < PHI_SEARCH_MAX_DEG:
-            probe = min(lo + step, PHI_SEARCH_MAX_DEG)
-            if stands(probe):
-                lo, step = probe, 2 * step
-            else:
-                hi = probe
-        if hi is None:
-            return limits(PHI_SEARCH_MAX_DEG, False)
-    else:
-        if here == 0.0 or not stands(0.0):
-            return limits(None, False)
-        lo, hi = 0.0, here
+    if failing is not None and here == 0.0:
+        return limits(None, False)
+    # Widen from the rotation known to stand (the design's own, or 0, assumed and checked last) up
+    # to the one known to fall (none, or the design's own): a falling design's limit is usually
+    # far below its rotation, and a probe that stands costs a tenth of one that falls.
+    lo, known_falls = (here, None) if failing is None else (0.0, here)
+    hi, step = None, _FIRST_STEP_DEG
+    while hi is None and lo < PHI_SEARCH_MAX_DEG:
+        probe = min(lo + step, PHI_SEARCH_MAX_DEG)
+        if known_falls is not None and probe >= known_falls:
+            hi = known_falls
+        elif stands(probe):
+            lo, step = probe, 2 * step
+        else:
+            hi = probe
+    if hi is None:
+        return limits(PHI_SEARCH_MAX_DEG, False)
     # Halve on a grid of hundredths of a degree, so the limit shown is a rotation analysed.
     lo_c, hi_c = round(lo * 100), round(hi * 100)
     while hi_c - lo_c > round(PHI_TOLERANCE_DEG * 100):
@@ -101,4 +104,6 @@ def dry_limits(design: ColumnDesign, model: JointModel | None = None, analysis: 
             lo_c = mid
         else:
             hi_c = mid
+    if lo_c == 0 and not stands(0.0):
+        return limits(None, False)
     return limits(lo_c / 100 if lo_c != round(here * 100) else here, True)

@@ -56,7 +56,7 @@ class StageSettings:
     first N bricks of the build order only."""
 
     density_kg_m3: float = 1800.0
-    min_support: float = 0.5
+    min_support: float = 0.5  # checks.MIN_SUPPORT, kept literal for a light import (tested equal)
     seed: int = 0
     max_bricks: int | None = None
     stability: str = "auto"

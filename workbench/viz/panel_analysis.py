@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import atexit
 import itertools
+import os
 import threading
 
 from workbench.design.checks import STABILITY_SCOPES
@@ -33,6 +34,17 @@ _exiting = False
 def _init_worker(counter) -> None:
     global _job_generation
     _job_generation = counter
+
+
+#: The remedy worker's niceness: on a machine of two cores its seconds of work would otherwise
+#: take the core the kernel's main thread needs for the sliders (measured: the slider refresh of
+#: `polynomial` 17 -> 34 ms while its remedy ran at normal priority).
+REMEDY_NICENESS = 10
+
+
+def _init_remedy_worker(counter) -> None:
+    os.nice(REMEDY_NICENESS)
+    _init_worker(counter)
 
 
 def _stale(slot: int, generation: int):
@@ -127,7 +139,7 @@ def remedy_worker():
 
             ctx = mp.get_context("spawn")
             counter = ctx.Array("q", SLOTS, lock=False)
-            _remedy_worker = (ProcessPoolExecutor(1, mp_context=ctx, initializer=_init_worker, initargs=(counter,)),
+            _remedy_worker = (ProcessPoolExecutor(1, mp_context=ctx, initializer=_init_remedy_worker, initargs=(counter,)),
                               counter)
         return _remedy_worker
 

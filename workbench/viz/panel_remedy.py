@@ -178,4 +178,8 @@ class RemedyPanel:
         if mortar is not None and mortar.mpa is not None and mortar.mpa > 0:
             button(f"mortar {mortar.mpa:.3g} MPa in {courses_text(mortar.layers)}",
                    lambda: self.panel.set_mortar(mortar.mpa, mortar.layers))
+        running = remedy.running
+        if running is not None and running.stands:
+            button("use a running bond" + (" (only just)" if running.only_just else ""),
+                   lambda: self.panel.set_design(running.design))
         return tuple(out)

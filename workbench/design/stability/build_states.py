@@ -47,7 +47,9 @@ def load_path_rule(system: EquilibriumSystem, share: float) -> LoadPaths:
     a, _, _, kind, rhs, _, _ = system.vertical
     vertex_upper = system.contacts.upper[system.contacts.vertex_contact]
     weights = weights_from(system.reference_forces, vertex_upper, share)
-    return LoadPaths(a[:, kind == 0], vertex_upper, rhs, weights, tension_tolerance_w=STANDS_TOLERANCE_W)
+    capacity = None if system.model.dry else system.vertex_capacity_w
+    return LoadPaths(a[:, kind == 0], vertex_upper, rhs, weights, tension_tolerance_w=STANDS_TOLERANCE_W,
+                     capacity_w=capacity)
 
 
 class DryProofs:

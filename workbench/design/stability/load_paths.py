@@ -13,7 +13,8 @@ own load paths, each carried down to the ground.
 
 A state all of whose forces are compressions is proven to stand: a compression-only equilibrium
 without friction is a solution of every equilibrium programme of :mod:`programmes` with no
-tension at all, for any friction and any mortar. Each such proof is checked by its residual
+tension at all, for any friction and any mortar. With mortar, a pull at a vertex within the
+mortar's capacity there is allowed too: the programme's mortar carries it, and nothing beyond. Each such proof is checked by its residual
 (every equation of the state, recomputed from the forces). Where a force would pull, nothing is
 proven either way, and the linear programme decides that state. The weights only steer how often
 the rule succeeds: with the forces of one equilibrium of the complete column as weights, the rule
@@ -59,10 +60,13 @@ class LoadPaths:
     brick_rhs : (3,) or (3n,) float, what each brick's rows (or all bricks' rows, brick-major)
         must sum to (its weight, no moment).
     weights : (V,) float > 0, the rule's weights (None: all equal).
-    tension_tolerance_w : a state passes with at most this many brick weights of pull per brick.
+    tension_tolerance_w : a state passes with at most this many brick weights of pull per brick,
+        beyond the mortar's capacity.
+    capacity_w : (V,) float >= 0, the pull each vertex's mortar carries, brick weights (None: dry).
     """
 
-    def __init__(self, a_force, vertex_upper, brick_rhs, weights=None, tension_tolerance_w: float = 1e-6):
+    def __init__(self, a_force, vertex_upper, brick_rhs, weights=None, tension_tolerance_w: float = 1e-6,
+                 capacity_w=None):
         a = sp.csc_matrix(a_force)
         n3, n_v = a.shape
         self.n_bricks = n = n3 // 3
@@ -71,6 +75,9 @@ class LoadPaths:
         w = np.ones(n_v) if weights is None else np.asarray(weights, float)
         if w.shape != (n_v,) or not np.all(w > 0):
             raise ValueError(f"weights must be {n_v} floats > 0, one per vertex")
+        self.capacity_w = np.zeros(n_v) if capacity_w is None else np.asarray(capacity_w, float)
+        if self.capacity_w.shape != (n_v,) or not np.all(self.capacity_w >= 0):
+            raise ValueError(f"capacity_w must be {n_v} floats >= 0, one per vertex")
         vertex_upper = np.asarray(vertex_upper)
         self.first_vertex = np.searchsorted(vertex_upper, np.arange(n + 1))
         coo = a.tocoo()
@@ -88,7 +95,8 @@ class LoadPaths:
         self._done, self._block = 0, FIRST_BLOCK_STATES
         self._carry = np.zeros(n3)
         self._stands = np.zeros(n, bool)
-        #: (n,) float: the pull (brick weights) in each state's forces; NaN: not computed yet.
+        #: (n,) float: the pull (brick weights) in each state's forces beyond the mortar's
+        #: capacity; NaN: not computed yet.
         self.tension_w = np.full(n, np.nan)
 
     def _rules(self, up, w):
@@ -150,7 +158,7 @@ class LoadPaths:
         u = self._carry[:, None] + np.cumsum(self._wrenches(self._loads(k0, k1)), axis=1)
         self._carry = u[:, -1].copy()
         f = np.asarray(self._p @ u)
-        tension = -np.minimum(f, 0.0).sum(axis=0)
+        tension = np.maximum(-f - self.capacity_w[:, None], 0.0).sum(axis=0)
         # The proof is checked against the state's equations themselves, not the rule.
         expected = np.where((np.arange(3 * n) // 3)[:, None] < count[None, :],
                             self.rhs[:, None], 0.0)

@@ -322,15 +322,16 @@ class EquilibriumSystem:
     @cached_property
     def reference_forces(self) -> np.ndarray:
         """(V,) float: the load paths' reference, the interior vertical forces of the complete
-        column, or of the bricks before the first with nothing under it (later bricks 0)."""
+        column, or of the bricks before the first with nothing under it (later bricks 0): the
+        compression at each vertex, or with mortar its size, compression or the mortar's pull."""
         n = int(self.contacts.floating[0]) if len(self.contacts.floating) else self.contacts.n_bricks
         if n == self.contacts.n_bricks:
             x = self.column_vertical_forces
         else:
             block, cost, ub, _, rhs, _, _ = self.programme(n, friction=False)
             x = interior_point(block, cost, ub, rhs, f"vertical-force programme of {n} bricks")
-        kind = self.vertical[3]  # per column: 0 contact force, 1 mortar, 2 beyond
+        kind = self.vertical[3][:len(x)]  # per column: 0 contact force, 1 mortar, 2 beyond
         out = np.zeros(self.contacts.n_vertices)
-        compression = x[kind[:len(x)] == 0]
-        out[:len(compression)] = compression
+        size = x[kind == 0] + (x[kind == 1] if not self.model.dry else 0.0)  # one of the two is ~0 at a vertex
+        out[:len(size)] = size
         return out
