@@ -79,3 +79,37 @@ def test_a_state_its_load_paths_prove_stands(tower, steps, share):
     for k in range(1, len(c) + 1):
         if paths.stands(k):
             assert s.solve_state(k).stands
+
+
+def test_with_mortar_a_pull_within_the_joints_strength_is_a_proof(tower):
+    c = tower.stack([0.0, 0.06])  # the top brick's centre 1 cm beyond the edge below
+    dry = _system(c)
+    assert not load_path_rule(dry, 0.1).stands(2) and not dry.solve_state(2).stands
+    mortar = _system(c, JointModel(joint_tensile_mpa=0.01))
+    paths = load_path_rule(mortar, 0.1)
+    assert paths.stands(2) and mortar.solve_state(2).stands
+    f = paths.state_forces(2)
+    assert f.min() < 0 and np.all(-f <= mortar.vertex_capacity_w + 1e-12)  # the mortar carries every pull
+    with pytest.raises(ValueError, match="capacity_w"):
+        a, _, _, kind, rhs, _, _ = mortar.vertical
+        LoadPaths(a[:, kind == 0], mortar.contacts.upper[mortar.contacts.vertex_contact], rhs,
+                  capacity_w=-np.ones(mortar.contacts.n_vertices))
+
+
+@settings(max_examples=25, deadline=None)
+@given(
+    steps=st.lists(st.tuples(st.floats(-0.08, 0.08), st.floats(-0.03, 0.03), st.floats(-0.6, 0.6)),
+                   min_size=1, max_size=5),
+    mpa=st.sampled_from([1e-4, 1e-3, 1e-2]),
+)
+def test_a_state_its_load_paths_prove_with_mortar_stands_by_its_programme(tower, steps, mpa):
+    xy = np.concatenate([[[0.0, 0.0]], np.cumsum([s[:2] for s in steps], axis=0)])
+    yaw = np.concatenate([[0.0], np.cumsum([s[2] for s in steps])])
+    c = tower.column(xy, yaw, np.arange(len(yaw)))
+    s = _system(c, JointModel(joint_tensile_mpa=mpa))
+    if len(s.contacts.floating):
+        return
+    paths = load_path_rule(s, 0.1)
+    for k in range(1, len(c) + 1):
+        if paths.stands(k):
+            assert s.solve_state(k).stands
