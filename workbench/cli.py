@@ -95,6 +95,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", required=True, metavar="poses.csv", help="brick-pose CSV to write")
     p.add_argument("--mesh", metavar="column.glb", help=_mesh_help())
     p.add_argument("--json", metavar="design.json", help="also write the design JSON")
+    p.add_argument("--compas", metavar="assembly.json",
+                   help="also write a COMPAS assembly (compas_assembly JSON: a block per brick, the contacts as "
+                        "interfaces; compas_cra runs on it)")
 
     p = sub.add_parser("check", help="run the design checks and print the report")
     _add_design_args(p)
@@ -260,7 +263,7 @@ def _cmd_presets(args) -> int:
 
 def _cmd_design(args) -> int:
     from workbench.io.design_json import write_design_json
-    from workbench.io.exports import ExportFormatError, export_format, export_mesh, suffix_list
+    from workbench.io.exports import EXPORT_FORMATS, ExportFormatError, export_format, export_mesh, suffix_list
     from workbench.io.poses_csv import write_poses_csv
 
     design = _load_design(args)
@@ -269,7 +272,7 @@ def _cmd_design(args) -> int:
             export_format(args.mesh)
         except ExportFormatError:
             raise InputError(f"--mesh must end in one of {suffix_list()}, got {args.mesh!r}") from None
-    outputs = {"--out": args.out, "--mesh": args.mesh, "--json": args.json}
+    outputs = {"--out": args.out, "--mesh": args.mesh, "--json": args.json, "--compas": args.compas}
     _check_outputs(outputs)
     column = generate_column(design)
     # All files or none: each is written to a temporary file, and all are renamed at the end.
@@ -280,6 +283,8 @@ def _cmd_design(args) -> int:
                 written.append(export_mesh(column, args.mesh))
             if args.json:
                 written.append(write_design_json(args.json, design))
+            if args.compas:
+                written.append(EXPORT_FORMATS["json"].write(column, args.compas))
     except OutputWriteError as exc:
         option = next((o for o, p in outputs.items() if p is not None and os.fspath(p) == exc.path), "output")
         raise InputError(f"{option}: {exc}") from None

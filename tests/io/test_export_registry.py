@@ -41,21 +41,21 @@ def test_a_registered_format_is_offered_by_the_cli_and_the_panel(toy, tmp_path, 
     with pytest.raises(SystemExit):
         main(["design", "--help"])
     help_text = " ".join(capsys.readouterr().out.split())
-    assert ".glb, .obj, .stl, .3dm (Rhino), .ifc (IFC4) or .toy (tests)" in help_text
+    assert ".glb, .obj, .stl, .3dm (Rhino), .ifc (IFC4), .json (COMPAS) or .toy (tests)" in help_text
 
     rc = main(["design", "square", "--set", "layers=2", "--out", str(tmp_path / "p.csv"),
                "--mesh", str(tmp_path / "c.TOY")])
     assert rc == 0, capsys.readouterr().err
     assert (tmp_path / "c.TOY").read_text() == "16 bricks\n"
     rc = main(["design", "square", "--out", str(tmp_path / "p.csv"), "--mesh", str(tmp_path / "c.dwg")])
-    assert rc == 2 and "--mesh must end in one of .glb, .obj, .stl, .3dm, .ifc, .toy, got" in capsys.readouterr().err
+    assert rc == 2 and "--mesh must end in one of .glb, .obj, .stl, .3dm, .ifc, .json, .toy, got" in capsys.readouterr().err
 
     from workbench.viz.panel import DesignerPanel
     from workbench.viz.scene import ColumnScene
 
     panel = DesignerPanel(ColumnScene(_Viewer()).setup(), preset("square", layers=2), out_dir=tmp_path / "out")
     panel.wait_for_analysis()
-    assert list(panel.export_mesh_buttons) == ["glb", "obj", "stl", "3dm", "ifc", "toy"]
+    assert list(panel.export_mesh_buttons) == ["glb", "obj", "stl", "3dm", "ifc", "json", "toy"]
     button = panel.export_mesh_buttons["toy"]
     assert (button.description, button.tooltip) == ("Toy", "a toy format: the brick count")
     button.click()
@@ -63,11 +63,13 @@ def test_a_registered_format_is_offered_by_the_cli_and_the_panel(toy, tmp_path, 
     assert (tmp_path / "out" / "custom.toy").read_text() == "16 bricks\n" and "custom.toy" in panel.exported.value
 
 
-def test_the_registry_lists_the_five_formats_in_order():
-    assert list(EXPORT_FORMATS) == ["glb", "obj", "stl", "3dm", "ifc"]
+def test_the_registry_lists_the_six_formats_in_order():
+    assert list(EXPORT_FORMATS) == ["glb", "obj", "stl", "3dm", "ifc", "json"]
     assert export_format("column.GLB").writer == "workbench.io.mesh:write_glb"
     assert (EXPORT_FORMATS["3dm"].requires, EXPORT_FORMATS["ifc"].requires) == ("rhino3dm", "ifcopenshell")
-    with pytest.raises(ExportFormatError, match=r"must end in one of \.glb, \.obj, \.stl, \.3dm, \.ifc, got 'c\.fbx'"):
+    assert (EXPORT_FORMATS["json"].requires, EXPORT_FORMATS["json"].file_suffix) == ("compas_assembly", ".compas.json")
+    assert EXPORT_FORMATS["glb"].file_suffix == ".glb"
+    with pytest.raises(ExportFormatError, match=r"must end in one of \.glb, \.obj, \.stl, \.3dm, \.ifc, \.json, got 'c\.fbx'"):
         export_format("out/c.fbx")
 
 

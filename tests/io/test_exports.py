@@ -304,7 +304,7 @@ def test_cli_design_writes_the_format_of_the_mesh_suffix(tmp_path, capsys):
     assert len(ifcopenshell.open(str(tmp_path / "c.ifc")).by_type("IfcBuildingElementPart")) == 16
     rc = main(["design", "square", "--out", str(tmp_path / "p.csv"), "--mesh", str(tmp_path / "c.dwg")])
     err = capsys.readouterr().err
-    assert rc == 2 and "--mesh must end in one of .glb, .obj, .stl, .3dm, .ifc, got" in err and "c.dwg" in err
+    assert rc == 2 and "--mesh must end in one of .glb, .obj, .stl, .3dm, .ifc, .json, got" in err and "c.dwg" in err
 
 
 def test_poses_read_from_a_csv_export_too(tmp_path, csv):

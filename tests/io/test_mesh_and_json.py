@@ -34,7 +34,7 @@ def test_mesh_files_load_back(tmp_path, fmt):
 
 
 def test_mesh_format_is_checked(tmp_path):
-    with pytest.raises(ValueError, match=r"mesh path must end in one of \.glb, \.obj, \.stl, \.3dm, \.ifc, got 'column.fbx'"):
+    with pytest.raises(ValueError, match=r"mesh path must end in one of \.glb, \.obj, \.stl, \.3dm, \.ifc, \.json, got 'column.fbx'"):
         export_mesh(generate_column(preset("square", layers=1)), tmp_path / "column.fbx")
 
 

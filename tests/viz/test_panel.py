@@ -6,6 +6,7 @@ import pytest
 
 from workbench.design import PRESETS, preset
 from workbench.io import read_poses_csv
+from workbench.io.assembly_json import from_compas
 from workbench.viz.panel import DesignerPanel
 from workbench.viz.panel_values import design_from_values, values_from_design
 from workbench.viz.scene import BRICKS, ColumnScene
@@ -140,16 +141,18 @@ def test_one_export_button_per_3d_format_writes_that_format(fake_vis, tmp_path):
     import trimesh
 
     p = _panel(fake_vis, "triangle", out_dir=tmp_path)
-    assert list(p.export_mesh_buttons) == ["glb", "obj", "stl", "3dm", "ifc"]
+    assert list(p.export_mesh_buttons) == ["glb", "obj", "stl", "3dm", "ifc", "json"]
     for fmt, button in p.export_mesh_buttons.items():
         button.click()
-        assert f"triangle.{fmt}" in p.exported.value and "export failed" not in p.exported.value
+        name = "triangle.compas.json" if fmt == "json" else f"triangle.{fmt}"
+        assert name in p.exported.value and "export failed" not in p.exported.value
     n = len(p.column)  # 102 bricks
     assert len(trimesh.load_scene(tmp_path / "triangle.glb").graph.nodes_geometry) == n
     assert len(trimesh.load_scene(tmp_path / "triangle.obj", split_objects=True, group_material=False).geometry) == n
     assert len(trimesh.load(tmp_path / "triangle.stl").faces) == 12 * n
     assert len(rhino3dm.File3dm.Read(str(tmp_path / "triangle.3dm")).Objects) == n
     assert len(ifcopenshell.open(str(tmp_path / "triangle.ifc")).by_type("IfcBuildingElementPart")) == n
+    assert len(from_compas(tmp_path / "triangle.compas.json")) == n
     assert p.export_mesh(tmp_path / "triangle.fbx") is None and ".3dm, .ifc" in p.exported.value
 
 

@@ -36,7 +36,9 @@ class ExportFormat:
     of ``write(column, path) -> Path``; label, tooltip: the designer panel's button; client: what
     the CLI's ``--mesh`` help names beside the suffix (``"Rhino"``: ".3dm (Rhino)"), or nothing;
     requires: the optional package the writer's module imports (None: a core dependency);
-    install: how to get it, said when it is missing.
+    install: how to get it, said when it is missing; file_suffix: what the designer's files of
+    this format end in (default ``.<suffix>``; the COMPAS assembly's ``.compas.json`` keeps clear
+    of the design JSON).
     """
 
     suffix: str
@@ -46,6 +48,11 @@ class ExportFormat:
     client: str = ""
     requires: str | None = None
     install: str = ""
+    file_suffix: str = ""
+
+    def __post_init__(self):
+        if not self.file_suffix:
+            object.__setattr__(self, "file_suffix", f".{self.suffix}")
 
     def write(self, column, path) -> Path:
         """Write ``column`` to ``path`` with this format's writer."""
@@ -130,3 +137,8 @@ register_export(ExportFormat("3dm", "workbench.io.rhino:write_3dm", "3dm",
 register_export(ExportFormat("ifc", "workbench.io.ifc:write_ifc", "IFC",
                              "IFC4 for BIM (Revit, ArchiCAD, Bonsai): an assembly of brick parts",
                              client="IFC4", requires="ifcopenshell", install=f"pip install ifcopenshell, {_EXTRA}"))
+register_export(ExportFormat("json", "workbench.io.assembly_json:write_assembly_json", "COMPAS",
+                             "COMPAS assembly (compas_assembly JSON): a block per brick, the ground a support, the "
+                             "contacts as interfaces, for compas_cra and compas_fab",
+                             client="COMPAS", requires="compas_assembly",
+                             install=f"pip install compas_assembly, {_EXTRA}", file_suffix=".compas.json"))

@@ -112,7 +112,7 @@ class DesignerPanel(PanelExports):
         # One button per registered 3D format (the suffix picks the writer); GLB is the plain "mesh" export.
         self.export_mesh_buttons = {}
         for fmt in EXPORT_FORMATS.values():
-            button = w.Button(description=fmt.label, tooltip=fmt.tooltip, layout=w.Layout(width="60px"))
+            button = w.Button(description=fmt.label, tooltip=fmt.tooltip, layout=w.Layout(width="auto"))
             button.on_click(lambda _, suffix=fmt.suffix: self.export_mesh(fmt=suffix, confirmed=False))
             self.export_mesh_buttons[fmt.suffix] = button
         self.export_mesh_button = self.export_mesh_buttons["glb"]

@@ -26,12 +26,12 @@ class PanelExports:
                             path or self.out_dir / f"{self._stem()}_poses.csv", confirmed)
 
     def export_mesh(self, path=None, fmt: str = "glb", confirmed: bool = True) -> Path | None:
-        """The column as ``out/<name>.<fmt>`` (a suffix of ``workbench.io.exports.EXPORT_FORMATS``;
-        docs/export.md), or ``path``."""
-        from workbench.io.exports import export_mesh
+        """The column as ``out/<name>.<fmt>`` (a suffix of ``workbench.io.exports.EXPORT_FORMATS``,
+        the file ending in its ``file_suffix``; docs/export.md), or ``path``."""
+        from workbench.io.exports import EXPORT_FORMATS, export_mesh
 
-        return self._export(lambda p: export_mesh(self.column, p), path or self.out_dir / f"{self._stem()}.{fmt}",
-                            confirmed)
+        name = f"{self._stem()}{EXPORT_FORMATS[fmt].file_suffix}" if fmt in EXPORT_FORMATS else f"{self._stem()}.{fmt}"
+        return self._export(lambda p: export_mesh(self.column, p), path or self.out_dir / name, confirmed)
 
     def export_design(self, path=None, confirmed: bool = True) -> Path | None:
         """The design JSON; ``out/design.json`` is what the simulate notebook picks up."""
