@@ -168,6 +168,17 @@ def _add_explore_parser(sub):
     p.add_argument("--serial", action="store_true", help="evaluate in this process, without Dask")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
 
+    p = sub.add_parser("report", help="the design report: report.pdf and report.html, the drawings as DXF and SVG")
+    _add_design_args(p)
+    p.add_argument("--out", required=True, metavar="DIR", help="folder for report.pdf, report.html, plan.dxf, "
+                   "plan.svg and elevation.svg")
+    p.add_argument("--friction", type=float, default=0.6, metavar="MU", help="Coulomb friction of the joints")
+    for key, default, what in (("brick", 0.30, "a whole brick"), ("half-brick", 0.20, "a half brick"),
+                               ("mortar-m2", 12.0, "a square metre of mortared bed joint")):
+        p.add_argument(f"--cost-{key}", type=float, default=default, metavar="X", help=f"unit cost of {what}")
+    p.add_argument("--currency", default="EUR", help="the unit costs' currency (default EUR)")
+    p.add_argument("--no-robot", action="store_true", help="leave out the robot's planned build (no PyBullet)")
+
 
 def _shown(path) -> str:
     """A path as the terminal can print it: file names that are not valid UTF-8 arrive with
@@ -449,8 +460,22 @@ def _cmd_explore(args) -> int:
     return 0
 
 
+def _cmd_report(args) -> int:
+    from workbench.report import REPORT_FILES, UnitCosts, write_report
+
+    design = _load_design(args)
+    costs = UnitCosts(args.cost_brick, args.cost_half_brick, args.cost_mortar_m2, args.currency)
+    try:
+        output_folder(args.out, REPORT_FILES)
+    except OutputPathError as exc:
+        raise InputError(f"--out {exc}") from None
+    for path in write_report(design, args.out, costs, friction=args.friction, robot=not args.no_robot).values():
+        print(f"wrote {_shown(path)}")
+    return EXIT_OK
+
+
 COMMANDS = {"presets": _cmd_presets, "design": _cmd_design, "check": _cmd_check, "suggest": _cmd_suggest,
-            "simulate": _cmd_simulate, "explore": _cmd_explore}
+            "simulate": _cmd_simulate, "explore": _cmd_explore, "report": _cmd_report}
 
 
 def _first_line(exc: BaseException) -> str:

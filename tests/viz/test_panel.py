@@ -221,3 +221,19 @@ def test_a_button_warns_before_replacing_a_file_or_exporting_a_failing_design(fa
     p.export_anyway.click()
     assert (tmp_path / "custom_poses.csv").exists()  # six layers of parallel is a custom design
     assert p.export_csv(tmp_path / "code.csv") is not None  # code that asks for an export gets it
+
+
+def test_the_report_button_writes_the_report_in_the_background_and_asks_before_replacing_one(fake_vis, tmp_path):
+    from workbench.report import REPORT_FILES
+
+    p = DesignerPanel(ColumnScene(fake_vis).setup(), preset("square", layers=2), out_dir=tmp_path)
+    assert p.wait_for_analysis(60)
+    p.export_report(confirmed=False, wait=True).join()
+    folder = tmp_path / "custom_report"  # two layers of the square is a custom design
+    assert all((folder / name).exists() for name in REPORT_FILES)
+    assert "wrote the report" in p.exported.value and "report.pdf" in p.exported.value
+    before = (folder / "report.html").stat().st_mtime_ns
+    assert p.export_report(confirmed=False) is None and "holds a report that would be replaced" in p.exported.value
+    assert (folder / "report.html").stat().st_mtime_ns == before
+    p._export_pending().join()
+    assert "wrote the report" in p.exported.value

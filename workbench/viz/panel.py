@@ -109,6 +109,10 @@ class DesignerPanel(PanelExports):
         self.export_design_button = w.Button(description="Export design", icon="file")
         self.export_csv_button.on_click(lambda _: self.export_csv(confirmed=False))
         self.export_design_button.on_click(lambda _: self.export_design(confirmed=False))
+        self.export_report_button = w.Button(description="Report", icon="file-pdf-o", layout=w.Layout(width="90px"),
+                                             tooltip="the design report: PDF and HTML, the drawings as DXF and SVG "
+                                                     "(in the background, seconds)")
+        self.export_report_button.on_click(lambda _: self.export_report(confirmed=False))
         # One button per registered 3D format (the suffix picks the writer); GLB is the plain "mesh" export.
         self.export_mesh_buttons = {}
         for fmt in EXPORT_FORMATS.values():
@@ -136,7 +140,7 @@ class DesignerPanel(PanelExports):
         self.export_design_button.layout.width = "120px"
         left = w.VBox([self.preset, self.name, self.family, *shared, self.family_area, self.show_robot, self.reach,
                        self.load_factor_box,
-                       w.HBox([self.export_csv_button, self.export_design_button]),
+                       w.HBox([self.export_csv_button, self.export_design_button, self.export_report_button]),
                        w.HBox([w.HTML("<span style='line-height:28px'>3D:</span>"),
                                *self.export_mesh_buttons.values()]),
                        self.exported, self.export_anyway],

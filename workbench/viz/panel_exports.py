@@ -40,6 +40,43 @@ class PanelExports:
         return self._export(lambda p: write_design_json(p, self.design), path or self.out_dir / "design.json",
                             confirmed)
 
+    def export_report(self, path=None, confirmed: bool = True, wait: bool = False):
+        """The design report into ``out/<name>_report/`` (or the folder ``path``;
+        :func:`workbench.report.write_report`), in a thread: the panel says when it is written.
+        A folder holding a report already is named first (a button); ``wait``: block until
+        written and return the thread."""
+        import threading
+
+        from workbench.report import REPORT_FILES, write_report
+
+        folder = Path(path) if path is not None else self.out_dir / f"{self._stem()}_report"
+        if not confirmed and any((folder / name).exists() for name in REPORT_FILES):
+            self._pending_export = ("report", folder)
+            self.exported.value = ("<div class='wb-export-warning' style='color:#a15c00'><b>Not written yet:</b> "
+                                   f"{html.escape(str(folder))} holds a report that would be replaced.</div>")
+            self.export_anyway.layout.display = None
+            return None
+        self._pending_export = None
+        self.export_anyway.layout.display = "none"
+        design = self.design
+        self.exported.value = "<div class='wb-exported'><i>writing the report (analysis, drawings, PDF)…</i></div>"
+
+        def work():
+            try:
+                paths = write_report(design, folder)
+            except (ValueError, OSError, RuntimeError) as exc:
+                self.exported.value = error_html(f"the report failed: {exc}")
+                return
+            self.exported.value = (f"<div class='wb-exported'>wrote the report: "
+                                   f"<code>{html.escape(os.path.abspath(paths['report.pdf']))}</code> and "
+                                   f"{len(paths) - 1} more files beside it</div>")
+
+        thread = threading.Thread(target=work, name="designer-report", daemon=True)
+        thread.start()
+        if wait:
+            thread.join()
+        return thread
+
     def _export(self, write, path, confirmed: bool = True) -> Path | None:
         """Write ``path``. Unconfirmed (a button), a design that fails its checks or a file that
         exists is first named, with an "export anyway" button; code that calls an export has
@@ -74,4 +111,6 @@ class PanelExports:
         if self._pending_export is None:
             return None
         write, path = self._pending_export
+        if write == "report":  # it writes in the background and says so itself
+            return self.export_report(path)
         return self._export(write, path)
