@@ -11,7 +11,7 @@ from importlib import import_module
 _EXPORTS = {
     "simulate": "run",
     "SimulationResult": "run",
-    "PreflightReport": "run",
+    "PreflightReport": "preflight_report",
     "RobotCell": "robot_cell",
     "SimWorld": "world",
     "PhysicsSettings": "physics",
