@@ -156,7 +156,7 @@ def test_design_notebook_in_jupyterlab(lab, tmp_path):
             before = viewer.screenshot(path=str(shots / "viewer_before.png"))
             assert _content_share(before) > 0.01, "the meshcat view shows no column"
 
-            slider = page.locator(".widget-slider", has_text="phi_deg").first
+            slider = page.locator(".widget-slider", has_text="rotation per course").first
             slider.scroll_into_view_if_needed()
             handle = slider.locator(".noUi-handle").first
             track = slider.locator(".noUi-target").first.bounding_box()
@@ -167,8 +167,8 @@ def test_design_notebook_in_jupyterlab(lab, tmp_path):
             page.mouse.move(track["x"] + 0.85 * track["width"], y, steps=12)  # phi to about 14 deg
             page.mouse.up()
             page.wait_for_function(
-                "() => { const s = [...document.querySelectorAll('.widget-slider')].find(e => e.innerText.includes('phi_deg'));"
-                " const r = s && s.querySelector('.widget-readout'); return r && parseFloat(r.innerText || r.value) > 10; }",
+                "() => { const s = [...document.querySelectorAll('.widget-slider')].find(e => e.innerText.includes('rotation per course'));"
+                " const r = s && s.parentElement.querySelector('input[type=number]'); return r && parseFloat(r.value) > 10; }",
                 timeout=30_000,
             )
             page.wait_for_timeout(3000)

@@ -78,7 +78,8 @@ def test_the_ring_in_the_designer(ring, fake_vis):
     p = DesignerPanel(ColumnScene(fake_vis).setup(), ColumnDesign(family="toy-ring", ring_bricks=8, layers=2))
     slider = p.controls["ring_bricks"]
     assert "toy-ring" in p.family.options
-    assert list(p.family_area.children[0].children) == [slider]
+    assert list(p.family_area.children[0].children) == [p.typed["ring_bricks"].widget]
+    assert p.typed["ring_bricks"].slider is slider
     assert (slider.min, slider.max, slider.value) == (3, 24, 8) and len(p.column) == 16
     slider.value = 11
     assert p.design.ring_bricks == 11 and len(p.column) == 22

@@ -70,7 +70,7 @@ def test_invalid_combination_keeps_last_valid_preview(fake_vis):
 
 def test_failing_design_shows_failures_and_red_bricks(fake_vis):
     p = _panel(fake_vis, "square")
-    p.controls["brick_length_m"].value = 0.1
+    p.controls["brick_length_m"].value = 100.0  # mm
     p.preset.value = "parallel"
     # Drive the two rows onto each other: overlaps are reported and drawn in red.
     row = p.segment_rows.children[1]
@@ -120,8 +120,9 @@ def test_robot_site_toggle_shows_the_planned_base_and_reach(fake_vis):
 def test_the_family_area_shows_the_familys_own_widgets_and_hides_none(fake_vis):
     p = _panel(fake_vis, "square")
 
-    def shown():
-        return list(p.family_area.children[0].children)
+    def shown():  # a slider shows inside its TypedSlider (with its number box)
+        sliders = {id(t.widget): t.slider for t in p.typed.values()}
+        return [sliders.get(id(cell), cell) for cell in p.family_area.children[0].children]
 
     c = p.controls
     assert shown() == [c["sides"], c["bricks_per_side"], c["corner_gap_m"]]
@@ -130,7 +131,7 @@ def test_the_family_area_shows_the_familys_own_widgets_and_hides_none(fake_vis):
     assert shown() == [c["points"], c["radius_ratio"], c["bricks_per_side"], c["corner_gap_m"]]
     p.family.value = "polynomial"
     assert shown() == [c["coefficients"], c["domain_a"], c["domain_b"], c["kappa_m"]]
-    assert c["domain_a"].description == "domain a" and "ascending powers" in c["coefficients"].placeholder
+    assert c["domain_a"].description == "curve ends a (m)" and "ascending powers" in c["coefficients"].placeholder
     p.family.value = "segments"
     assert p.segment_rows in shown() and "180 = free end" in shown()[0].value
 
@@ -237,3 +238,33 @@ def test_the_report_button_writes_the_report_in_the_background_and_asks_before_r
     assert (folder / "report.html").stat().st_mtime_ns == before
     p._export_pending().join()
     assert "wrote the report" in p.exported.value
+
+
+def test_the_widgets_speak_in_words_and_millimetres_while_the_design_stays_in_metres(fake_vis):
+    p = _panel(fake_vis, "parallel")
+    c = p.controls
+    assert c["phi_deg"].description == "rotation per course (deg)" and c["layers"].description == "courses"
+    assert c["gap_m"].description == "joint gap (mm)" and c["brick_length_m"].description == "brick length (mm)"
+    assert c["gap_m"].value == 5.0 and (c["gap_m"].min, c["gap_m"].max, c["gap_m"].step) == (0.0, 50.0, 1.0)
+    assert "gap_m" in c["gap_m"].tooltip  # the JSON's key, for the engineer
+    c["gap_m"].value = 3.0
+    assert p.design.gap_m == 0.003 and p.design.to_dict()["gap_m"] == 0.003  # exactly, in metres
+    c["brick_width_m"].value = 60.0
+    assert p.design.brick_width_m == 0.06
+    p.set_design(preset("square", gap_m=0.012))
+    assert c["gap_m"].value == 12.0 and p.design.replace(name="square") == preset("square", gap_m=0.012)
+
+
+def test_a_value_typed_beyond_the_slider_is_never_clamped_silently(fake_vis):
+    p = _panel(fake_vis, "square")
+    gap = p.typed["gap_m"]
+    gap.box.value = 2000.0  # mm: beyond the design's range (0 to 1 m)
+    assert p.design.gap_m == 0.01 and gap.box.value == 10.0  # not applied, the box shows what holds
+    assert "joint gap must be from 0 to 1000 mm; 2000 mm was not applied (it stays 10 mm)" in gap.note.value
+    gap.box.value = 300.0  # the case: beyond the slider (50 mm), a gap the design takes
+    assert p.design.gap_m == 0.3 and p.controls["gap_m"].max == 300.0  # applied as typed, not 50 mm
+    assert "300 mm is beyond the slider's usual range" in gap.note.value
+    p.controls["gap_m"].value = 12.0  # the slider moves the box
+    assert gap.box.value == 12.0 and p.design.gap_m == 0.012
+    p.typed["layers"].box.value = 0
+    assert p.design.layers == 17 and "courses must be from 1 to" in p.typed["layers"].note.value

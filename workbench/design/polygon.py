@@ -90,13 +90,13 @@ def star_layer(design, running: bool = False):
 
 #: Shared by the polygon and the star: the same Parameter, declared once.
 BRICKS_PER_SIDE = Parameter("bricks_per_side", "int", 2, (1, MAX_BRICKS_PER_SIDE), slider=(1, 8, 1),
-                            help="bricks on each side")
+                            help="bricks on each side", label='bricks per side')
 CORNER_GAP = Parameter("corner_gap_m", "float", 0.0, (0.0, MAX_MARGIN_M), slider=(0.0, 0.02, 0.0005), unit="m",
-                       help="the joint left where two sides meet (0: the two corner bricks touch)")
+                       help="the joint left where two sides meet (0: the two corner bricks touch)", label='corner joint')
 
 POLYGON = Family(
     name="polygon",
-    parameters=(Parameter("sides", "int", 4, (3, MAX_SIDES), slider=(3, 16, 1), help="sides of the regular polygon"),
+    parameters=(Parameter("sides", "int", 4, (3, MAX_SIDES), slider=(3, 16, 1), help="sides of the regular polygon", label='sides'),
                 BRICKS_PER_SIDE, CORNER_GAP),
     layer=polygon_layer,
     bricks_per_layer=lambda design: design.sides * (design.bricks_per_side + (design.bond == "running")),
@@ -107,9 +107,9 @@ POLYGON = Family(
 STAR = Family(
     name="star",
     parameters=(Parameter("points", "int", 5, (3, MAX_SIDES), slider=(3, 12, 1),
-                          help="tips of the star (its polygon has twice as many sides)"),
+                          help="tips of the star (its polygon has twice as many sides)", label='star points'),
                 Parameter("radius_ratio", "float", 0.5, (0.0, 1.0), open_bounds=(True, True),
-                          slider=(0.10, 0.95, 0.01), help="inner radius over outer radius"),
+                          slider=(0.10, 0.95, 0.01), help="inner radius over outer radius", label='inner / outer radius'),
                 BRICKS_PER_SIDE, CORNER_GAP),
     layer=star_layer,
     bricks_per_layer=lambda design: 2 * design.points * (design.bricks_per_side + (design.bond == "running")),

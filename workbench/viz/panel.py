@@ -19,7 +19,6 @@ from __future__ import annotations
 import html
 import threading
 import time
-from functools import partial
 from pathlib import Path
 from typing import Any
 
@@ -34,6 +33,7 @@ from workbench.design.stability.model import courses_text
 from workbench.viz import panel_analysis
 from workbench.viz.panel_analysis import PANEL_ANALYSIS_MAX_BRICKS
 from workbench.viz.panel_exports import PanelExports
+from workbench.viz.panel_typed import TypedSlider
 from workbench.viz.panel_summary import (
     dimensions_html,
     error_html,
@@ -43,7 +43,9 @@ from workbench.viz.panel_summary import (
     tension_joints_xy,
     tension_rgb,
 )
-from workbench.viz.panel_values import SEGMENT_FIELDS, design_from_values, values_from_design
+from workbench.viz.panel_values import (
+    SEGMENT_FIELDS, design_from_values, from_widget, to_widget, values_from_design, widget_unit,
+)
 
 __all__ = ["DesignerPanel", "open_designer"]
 
@@ -82,9 +84,9 @@ class DesignerPanel(PanelExports):
         self._idle.set()
 
         def lay():  # one Layout per widget: hiding one must not hide the others
-            return w.Layout(width="340px")
+            return w.Layout(width="390px")
 
-        style = {"description_width": "120px"}
+        style = {"description_width": "170px"}  # the words: "rotation per course (deg)"
         self.controls: dict[str, Any] = {}
         self.preset = w.Dropdown(options=list(PRESETS), description="preset", layout=lay(), style=style)
         self.name = w.Text(description="name", placeholder="custom", layout=lay(), style=style, continuous_update=False,
@@ -101,6 +103,7 @@ class DesignerPanel(PanelExports):
         self.reach = w.HTML()
 
         # Widgets by the parameter's kind; a parameter two families share is one widget in both boxes.
+        self.typed: dict[str, TypedSlider] = {}  # a slider's number box, by parameter
         shown = {p.name: self._parameter_widgets(p, lay, style) for p in (*self._shared_shown(), *family_parameters())}
         self.family_boxes = {f.name: w.VBox([cell for p in f.parameters for cell in shown[p.name]])
                              for f in families()}
@@ -109,7 +112,7 @@ class DesignerPanel(PanelExports):
         self.export_design_button = w.Button(description="Export design", icon="file")
         self.export_csv_button.on_click(lambda _: self.export_csv(confirmed=False))
         self.export_design_button.on_click(lambda _: self.export_design(confirmed=False))
-        self.export_report_button = w.Button(description="Report", icon="file-pdf-o", layout=w.Layout(width="90px"),
+        self.export_report_button = w.Button(description="Report", icon="file-pdf-o", layout=w.Layout(width="auto"),
                                              tooltip="the design report: PDF and HTML, the drawings as DXF and SVG "
                                                      "(in the background, seconds)")
         self.export_report_button.on_click(lambda _: self.export_report(confirmed=False))
@@ -136,15 +139,14 @@ class DesignerPanel(PanelExports):
 
         self.remedy = RemedyPanel(self)
         shared = [cell for p in self._shared_shown() for cell in shown[p.name]]
-        self.export_csv_button.layout.width = "112px"
-        self.export_design_button.layout.width = "120px"
+        self.export_csv_button.layout.width = self.export_design_button.layout.width = "auto"
         left = w.VBox([self.preset, self.name, self.family, *shared, self.family_area, self.show_robot, self.reach,
                        self.load_factor_box,
                        w.HBox([self.export_csv_button, self.export_design_button, self.export_report_button]),
                        w.HBox([w.HTML("<span style='line-height:28px'>3D:</span>"),
                                *self.export_mesh_buttons.values()]),
                        self.exported, self.export_anyway],
-                      layout=w.Layout(width="360px"))
+                      layout=w.Layout(width="410px"))
         viewer = [w.HTML(
             f"<iframe class='wb-viewer' src='{viewer_url}' style='width:100%;height:520px;border:0'></iframe>"
         )] if viewer_url else []
@@ -171,34 +173,41 @@ class DesignerPanel(PanelExports):
         """The widgets that show ``param``, by its kind, each in ``self.controls`` (a pair as
         ``NAME_a`` and ``NAME_b``); segment rows are the segment editor."""
         w = self._w
-        tip = f"{param.help} ({param.unit})" if param.help and param.unit else param.help or param.unit
+        unit, scale = widget_unit(param)
+        tip = f"{param.name}: {param.help}" if param.help else param.name  # the design JSON's key, in metres
+        label = f"{param.label} ({unit})" if unit else param.label
         common = dict(layout=lay(), style=style, tooltip=tip)
         if param.kind == "segments":
             return [w.HTML(f"<b>{html.escape(param.label)}</b>: {html.escape(param.help)}"), self.segment_rows,
                     w.HBox([self.add_segment, self.remove_segment])]
         if param.kind == "pair":
-            cells = {f"{param.name}_{end}": w.FloatText(description=f"{param.label} {end}", **common)
-                     for end in ("a", "b")}
+            ends = ("x", "y") if param.name.endswith("_xy_m") else ("a", "b")
+            cells = {f"{param.name}_{end}": w.FloatText(description=f"{param.label} {word} ({unit})", **common)
+                     for end, word in zip(("a", "b"), ends)}
         elif param.kind == "choice":
-            cells = {param.name: w.Dropdown(options=list(param.choices), value=param.default, description=param.label,
+            cells = {param.name: w.Dropdown(options=list(param.choices), value=param.default, description=label,
                                             **common)}
         elif param.kind == "numbers":
-            cells = {param.name: w.Text(description=param.label, placeholder=param.help, continuous_update=False,
+            cells = {param.name: w.Text(description=label, placeholder=param.help, continuous_update=False,
                                         **common)}
         else:
-            lo, hi, step = param.slider
-            slider = w.IntSlider if param.kind == "int" else partial(w.FloatSlider, readout_format=".3f")
-            cells = {param.name: slider(min=lo, max=hi, step=step, value=param.default, description=param.label,
-                                        continuous_update=True, **common)}
+            lo, hi, step = (v * scale for v in param.slider)
+            slider = (w.IntSlider if param.kind == "int" else w.FloatSlider)(
+                min=lo, max=hi, step=step, value=to_widget(param, param.default), description=label,
+                continuous_update=True, style=style, tooltip=tip, layout=w.Layout(width="300px"))
+            typed = TypedSlider(w, slider, *(v * scale for v in param.bounds), unit, param.label,
+                                integer=param.kind == "int")
+            self.controls[param.name], self.typed[param.name] = slider, typed
+            return [typed.widget]
         self.controls.update(cells)
         return list(cells.values())
 
     def _segment_row(self, seg: dict):
         w = self._w
-        cells = [w.BoundedIntText(value=int(seg["bricks"]), min=1, max=50, description="B", layout=w.Layout(width="110px"),
+        cells = [w.BoundedIntText(value=int(seg["bricks"]), min=1, max=50, description="B", layout=w.Layout(width="100px"),
                                   style={"description_width": "18px"})]
         for key, label in (("heading_deg", "dir"), ("start_joint_deg", "θ₀"), ("end_joint_deg", "θ₁")):
-            cells.append(w.FloatText(value=float(seg[key]), description=label, layout=w.Layout(width="112px"),
+            cells.append(w.FloatText(value=float(seg[key]), description=label, layout=w.Layout(width="92px"),
                                      style={"description_width": "28px"}))
         for cell in cells:
             cell.observe(self._on_value, names="value")
@@ -232,7 +241,7 @@ class DesignerPanel(PanelExports):
             elif param.kind == "pair" and f"{param.name}_a" in c:
                 v[param.name] = [c[f"{param.name}_a"].value, c[f"{param.name}_b"].value]
             elif param.name in c:
-                v[param.name] = c[param.name].value
+                v[param.name] = from_widget(param, c[param.name].value)
         return v
 
     def set_design(self, design: ColumnDesign) -> None:
@@ -246,6 +255,8 @@ class DesignerPanel(PanelExports):
             for param in design_parameters():
                 if param.kind == "pair" and param.name in v:
                     v[f"{param.name}_a"], v[f"{param.name}_b"] = v[param.name]
+                elif param.name in v and param.kind == "float":
+                    v[param.name] = to_widget(param, v[param.name])
             for name, ctrl in self.controls.items():
                 if name in v:
                     lo, hi = getattr(ctrl, "min", None), getattr(ctrl, "max", None)

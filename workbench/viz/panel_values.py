@@ -12,6 +12,30 @@ from workbench.design import ColumnDesign, DesignError, design_parameters
 
 #: The segment editor's cells, in row order (a row keeps the segment's anchor and align).
 SEGMENT_FIELDS = ("bricks", "heading_deg", "start_joint_deg", "end_joint_deg")
+#: What a slider of a unit shows instead: lengths in millimetres, as architects and masons
+#: measure bricks and joints (the design, its JSON and the API stay in metres).
+WIDGET_UNITS = {"m": ("mm", 1000.0)}
+
+
+def widget_unit(param) -> tuple[str, float]:
+    """The unit a slider of ``param`` shows and its scale from the design's unit (a float in
+    metres shows millimetres; everything else itself)."""
+    if param.kind == "float" and param.unit in WIDGET_UNITS:
+        return WIDGET_UNITS[param.unit]
+    return param.unit, 1.0
+
+
+def to_widget(param, value):
+    """A design value as its widget shows it."""
+    scale = widget_unit(param)[1]
+    return value if scale == 1.0 else value * scale
+
+
+def from_widget(param, value):
+    """A widget's value as the design holds it: back in the design's unit, on a grid of 1e-9 so
+    that millimetres typed return the metres they came from (0.005 m, not 0.005000000000000001)."""
+    scale = widget_unit(param)[1]
+    return value if scale == 1.0 else round(value / scale, 9)
 
 
 def _lists_of_numbers() -> tuple[str, ...]:
