@@ -268,3 +268,47 @@ def test_a_value_typed_beyond_the_slider_is_never_clamped_silently(fake_vis):
     assert gap.box.value == 12.0 and p.design.gap_m == 0.012
     p.typed["layers"].box.value = 0
     assert p.design.layers == 17 and "courses must be from 1 to" in p.typed["layers"].note.value
+
+
+def test_undo_and_redo_step_through_the_designs_a_drag_being_one_step(fake_vis, monkeypatch):
+    import workbench.viz.panel_history as history
+
+    clock = iter(range(0, 10_000, 10))  # every change 10 s after the last: one step each
+    monkeypatch.setattr(history.time, "monotonic", lambda: next(clock))
+    p = _panel(fake_vis, "square")
+    start = p.design
+    assert p.undo_button.disabled and not p.undo()
+    p.controls["phi_deg"].value = 6.0
+    p.controls["layers"].value = 5
+    after = p.design
+    assert p.undo() and p.design.layers == 17 and p.design.phi_deg == 6.0 and not p.redo_button.disabled
+    assert p.undo() and p.design == start and p.undo_button.disabled
+    assert p.redo() and p.redo() and p.design == after and p.redo_button.disabled
+    p.undo()
+    p.controls["gap_m"].value = 3.0  # a new edit drops what redo would have given
+    assert p.redo_button.disabled and not p.redo()
+    # A drag: values 0.1 s apart are one step.
+    quick = iter(x / 10 for x in range(200_000, 300_000))
+    monkeypatch.setattr(history.time, "monotonic", lambda: next(quick))
+    before_drag = p.design
+    for phi in (7.0, 8.0, 9.0, 10.0):
+        p.controls["phi_deg"].value = phi
+    assert p.undo() and p.design == before_drag
+
+
+def test_a_design_file_loads_into_the_panel_and_a_bad_one_is_named(fake_vis, tmp_path):
+    from workbench.io import write_design_json
+    from workbench.io.assembly_json import write_assembly_json
+    from workbench.design import generate_column
+
+    p = _panel(fake_vis, "square")
+    write_design_json(tmp_path / "d.json", preset("triangle", layers=3))
+    p.load_path.value = str(tmp_path / "d.json")
+    p.load_button.click()
+    assert p.design == preset("triangle", layers=3).replace(name=p.design.name) and p.family.value == "polygon"
+    write_assembly_json(generate_column(preset("parallel", layers=2)), tmp_path / "a.json")
+    assert p.load_design(tmp_path / "a.json") and p.design.family == "segments" and p.design.layers == 2
+    assert p.undo() and p.design.sides == 3  # a load is a step too
+    (tmp_path / "bad.json").write_text("{not json")
+    assert not p.load_design(tmp_path / "bad.json") and "could not load" in p.message.value
+    assert not p.load_design(tmp_path / "missing.json") and "missing.json" in p.message.value

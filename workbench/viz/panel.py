@@ -33,6 +33,7 @@ from workbench.design.stability.model import courses_text
 from workbench.viz import panel_analysis
 from workbench.viz.panel_analysis import PANEL_ANALYSIS_MAX_BRICKS
 from workbench.viz.panel_exports import PanelExports
+from workbench.viz.panel_history import PanelHistory
 from workbench.viz.panel_typed import TypedSlider
 from workbench.viz.panel_summary import (
     dimensions_html,
@@ -50,7 +51,7 @@ from workbench.viz.panel_values import (
 __all__ = ["DesignerPanel", "open_designer"]
 
 
-class DesignerPanel(PanelExports):
+class DesignerPanel(PanelExports, PanelHistory):
     """The interactive designer. ``panel.widget`` is the ipywidgets box to display.
 
     scene : a :class:`~workbench.viz.scene.ColumnScene` (or anything with ``show_column``).
@@ -130,6 +131,7 @@ class DesignerPanel(PanelExports):
         self._pending_export = None
         self.summary = w.HTML()
         self.message = w.HTML()
+        history = self._history_widgets(w)
         self.legend = w.HTML()
         self.dimensions = w.HTML()
         self.mortar = w.HTML()
@@ -140,7 +142,7 @@ class DesignerPanel(PanelExports):
         self.remedy = RemedyPanel(self)
         shared = [cell for p in self._shared_shown() for cell in shown[p.name]]
         self.export_csv_button.layout.width = self.export_design_button.layout.width = "auto"
-        left = w.VBox([self.preset, self.name, self.family, *shared, self.family_area, self.show_robot, self.reach,
+        left = w.VBox([history, self.preset, self.name, self.family, *shared, self.family_area, self.show_robot, self.reach,
                        self.load_factor_box,
                        w.HBox([self.export_csv_button, self.export_design_button, self.export_report_button]),
                        w.HBox([w.HTML("<span style='line-height:28px'>3D:</span>"),
@@ -245,7 +247,9 @@ class DesignerPanel(PanelExports):
         return v
 
     def set_design(self, design: ColumnDesign) -> None:
-        """Show ``design`` in the widgets (without a cascade of updates) and refresh once."""
+        """Show ``design`` in the widgets (without a cascade of updates) and refresh once: a
+        step of the history (undo goes back)."""
+        before = self.design
         self._suspend = True
         try:
             v = values_from_design(design)
@@ -270,6 +274,7 @@ class DesignerPanel(PanelExports):
         finally:
             self._suspend = False
         self.refresh()
+        self._record(before, self.design)
 
     def _named(self, design: ColumnDesign) -> ColumnDesign:
         """After an edit the design is "custom", unless the user named it or it is still a
@@ -336,6 +341,7 @@ class DesignerPanel(PanelExports):
         self._show_colours(column, report)
         self.remedy.stale(design)
         self.dimensions.value = dimensions_html(report)
+        self._record(self.design, design)
         self.design, self.column, self.report, self.error = design, column, report, None
         self.message.value = ""
         self._generation = next(panel_analysis.tokens)
