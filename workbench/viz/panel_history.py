@@ -26,11 +26,13 @@ class PanelHistory:
         self.redo_button = w.Button(description="redo", icon="repeat", layout=w.Layout(width="auto"), disabled=True)
         self.undo_button.on_click(lambda _: self.undo())
         self.redo_button.on_click(lambda _: self.redo())
-        self.load_path = w.Text(placeholder="design.json (or a COMPAS assembly)", layout=w.Layout(width="250px"),
+        self.load_path = w.Text(placeholder="design.json (or a COMPAS assembly)", layout=w.Layout(width="290px"),
                                 tooltip="a design JSON file, or a COMPAS assembly the workbench wrote")
-        self.load_button = w.Button(description="Load", icon="folder-open", layout=w.Layout(width="auto"))
+        self.load_button = w.Button(description="Load", icon="folder-open", layout=w.Layout(width="90px"))
         self.load_button.on_click(lambda _: self.load_design())
-        return w.HBox([self.undo_button, self.redo_button, self.load_path, self.load_button])
+        for button in (self.undo_button, self.redo_button):
+            button.layout.width = "90px"
+        return w.VBox([w.HBox([self.undo_button, self.redo_button]), w.HBox([self.load_path, self.load_button])])
 
     def _record(self, before, after) -> None:
         """The panel went from ``before`` to ``after`` (a new valid design)."""

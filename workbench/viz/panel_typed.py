@@ -24,7 +24,7 @@ class TypedSlider:
     def __init__(self, w, slider, lo: float, hi: float, unit: str, label: str, integer: bool = False):
         self.slider, self.lo, self.hi, self.unit, self.label = slider, lo, hi, unit, label
         slider.readout = False
-        self.box = (w.IntText if integer else w.FloatText)(value=slider.value, layout=w.Layout(width="80px"),
+        self.box = (w.IntText if integer else w.FloatText)(value=slider.value, layout=w.Layout(width="90px"),
                                                            tooltip=f"type a value: {_fmt(lo)} to {_fmt(hi)} {unit}")
         self.note = w.HTML(layout=w.Layout(display="none"))
         self.widget = w.VBox([w.HBox([slider, self.box]), self.note])
@@ -37,10 +37,12 @@ class TypedSlider:
         self.note.layout.display = None
 
     def _from_slider(self, change) -> None:
-        if self.box.value != change["new"]:
+        # The browser's slider steps in floating point (100.00000000000001 mm): show it rounded.
+        shown = change["new"] if isinstance(change["new"], int) else round(change["new"], 6)
+        if self.box.value != shown:
             self._syncing = True
             try:
-                self.box.value = change["new"]
+                self.box.value = shown
             finally:
                 self._syncing = False
 

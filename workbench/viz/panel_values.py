@@ -28,7 +28,7 @@ def widget_unit(param) -> tuple[str, float]:
 def to_widget(param, value):
     """A design value as its widget shows it."""
     scale = widget_unit(param)[1]
-    return value if scale == 1.0 else value * scale
+    return value if scale == 1.0 else round(value * scale, 6)  # 0.05 m shows 50 mm, not 50.00000000000001
 
 
 def from_widget(param, value):
