@@ -274,7 +274,7 @@ def test_undo_and_redo_step_through_the_designs_a_drag_being_one_step(fake_vis, 
     import workbench.viz.panel_history as history
 
     clock = iter(range(0, 10_000, 10))  # every change 10 s after the last: one step each
-    monkeypatch.setattr(history.time, "monotonic", lambda: next(clock))
+    monkeypatch.setattr(history, "_now", lambda: next(clock))
     p = _panel(fake_vis, "square")
     start = p.design
     assert p.undo_button.disabled and not p.undo()
@@ -289,7 +289,7 @@ def test_undo_and_redo_step_through_the_designs_a_drag_being_one_step(fake_vis, 
     assert p.redo_button.disabled and not p.redo()
     # A drag: values 0.1 s apart are one step.
     quick = iter(x / 10 for x in range(200_000, 300_000))
-    monkeypatch.setattr(history.time, "monotonic", lambda: next(quick))
+    monkeypatch.setattr(history, "_now", lambda: next(quick))
     before_drag = p.design
     for phi in (7.0, 8.0, 9.0, 10.0):
         p.controls["phi_deg"].value = phi

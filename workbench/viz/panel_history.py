@@ -15,6 +15,12 @@ COALESCE_S = 0.8
 MAX_STEPS = 200
 
 
+def _now() -> float:
+    """The history's clock (its own name, so a test can set it without touching time.monotonic,
+    which every thread's waits read)."""
+    return time.monotonic()
+
+
 class PanelHistory:
     """Mixed into :class:`~workbench.viz.panel.DesignerPanel`: reads and sets its ``design``
     (``set_design``), shows errors in its ``message``; ``undo_button``, ``redo_button``,
@@ -38,7 +44,7 @@ class PanelHistory:
         """The panel went from ``before`` to ``after`` (a new valid design)."""
         if self._replaying or before is None or before == after:
             return
-        now = time.monotonic()
+        now = _now()
         if not self._past or now - self._last_step_s >= COALESCE_S:
             self._past.append(before)
             del self._past[:-MAX_STEPS]
