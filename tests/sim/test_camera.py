@@ -93,3 +93,26 @@ def test_window_readout_is_the_crop_of_the_full_frame(renderer):
                 camera.capture(window_px=bad)
     finally:
         world.close()
+
+
+def test_the_egl_renderer_prints_nothing_on_the_process_streams():
+    """Mesa says "ven = Mesa/X.org" from one of the first EGL frames and the plugin "Destroy EGL
+    OpenGL window." when it goes, from C, into the process' stdout (a notebook's stderr): a
+    fresh process that draws frames and closes the world prints none of it."""
+    import subprocess
+    import sys
+
+    code = ("from workbench.sim.world import SimWorld\n"
+            "from workbench.sim.camera import DepthCamera\n"
+            "from workbench.sim.camera_model import CameraSpec\n"
+            "w = SimWorld(renderer='auto')\n"
+            "print('RENDERER', w.renderer, flush=True)\n"
+            "cam = DepthCamera(w, CameraSpec())\n"
+            "[cam.capture() for _ in range(3)]\n"
+            "w.close()\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    if "RENDERER egl" not in out.stdout:
+        pytest.skip("no EGL on this machine: the TinyRenderer prints nothing")
+    printed = (out.stdout + out.stderr).replace("RENDERER egl\n", "")
+    assert "ven =" not in printed and "EGL" not in printed, printed

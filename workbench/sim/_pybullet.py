@@ -38,10 +38,29 @@ def quiet_c_output():
             os.dup2(devnull, fd)
         yield
     finally:
+        # C's stdio holds what the block printed in its own buffer (a pipe's stdout is fully
+        # buffered): flush it into /dev/null, or it reaches the real stdout at the next flush
+        # ("ven = Mesa/X.org" after the first EGL frame, in a notebook as stderr).
+        _flush_c_stdio()
         for fd, copy in saved:
             os.dup2(copy, fd)
             os.close(copy)
         os.close(devnull)
+
+
+_LIBC = []
+
+
+def _flush_c_stdio() -> None:
+    if not _LIBC:
+        try:
+            import ctypes
+
+            _LIBC.append(ctypes.CDLL(None).fflush)
+        except (OSError, AttributeError):  # no C library to ask (not on this platform): nothing held
+            _LIBC.append(None)
+    if _LIBC[0] is not None:
+        _LIBC[0](None)
 
 
 with quiet_c_output():

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ._pybullet import p
+from ._pybullet import p, quiet_c_output
 from .camera_model import SAMPLE_OFFSET_PX, CameraSpec, depth_buffer_to_m, intrinsics_K, look_down_cam2world
 
 __all__ = ["DepthFrame", "DepthCamera", "window_around"]
@@ -72,10 +72,17 @@ class DepthCamera:
             -right + 2.0 * right * c0 / spec.width_px, -right + 2.0 * right * c1 / spec.width_px,
             top - 2.0 * top * r1 / spec.height_px, top - 2.0 * top * r0 / spec.height_px, spec.near_m, spec.far_m,
         )
-        _, _, _, depth_buffer, _ = p.getCameraImage(
-            c1 - c0, r1 - r0, self._view, projection, renderer=self._renderer,
-            flags=p.ER_NO_SEGMENTATION_MASK, physicsClientId=self.world.client,
-        )
+        def render():
+            return p.getCameraImage(c1 - c0, r1 - r0, self._view, projection, renderer=self._renderer,
+                                    flags=p.ER_NO_SEGMENTATION_MASK, physicsClientId=self.world.client)
+
+        if self._renderer == p.ER_BULLET_HARDWARE_OPENGL:
+            # Mesa prints "ven = Mesa/X.org" to the process' stdout (a notebook's stderr) from one
+            # of the first EGL frames: they are drawn with C output silenced (some microseconds).
+            with quiet_c_output():
+                _, _, _, depth_buffer, _ = render()
+        else:
+            _, _, _, depth_buffer, _ = render()
         depth = depth_buffer_to_m(np.reshape(depth_buffer, (r1 - r0, c1 - c0)), spec.near_m, spec.far_m)
         if spec.depth_noise_m > 0:
             depth = depth + self.rng.normal(0.0, spec.depth_noise_m, depth.shape)
