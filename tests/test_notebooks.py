@@ -131,6 +131,9 @@ def test_notebook_runs_in_fast_mode(path, tmp_path, monkeypatch):
     _notebook_client(nb, timeout=CELL_TIMEOUT_S, kernel_name="python3", resources={"metadata": {"path": str(tmp_path)}}).execute()
     errors = [o for c in nb.cells if c.cell_type == "code" for o in c.outputs if o.output_type == "error"]
     assert not errors, errors
+    # A notebook shows stderr in red, as if something had failed: nothing goes there.
+    stderr = [o.text for c in nb.cells if c.cell_type == "code" for o in c.outputs if o.get("name") == "stderr"]
+    assert not stderr, stderr
     # The kernel is gone: its meshcat server must follow it (other workers' servers, whose
     # parents live, may come and go meanwhile).
     deadline = time.monotonic() + 15

@@ -203,6 +203,12 @@ def evaluate_task(design_json: str, stages, settings: StageSettings) -> dict:
     return row
 
 
+def _notes_stream():
+    """Where a run's notes go: stderr in a terminal (stdout may be a pipe of data), stdout in a
+    notebook, which shows stderr in red as if something had failed."""
+    return sys.stdout if "ipykernel" in sys.modules else sys.stderr
+
+
 class _Progress:
     """done / failed / running over a study's variants, as a tqdm bar (or nothing)."""
 
@@ -327,7 +333,7 @@ def _run_locked(study: Study, out_dir: Path, store: ResultStore, client, schedul
                     client = stack.enter_context(dask_client(scheduler, workers))
                     if progress:
                         print(f"dask: {len(client.nthreads())} workers at {client.scheduler.address}, "
-                              f"dashboard {client.dashboard_link}", file=sys.stderr, flush=True)
+                              f"dashboard {client.dashboard_link}", file=_notes_stream(), flush=True)
                 _run_on(client, valid, study, finish, bar, on_row)
     finally:
         writer.flush()
