@@ -179,15 +179,11 @@ def comparison_rows(runs: list[RunData]) -> list[list[str]]:
 
 def paper_table(runs: list[RunData]):
     """Our results (median / p95 / max) beside the values the paper reports."""
-    import plotly.graph_objects as go
+    from workbench.viz.tables import table_figure
 
     rows = comparison_rows(runs)
     header = ["metric", "unit", "paper: typical", "paper: worst", *[f"{r.name}: median / p95 / max" for r in runs]]
-    cols = [list(c) for c in zip(*rows)]
-    fig = go.Figure(go.Table(header=dict(values=header, fill_color="#e8eef7", align="left"),
-                             cells=dict(values=cols, align="left")))
-    fig.update_layout(title="Compared with the paper", height=120 + 32 * len(rows))
-    return fig
+    return table_figure(header, [list(c) for c in zip(*rows)], "Compared with the paper")
 
 
 def dashboard_figures(runs: list[RunData]) -> list:

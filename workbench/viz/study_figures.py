@@ -152,7 +152,7 @@ def pareto_figure(results, objectives=DEFAULT_OBJECTIVES):
 
 def best_table(results, objectives=DEFAULT_OBJECTIVES, n: int = 10):
     """A table of the ``n`` best variants (the Pareto front first)."""
-    import plotly.graph_objects as go
+    from workbench.viz.tables import table_figure
 
     objs = [parse_objective(o) for o in objectives]
     rows = best_variants(results, objs, n)
@@ -163,10 +163,7 @@ def best_table(results, objectives=DEFAULT_OBJECTIVES, n: int = 10):
     for name in names:
         v = results.column(name) if name != "key" else np.array(results.keys, dtype=object)
         cells.append([format_cell(v[i]) + (" *" if name == "key" and front[i] else "") for i in rows])
-    fig = go.Figure(go.Table(header=dict(values=names, fill_color="#e8eef7", align="left"),
-                             cells=dict(values=cells, align="left")))
-    fig.update_layout(title=f"The best {len(rows)} variants (* on the Pareto front)", height=120 + 28 * len(rows))
-    return fig
+    return table_figure(names, cells, f"The best {len(rows)} variants (* on the Pareto front)")
 
 
 def format_cell(v) -> str:
