@@ -49,13 +49,18 @@ def simulate_to_folder(column, out_dir, name: str, title: str | None = None, see
     return result, data
 
 
-def build_task(design_json: str, out_dir: str, seed: int, max_bricks: int | None, cell=None):
+def build_task(design_json: str, out_dir: str, seed: int, max_bricks: int | None, cell=None, on_brick=None):
     """One build: the column simulated into ``out_dir`` in ``cell`` (a ``sim.RobotCell``,
-    default the default cell); returns the ``SimulationResult``."""
+    default the default cell); ``on_brick(record)`` after each brick; returns the
+    ``SimulationResult``."""
     design = ColumnDesign.from_json(design_json)
     result, _ = simulate_to_folder(generate_column(design), out_dir, design.name, seed=seed, progress=False,
-                                   max_bricks=max_bricks, cell=cell)
+                                   max_bricks=max_bricks, cell=cell, on_brick=on_brick)
     return result
+
+
+#: The Dask event topic on which a worker's build says each brick is done (the client's bar).
+BRICK_TOPIC = "workbench-brick"
 
 
 def build_columns(designs, out_dirs, seeds=0, max_bricks: int | None = None, cell=None, *, client=None,
@@ -74,18 +79,23 @@ def build_columns(designs, out_dirs, seeds=0, max_bricks: int | None = None, cel
         raise ValueError(f"designs, out_dirs and seeds must have one entry per column, got "
                          f"{len(designs)}, {len(out_dirs)} and {len(seeds)}")
     jobs = [d.to_json() for d in designs]
-    bar = _bar(len(jobs), progress)
+    bricks = [_bricks(d) if max_bricks is None else min(_bricks(d), max_bricks) for d in designs]
+    bar = _Bar(sum(bricks), len(jobs), progress)
     results: list = [None] * len(jobs)
     try:
         if serial:
             for i, job in enumerate(jobs):
-                results[i] = build_task(job, out_dirs[i], seeds[i], max_bricks, cell)
-                _tick(bar, designs[i].name)
+                results[i] = build_task(job, out_dirs[i], seeds[i], max_bricks, cell,
+                                        on_brick=lambda _, name=designs[i].name: bar.brick(name))
+                bar.column(designs[i].name)
             return results
         with contextlib.ExitStack() as stack:
             if client is None:
                 n = workers or min(len(jobs), local_cores())
                 client = stack.enter_context(dask_client(scheduler, n))
+            if bar.enabled:  # each brick a worker places is an event the bar counts
+                client.subscribe_topic(BRICK_TOPIC, lambda event: bar.brick(event[1]))
+                stack.callback(client.unsubscribe_topic, BRICK_TOPIC)
             # The biggest columns first: with more columns than workers, the last one to start
             # should be a short one (the makespan is the study's wall time).
             order = sorted(range(len(jobs)), key=lambda k: -_bricks(designs[k]))
@@ -95,10 +105,9 @@ def build_columns(designs, out_dirs, seeds=0, max_bricks: int | None = None, cel
                 if error is not None:
                     raise RuntimeError(f"{designs[i].name}: the build could not finish: {error}") from error
                 results[i] = result
-                _tick(bar, designs[i].name)
+                bar.column(designs[i].name)
     finally:
-        if bar is not None:
-            bar.close()
+        bar.close()
     return results
 
 
@@ -107,21 +116,44 @@ def _bricks(design: ColumnDesign) -> int:
 
 
 def _build_item(item, max_bricks=None, cell=None):
+    from distributed import get_worker
+
     design_json, out_dir, seed = item
-    return build_task(design_json, out_dir, seed, max_bricks, cell)
+    worker, name = get_worker(), ColumnDesign.from_json(design_json).name
+    return build_task(design_json, out_dir, seed, max_bricks, cell,
+                      on_brick=lambda _: worker.log_event(BRICK_TOPIC, name))
 
 
-def _bar(total: int, enabled: bool):
-    if not enabled:
-        return None
-    try:
-        from tqdm.auto import tqdm
-    except ImportError:
-        return None
-    return tqdm(total=total, desc="columns", unit="column", file=sys.stderr)
+class _Bar:
+    """Bricks placed over every column's bricks (a tqdm bar, or nothing), and the columns built
+    in its words: the paper's six columns took minutes each, and a bar of columns sat at 0 of 6."""
 
+    def __init__(self, bricks: int, columns: int, enabled: bool):
+        self.columns, self.built, self.bar = columns, 0, None
+        if enabled:
+            try:
+                from tqdm.auto import tqdm
+            except ImportError:
+                return
+            self.bar = tqdm(total=bricks, desc="bricks", unit="brick", file=sys.stderr)
+            self._words("")
 
-def _tick(bar, name: str):
-    if bar is not None:
-        bar.update(1)
-        bar.set_postfix_str(f"{name} built")
+    @property
+    def enabled(self) -> bool:
+        return self.bar is not None
+
+    def _words(self, last: str) -> None:
+        self.bar.set_postfix_str(f"{self.built} of {self.columns} columns built" + (f", last {last}" if last else ""))
+
+    def brick(self, name: str) -> None:
+        if self.bar is not None:
+            self.bar.update(1)
+
+    def column(self, name: str) -> None:
+        self.built += 1
+        if self.bar is not None:
+            self._words(name)
+
+    def close(self) -> None:
+        if self.bar is not None:
+            self.bar.close()

@@ -125,3 +125,33 @@ def test_builds_come_back_in_the_designs_order(dask_cluster, tmp_path):
     for design, out, result, seed in zip(designs, outs, results, (0, 1)):
         assert result.files["metrics"].startswith(str(out)) and (out / "dashboard.html").exists()
         assert result.summary["seed"] == seed and result.summary["bricks"] == 1
+
+
+def test_the_builds_bar_counts_every_brick_the_workers_place(dask_cluster, tmp_path, monkeypatch):
+    """Progress per brick, not per column: the paper's six columns sat at 0 of 6 for minutes."""
+    import workbench.pipeline as pipeline
+
+    seen = []
+
+    class Recorder(pipeline._Bar):
+        def __init__(self, bricks, columns, enabled):
+            self.columns, self.built, self.bar, self.total, self.bricks = columns, 0, True, bricks, 0
+            seen.append(self)
+
+        def _words(self, last):
+            pass
+
+        def brick(self, name):
+            self.bricks += 1
+
+        def close(self):
+            pass
+
+    monkeypatch.setattr(pipeline, "_Bar", Recorder)
+    designs = [preset("triangle", layers=1), preset("square", layers=1)]
+    pipeline.build_columns(designs, [tmp_path / d.name for d in designs], max_bricks=2, client=dask_cluster.client)
+    bar = seen[0]
+    deadline = time.monotonic() + 10  # the events come on the client's event loop
+    while bar.bricks < 4 and time.monotonic() < deadline:
+        time.sleep(0.1)
+    assert (bar.total, bar.bricks, bar.built, bar.columns) == (4, 4, 2, 2)

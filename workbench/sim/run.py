@@ -231,6 +231,7 @@ def simulate(
     max_bricks: int | None = None,
     stop=None,
     on_cell=None,
+    on_brick=None,
 ) -> SimulationResult:
     """Build ``column`` (a ``workbench.design.Column``) brick by brick in a fresh PyBullet world.
 
@@ -248,12 +249,15 @@ def simulate(
     finished (a second signal cuts it short); either way the remaining targets are recorded as
     stopped, reason "interrupted", every file is written and ``summary["interrupted"]`` is True.
     A signal while the files are written lets them finish, then raises KeyboardInterrupt.
+    on_brick(record): called with each target's ``BrickRecord`` once it is decided (placed,
+    failed or not tried), in build order: progress for a caller that shows its own.
     on_cell(cell): called with the ``BuildCell`` once the world is set up, before the first
     brick (live viewers hook the world's step callbacks here).
     """
     check_type("column", column, Column, "a Column, e.g. generate_column(design)")
     with signals_deferred(BEFORE_THE_FIRST_BRICK):
-        result = _build(column, seed, progress, cell, material, gui, renderer, faults, max_bricks, stop, on_cell)
+        result = _build(column, seed, progress, cell, material, gui, renderer, faults, max_bricks, stop, on_cell,
+                        on_brick)
         if out_dir is not None:
             with signals_deferred(WHILE_WRITING):
                 result.files = write_outputs(out_dir, result, column)
@@ -262,7 +266,8 @@ def simulate(
     return result
 
 
-def _build(column, seed, progress, cell, material, gui, renderer, faults, max_bricks, stop, on_cell) -> SimulationResult:
+def _build(column, seed, progress, cell, material, gui, renderer, faults, max_bricks, stop, on_cell,
+           on_brick=None) -> SimulationResult:
     """``simulate`` without its files: set up the world and the cell, pre-flight, build every
     target (stopping before the next one once a signal came), the result."""
     wall_start, cpu_start = time.perf_counter(), time.process_time()
@@ -284,13 +289,15 @@ def _build(column, seed, progress, cell, material, gui, renderer, faults, max_br
         report = preflight(cell, targets, column, order_plan.conflicts)
         if progress and not report.ok:
             print("pre-flight found problems:\n  " + "\n  ".join(report.lines()), file=sys.stderr, flush=True)
-        callback = None
         if progress:
             bar = _progress_bar(len(targets))
+
+        def callback(record):
             if bar is not None:
-                def callback(record):
-                    bar.update(1)
-                    bar.set_postfix_str(f"{record.status} {record.reason}".strip())
+                bar.update(1)
+                bar.set_postfix_str(f"{record.status} {record.reason}".strip())
+            if on_brick is not None:
+                on_brick(record)
         sim_start = world.sim_time_s
         with signals_deferred(DURING_THE_BUILD, stop_at_once=True):
             def stop_now():
