@@ -100,7 +100,11 @@ def test_the_chooser_exports_the_chosen_design(results, tmp_path):
     assert key in results.keys and len(chooser.dropdown.options) == min(5, int(np.sum(results.column("status") == "ok")))
     path = chooser.export()
     design = read_design_json(path)
-    assert design.name == f"square-{key[:8]}"
+    i = results.keys.index(key)
+    words = ", ".join(f"{label} {results.column(k)[i]:g}" for k, label in (("phi_deg", "rotation per course"),
+                                                                         ("layers", "courses")) if k in results.study.space.keys)
+    assert design.name.startswith("square: ") and words.split(",")[0] in design.name
+    assert dict(chooser.dropdown.options)[design.name] == key  # the dropdown shows the same words
     original = json.loads(results.table.column("design_json")[results.keys.index(key)].as_py())
     assert {k: v for k, v in design.to_dict().items() if k != "name"} == {k: v for k, v in original.items() if k != "name"}
 
@@ -146,3 +150,28 @@ def test_a_falling_variant_sits_at_zero_and_the_margin_is_drawn(tmp_path):
     falls = next(t for t in fig.data if t.name == "falls")
     assert list(falls.y) == [0.0]
     assert fig.layout.shapes and fig.layout.shapes[0].y0 == study.settings.min_load_factor
+
+
+def test_the_run_button_runs_the_forms_study_and_says_what_is_wrong(tmp_path):
+    explorer = ev.Explorer("square", out_dir=tmp_path / "study", fast=True)
+    explorer.form.rows["phi_deg"][0].value = False  # a study of the layers alone: quick
+    explorer.form.rows["layers"][1].value, explorer.form.rows["layers"][2].value = (2, 3), 2
+    explorer.form.buildable.value = False
+    explorer.run_button.click()
+    assert explorer.results is not None and len(explorer.results) == 2 and not explorer.run_button.disabled
+    explorer.form.base = preset("square", brick_length_m=0.03, gap_m=0.04)
+    explorer.form.bond.value = "running"
+    explorer.run_button.click()  # refused by the form: the button says so, nothing raises
+    assert explorer.form.message.value and "half bricks" in explorer.form.message.value
+
+
+def test_a_variant_that_failed_before_its_verdict_is_drawn_with_its_reason(tmp_path):
+    # bricks_per_side=0 cannot be laid: that variant fails before any analysis.
+    space = Space((parse_axis("bricks_per_side=0,2"),))
+    results = run_study(Study(preset("square", layers=2), space), tmp_path, serial=True, progress=False)
+    verdict = list(sf.verdicts(results))
+    assert sorted(verdict) == ["failed (the reason: hover)", "stands"]
+    fig = sf.height_vs_margin(results)
+    failed = next(t for t in fig.data if t.name == "failed (the reason: hover)")
+    assert len(failed.x) == 1 and "bricks_per_side" in failed.text[0]  # the reason, readable in the hover
+    assert "1 failed variants not drawn" in sf.pareto_figure(results).layout.title.text

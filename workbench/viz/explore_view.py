@@ -178,9 +178,27 @@ class VariantChooser:
         self.widget = w.VBox([w.HBox([self.dropdown, self.open_button, self.export_button]), self.message, self.area])
 
     def _option(self, i: int) -> tuple[str, str]:
-        """(label, key) of variant row ``i``: its key and varied parameters."""
-        key = self.results.keys[i]
-        return f"{key}  " + ", ".join(f"{k} {format_cell(v[i])}" for k, v in self._varied.items()), key
+        """(label, key) of variant row ``i``: what it is, in words (its key is the value)."""
+        return self.variant_name(i), self.results.keys[i]
+
+    def variant_name(self, i: int) -> str:
+        """Variant row ``i`` by what it is: its base and the values of what the study varied, in
+        the designer's words and units ("square: rotation per course 6 deg, courses 12")."""
+        from workbench.design import design_parameters
+        from workbench.viz.panel_values import to_widget, widget_unit
+
+        params = {p.name: p for p in design_parameters()}
+        words = []
+        for k, v in self._varied.items():
+            param = params.get(k)
+            if param is None:
+                words.append(f"{k} {format_cell(v[i])}")
+                continue
+            unit = widget_unit(param)[0]
+            value = to_widget(param, v[i]) if isinstance(v[i], (int, float, np.floating, np.integer)) else v[i]
+            words.append(f"{param.label} {format_cell(value)}" + (f" {unit}" if unit else ""))
+        base = self.results.design(self.results.keys[i]).name
+        return f"{base}: {', '.join(words)}" if words else f"{base} ({self.results.keys[i][:8]})"
 
     @property
     def key(self) -> str | None:
@@ -218,8 +236,7 @@ class VariantChooser:
         key = key or self.key
         if key is None:
             raise DesignError("variant: the study has no successful variant to choose")
-        design = self.results.design(key)
-        return design.replace(name=f"{design.name}-{key[:8]}")
+        return self.results.design(key).replace(name=self.variant_name(self.results.keys.index(key)))
 
     def open(self, key: str | None = None):
         """The designer panel on the chosen variant (shown below the chooser)."""
@@ -297,9 +314,29 @@ class Explorer:
     """Notebook 04 in one object: ``form`` (the study), ``run()``, then the views."""
 
     def __init__(self, base: ColumnDesign | str = "square", out_dir="out/explore", fast: bool | None = None):
+        import ipywidgets as w
+
         self.form = StudyForm(base, fast)
         self.out_dir = Path(out_dir)
         self.results = None
+        self.run_button = w.Button(description="Run the study", icon="play", button_style="primary",
+                                   tooltip="evaluate every variant of the form's study (the cell below shows the "
+                                           "results); variants already in the folder are kept")
+        self.run_output = w.Output()
+        self.run_button.on_click(lambda _: self._run_clicked())
+        self.widget = w.VBox([self.form.widget, self.run_button, self.run_output])
+
+    def _run_clicked(self):
+        self.run_button.disabled = True
+        try:
+            with self.run_output:
+                self.run_output.clear_output()
+                try:
+                    self.run()
+                except (ValueError, OSError, RuntimeError) as exc:  # the form names what is wrong
+                    print(f"the study did not run: {exc}")
+        finally:
+            self.run_button.disabled = False
 
     def run(self, **kwargs):
         """Run the form's study into ``out_dir`` on a LocalCluster (or ``scheduler=``), with a
@@ -337,7 +374,9 @@ class Explorer:
         return VariantChooser(self._need(), objectives, n)
 
     def _ipython_display_(self):
-        self.form._ipython_display_()
+        from IPython.display import display
+
+        display(self.widget)
 
 
 def open_explorer(base: ColumnDesign | str = "square", out_dir="out/explore") -> Explorer:

@@ -74,7 +74,7 @@ def _hover(results) -> list[str]:
 #: factor was not computed (the analysis' scope) or the column falls, the point sits at 0.
 VERDICT_STYLES = (("stands", "#1a7f37", "circle"), ("stands, but only just", "#e69500", "circle"),
                   ("stands (load factor not computed)", "#1a7f37", "x"), ("falls", "#c62828", "circle"),
-                  ("not analysed", "#9e9e9e", "x"))
+                  ("not analysed", "#9e9e9e", "x"), ("failed (the reason: hover)", "#6d1b1b", "x-thin-open"))
 
 
 def verdicts(results) -> np.ndarray:
@@ -87,6 +87,8 @@ def verdicts(results) -> np.ndarray:
     out[up & np.isnan(factor)] = "stands (load factor not computed)"
     out[up & np.isfinite(factor)] = "stands"
     out[up & np.isfinite(factor) & (only_just == 1.0)] = "stands, but only just"
+    # Failed before any verdict (a design that cannot be laid, a stage's error): said so.
+    out[(out == "not analysed") & (results.column("status") == "failed")] = "failed (the reason: hover)"
     return out
 
 
@@ -98,6 +100,8 @@ def height_vs_margin(results):
 
     height, factor = results.column("height_m"), results.column("load_factor")
     verdict = verdicts(results)
+    # A variant that failed before its geometry has no height: drawn on the axis, its reason in the hover.
+    height = np.where(np.isfinite(height), height, 0.0)
     factor = np.where(np.isin(verdict, ("stands", "stands, but only just")), factor, 0.0)
     bricks, hover = results.column("bricks"), np.array(_hover(results))
     keys = np.array(results.keys, dtype=object)
@@ -145,7 +149,9 @@ def pareto_figure(results, objectives=DEFAULT_OBJECTIVES):
                              name="Pareto front", text=hover[front][order], customdata=keys[front][order],
                              hovertemplate="%{text}<extra></extra>",
                              marker=marker, line=dict(color="#c62828", dash="dot")))
-    fig.update_layout(title=f"Pareto front of {', '.join(map(str, objs))}: {int(front.sum())} variants",
+    failed = int(np.sum(~ok))
+    not_drawn = f" ({failed} failed variants not drawn: they have no {objs[0].column})" if failed else ""
+    fig.update_layout(title=f"Pareto front of {', '.join(map(str, objs))}: {int(front.sum())} variants{not_drawn}",
                       xaxis_title=str(objs[0]), yaxis_title=str(objs[1]) if len(objs) > 1 else "", height=440)
     return fig
 
