@@ -70,6 +70,7 @@ class StudyForm:
         base = preset(base) if isinstance(base, str) else base
         start = default_ranges(fast)
         style = {"description_width": "110px"}
+        row_style = {"description_width": "180px"}  # the parameters' words: "rotation per course (deg)"
         self.preset = w.Dropdown(options=list(PRESETS), value=base.name if base.name in PRESETS else None,
                                  description="preset", style=style)
         self.family = w.Dropdown(options=[f.name for f in families()], value=base.family, description="family",
@@ -81,9 +82,12 @@ class StudyForm:
             init = start["vary"].get(key)
             value = getattr(base, key, param.default)
             a, b = (init[0], init[1]) if init else (value, value)
+            words = f"{param.label} ({param.unit})" if param.unit else param.label
+            extra = {} if is_int else {"readout_format": ".3g"}  # a 5 mm gap reads 0.005, not 0.01
             slider = (w.IntRangeSlider if is_int else w.FloatRangeSlider)(
-                min=lo, max=hi, step=step, value=(min(max(a, lo), hi), min(max(b, lo), hi)), description=key,
-                style=style, layout=w.Layout(width="420px"), continuous_update=False)
+                min=lo, max=hi, step=step, value=(min(max(a, lo), hi), min(max(b, lo), hi)), description=words,
+                tooltip=f"{key} (the study's axis)", style=row_style, layout=w.Layout(width="520px"),
+                continuous_update=False, **extra)
             vary = w.Checkbox(value=init is not None, description="vary", indent=False, layout=w.Layout(width="60px"))
             count = w.BoundedIntText(value=init[2] if init else 3, min=1, max=1000, description="count",
                                      style={"description_width": "40px"}, layout=w.Layout(width="110px"))
@@ -92,8 +96,10 @@ class StudyForm:
                                         style=style)
         self.samples = w.BoundedIntText(value=64, min=1, max=100_000, description="samples", style=style)
         self.seed = w.BoundedIntText(value=0, min=0, max=2**31 - 1, description="seed", style=style)
-        self.buildable = w.Checkbox(value=True, description="buildable (robot pre-flight, planned build time)")
-        self.simulate = w.Checkbox(value=False, description="simulate (PyBullet, slow: for a short list)")
+        self.buildable = w.Checkbox(value=True, description="buildable (robot pre-flight, planned build time)",
+                                    indent=False, layout=w.Layout(width="auto"))
+        self.simulate = w.Checkbox(value=False, description="simulate (PyBullet, slow: for a short list)",
+                                   indent=False, layout=w.Layout(width="auto"))
         self.bond = w.ToggleButtons(options=["stack", "running", "both"], value=base.bond, description="bond",
                                     style=style, tooltip="running: odd courses half a brick along their runs, "
                                                          "runs with ends closed by half bricks; both: vary it")
