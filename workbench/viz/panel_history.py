@@ -64,21 +64,21 @@ class PanelHistory:
         self._last_step_s = -float("inf")  # the next edit is a step of its own
         self._history_buttons()
 
+    def _step(self, source: list, target: list) -> bool:
+        """Show the last design of ``source``, keeping the current one on ``target``."""
+        if not source:
+            return False
+        target.append(self.design)
+        self._replay(source.pop())
+        return True
+
     def undo(self) -> bool:
         """Back to the design before the last step (False when there is none)."""
-        if not self._past:
-            return False
-        self._future.append(self.design)
-        self._replay(self._past.pop())
-        return True
+        return self._step(self._past, self._future)
 
     def redo(self) -> bool:
         """Forward again to the design the last undo left (False when there is none)."""
-        if not self._future:
-            return False
-        self._past.append(self.design)
-        self._replay(self._future.pop())
-        return True
+        return self._step(self._future, self._past)
 
     def load_design(self, path=None) -> bool:
         """Show the design of ``path`` (default: the path box), a design JSON or a COMPAS
