@@ -77,6 +77,7 @@ class SimulatedArm:
         if getattr(self, "arm_joint_names", None):
             self._find_joints()
         self.dof = len(self.arm_joints)
+        self.mount_links = self._links_fixed_to_base()
         with open(urdf) as handle:
             self.chain = chain_from_urdf(handle.read(), self.tcp_link_name)
         self.base2world = yaw_base2world(self.base_xyz_m, self.base_yaw_rad)
@@ -109,6 +110,30 @@ class SimulatedArm:
         self.arm_joints = tuple(joints[n] for n in self.arm_joint_names)
         self.finger_joints = tuple(joints[n] for n in self.finger_joint_names)
         self.tcp_link = links[self.tcp_link_name]
+
+    def _links_fixed_to_base(self) -> frozenset:
+        """The base (-1) and the links joined to it by fixed joints only: they stand on the
+        mount (touching the pedestal is how the arm stands), the others move."""
+        info = [p.getJointInfo(self.body, j, physicsClientId=self.client)
+                for j in range(p.getNumJoints(self.body, physicsClientId=self.client))]
+        fixed = {-1}
+        for i in info:  # a joint's parent link has a lower index than its child
+            if i[2] == p.JOINT_FIXED and i[16] in fixed:
+                fixed.add(i[0])
+        return frozenset(fixed)
+
+    def clearance_at_m(self, q_rad, other: int, max_m: float = 0.1) -> float:
+        """The least distance (m) of the arm's moving links (all but ``mount_links``) from body
+        ``other`` were the arm at configuration q_rad (negative: they would overlap; inf:
+        farther than max_m). The arm is put back where it was, at the same joint speeds."""
+        states = p.getJointStates(self.body, self.arm_joints, physicsClientId=self.client)
+        try:
+            for j, q in zip(self.arm_joints, q_rad):
+                p.resetJointState(self.body, j, float(q), physicsClientId=self.client)
+            return self.world.clearance_m(self.body, other, max_m, self.mount_links)
+        finally:
+            for j, (q, qd, *_) in zip(self.arm_joints, states):
+                p.resetJointState(self.body, j, q, qd, physicsClientId=self.client)
 
     # -- state ----------------------------------------------------------------------------
     def reset(self, q_rad, finger_m: float):

@@ -22,7 +22,8 @@ __all__ = ["BuildCell"]
 
 
 class BuildCell:
-    """World, arm on its pedestal, belt, camera, the motion planner of the arm, its ready pose.
+    """World, arm on its pedestal (``pedestal``: its body, None on the floor), belt, camera, the
+    motion planner of the arm, its ready pose.
 
     world: a ``SimWorld`` (made with the cell's physics); spec: the ``RobotCell``; layout: its
     ``planning.layout.Layout`` for the column (``spec.layout``); seed: belt and depth noise.
@@ -37,9 +38,11 @@ class BuildCell:
         cycle = spec.cycle
         self.dims_m = np.asarray(world.material.dims_m, dtype=float)
         self.base_xy_m = np.asarray(layout.robot_base_xy_m, dtype=float)
+        self.pedestal: int | None = None  # the body the arm stands on (None: on the floor)
         if layout.robot_base_z_m > 0:
             half = spec.mount.pedestal_half_xy_m
-            world.add_static_box([half, half, layout.robot_base_z_m / 2], [*self.base_xy_m, layout.robot_base_z_m / 2])
+            self.pedestal = world.add_static_box([half, half, layout.robot_base_z_m / 2],
+                                                 [*self.base_xy_m, layout.robot_base_z_m / 2])
         self.arm = simulated_arm(spec.arm.name)(world, spec.arm, spec.gripper, (*self.base_xy_m, layout.robot_base_z_m),
                                                 layout.robot_yaw_rad)
         self.motion = MotionPlanner(self.arm, layout, cycle, world.dt_s)

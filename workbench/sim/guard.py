@@ -18,8 +18,9 @@ _UNGUARDED_EVERY_STEPS = 8
 
 
 class ContactGuard:
-    """Watches the arm in ``cell`` against the belt, the placed bricks (``place(brick_id,
-    body)`` tells it of each, and of a brick's new body) and obstacles; ``held``: the body the
+    """Watches the arm in ``cell`` against the belt, the pedestal it stands on (but the links
+    fixed to its base), the placed bricks (``place(brick_id, body)`` tells it of each, and of a
+    brick's new body) and obstacles; ``held``: the body the
     fingers hold (its contacts with the arm are the grasp; its own contacts count while it is
     carried high)."""
 
@@ -72,10 +73,13 @@ class ContactGuard:
 
     def check(self):
         world, placed = self.cell.world, self._placed
-        for other, link in world.contacts(self.cell.arm.body):
+        arm = self.cell.arm
+        for other, link in world.contacts(arm.body):
             if other == self.held:
                 continue
-            if other in self.obstacles or other in placed:
+            # the pedestal: the links that stand on it touch it, any other link must not
+            if other in self.obstacles or other in placed or (other == self.cell.pedestal
+                                                               and link not in arm.mount_links):
                 self._touched(f"arm link {link}", other)
                 return
         if self.held is not None and self._carried_above_z is not None \
@@ -85,10 +89,11 @@ class ContactGuard:
                 self._touched("the carried brick", other)
 
     def touching(self, body) -> int | None:
-        """A placed brick or an obstacle that ``body`` touches, or None (the belt does not
-        count: a brick leaves it at the lift)."""
+        """A placed brick, the pedestal or an obstacle that ``body`` touches, or None (the belt
+        does not count: a brick leaves it at the lift)."""
         for other, _ in self.cell.world.contacts(body):
-            if other in self._placed or (other in self.obstacles and other != self.cell.conveyor.body):
+            if other in self._placed or other == self.cell.pedestal or \
+                    (other in self.obstacles and other != self.cell.conveyor.body):
                 return other
         return None
 
@@ -100,4 +105,6 @@ class ContactGuard:
     def _name(self, body: int) -> str:
         if body == self.cell.conveyor.body:
             return "the belt"
+        if body == self.cell.pedestal:
+            return "the pedestal"
         return f"placed brick {self._placed[body]}" if body in self._placed else "an obstacle"

@@ -143,18 +143,23 @@ class MotionPlanner:
             return CyclePlan(keys, pick_yaw, place_yaw, {"align": q_align, **legs}, joint_space)
         raise PlanningFailed(reason) from error
 
-    def place_reachable(self, keys: CycleKeyframes, brick_yaw_rad: float, target_yaw_rad: float) -> bool:
-        """Whether some grasp of a brick lying at ``brick_yaw_rad`` reaches the point above the
-        target and the target (IK, the task's order of grasps): the pre-flight's reach test."""
+    def place_configurations(self, keys: CycleKeyframes, brick_yaw_rad: float, target_yaw_rad: float):
+        """(q above the target, q at the target) of the first grasp of a brick lying at
+        ``brick_yaw_rad`` (the task's order of grasps) whose IK reaches both, or None."""
         above, place = keys.above_m, keys.place_m
         for _, place_yaw, _ in tool_yaw_options(brick_yaw_rad, keys.grasp_m, target_yaw_rad, place,
                                                 self.wrist_angle_rad, self.arm.limits):
             try:
-                self.arm.ik(place, place_yaw, self.ik(above, place_yaw, self.seed(place, place_yaw)))
-                return True
+                q_above = self.ik(above, place_yaw, self.seed(place, place_yaw))
+                return q_above, self.arm.ik(place, place_yaw, q_above)
             except IKError:
                 continue
-        return False
+        return None
+
+    def place_reachable(self, keys: CycleKeyframes, brick_yaw_rad: float, target_yaw_rad: float) -> bool:
+        """Whether some grasp of a brick lying at ``brick_yaw_rad`` reaches the point above the
+        target and the target (IK, the task's order of grasps): the pre-flight's reach test."""
+        return self.place_configurations(keys, brick_yaw_rad, target_yaw_rad) is not None
 
     # -- timing ---------------------------------------------------------------------------
     def timed(self, legs, corners, holding: bool = False, radii_m=None):

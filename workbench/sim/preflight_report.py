@@ -31,8 +31,11 @@ class PreflightReport:
     crowd each other's fingers whatever the order; and the approach sweep
     (``planning.sweep.SweepReport``: every move of every cycle against the bricks already
     placed and the belt), whose ``blocked`` entries name the brick, what it hits and in which
-    move; and the bricks the belt does not deliver (``not_on_belt``: shorter ones, a running
-    bond's half bricks; the belt brings one size, ``belt_brick_m``)."""
+    move; the bricks the belt does not deliver (``not_on_belt``: shorter ones, a running
+    bond's half bricks; the belt brings one size, ``belt_brick_m``); and the bricks placing
+    which the arm's links come closer to its pedestal than the task's clearance
+    (``near_pedestal``: (brick id, clearance m), negative where they would overlap; the sweep
+    checks only the hand)."""
 
     unreachable: tuple = ()
     blocked_pairs: tuple = ()
@@ -41,6 +44,7 @@ class PreflightReport:
     not_on_belt: tuple = ()
     not_on_belt_m: tuple = ()
     belt_brick_m: tuple = ()
+    near_pedestal: tuple = ()
 
     @property
     def blocked(self) -> tuple:
@@ -48,7 +52,8 @@ class PreflightReport:
 
     @property
     def ok(self) -> bool:
-        return not self.unreachable and not self.blocked_pairs and not self.blocked and not self.not_on_belt
+        return (not self.unreachable and not self.blocked_pairs and not self.blocked and not self.not_on_belt
+                and not self.near_pedestal)
 
     def as_dict(self) -> dict:
         return {
@@ -57,12 +62,16 @@ class PreflightReport:
             "blocked_pairs": [[int(i), int(j)] for i, j in self.blocked_pairs],
             "reach_margin_m": float(self.reach_margin_m),
             "not_on_belt": [int(i) for i in self.not_on_belt],
+            "near_pedestal": [[int(i), float(gap)] for i, gap in self.near_pedestal],
             "sweep": None if self.sweep is None else self.sweep.as_dict(),
         }
 
     def lines(self) -> list[str]:
         """One line per problem, for people: empty when the pre-flight passed."""
         out = [f"brick {i}: placement or the point above it out of reach" for i in self.unreachable]
+        out += [f"brick {i}: the arm comes within {gap * 1e3:.1f} mm of its pedestal placing it"
+                if gap >= 0 else f"brick {i}: the arm meets its pedestal placing it ({-gap * 1e3:.1f} mm into it)"
+                for i, gap in self.near_pedestal]
         if self.not_on_belt:
             sizes = " and ".join(_mm(d) for d in self.not_on_belt_m)
             out.append(f"{len(self.not_on_belt)} bricks are {sizes} (bricks {_ids(self.not_on_belt)}): the belt "

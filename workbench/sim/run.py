@@ -74,7 +74,9 @@ def preflight(cell: BuildCell, targets, column, blocked_pairs=()) -> PreflightRe
     must reach, as the task tries them); and the approach sweep of every move of their cycles
     against the bricks placed before and the belt (``planning.sweep.approach_sweep``, at the
     task's clearance, for the grasp of a brick arriving straight). Both take the cycle's
-    keyframes from ``planning.cycle``, as the task does. Bricks that will not be built are not
+    keyframes from ``planning.cycle``, as the task does; and the arm's links against its pedestal
+    above and at every target (``near_pedestal``: closer than the task's clearance). Bricks that
+    will not be built are not
     checked (their rows of the sweep's clearances are inf), nor are the bricks the belt does not
     deliver (``not_on_belt``), which are never placed."""
     settings = cell.spec.task
@@ -82,7 +84,7 @@ def preflight(cell: BuildCell, targets, column, blocked_pairs=()) -> PreflightRe
     belt_yaw, spawn_rad = station.belt_yaw_rad, station.max_spawn_yaw_rad
     pick_centre = station.pick_centre_m(cell.dims_m[2])
     built = np.array([t.brick_id for t in targets], dtype=int)
-    unreachable = []
+    unreachable, near_pedestal = [], []
     pick_tool, place_tool = np.empty(len(built)), np.empty(len(built))
     for k, target in enumerate(targets):
         if not target.on_belt:
@@ -92,13 +94,31 @@ def preflight(cell: BuildCell, targets, column, blocked_pairs=()) -> PreflightRe
                                                           motion.wrist_angle_rad, cell.arm.limits)
         if not all(motion.place_reachable(keys, belt_yaw + d, target.yaw_rad) for d in (0.0, -spawn_rad, spawn_rad)):
             unreachable.append(target.brick_id)
+        gap = _pedestal_clearance_m(cell, keys, belt_yaw, target.yaw_rad)
+        if gap < settings.approach_clearance_m:
+            near_pedestal.append((target.brick_id, gap))
     delivered = np.array([t.on_belt for t in targets], dtype=bool)
     sweep = _prefix_sweep(column, built[delivered], station, pick_tool[delivered], place_tool[delivered], cell.spec)
     missing = built[~delivered]
     _, w, h = (float(v) for v in column.brick_dims_m)
     sizes = tuple((float(length), w, h) for length in np.unique(np.round(column.lengths_m[missing], 9))[::-1])
     return PreflightReport(tuple(unreachable), tuple(blocked_pairs), cell.layout.reach_margin_m, sweep,
-                           tuple(int(i) for i in missing), sizes, tuple(float(v) for v in cell.dims_m))
+                           tuple(int(i) for i in missing), sizes, tuple(float(v) for v in cell.dims_m),
+                           tuple(near_pedestal))
+
+
+def _pedestal_clearance_m(cell: BuildCell, keys, brick_yaw_rad: float, target_yaw_rad: float) -> float:
+    """How far the arm's moving links stay from its pedestal above the target and at it (for a
+    brick arriving straight, the task's first grasp that reaches; inf without a pedestal or a
+    grasp). The descent to the target is the lowest the arm comes near its base, and its lowest
+    point the target: placing a low brick close to the base, the wrist comes down to the
+    pedestal's top."""
+    if cell.pedestal is None:
+        return float("inf")
+    q = cell.motion.place_configurations(keys, brick_yaw_rad, target_yaw_rad)
+    if q is None:
+        return float("inf")  # unreachable: the reach test reports it
+    return min(cell.arm.clearance_at_m(q_i, cell.pedestal) for q_i in q)
 
 
 def _prefix_sweep(column, built, station, pick_tool, place_tool, spec: RobotCell) -> SweepReport:

@@ -180,6 +180,13 @@ class SimWorld:
             points = p.getContactPoints(body, other, -1 if link is None else link, -1, physicsClientId=self.client)
         return [(c[2], c[3]) for c in points]
 
+    def clearance_m(self, body: int, other: int, max_m: float, skip_links=()) -> float:
+        """The least distance (m) between ``body``'s links (but those in skip_links) and
+        ``other`` at their present poses, negative where they overlap; inf when nothing is
+        within max_m."""
+        points = p.getClosestPoints(body, other, float(max_m), physicsClientId=self.client)
+        return min((c[8] for c in points if c[3] not in skip_links), default=float("inf"))
+
     def add_static_box(self, half_extents_m, position_m, rgba=(0.5, 0.5, 0.5, 1.0)) -> int:
         """A fixed box (a pedestal, an obstacle), centred at position_m (3,); returns its body id."""
         half = list(map(float, half_extents_m))
