@@ -172,3 +172,62 @@ def test_the_explore_stages_build_with_the_robot_they_are_given():
     assert all(r["buildable"] for r in rows.values())
     # the same bricks, another arm: another layout and another planned time
     assert rows["ur5"]["build_time_s"] != rows["panda"]["build_time_s"]
+
+
+def _on_the_old_pedestal(cell):
+    """The UR5's cell on the 0.24 m square pedestal it stood on before."""
+    from dataclasses import replace
+
+    return replace(cell, mount=replace(cell.mount, pedestal_half_xy_m=0.12))
+
+
+def test_the_preflight_finds_the_arm_meeting_its_pedestal():
+    # placing orthogonal's brick 8 (first course, 0.317 m from the base) the UR5's wrist came
+    # down onto the corner of a 0.24 m pedestal; its own pedestal keeps it clear
+    from workbench.sim.run import check_buildable
+
+    column = generate_column(preset("orthogonal", layers=2))
+    old = check_buildable(column, _on_the_old_pedestal(RobotCell.for_arm("ur5")))
+    assert not old.ok and [i for i, _ in old.near_pedestal] == [8, 17]
+    assert old.near_pedestal[0][1] < 0 and "brick 8: the arm meets its pedestal" in old.lines()[0]
+    assert old.as_dict()["near_pedestal"][0][0] == 8
+    new = check_buildable(column, RobotCell.for_arm("ur5"))
+    assert new.ok and new.near_pedestal == ()
+
+
+def test_an_arm_link_on_the_pedestal_is_a_protective_stop():
+    from workbench.sim._pybullet import p
+    from workbench.sim.cell import BuildCell
+    from workbench.sim.guard import ContactGuard
+    from workbench.sim.physics import BrickMaterial
+    from workbench.sim.world import SimWorld
+
+    column = generate_column(preset("orthogonal", layers=1))
+    spec = _on_the_old_pedestal(RobotCell.for_arm("ur5"))
+    with SimWorld(spec.physics, BrickMaterial(), renderer="tiny") as world:
+        cell = BuildCell(world, spec, spec.layout(column.positions_m))
+        guard = ContactGuard(cell)
+        world.step()
+        guard.check()  # the base stands on the pedestal: no contact of its own
+        assert guard.contact is None and cell.arm.clearance_at_m(cell.q_ready, cell.pedestal) > 0.01
+        place = np.asarray(column.positions_m[8]) + [0.0, 0.0, spec.cycle.tcp_above_centre_m]
+        q = cell.arm.ik(place, float(column.yaw_rad[8]), cell.q_ready)
+        assert cell.arm.clearance_at_m(q, cell.pedestal) < 0
+        for j, v in zip(cell.arm.arm_joints, q):
+            p.resetJointState(cell.arm.body, j, float(v), physicsClientId=world.client)
+        cell.arm.command(q, np.zeros(6))
+        world.step()
+        guard.check()
+        assert guard.contact == "arm link 4 touched the pedestal"  # wrist_1_link
+
+
+def test_the_ur5_places_the_first_course_next_to_its_base():
+    # orthogonal's brick 8: from the 0.24 m pedestal the wrist pushed the arm 26 mm off and the
+    # brick slipped three times; now placed within the target
+    from workbench.sim.run import simulate
+
+    column = generate_column(preset("orthogonal", layers=1))
+    result = simulate(column, seed=0, progress=False, cell=RobotCell.for_arm("ur5"), max_bricks=9)
+    brick = result.records[8]
+    assert brick.status == "placed" and brick.attempts == 1 and brick.collisions == 0
+    assert brick.position_error_m < 1e-3

@@ -97,8 +97,15 @@ RG2_HAND = GripperModel(
 
 #: On a 0.30 m pedestal: from the default 0.15 m the UR5's upper arm, swinging to the belt, met
 #: the top courses of the wider presets (measured: `orthogonal` stopped at brick 72 of 153, its
-#: upper arm on brick 71; 152 of 153 placed from 0.30 m).
-UR5_MOUNT = Mount(pedestal_height_m=0.30)
+#: upper arm on brick 71; 152 of 153 placed from 0.30 m). Its top 0.18 m square, the UR5's
+#: 149 mm base with 15 mm to spare: placing a brick of the first course, the tool 0.02 m above
+#: the ground, the wrist (``wrist_1_link``) comes down to the pedestal's top, and within 0.32 m
+#: of the base it reached the corner of the default 0.24 m square (measured: `orthogonal` brick 8
+#: at 0.317 m, the wrist 2.8 mm into it, the arm pushed 26 mm off and the brick slipped;
+#: `concave-decagon` brick 5 at 0.291 m, 25.6 mm into it, the brick set down 75 mm off;
+#: `polynomial` brick 9 at 0.295 m, 3.1 mm off). From the 0.18 m square every placement of the
+#: six presets at 17 layers keeps the arm 13 mm or more from it (the pre-flight checks it).
+UR5_MOUNT = Mount(pedestal_height_m=0.30, pedestal_half_xy_m=0.09)
 
 # what the arm registry (``sim.arms``) reads of an arm's planning module
 ARM, HAND, MOUNT = UR5_ARM, RG2_HAND, UR5_MOUNT
