@@ -186,12 +186,12 @@ def test_the_preflight_finds_the_arm_meeting_its_pedestal():
     # down onto the corner of a 0.24 m pedestal; its own pedestal keeps it clear
     from workbench.sim.run import check_buildable
 
-    column = generate_column(preset("orthogonal", layers=2))
-    old = check_buildable(column, _on_the_old_pedestal(RobotCell.for_arm("ur5")))
+    column = generate_column(preset("orthogonal", layers=17))  # the layout is the whole column's
+    old = check_buildable(column, _on_the_old_pedestal(RobotCell.for_arm("ur5")), max_bricks=18)
     assert not old.ok and [i for i, _ in old.near_pedestal] == [8, 17]
     assert old.near_pedestal[0][1] < 0 and "brick 8: the arm meets its pedestal" in old.lines()[0]
     assert old.as_dict()["near_pedestal"][0][0] == 8
-    new = check_buildable(column, RobotCell.for_arm("ur5"))
+    new = check_buildable(column, RobotCell.for_arm("ur5"), max_bricks=18)
     assert new.ok and new.near_pedestal == ()
 
 
@@ -202,7 +202,7 @@ def test_an_arm_link_on_the_pedestal_is_a_protective_stop():
     from workbench.sim.physics import BrickMaterial
     from workbench.sim.world import SimWorld
 
-    column = generate_column(preset("orthogonal", layers=1))
+    column = generate_column(preset("orthogonal", layers=17))
     spec = _on_the_old_pedestal(RobotCell.for_arm("ur5"))
     with SimWorld(spec.physics, BrickMaterial(), renderer="tiny") as world:
         cell = BuildCell(world, spec, spec.layout(column.positions_m))
@@ -226,7 +226,7 @@ def test_the_ur5_places_the_first_course_next_to_its_base():
     # brick slipped three times; now placed within the target
     from workbench.sim.run import simulate
 
-    column = generate_column(preset("orthogonal", layers=1))
+    column = generate_column(preset("orthogonal", layers=17))
     result = simulate(column, seed=0, progress=False, cell=RobotCell.for_arm("ur5"), max_bricks=9)
     brick = result.records[8]
     assert brick.status == "placed" and brick.attempts == 1 and brick.collisions == 0
