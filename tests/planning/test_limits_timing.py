@@ -110,3 +110,35 @@ def test_along_path_rejects_bad_coupled_limits():
         along_path(q, DT, PANDA_LIMITS, coupled=(q[:, 0], [1.0], [0.0]))
     with pytest.raises(ValueError, match="coupled must be"):
         along_path(q, DT, PANDA_LIMITS, coupled=(q[:, :2], [1.0], [1.0]))
+
+
+def test_a_single_straight_move_is_timed_at_its_bound():
+    """toppra plans against the limits themselves (no fixed margin) and the samples are only
+    slowed by what their worst one needs: a joint path with one monotone move per joint takes
+    within 1 % of the bang-bang bound, and never exceeds a limit."""
+    from workbench.planning.ur5 import UR5_LIMITS
+
+    home = np.array([0.0, -np.pi / 2, np.pi / 2, -np.pi / 2, -np.pi / 2, 0.0])
+    for delta in ([1.0, 0.3, -0.4, 0.2, 0.0, 0.5], [0.1, 0.05, 0.0, 0.0, 0.0, -0.1]):
+        q = np.linspace(home, home + np.array(delta), 30)
+        trajectory = along_path(q, DT, UR5_LIMITS)
+        violation = limit_violation(trajectory, UR5_LIMITS)
+        assert violation["velocity_ratio"] <= 1.0 and violation["acceleration_ratio"] <= 1.0
+        assert trajectory.lower_bound_s <= trajectory.duration_s <= 1.01 * trajectory.lower_bound_s + DT
+
+
+@settings(max_examples=10, deadline=None)
+@given(st.integers(0, 10_000))
+def test_a_sharply_bent_path_stays_within_the_limits(seed):
+    """Where the spline bends hard (a corner between two legs, as the cycle's blends leave it)
+    toppra's grid lets the samples overshoot between grid points; the stretch takes them back."""
+    rng = np.random.default_rng(seed)
+    q0 = random_configuration(rng)
+    corner = q0 + 0.6 * rng.standard_normal(7)
+    q1 = corner + 0.6 * rng.standard_normal(7)
+    path = np.vstack([np.linspace(q0, corner, 15), np.linspace(corner, q1, 15)[1:]])
+    trajectory = along_path(path, DT, PANDA_LIMITS)
+    violation = limit_violation(trajectory, PANDA_LIMITS)
+    assert violation["velocity_ratio"] <= 1.0
+    assert violation["acceleration_ratio"] <= 1.0
+    assert np.allclose(trajectory.q_rad[-1], path[-1], atol=1e-6)

@@ -18,9 +18,6 @@ from .limits import JointLimits, min_time_s, path_min_time_s
 
 __all__ = ["JointTrajectory", "point_to_point", "along_path", "hold", "limit_violation"]
 
-# toppra enforces its constraints on a grid; between grid points the sampled motion can exceed
-# them by a fraction of a percent, so it plans against slightly tightened limits.
-_TOPPRA_MARGIN = 0.97
 
 
 @dataclass(frozen=True)
@@ -144,26 +141,54 @@ def along_path(q_path_rad, dt_s: float, limits: JointLimits, coupled=None) -> Jo
         q_path = np.vstack([q_path[0], q_path.mean(axis=0), q_path[1]])
         ss = np.array([0.0, ss[1] / 2.0, ss[1]])
     path = ta.SplineInterpolator(ss, q_path)
-    v = v * _TOPPRA_MARGIN
-    a = a * _TOPPRA_MARGIN
+    # toppra enforces the limits on its grid; between grid points the sampled motion can exceed
+    # them by a fraction of a percent. It plans against the limits themselves and the samples are
+    # then slowed uniformly by just what the worst of them needs (``_stretch``): the fixed 3 %
+    # margin planned before cost every motion 1.5 to 3 % for an overshoot a fraction of that.
     constraints = [
         constraint.JointVelocityConstraint(np.stack([-v, v], axis=1)),
         constraint.JointAccelerationConstraint(np.stack([-a, a], axis=1)),
     ]
-    n_grid = int(np.clip(4 * len(q_path), 50, 400))
+    n_grid = int(np.clip(16 * len(q_path), 200, 1600))
     instance = algo.TOPPRA(
         constraints, path, gridpoints=np.linspace(0.0, ss[-1], n_grid), parametrizer="ParametrizeConstAccel"
     )
     trajectory = instance.compute_trajectory(0.0, 0.0)
     if trajectory is None:
         raise RuntimeError("toppra found no feasible parameterisation")
-    t = _sample_times(float(trajectory.duration), dt_s)
-    q = trajectory(t)[:, :n]
-    qd = trajectory(t, 1)[:, :n]
-    qdd = trajectory(t, 2)[:, :n]
+    duration = float(trajectory.duration)
+    # the same path with every rate divided by k: velocities by k, accelerations by k^2. The
+    # samples of the slowed motion fall elsewhere on the path, so k grows until they fit too.
+    k = 1.0
+    for _ in range(20):
+        t = _sample_times(k * duration, dt_s)
+        tau = np.minimum(t / k, duration)
+        qd, qdd = trajectory(tau, 1) / k, trajectory(tau, 2) / k ** 2
+        grow = _stretch(qd, qdd, v, a)
+        if grow <= 1.0:
+            break
+        k *= grow
+    else:
+        raise RuntimeError("toppra's motion could not be brought within the limits")
+    q, qd, qdd = trajectory(tau)[:, :n], qd[:, :n], qdd[:, :n]
     qd[0] = 0.0
     qd[-1] = 0.0
     return JointTrajectory(t, q, qd, qdd, path_min_time_s(q_path[:, :n], limits))
+
+
+#: the step ``_stretch`` adds beyond what the worst sample needs, so a few rounds settle it (0.1 %)
+_STRETCH_SLACK = 1e-3
+
+
+def _stretch(qd, qdd, v_max, a_max) -> float:
+    """The uniform time scale (>= 1) that brings sampled velocities qd and accelerations qdd
+    (M, k) within v_max and a_max (k,): a motion slowed by k has its velocities divided by k and
+    its accelerations by k^2."""
+    v_ratio = float(np.max(np.abs(qd) / v_max)) if len(qd) else 0.0
+    a_ratio = float(np.max(np.abs(qdd) / a_max)) if len(qdd) else 0.0
+    if v_ratio <= 1.0 and a_ratio <= 1.0:
+        return 1.0
+    return max(1.0, v_ratio, np.sqrt(a_ratio)) * (1 + _STRETCH_SLACK)
 
 
 def limit_violation(trajectory: JointTrajectory, limits: JointLimits) -> dict:
