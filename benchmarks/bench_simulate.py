@@ -111,19 +111,21 @@ def main(argv=None) -> int:
 
     sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
     import tempfile
+    from dataclasses import replace
 
     from workbench.design import preset
     from workbench.pipeline import build_columns
     from workbench.sim.robot_cell import RobotCell
-    from workbench.sim.task_settings import TaskSettings
 
     seeds = args.seeds or [args.seed]
     jobs = [(name, seed) for name in args.presets for seed in seeds]
     out_root = args.out or tempfile.mkdtemp(prefix="bench_simulate_")
     outs = [os.path.join(out_root, name if len(seeds) == 1 else f"{name}-seed{seed}") for name, seed in jobs]
     start = time.perf_counter()
+    cell = RobotCell.for_arm(args.robot)  # the arm's own cycle, the pose source as asked
+    cell = replace(cell, task=replace(cell.task, pose_source=args.pose_source))
     results = build_columns([preset(name, layers=args.layers) for name, _ in jobs], outs, seeds=[s for _, s in jobs],
-                            cell=RobotCell.for_arm(args.robot, task=TaskSettings(pose_source=args.pose_source)),
+                            cell=cell,
                             scheduler=args.scheduler,
                             workers=args.workers, serial=args.serial, progress=sys.stderr.isatty())
     wall = time.perf_counter() - start

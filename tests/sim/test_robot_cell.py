@@ -121,3 +121,19 @@ def test_the_cell_needs_no_simulator():
             "print('pybullet' in sys.modules)")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "False"
+
+
+def test_each_arm_runs_its_own_cycle():
+    """The UR5's cell rounds its lift corner wider (planning.ur5.UR5_CYCLE); the Panda's keeps
+    the cycle's defaults; a cell read back from a partial dict takes the named arm's cycle."""
+    from workbench.planning.cycle import CycleSettings
+    from workbench.planning.ur5 import UR5_CYCLE
+
+    assert RobotCell.for_arm("ur5").task.cycle == UR5_CYCLE
+    assert RobotCell.for_arm("panda").task.cycle == CycleSettings()
+    assert UR5_CYCLE.lift_blend_radius_m > CycleSettings().lift_blend_radius_m
+    assert RobotCell.from_dict({"arm": {"name": "ur5"}}).task.cycle == UR5_CYCLE
+    # the brick still turns down 5 cm above its seat (at 3 cm it touched its neighbours)
+    assert UR5_CYCLE.place_approach_m - UR5_CYCLE.blend_radius_m >= 0.05 - 1e-12
+    # and still rises straight off the belt before the lift corner
+    assert UR5_CYCLE.eta_m - UR5_CYCLE.lift_blend_radius_m >= 0.05 - 1e-12

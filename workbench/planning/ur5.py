@@ -21,12 +21,13 @@ from __future__ import annotations
 import numpy as np
 
 from .arm_model import ArmModel, ReachEnvelope
+from .cycle import CycleSettings
 from .gripper import GripperModel
 from .layout import Mount
 from .limits import JointLimits
 
 __all__ = ["ROOT2DH", "FLANGE2TCP", "UR5_DH_D_M", "UR5_DH_A_M", "UR5_LIMITS", "UR5_HOME_RAD", "UR5_ARM", "RG2_HAND", "RG2_TCP_FROM_FLANGE_M",
-           "RG2_MASS_KG", "UR5_PAYLOAD_KG", "UR5_MOUNT", "ARM", "HAND", "MOUNT"]
+           "RG2_MASS_KG", "UR5_PAYLOAD_KG", "UR5_MOUNT", "UR5_CYCLE", "ARM", "HAND", "MOUNT", "CYCLE"]
 
 #: Denavit-Hartenberg parameters of the UR5 (CB series), as Universal Robots publish them.
 UR5_DH_D_M = (0.089159, 0.0, 0.0, 0.10915, 0.09465, 0.0823)
@@ -107,5 +108,13 @@ RG2_HAND = GripperModel(
 #: six presets at 17 layers keeps the arm 13 mm or more from it (the pre-flight checks it).
 UR5_MOUNT = Mount(pedestal_height_m=0.30, pedestal_half_xy_m=0.09)
 
+#: The lift corner rounded wider than the cycle's default: at 5 rad/s^2 the UR5 spends longer
+#: slowing into it, so more of the turn is worth cutting (planned, 17-layer `parallel`: the
+#: carry 1.23x its bound at 0.12 m, 1.20x at 0.16 m, 1.19x at 0.20 m). That corner is 0.25 m or
+#: more above the belt, nothing near it; the brick rises 5 cm straight first. The corner above
+#: the target keeps 5 cm: rounded within 7 cm the carried brick, coming down on the curve, touched
+#: its placed neighbour (measured: `square` 5, `concave-decagon` 12 protective stops).
+UR5_CYCLE = CycleSettings(lift_blend_radius_m=0.20)
+
 # what the arm registry (``sim.arms``) reads of an arm's planning module
-ARM, HAND, MOUNT = UR5_ARM, RG2_HAND, UR5_MOUNT
+ARM, HAND, MOUNT, CYCLE = UR5_ARM, RG2_HAND, UR5_MOUNT, UR5_CYCLE

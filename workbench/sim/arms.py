@@ -1,6 +1,7 @@
 """The arms built in, by name: for each, the module of its planning model and the module of its
 simulated arm. Adding an arm is a line here, its ``planning.<arm>`` module (``ARM``: an
-``ArmModel``, ``HAND``: its ``GripperModel``, optionally ``MOUNT``: the ``Mount`` it stands on) and its ``sim.<arm>`` module (``SIMULATED``: a
+``ArmModel``, ``HAND``: its ``GripperModel``, optionally ``MOUNT``: the ``Mount`` it stands on and
+``CYCLE``: its ``CycleSettings``) and its ``sim.<arm>`` module (``SIMULATED``: a
 ``sim.arm.SimulatedArm`` subclass). Importing this module imports no simulator.
 """
 
@@ -8,7 +9,7 @@ from __future__ import annotations
 
 from importlib import import_module
 
-__all__ = ["ARMS", "ARM_WORDS", "DEFAULT_ARM", "arm_mount", "arm_parts", "simulated_arm"]
+__all__ = ["ARMS", "ARM_WORDS", "DEFAULT_ARM", "arm_cycle", "arm_mount", "arm_parts", "simulated_arm"]
 
 #: name -> (planning module, simulation module)
 ARMS = {"panda": ("workbench.planning.panda", "workbench.sim.panda"),
@@ -36,6 +37,14 @@ def arm_mount(name: str = DEFAULT_ARM):
     from workbench.planning.layout import Mount
 
     return getattr(import_module(_modules(name)[0]), "MOUNT", Mount())
+
+
+def arm_cycle(name: str = DEFAULT_ARM):
+    """The ``planning.cycle.CycleSettings`` the arm called name runs by default (its planning
+    module's ``CYCLE``; the cycle's defaults where it has none)."""
+    from workbench.planning.cycle import CycleSettings
+
+    return getattr(import_module(_modules(name)[0]), "CYCLE", CycleSettings())
 
 
 def simulated_arm(name: str):

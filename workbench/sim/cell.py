@@ -64,7 +64,14 @@ class BuildCell:
         self.arm.reset(self.q_ready, spec.gripper.max_finger_m)
         # open: each finger this far out from the tool axis, just clear of the brick's faces
         self.opening_m = self.dims_m[1] / 2 + spec.gripper.clearance_m
+        # released: each finger this far out, its pad clear of the brick it let go
+        self.released_m = min(self.dims_m[1] / 2 + spec.task.release_clearance_m, self.opening_m - 0.001)
         self._after_step = []
+
+    def fingers_travel_s(self, finger_m: float) -> float:
+        """Seconds the fingers take between touching the brick's faces and finger_m out from
+        the tool axis, at the hand's finger speed."""
+        return max(0.0, finger_m - self.dims_m[1] / 2) / self.spec.gripper.finger_speed_m_s
 
     def add_after_step(self, hook):
         """Call ``hook()`` after every physics step (in the order added)."""

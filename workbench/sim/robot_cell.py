@@ -21,7 +21,7 @@ from workbench.planning.cycle import CycleSettings
 from workbench.planning.gripper import GripperModel
 from workbench.planning.layout import Layout, Mount, plan_layout
 
-from .arms import DEFAULT_ARM, arm_mount, arm_parts
+from .arms import DEFAULT_ARM, arm_cycle, arm_mount, arm_parts
 from .belt import ConveyorSpec
 from .camera_model import SAMPLE_OFFSET_PX, CameraSpec
 from .physics import PhysicsSettings
@@ -51,7 +51,7 @@ _RANGES = {
                 "gravity_m_s2": (0, 100, True, True), "arm_position_gain": (0, 10, False, True),
                 "arm_velocity_gain": (0, 10, True, True)},
     "task": {"grasp_timeout_s": (0, _INF, False, False), "release_timeout_s": (0, _INF, False, False),
-             "settle_hold_s": (0, _INF, True, False), "settle_timeout_s": (0, _INF, False, False),
+             "settle_hold_s": (0, _INF, True, False), "release_clearance_m": (0, 0.05, True, True), "settle_timeout_s": (0, _INF, False, False),
              "max_attempts": (1, 100, True, True), "perception_retries": (0, 100, True, True),
              "slip_tolerance_m": (0, 1, False, True), "slip_tolerance_deg": (0, 180, False, True),
              "placed_tolerance_m": (0, 1, False, True), "placed_tilt_deg": (0, 90, False, True),
@@ -162,10 +162,12 @@ class RobotCell:
 
     @classmethod
     def for_arm(cls, name: str, **sections) -> "RobotCell":
-        """The cell with the arm called name (``sim.arms``), its own hand and the mount it stands
-        on; other sections as given (keyword: a section's value) or their defaults."""
+        """The cell with the arm called name (``sim.arms``), its own hand, the mount it stands
+        on and its cycle (the task's defaults otherwise); other sections as given (keyword: a
+        section's value) or their defaults."""
         arm, gripper = arm_parts(name)
         sections.setdefault("mount", arm_mount(name))
+        sections.setdefault("task", TaskSettings(cycle=arm_cycle(name)))
         return cls(arm=arm, gripper=gripper, **sections)
 
     # -- JSON ------------------------------------------------------------------------------

@@ -225,8 +225,13 @@ class BuildTask:
         except AttemptFailed:
             self._discard_belt_brick(a.body)
             raise
-        self.log.segment("settle")
-        self._follow(hold(plan.legs["pick_descent"][-1], self.settings.settle_hold_s, dt))
+        # The arm settles before the pads touch the brick; closing the clearance takes the
+        # fingers ``fingers_travel_s``, during which the arm settles anyway, so only what the
+        # settle hold asks beyond that is held still here.
+        still_s = max(0.0, self.settings.settle_hold_s - self.cell.fingers_travel_s(self.cell.opening_m))
+        if still_s > 0:
+            self.log.segment("settle")
+            self._follow(hold(plan.legs["pick_descent"][-1], still_s, dt))
 
     def _grasp(self, a: _Attempt):
         """Close the fingers until both touch the brick and stop; the next brick is sent."""
@@ -277,14 +282,16 @@ class BuildTask:
         self._follow(hold(plan.legs["place_descent"][-1], self.settings.settle_hold_s, self.world.dt_s))
 
     def _release(self, a: _Attempt):
-        """Open the hand; the trajectory time ends here."""
+        """Open the hand until both pads are clear of the brick's faces (``cell.released_m``);
+        the trajectory time ends here. The fingers go on opening to the full opening while the
+        hand retreats straight up, away from the brick."""
         self.log.segment("release")
         self.hold.release()
         self.arm.set_fingers(self.cell.opening_m)
         deadline = self.world.sim_time_s + self.settings.release_timeout_s
         while self.world.sim_time_s < deadline:
             self.cell.step()
-            if np.min(self.arm.finger_positions_m()) > self.cell.opening_m - 0.001:
+            if np.min(self.arm.finger_positions_m()) > self.cell.released_m:
                 break
         a.record.trajectory_time_s = self.world.sim_time_s - a.started_s
         a.record.trajectory_lower_bound_s = a.lower_bound_s

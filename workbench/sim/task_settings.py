@@ -31,12 +31,17 @@ class TaskSettings:
     pre-flight sweep asks of every move against placed bricks and the belt. grasp_hold: fix a
     grasped brick to the hand until it really slips (``sim.grasp_hold``; False: friction
     contacts alone, which let the brick creep when the hand turns hard).
+    settle_hold_s: the arm holds still this long at the end of the pick descent before the pads
+    touch the brick (the fingers closing the clearance count towards it) and at the end of the
+    place descent before they open. release_clearance_m: the retreat starts once each pad is this
+    far from the released brick's face (the fingers open on to the full opening as it rises).
     """
 
     cycle: CycleSettings = field(default_factory=CycleSettings)
     grasp_timeout_s: float = 0.4
     release_timeout_s: float = 0.2
     settle_hold_s: float = 0.03
+    release_clearance_m: float = 0.002
     settle_timeout_s: float = 0.5
     max_attempts: int = 3
     perception_retries: int = 2
