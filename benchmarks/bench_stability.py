@@ -9,11 +9,23 @@ whole ``check_column`` per brick at large sizes, where only the centre-of-mass s
 default (issue 13: near-linear, 2,000 versus 16,000 layers within 1.5x per brick).
 
     python benchmarks/bench_stability.py [--quick] [--no-margins]
+    python benchmarks/bench_stability.py --building-scale [--sizes 500 1000 2000 5000 10000]
+
+``--building-scale`` (issue 26): every build state with the complete column's verdict, per
+preset family at about 2,000 bricks (targets < 3 s; the tension map of one that falls and the
+load factor of one that stands timed apart, target < 5 s), then how the cost grows with the
+number of bricks (`square`, `concave-decagon` and `triangle` at each of ``--sizes``; the goal
+is close to linear). Each column runs in a process of its own, so its peak memory (target
+< 4 GB) is its own; ``--budget-s`` stops a column that takes longer.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
+import resource
+import subprocess
+import sys
 import time
 
 from workbench.design import PRESETS, generate_column, preset
@@ -47,11 +59,85 @@ def analyse(label, column, margins=True, states=True):
           f"{verdict:<46} {sweep:<42} {tension:>9} {lf}", flush=True)
 
 
+def one_column(name: str, bricks: int, load_factor: bool) -> dict:
+    """The verdict and every build state of the preset ``name`` at about ``bricks`` bricks, in
+    this process: the figures of one row of the building-scale tables."""
+    per_course = len(generate_column(preset(name, layers=10))) / 10
+    column = generate_column(preset(name, layers=max(1, round(bricks / per_course))))
+    StabilityAnalysis(generate_column(preset("square", layers=3))).report()  # solvers and kernels loaded
+    t0 = time.perf_counter()
+    analysis = StabilityAnalysis(column, JointModel())
+    verdict = analysis.column_verdict()
+    sweep = analysis.build_states()
+    states_s = time.perf_counter() - t0
+    row = dict(name=name, courses=column.n_layers, bricks=len(column), states_s=states_s,
+               verdict_s=analysis._timings_s["column_verdict"], verdict=verdict.proof, stands=verdict.stands,
+               first_failing=None if sweep.failing is None else sweep.failing.n_bricks,
+               by_paths=sweep.by_load_paths, by_programme=sweep.by_programme)
+    t1 = time.perf_counter()
+    analysis.tension_map()
+    row["tension_map_s"] = time.perf_counter() - t1
+    if load_factor and verdict.stands:
+        t1 = time.perf_counter()
+        factor = analysis.load_factor()
+        row.update(load_factor_s=time.perf_counter() - t1, load_factor=factor.worst if factor else None)
+    row["peak_memory_gb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1e6
+    return row
+
+
+def _in_process(name: str, bricks: int, load_factor: bool, budget_s: float) -> dict:
+    cmd = [sys.executable, __file__, "--one", name, str(bricks)] + (["--load-factor"] if load_factor else [])
+    try:
+        out = subprocess.run(cmd, capture_output=True, text=True, timeout=budget_s, check=True).stdout
+    except subprocess.TimeoutExpired:
+        return dict(name=name, bricks=bricks, timed_out=budget_s)
+    return json.loads(out.strip().splitlines()[-1])
+
+
+def _print_row(row: dict) -> None:
+    if "timed_out" in row:
+        print(f"  {row['name']:<16} ~{row['bricks']:>6} bricks: not finished in {row['timed_out']:.0f} s", flush=True)
+        return
+    states = "all stand" if row["first_failing"] is None else f"falls at {row['first_failing']}"
+    extra = f", load factor {row['load_factor']:.3f} g in {row['load_factor_s']:.2f} s" if "load_factor_s" in row else ""
+    print(f"  {row['name']:<16} {row['courses']:>5} courses {row['bricks']:>6} bricks: verdict and every state "
+          f"{row['states_s']:6.2f} s (verdict {row['verdict_s']:.2f} s, {row['verdict']}; {states}; "
+          f"{row['by_paths']} continued or by load paths, {row['by_programme']} by a programme), tension map "
+          f"{row['tension_map_s']:.2f} s{extra}, peak memory {row['peak_memory_gb']:.2f} GB", flush=True)
+
+
+def building_scale(sizes, budget_s: float) -> None:
+    print("every build state with the complete column's verdict, about 2,000 bricks (target < 3 s):")
+    for name in PRESETS:
+        _print_row(_in_process(name, 2000, load_factor=name == "square", budget_s=budget_s))
+    print("\nhow it grows with the number of bricks:")
+    for name in ("square", "concave-decagon", "triangle"):
+        last = None
+        for bricks in sizes:
+            row = _in_process(name, bricks, load_factor=False, budget_s=budget_s)
+            _print_row(row)
+            if last is not None and "timed_out" not in row and "timed_out" not in last:
+                print(f"    per brick, against {last['bricks']} bricks: "
+                      f"{(row['states_s'] / row['bricks']) / (last['states_s'] / last['bricks']):.2f}x")
+            last = row
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="presets only, no large columns")
     ap.add_argument("--no-margins", action="store_true", help="skip the load factor")
+    ap.add_argument("--building-scale", action="store_true", help="the tables of issue 26 (see the docstring)")
+    ap.add_argument("--sizes", type=int, nargs="+", default=[500, 1000, 2000, 5000, 10000])
+    ap.add_argument("--budget-s", type=float, default=600.0, help="stop a column after this long")
+    ap.add_argument("--one", nargs=2, metavar=("PRESET", "BRICKS"), help=argparse.SUPPRESS)
+    ap.add_argument("--load-factor", action="store_true", help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
+    if args.one:
+        print(json.dumps(one_column(args.one[0], int(args.one[1]), args.load_factor)))
+        return
+    if args.building_scale:
+        building_scale(args.sizes, args.budget_s)
+        return
     StabilityAnalysis(generate_column(preset("square", layers=3))).report()  # the solvers loaded before any timing
     print(f"{'column':<28} {'bricks':>6} {'vertical LP':>14} {'friction LP':>14} {'contacts':>10} "
           f"{'complete column: verdict (decided by)':<46} {'every build state':<42} {'tension map':>9} load factor")

@@ -1,4 +1,5 @@
-"""Compile (or load) the project's numba kernels, perception's and the planner's IK:
+"""Compile (or load) the project's numba kernels, perception's, the planner's IK and the
+stability sweep's continued load paths:
 ``python -m workbench.warmup``.
 
 numba compiles the kernels on their first use, about 15 s on this project's 2-core machine,
@@ -14,7 +15,8 @@ import time
 
 def warm_up() -> float:
     """Run one estimate on a synthetic image (every kernel, both side models) and one IK solve
-    of each kind (the planner's compiled loop, the UR5's closed form); seconds taken."""
+    of each kind (the planner's compiled loop, the UR5's closed form), and carry a certificate
+    through the states of a small column without and with friction; seconds taken."""
     import numpy as np
 
     from workbench.planning.kinematics import SerialChain, solve_ik
@@ -40,6 +42,14 @@ def warm_up() -> float:
 
     d, a, home = np.array(UR5_DH_D_M), np.array(UR5_DH_A_M), np.array(UR5_HOME_RAD)
     nearest_solution(dh_fk(home, d, a), d, a, home, np.full(6, -2 * np.pi), np.full(6, 2 * np.pi), -1)
+    # the stability sweep's continuation, both programmes
+    from workbench.design import generate_column, preset
+    from workbench.design.stability import StabilityAnalysis
+    from workbench.design.stability.build_states import continued_load_paths
+
+    system = StabilityAnalysis(generate_column(preset("square", layers=2)))._system
+    for friction in (False, True):
+        continued_load_paths(system, friction).add()
     return time.perf_counter() - t0
 
 

@@ -8,6 +8,15 @@ rule proves is decided by the vertical-force programme of the complete column, k
 grown state by state, restarting from the previous basis (a few pivots per placement instead of
 a fresh solve); only where it needs tension does the friction programme decide, grown and
 warm-started the same way.
+
+With dry joints the sweep carries each state's certificate to the next instead
+(:mod:`~workbench.design.stability.continuation`): one brick's weight passed down in proportion
+to the forces already there, without friction first and with it from the first state that needs
+it. Only where that would pull somewhere is the state decided by its own programme, solved by the
+interior point method, whose spread solution the continuation restarts from. A fixed rule's
+errors grow as they go down a tall column (measured: about 2 % a course on `square`), so from
+about 130 courses it proves no state, where the continuation goes on: every state of a
+250-course `square` (2,000 bricks) from one restart.
 """
 
 from __future__ import annotations
@@ -17,8 +26,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from workbench.design.stability.load_paths import LoadPaths, weights_from
-from workbench.design.stability.lp import GrowingProgramme
+from workbench.design.stability.continuation import Continuation
+from workbench.design.stability.load_paths import RESIDUAL_TOLERANCE_W, LoadPaths, weights_from
+from workbench.design.stability.lp import GrowingProgramme, interior_point
 from workbench.design.stability.model import STANDS_TOLERANCE_W, AnalysisCancelled
 from workbench.design.stability.programmes import EquilibriumSystem, StateResult
 
@@ -53,9 +63,10 @@ def load_path_rule(system: EquilibriumSystem, share: float) -> LoadPaths:
 
 
 class DryProofs:
-    """The quick proofs that a build state of ``system`` stands: its load paths, then the
-    vertical-force programme grown state by state. ``stands(k)`` is False where neither proves
-    it (the friction programme must decide); states must be asked in build order."""
+    """The quick proofs that a build state of ``system`` stands: its load paths
+    (:meth:`by_paths`), then the vertical-force programme grown state by state
+    (:meth:`by_vertical_forces`); where neither proves it, the friction programme must decide.
+    States must be asked in build order."""
 
     def __init__(self, system: EquilibriumSystem):
         self.system = system
@@ -71,15 +82,26 @@ class DryProofs:
                 self._rules.append(load_path_rule(self.system, share))
             if self._rules[i].stands(k):
                 self.by_load_paths += 1
+                self._proven_by = i
                 return True
         return False
 
-    def stands(self, k: int) -> bool:
-        if self.by_paths(k):
-            return True
+    def proven_forces(self, k: int) -> np.ndarray:
+        """The vertical forces (V,) of the rule that proved state ``k`` last (:meth:`by_paths`)."""
+        return self._rules[self._proven_by].state_forces(k)
+
+    def by_vertical_forces(self, k: int) -> bool:
+        """State ``k`` decided by the vertical-force programme grown state by state."""
         self._vertical = self._vertical or GrowingProgramme(self.system.vertical, self.first_vertex)
         # The objective bounds the tension beyond the mortar from above (mortar costs a little).
         return self._vertical.solve(k) <= STANDS_TOLERANCE_W * k
+
+
+#: From this many bricks on, a state of a dry column that its certificate carried from the state
+#: before does not prove is decided by its programme solved by the interior point method, whose
+#: spread solution the continuation restarts from; in smaller states the fixed rules and the
+#: programmes grown state by state (a few simplex pivots each) are cheaper.
+INTERIOR_FROM_BRICKS = 300
 
 
 def sweep_build_states(system: EquilibriumSystem, cancelled=None, start: int = 1) -> Sweep:
@@ -92,18 +114,52 @@ def sweep_build_states(system: EquilibriumSystem, cancelled=None, start: int = 1
     proofs = DryProofs(system)
     friction = None
     floating = set(int(b) for b in system.contacts.floating)
-    checked = 0
+    continued = system.model.dry
+    modes: dict[bool, Continuation] = {}
+    with_friction = False  # dry: from the first state that needs friction, the friction continuation
+    checked = by_continuation = 0
 
     def sweep(failing=None):
-        return Sweep(failing, proofs.by_load_paths, checked - proofs.by_load_paths, time.perf_counter() - t0)
+        proven = proofs.by_load_paths + by_continuation
+        return Sweep(failing, proven, checked - proven, time.perf_counter() - t0)
 
+    def restart(k: int, friction_mode: bool, x, kind, block, rhs):
+        # A certificate's tension (within the tolerance) is dropped: its residual is stated with
+        # it, and too large a one does not restart the continuation.
+        comp = np.flatnonzero(kind == 0)
+        residual = float(np.abs(block[:, comp] @ x[comp] - rhs).max(initial=0.0))
+        if residual <= RESIDUAL_TOLERANCE_W * k:
+            cont = modes.get(friction_mode) or modes.setdefault(friction_mode,
+                                                                continued_load_paths(system, friction_mode))
+            certificate = np.zeros(len(cont.x))
+            certificate[:len(comp)] = x[comp]
+            cont.restart(k, certificate, residual)
+
+    if continued and start == 1:
+        modes[False] = continued_load_paths(system, False)
     for k in range(start, n + 1):
         if cancelled is not None and cancelled():
             raise AnalysisCancelled()
         if k - 1 in floating:
             return sweep(system.solve_state(k))
         checked += 1
-        if proofs.stands(k):
+        cont = modes.get(with_friction)
+        if cont is not None and cont.k == k - 1 and cont.add() and cont.residual_w <= RESIDUAL_TOLERANCE_W * k:
+            by_continuation += 1
+            continue
+        if continued and k >= INTERIOR_FROM_BRICKS:
+            r, x, kind, block, rhs = _by_interior_point(system, k, with_friction)
+            if not r.stands:
+                return sweep(r)
+            with_friction = r.proof == "friction model"
+            restart(k, with_friction, x, kind, block, rhs)
+            continue
+        if proofs.by_paths(k):
+            if continued and not with_friction:
+                block, _, _, kind, rhs, _, _ = system.programme(k, friction=False)
+                restart(k, False, proofs.proven_forces(k), kind[kind == 0], block[:, kind == 0], rhs)
+            continue
+        if proofs.by_vertical_forces(k):
             continue
         friction = friction or GrowingProgramme(system.friction, proofs.first_vertex)
         t1 = time.perf_counter()
@@ -114,4 +170,30 @@ def sweep_build_states(system: EquilibriumSystem, cancelled=None, start: int = 1
                                 (friction.n_rows * k, n_dir * n_v), time.perf_counter() - t1, least_tension=True)
         if not r.stands:
             return sweep(r)
+        with_friction = continued
     return sweep()
+
+
+def _by_interior_point(system: EquilibriumSystem, k: int, with_friction: bool):
+    """State ``k`` decided by its vertical-force programme (unless ``with_friction``), else its
+    friction programme, both by the interior point method: (the StateResult, the solution, its
+    columns' kinds, the programme's matrix and right-hand side)."""
+    for friction in ((True,) if with_friction else (False, True)):
+        t1 = time.perf_counter()
+        block, cost, ub, kind, rhs, n_dir, n_v = system.programme(k, friction=friction)
+        x = interior_point(block, cost, ub, rhs, f"equilibrium programme of {k} bricks")
+        r = system.state_result(k, x, kind, n_dir, n_v, "friction model" if friction else "vertical forces",
+                                block.shape, time.perf_counter() - t1, least_tension=friction)
+        if r.stands:
+            break
+    return r, x, kind, block, rhs
+
+
+def continued_load_paths(system: EquilibriumSystem, friction: bool) -> Continuation:
+    """The continuation of the dry vertical-force (or friction) programme's compression columns,
+    weighted towards the complete column's interior solution."""
+    a, _, _, kind, rhs, n_rows, n_dir = system.friction if friction else system.vertical
+    edges = int(np.sum(kind[:n_dir] == 0))  # per vertex: one vertical force, or the pyramid's edges
+    column_upper = np.repeat(system.contacts.upper[system.contacts.vertex_contact], edges)
+    reference = system.friction_reference if friction else system.reference_forces
+    return Continuation(a[:, kind == 0], column_upper, rhs, n_rows, reference)

@@ -238,6 +238,8 @@ class EquilibriumSystem:
         large = block.shape[0] > SIMPLEX_MAX_ROWS
         if large and not friction and n_bricks == self.contacts.n_bricks:
             x = self.column_vertical_forces
+        elif friction and self.model.dry and n_bricks == self._reference_bricks:
+            x = self._friction_solution  # the same programme, by the same method
         else:
             solve = interior_point if large or (friction and self.model.dry) else simplex
             x = solve(block, cost, ub, rhs, f"equilibrium programme of {n_bricks} bricks")
@@ -319,12 +321,36 @@ class EquilibriumSystem:
         block, cost, ub, _, rhs, _, _ = self.programme(self.contacts.n_bricks, friction=False)
         return interior_point(block, cost, ub, rhs, "vertical-force programme of the column")
 
+    @property
+    def _reference_bricks(self) -> int:
+        """The bricks the load paths' references hold: all, or those before the first brick with
+        nothing under it."""
+        return int(self.contacts.floating[0]) if len(self.contacts.floating) else self.contacts.n_bricks
+
+    @cached_property
+    def _friction_solution(self) -> np.ndarray:
+        block, cost, ub, _, rhs, _, _ = self.programme(self._reference_bricks, friction=True)
+        return interior_point(block, cost, ub, rhs, f"equilibrium programme of {self._reference_bricks} bricks")
+
+    @cached_property
+    def friction_reference(self) -> np.ndarray:
+        """(V x edges,) float: the friction load paths' reference, the interior least-tension
+        solution of the complete column's friction programme (of the bricks before the first
+        with nothing under it; later bricks 0), along every edge of every vertex's friction
+        pyramid, brick weights. Dry joints."""
+        x = self._friction_solution
+        kind = self.friction[3]
+        out = np.zeros(int(np.sum(kind == 0)))
+        size = x[kind[:len(x)] == 0]
+        out[:len(size)] = size
+        return out
+
     @cached_property
     def reference_forces(self) -> np.ndarray:
         """(V,) float: the load paths' reference, the interior vertical forces of the complete
         column, or of the bricks before the first with nothing under it (later bricks 0): the
         compression at each vertex, or with mortar its size, compression or the mortar's pull."""
-        n = int(self.contacts.floating[0]) if len(self.contacts.floating) else self.contacts.n_bricks
+        n = self._reference_bricks
         if n == self.contacts.n_bricks:
             x = self.column_vertical_forces
         else:

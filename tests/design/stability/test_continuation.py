@@ -1,0 +1,107 @@
+"""Continued load paths: each certificate carried to the next state balances every brick with
+compressions only (checked from the geometry), and what they prove their programmes confirm."""
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from workbench.design import generate_column, preset
+from workbench.design.stability import JointModel
+from workbench.design.stability.build_states import (
+    INTERIOR_FROM_BRICKS,
+    continued_load_paths,
+    sweep_build_states,
+)
+from workbench.design.stability.contacts import GROUND, column_contacts
+from workbench.design.stability.programmes import EquilibriumSystem
+
+
+def _system(column, model=None):
+    return EquilibriumSystem(column, column_contacts(column), model or JointModel())
+
+
+def _balance(column, contacts, f, k):
+    """Per brick of the state of ``k`` bricks: net vertical push and the two tipping moments of
+    the vertical forces ``f`` (V,), from the contact polygons directly."""
+    n = len(column)
+    upper, lower = contacts.upper[contacts.vertex_contact], contacts.lower[contacts.vertex_contact]
+    on = lower != GROUND
+    push = np.bincount(upper, weights=f, minlength=n) - np.bincount(lower[on], weights=f[on], minlength=n)
+    moments = []
+    for axis in range(2):
+        arm_up = contacts.vertex_xy_m[:, axis] - column.positions_m[upper, axis]
+        arm_low = contacts.vertex_xy_m[on, axis] - column.positions_m[lower[on], axis]
+        moments.append(np.bincount(upper, weights=f * arm_up, minlength=n)
+                       - np.bincount(lower[on], weights=f[on] * arm_low, minlength=n))
+    return push[:k], moments[0][:k], moments[1][:k]
+
+
+@pytest.mark.parametrize("name, layers", [("square", 12), ("triangle", 20), ("concave-decagon", 6)])
+def test_every_continued_certificate_balances_every_brick_with_compressions(name, layers):
+    c = generate_column(preset(name, layers=layers))
+    s = _system(c)
+    cont = continued_load_paths(s, friction=False)
+    proven = 0
+    while cont.k < len(c) and cont.add():
+        k = cont.k
+        f = cont.x
+        assert f.min() >= 0 and np.all(f[cont.column_upper >= k] == 0)
+        push, mx, my = _balance(c, s.contacts, f, k)
+        assert push == pytest.approx(np.ones(k), abs=1e-9)
+        assert np.abs(mx).max() < 1e-9 and np.abs(my).max() < 1e-9
+        assert cont.residual_w < 1e-9
+        proven += 1
+    assert proven >= len(c) // 2
+
+
+def test_a_failed_step_leaves_the_certificate_of_the_state_before(tower):
+    # Two bricks, the top one's centre 1 cm beyond the edge below: it cannot stand dry.
+    c = tower.stack([0.0, 0.06])
+    s = _system(c)
+    cont = continued_load_paths(s, friction=False)
+    assert cont.add() and cont.k == 1
+    before = cont.x.copy()
+    assert not cont.add() and cont.k == 1 and cont.failed_brick == 1
+    assert np.array_equal(cont.x, before)
+    with pytest.raises(ValueError, match="forces >= 0"):
+        cont.restart(1, -np.ones(len(cont.x)), 0.0)
+
+
+@settings(max_examples=25, deadline=None)
+@given(
+    steps=st.lists(st.tuples(st.floats(-0.04, 0.04), st.floats(-0.02, 0.02), st.floats(-0.6, 0.6)),
+                   min_size=1, max_size=6),
+    friction=st.sampled_from([False, True]),
+)
+def test_a_state_the_continuation_proves_stands_by_its_programme(tower, steps, friction):
+    xy = np.concatenate([[[0.0, 0.0]], np.cumsum([s[:2] for s in steps], axis=0)])
+    yaw = np.concatenate([[0.0], np.cumsum([s[2] for s in steps])])
+    c = tower.column(xy, yaw, np.arange(len(yaw)))
+    s = _system(c)
+    if len(s.contacts.floating):
+        return
+    cont = continued_load_paths(s, friction=friction)
+    while cont.k < len(c) and cont.add():
+        assert s.solve_state(cont.k).stands
+
+
+@pytest.mark.parametrize("name, layers, falls", [("square", 45, False), ("concave-decagon", 40, False),
+                                                 ("triangle", 30, True)])
+def test_a_tall_sweep_agrees_with_fresh_solves_of_sampled_states(name, layers, falls):
+    # Past INTERIOR_FROM_BRICKS the states the continuation leaves are decided by the interior
+    # point method and it restarts from there: the sweep's answers hold in fresh solves.
+    c = generate_column(preset(name, layers=layers))
+    assert len(c) > INTERIOR_FROM_BRICKS or falls
+    s = _system(c)
+    sweep = sweep_build_states(s)
+    last = sweep.failing.n_bricks if sweep.failing else len(c)
+    assert (sweep.failing is not None) == falls
+    assert sweep.by_load_paths + sweep.by_programme == last
+    fresh = _system(c)
+    for k in np.unique(np.linspace(1, last - 1, 12).astype(int)):
+        assert fresh.solve_state(int(k)).stands
+    if falls:
+        assert not fresh.solve_state(last).stands
+    else:
+        assert sweep.by_load_paths > sweep.by_programme

@@ -1,0 +1,223 @@
+"""Continued load paths: the certificate of the state before, carried one brick further.
+
+A build state differs from the one before by one brick on top. Given a compression-only
+equilibrium ``x`` of the state before (a certificate that it stands), the new brick's weight is
+passed down brick by brick, each brick handing the increment of what it carries to its supports
+in proportion to the forces they already carry:
+
+    dx_b = W_b A_b^T (A_b W_b A_b^T)^-1 du_b,   W_b = x_b + share * mean(x_b)
+
+(``A_b`` (r, m): what a unit force along each of its m support columns does to the brick's r
+equations; ``du_b``: the increment of its own load and of the reactions of the bricks above).
+Where a brick's carried wrench grows in proportion, its forces grow in proportion too and stay
+compressions; deep in a column one brick more is a small relative change, so the increment
+stays inside the forces already there. This is the fixed rule of
+:mod:`~workbench.design.stability.load_paths` with its weights renewed at every state from the
+state's own certificate: a fixed rule's weights drift ever further from the loads of the states
+it is applied to, and its errors grow as they go down (measured on a 250-course `square`: the
+fixed rule's pull at the base grows about 2 % a course), where these weights follow the state.
+
+The increment is exact algebra; every state it proves has all its forces >= 0 and its equations'
+residual bounded by the sum of each brick's own residual as it was updated (accumulated, not
+estimated). A brick whose increment would make a force pull stops the continuation: nothing is
+proven either way, and the caller decides that state another way and may restart from its
+certificate. The same kernel works without friction (r = 3: vertical force and the two tipping
+moments; one column per vertex) and with it (r = 6; one column per edge of each vertex's
+friction pyramid).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+#: Weights: each column's force plus this share of the mean force of its brick's columns, so a
+#: support carrying nothing yet can take a share of the increment.
+CONTINUATION_SHARE = 1e-3
+CONTINUATION_BLEND = 30.0
+
+
+class Continuation:
+    """The continuation of one programme's compression columns (see the module docstring).
+
+    a_force : (r n, C) sparse, the compression columns of a dry programme (the vertical-force
+        programme, r = 3, or the friction programme's pyramid edges, r = 6): a unit force along
+        column c on its upper brick's rows and, negated, on its lower brick's; bricks in build
+        order, columns sorted by upper brick.
+    column_upper : (C,) int, the brick each column carries.
+    brick_rhs : (r n,) float, each brick's loads (its weight, no moment).
+    rows_per_brick : r.
+    """
+
+    def __init__(self, a_force, column_upper, brick_rhs, rows_per_brick: int, reference=None):
+        a = a_force.tocsc()
+        r = rows_per_brick
+        self.r, self.n_bricks = r, a.shape[0] // r
+        n_c = a.shape[1]
+        self.column_upper = np.asarray(column_upper, np.int64)
+        self.first_column = np.searchsorted(self.column_upper, np.arange(self.n_bricks + 1)).astype(np.int64)
+        self.rhs = np.asarray(brick_rhs, float).reshape(self.n_bricks, r).copy()
+        col = np.repeat(np.arange(n_c), np.diff(a.indptr))
+        brick, row = a.indices // r, a.indices % r
+        own = brick == self.column_upper[col]
+        self.up = np.zeros((n_c, r))
+        self.up[col[own], row[own]] = a.data[own]
+        self.low = np.zeros((n_c, r))
+        self.low[col[~own], row[~own]] = a.data[~own]
+        self.low_brick = np.full(n_c, -1, np.int64)
+        self.low_brick[col[~own]] = brick[~own]
+        self.reference = np.zeros(n_c) if reference is None else np.asarray(reference, float)
+        self.x = np.zeros(n_c)
+        self.k = 0
+        #: Bound of the current certificate's largest equation residual, brick weights.
+        self.residual_w = 0.0
+        #: The brick whose force would have pulled at the last ``add`` that failed.
+        self.failed_brick = -1
+        self._du = np.zeros((self.n_bricks, r))
+        self._new = np.zeros(n_c)
+
+    def restart(self, k: int, x, residual_w: float) -> None:
+        """Continue from the state of the first ``k`` bricks with its certificate ``x`` (C,) >= 0
+        (its later columns 0) whose residual is ``residual_w`` brick weights."""
+        x = np.asarray(x, float)
+        if x.shape != self.x.shape or np.any(x < 0):
+            raise ValueError(f"x must be {len(self.x)} forces >= 0")
+        self.x[:] = x
+        self.x[self.first_column[k]:] = 0.0
+        self.k, self.residual_w = int(k), float(residual_w)
+
+    def add(self) -> bool:
+        """Carry the certificate to the next state (one brick more). True: the new state is
+        proven to stand (``x`` is its certificate); False: the increment would pull somewhere,
+        and the certificate is left as it was (of the state before)."""
+        if self.k >= self.n_bricks:
+            raise ValueError("every brick is already placed")
+        residual = _add_brick(self.k, self.x, self._du, self._new, self.first_column, self.up, self.low,
+                              self.low_brick, self.rhs, CONTINUATION_SHARE, self.reference, CONTINUATION_BLEND)
+        if residual < 0:
+            self.failed_brick = int(-1.0 - residual)
+            return False
+        self.k += 1
+        self.residual_w += residual
+        return True
+
+
+@njit(cache=True, nogil=True)
+def _brick_step(b, x, du, new, first_column, up, share, ref, blend):
+    """Brick ``b``'s new column forces into ``new``: carry the increment ``du[b]`` in proportion
+    to the forces its columns carry, a column that would pull held at zero instead (its share
+    taken by the others, as an active-set step). False where no such forces exist."""
+    r = up.shape[1]
+    c0, c1 = first_column[b], first_column[b + 1]
+    m = c1 - c0
+    if m == 0:
+        return False
+    total, total_ref = 0.0, 0.0
+    for c in range(c0, c1):
+        total += x[c]
+        total_ref += ref[c]
+    mean = total / m
+    # the reference's shape, at the size of what the brick carries now (its own shape if new)
+    to_ref = blend * (total / total_ref if total > 0.0 else 1.0) if total_ref > 0.0 else 0.0
+    wt = np.empty(m)
+    for c in range(c0, c1):
+        wt[c - c0] = x[c] + share * mean + to_ref * ref[c] + 1e-12
+    held = np.zeros(m, np.bool_)
+    for _ in range(m):
+        # what the free columns must carry: the increment, less the columns released to zero
+        target = du[b, :].copy()
+        for c in range(c0, c1):
+            if held[c - c0]:
+                for i in range(r):
+                    target[i] += up[c, i] * x[c]
+        g = np.zeros((r, r))
+        free = 0
+        for c in range(c0, c1):
+            if not held[c - c0]:
+                free += 1
+                w = wt[c - c0]
+                for i in range(r):
+                    for j in range(r):
+                        g[i, j] += w * up[c, i] * up[c, j]
+        if free < r:
+            return False
+        # a singular g (free supports on a line) has no step: the caller fails the state
+        det_scale = 1.0
+        for i in range(r):
+            det_scale *= g[i, i]
+        if det_scale <= 0.0 or abs(np.linalg.det(g)) < 1e-14 * det_scale:
+            return False
+        lam = np.linalg.solve(g, target)
+        worst, worst_c = 0.0, -1
+        for c in range(c0, c1):
+            if held[c - c0]:
+                new[c] = 0.0
+                continue
+            w = wt[c - c0]
+            d = 0.0
+            for i in range(r):
+                d += up[c, i] * lam[i]
+            v = x[c] + w * d
+            new[c] = v
+            if v < worst:
+                worst, worst_c = v, c
+        if worst_c < 0:
+            return True
+        if worst > -1e-12 * (1.0 + x[worst_c]):
+            for c in range(c0, c1):
+                if new[c] < 0.0:
+                    new[c] = 0.0  # round-off; counted in the residual
+            return True
+        held[worst_c - c0] = True
+    return False
+
+
+@njit(cache=True, nogil=True)
+def _add_brick(b_new, x, du, new, first_column, up, low, low_brick, rhs, share, ref, blend):
+    """Add brick ``b_new``'s load to the certificate ``x`` in place; returns the largest residual
+    of a brick's updated equations, or -1 - b (``x`` unchanged) where brick b has no forces
+    without a pull."""
+    r = up.shape[1]
+    du[b_new, :] = rhs[b_new, :]
+    lowest = b_new
+    worst = 0.0
+    failed_at = -1
+    for b in range(b_new, -1, -1):
+        if b < lowest:
+            break  # nothing below carries any of the increment
+        any_load = False
+        for i in range(r):
+            if du[b, i] != 0.0:
+                any_load = True
+        if not any_load:
+            continue
+        if not _brick_step(b, x, du, new, first_column, up, share, ref, blend):
+            failed_at = b
+            break
+        c0, c1 = first_column[b], first_column[b + 1]
+        # this brick's equations with the new forces, against what it must carry
+        for i in range(r):
+            s = 0.0
+            for c in range(c0, c1):
+                s += up[c, i] * (new[c] - x[c])
+            worst = max(worst, abs(s - du[b, i]))
+        for c in range(c0, c1):
+            j = low_brick[c]
+            if j >= 0:
+                for i in range(r):
+                    du[j, i] -= low[c, i] * (new[c] - x[c])
+                if j < lowest:
+                    lowest = j
+    # Commit or roll back, and clear the scratch loads.
+    for b in range(b_new, lowest - 1, -1):
+        touched = False
+        for i in range(r):
+            if du[b, i] != 0.0:
+                touched = True
+            du[b, i] = 0.0
+        if touched and failed_at < 0:
+            for c in range(first_column[b], first_column[b + 1]):
+                x[c] = new[c]
+    if failed_at >= 0:
+        return -1.0 - failed_at
+    return worst
