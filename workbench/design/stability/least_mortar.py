@@ -81,7 +81,8 @@ class _LeastStrength(GrowingProgramme):
         a_all = sp.hstack([sp.vstack([a, rows]), strength], format="csc")
         cost_all = np.r_[np.where(kind == 1, MORTAR_COST, 0.0), 1.0]
         ub_all = np.r_[np.where(kind == 2, 0.0, np.inf), np.inf]
-        super().__init__((a_all, cost_all, ub_all, np.r_[kind, 3], rhs, n_rows, n_dir), first_vertex)
+        super().__init__((a_all, cost_all, ub_all, np.r_[kind, 3], rhs, n_rows, n_dir), first_vertex,
+                         leading_block=False)
         h = self.h
         extra = np.arange(a.shape[0], a.shape[0] + v, dtype=np.int32)
         h.changeRowsBounds(v, extra, np.full(v, -self._highspy.kHighsInf), np.zeros(v))

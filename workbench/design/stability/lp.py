@@ -94,24 +94,57 @@ class GrowingProgramme:
 
     Every column starts closed and every row free; :meth:`solve` (k) opens the columns of the
     contacts of bricks up to k and imposes their equations, then restarts from the last basis.
-    Presolve is off: it would discard that basis.
+    Presolve is off: it would discard that basis. With ``leading_block`` HiGHS holds only a
+    leading block of the programme, the first :attr:`FIRST_CAPACITY` bricks' or twice the
+    state's, built anew with twice the bricks when a state outgrows it: a few states of a tall
+    column do not pay for the whole column's rows at every pivot (measured: the 163 states of a
+    333-course `triangle` up to the one that falls, 7.1 s down to 3.2 s). Without it the whole
+    programme is in HiGHS from the start (a subclass may add rows and columns of its own).
     """
 
-    def __init__(self, assembled, first_vertex):
+    FIRST_CAPACITY = 256
+
+    def __init__(self, assembled, first_vertex, leading_block: bool = True):
         import highspy
 
         a, cost, ub, kind, rhs, n_rows, n_dir = assembled
         self._highspy, self.kind, self.rhs, self.n_rows, self.n_dir = highspy, kind, rhs, n_rows, n_dir
+        self._a, self._cost = a, cost
         self.first_col = n_dir * np.asarray(first_vertex)
+        self.n_bricks = len(self.first_col) - 1
         self.upper = np.where(np.isinf(ub), highspy.kHighsInf, ub)
+        self.h, self.k, self.capacity, self._leading = None, 0, 0, leading_block
+        if not leading_block:
+            h = highspy.Highs()
+            h.silent()
+            h.setOptionValue("presolve", "off")
+            h.passModel(highs_lp(a, cost, np.zeros(a.shape[1]), np.full(a.shape[0], -np.inf),
+                                 np.full(a.shape[0], np.inf)))
+            self.h, self.capacity = h, self.n_bricks
+
+    def _build(self, bricks: int):
+        """A HiGHS model of the first ``bricks`` bricks' rows and columns, those of the states
+        solved so far open."""
+        highspy = self._highspy
+        rows, cols = self.n_rows * bricks, int(self.first_col[bricks])
+        a = sp.csc_matrix((self._a.data[:self._a.indptr[cols]], self._a.indices[:self._a.indptr[cols]],
+                           self._a.indptr[:cols + 1]), shape=(rows, cols))
+        col_upper = np.zeros(cols)
+        open_cols = int(self.first_col[self.k])
+        col_upper[:open_cols] = self.upper[:open_cols]
+        row_lower, row_upper = np.full(rows, -np.inf), np.full(rows, np.inf)
+        done = self.n_rows * self.k
+        row_lower[:done] = row_upper[:done] = self.rhs[:done]
         h = highspy.Highs()
         h.silent()
         h.setOptionValue("presolve", "off")
-        h.passModel(highs_lp(a, cost, np.zeros(a.shape[1]), np.full(a.shape[0], -np.inf), np.full(a.shape[0], np.inf)))
-        self.h, self.k = h, 0
+        h.passModel(highs_lp(a, self._cost[:cols], col_upper, row_lower, row_upper))
+        self.h, self.capacity = h, bricks
 
     def solve(self, k: int) -> float:
         """Solve state k (k >= the last state solved); returns the optimal objective."""
+        if k > self.capacity:
+            self._build(min(self.n_bricks, max(self.FIRST_CAPACITY, 2 * k)))
         if k > self.k:
             cols = np.arange(self.first_col[self.k], self.first_col[k], dtype=np.int32)
             self.h.changeColsBounds(len(cols), cols, np.zeros(len(cols)), self.upper[cols])
