@@ -203,7 +203,9 @@ def test_too_many_bricks_to_analyse_is_said_in_plain_words(fake_vis):
     from workbench.viz.panel_analysis import PANEL_ANALYSIS_MAX_BRICKS
 
     p = _panel(fake_vis, "concave-decagon")
-    p.controls["layers"].value = 60  # 600 bricks
+    p.controls["layers"].value = 60  # 600 bricks: the slider's tallest column is analysed
+    assert len(p.column) == 600 <= PANEL_ANALYSIS_MAX_BRICKS and p.analysing
+    p.set_design(p.design.replace(layers=2 * PANEL_ANALYSIS_MAX_BRICKS // 10))
     assert len(p.column) > PANEL_ANALYSIS_MAX_BRICKS and not p.analysing
     assert f"the designer analyses up to {PANEL_ANALYSIS_MAX_BRICKS} bricks while you edit" in p.summary.value
     assert "stability='screen' was asked for" not in p.summary.value

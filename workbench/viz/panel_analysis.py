@@ -18,7 +18,8 @@ from workbench.design.checks import STABILITY_SCOPES
 from workbench.design.stability import AnalysisCancelled, JointModel, StabilityAnalysis
 
 #: Bricks past this count get no equilibrium analysis in the designer: the check's own limit of
-#: its build-state sweep (checks.STABILITY_SCOPES; above it the sweep takes tens of seconds).
+#: its build-state sweep (checks.STABILITY_SCOPES), above the sliders' tallest column (60
+#: courses, at most 600 bricks), whose every state it analyses in the background.
 PANEL_ANALYSIS_MAX_BRICKS = dict(STABILITY_SCOPES)["states"]
 
 _worker = None  # (executor, shared array: the newest job token of each panel slot), started on first use
