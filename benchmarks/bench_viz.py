@@ -1,7 +1,8 @@
 """Designer preview benchmark: slider change to meshcat scene updated.
 
-For every preset at 17 layers and for a 10,000-brick column, moves the phi slider of a
-:class:`DesignerPanel` wired to a real loopback meshcat server and prints medians of
+For every preset at 17 layers and at 60 (the sliders' tallest, analysed completely in the
+background while the sliders move: issue 26), and for a 10,000-brick column, moves the phi
+slider of a :class:`DesignerPanel` wired to a real loopback meshcat server and prints medians of
 (a) geometry + send: generate the column, build the merged mesh, send it (what the view waits for),
 (b) the panel's whole refresh, which also runs the design checks and updates the summary.
 Targets (issue 3): (a) under 100 ms for the presets, under 1 s for 10,000 bricks.
@@ -26,6 +27,7 @@ def main(argv=None):
     ap.add_argument("--repeat", type=int, default=10)
     args = ap.parse_args(argv)
     cases = [(name, PRESETS[name]) for name in PRESETS]
+    cases += [(f"{name}, 60 courses", preset(name, layers=60)) for name in PRESETS]
     cases.append(("square B=5, 500 layers", preset("square", bricks_per_side=5, layers=500)))
     with MeshcatServer() as server:
         scene = ColumnScene(server.visualizer()).setup()
