@@ -5,13 +5,21 @@ equilibrium ``x`` of the state before (a certificate that it stands), the new br
 passed down brick by brick, each brick handing the increment of what it carries to its supports
 in proportion to the forces they already carry:
 
-    dx_b = W_b A_b^T (A_b W_b A_b^T)^-1 du_b,   W_b = x_b + share * mean(x_b)
+    dx_b = W_b A_b^T (A_b W_b A_b^T)^-1 du_b,
+    W_b = x_b + share * mean(x_b) + blend * (sum(x_b) / sum(ref_b)) * ref_b
 
 (``A_b`` (r, m): what a unit force along each of its m support columns does to the brick's r
-equations; ``du_b``: the increment of its own load and of the reactions of the bricks above).
+equations; ``du_b``: the increment of its own load and of the reactions of the bricks above;
+``ref_b``: a reference equilibrium's forces there, the complete column's interior solution, at
+the size of what the brick carries now, or as it is for a brick that carries nothing yet). A
+support whose force would pull is held at zero and the step solved again without it (an
+active-set step).
 Where a brick's carried wrench grows in proportion, its forces grow in proportion too and stay
 compressions; deep in a column one brick more is a small relative change, so the increment
-stays inside the forces already there. This is the fixed rule of
+stays inside the forces already there. Weights of the forces alone drift: a support that keeps
+gaining keeps gaining more, until a brick rests on one vertex and the next moment makes it pull
+(measured on a 250-course `square`: from 313 bricks, against 1,721 with the reference's shape
+30 times as heavy in the weights). This is the fixed rule of
 :mod:`~workbench.design.stability.load_paths` with its weights renewed at every state from the
 state's own certificate: a fixed rule's weights drift ever further from the loads of the states
 it is applied to, and its errors grow as they go down (measured on a 250-course `square`: the
@@ -32,7 +40,9 @@ import numpy as np
 from numba import njit
 
 #: Weights: each column's force plus this share of the mean force of its brick's columns, so a
-#: support carrying nothing yet can take a share of the increment.
+#: support carrying nothing yet can take a share of the increment, plus the reference's shape
+#: this many times as heavy (measured on a 250-course `square`, the first step that would pull:
+#: 1,211 bricks at 1, 1,569 at 10, 1,721 at 30).
 CONTINUATION_SHARE = 1e-3
 CONTINUATION_BLEND = 30.0
 
@@ -47,6 +57,8 @@ class Continuation:
     column_upper : (C,) int, the brick each column carries.
     brick_rhs : (r n,) float, each brick's loads (its weight, no moment).
     rows_per_brick : r.
+    reference : (C,) float >= 0, the reference equilibrium's forces (None: none, the weights are
+        the forces alone).
     """
 
     def __init__(self, a_force, column_upper, brick_rhs, rows_per_brick: int, reference=None):
