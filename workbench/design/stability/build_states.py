@@ -118,6 +118,9 @@ def sweep_build_states(system: EquilibriumSystem, cancelled=None, start: int = 1
     modes: dict[bool, Continuation] = {}
     with_friction = False  # dry: from the first state that needs friction, the friction continuation
     checked = by_continuation = 0
+    # Its states are decided by the interior point method at every size: the grown programmes'
+    # answers, at a vertex, give the continuation nothing to restart from.
+    friction_column = False
 
     def sweep(failing=None):
         proven = proofs.by_load_paths + by_continuation
@@ -136,7 +139,12 @@ def sweep_build_states(system: EquilibriumSystem, cancelled=None, start: int = 1
             cont.restart(k, certificate, residual)
 
     if continued and start == 1:
-        modes[False] = continued_load_paths(system, False)
+        # A column that only friction holds up has most states that only friction does either:
+        # carried with friction from the start (measured: the 60-course `concave-decagon`'s
+        # 600 states 7.2 -> 3.6 s, the 100-course one's 1,000 15.3 -> 4.6 s).
+        # (Small columns skip the question: it costs a friction programme of the whole column.)
+        with_friction = friction_column = n >= INTERIOR_FROM_BRICKS and _stands_only_with_friction(system)
+        modes[with_friction] = continued_load_paths(system, with_friction)
     for k in range(start, n + 1):
         if cancelled is not None and cancelled():
             raise AnalysisCancelled()
@@ -147,7 +155,7 @@ def sweep_build_states(system: EquilibriumSystem, cancelled=None, start: int = 1
         if cont is not None and cont.k == k - 1 and cont.add() and cont.residual_w <= RESIDUAL_TOLERANCE_W * k:
             by_continuation += 1
             continue
-        if continued and k >= INTERIOR_FROM_BRICKS:
+        if continued and (k >= INTERIOR_FROM_BRICKS or friction_column):
             r, x, kind, block, rhs = _by_interior_point(system, k, with_friction)
             if not r.stands:
                 return sweep(r)
@@ -172,6 +180,21 @@ def sweep_build_states(system: EquilibriumSystem, cancelled=None, start: int = 1
             return sweep(r)
         with_friction = continued
     return sweep()
+
+
+def _stands_only_with_friction(system: EquilibriumSystem) -> bool:
+    """The complete column needs tension without friction and none with it (its interior
+    solutions, the continuations' references)."""
+    n = system.contacts.n_bricks
+    if len(system.contacts.floating) or not n:
+        return False
+
+    def tension(x, kind):
+        return float(np.sum(x[kind[:len(x)] == 2]))
+
+    if tension(system.column_vertical_forces, system.vertical[3]) <= STANDS_TOLERANCE_W * n:
+        return False
+    return tension(system.friction_solution, system.friction[3]) <= STANDS_TOLERANCE_W * n
 
 
 def _by_interior_point(system: EquilibriumSystem, k: int, with_friction: bool):

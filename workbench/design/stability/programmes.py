@@ -239,7 +239,7 @@ class EquilibriumSystem:
         if large and not friction and n_bricks == self.contacts.n_bricks:
             x = self.column_vertical_forces
         elif friction and self.model.dry and n_bricks == self._reference_bricks:
-            x = self._friction_solution  # the same programme, by the same method
+            x = self.friction_solution  # the same programme, by the same method
         else:
             solve = interior_point if large or (friction and self.model.dry) else simplex
             x = solve(block, cost, ub, rhs, f"equilibrium programme of {n_bricks} bricks")
@@ -328,7 +328,9 @@ class EquilibriumSystem:
         return int(self.contacts.floating[0]) if len(self.contacts.floating) else self.contacts.n_bricks
 
     @cached_property
-    def _friction_solution(self) -> np.ndarray:
+    def friction_solution(self) -> np.ndarray:
+        """The friction programme of the bricks the references hold (:attr:`friction_reference`),
+        solved by the interior point method: every column, brick weights."""
         block, cost, ub, _, rhs, _, _ = self.programme(self._reference_bricks, friction=True)
         return interior_point(block, cost, ub, rhs, f"equilibrium programme of {self._reference_bricks} bricks")
 
@@ -338,7 +340,7 @@ class EquilibriumSystem:
         solution of the complete column's friction programme (of the bricks before the first
         with nothing under it; later bricks 0), along every edge of every vertex's friction
         pyramid, brick weights. Dry joints."""
-        x = self._friction_solution
+        x = self.friction_solution
         kind = self.friction[3]
         out = np.zeros(int(np.sum(kind == 0)))
         size = x[kind[:len(x)] == 0]
