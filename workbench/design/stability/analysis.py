@@ -114,7 +114,9 @@ class StabilityAnalysis:
     def build_states(self, cancelled=None) -> Sweep:
         """Every build state in build order, up to the first that does not stand."""
         if self._sweep is None:
-            self._sweep = sweep_build_states(self._system, cancelled)
+            verdict = self.column_verdict(cancelled)
+            self._sweep = sweep_build_states(self._system, cancelled,
+                                             friction_column=verdict.stands and verdict.proof == "friction model")
             self._timings_s["build_states"] = self._sweep.time_s
         return self._sweep
 

@@ -104,11 +104,14 @@ class DryProofs:
 INTERIOR_FROM_BRICKS = 300
 
 
-def sweep_build_states(system: EquilibriumSystem, cancelled=None, start: int = 1) -> Sweep:
+def sweep_build_states(system: EquilibriumSystem, cancelled=None, start: int = 1,
+                       friction_column: bool | None = None) -> Sweep:
     """Every build state of ``system``'s column in build order from the first ``start`` bricks,
     up to the first that does not stand (see the module docstring). ``cancelled``: a callable
     checked between states; when it returns True,
-    :class:`~workbench.design.stability.model.AnalysisCancelled` is raised."""
+    :class:`~workbench.design.stability.model.AnalysisCancelled` is raised. ``friction_column``:
+    whether the complete column stands with friction only, where the caller knows it from its
+    verdict (None: asked here of columns from :data:`INTERIOR_FROM_BRICKS` bricks)."""
     t0 = time.perf_counter()
     n = system.contacts.n_bricks
     proofs = DryProofs(system)
@@ -118,9 +121,6 @@ def sweep_build_states(system: EquilibriumSystem, cancelled=None, start: int = 1
     modes: dict[bool, Continuation] = {}
     with_friction = False  # dry: from the first state that needs friction, the friction continuation
     checked = by_continuation = 0
-    # Its states are decided by the interior point method at every size: the grown programmes'
-    # answers, at a vertex, give the continuation nothing to restart from.
-    friction_column = False
 
     def sweep(failing=None):
         proven = proofs.by_load_paths + by_continuation
@@ -140,11 +140,16 @@ def sweep_build_states(system: EquilibriumSystem, cancelled=None, start: int = 1
 
     if continued and start == 1:
         # A column that only friction holds up has most states that only friction does either:
-        # carried with friction from the start (measured: the 60-course `concave-decagon`'s
-        # 600 states 7.2 -> 3.6 s, the 100-course one's 1,000 15.3 -> 4.6 s).
-        # (Small columns skip the question: it costs a friction programme of the whole column.)
-        with_friction = friction_column = n >= INTERIOR_FROM_BRICKS and _stands_only_with_friction(system)
+        # carried with friction from the start, its states decided by the interior point method
+        # at every size (the grown programmes' answers, at a vertex, give the continuation
+        # nothing to restart from). Measured: the 60-course `concave-decagon`'s 600 states 7.2
+        # -> 3.6 s, the 100-course one's 1,000 15.3 -> 4.6 s. Small columns skip the question:
+        # it costs a friction programme of the whole column.
+        if friction_column is None:
+            friction_column = n >= INTERIOR_FROM_BRICKS and _stands_only_with_friction(system)
+        with_friction = friction_column
         modes[with_friction] = continued_load_paths(system, with_friction)
+    friction_column = bool(friction_column) and continued
     for k in range(start, n + 1):
         if cancelled is not None and cancelled():
             raise AnalysisCancelled()
