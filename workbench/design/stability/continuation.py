@@ -68,6 +68,7 @@ class Continuation:
         n_c = a.shape[1]
         self.column_upper = np.asarray(column_upper, np.int64)
         self.first_column = np.searchsorted(self.column_upper, np.arange(self.n_bricks + 1)).astype(np.int64)
+        self._most = int(np.diff(self.first_column).max(initial=1))
         self.rhs = np.asarray(brick_rhs, float).reshape(self.n_bricks, r).copy()
         col = np.repeat(np.arange(n_c), np.diff(a.indptr))
         brick, row = a.indices // r, a.indices % r
@@ -105,7 +106,8 @@ class Continuation:
         if self.k >= self.n_bricks:
             raise ValueError("every brick is already placed")
         residual = _add_brick(self.k, self.x, self._du, self._new, self.first_column, self.up, self.low,
-                              self.low_brick, self.rhs, CONTINUATION_SHARE, self.reference, CONTINUATION_BLEND)
+                              self.low_brick, self.rhs, CONTINUATION_SHARE, self.reference, CONTINUATION_BLEND,
+                              self._most)
         if residual < 0:
             self.failed_brick = int(-1.0 - residual)
             return False
@@ -115,10 +117,44 @@ class Continuation:
 
 
 @njit(cache=True, nogil=True)
-def _brick_step(b, x, du, new, first_column, up, share, ref, blend):
+def _spd_solve(g, rhs, out) -> bool:
+    """Solve g out = rhs for a symmetric positive definite g (r, r) by its Cholesky factor, in
+    place of g's lower triangle; False where g is singular to working precision (supports on a
+    line carry no moment about it)."""
+    r = g.shape[0]
+    for j in range(r):
+        s = g[j, j]
+        for k in range(j):
+            s -= g[j, k] * g[j, k]
+        if s <= 1e-12 * g[j, j]:
+            return False
+        d = np.sqrt(s)
+        g[j, j] = d
+        for i in range(j + 1, r):
+            t = g[i, j]
+            for k in range(j):
+                t -= g[i, k] * g[j, k]
+            g[i, j] = t / d
+    for i in range(r):
+        t = rhs[i]
+        for k in range(i):
+            t -= g[i, k] * out[k]
+        out[i] = t / g[i, i]
+    for i in range(r - 1, -1, -1):
+        t = out[i]
+        for k in range(i + 1, r):
+            t -= g[k, i] * out[k]
+        out[i] = t / g[i, i]
+    return True
+
+
+@njit(cache=True, nogil=True)
+def _brick_step(b, x, du, new, first_column, up, share, ref, blend, g, target, lam, wt, held):
     """Brick ``b``'s new column forces into ``new``: carry the increment ``du[b]`` in proportion
     to the forces its columns carry, a column that would pull held at zero instead (its share
-    taken by the others, as an active-set step). False where no such forces exist."""
+    taken by the others, as an active-set step). False where no such forces exist. ``g``,
+    ``target``, ``lam``, ``wt``, ``held``: scratch arrays, (r, r), (r,), (r,) and two of at least
+    the brick's columns."""
     r = up.shape[1]
     c0, c1 = first_column[b], first_column[b + 1]
     m = c1 - c0
@@ -131,35 +167,28 @@ def _brick_step(b, x, du, new, first_column, up, share, ref, blend):
     mean = total / m
     # the reference's shape, at the size of what the brick carries now (its own shape if new)
     to_ref = blend * (total / total_ref if total > 0.0 else 1.0) if total_ref > 0.0 else 0.0
-    wt = np.empty(m)
     for c in range(c0, c1):
         wt[c - c0] = x[c] + share * mean + to_ref * ref[c] + 1e-12
-    held = np.zeros(m, np.bool_)
+        held[c - c0] = False
     for _ in range(m):
         # what the free columns must carry: the increment, less the columns released to zero
-        target = du[b, :].copy()
+        for i in range(r):
+            target[i] = du[b, i]
+            for j in range(r):
+                g[i, j] = 0.0
+        free = 0
         for c in range(c0, c1):
             if held[c - c0]:
                 for i in range(r):
                     target[i] += up[c, i] * x[c]
-        g = np.zeros((r, r))
-        free = 0
-        for c in range(c0, c1):
-            if not held[c - c0]:
+            else:
                 free += 1
                 w = wt[c - c0]
                 for i in range(r):
-                    for j in range(r):
+                    for j in range(i + 1):
                         g[i, j] += w * up[c, i] * up[c, j]
-        if free < r:
+        if free < r or not _spd_solve(g, target, lam):
             return False
-        # a singular g (free supports on a line) has no step: the caller fails the state
-        det_scale = 1.0
-        for i in range(r):
-            det_scale *= g[i, i]
-        if det_scale <= 0.0 or abs(np.linalg.det(g)) < 1e-14 * det_scale:
-            return False
-        lam = np.linalg.solve(g, target)
         worst, worst_c = 0.0, -1
         for c in range(c0, c1):
             if held[c - c0]:
@@ -185,11 +214,13 @@ def _brick_step(b, x, du, new, first_column, up, share, ref, blend):
 
 
 @njit(cache=True, nogil=True)
-def _add_brick(b_new, x, du, new, first_column, up, low, low_brick, rhs, share, ref, blend):
+def _add_brick(b_new, x, du, new, first_column, up, low, low_brick, rhs, share, ref, blend, most):
     """Add brick ``b_new``'s load to the certificate ``x`` in place; returns the largest residual
     of a brick's updated equations, or -1 - b (``x`` unchanged) where brick b has no forces
-    without a pull."""
+    without a pull. ``most``: the most columns a brick has."""
     r = up.shape[1]
+    g, target, lam = np.empty((r, r)), np.empty(r), np.empty(r)
+    wt, held = np.empty(most), np.empty(most, np.bool_)
     du[b_new, :] = rhs[b_new, :]
     lowest = b_new
     worst = 0.0
@@ -203,7 +234,7 @@ def _add_brick(b_new, x, du, new, first_column, up, low, low_brick, rhs, share, 
                 any_load = True
         if not any_load:
             continue
-        if not _brick_step(b, x, du, new, first_column, up, share, ref, blend):
+        if not _brick_step(b, x, du, new, first_column, up, share, ref, blend, g, target, lam, wt, held):
             failed_at = b
             break
         c0, c1 = first_column[b], first_column[b + 1]
