@@ -43,7 +43,7 @@ JOINT_HORIZON_M = 0.02
 #: How much stability analysis ``stability="auto"`` runs, by brick count (measured on this
 #: 2-core machine, docs/stability.md): "full" = the complete column, every build state and the
 #: load factor (seconds for the 17-layer presets); "states" = without the load factor (up to
-#: 1,000 bricks: every preset family's 60-course column, the designer's tallest, in 0.4 to 13 s);
+#: 1,000 bricks: every preset family's 60-course column, the designer's tallest, in 0.4 to 5 s);
 #: "column" = the complete column only; above the last limit only the centre-of-mass screen.
 STABILITY_SCOPES = (("full", 200), ("states", 1000), ("column", 2000))
 STABILITY_CHOICES = ("auto", "full", "states", "column", "screen")
