@@ -42,7 +42,8 @@ LOAD_PATH_SHARES = (1e-3, 0.1, 1.0)
 @dataclass(frozen=True)
 class Sweep:
     """Every build state in build order: the first that does not stand (None: none), how many
-    states their load paths proved and how many a programme decided, and the wall time in s."""
+    states their load paths proved (a fixed rule's, or the certificate of the state before
+    carried one brick further) and how many a programme decided, and the wall time in s."""
 
     failing: StateResult | None
     by_load_paths: int
