@@ -105,3 +105,75 @@ def test_a_tall_sweep_agrees_with_fresh_solves_of_sampled_states(name, layers, f
         assert not fresh.solve_state(last).stands
     else:
         assert sweep.by_load_paths > sweep.by_programme
+
+
+@pytest.fixture
+def small_bases(monkeypatch):
+    """Bases from 60 bricks on, a new floor every 48 states: a 30-course column lays several and
+    lifts them, as a column of thousands of bricks does."""
+    import workbench.design.stability.build_states as build_states
+    import workbench.design.stability.continuation as continuation
+
+    monkeypatch.setattr(build_states, "BASE_FROM_BRICKS", 60)
+    monkeypatch.setattr(continuation, "BASE_STATES", 48)
+    monkeypatch.setattr(continuation, "BASE_MIN_STATES", 4)
+    monkeypatch.setattr(continuation, "BASE_PAUSE_STATES", 16)
+
+
+@pytest.mark.parametrize("name, layers", [("square", 30), ("concave-decagon", 12)])
+def test_certificates_over_a_base_balance_every_brick_within_their_stated_residual(small_bases, name, layers):
+    c = generate_column(preset(name, layers=layers))
+    s = _system(c)
+    cont = continued_load_paths(s, friction=False)
+    over = 0
+    while cont.k < len(c) and cont.add():
+        k = cont.k
+        over += cont._base is not None
+        f = cont.x
+        assert f.min() >= 0 and np.all(f[cont.column_upper >= k] == 0)
+        push, mx, my = _balance(c, s.contacts, f, k)
+        worst = max(np.abs(push - 1).max(), np.abs(mx).max() / c.brick_dims_m[0], np.abs(my).max() / c.brick_dims_m[0])
+        assert worst <= cont.residual_w + 1e-12  # the stated bound holds
+        assert cont.residual_w < 1e-9
+    assert cont.bases >= 2 and over >= 40 and cont.k == len(c)
+
+
+@pytest.mark.parametrize("name, layers", [("square", 40), ("triangle", 30)])
+def test_a_sweep_over_bases_agrees_with_fresh_solves_of_sampled_states(small_bases, name, layers):
+    c = generate_column(preset(name, layers=layers))
+    sweep = sweep_build_states(_system(c))
+    last = sweep.failing.n_bricks if sweep.failing else len(c)
+    assert sweep.by_load_paths + sweep.by_programme == last
+    fresh = _system(c)
+    for k in np.unique(np.linspace(1, last - 1, 10).astype(int)):
+        assert fresh.solve_state(int(k)).stands
+    if sweep.failing is not None:
+        assert not fresh.solve_state(last).stands
+
+
+def test_a_base_answers_its_floor_exactly_and_its_tight_forces_are_the_only_ones_that_can_pull():
+    from workbench.design.stability.base_response import base_response
+
+    c = generate_column(preset("square", layers=12))
+    s = _system(c)
+    cont = continued_load_paths(s, friction=False)
+    while cont.k < len(c) and cont.add():
+        pass
+    assert cont.k == len(c)
+    floor = int(np.searchsorted(c.layer, 9))
+    bricks = np.arange(int(np.searchsorted(c.layer, 8)), floor)
+    dofs = (3 * bricks[:, None] + np.arange(3)).ravel()
+    base = base_response(cont._a, 3, cont.first_column, cont.x, floor, dofs)
+    a = cont._a[:3 * floor, :base.n_columns]
+    rng = np.random.default_rng(0)
+    d_f = rng.normal(size=len(dofs))
+    load = np.zeros(3 * floor)
+    load[dofs] = d_f
+    # the base's equations take exactly the increments, and nothing at its other rows
+    assert np.abs(a @ (base.forces(d_f) - base.x0) - load).max() <= base.residual_per_dof_w * np.abs(d_f).max() + 1e-15
+    low, high = -np.abs(d_f), np.abs(d_f)
+    tight = set(base.tight(low, high).tolist())
+    for _ in range(50):
+        inside = rng.uniform(low, high)
+        pulls = np.flatnonzero(base.forces(inside) < 0)
+        assert set(pulls.tolist()) <= tight

@@ -218,6 +218,14 @@ def _by_interior_point(system: EquilibriumSystem, k: int, with_friction: bool):
     return r, x, kind, block, rhs
 
 
+#: From this many bricks on, the vertical forces' continuation carries each state down to a floor
+#: a few courses under the top, the base under it answering as one body
+#: (:mod:`~workbench.design.stability.base_response`). Not with friction: measured on a
+#: 100-course `concave-decagon`, a base answered 20 to 35 states before a friction force of it
+#: would have pulled, which its factorisation (0.1 to 0.7 s) does not repay.
+BASE_FROM_BRICKS = 600
+
+
 def continued_load_paths(system: EquilibriumSystem, friction: bool) -> Continuation:
     """The continuation of the dry vertical-force (or friction) programme's compression columns,
     weighted towards the complete column's interior solution."""
@@ -225,4 +233,5 @@ def continued_load_paths(system: EquilibriumSystem, friction: bool) -> Continuat
     edges = int(np.sum(kind[:n_dir] == 0))  # per vertex: one vertical force, or the pyramid's edges
     column_upper = np.repeat(system.contacts.upper[system.contacts.vertex_contact], edges)
     reference = system.friction_reference if friction else system.reference_forces
-    return Continuation(a[:, kind == 0], column_upper, rhs, n_rows, reference)
+    return Continuation(a[:, kind == 0], column_upper, rhs, n_rows, reference, layer=system.column.layer,
+                        base_from_bricks=None if friction else BASE_FROM_BRICKS)

@@ -39,12 +39,26 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from workbench.design.stability.base_response import ROUND_OFF_W, base_response
+
 #: Weights: each column's force plus this share of the mean force of its brick's columns, so a
 #: support carrying nothing yet can take a share of the increment, plus the reference's shape
 #: this many times as heavy (measured on a 250-course `square`, the first step that would pull:
 #: 1,211 bricks at 1, 1,569 at 10, 1,721 at 30).
 CONTINUATION_SHARE = 1e-3
 CONTINUATION_BLEND = 30.0
+
+
+#: Over a base (:mod:`~workbench.design.stability.base_response`): its floor this many courses
+#: under the top course, and a new floor laid after this many states (the bricks the top carries
+#: brick by brick stay few; measured on a 625-course `square`, a base at the top course's floor
+#: answered 1,100 to 1,400 states before a force of it would have pulled).
+BASE_DEPTH_COURSES = 3
+BASE_STATES = 512
+#: A base that answered fewer states than this is not worth its factorisation: the next
+#: :data:`BASE_PAUSE_STATES` states are carried through the whole column.
+BASE_MIN_STATES = 16
+BASE_PAUSE_STATES = 256
 
 
 class Continuation:
@@ -59,10 +73,18 @@ class Continuation:
     rows_per_brick : r.
     reference : (C,) float >= 0, the reference equilibrium's forces (None: none, the weights are
         the forces alone).
+    layer : (n,) int, each brick's course, non-decreasing; with ``base_from_bricks``, states of
+        that many bricks and more are carried down to a floor :data:`BASE_DEPTH_COURSES` courses
+        under the top only, the base under it answering as one body
+        (:mod:`~workbench.design.stability.base_response`), a new floor laid every
+        :data:`BASE_STATES` states or where the base would pull.
     """
 
-    def __init__(self, a_force, column_upper, brick_rhs, rows_per_brick: int, reference=None):
+    def __init__(self, a_force, column_upper, brick_rhs, rows_per_brick: int, reference=None, layer=None,
+                 base_from_bricks: int | None = None):
         a = a_force.tocsc()
+        a.sort_indices()
+        self._a = a
         r = rows_per_brick
         self.r, self.n_bricks = r, a.shape[0] // r
         n_c = a.shape[1]
@@ -80,24 +102,48 @@ class Continuation:
         self.low_brick = np.full(n_c, -1, np.int64)
         self.low_brick[col[~own]] = brick[~own]
         self.reference = np.zeros(n_c) if reference is None else np.asarray(reference, float)
-        self.x = np.zeros(n_c)
+        self._x = np.zeros(n_c)
         self.k = 0
-        #: Bound of the current certificate's largest equation residual, brick weights.
-        self.residual_w = 0.0
+        self._residual_w = 0.0
         #: The brick whose force would have pulled at the last ``add`` that failed.
         self.failed_brick = -1
         self._du = np.zeros((self.n_bricks, r))
         self._new = np.zeros(n_c)
+        self._pending = np.zeros(self.n_bricks * r)
+        self._layer = None if layer is None else np.asarray(layer, np.int64)
+        self.base_from_bricks = base_from_bricks if layer is not None else None
+        self._base = None
+        self._base_until = self._base_started = self._no_base_until = 0
+        self._box, self._tight, self._clipped_w = None, None, 0.0
+        #: Bases laid, and the states proven over one.
+        self.bases = self.over_base = 0
+
+    @property
+    def x(self) -> np.ndarray:
+        """(C,) float >= 0: the current state's certificate (a copy while a base answers)."""
+        if self._base is None:
+            return self._x
+        out = self._x.copy()
+        out[:self._base.n_columns] = self._base_forces()[0]
+        return out
+
+    @property
+    def residual_w(self) -> float:
+        """Bound of the current certificate's largest equation residual, brick weights."""
+        if self._base is None:
+            return self._residual_w
+        return self._residual_w + self._base_residual_w()
 
     def restart(self, k: int, x, residual_w: float) -> None:
         """Continue from the state of the first ``k`` bricks with its certificate ``x`` (C,) >= 0
         (its later columns 0) whose residual is ``residual_w`` brick weights."""
         x = np.asarray(x, float)
-        if x.shape != self.x.shape or np.any(x < 0):
-            raise ValueError(f"x must be {len(self.x)} forces >= 0")
-        self.x[:] = x
-        self.x[self.first_column[k]:] = 0.0
-        self.k, self.residual_w = int(k), float(residual_w)
+        if x.shape != self._x.shape or np.any(x < 0):
+            raise ValueError(f"x must be {len(self._x)} forces >= 0")
+        self._base = None
+        self._x[:] = x
+        self._x[self.first_column[k]:] = 0.0
+        self.k, self._residual_w = int(k), float(residual_w)
 
     def add(self) -> bool:
         """Carry the certificate to the next state (one brick more). True: the new state is
@@ -105,15 +151,110 @@ class Continuation:
         and the certificate is left as it was (of the state before)."""
         if self.k >= self.n_bricks:
             raise ValueError("every brick is already placed")
-        residual = _add_brick(self.k, self.x, self._du, self._new, self.first_column, self.up, self.low,
+        for _ in range(2):
+            if self._base is None and self._base_due():
+                self._lay_base()
+            if self._base is None:
+                break
+            if self._add_over_base():
+                return True
+            self._lift_base()  # back to the whole column's certificate of this state; once more anew
+        return self._add(0)
+
+    # ----- over a base ----------------------------------------------------------------------
+    def _add(self, floor: int) -> bool:
+        residual = _add_brick(self.k, self._x, self._du, self._new, self.first_column, self.up, self.low,
                               self.low_brick, self.rhs, CONTINUATION_SHARE, self.reference, CONTINUATION_BLEND,
-                              self._most)
+                              self._most, floor, self._pending)
         if residual < 0:
             self.failed_brick = int(-1.0 - residual)
             return False
         self.k += 1
-        self.residual_w += residual
+        self._residual_w += residual
         return True
+
+    def _base_due(self) -> bool:
+        return (self.base_from_bricks is not None and self.k >= max(self.base_from_bricks, self._no_base_until)
+                and self.k < self.n_bricks)
+
+    def _lay_base(self) -> None:
+        top = self._layer[self.k - 1]
+        floor = int(np.searchsorted(self._layer, top - BASE_DEPTH_COURSES))
+        until = min(self.n_bricks, self.k + BASE_STATES)
+        if floor < 1:
+            self._no_base_until = self.k + BASE_PAUSE_STATES
+            return
+        # every base brick a brick of the states to come rests on
+        lower = self.low_brick[self.first_column[floor]:self.first_column[until]]
+        bricks = np.unique(lower[(lower >= 0) & (lower < floor)])
+        dofs = (self.r * bricks[:, None] + np.arange(self.r)).ravel()
+        base = base_response(self._a, self.r, self.first_column, self._x, floor, dofs)
+        if base is None:
+            self._no_base_until = self.k + BASE_PAUSE_STATES
+            return
+        self._base, self._base_until, self._base_started = base, until, self.k
+        self._pending[:] = 0.0
+        self._box, self._tight, self._clipped_w = None, None, 0.0
+        self.bases += 1
+
+    def _base_forces(self):
+        """The base's forces now, negatives within round-off set to zero, and the residual they
+        add (:meth:`_base_residual_w`)."""
+        f = self._base.forces(self._pending[self._base.dofs])
+        np.maximum(f, 0.0, out=f)  # only tight forces can be negative: counted in _clipped_w
+        return f, self._base_residual_w()
+
+    def _base_residual_w(self) -> float:
+        """What the base adds to the residual: ``E``'s bound at the increments now and what
+        setting its forces within round-off below zero to zero leaves."""
+        base = self._base
+        size = float(np.abs(self._pending[base.dofs]).max(initial=0.0))
+        return base.residual_per_dof_w * size + base.column_scale * self._clipped_w
+
+    def _add_over_base(self) -> bool:
+        """One brick more, carried down to the floor, the base answering: False (nothing changed)
+        where that would pull in the base or above it, or the base has answered its states."""
+        base = self._base
+        if self.k >= self._base_until:
+            return False
+        c0, c1 = self.first_column[base.floor], self.first_column[self.k + 1]
+        above, d_f = self._x[c0:c1].copy(), self._pending[base.dofs].copy()
+        residual = self._residual_w
+        carried = self._add(base.floor)  # a failed step changes nothing
+        if carried and self._base_stands():
+            self.over_base += 1
+            return True
+        if carried:
+            self.k -= 1
+            self._x[c0:c1], self._pending[base.dofs], self._residual_w = above, d_f, residual
+        return False
+
+    def _base_stands(self) -> bool:
+        """No base force pulls at the current increments (beyond round-off)."""
+        base = self._base
+        d_f = self._pending[base.dofs]
+        if self._tight is None or np.any(d_f < self._box[0]) or np.any(d_f > self._box[1]):
+            # twice as far as each increment has gone, so the box is grown a few times a base
+            floor_w = 0.25 * max(float(np.abs(d_f).max(initial=0.0)), 1.0)
+            self._box = np.minimum(2.0 * d_f, -floor_w), np.maximum(2.0 * d_f, floor_w)
+            tight = base.tight(*self._box)
+            self._tight = base.x0[tight], np.ascontiguousarray(base.e[tight])
+        x0, e = self._tight
+        f = x0 + e @ d_f
+        if len(f) and float(f.min()) < -ROUND_OFF_W:
+            return False
+        self._clipped_w = float(-f[f < 0].sum())
+        return True
+
+    def _lift_base(self) -> None:
+        """The whole column's certificate of the current state, the base's part made explicit."""
+        f, residual = self._base_forces()
+        self._x[:self._base.n_columns] = f
+        self._residual_w += residual
+        if self.k - self._base_started < BASE_MIN_STATES:
+            self._no_base_until = self.k + BASE_PAUSE_STATES
+        self._base = None
+        self._pending[:] = 0.0
 
 
 @njit(cache=True, nogil=True)
@@ -214,10 +355,11 @@ def _brick_step(b, x, du, new, first_column, up, share, ref, blend, g, target, l
 
 
 @njit(cache=True, nogil=True)
-def _add_brick(b_new, x, du, new, first_column, up, low, low_brick, rhs, share, ref, blend, most):
+def _add_brick(b_new, x, du, new, first_column, up, low, low_brick, rhs, share, ref, blend, most, floor, pending):
     """Add brick ``b_new``'s load to the certificate ``x`` in place; returns the largest residual
     of a brick's updated equations, or -1 - b (``x`` unchanged) where brick b has no forces
-    without a pull. ``most``: the most columns a brick has."""
+    without a pull. ``most``: the most columns a brick has. Bricks under ``floor`` are not
+    stepped: what reaches them is added to ``pending`` (r n,) instead (on success only)."""
     r = up.shape[1]
     g, target, lam = np.empty((r, r)), np.empty(r), np.empty(r)
     wt, held = np.empty(most), np.empty(most, np.bool_)
@@ -225,7 +367,7 @@ def _add_brick(b_new, x, du, new, first_column, up, low, low_brick, rhs, share, 
     lowest = b_new
     worst = 0.0
     failed_at = -1
-    for b in range(b_new, -1, -1):
+    for b in range(b_new, floor - 1, -1):
         if b < lowest:
             break  # nothing below carries any of the increment
         any_load = False
@@ -257,8 +399,10 @@ def _add_brick(b_new, x, du, new, first_column, up, low, low_brick, rhs, share, 
         for i in range(r):
             if du[b, i] != 0.0:
                 touched = True
+                if b < floor and failed_at < 0:
+                    pending[r * b + i] += du[b, i]
             du[b, i] = 0.0
-        if touched and failed_at < 0:
+        if touched and failed_at < 0 and b >= floor:
             for c in range(first_column[b], first_column[b + 1]):
                 x[c] = new[c]
     if failed_at >= 0:

@@ -1,0 +1,110 @@
+"""The base of a tall column under what the top hands it: one linear map per stretch of states.
+
+Carrying each new brick's weight down brick by brick (:mod:`~workbench.design.stability.continuation`)
+costs a pass over every brick under it, and its rounding-free but local splits amplify a change in
+how the load is shared as it goes down (measured on a 625-course `square`: one brick's weight on
+top asked 10 brick weights more of a brick 186 courses down, whose supports could not give it).
+Under a *floor* some courses below the top, the bricks of the *base* answer instead as one body:
+the increments ``dF`` the bricks above hand across the floor (an r-vector per base brick they rest
+on) are carried by the weighted least-norm solution of the base's own equations,
+
+    dx = E dF,   E = W A^T (A W A^T)^-1 P,   W = x0 + BASE_SHARE * mean(x0 of the brick),
+
+(``A``: the base's equations in its columns, ``x0``: its certificate when the floor was laid,
+``P``: the columns of the identity at the bricks the floor's dofs belong to). Weighted by the forces
+already there, like an elastic body whose springs are as stiff as they are loaded, it spreads a
+change over the whole base rather than passing it on brick by brick, and a support that carries
+nothing is left (nearly) alone. Every state's base forces are then ``x0 + E dF``: exact
+equations up to ``E``'s residual, which is computed once (``A E - P``) and stated with it, and a
+proof only where every force is >= 0. That check is cheap: within a box of increments (each
+``dF`` between bounds that grow as it does), a force whose margin ``x0`` covers the least ``E dF``
+over the box cannot pull, so only the others (the *tight* forces) are evaluated state by state.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.sparse as sp
+
+#: Each base force's weight: its force plus this share of its brick's mean, so a support that
+#: carries nothing takes (almost) no share of a change. Measured on a 100-course `concave-decagon`
+#: with friction: the complete column's reference shape in the weights (as the continuation has)
+#: made supports carrying 1e-6 brick weights pull 2e-3 at the first state.
+BASE_SHARE = 1e-6
+#: Largest residual of ``A E - P`` (brick weights per unit of ``dF``) a base is used with.
+BASE_RESIDUAL_W = 1e-9
+#: A base force this far below zero counts as round-off: set to zero, its size counted in the
+#: residual; anything more and the state is not proven over this base.
+ROUND_OFF_W = 1e-12
+
+
+@dataclass(frozen=True, eq=False)
+class BaseResponse:
+    """The response of the bricks under ``floor`` to the increments handed across it.
+
+    floor : the first brick above the base; the base's columns are the first ``n_columns``.
+    dofs : (d,) int, the base equations (r * brick + row) the bricks above rest on.
+    x0 : (n_columns,) float >= 0, the base's certificate when the floor was laid.
+    e : (n_columns, d) float, ``E`` of the module docstring.
+    residual_per_dof_w : the largest row sum of ``|A E - P|``: the base's residual is at most this
+        times ``max |dF|``.
+    column_scale : the largest entry of ``A``: a force set to zero from ``-v`` leaves at most
+        ``v`` times this in an equation.
+    """
+
+    floor: int
+    dofs: np.ndarray
+    x0: np.ndarray
+    e: np.ndarray
+    residual_per_dof_w: float
+    column_scale: float
+
+    @property
+    def n_columns(self) -> int:
+        return len(self.x0)
+
+    def tight(self, low_w, high_w) -> np.ndarray:
+        """The base columns that could pull while every ``dF`` lies in the box ``low_w`` <= dF
+        <= ``high_w`` (d,) each, which holds 0: those whose margin does not cover the least
+        ``E`` dF over the box."""
+        least = np.minimum(self.e * low_w, self.e * high_w).sum(axis=1)
+        return np.flatnonzero(self.x0 + least * (1 + 1e-9) <= 1e-300)
+
+    def forces(self, d_f) -> np.ndarray:
+        """The base's forces (n_columns,) for the increments ``d_f`` (d,), negatives as they are."""
+        return self.x0 + self.e @ d_f
+
+
+def base_response(a_force, rows_per_brick: int, first_column, x, floor: int, dofs) -> BaseResponse | None:
+    """The base under ``floor`` of the programme's compression columns ``a_force`` (r n, C) CSC
+    (columns sorted by upper brick, ``first_column`` (n + 1,) the first of each brick's), with its
+    certificate ``x`` (C,) >= 0 of the current state, answering the increments at ``dofs``; None
+    where its equations are too ill-conditioned for the residual bound (supports on a line)."""
+    import scipy.sparse.linalg as spla
+
+    r = rows_per_brick
+    n_cols = int(first_column[floor])
+    # A base column touches only base rows: its lower brick is below its upper one.
+    a = sp.csc_matrix((a_force.data[:a_force.indptr[n_cols]], a_force.indices[:a_force.indptr[n_cols]],
+                       a_force.indptr[:n_cols + 1]), shape=(r * floor, n_cols))
+    x0 = np.asarray(x[:n_cols], float).copy()
+    per_brick = np.diff(first_column[:floor + 1])
+    brick = np.repeat(np.arange(floor), per_brick)
+    mean = np.bincount(brick, weights=x0, minlength=floor) / np.maximum(per_brick, 1)
+    w = x0 + BASE_SHARE * mean[brick] + 1e-300
+    g = (a @ sp.diags(w) @ a.T).tocsc()
+    try:
+        lu = spla.splu(g, permc_spec="MMD_AT_PLUS_A")
+    except RuntimeError:  # exactly singular: a brick whose loaded supports span too little
+        return None
+    dofs = np.asarray(dofs, np.int64)
+    p = np.zeros((r * floor, len(dofs)))
+    p[dofs, np.arange(len(dofs))] = 1.0
+    e = w[:, None] * (a.T @ lu.solve(p))
+    residual = float(np.abs(a @ e - p).sum(axis=1).max(initial=0.0))
+    if not np.isfinite(residual) or residual > BASE_RESIDUAL_W:
+        return None
+    return BaseResponse(floor, dofs, x0, e, residual,
+                        float(np.abs(a.data).max(initial=0.0)))
