@@ -14,13 +14,12 @@ import itertools
 import os
 import threading
 
-from workbench.design.checks import STABILITY_SCOPES
 from workbench.design.stability import AnalysisCancelled, JointModel, StabilityAnalysis
 
-#: Bricks past this count get no equilibrium analysis in the designer: the check's own limit of
-#: its build-state sweep (checks.STABILITY_SCOPES), above the sliders' tallest column (60
-#: courses, at most 600 bricks), whose every state it analyses in the background.
-PANEL_ANALYSIS_MAX_BRICKS = dict(STABILITY_SCOPES)["states"]
+#: Bricks past this count get no equilibrium analysis in the designer: above the sliders'
+#: tallest column (60 courses, at most 600 bricks), whose every state it analyses in the
+#: background, and small enough that an analysis a slider makes stale is soon replaced.
+PANEL_ANALYSIS_MAX_BRICKS = 1000
 
 _worker = None  # (executor, shared array: the newest job token of each panel slot), started on first use
 tokens = itertools.count(1)  # job tokens, unique across panels
