@@ -23,6 +23,10 @@ from workbench.design.stability.programmes import EquilibriumSystem
 LOAD_DIRECTIONS = 8
 #: Largest load factor searched (a fraction of g); beyond it the column counts as unbounded.
 MAX_LOAD_FACTOR = 10.0
+#: The load factor is a figure (shown to a thousandth of g), not a proof: its programmes stop at
+#: this relative gap, and an almost solved one (to about 5e-5) is taken. Measured on a 63-course
+#: `square` (504 bricks), 5.3 -> 3.0 s a direction, the factor 0.20004 -> 0.20002 g.
+LOAD_FACTOR_GAP = 1e-5
 #: The verdict's default margin: a column whose complete state resists less than this sideways
 #: load (fraction of g) "stands, but only just". 0.1 g is a sideways pull of a tenth of every
 #: brick's weight, or a tilt of the column's base by atan(0.1) = 5.7 deg; for scale, Eurocode 8
@@ -126,7 +130,8 @@ def load_factors(system: EquilibriumSystem, n_bricks: int | None = None, directi
         a = sp.vstack([sp.hstack([a_used, load]), sp.hstack([sp.csc_matrix((n - 1, len(used))), chain])],
                       format="csc")
         # Interior point: the simplex needs about ten times the rows in pivots here (measured 4x slower).
-        x = interior_point(a, c, upper, b, f"load factor of {n} bricks", allow_infeasible=True)
+        x = interior_point(a, c, upper, b, f"load factor of {n} bricks", allow_infeasible=True,
+                           almost=lambda x: True, gap=LOAD_FACTOR_GAP)
         out[i] = 0.0 if x is None else max(float(x[len(used)]), 0.0)
         if stop_below is not None and out[i] < stop_below:
             break

@@ -50,11 +50,19 @@ def simplex(a, cost, ub, rhs, what: str, presolve: bool = True) -> np.ndarray:
     return np.clip(np.asarray(h.getSolution().col_value), 0.0, None)
 
 
-def interior_point(a, cost, ub, rhs, what: str, allow_infeasible: bool = False) -> np.ndarray | None:
+def interior_point(a, cost, ub, rhs, what: str, allow_infeasible: bool = False, almost=None,
+                   gap: float | None = None) -> np.ndarray | None:
     """The same programme by Clarabel's interior point method (a direct sparse LDL
     factorisation); the dual simplex if it does not finish. A programme without a solution
     returns None with ``allow_infeasible`` (the load factor's, where even gravity alone is too
     much) and raises RuntimeError otherwise (a bug: the tension programmes always have one).
+
+    ``almost``: a test of a solution Clarabel only *almost* solved (its reduced tolerances met,
+    about 5e-5 of the objective), True where that accuracy decides what the caller asks; else
+    (and by default) the dual simplex solves it exactly. Measured: a 2,000-brick `polynomial`'s
+    friction programme, almost solved in 4.2 s, took the simplex 102 s more. ``gap``: the
+    relative and absolute objective gap to stop at (Clarabel's default 1e-8), for an answer that
+    is a figure rather than a proof.
 
     The friction programmes are large and degenerate: HiGHS's simplex and its interior point
     method (which solves its normal equations iteratively) took 17 to 50 s on a 600-brick
@@ -72,12 +80,18 @@ def interior_point(a, cost, ub, rhs, what: str, allow_infeasible: bool = False) 
                   format="csc")
     settings = clarabel.DefaultSettings()
     settings.verbose = False
+    if gap is not None:
+        settings.tol_gap_rel = settings.tol_gap_abs = gap
     solver = clarabel.DefaultSolver(sp.csc_matrix((n, n)), np.asarray(cost, float), g,
                                     np.r_[rhs, np.zeros(n), ub[bounded]],
                                     [clarabel.ZeroConeT(m), clarabel.NonnegativeConeT(n + len(bounded))], settings)
     result = solver.solve()
     if result.status == clarabel.SolverStatus.Solved:
         return np.clip(np.asarray(result.x), 0.0, ub)
+    if result.status == clarabel.SolverStatus.AlmostSolved and almost is not None:
+        x = np.clip(np.asarray(result.x), 0.0, ub)
+        if almost(x):
+            return x
     if allow_infeasible and result.status == clarabel.SolverStatus.PrimalInfeasible:
         return None
     try:

@@ -240,11 +240,20 @@ class EquilibriumSystem:
             x = self.column_vertical_forces
         elif friction and self.model.dry and n_bricks == self._reference_bricks:
             x = self.friction_solution  # the same programme, by the same method
+        elif large or (friction and self.model.dry):
+            x = interior_point(block, cost, ub, rhs, f"equilibrium programme of {n_bricks} bricks",
+                               almost=lambda x: self._clearly_falls(x, kind, n_bricks))
         else:
-            solve = interior_point if large or (friction and self.model.dry) else simplex
-            x = solve(block, cost, ub, rhs, f"equilibrium programme of {n_bricks} bricks")
+            x = simplex(block, cost, ub, rhs, f"equilibrium programme of {n_bricks} bricks")
         return self.state_result(n_bricks, x, kind, n_dir, n_v, "friction model" if friction else "vertical forces",
                                  block.shape, time.perf_counter() - t0, least_tension=friction or self.model.dry)
+
+    @staticmethod
+    def _clearly_falls(x, kind, n_bricks: int) -> bool:
+        """An almost solved programme decides only a state that needs far more tension than the
+        verdict's tolerance (a thousand times): its least tension is then known to 5e-5 of
+        itself, and "stands" is never taken from it."""
+        return float(np.sum(x[kind == 2])) > 1e3 * STANDS_TOLERANCE_W * max(n_bricks, 1)
 
     def top_layers_fail(self, n_bricks: int) -> StateResult | None:
         """A proof that the first ``n_bricks`` bricks do not stand, from their top layers alone,
@@ -331,8 +340,10 @@ class EquilibriumSystem:
     def friction_solution(self) -> np.ndarray:
         """The friction programme of the bricks the references hold (:attr:`friction_reference`),
         solved by the interior point method: every column, brick weights."""
-        block, cost, ub, _, rhs, _, _ = self.programme(self._reference_bricks, friction=True)
-        return interior_point(block, cost, ub, rhs, f"equilibrium programme of {self._reference_bricks} bricks")
+        n = self._reference_bricks
+        block, cost, ub, kind, rhs, _, _ = self.programme(n, friction=True)
+        return interior_point(block, cost, ub, rhs, f"equilibrium programme of {n} bricks",
+                              almost=lambda x: self._clearly_falls(x, kind, n))
 
     @cached_property
     def friction_reference(self) -> np.ndarray:
