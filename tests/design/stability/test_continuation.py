@@ -177,3 +177,35 @@ def test_a_base_answers_its_floor_exactly_and_its_tight_forces_are_the_only_ones
         inside = rng.uniform(low, high)
         pulls = np.flatnonzero(base.forces(inside) < 0)
         assert set(pulls.tolist()) <= tight
+
+
+@pytest.mark.parametrize("friction", [False, True])
+def test_a_repair_near_the_ground_gives_the_next_state_a_certificate(friction):
+    # Whatever made the carrying fail in the bottom courses, the repair carries the new brick to
+    # a floor above them and solves the bricks under it at once: the next state's equations hold.
+    c = generate_column(preset("square", layers=12))
+    s = _system(c)
+    cont = continued_load_paths(s, friction=friction)
+    while cont.k < 60 and cont.add():
+        pass
+    assert cont.k == 60
+    cont.failed_brick = 3  # in the first course
+    assert cont._repair_near_ground() and cont.k == 61 and cont.ground_repairs == 1
+    block, _, _, kind, rhs, _, _ = s.programme(61, friction=friction)
+    x = cont.x
+    assert x.min() >= 0 and np.all(x[cont.column_upper >= 61] == 0)
+    comp = block[:, kind == 0]
+    assert np.abs(comp @ x[:comp.shape[1]] - rhs).max() <= cont.residual_w + 1e-12 < 1e-7
+    # a failure higher up is not repaired here (the caller decides that state)
+    cont.failed_brick = int(np.searchsorted(c.layer, 8))
+    assert not cont._repair_near_ground() and cont.k == 61
+
+
+@pytest.mark.slow
+def test_a_100_course_star_column_needs_no_programme_for_any_state():
+    c = generate_column(preset("concave-decagon", layers=100))
+    sweep = sweep_build_states(_system(c), friction_column=True)
+    assert sweep.failing is None and sweep.by_programme == 0
+    fresh = _system(c)
+    for k in (250, 500, 776, 907):  # where carrying brick by brick alone failed, at its second course
+        assert fresh.solve_state(k).stands

@@ -37,9 +37,12 @@ friction pyramid).
 from __future__ import annotations
 
 import numpy as np
+import scipy.sparse as sp
 from numba import njit
 
 from workbench.design.stability.base_response import ROUND_OFF_W, base_response
+from workbench.design.stability.load_paths import RESIDUAL_TOLERANCE_W
+from workbench.design.stability.lp import interior_point
 
 #: Weights: each column's force plus this share of the mean force of its brick's columns, so a
 #: support carrying nothing yet can take a share of the increment, plus the reference's shape
@@ -55,6 +58,12 @@ CONTINUATION_BLEND = 30.0
 #: answered 1,100 to 1,400 states before a force of it would have pulled).
 BASE_DEPTH_COURSES = 3
 BASE_STATES = 512
+#: A brick whose force would pull in one of the bottom :data:`GROUND_WINDOW_COURSES` courses is
+#: answered by the programme of the courses up to :data:`GROUND_WINDOW_ABOVE` above it (measured
+#: on a 100-course `concave-decagon` with friction: the three states the carrying could not take
+#: failed in its second course, and each went to the whole state's programme, 0.4 to 1.4 s).
+GROUND_WINDOW_COURSES = 4
+GROUND_WINDOW_ABOVE = 3
 #: A base that answered fewer states than this is not worth its factorisation: the next
 #: :data:`BASE_PAUSE_STATES` states are carried through the whole column.
 BASE_MIN_STATES = 16
@@ -115,8 +124,8 @@ class Continuation:
         self._base = None
         self._base_until = self._base_started = self._no_base_until = 0
         self._box, self._tight, self._clipped_w = None, None, 0.0
-        #: Bases laid, and the states proven over one.
-        self.bases = self.over_base = 0
+        #: Bases laid, the states proven over one, and repairs near the ground.
+        self.bases = self.over_base = self.ground_repairs = 0
 
     @property
     def x(self) -> np.ndarray:
@@ -159,7 +168,42 @@ class Continuation:
             if self._add_over_base():
                 return True
             self._lift_base()  # back to the whole column's certificate of this state; once more anew
-        return self._add(0)
+        return self._add(0) or self._repair_near_ground()
+
+    # ----- near the ground --------------------------------------------------------------------
+    def _repair_near_ground(self) -> bool:
+        """Where carrying brick by brick would pull in the bottom courses (as it does from time
+        to time deep under a tall column), the new brick's weight is carried down to a floor a
+        few courses above the failing brick, and the bricks under that floor are given new
+        forces at once by their own programme (compressions only, the ground under them):
+        False (nothing changed) where the failure is higher up or that programme has no
+        solution."""
+        b = self.failed_brick
+        if self._layer is None or b < 0 or self._layer[b] >= GROUND_WINDOW_COURSES:
+            return False
+        floor = int(np.searchsorted(self._layer, self._layer[b] + GROUND_WINDOW_ABOVE))
+        if floor > self.k:
+            return False  # the window would hold the new brick: that is the state's own programme
+        c0, c1, rows = self.first_column[floor], self.first_column[self.k + 1], self.r * floor
+        above, residual = self._x[c0:c1].copy(), self._residual_w
+        self._pending[:rows] = 0.0
+        if not self._add(floor):
+            return False
+        a = self._a
+        window = sp.csc_matrix((a.data[:a.indptr[c0]], a.indices[:a.indptr[c0]], a.indptr[:c0 + 1]), shape=(rows, c0))
+        load = window @ self._x[:c0] + self._pending[:rows]
+        self._pending[:rows] = 0.0
+        x = interior_point(window, np.zeros(c0), np.full(c0, np.inf), load,
+                           f"compression forces of the bottom {floor} bricks", allow_infeasible=True)
+        error = np.inf if x is None else float(np.abs(window @ x - load).max(initial=0.0))
+        if error > RESIDUAL_TOLERANCE_W * floor:
+            self.k -= 1
+            self._x[c0:c1], self._residual_w = above, residual
+            return False
+        self._x[:c0] = x
+        self._residual_w += error
+        self.ground_repairs += 1
+        return True
 
     # ----- over a base ----------------------------------------------------------------------
     def _add(self, floor: int) -> bool:
