@@ -16,7 +16,10 @@ it. Only where that would pull somewhere is the state decided by its own program
 interior point method, whose spread solution the continuation restarts from. A fixed rule's
 errors grow as they go down a tall column (measured: about 2 % a course on `square`), so from
 about 130 courses it proves no state, where the continuation goes on: every state of a
-250-course `square` (2,000 bricks) from one restart.
+250-course `square` (2,000 bricks) from one restart. In taller columns a base under a floor near
+the top answers for the bricks deep down, and a pull near the ground is repaired there: every
+state of a 1,250-course `square` (10,000 bricks), and of a 200-course `concave-decagon` with
+friction, without a programme.
 """
 
 from __future__ import annotations

@@ -32,6 +32,13 @@ proven either way, and the caller decides that state another way and may restart
 certificate. The same kernel works without friction (r = 3: vertical force and the two tipping
 moments; one column per vertex) and with it (r = 6; one column per edge of each vertex's
 friction pyramid).
+
+Two things keep a tall column's carrying going where brick by brick alone would pull: under a
+floor a few courses below the top, a *base* answers what reaches it as one body
+(:mod:`~workbench.design.stability.base_response`; vertical forces, from
+``base_from_bricks``), and a pull in the bottom few courses is repaired by solving the bricks
+under a floor just above it at once, the ground under them (their compression-only programme).
+Both keep every force >= 0 and state their residual.
 """
 
 from __future__ import annotations
@@ -170,7 +177,20 @@ class Continuation:
             self._lift_base()  # back to the whole column's certificate of this state; once more anew
         return self._add(0) or self._repair_near_ground()
 
-    # ----- near the ground --------------------------------------------------------------------
+    def _add(self, floor: int) -> bool:
+        """The kernel's step, down to ``floor`` (what reaches the bricks under it is added to
+        ``_pending``)."""
+        residual = _add_brick(self.k, self._x, self._du, self._new, self.first_column, self.up, self.low,
+                              self.low_brick, self.rhs, CONTINUATION_SHARE, self.reference, CONTINUATION_BLEND,
+                              self._most, floor, self._pending)
+        if residual < 0:
+            self.failed_brick = int(-1.0 - residual)
+            return False
+        self.k += 1
+        self._residual_w += residual
+        return True
+
+    # ----- near the ground ------------------------------------------------------------------
     def _repair_near_ground(self) -> bool:
         """Where carrying brick by brick would pull in the bottom courses (as it does from time
         to time deep under a tall column), the new brick's weight is carried down to a floor a
@@ -206,17 +226,6 @@ class Continuation:
         return True
 
     # ----- over a base ----------------------------------------------------------------------
-    def _add(self, floor: int) -> bool:
-        residual = _add_brick(self.k, self._x, self._du, self._new, self.first_column, self.up, self.low,
-                              self.low_brick, self.rhs, CONTINUATION_SHARE, self.reference, CONTINUATION_BLEND,
-                              self._most, floor, self._pending)
-        if residual < 0:
-            self.failed_brick = int(-1.0 - residual)
-            return False
-        self.k += 1
-        self._residual_w += residual
-        return True
-
     def _base_due(self) -> bool:
         return (self.base_from_bricks is not None and self.k >= max(self.base_from_bricks, self._no_base_until)
                 and self.k < self.n_bricks)
@@ -278,9 +287,10 @@ class Continuation:
         base = self._base
         d_f = self._pending[base.dofs]
         if self._tight is None or np.any(d_f < self._box[0]) or np.any(d_f > self._box[1]):
-            # twice as far as each increment has gone, so the box is grown a few times a base
-            floor_w = 0.25 * max(float(np.abs(d_f).max(initial=0.0)), 1.0)
-            self._box = np.minimum(2.0 * d_f, -floor_w), np.maximum(2.0 * d_f, floor_w)
+            # twice as far as each increment has gone, and a quarter of the largest either way,
+            # so the box is grown a few dozen times a base (152 times for a 5,000-brick `square`)
+            margin_w = 0.25 * max(float(np.abs(d_f).max(initial=0.0)), 1.0)
+            self._box = np.minimum(2.0 * d_f, -margin_w), np.maximum(2.0 * d_f, margin_w)
             tight = base.tight(*self._box)
             self._tight = base.x0[tight], np.ascontiguousarray(base.e[tight])
         x0, e = self._tight
