@@ -55,3 +55,23 @@ def test_blend_mask_drops_points_near_corners_only():
     dropped = points[~keep]
     assert len(dropped) == 5  # the corner and two samples on each side
     assert np.all(np.linalg.norm(dropped - [0, 0, 0.25], axis=1) < 0.03)
+
+
+def test_blend_mask_rounds_further_along_the_move_leaving_a_corner():
+    """A corner can be rounded further along the move that leaves it (the UR5's lift corner,
+    along the carry line) than along the one that reaches it (the lift off the belt)."""
+    a = straight_line([0, 0, 0], [0, 0, 0.25], max_step_m=0.01)
+    b = straight_line([0, 0, 0.25], [0.3, 0, 0.25], max_step_m=0.01)
+    points = np.vstack([a.positions_m, b.positions_m[1:]])
+    corner = len(a.positions_m) - 1
+    keep = blend_mask(points, [[0, 0, 0.25]], 0.03, after_radius_m=0.095, corner_index=[corner])
+    assert keep[0] and keep[-1]
+    before, after = points[:corner + 1][~keep[:corner + 1]], points[corner + 1:][~keep[corner + 1:]]
+    assert len(before) == 3 and np.all(0.25 - before[:, 2] < 0.03)  # the corner and two below it
+    assert len(after) == 9 and np.all(after[:, 0] < 0.10)
+    # past the next corner the leaving radius no longer applies
+    c = straight_line([0.3, 0, 0.25], [0.3, 0, 0.15], max_step_m=0.01)
+    points = np.vstack([points, c.positions_m[1:]])
+    keep = blend_mask(points, [[0, 0, 0.25], [0.3, 0, 0.25]], [0.03, 0.0], after_radius_m=[0.5, 0.0],
+                      corner_index=[corner, len(points) - len(c.positions_m)])
+    assert np.all(keep[len(points) - len(c.positions_m) + 1:])

@@ -137,3 +137,5 @@ def test_each_arm_runs_its_own_cycle():
     assert UR5_CYCLE.place_approach_m - UR5_CYCLE.blend_radius_m >= 0.05 - 1e-12
     # and still rises straight off the belt before the lift corner
     assert UR5_CYCLE.eta_m - UR5_CYCLE.lift_blend_radius_m >= 0.05 - 1e-12
+    # its rounding reaches further along the carry line, high above the belt and the rim
+    assert UR5_CYCLE.lift_blend_out_m > UR5_CYCLE.lift_blend_radius_m

@@ -116,12 +116,15 @@ def distance_to_line_m(points_m, start_m, end_m) -> np.ndarray:
     return np.linalg.norm(p - (a + t[:, None] * ab), axis=1)
 
 
-def blend_mask(positions_m, corners_m, radius_m) -> np.ndarray:
+def blend_mask(positions_m, corners_m, radius_m, after_radius_m=None, corner_index=None) -> np.ndarray:
     """(N,) bool: which waypoints to keep so a spline through them rounds each corner.
 
     Waypoints closer than radius_m (a scalar, or (K,) one per corner) to a corner (K, 3) are
     dropped, except the first and last of the path; the interpolating spline then cuts each
-    corner by at most about its radius instead of stopping there.
+    corner by at most about its radius instead of stopping there. after_radius_m (scalar or
+    (K,)): the radius for the waypoints of the move leaving each corner instead (after its
+    index in the path, ``corner_index`` (K,), up to the next corner's), so a corner can be
+    rounded further along the move that leaves it than along the one that reaches it.
     """
     positions = np.asarray(positions_m, dtype=float)
     corners = np.asarray(corners_m, dtype=float).reshape(-1, 3)
@@ -129,6 +132,14 @@ def blend_mask(positions_m, corners_m, radius_m) -> np.ndarray:
     keep = np.ones(len(positions), dtype=bool)
     if len(corners):
         distance = np.linalg.norm(positions[:, None, :] - corners[None, :, :], axis=2)
-        keep = ~np.any((distance < radius[None, :]) & (radius[None, :] > 0), axis=1)
+        radii = np.broadcast_to(radius[None, :], distance.shape)
+        if after_radius_m is not None:
+            after = np.broadcast_to(np.asarray(after_radius_m, dtype=float), (len(corners),))
+            index = np.asarray(corner_index).reshape(1, -1)
+            ends = np.append(index[0, 1:], len(positions)).reshape(1, -1)
+            i = np.arange(len(positions))[:, None]
+            past = (i > index) & (i <= ends)
+            radii = np.where(past, after[None, :], radii)
+        keep = ~np.any((distance < radii) & (radii > 0), axis=1)
     keep[0] = keep[-1] = True
     return keep

@@ -45,7 +45,13 @@ class CycleSettings:
     straight lines; blend_radius_m: how far from a corner between two moves the path may round
     it instead of stopping (the corner above the target: the brick stays at least
     place_approach_m - blend_radius_m above its seat while it turns down); lift_blend_radius_m:
-    the same at the lift point, high above the belt, where nothing is near; velocity_scale:
+    the same at the lift point, high above the belt, where nothing is near (the brick rises
+    eta_m - lift_blend_radius_m straight off the belt); lift_blend_out_m: how far along the
+    carry line, past the lift point, that corner's rounding reaches (None: lift_blend_radius_m;
+    the line runs high above the belt and the column's rim there); align_blend_radius_m: the
+    same at the align point, the corner above the brick on the belt, where nothing else is near
+    (None: blend_radius_m; the open hand comes down the last pick_approach_m -
+    align_blend_radius_m straight onto the brick); velocity_scale:
     fraction of the joint velocity and acceleration limits used; carry_yaw_acceleration_rad_s2:
     a limit on the hand's angular acceleration about the vertical while it holds a brick (None:
     the joint limits only). With friction contacts alone the brick's yaw crept in the hand when
@@ -61,6 +67,8 @@ class CycleSettings:
     cartesian_step_m: float = 0.02
     blend_radius_m: float = 0.05
     lift_blend_radius_m: float = 0.12
+    lift_blend_out_m: float | None = None
+    align_blend_radius_m: float | None = None
     velocity_scale: float = 1.0
     carry_yaw_acceleration_rad_s2: float | None = None
 
@@ -76,6 +84,10 @@ class CycleSettings:
                 raise ValueError(f"{name} must be > 0 (a finite number), got {value!r}")
         if not np.isfinite(self.tcp_above_centre_m):
             raise ValueError(f"tcp_above_centre_m must be finite, got {self.tcp_above_centre_m!r}")
+        for name in ("lift_blend_out_m", "align_blend_radius_m"):
+            value = getattr(self, name)
+            if value is not None and not (np.isfinite(value) and value >= 0):
+                raise ValueError(f"{name} must be None or >= 0 (a finite number), got {value!r}")
         a = self.carry_yaw_acceleration_rad_s2
         if a is not None and not (np.isfinite(a) and a > 0):
             raise ValueError(f"carry_yaw_acceleration_rad_s2 must be None or a number > 0, got {a!r}")

@@ -29,7 +29,8 @@ pushes into it. The fingers and the hand are held to the full clearance against 
 Not modelled: the arm above the gripper's body boxes (the links that turn with the wrist; the
 runtime contact test in the simulation still counts every link), the pedestal (the simulator's
 pre-flight checks the arm's links against it, ``sim.run.preflight``), the next brick riding the belt, the moves from and back to the ready pose (never
-lower than ``above``), the corners the simulator rounds (within ``blend_radius_m`` of ``above``) and the
+lower than ``above``), the corners the simulator rounds (within ``blend_radius_m`` of ``above``, the lift
+corner, the pick's within ``align_blend_radius_m`` of ``align``) and the
 deviation of the joint-space spline from the straight carry line between IK waypoints.
 """
 

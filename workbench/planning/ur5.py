@@ -111,10 +111,18 @@ UR5_MOUNT = Mount(pedestal_height_m=0.30, pedestal_half_xy_m=0.09)
 #: The lift corner rounded wider than the cycle's default: at 5 rad/s^2 the UR5 spends longer
 #: slowing into it, so more of the turn is worth cutting (planned, 17-layer `parallel`: the
 #: carry 1.23x its bound at 0.12 m, 1.20x at 0.16 m, 1.19x at 0.20 m). That corner is 0.25 m or
-#: more above the belt, nothing near it; the brick rises 5 cm straight first. The corner above
-#: the target keeps 5 cm: rounded within 7 cm the carried brick, coming down on the curve, touched
-#: its placed neighbour (measured: `square` 5, `concave-decagon` 12 protective stops).
-UR5_CYCLE = CycleSettings(lift_blend_radius_m=0.20)
+#: more above the belt, nothing near it; the brick rises 5 cm straight first. Along the carry
+#: line, high above the belt and the column's rim, the rounding reaches 0.30 m past the lift
+#: point (planned, 17-layer `triangle`: the carry 1.71 -> 1.64 s, 1.29x -> 1.26x its bound;
+#: further, 0.40 m, the path loses so much of its lift that the bound falls faster than the
+#: time). The corner above the brick on the belt is rounded within 7 cm: the open hand comes
+#: down the last 3 cm straight, its fingertips 1.15 cm above the brick's top when it does, and
+#: while they are within 1 cm above it or lower the tool is at most 0.9 mm and 0.44 deg off the
+#: grasp (the RG2 open 6 mm clear of each face; planned, the brick at -20 to 20 deg on the
+#: belt); the pick 1.49 -> 1.44 s, 1.13x -> 1.09x its bound. The corner above the target keeps
+#: 5 cm: rounded within 7 cm the carried brick, coming down on the curve, touched its placed
+#: neighbour (measured: `square` 5, `concave-decagon` 12 protective stops).
+UR5_CYCLE = CycleSettings(lift_blend_radius_m=0.20, lift_blend_out_m=0.30, align_blend_radius_m=0.07)
 
 # what the arm registry (``sim.arms``) reads of an arm's planning module
 ARM, HAND, MOUNT, CYCLE = UR5_ARM, RG2_HAND, UR5_MOUNT, UR5_CYCLE

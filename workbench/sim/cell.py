@@ -18,7 +18,13 @@ from .conveyor import Conveyor
 from .motion import MotionPlanner
 from .robot_cell import RobotCell
 
-__all__ = ["BuildCell"]
+__all__ = ["BuildCell", "closing_lead_s"]
+
+
+def closing_lead_s(travel_s: float, settle_hold_s: float) -> float:
+    """Seconds before the arm stops that fingers travelling travel_s to the brick set off, so
+    that they touch it settle_hold_s after the arm stopped: the arm settles while they close."""
+    return max(0.0, travel_s - settle_hold_s)
 
 
 class BuildCell:
@@ -72,6 +78,13 @@ class BuildCell:
         """Seconds the fingers take between touching the brick's faces and finger_m out from
         the tool axis, at the hand's finger speed."""
         return max(0.0, finger_m - self.dims_m[1] / 2) / self.spec.gripper.finger_speed_m_s
+
+    def closing_lead_s(self, settle_hold_s: float) -> float:
+        """How long before the pick descent ends the fingers start closing: the clearance
+        takes them ``fingers_travel_s(opening_m)``, so starting that much less settle_hold_s
+        early they touch the brick settle_hold_s after the arm stopped (0 when the clearance
+        takes less than the settle: they close once the arm is still)."""
+        return closing_lead_s(self.fingers_travel_s(self.opening_m), settle_hold_s)
 
     def add_after_step(self, hook):
         """Call ``hook()`` after every physics step (in the order added)."""

@@ -162,14 +162,17 @@ class MotionPlanner:
         return self.place_configurations(keys, brick_yaw_rad, target_yaw_rad) is not None
 
     # -- timing ---------------------------------------------------------------------------
-    def timed(self, legs, corners, holding: bool = False, radii_m=None):
-        """Join joint paths end to start, drop the waypoints near the corners (tool positions)
-        so the spline rounds them (within radii_m of each, default the cycle's blend radius),
-        and time-parameterise the whole within the limits (and, holding a brick, within the
-        hand's yaw acceleration limit)."""
+    def timed(self, legs, corners, holding: bool = False, radii_m=None, after_radii_m=None):
+        """Join joint paths end to start, drop the waypoints near the corners (tool positions,
+        one where each leg meets the next) so the spline rounds them (within radii_m of each,
+        default the cycle's blend radius; after_radii_m: on the leg leaving each corner
+        instead, default the same), and time-parameterise the whole within the limits (and,
+        holding a brick, within the hand's yaw acceleration limit)."""
         path = np.vstack([legs[0]] + [leg[1:] for leg in legs[1:]])
         tool = self.arm.tool_poses(path)
-        keep = blend_mask(tool[:, :3, 3], corners, self.cycle.blend_radius_m if radii_m is None else radii_m)
+        joins = np.cumsum([len(leg) - 1 for leg in legs[:-1]])  # where each corner is in the path
+        keep = blend_mask(tool[:, :3, 3], corners, self.cycle.blend_radius_m if radii_m is None else radii_m,
+                          after_radii_m, joins)
         limits = self.arm.limits.scaled(self.cycle.velocity_scale, self.cycle.velocity_scale)
         coupled = None
         if holding and self.cycle.carry_yaw_acceleration_rad_s2 is not None:
@@ -180,15 +183,21 @@ class MotionPlanner:
     # -- the three timed motions of a cycle -------------------------------------------------
     def pick_motion(self, plan: CyclePlan, q_start):
         """From configuration q_start (in joint space) to the align point, then the pick
-        descent: one motion, the corner above the brick rounded."""
+        descent: one motion, the corner above the brick rounded (within the cycle's
+        ``align_blend_radius_m``, default its blend radius)."""
+        c = self.cycle
         return self.timed([self.joint_leg(q_start, plan.legs["align"]), plan.legs["pick_descent"]],
-                          plan.points("align"))
+                          plan.points("align"),
+                          radii_m=c.blend_radius_m if c.align_blend_radius_m is None else c.align_blend_radius_m)
 
     def carry_motion(self, plan: CyclePlan):
-        """Lift, carry, place descent: one motion holding the brick, its corners rounded."""
+        """Lift, carry, place descent: one motion holding the brick, its corners rounded (the
+        lift corner along the carry line as far as the cycle's ``lift_blend_out_m``)."""
+        c = self.cycle
+        out_m = c.lift_blend_radius_m if c.lift_blend_out_m is None else c.lift_blend_out_m
         return self.timed([plan.legs["lift"], plan.legs["carry"], plan.legs["place_descent"]],
                           plan.points("lift", "above"), holding=True,
-                          radii_m=[self.cycle.lift_blend_radius_m, self.cycle.blend_radius_m])
+                          radii_m=[c.lift_blend_radius_m, c.blend_radius_m], after_radii_m=[out_m, c.blend_radius_m])
 
     def return_motion(self, plan: CyclePlan, q_start, ready_tcp_m, ready_yaw_rad: float):
         """Retreat from the place (from q_start, where the release left the arm), then a

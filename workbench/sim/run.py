@@ -216,8 +216,9 @@ def _planned_times_s(cell: BuildCell, target: Target) -> tuple[float, float]:
         back = motion.return_motion(plan, plan.legs["place_descent"][-1], cell.ready_tcp_m, cell.ready_yaw_rad)
     except (PlanningFailed, IKError):
         return float("nan"), float("nan")
-    close_s = cell.fingers_travel_s(cell.opening_m)  # the arm settles while they close (sim.task)
-    still_s = max(0.0, task.settle_hold_s - close_s) + task.settle_hold_s
+    # the fingers set off before the descent ends and the arm settles while they close (sim.task)
+    close_s = cell.fingers_travel_s(cell.opening_m) - cell.closing_lead_s(task.settle_hold_s)
+    still_s = max(0.0, task.settle_hold_s - cell.fingers_travel_s(cell.opening_m)) + task.settle_hold_s
     trajectory = pick.duration_s + carry.duration_s + still_s + close_s + cell.fingers_travel_s(cell.released_m)
     return trajectory, trajectory + back.duration_s
 

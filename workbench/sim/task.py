@@ -32,7 +32,14 @@ from .sensing import PickSensor, PoseEstimate
 from .task_settings import Target
 from .trajectory_log import TrajectoryLog
 
-__all__ = ["AttemptFailed", "BuildTask"]
+__all__ = ["AttemptFailed", "BuildTask", "closing_step"]
+
+
+def closing_step(samples: int, lead_s: float, dt_s: float) -> int:
+    """The set-point of a motion of ``samples`` set-points (the first its start, the last
+    reached after ``samples - 1`` steps of dt_s) at which the fingers start closing, lead_s
+    before it ends; at least 1 (the first step taken)."""
+    return max(1, samples - 1 - int(round(lead_s / dt_s)))
 
 
 class AttemptFailed(RuntimeError):
@@ -219,15 +226,24 @@ class BuildTask:
         self.arm.set_fingers(self.cell.opening_m)
         motion = self.motion.pick_motion(plan, self.arm.q_rad)
         a.lower_bound_s += motion.lower_bound_s
+        # The arm settles before the pads touch the brick. Closing the clearance takes the
+        # fingers ``fingers_travel_s``: they set off that long less the settle hold before the
+        # descent ends (``BuildCell.closing_lead_s``), the pads still beside the brick's faces
+        # and clear of them, and touch it the settle hold after the arm stopped. Only what the
+        # settle asks beyond the fingers' travel is held still after the descent (none, with
+        # either hand).
+        close_at = closing_step(len(motion), self.cell.closing_lead_s(self.settings.settle_hold_s), dt)
+
+        def during(i):
+            if i == close_at:
+                self.arm.set_fingers(0.0)
+
         try:
             with self.guard.watching("pick"):
-                self._follow(motion)
+                self._follow(motion, during, every=1)
         except AttemptFailed:
             self._discard_belt_brick(a.body)
             raise
-        # The arm settles before the pads touch the brick; closing the clearance takes the
-        # fingers ``fingers_travel_s``, during which the arm settles anyway, so only what the
-        # settle hold asks beyond that is held still here.
         still_s = max(0.0, self.settings.settle_hold_s - self.cell.fingers_travel_s(self.cell.opening_m))
         if still_s > 0:
             self.log.segment("settle")
