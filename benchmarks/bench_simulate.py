@@ -34,10 +34,11 @@ TARGETS = {
     "est_med_ms": ("<", 5.0),
     "rtf": (">=", 5.0),
 }
-#: The paper's cell's targets (issue 23): tighter placement, the trajectory within 1.25 times
-#: the arm's own limits bound (``traj_vs_bound``).
-UR5_TARGETS = {**TARGETS, "pos_med_mm": ("<", 0.2), "pos_max_mm": ("<", 1.0), "yaw_med_deg": ("<", 0.05),
-               "traj_vs_bound": ("<=", 1.25)}
+#: The paper's cell's targets (issue 23): tighter placement, and the trajectory within 1.25 times
+#: the arm's own limits bound (``traj_vs_bound``) in place of the Panda's 3 s: the UR5's limits'
+#: bound alone is 2.5 to 2.6 s a brick (median, 17 layers).
+UR5_TARGETS = {**{k: v for k, v in TARGETS.items() if k != "traj_med_s"}, "pos_med_mm": ("<", 0.2),
+               "pos_max_mm": ("<", 1.0), "yaw_med_deg": ("<", 0.05), "traj_vs_bound": ("<=", 1.25)}
 
 
 def row_for(name: str, result) -> dict:

@@ -57,3 +57,29 @@ def test_a_program_from_records_cuts_motions_at_keyframes_and_calls_the_hand():
     assert abs(total - (rows[-1][3] - rows[0][3])) < 0.02
     assert "# brick 7: waiting for the brick on the belt" in text and "# brick 7: back to the ready pose" in text
     assert "# brick 8 align" in text  # the failed attempt's one set-point, labelled, no error
+
+
+def test_a_hand_that_closes_while_the_arm_moves_grips_in_a_thread_started_at_that_set_point():
+    pick, t = _segment(3, 1, "pick", 0.0, _line(0.0, 1.0, 40) + _line(1.0, 0.8, 40), 0.062)
+    pick = [r if i < 64 else (*r[:5], 0.0) for i, r in enumerate(pick)]  # the fingers set off 16 steps early
+    grasp, t = _segment(3, 1, "grasp", t, [np.full(6, 0.8)] * 12, 0.0)
+    carry, t = _segment(3, 1, "carry", t, _line(0.8, 1.0, 20), 0.0)
+    keys = {3: {"align": np.array([1.0, 0, 0]), "grasp": np.array([0.8, 0, 0]), "lift": np.array([1.0, 0, 0])}}
+    text = urscript_program(pick + grasp + carry, keys, np.eye(4), np.eye(4), lambda q: np.array([q[0], 0, 0]), 40.0)
+    lines = [s.strip() for s in text.splitlines()]
+    start, join = lines.index("gripping = run grip_while_moving()"), lines.index("join gripping")
+    assert lines[start - 1] == "grip_width_mm = 0.0" and start < join
+    # the thread starts among the grasp motion's set-points, at the one where the hand set off,
+    # and is joined before the grasp hold: the motion goes on while the fingers close
+    assert lines.index("# brick 3 grasp") < start and lines[start + 1].startswith("servoj(")
+    assert lines.index("# brick 3: closing the hand") == join + 1
+    program = parse_urscript(text)
+    steps = program["steps"]
+    grip = next(i for i, s in enumerate(steps) if s[2] == "grip" and s[1] == "0.0")
+    before = [s for s in steps[:grip] if s[2] == "servoj"]
+    assert abs(sum(dt for *_, dt in before) - pick[64][3]) < 2 * DT  # at the simulated time
+    assert np.allclose(before[-1][3], pick[63][4], atol=1e-9) or np.allclose(before[-1][3], pick[64][4], atol=1e-9)
+    # the thread's own call is not a step, only its start
+    assert [s[1] for s in steps if s[2] == "grip"] == ["62.0", "0.0"]
+    total = sum(dt for *_, kind, _, dt in steps if kind in ("servoj", "sleep"))
+    assert abs(total - (carry[-1][3] - pick[0][3])) < 0.02

@@ -12,7 +12,9 @@ What it holds, top to bottom:
   before each keyframe's motion a comment ``# brick <id> <keyframe>`` (the keyframe names of
   ``waypoints.csv``), the motion as timed joint set-points ``servoj(q, t=...)`` (the planner's,
   timed within the joint limits; 125 Hz, the CB controller's rate), the gripper's calls where
-  the simulation opened or closed the hand, and ``sleep`` where the arm held still;
+  the simulation opened or closed the hand (where it set off while the arm moved, as it closes
+  during the last of the pick's descent, the call runs in a URScript ``thread`` started at that
+  set-point and joined before the next segment), and ``sleep`` where the arm held still;
 - the call ``build_column()``.
 
 The gripper: the program calls ``rg2_grip(width_mm, force_n)``, defined at the top. Its body
@@ -95,6 +97,14 @@ def urscript_program(rows, keyframes: dict, base2world, tcp_from_flange, tcp_of,
         "  def rg2_grip(width_mm, force_n):",
         "    RG2(width_mm, force_n, 0.0, False, False, False)",
         "  end",
+        "  # the hand closing while the arm moves on (as simulated): the same call in a thread, which",
+        "  # takes no arguments, so the width and force are set just before it runs",
+        "  global grip_width_mm = 0.0",
+        f"  global grip_force_n = {gripper_force_n:.0f}",
+        "  thread grip_while_moving():",
+        "    rg2_grip(grip_width_mm, grip_force_n)",
+        "    return False",
+        "  end",
     ]
     if not rows:
         return "\n".join([*lines, "end", "build_column()", ""])
@@ -111,7 +121,11 @@ def urscript_program(rows, keyframes: dict, base2world, tcp_from_flange, tcp_of,
             key = k
         groups[-1][1].append(row)
     last_t = float(rows[0][3])
+    moving_grip = False  # a grip runs in its thread, to be joined before the next segment
     for (brick_id, attempt, segment), seg_rows in groups:
+        if moving_grip:
+            lines.append("  join gripping")
+            moving_grip = False
         if float(seg_rows[0][5]) != width:  # the hand opened or closed at this segment's start
             width = float(seg_rows[0][5])
             lines.append(f"  rg2_grip({1e3 * width:.1f}, {gripper_force_n:.0f})")
@@ -128,7 +142,15 @@ def urscript_program(rows, keyframes: dict, base2world, tcp_from_flange, tcp_of,
                 lines.append(f"  # brick {brick_id} {name}{again}")
             else:  # holding still, the hand working, or back to the ready pose
                 lines.append(f"  # brick {brick_id}: {_HOLDS.get(segment, segment)}{again}")
+            change = next((i for i, r in enumerate(part) if float(r[5]) != width), None)
+            if change is not None:  # the hand set off while the arm moved (the pick's last stretch)
+                last_t = _motion(lines, part[:change], last_t, period, hold_s) if change else last_t
+                width = float(part[change][5])
+                lines += [f"  grip_width_mm = {1e3 * width:.1f}", "  gripping = run grip_while_moving()"]
+                part, moving_grip = part[change:], True
             last_t = _motion(lines, part, last_t, period, hold_s)
+    if moving_grip:
+        lines.append("  join gripping")
     return "\n".join([*lines, "end", "build_column()", ""])
 
 
@@ -159,14 +181,17 @@ def _motion(lines: list, rows, last_t: float, period: float, hold_s: float) -> f
 _SERVOJ = re.compile(r"servoj\(\[([^\]]*)\],\s*t=([0-9.eE+-]+)")
 _SLEEP = re.compile(r"sleep\(([0-9.eE+-]+)\)")
 _COMMENT = re.compile(r"#\s*brick\s+(\d+)\s+(\w+)")
+_GRIP = re.compile(r"rg2_grip\(([0-9.]+),")
+_GRIP_WIDTH = re.compile(r"grip_width_mm = ([0-9.]+)$")
 
 
 def parse_urscript(text: str) -> dict:
     """A program read back: ``base2world`` (7,) of its header, ``tcp`` (6,) of ``set_tcp``,
     ``steps``: [(brick id, label, kind, q (6,) or None, seconds)] in program order, kind
-    ``servoj``, ``sleep`` or ``grip`` (q None; seconds 0; the width in mm as label)."""
+    ``servoj``, ``sleep`` or ``grip`` (q None; seconds 0; the width in mm as label; a grip run
+    in its thread while the arm moves is one too, where its thread starts)."""
     out = {"base2world": None, "tcp": None, "steps": []}
-    brick, label = None, None
+    brick, label, moving_width = None, None, None
     for line in text.splitlines():
         s = line.strip()
         if s.startswith("# base2world"):
@@ -180,6 +205,10 @@ def parse_urscript(text: str) -> dict:
                                  float(m.group(2))))
         elif (m := _SLEEP.search(s)) is not None:
             out["steps"].append((brick, label, "sleep", None, float(m.group(1))))
-        elif s.startswith("rg2_grip(") and not s.startswith("rg2_grip(width_mm"):
-            out["steps"].append((brick, s[len("rg2_grip("):].split(",")[0], "grip", None, 0.0))
+        elif (m := _GRIP.match(s)) is not None:
+            out["steps"].append((brick, m.group(1), "grip", None, 0.0))
+        elif (m := _GRIP_WIDTH.match(s)) is not None:
+            moving_width = m.group(1)
+        elif s.startswith("gripping = run grip_while_moving()"):
+            out["steps"].append((brick, moving_width, "grip", None, 0.0))
     return out
