@@ -136,6 +136,13 @@ def test_the_program_is_the_simulated_build(ur5_run):
             assert np.linalg.norm(tcp - points[(brick, name)]) < 2e-5, (brick, name)
     grips = [k for b, k, kind, *_ in program["steps"] if kind == "grip"]
     assert grips.count("0.0") == 4  # one squeeze per brick
+    # each squeeze starts in its thread during the grasp motion, as the simulated hand set off
+    text = (out / "program.script").read_text()
+    assert text.count("gripping = run grip_while_moving()") == 4 == text.count("join gripping")
+    steps = program["steps"]
+    for i, (b, label, kind, *_) in enumerate(steps):
+        if kind == "grip" and label == "0.0":
+            assert steps[i - 1][1] == "grasp" and steps[i + 1][1] == "grasp" and steps[i + 1][2] == "servoj"
 
 
 def test_bricks_the_rg2_cannot_hold_are_refused_before_the_build():
