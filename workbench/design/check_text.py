@@ -90,7 +90,10 @@ def _stability_lines(r: CheckReport) -> list[str]:
     lines = [f"  stability         {verdict} "
              f"({'mortar' if not eq.model.dry else 'dry-stacked'}); model: {eq.model.describe()}"]
     if eq.swept:
-        proofs = f"{eq.states_by_load_paths} by their load paths, the rest by the programme"
+        # of the states that stand (the failing one, if any, is its programme's too)
+        by_programme = eq.states_checked - eq.states_by_load_paths - (eq.first_failing_state is not None)
+        proofs = (f"{eq.states_by_load_paths} by their load paths"
+                  + (f", {by_programme} by their programme" if by_programme else ""))
         if eq.first_failing_state is None:
             lines.append(f"  build states      all {eq.states_checked} stand, in build order ({proofs})")
         else:
