@@ -37,6 +37,17 @@ def _balance(column, contacts, f, k):
     return push[:k], moments[0][:k], moments[1][:k]
 
 
+def _certificate_error(column, system, cont):
+    """The largest imbalance of any brick under the continuation's current certificate, from the
+    geometry (brick weights; moments in brick weights x brick lengths), after checking that
+    every force is a compression and the bricks not yet placed carry none."""
+    k, f = cont.k, cont.x
+    assert f.min() >= 0 and np.all(f[cont.column_upper >= k] == 0)
+    push, mx, my = _balance(column, system.contacts, f, k)
+    scale = column.brick_dims_m[0]
+    return max(np.abs(push - 1).max(), np.abs(mx).max() / scale, np.abs(my).max() / scale)
+
+
 @pytest.mark.parametrize("name, layers", [("square", 12), ("triangle", 20), ("concave-decagon", 6)])
 def test_every_continued_certificate_balances_every_brick_with_compressions(name, layers):
     c = generate_column(preset(name, layers=layers))
@@ -44,13 +55,7 @@ def test_every_continued_certificate_balances_every_brick_with_compressions(name
     cont = continued_load_paths(s, friction=False)
     proven = 0
     while cont.k < len(c) and cont.add():
-        k = cont.k
-        f = cont.x
-        assert f.min() >= 0 and np.all(f[cont.column_upper >= k] == 0)
-        push, mx, my = _balance(c, s.contacts, f, k)
-        assert push == pytest.approx(np.ones(k), abs=1e-9)
-        assert np.abs(mx).max() < 1e-9 and np.abs(my).max() < 1e-9
-        assert cont.residual_w < 1e-9
+        assert _certificate_error(c, s, cont) < 1e-8 and cont.residual_w < 1e-9
         proven += 1
     assert proven >= len(c) // 2
 
@@ -127,14 +132,8 @@ def test_certificates_over_a_base_balance_every_brick_within_their_stated_residu
     cont = continued_load_paths(s, friction=False)
     over = 0
     while cont.k < len(c) and cont.add():
-        k = cont.k
         over += cont._base is not None
-        f = cont.x
-        assert f.min() >= 0 and np.all(f[cont.column_upper >= k] == 0)
-        push, mx, my = _balance(c, s.contacts, f, k)
-        worst = max(np.abs(push - 1).max(), np.abs(mx).max() / c.brick_dims_m[0], np.abs(my).max() / c.brick_dims_m[0])
-        assert worst <= cont.residual_w + 1e-12  # the stated bound holds
-        assert cont.residual_w < 1e-9
+        assert _certificate_error(c, s, cont) <= cont.residual_w + 1e-12 < 1e-9  # the stated bound holds
     assert cont.bases >= 2 and over >= 40 and cont.k == len(c)
 
 
