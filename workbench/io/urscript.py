@@ -142,10 +142,12 @@ def urscript_program(rows, keyframes: dict, base2world, tcp_from_flange, tcp_of,
                 lines.append(f"  # brick {brick_id} {name}{again}")
             else:  # holding still, the hand working, or back to the ready pose
                 lines.append(f"  # brick {brick_id}: {_HOLDS.get(segment, segment)}{again}")
-            change = next((i for i, r in enumerate(part) if float(r[5]) != width), None)
-            if change is not None:  # the hand set off while the arm moved (the pick's last stretch)
+            # the hand set off while the arm moved (the pick's last stretch): each change in a thread
+            while (change := next((i for i, r in enumerate(part) if float(r[5]) != width), None)) is not None:
                 last_t = _motion(lines, part[:change], last_t, period, hold_s) if change else last_t
                 width = float(part[change][5])
+                if moving_grip:
+                    lines.append("  join gripping")
                 lines += [f"  grip_width_mm = {1e3 * width:.1f}", "  gripping = run grip_while_moving()"]
                 part, moving_grip = part[change:], True
             last_t = _motion(lines, part, last_t, period, hold_s)
