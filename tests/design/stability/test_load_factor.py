@@ -6,7 +6,7 @@ import pytest
 
 from workbench.design.stability import JointModel, StabilityAnalysis
 from workbench.design.stability.contacts import column_contacts
-from workbench.design.stability.load_factor import LOAD_DIRECTIONS, load_factors
+from workbench.design.stability.load_factor import LOAD_DIRECTIONS, LOAD_FACTOR_GAP, load_factors
 from workbench.design.stability.programmes import EquilibriumSystem
 
 L, W, H = 0.10, 0.05, 0.025
@@ -16,20 +16,26 @@ def _factor(column, model):
     return StabilityAnalysis(column, model).report()
 
 
+def _known(exact):
+    """The load factor's programmes stop at a relative gap of LOAD_FACTOR_GAP, from below: the
+    factor found is a load the column carries (a feasible point), at most that much short."""
+    return pytest.approx(exact * (1.0 - LOAD_FACTOR_GAP / 2), abs=exact * LOAD_FACTOR_GAP / 2 + 1e-9)
+
+
 def test_sliding_versus_tipping_under_a_horizontal_load(tower):
     one = tower.column([[0.0, 0.0]], [0.0], [0])
     # mu 0.6: it slides first; the loads of the 8 directions lie along the pyramid's edges, so
     # the inscribed pyramid allows all of mu.
     r = _factor(one, JointModel(friction=0.6))
-    assert r.load_factor == pytest.approx(0.6, abs=1e-6)
-    assert r.tilt_deg == pytest.approx(math.degrees(math.atan(0.6)), abs=1e-4)
+    assert r.load_factor == _known(0.6)
+    assert r.tilt_deg == pytest.approx(math.degrees(math.atan(0.6)), abs=1e-3)
     # mu 3: it tips first, about a long edge (lever w/2 against height h/2): w/h = 2, sideways.
     r = _factor(one, JointModel(friction=3.0))
-    assert r.load_factor == pytest.approx(W / H, abs=1e-6)
+    assert r.load_factor == _known(W / H)
     assert r.load_direction_deg in (90.0, 270.0)
     # A brick on a brick turned 45 degrees: same sliding limit at mu 0.6 (friction at the joint).
     two = tower.column([[0.0, 0.0], [0.0, 0.0]], [0.0, math.pi / 4], [0, 1])
-    assert _factor(two, JointModel(friction=0.6)).load_factor == pytest.approx(0.6, abs=1e-6)
+    assert _factor(two, JointModel(friction=0.6)).load_factor == _known(0.6)
 
 
 def test_friction_free_stack_stands_and_friction_is_what_resists_sideways(tower):
@@ -42,8 +48,8 @@ def test_every_direction_has_its_factor(tower):
     c = tower.column([[0.0, 0.0]], [0.0], [0])
     f = load_factors(EquilibriumSystem(c, column_contacts(c), JointModel(friction=3.0)))
     assert f.factors.shape == (LOAD_DIRECTIONS,) and not f.factors.flags.writeable
-    assert f.factors[0] == pytest.approx(3.0, abs=1e-6)  # along its length it slides first (tipping: l/h = 4)
-    assert f.worst == pytest.approx(W / H, abs=1e-6) and f.worst_direction_deg == 90.0
+    assert f.factors[0] == _known(3.0)  # along its length it slides first (tipping: l/h = 4)
+    assert f.worst == _known(W / H) and f.worst_direction_deg == 90.0
 
 
 def test_a_half_turn_symmetric_column_computes_half_the_directions_and_the_same_factors(monkeypatch):

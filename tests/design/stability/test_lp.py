@@ -5,6 +5,7 @@ import pytest
 
 from workbench.design import generate_column, preset
 from workbench.design.stability import JointModel
+from workbench.design.stability.banded_interior_point import banded_interior_point
 from workbench.design.stability.contacts import column_contacts
 from workbench.design.stability.lp import interior_point, simplex
 from workbench.design.stability.programmes import EquilibriumSystem
@@ -12,8 +13,8 @@ from workbench.design.stability.programmes import EquilibriumSystem
 
 @pytest.mark.parametrize("name, layers", [("parallel", 17), ("polynomial", 9), ("concave-decagon", 6)])
 def test_two_solvers_reach_the_same_least_tension(name, layers):
-    # Clarabel's interior point method (what the friction programmes use) against HiGHS's dual
-    # simplex (an independent solver and algorithm) on the same programme.
+    # The interior point method (what the friction programmes use) against HiGHS's dual simplex
+    # (an independent solver and algorithm) on the same programme.
     c = generate_column(preset(name, layers=layers))
     s = EquilibriumSystem(c, column_contacts(c), JointModel())
     block, cost, ub, kind, rhs, _, _ = s.programme(len(c), friction=True)
@@ -24,21 +25,38 @@ def test_two_solvers_reach_the_same_least_tension(name, layers):
         assert np.abs(block @ x - rhs).max() < 1e-6
 
 
-def test_an_almost_solved_programme_decides_only_a_state_that_clearly_falls(monkeypatch):
-    # The 200-course `polynomial` (2,000 bricks, falling): Clarabel only almost solves its
-    # friction programme. Its least tension is then taken, without the dual simplex (which
-    # took 102 s and found 343,461.33 brick weights), to 5e-5 of itself.
+@pytest.fixture(scope="module")
+def polynomial_2000():
+    c = generate_column(preset("polynomial", layers=200))
+    return EquilibriumSystem(c, column_contacts(c), JointModel())
+
+
+def test_the_banded_method_solves_a_2000_brick_friction_programme_to_the_simplex_answer(polynomial_2000):
+    # The dual simplex took 102 s to find 343,461.33 brick weights; Clarabel only almost
+    # solved it (to 5e-5).
+    s = polynomial_2000
+    block, cost, ub, kind, rhs, _, _ = s.programme(s.contacts.n_bricks, friction=True)
+    r = banded_interior_point(block, cost, ub, rhs)
+    assert r is not None and r.primal_residual <= 1e-8 and r.gap <= 1e-8
+    assert cost @ r.x == pytest.approx(343461.33, rel=1e-7)
+    assert np.all(r.x >= 0) and np.abs(block @ r.x - rhs).max() < 1e-6
+
+
+def test_an_almost_solved_programme_decides_only_a_state_that_clearly_falls(monkeypatch, polynomial_2000):
+    # The 200-course `polynomial` (2,000 bricks, falling), Clarabel alone: it only almost
+    # solves its friction programme. Its least tension is then taken, without the dual simplex
+    # (which took 102 s and found 343,461.33 brick weights), to 5e-5 of itself.
     import workbench.design.stability.lp as lp
 
     def no_simplex(*args, **kwargs):
         raise AssertionError("the dual simplex was asked")
 
-    c = generate_column(preset("polynomial", layers=200))
-    s = EquilibriumSystem(c, column_contacts(c), JointModel())
+    s = polynomial_2000
     monkeypatch.setattr(lp, "simplex", no_simplex)
-    r = s.solve_programme(len(c), friction=True)
+    monkeypatch.setattr(lp, "banded_interior_point", lambda *args, **kwargs: None)
+    r = s.solve_programme(s.contacts.n_bricks, friction=True)
     assert not r.stands and r.tension_w == pytest.approx(343461.33, rel=5e-5)
     # the same answer is refused where it would decide a state that stands, or only just falls
-    block, cost, ub, kind, rhs, _, _ = s.programme(len(c), friction=True)
+    block, cost, ub, kind, rhs, _, _ = s.programme(s.contacts.n_bricks, friction=True)
     with pytest.raises(AssertionError, match="the dual simplex was asked"):
         lp.interior_point(block, cost, ub, rhs, "test", almost=lambda x: False)

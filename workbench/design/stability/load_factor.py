@@ -15,6 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.sparse as sp
 
+from workbench.design.stability.banded_interior_point import banded_interior_point
 from workbench.design.stability.lp import interior_point
 from workbench.design.stability.model import MORTAR_COST, AnalysisCancelled
 from workbench.design.stability.programmes import EquilibriumSystem
@@ -93,6 +94,36 @@ def narrowest_first(column, which, directions: int = LOAD_DIRECTIONS) -> tuple[i
     return tuple(int(which[i]) for i in np.argsort(width, kind="stable"))
 
 
+def _factor_in(a_used, cost_used, ub_used, rhs, load_x, load_y) -> float | None:
+    """The largest factor f for which the contact forces ``a_used`` (6n rows, compressions and
+    mortar) carry the weights ``rhs`` plus f times the sideways loads ``load_x``, ``load_y`` (n,)
+    at the bricks' centres (brick weights); None where not even the weights alone are carried.
+
+    One load-factor column on every brick's horizontal rows, which the banded interior point
+    method keeps out of its band. Where it does not converge, one variable per brick chained
+    equal instead, for Clarabel: a dense column makes its KKT factor dense (measured 2x slower)
+    and its answer, almost solved, 3.5 % low on a 250-course `square`.
+    """
+    n = len(load_x)
+    bricks = np.arange(n)
+    rows = np.r_[6 * bricks, 6 * bricks + 1]
+    load = sp.csc_matrix((np.r_[load_x, load_y], (rows, np.zeros(2 * n, int))), shape=(6 * n, 1))
+    r = banded_interior_point(sp.hstack([a_used, load], format="csc"), np.r_[cost_used, -1.0],
+                              np.r_[ub_used, MAX_LOAD_FACTOR], rhs, tol_gap=LOAD_FACTOR_GAP)
+    if r is not None:
+        return float(r.x[-1])
+    loads = sp.csc_matrix((np.r_[load_x, load_y], (rows, np.r_[bricks, bricks])), shape=(6 * n, n))
+    chain = sp.csc_matrix((np.r_[np.ones(n - 1), -np.ones(n - 1)], (np.r_[bricks[:-1], bricks[:-1]],
+                          np.r_[bricks[:-1], bricks[1:]])), shape=(max(n - 1, 0), n))
+    a = sp.vstack([sp.hstack([a_used, loads]), sp.hstack([sp.csc_matrix((n - 1, a_used.shape[1])), chain])],
+                  format="csc")
+    # Interior point: the simplex needs about ten times the rows in pivots here (measured 4x slower).
+    x = interior_point(a, np.r_[cost_used, -1.0, np.zeros(n - 1)], np.r_[ub_used, np.full(n, MAX_LOAD_FACTOR)],
+                       np.r_[rhs, np.zeros(n - 1)], f"load factor of {n} bricks", allow_infeasible=True,
+                       almost=lambda x: True, gap=LOAD_FACTOR_GAP)
+    return None if x is None else float(x[a_used.shape[1]])
+
+
 def load_factors(system: EquilibriumSystem, n_bricks: int | None = None, directions: int = LOAD_DIRECTIONS,
                  cancelled=None, stop_below: float | None = None, which=None) -> LoadFactor:
     """The load factor of the first ``n_bricks`` bricks (all when None) in each of ``directions``
@@ -105,14 +136,7 @@ def load_factors(system: EquilibriumSystem, n_bricks: int | None = None, directi
     block, cost, ub, kind, rhs, n_dir, n_v = system.programme(n, friction=True)
     used = np.flatnonzero(kind < 2)  # no tension beyond the mortar's capacity
     a_used = block[:, used]
-    # One load-factor variable per brick, chained equal: a single variable would be a dense
-    # column, which makes the interior-point normal equations dense (measured 2x slower).
-    bricks = np.arange(n)
-    chain = sp.csc_matrix((np.r_[np.ones(n - 1), -np.ones(n - 1)], (np.r_[bricks[:-1], bricks[:-1]],
-                          np.r_[bricks[:-1], bricks[1:]])), shape=(max(n - 1, 0), n))
-    c = np.r_[np.where(kind[used] == 1, MORTAR_COST, 0.0), -1.0, np.zeros(n - 1)]
-    upper = np.r_[ub[used], np.full(n, MAX_LOAD_FACTOR)]
-    b = np.r_[rhs, np.zeros(n - 1)]
+    cost_used = np.where(kind[used] == 1, MORTAR_COST, 0.0)
     mass = system.column.relative_mass()[:n]  # the load is a fraction of each brick's own weight
     out = np.full(directions, np.nan)
     t0 = time.perf_counter()
@@ -122,17 +146,11 @@ def load_factors(system: EquilibriumSystem, n_bricks: int | None = None, directi
         if twin is not None and not np.isnan(out[(i + twin) % directions]):
             out[i] = out[(i + twin) % directions]  # the opposite direction, on the same structure
             continue
-        ang = 2 * np.pi * i / directions
         if cancelled is not None and cancelled():
             raise AnalysisCancelled()
-        load = sp.csc_matrix((np.r_[mass * np.cos(ang), mass * np.sin(ang)],
-                              (np.r_[6 * bricks, 6 * bricks + 1], np.r_[bricks, bricks])), shape=(6 * n, n))
-        a = sp.vstack([sp.hstack([a_used, load]), sp.hstack([sp.csc_matrix((n - 1, len(used))), chain])],
-                      format="csc")
-        # Interior point: the simplex needs about ten times the rows in pivots here (measured 4x slower).
-        x = interior_point(a, c, upper, b, f"load factor of {n} bricks", allow_infeasible=True,
-                           almost=lambda x: True, gap=LOAD_FACTOR_GAP)
-        out[i] = 0.0 if x is None else max(float(x[len(used)]), 0.0)
+        ang = 2 * np.pi * i / directions
+        factor = _factor_in(a_used, cost_used, ub[used], rhs, mass * np.cos(ang), mass * np.sin(ang))
+        out[i] = 0.0 if factor is None else max(factor, 0.0)
         if stop_below is not None and out[i] < stop_below:
             break
     out.setflags(write=False)

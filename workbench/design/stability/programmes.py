@@ -58,6 +58,9 @@ from workbench.design.stability.model import (
     JointModel,
 )
 
+#: Tension at a vertex within this share of the state's total (at least one brick weight) is
+#: counted as none: the interior point method stops at a relative gap of 1e-8.
+TENSION_RESOLUTION = 1e-8
 #: Layers of the first top-layers window (:meth:`EquilibriumSystem.top_layers_fail`).
 FIRST_WINDOW_LAYERS = 3
 #: Above this many rows vertical-force and window programmes are solved by the interior point
@@ -222,6 +225,9 @@ class EquilibriumSystem:
         """The StateResult of solution ``x`` over the first ``n_v`` vertices' columns."""
         beyond = float(np.sum(x[kind == 2]))
         per_vertex = (x * (kind > 0)).reshape(n_v, n_dir).sum(axis=1)
+        # An interior point solution leaves every column a little above zero: what lies within
+        # its accuracy is no tension.
+        per_vertex[per_vertex <= TENSION_RESOLUTION * max(1.0, beyond)] = 0.0
         c_state, _ = self.contacts.n_in_state(n_bricks)
         per_contact = np.bincount(self.contacts.vertex_contact[:n_v], weights=per_vertex, minlength=c_state)
         stands = beyond <= STANDS_TOLERANCE_W * max(n_bricks, 1)

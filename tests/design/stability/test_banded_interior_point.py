@@ -1,0 +1,124 @@
+"""The banded interior point method against an independent solver (HiGHS's dual simplex) and
+its normal equations against scipy's sparse products."""
+
+import numpy as np
+import pytest
+import scipy.sparse as sp
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from workbench.design.stability import banded_interior_point as bip
+from workbench.design.stability.banded_interior_point import banded_interior_point, banded_order, column_groups
+from workbench.design.stability.lp import simplex
+
+
+def _banded_programme(seed: int, blocks: int, rows: int, dense: int = 0):
+    """A feasible, bounded programme shaped like a column's: ``blocks`` blocks of ``rows`` rows,
+    each column on one block and the one before (a contact's upper and lower brick), some with
+    upper bounds (some of them 0), and ``dense`` columns on every block's first row."""
+    rng = np.random.default_rng(seed)
+    cols = []
+    for k in range(blocks):
+        for _ in range(rng.integers(rows + 1, 3 * rows + 2)):
+            col = np.zeros(blocks * rows)
+            col[k * rows:(k + 1) * rows] = rng.normal(size=rows) * (rng.random(rows) < 0.8)
+            if k:
+                col[(k - 1) * rows:k * rows] = -rng.normal(size=rows) * (rng.random(rows) < 0.8)
+            cols.append(col)
+    for _ in range(dense):
+        cols.append(rng.normal(size=blocks * rows))
+    a = sp.csc_matrix(np.column_stack(cols))
+    n = a.shape[1]
+    x0 = rng.random(n) * (rng.random(n) < 0.7)
+    ub = np.full(n, np.inf)
+    bounded = rng.random(n) < 0.2
+    ub[bounded] = x0[bounded] + rng.random(bounded.sum())
+    ub[bounded & (x0 == 0) & (rng.random(n) < 0.5)] = 0.0
+    cost = rng.random(n) * (rng.random(n) < 0.6)
+    return a, cost, ub, a @ x0
+
+
+@settings(max_examples=40, deadline=None)
+@given(seed=st.integers(0, 2**31), blocks=st.integers(1, 12), rows=st.integers(1, 6), dense=st.integers(0, 2))
+def test_the_least_cost_is_the_simplex_one_and_the_solution_is_feasible(seed, blocks, rows, dense):
+    a, cost, ub, b = _banded_programme(seed, blocks, rows, dense)
+    r = banded_interior_point(a, cost, ub, b)
+    assert r is not None
+    exact = cost @ simplex(a, cost, ub, b, "test")
+    assert cost @ r.x == pytest.approx(exact, rel=1e-6, abs=1e-6)
+    assert np.all(r.x >= 0) and np.all(r.x <= ub)
+    assert np.abs(a @ r.x - b).max() <= 1e-6 * (1 + np.abs(b).max())
+
+
+@settings(max_examples=25, deadline=None)
+@given(seed=st.integers(0, 2**31), blocks=st.integers(1, 10), rows=st.integers(1, 6))
+def test_the_normal_band_is_a_diag_d_a_transpose(seed, blocks, rows):
+    a, _, _, _ = _banded_programme(seed, blocks, rows)
+    a.sort_indices()
+    d = np.random.default_rng(seed).random(a.shape[1])
+    kd = banded_order(a)[1]
+    band_t = np.zeros((a.shape[0], kd + 1))
+    scale = bip._normal_band(*column_groups(a), d, band_t)
+    g = (a @ sp.diags(d) @ a.T).toarray()
+    for k in range(kd + 1):  # band_t[j, k] = scaled G[j + k, j]
+        j = np.arange(a.shape[0] - k)
+        assert np.allclose(band_t[j, k] / (scale[j + k] * scale[j]), g[j + k, j], rtol=1e-12, atol=1e-12)
+    assert np.all(np.abs(np.tril(g, -(kd + 1))) == 0)  # nothing outside the band
+
+
+def test_rows_out_of_build_order_are_put_back_in_a_narrow_band():
+    a, cost, ub, b = _banded_programme(3, 40, 4)
+    perm = np.random.default_rng(0).permutation(a.shape[0])
+    scrambled, b_scrambled = a[perm].tocsc(), b[perm]
+    scrambled.sort_indices()
+
+    def half_width(m):
+        return max(np.ptp(m.indices[m.indptr[j]:m.indptr[j + 1]]) for j in range(m.shape[1]) if m.indptr[j + 1] > m.indptr[j])
+
+    order, kd = banded_order(scrambled)
+    assert half_width(scrambled) > 100 and order is not None and kd <= 2 * half_width(a)
+    r = banded_interior_point(scrambled, cost, ub, b_scrambled)
+    assert r is not None and cost @ r.x == pytest.approx(cost @ simplex(a, cost, ub, b, "test"), rel=1e-6, abs=1e-6)
+    assert np.abs(scrambled @ r.x - b_scrambled).max() < 1e-6
+    # the multipliers come back in the caller's row order: they price the caller's equations
+    reduced = cost - scrambled.T @ r.y
+    assert np.all(reduced[np.isinf(ub)] > -1e-5)
+
+
+def test_an_infeasible_programme_has_no_answer():
+    # x >= 0 with x1 + x2 = -1
+    a = sp.csc_matrix(np.array([[1.0, 1.0]]))
+    assert banded_interior_point(a, np.zeros(2), np.full(2, np.inf), np.array([-1.0])) is None
+
+
+def test_too_many_dense_columns_or_too_wide_a_band_are_left_to_another_solver(monkeypatch):
+    a, cost, ub, b = _banded_programme(5, 6, 3, dense=2)  # 18 entries each: dense
+    monkeypatch.setattr(bip, "MAX_DENSE_COLUMNS", 1)
+    assert banded_interior_point(a, cost, ub, b) is None
+    monkeypatch.setattr(bip, "MAX_DENSE_COLUMNS", 16)
+    monkeypatch.setattr(bip, "MAX_HALF_WIDTH", 2)
+    assert banded_interior_point(a, cost, ub, b) is None
+
+
+@pytest.mark.parametrize("name, layers", [("triangle", 17), ("square", 17), ("concave-decagon", 12)])
+def test_a_preset_s_friction_programme_and_its_load_factor_match_the_simplex(name, layers):
+    from workbench.design import generate_column, preset
+    from workbench.design.stability import JointModel
+    from workbench.design.stability.contacts import column_contacts
+    from workbench.design.stability.programmes import EquilibriumSystem
+
+    c = generate_column(preset(name, layers=layers))
+    s = EquilibriumSystem(c, column_contacts(c), JointModel())
+    a, cost, ub, kind, rhs, _, _ = s.programme(len(c), friction=True)
+    r = banded_interior_point(a, cost, ub, rhs)
+    assert r is not None and cost @ r.x == pytest.approx(cost @ simplex(a, cost, ub, rhs, name), rel=1e-7, abs=1e-7)
+    # a sideways load on every brick: one dense column, maximised
+    used = np.flatnonzero(kind < 2)
+    n = len(c)
+    load = sp.csc_matrix((np.r_[c.relative_mass(), 0.0 * c.relative_mass()],
+                          (np.r_[6 * np.arange(n), 6 * np.arange(n) + 1], np.zeros(2 * n, int))), shape=(6 * n, 1))
+    a_load = sp.hstack([a[:, used], load], format="csc")
+    c_load, u_load = np.r_[np.zeros(len(used)), -1.0], np.r_[ub[used], 10.0]
+    r = banded_interior_point(a_load, c_load, u_load, rhs)
+    exact = c_load @ simplex(a_load, c_load, u_load, rhs, name)
+    assert r is not None and c_load @ r.x == pytest.approx(exact, abs=1e-7)
