@@ -6,7 +6,7 @@ import pytest
 
 from workbench.design.stability import JointModel, StabilityAnalysis
 from workbench.design.stability.contacts import column_contacts
-from workbench.design.stability.load_factor import LOAD_DIRECTIONS, LOAD_FACTOR_GAP, load_factors
+from workbench.design.stability.load_factor import LOAD_DIRECTIONS, LOAD_FACTOR_FEASIBILITY, LOAD_FACTOR_GAP, load_factors
 from workbench.design.stability.programmes import EquilibriumSystem
 
 L, W, H = 0.10, 0.05, 0.025
@@ -17,9 +17,11 @@ def _factor(column, model):
 
 
 def _known(exact):
-    """The load factor's programmes stop at a relative gap of LOAD_FACTOR_GAP, from below: the
-    factor found is a load the column carries (a feasible point), at most that much short."""
-    return pytest.approx(exact * (1.0 - LOAD_FACTOR_GAP / 2), abs=exact * LOAD_FACTOR_GAP / 2 + 1e-9)
+    """The load factor's programmes stop at a gap of LOAD_FACTOR_GAP (relative to 1 + the
+    factor), from below: the factor found is a load the column carries (a feasible point, its
+    equations to LOAD_FACTOR_FEASIBILITY), at most that much short of the largest."""
+    low, high = exact - LOAD_FACTOR_GAP * (1 + exact), exact + 10 * LOAD_FACTOR_FEASIBILITY
+    return pytest.approx((low + high) / 2, abs=(high - low) / 2)
 
 
 def test_sliding_versus_tipping_under_a_horizontal_load(tower):
@@ -28,7 +30,8 @@ def test_sliding_versus_tipping_under_a_horizontal_load(tower):
     # the inscribed pyramid allows all of mu.
     r = _factor(one, JointModel(friction=0.6))
     assert r.load_factor == _known(0.6)
-    assert r.tilt_deg == pytest.approx(math.degrees(math.atan(0.6)), abs=1e-3)
+    assert r.tilt_deg == pytest.approx(math.degrees(math.atan(r.load_factor)), abs=1e-9)  # the same load
+    assert r.tilt_deg == pytest.approx(math.degrees(math.atan(0.6)), abs=0.01)
     # mu 3: it tips first, about a long edge (lever w/2 against height h/2): w/h = 2, sideways.
     r = _factor(one, JointModel(friction=3.0))
     assert r.load_factor == _known(W / H)

@@ -57,10 +57,13 @@ STALLED_GAP_ITERATIONS = 6
 #: (without it the steps of a falling `triangle`'s 2,000-brick tension map stalled at a 1e-5
 #: residual).
 PRIMAL_REGULARISATION = 1e-10
-#: A solve of the normal equations is refined up to this many times, until its residual is this
-#: fraction of its right-hand side.
-REFINEMENTS = 2
-REFINED_TO = 1e-10
+#: A step's solve of the normal equations is refined up to this many times, until what it leaves
+#: in the step's equations is a tenth of the feasibility tolerance (a falling `triangle`'s
+#: 2,000-brick tension map: its primal residual grew from 3e-8 to 5e-6 in its last ten steps
+#: with a residual relative to the right-hand side). The predictor's direction only sets the
+#: centring and the second-order term: not refined.
+REFINEMENTS = 3
+PREDICTOR_REFINEMENTS = 0
 #: Fraction of the step to the boundary taken (keeps the iterates strictly interior).
 STEP_FRACTION = 0.995
 
@@ -205,28 +208,75 @@ def _normal_band(starts, group_rows, values, d, band_t):
     return scale
 
 
+@dataclass(frozen=True, eq=False)
+class Band:
+    """A programme's columns prepared for banded normal equations (:func:`band_of`).
+
+    columns : (n_sparse + n_dense,) int, the programme's columns taken (those with room, ub >
+        0): the sparse ones first, then the dense ones (a load on every brick), which stay out of
+        the band.
+    order : (m,) int or None, the row order of the band (None: as given); kd its half-width.
+    a_sparse : (m, n_sparse) CSC, the sparse columns, rows in that order; at_sparse its transpose.
+    groups : their runs (:func:`column_groups`).
+    """
+
+    columns: np.ndarray
+    n_sparse: int
+    order: np.ndarray | None
+    kd: int
+    a_sparse: sp.csc_matrix
+    at_sparse: sp.csr_matrix
+    groups: tuple
+
+
+def band_of(a, ub) -> Band | None:
+    """The band of the programme with matrix ``a`` (m, n) and upper bounds ``ub`` (n,); valid for
+    every programme with the same sparse columns and bounds (a load factor's directions differ
+    only in their dense column). None where it has more than :data:`MAX_DENSE_COLUMNS` dense
+    columns or its band is wider than :data:`MAX_HALF_WIDTH`."""
+    a = sp.csc_matrix(a, dtype=float)
+    keep = np.flatnonzero(np.asarray(ub, float) > 0)  # a column with no room is 0
+    counts = np.diff(a.indptr)[keep]
+    sparse, dense = keep[counts <= DENSE_COLUMN_ROWS], keep[counts > DENSE_COLUMN_ROWS]
+    if len(dense) > MAX_DENSE_COLUMNS or not a.shape[0] or not len(keep):
+        return None
+    a_sparse = a[:, sparse]
+    order, kd = banded_order(a_sparse)
+    if kd > MAX_HALF_WIDTH:
+        return None
+    if order is not None:
+        a_sparse = a_sparse[order]
+    a_sparse = a_sparse.tocsc()
+    a_sparse.sort_indices()
+    return Band(np.r_[sparse, dense], len(sparse), order, kd, a_sparse, a_sparse.T.tocsr(),
+                column_groups(a_sparse))
+
+
 class _NormalEquations:
     """``a diag(d) a^T`` in band storage, scaled to a unit diagonal and factored, with a small
     regularisation of that unit diagonal where it is singular (rows only tension columns reach,
     a brick's moments about the line of its supports): scaled, the regularisation is relative to
     each row's own size, where d spans twenty and more orders of magnitude near the end. The
-    ``dense`` columns (a load on every brick) stay out of the band: their part, of rank one
-    each, is added by the Sherman-Morrison-Woodbury formula. A solve is refined against the
-    whole unregularised matrix where the factor leaves a residual."""
+    dense columns ``a_dense`` (m, k) stay out of the band: their part, of rank one each, is
+    added by the Sherman-Morrison-Woodbury formula. A solve is refined against the whole
+    unregularised matrix where the factor leaves a residual."""
 
-    def __init__(self, a: sp.csc_matrix, kd: int, dense: np.ndarray):
-        self.a, self.at, self.kd = a, a.T.tocsr(), kd
-        self.dense = dense
-        self.sparse = np.setdiff1d(np.arange(a.shape[1]), dense)
-        a_sparse = a[:, self.sparse] if len(dense) else a
-        a_sparse.sort_indices()
-        self.groups = column_groups(a_sparse)
-        self.a_dense = a[:, dense].toarray()
-        self.band_t = np.zeros((a.shape[0], kd + 1))
+    def __init__(self, band: Band, a_dense: np.ndarray):
+        self.band, self.a_dense = band, a_dense
+        self.ns = band.n_sparse
+        self.band_t = np.zeros((band.a_sparse.shape[0], band.kd + 1))
         self.factor = None
 
+    def times(self, v):
+        """a v, v (n_sparse + k,)."""
+        return self.band.a_sparse @ v[:self.ns] + self.a_dense @ v[self.ns:]
+
+    def transpose_times(self, y):
+        """a^T y, y (m,)."""
+        return np.concatenate([self.band.at_sparse @ y, self.a_dense.T @ y])
+
     def factor_at(self, d) -> bool:
-        self.scale = _normal_band(*self.groups, d[self.sparse], self.band_t)
+        self.scale = _normal_band(*self.band.groups, d[:self.ns], self.band_t)
         self.d = d
         for reg in (1e-13, 1e-10, 1e-7):
             work = self.band_t.T.copy(order="F")
@@ -238,9 +288,9 @@ class _NormalEquations:
                 continue
         else:
             return False
-        if len(self.dense):
+        if self.a_dense.shape[1]:
             self.z_dense = self._band_inverse(self.a_dense)
-            capacitance = np.diag(1.0 / d[self.dense]) + self.a_dense.T @ self.z_dense
+            capacitance = np.diag(1.0 / d[self.ns:]) + self.a_dense.T @ self.z_dense
             try:
                 self.capacitance = la.cho_factor(capacitance, check_finite=False)
             except la.LinAlgError:
@@ -254,67 +304,59 @@ class _NormalEquations:
 
     def _apply_inverse(self, r):
         y = self._band_inverse(r)
-        if len(self.dense):
+        if self.a_dense.shape[1]:
             y -= self.z_dense @ la.cho_solve(self.capacitance, self.a_dense.T @ y, check_finite=False)
         return y
 
-    def solve(self, rhs):
+    def solve(self, rhs, refinements: int = 0, residual: float = 0.0):
+        """The solution y of the normal equations for ``rhs`` (m,), refined at most
+        ``refinements`` times until its residual is at most ``residual`` (the largest entry)."""
         y = self._apply_inverse(rhs)
-        size = float(np.abs(rhs).max(initial=0.0))
-        for _ in range(REFINEMENTS):  # the regularised factor as the preconditioner
-            r = rhs - self.a @ (self.d * (self.at @ y))
-            if not np.all(np.isfinite(r)) or float(np.abs(r).max(initial=0.0)) <= REFINED_TO * size:
+        for _ in range(refinements):  # the regularised factor as the preconditioner
+            r = rhs - self.times(self.d * self.transpose_times(y))
+            if not np.all(np.isfinite(r)) or float(np.abs(r).max(initial=0.0)) <= residual:
                 break
             y = y + self._apply_inverse(r)
         return y
 
 
 def banded_interior_point(a, cost, ub, rhs, tol_feas: float = TOL_FEAS, tol_gap: float = TOL_GAP,
-                          max_iterations: int = MAX_ITERATIONS) -> InteriorPointResult | None:
+                          max_iterations: int = MAX_ITERATIONS, band: Band | None = None) -> InteriorPointResult | None:
     """min cost.x subject to a x = rhs, 0 <= x <= ub (a: (m, n) sparse; ub may be infinite) by
     the banded predictor-corrector method (see the module docstring); None where its band is too
-    wide or it does not converge."""
+    wide or it does not converge. ``band``: :func:`band_of` this programme (or one with the same
+    sparse columns and bounds), made here if None."""
+    band = band or band_of(a, ub)
+    if band is None:
+        return None
     # One BLAS thread: a band this narrow gains nothing from more, and threads that wait for a
     # busy core made a factorisation 9 to 100 times slower (measured, 2 cores, another process).
-    with threadpool_limits(limits=1, user_api="blas"):
-        return _solve(a, cost, ub, rhs, tol_feas, tol_gap, max_iterations)
+    # An infeasible programme drives the iterates to infinity: caught as non-finite residuals.
+    with threadpool_limits(limits=1, user_api="blas"), np.errstate(over="ignore", invalid="ignore",
+                                                                   divide="ignore"):
+        return _solve(band, sp.csc_matrix(a, dtype=float), np.asarray(cost, float), np.asarray(ub, float),
+                      np.asarray(rhs, float), tol_feas, tol_gap, max_iterations)
 
 
-def _solve(a, cost, ub, rhs, tol_feas, tol_gap, max_iterations):
-    a = sp.csc_matrix(a, dtype=float)
+def _solve(band, a, c, u, b, tol_feas, tol_gap, max_iterations):
     m, n = a.shape
-    c = np.asarray(cost, float)
-    ub = np.asarray(ub, float)
-    b = np.asarray(rhs, float)
-    x_out = np.zeros(n)
-    keep = np.flatnonzero(ub > 0)  # a column with no room is 0
-    if not m or not len(keep):
-        return None
-    a = a[:, keep]
-    dense = np.flatnonzero(np.diff(a.indptr) > DENSE_COLUMN_ROWS)
-    if len(dense) > MAX_DENSE_COLUMNS:
-        return None
-    order, kd = banded_order(a[:, np.setdiff1d(np.arange(a.shape[1]), dense)] if len(dense) else a)
-    if kd > MAX_HALF_WIDTH:
-        return None
+    order, columns = band.order, band.columns
+    a_dense = a[:, columns[band.n_sparse:]].toarray()
     if order is not None:
-        a = a[order]
-        b = b[order]
-    a = a.tocsc()
-    a.sort_indices()
-    c, u = c[keep], ub[keep]
-    nk = len(keep)
+        a_dense, b = a_dense[order], b[order]
+    c, u = c[columns], u[columns]
+    nk = len(columns)
     bounded = np.flatnonzero(np.isfinite(u))
     ub_b = u[bounded]
 
-    normal = _NormalEquations(a, kd, dense)
-    at = normal.at
+    normal = _NormalEquations(band, a_dense)
+    times, transpose_times = normal.times, normal.transpose_times
     # Mehrotra's starting point: least-norm x and least-squares dual, shifted inside.
     if not normal.factor_at(np.ones(nk)):
         return None
-    x = at @ normal.solve(b)
-    y = normal.solve(a @ c)
-    z = c - at @ y
+    x = transpose_times(normal.solve(b, REFINEMENTS))
+    y = normal.solve(times(c), REFINEMENTS)
+    z = c - transpose_times(y)
     x += max(-1.5 * float(x.min(initial=0.0)), 0.0)
     z += max(-1.5 * float(z.min(initial=0.0)), 0.0)
     x[bounded] = np.minimum(x[bounded], 0.9 * ub_b)
@@ -331,13 +373,16 @@ def _solve(a, cost, ub, rhs, tol_feas, tol_gap, max_iterations):
     b_scale, c_scale = 1.0 + float(np.abs(b).max(initial=0.0)), 1.0 + float(np.abs(c).max(initial=0.0))
     u_scale = 1.0 + float(np.abs(ub_b).max(initial=0.0))
 
-    def directions(rb, ru, rc, r_xz, r_sw):
+    # A step's primal residual is what its solve leaves: refined to a tenth of the tolerance.
+    refined_to = 0.1 * tol_feas * b_scale
+
+    def directions(rb, ru, rc, r_xz, r_sw, refinements=REFINEMENTS):
         # Newton's step reduced to the normal equations (see _NormalEquations).
         q = -rc + r_xz / x
         if len(bounded):
             q[bounded] -= (r_sw - w * ru) / s
-        dy = normal.solve(rb - a @ (d * q))
-        dx = d * (at @ dy + q)
+        dy = normal.solve(rb - times(d * q), refinements, refined_to)
+        dx = d * (transpose_times(dy) + q)
         dz = (r_xz - z * dx) / x
         ds = ru - dx[bounded]
         dw = (r_sw - w * ds) / s
@@ -352,9 +397,9 @@ def _solve(a, cost, ub, rhs, tol_feas, tol_gap, max_iterations):
 
     history: list[float] = []
     for it in range(max_iterations + 1):
-        rb = b - a @ x
+        rb = b - times(x)
         ru = ub_b - x[bounded] - s
-        rc = c - at @ y - z
+        rc = c - transpose_times(y) - z
         if len(bounded):
             rc[bounded] += w
         primal_obj = float(c @ x)
@@ -371,7 +416,8 @@ def _solve(a, cost, ub, rhs, tol_feas, tol_gap, max_iterations):
         last = it == max_iterations
         if p_res <= tol_feas and d_res <= tol_feas and (
                 gap <= tol_gap or (gap <= STALLED_GAP and (last or stalled(history, STALLED_GAP_ITERATIONS)))):
-            x_out[keep] = np.clip(x, 0.0, u)
+            x_out = np.zeros(n)
+            x_out[columns] = np.clip(x, 0.0, u)
             y_out = y if order is None else np.empty(m)
             if order is not None:
                 y_out[order] = y
@@ -386,7 +432,7 @@ def _solve(a, cost, ub, rhs, tol_feas, tol_gap, max_iterations):
         if not normal.factor_at(d):
             return None
         # predictor (affine scaling), then the corrector: centring and the second-order term
-        dx, dy, dz, ds, dw = directions(rb, ru, rc, -x * z, -s * w)
+        dx, dy, dz, ds, dw = directions(rb, ru, rc, -x * z, -s * w, PREDICTOR_REFINEMENTS)
         ap = min(1.0, step_to_boundary(x, dx), step_to_boundary(s, ds))
         ad = min(1.0, step_to_boundary(z, dz), step_to_boundary(w, dw))
         mu_aff = (float((x + ap * dx) @ (z + ad * dz)) + float((s + ap * ds) @ (w + ad * dw))) / n_comp

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.sparse as sp
 
-from workbench.design.stability.banded_interior_point import banded_interior_point
+from workbench.design.stability.banded_interior_point import band_of, banded_interior_point
 from workbench.design.stability.lp import interior_point
 from workbench.design.stability.model import MORTAR_COST, AnalysisCancelled
 from workbench.design.stability.programmes import EquilibriumSystem
@@ -25,9 +25,12 @@ LOAD_DIRECTIONS = 8
 #: Largest load factor searched (a fraction of g); beyond it the column counts as unbounded.
 MAX_LOAD_FACTOR = 10.0
 #: The load factor is a figure (shown to a thousandth of g), not a proof: its programmes stop at
-#: this relative gap, and an almost solved one (to about 5e-5) is taken. Measured on a 63-course
-#: `square` (504 bricks), 5.3 -> 3.0 s a direction, the factor 0.20004 -> 0.20002 g.
-LOAD_FACTOR_GAP = 1e-5
+#: this relative gap, and with the equations balanced to this fraction of a brick's weight. The
+#: factor found is a load the column carries (a feasible point, to that residual), at most the
+#: gap below the largest. Measured on a 250-course `square` (2,000 bricks), the banded method's
+#: iterations a direction 37 -> .. (tolerances of 1e-8), the factor 0.048406 -> .. g.
+LOAD_FACTOR_GAP = 1e-4
+LOAD_FACTOR_FEASIBILITY = 1e-6
 #: The verdict's default margin: a column whose complete state resists less than this sideways
 #: load (fraction of g) "stands, but only just". 0.1 g is a sideways pull of a tenth of every
 #: brick's weight, or a tilt of the column's base by atan(0.1) = 5.7 deg; for scale, Eurocode 8
@@ -94,7 +97,7 @@ def narrowest_first(column, which, directions: int = LOAD_DIRECTIONS) -> tuple[i
     return tuple(int(which[i]) for i in np.argsort(width, kind="stable"))
 
 
-def _factor_in(a_used, cost_used, ub_used, rhs, load_x, load_y) -> float | None:
+def _factor_in(a_used, cost_used, ub_used, rhs, load_x, load_y, bands: dict) -> float | None:
     """The largest factor f for which the contact forces ``a_used`` (6n rows, compressions and
     mortar) carry the weights ``rhs`` plus f times the sideways loads ``load_x``, ``load_y`` (n,)
     at the bricks' centres (brick weights); None where not even the weights alone are carried.
@@ -108,8 +111,12 @@ def _factor_in(a_used, cost_used, ub_used, rhs, load_x, load_y) -> float | None:
     bricks = np.arange(n)
     rows = np.r_[6 * bricks, 6 * bricks + 1]
     load = sp.csc_matrix((np.r_[load_x, load_y], (rows, np.zeros(2 * n, int))), shape=(6 * n, 1))
-    r = banded_interior_point(sp.hstack([a_used, load], format="csc"), np.r_[cost_used, -1.0],
-                              np.r_[ub_used, MAX_LOAD_FACTOR], rhs, tol_gap=LOAD_FACTOR_GAP)
+    a, upper = sp.hstack([a_used, load], format="csc"), np.r_[ub_used, MAX_LOAD_FACTOR]
+    band = bands.get("dense") or band_of(a, upper)
+    if band is not None and band.n_sparse == len(band.columns) - 1:
+        bands["dense"] = band  # the load column is dense: the directions differ only there, one band
+    r = None if band is None else banded_interior_point(
+        a, np.r_[cost_used, -1.0], upper, rhs, tol_feas=LOAD_FACTOR_FEASIBILITY, tol_gap=LOAD_FACTOR_GAP, band=band)
     if r is not None:
         return float(r.x[-1])
     loads = sp.csc_matrix((np.r_[load_x, load_y], (rows, np.r_[bricks, bricks])), shape=(6 * n, n))
@@ -137,6 +144,7 @@ def load_factors(system: EquilibriumSystem, n_bricks: int | None = None, directi
     used = np.flatnonzero(kind < 2)  # no tension beyond the mortar's capacity
     a_used = block[:, used]
     cost_used = np.where(kind[used] == 1, MORTAR_COST, 0.0)
+    bands: dict = {}
     mass = system.column.relative_mass()[:n]  # the load is a fraction of each brick's own weight
     out = np.full(directions, np.nan)
     t0 = time.perf_counter()
@@ -149,7 +157,7 @@ def load_factors(system: EquilibriumSystem, n_bricks: int | None = None, directi
         if cancelled is not None and cancelled():
             raise AnalysisCancelled()
         ang = 2 * np.pi * i / directions
-        factor = _factor_in(a_used, cost_used, ub[used], rhs, mass * np.cos(ang), mass * np.sin(ang))
+        factor = _factor_in(a_used, cost_used, ub[used], rhs, mass * np.cos(ang), mass * np.sin(ang), bands)
         out[i] = 0.0 if factor is None else max(factor, 0.0)
         if stop_below is not None and out[i] < stop_below:
             break
