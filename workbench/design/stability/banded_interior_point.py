@@ -52,6 +52,10 @@ STALL_ITERATIONS = 16
 #: (Clarabel's answer to that programme, "solved", was 4.5e-5 above the simplex's optimum.)
 STALLED_GAP = 1e-6
 STALLED_GAP_ITERATIONS = 6
+#: A feasible answer stopped within this gap is returned *almost solved* (``solved`` False), for
+#: the caller to take where that accuracy decides what it asks (as Clarabel's reduced tolerance:
+#: a 10,002-brick `triangle`'s tension map, 4.36 million brick weights, stalls at 1.3e-6).
+ALMOST_GAP = 5e-5
 #: Added to every column's ``z/x`` (a proximal term): bounds ``d`` so that the normal equations
 #: stay solvable to working precision where the columns at zero and those in the solution part
 #: (without it the steps of a falling `triangle`'s 2,000-brick tension map stalled at a 1e-5
@@ -73,7 +77,8 @@ class InteriorPointResult:
     """x : (n,) float, the solution, within [0, u]. y : (m,) float, the equations' multipliers.
     iterations; primal_residual, dual_residual : relative, at the end; gap : how far the cost
     of x can be above the least, relative to 1 + |cost|: the duality gap plus what the residuals
-    could hide (within ``tol_gap``, or within :data:`STALLED_GAP` where round-off stopped it)."""
+    could hide (within ``tol_gap``, or within :data:`STALLED_GAP` where round-off stopped it).
+    solved : within those; else only *almost* solved, stalled within :data:`ALMOST_GAP`."""
 
     x: np.ndarray
     y: np.ndarray
@@ -81,6 +86,7 @@ class InteriorPointResult:
     primal_residual: float
     dual_residual: float
     gap: float
+    solved: bool = True
 
 
 def banded_order(a: sp.csc_matrix) -> tuple[np.ndarray | None, int]:
@@ -373,15 +379,21 @@ def _solve(band, a, c, u, b, tol_feas, tol_gap, max_iterations):
     b_scale, c_scale = 1.0 + float(np.abs(b).max(initial=0.0)), 1.0 + float(np.abs(c).max(initial=0.0))
     u_scale = 1.0 + float(np.abs(ub_b).max(initial=0.0))
 
-    # A step's primal residual is what its solve leaves: refined to a tenth of the tolerance.
-    refined_to = 0.1 * tol_feas * b_scale
+    abs_sparse = abs(band.a_sparse)
+    abs_dense = np.abs(a_dense)
+
+    def force_scale(x):
+        # the equations' residuals are measured against the largest sum of forces they balance
+        # (a falling column's tension map: millions of brick weights)
+        return max(b_scale, 1.0 + float((abs_sparse @ x[:band.n_sparse] + abs_dense @ x[band.n_sparse:]).max()))
 
     def directions(rb, ru, rc, r_xz, r_sw, refinements=REFINEMENTS):
         # Newton's step reduced to the normal equations (see _NormalEquations).
         q = -rc + r_xz / x
         if len(bounded):
             q[bounded] -= (r_sw - w * ru) / s
-        dy = normal.solve(rb - times(d * q), refinements, refined_to)
+        # a step's primal residual is what its solve leaves: refined to a tenth of the tolerance
+        dy = normal.solve(rb - times(d * q), refinements, 0.1 * tol_feas * p_scale)
         dx = d * (transpose_times(dy) + q)
         dz = (r_xz - z * dx) / x
         ds = ru - dx[bounded]
@@ -404,7 +416,8 @@ def _solve(band, a, c, u, b, tol_feas, tol_gap, max_iterations):
             rc[bounded] += w
         primal_obj = float(c @ x)
         dual_obj = float(b @ y - ub_b @ w)
-        p_res = max(float(np.abs(rb).max(initial=0.0)) / b_scale, float(np.abs(ru).max(initial=0.0)) / u_scale)
+        p_scale = force_scale(x)
+        p_res = max(float(np.abs(rb).max(initial=0.0)) / p_scale, float(np.abs(ru).max(initial=0.0)) / u_scale)
         d_res = float(np.abs(rc).max(initial=0.0)) / c_scale
         # How far c.x can be above the least cost: the gap, and what the residuals could hide
         # (each residual times what it multiplies in the dual and primal costs).
@@ -414,14 +427,16 @@ def _solve(band, a, c, u, b, tol_feas, tol_gap, max_iterations):
             return None
         history.append(max(p_res, d_res, gap))
         last = it == max_iterations
-        if p_res <= tol_feas and d_res <= tol_feas and (
-                gap <= tol_gap or (gap <= STALLED_GAP and (last or stalled(history, STALLED_GAP_ITERATIONS)))):
+        stopped = last or stalled(history, STALLED_GAP_ITERATIONS)
+        feasible = p_res <= tol_feas and d_res <= tol_feas
+        solved = feasible and (gap <= tol_gap or (gap <= STALLED_GAP and stopped))
+        if solved or (feasible and gap <= ALMOST_GAP and (last or stalled(history, STALL_ITERATIONS))):
             x_out = np.zeros(n)
             x_out[columns] = np.clip(x, 0.0, u)
             y_out = y if order is None else np.empty(m)
             if order is not None:
                 y_out[order] = y
-            return InteriorPointResult(x_out, y_out, it, p_res, d_res, gap)
+            return InteriorPointResult(x_out, y_out, it, p_res, d_res, gap, solved)
         if last or stalled(history, STALL_ITERATIONS):
             return None  # not converging (an infeasible programme, or steps the round-off blocks)
         mu = (float(x @ z) + float(s @ w)) / n_comp

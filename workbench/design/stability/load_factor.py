@@ -28,7 +28,7 @@ MAX_LOAD_FACTOR = 10.0
 #: this relative gap, and with the equations balanced to this fraction of a brick's weight. The
 #: factor found is a load the column carries (a feasible point, to that residual), at most the
 #: gap below the largest. Measured on a 250-course `square` (2,000 bricks), the banded method's
-#: iterations a direction 37 -> .. (tolerances of 1e-8), the factor 0.048406 -> .. g.
+#: iterations a direction 37 -> 28 (tolerances of 1e-8), the factor 0.048406 -> 0.048402 g.
 LOAD_FACTOR_GAP = 1e-4
 LOAD_FACTOR_FEASIBILITY = 1e-6
 #: The verdict's default margin: a column whose complete state resists less than this sideways

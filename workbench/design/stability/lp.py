@@ -62,9 +62,9 @@ def interior_point(a, cost, ub, rhs, what: str, allow_infeasible: bool = False, 
     returns None with ``allow_infeasible`` (the load factor's, where even gravity alone is too
     much) and raises RuntimeError otherwise (a bug: the tension programmes always have one).
 
-    ``almost``: a test of a solution Clarabel only *almost* solved (its reduced tolerances met,
-    about 5e-5 of the objective), True where that accuracy decides what the caller asks; else
-    (and by default) the dual simplex solves it exactly. Measured: a 2,000-brick `polynomial`'s
+    ``almost``: a test of a solution only *almost* solved (stalled within about 5e-5 of the
+    objective, by either method), True where that accuracy decides what the caller asks; else
+    (and by default) the next method solves it. Measured: a 2,000-brick `polynomial`'s
     friction programme, almost solved in 4.2 s, took the simplex 102 s more. ``gap``: the
     relative and absolute objective gap to stop at (Clarabel's default 1e-8), for an answer that
     is a figure rather than a proof.
@@ -78,7 +78,7 @@ def interior_point(a, cost, ub, rhs, what: str, allow_infeasible: bool = False, 
     import clarabel
 
     banded = banded_interior_point(a, cost, ub, rhs, tol_gap=TOL_GAP if gap is None else gap)
-    if banded is not None:
+    if banded is not None and (banded.solved or (almost is not None and almost(banded.x))):
         return banded.x
     m, n = a.shape
     bounded = np.flatnonzero(np.isfinite(ub))

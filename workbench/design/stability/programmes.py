@@ -265,19 +265,21 @@ class EquilibriumSystem:
         """A proof that the first ``n_bricks`` bricks do not stand, from their top layers alone,
         or None.
 
-        The top 3, 6, 12, ... layers of the state (up to half of them) stand on the layer under
-        them as if it were rigid and fixed: the friction programme of those bricks alone, their
-        contacts with that layer acting as ground. Any tension it needs, the whole state needs
-        too. The sizes double, so all of them together cost about as much as the largest, and
-        past half the state the whole programme costs little more; the first depth is where the
-        stack-bond presets measured fail (3 to 6 of 17 layers).
+        The top 3, 6, 12, ... layers of the state stand on the layer under them as if it were
+        rigid and fixed: the friction programme of those bricks alone, their contacts with that
+        layer acting as ground. Any tension it needs, the whole state needs too. The sizes
+        double, so all of them together cost about as much as the largest. The first two depths
+        are where the stack-bond presets measured fail (3 to 6 of 17 layers) and are tried up to
+        half the state; deeper ones up to a quarter of it, so a column that stands pays at most
+        about half its whole programme again for them (measured on a 200-course
+        `concave-decagon`, windows 0.73 -> 0.32 s; a 333-course `triangle` fails in its top 48).
         """
         a, cost, ub, kind, rhs, n_rows, n_dir = self.friction
         layer = self.column.layer[:n_bricks]
         tops = np.unique(layer)[::-1]
         vertex_upper = self.contacts.upper[self.contacts.vertex_contact]
         depth = FIRST_WINDOW_LAYERS
-        while 2 * depth <= len(tops):
+        while 2 * depth <= len(tops) and (depth <= 2 * FIRST_WINDOW_LAYERS or 4 * depth <= len(tops)):
             t0 = time.perf_counter()
             bricks = np.flatnonzero(layer >= tops[depth - 1])
             vertices = np.flatnonzero(np.isin(vertex_upper, bricks))
