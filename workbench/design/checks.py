@@ -42,12 +42,12 @@ JOINT_GAP_M = 1e-4
 JOINT_HORIZON_M = 0.02
 #: How much stability analysis ``stability="auto"`` runs, by brick count (measured on this
 #: 2-core machine, docs/stability.md): "full" = the complete column, every build state and the
-#: load factor (seconds for the 17-layer presets); "states" = without the load factor (a
-#: 10,000-brick `square` in 9 s); "column" = the complete column only; above the last limit only
+#: load factor (under a second for the 17-layer presets); "states" = without the load factor (a
+#: 10,000-brick `square` in 6 s); "column" = the complete column only; above the last limit only
 #: the centre-of-mass screen. A column that only friction holds up has its build states verified
 #: up to :data:`FRICTION_STATES_MAX_BRICKS` by default: they are carried with friction down the
 #: whole column, a cost that grows with the square of the bricks (a 2,000-brick
-#: `concave-decagon` 40 s).
+#: `concave-decagon` 10 s).
 STABILITY_SCOPES = (("full", 200), ("states", 10_000), ("column", 20_000))
 FRICTION_STATES_MAX_BRICKS = 2000
 STABILITY_CHOICES = ("auto", "full", "states", "column", "screen")

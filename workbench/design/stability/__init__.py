@@ -13,7 +13,7 @@ them into an :class:`EquilibriumReport`. Behind it, one module per job:
   programme;
 - ``load_factor``: the horizontal load factor, and the verdict's default margin;
 - ``least_mortar``: the least joint strength that makes every build state stand;
-- ``lp``: the solvers (HiGHS, Clarabel);
+- ``lp``, ``banded_interior_point``: the solvers (HiGHS, the banded interior point method, Clarabel);
 - ``report``: the record of what the analysis found.
 """
 

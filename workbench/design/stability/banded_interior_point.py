@@ -11,11 +11,13 @@ a general sparse solver's symbolic work, pivoting and scattered memory are not n
 cost grows linearly with the column.
 
 The method is Mehrotra's predictor-corrector (Wright, *Primal-Dual Interior-Point Methods*,
-1997, ch. 10) from his starting point, with upper bounds as slacks. It stops where the primal
-and dual residuals are below ``tol_feas`` and the duality gap below ``tol_gap``, relative to
-the programme's size; every answer's residuals are those measured at the end. Where it does
-not get there (an infeasible programme, a factor that breaks down) it returns None and the
-caller asks another solver.
+1997, ch. 10) from his starting point, with upper bounds as slacks. It stops where the
+equations balance to ``tol_feas`` of the largest sum of forces one of them balances, the dual
+residual is below ``tol_feas`` and the gap (the duality gap plus what the residuals could
+hide) below ``tol_gap``; every answer states the residuals and gap measured at the end, and
+whether it is only *almost* solved (stalled within :data:`ALMOST_GAP`). Where it does not get
+there (an infeasible programme, a factor that breaks down) it returns None and the caller asks
+another solver.
 """
 
 from __future__ import annotations
@@ -104,7 +106,7 @@ def banded_order(a: sp.csc_matrix) -> tuple[np.ndarray | None, int]:
         return int((hi - lo).max())
 
     natural = half_width(a.indptr, a.indices)
-    if natural <= 16:
+    if natural <= 16:  # a band this narrow is not worth the reordering's cost
         return None, natural
     pattern = sp.csr_matrix((np.ones(a.nnz), a.indices, a.indptr), shape=a.shape[::-1])  # a^T, by rows
     g = (pattern.T @ pattern).tocsr()

@@ -1,6 +1,7 @@
 """The linear-programme solvers of the equilibrium analysis, behind three calls: HiGHS's dual
-simplex (exact vertices, warm starts), Clarabel's interior point method (the large, degenerate
-friction programmes) and one programme kept in HiGHS and grown state by state (the sweep).
+simplex (exact vertices, warm starts), an interior point method (the large, degenerate friction
+programmes: the banded one of :mod:`~workbench.design.stability.banded_interior_point`, then
+Clarabel's) and one programme kept in HiGHS and grown state by state (the sweep).
 
 Every programme is min cost.x subject to a x = rhs, 0 <= x <= ub, with ``a`` sparse (CSC).
 """
