@@ -57,7 +57,7 @@ def interior_point(a, cost, ub, rhs, what: str, allow_infeasible: bool = False, 
                    gap: float | None = None) -> np.ndarray | None:
     """The same programme by an interior point method: the banded one of
     :mod:`~workbench.design.stability.banded_interior_point` (measured on 2,000-brick columns'
-    friction programmes: 2.2 to 3.3 times as fast as Clarabel), where it does not converge
+    friction programmes: 0.35 to 0.88 s, against Clarabel's 1.8 to 4.4 s), where it does not converge
     Clarabel's (a direct sparse LDL factorisation of the whole KKT system), and where that does
     not finish the dual simplex. A programme without a solution
     returns None with ``allow_infeasible`` (the load factor's, where even gravity alone is too
