@@ -1,5 +1,5 @@
 """The banded interior point method against an independent solver (HiGHS's dual simplex) and
-its normal equations against scipy's sparse products."""
+its normal equations (normal_equations.py) against scipy's sparse products."""
 
 import numpy as np
 import pytest
@@ -7,8 +7,9 @@ import scipy.sparse as sp
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from workbench.design.stability import banded_interior_point as bip
-from workbench.design.stability.banded_interior_point import banded_interior_point, banded_order, column_groups
+from workbench.design.stability import normal_equations as ne
+from workbench.design.stability.banded_interior_point import banded_interior_point
+from workbench.design.stability.normal_equations import banded_order, column_groups
 from workbench.design.stability.lp import simplex
 
 
@@ -58,7 +59,7 @@ def test_the_normal_band_is_a_diag_d_a_transpose(seed, blocks, rows):
     d = np.random.default_rng(seed).random(a.shape[1])
     kd = banded_order(a)[1]
     band_t = np.zeros((a.shape[0], kd + 1))
-    scale = bip._normal_band(*column_groups(a), d, band_t)
+    scale = ne._normal_band(*column_groups(a), d, band_t)
     g = (a @ sp.diags(d) @ a.T).toarray()
     for k in range(kd + 1):  # band_t[j, k] = scaled G[j + k, j]
         j = np.arange(a.shape[0] - k)
@@ -93,10 +94,10 @@ def test_an_infeasible_programme_has_no_answer():
 
 def test_too_many_dense_columns_or_too_wide_a_band_are_left_to_another_solver(monkeypatch):
     a, cost, ub, b = _banded_programme(5, 6, 3, dense=2)  # 18 entries each: dense
-    monkeypatch.setattr(bip, "MAX_DENSE_COLUMNS", 1)
+    monkeypatch.setattr(ne, "MAX_DENSE_COLUMNS", 1)
     assert banded_interior_point(a, cost, ub, b) is None
-    monkeypatch.setattr(bip, "MAX_DENSE_COLUMNS", 16)
-    monkeypatch.setattr(bip, "MAX_HALF_WIDTH", 2)
+    monkeypatch.setattr(ne, "MAX_DENSE_COLUMNS", 16)
+    monkeypatch.setattr(ne, "MAX_HALF_WIDTH", 2)
     assert banded_interior_point(a, cost, ub, b) is None
 
 

@@ -13,7 +13,8 @@ them into an :class:`EquilibriumReport`. Behind it, one module per job:
   programme;
 - ``load_factor``: the horizontal load factor, and the verdict's default margin;
 - ``least_mortar``: the least joint strength that makes every build state stand;
-- ``lp``, ``banded_interior_point``: the solvers (HiGHS, the banded interior point method, Clarabel);
+- ``lp``, ``banded_interior_point``, ``normal_equations``: the solvers (HiGHS, the banded interior
+  point method and its banded normal equations, Clarabel);
 - ``report``: the record of what the analysis found.
 """
 

@@ -15,9 +15,10 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.sparse as sp
 
-from workbench.design.stability.banded_interior_point import band_of, banded_interior_point
+from workbench.design.stability.banded_interior_point import banded_interior_point
 from workbench.design.stability.lp import interior_point
 from workbench.design.stability.model import MORTAR_COST, AnalysisCancelled
+from workbench.design.stability.normal_equations import band_of
 from workbench.design.stability.programmes import EquilibriumSystem
 
 #: Horizontal load directions tried for the load factor (every 45 degrees).
