@@ -60,3 +60,21 @@ def test_an_almost_solved_programme_decides_only_a_state_that_clearly_falls(monk
     block, cost, ub, kind, rhs, _, _ = s.programme(s.contacts.n_bricks, friction=True)
     with pytest.raises(AssertionError, match="the dual simplex was asked"):
         lp.interior_point(block, cost, ub, rhs, "test", almost=lambda x: False)
+
+
+def test_an_almost_solved_banded_answer_is_taken_only_where_the_caller_says_it_decides(monkeypatch):
+    # A stalled banded answer (within 5e-5, not solved) goes to Clarabel unless ``almost`` says
+    # its accuracy decides the question.
+    import workbench.design.stability.lp as lp
+    from workbench.design.stability.banded_interior_point import InteriorPointResult
+
+    c = generate_column(preset("parallel", layers=5))
+    s = EquilibriumSystem(c, column_contacts(c), JointModel())
+    block, cost, ub, kind, rhs, _, _ = s.programme(len(c), friction=True)
+    marker = np.full(block.shape[1], 7.0)
+    stalled = InteriorPointResult(marker, np.zeros(block.shape[0]), 40, 1e-9, 1e-9, 2e-5, solved=False)
+    monkeypatch.setattr(lp, "banded_interior_point", lambda *args, **kwargs: stalled)
+    assert lp.interior_point(block, cost, ub, rhs, "test", almost=lambda x: True) is marker
+    exact = lp.interior_point(block, cost, ub, rhs, "test")  # Clarabel's, solved
+    assert exact is not marker and cost @ exact == pytest.approx(cost @ simplex(block, cost, ub, rhs, "t"), rel=1e-6)
+    assert lp.interior_point(block, cost, ub, rhs, "test", almost=lambda x: False) is not marker
