@@ -57,6 +57,9 @@ from workbench.design.stability.lp import interior_point
 #: 1,211 bricks at 1, 1,569 at 10, 1,721 at 30).
 CONTINUATION_SHARE = 1e-3
 CONTINUATION_BLEND = 30.0
+#: A brick's weights and the factor of its weighted normal matrix are used again while what it
+#: carries stays within this share of what it carried when they were made.
+CONTINUATION_DRIFT = 0.05
 
 
 #: Over a base (:mod:`~workbench.design.stability.base_response`): its floor this many courses
@@ -106,7 +109,6 @@ class Continuation:
         n_c = a.shape[1]
         self.column_upper = np.asarray(column_upper, np.int64)
         self.first_column = np.searchsorted(self.column_upper, np.arange(self.n_bricks + 1)).astype(np.int64)
-        self._most = int(np.diff(self.first_column).max(initial=1))
         self.rhs = np.asarray(brick_rhs, float).reshape(self.n_bricks, r).copy()
         col = np.repeat(np.arange(n_c), np.diff(a.indptr))
         brick, row = a.indices // r, a.indices % r
@@ -124,6 +126,8 @@ class Continuation:
         #: The brick whose force would have pulled at the last ``add`` that failed.
         self.failed_brick = -1
         self._du = np.zeros((self.n_bricks, r))
+        self._factor, self._factor_total = np.zeros((self.n_bricks, r, r)), np.zeros(self.n_bricks)
+        self._weight, self._held = np.zeros(n_c), np.zeros(n_c, bool)
         self._new = np.zeros(n_c)
         self._pending = np.zeros(self.n_bricks * r)
         self._layer = None if layer is None else np.asarray(layer, np.int64)
@@ -182,7 +186,8 @@ class Continuation:
         ``_pending``)."""
         residual = add_brick(self.k, self._x, self._du, self._new, self.first_column, self.up, self.low,
                               self.low_brick, self.rhs, CONTINUATION_SHARE, self.reference, CONTINUATION_BLEND,
-                              self._most, floor, self._pending)
+                              CONTINUATION_DRIFT, self._factor, self._factor_total, self._weight, self._held,
+                              floor, self._pending)
         if residual < 0:
             self.failed_brick = int(-1.0 - residual)
             return False
