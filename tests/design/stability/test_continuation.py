@@ -208,3 +208,41 @@ def test_a_100_course_star_column_needs_no_programme_for_any_state():
     fresh = _system(c)
     for k in (250, 500, 776, 907):  # where carrying brick by brick alone failed, at its second course
         assert fresh.solve_state(k).stands
+
+
+@pytest.mark.parametrize("friction", [False, True])
+def test_vertex_columns_are_the_programme_columns(friction):
+    # The carrying works from each vertex's offsets and the pyramid's directions, not from the
+    # programme's matrix: the columns they make are the matrix's, upper brick and lower.
+    c = generate_column(preset("concave-decagon", layers=4))
+    s = _system(c)
+    a, _, _, kind, _, r, _ = s.friction if friction else s.vertical
+    a = a[:, kind == 0].toarray()
+    g = s.vertex_columns(friction)
+    n_e = len(g.directions)
+    made = np.zeros_like(a)
+    upper = np.repeat(np.arange(len(c)), np.diff(g.first_vertex))
+    for v in range(len(g.lower)):
+        for e, d in enumerate(g.directions):
+            col = n_e * v + e
+            made[r * upper[v] + np.arange(r), col] += np.r_[d, np.cross(g.offset_upper[v], d)][g.rows]
+            if g.lower[v] != GROUND:
+                made[r * g.lower[v] + np.arange(r), col] -= np.r_[d, np.cross(g.offset_lower[v], d)][g.rows]
+    assert np.allclose(made, a, atol=1e-12)
+
+
+def test_friction_certificates_balance_the_friction_programme_within_their_residual():
+    # Checked against the assembled programme, which the kernel does not read.
+    c = generate_column(preset("concave-decagon", layers=8))
+    s = _system(c)
+    a, _, _, kind, rhs, r, _ = s.friction
+    a = a[:, kind == 0]
+    cont = continued_load_paths(s, friction=True)
+    proven = 0
+    while cont.k < len(c) and cont.add():
+        k, x = cont.k, cont.x
+        assert x.min() >= 0 and np.all(x[cont.column_upper >= k] == 0)
+        error = np.abs(a[:r * k] @ x - rhs[:r * k]).max()
+        assert error <= cont.residual_w + 1e-12 and cont.residual_w < 1e-9
+        proven += 1
+    assert proven >= len(c) // 2

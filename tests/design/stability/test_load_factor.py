@@ -55,28 +55,47 @@ def test_every_direction_has_its_factor(tower):
     assert f.worst == _known(W / H) and f.worst_direction_deg == 90.0
 
 
-def test_a_half_turn_symmetric_column_computes_half_the_directions_and_the_same_factors(monkeypatch):
+@pytest.mark.parametrize("name, gap_m, period", [("square", 0.03, 2), ("parallel", 0.0, 4)])
+def test_a_symmetric_column_computes_a_share_of_the_directions_and_the_same_factors(monkeypatch, name, gap_m, period):
     import numpy as np
 
     from workbench.design import generate_column, preset
     from workbench.design.stability import StabilityAnalysis
     from workbench.design.stability import load_factor as module
 
-    column = generate_column(preset("square", layers=5, gap_m=0.03))
-    assert module.half_turn_symmetric(column) and not module.half_turn_symmetric(generate_column(preset("triangle")))
+    column = generate_column(preset(name, layers=5, gap_m=gap_m))
+    assert module.symmetry_period(column) == period
+    calls = []
+    factor_in = module._factor_in
+    monkeypatch.setattr(module, "_factor_in", lambda *a: calls.append(1) or factor_in(*a))
     with_twins = StabilityAnalysis(column).load_factor().factors
-    monkeypatch.setattr(module, "half_turn_symmetric", lambda *a, **k: False)
+    assert len(calls) == period
+    monkeypatch.setattr(module, "symmetry_period", lambda *a, **k: None)
     every_direction = StabilityAnalysis(column).load_factor().factors
+    assert len(calls) == period + 8
     assert np.allclose(with_twins, every_direction, atol=1e-6)
+
+
+def test_which_columns_map_onto_themselves_turned():
+    from workbench.design import generate_column, preset
+    from workbench.design.stability.load_factor import turn_symmetric
+
+    square, parallel = generate_column(preset("square")), generate_column(preset("parallel"))
+    assert turn_symmetric(square, 4) and turn_symmetric(square, 2)
+    assert turn_symmetric(parallel, 2) and not turn_symmetric(parallel, 4)
+    for name in ("triangle", "concave-decagon"):
+        assert not turn_symmetric(generate_column(preset(name)), 2)
+    # the 5-point star maps onto itself turned a fifth of a turn, which no 45-degree load does
+    assert turn_symmetric(generate_column(preset("concave-decagon")), 5)
 
 
 def test_a_brick_moved_off_its_twin_breaks_the_symmetry():
 
     from workbench.design import Column, generate_column, preset
-    from workbench.design.stability.load_factor import half_turn_symmetric
+    from workbench.design.stability.load_factor import turn_symmetric
 
     c = generate_column(preset("parallel", layers=3))
     pos = c.positions_m.copy()
     pos[5, 0] += 1e-4
     moved = Column(positions_m=pos, yaw_rad=c.yaw_rad, layer=c.layer, index=c.index, brick_dims_m=c.brick_dims_m)
-    assert half_turn_symmetric(c) and not half_turn_symmetric(moved)
+    assert turn_symmetric(c) and not turn_symmetric(moved)

@@ -232,9 +232,7 @@ BASE_FROM_BRICKS = 600
 def continued_load_paths(system: EquilibriumSystem, friction: bool) -> Continuation:
     """The continuation of the dry vertical-force (or friction) programme's compression columns,
     weighted towards the complete column's interior solution."""
-    a, _, _, kind, rhs, n_rows, n_dir = system.friction if friction else system.vertical
-    edges = int(np.sum(kind[:n_dir] == 0))  # per vertex: one vertical force, or the pyramid's edges
-    column_upper = np.repeat(system.contacts.upper[system.contacts.vertex_contact], edges)
+    a, _, _, kind, rhs, _, _ = system.friction if friction else system.vertical
     reference = system.friction_reference if friction else system.reference_forces
-    return Continuation(a[:, kind == 0], column_upper, rhs, n_rows, reference, layer=system.column.layer,
+    return Continuation(a[:, kind == 0], system.vertex_columns(friction), rhs, reference, layer=system.column.layer,
                         base_from_bricks=None if friction else BASE_FROM_BRICKS)

@@ -13,7 +13,9 @@ equations; ``du_b``: the increment of its own load and of the reactions of the b
 ``ref_b``: a reference equilibrium's forces there, the complete column's interior solution, at
 the size of what the brick carries now, or as it is for a brick that carries nothing yet). A
 support whose force would pull is held at zero and the step solved again without it (an
-active-set step).
+active-set step). The split is exact for any positive weights, so a brick's weights and factor
+are kept while what it carries stays within :data:`CONTINUATION_DRIFT` of what it carried when
+they were made (deep in a column, almost every step).
 Where a brick's carried wrench grows in proportion, its forces grow in proportion too and stay
 compressions; deep in a column one brick more is a small relative change, so the increment
 stays inside the forces already there. Weights of the forces alone drift: a support that keeps
@@ -50,6 +52,7 @@ from workbench.design.stability.base_response import ROUND_OFF_W, base_response
 from workbench.design.stability.continuation_kernels import add_brick
 from workbench.design.stability.load_paths import RESIDUAL_TOLERANCE_W
 from workbench.design.stability.lp import interior_point
+from workbench.design.stability.programmes import VertexColumns
 
 #: Weights: each column's force plus this share of the mean force of its brick's columns, so a
 #: support carrying nothing yet can take a share of the increment, plus the reference's shape
@@ -71,8 +74,9 @@ BASE_STATES = 512
 #: A brick whose force would pull in one of the bottom :data:`GROUND_WINDOW_COURSES` courses is
 #: answered by the programme of the courses up to :data:`GROUND_WINDOW_ABOVE` above it (measured
 #: on a 100-course `concave-decagon` with friction: the three states the carrying could not take
-#: failed in its second course, and each went to the whole state's programme, 0.4 to 1.4 s).
-GROUND_WINDOW_COURSES = 4
+#: failed in its second course, and each went to the whole state's programme, 0.4 to 1.4 s; with
+#: the kept splits, a 200-course one failed once in its sixth course).
+GROUND_WINDOW_COURSES = 8
 GROUND_WINDOW_ABOVE = 3
 #: A base that answered fewer states than this is not worth its factorisation: the next
 #: :data:`BASE_PAUSE_STATES` states are carried through the whole column.
@@ -87,9 +91,10 @@ class Continuation:
         programme, r = 3, or the friction programme's pyramid edges, r = 6): a unit force along
         column c on its upper brick's rows and, negated, on its lower brick's; bricks in build
         order, columns sorted by upper brick.
-    column_upper : (C,) int, the brick each column carries.
+    columns : the same columns by their geometry
+        (:class:`~workbench.design.stability.programmes.VertexColumns`), which the carrying
+        works from.
     brick_rhs : (r n,) float, each brick's loads (its weight, no moment).
-    rows_per_brick : r.
     reference : (C,) float >= 0, the reference equilibrium's forces (None: none, the weights are
         the forces alone).
     layer : (n,) int, each brick's course, non-decreasing; with ``base_from_bricks``, states of
@@ -99,26 +104,21 @@ class Continuation:
         :data:`BASE_STATES` states or where the base would pull.
     """
 
-    def __init__(self, a_force, column_upper, brick_rhs, rows_per_brick: int, reference=None, layer=None,
+    def __init__(self, a_force, columns: VertexColumns, brick_rhs, reference=None, layer=None,
                  base_from_bricks: int | None = None):
         a = a_force.tocsc()
         a.sort_indices()
         self._a = a
-        r = rows_per_brick
+        r, n_e = len(columns.rows), len(columns.directions)
         self.r, self.n_bricks = r, a.shape[0] // r
         n_c = a.shape[1]
-        self.column_upper = np.asarray(column_upper, np.int64)
-        self.first_column = np.searchsorted(self.column_upper, np.arange(self.n_bricks + 1)).astype(np.int64)
+        if n_c != n_e * (len(columns.lower)) or len(columns.first_vertex) != self.n_bricks + 1:
+            raise ValueError(f"columns must describe the {n_c} columns of a_force on {self.n_bricks} bricks")
+        self.first_column = n_e * np.asarray(columns.first_vertex, np.int64)
+        #: (C,) int: the brick each column carries, and the brick under it (-1: the ground).
+        self.column_upper = np.repeat(np.arange(self.n_bricks), np.diff(self.first_column))
+        self.low_brick = np.repeat(np.asarray(columns.lower, np.int64), n_e)
         self.rhs = np.asarray(brick_rhs, float).reshape(self.n_bricks, r).copy()
-        col = np.repeat(np.arange(n_c), np.diff(a.indptr))
-        brick, row = a.indices // r, a.indices % r
-        own = brick == self.column_upper[col]
-        self.up = np.zeros((n_c, r))
-        self.up[col[own], row[own]] = a.data[own]
-        self.low = np.zeros((n_c, r))
-        self.low[col[~own], row[~own]] = a.data[~own]
-        self.low_brick = np.full(n_c, -1, np.int64)
-        self.low_brick[col[~own]] = brick[~own]
         self.reference = np.zeros(n_c) if reference is None else np.asarray(reference, float)
         self._x = np.zeros(n_c)
         self.k = 0
@@ -128,6 +128,13 @@ class Continuation:
         self._du = np.zeros((self.n_bricks, r))
         self._factor, self._factor_total = np.zeros((self.n_bricks, r, r)), np.zeros(self.n_bricks)
         self._weight, self._held = np.zeros(n_c), np.zeros(n_c, bool)
+        self._first_vertex = np.ascontiguousarray(columns.first_vertex, np.int64)
+        self._offset_upper = np.ascontiguousarray(columns.offset_upper, float)
+        self._offset_lower = np.ascontiguousarray(columns.offset_lower, float)
+        self._vertex_lower = np.ascontiguousarray(columns.lower, np.int64)
+        self._directions = np.ascontiguousarray(columns.directions, float)
+        self._rows = np.ascontiguousarray(columns.rows, np.int64)
+        self._force = np.empty((max(1, int(np.diff(self._first_vertex).max(initial=1))), 3))
         self._new = np.zeros(n_c)
         self._pending = np.zeros(self.n_bricks * r)
         self._layer = None if layer is None else np.asarray(layer, np.int64)
@@ -184,10 +191,17 @@ class Continuation:
     def _add(self, floor: int) -> bool:
         """The kernel's step, down to ``floor`` (what reaches the bricks under it is added to
         ``_pending``)."""
-        residual = add_brick(self.k, self._x, self._du, self._new, self.first_column, self.up, self.low,
-                              self.low_brick, self.rhs, CONTINUATION_SHARE, self.reference, CONTINUATION_BLEND,
-                              CONTINUATION_DRIFT, self._factor, self._factor_total, self._weight, self._held,
-                              floor, self._pending)
+        for fresh in (False, True):
+            if fresh:
+                # the splits kept are not the ones made anew: once more with every brick's anew
+                self._factor_total[:] = 0.0
+            residual = add_brick(self.k, self._x, self._du, self._new, self._first_vertex, self._offset_upper,
+                                 self._offset_lower, self._vertex_lower, self._directions, self._rows, self.rhs,
+                                 CONTINUATION_SHARE, self.reference, CONTINUATION_BLEND, CONTINUATION_DRIFT,
+                                 self._factor, self._factor_total, self._weight, self._held, self._force, floor,
+                                 self._pending)
+            if residual >= 0:
+                break
         if residual < 0:
             self.failed_brick = int(-1.0 - residual)
             return False

@@ -4,7 +4,8 @@ that a build state resists in each of a few directions; the column's stability m
 The load acts at every brick's centre, like the weight: tilting the column by atan(factor)
 loads it the same way (exactly so for dry joints). One friction programme per direction, with
 no tension beyond the mortar's capacity, maximises the factor. A column that maps onto itself
-turned half a turn has the same factor in opposite directions: half the programmes suffice.
+turned half a turn has the same factor in opposite directions, and one that does so turned a
+quarter turn in directions a quarter turn apart: half or a quarter of the programmes suffice.
 """
 
 from __future__ import annotations
@@ -60,13 +61,14 @@ class LoadFactor:
         return 360.0 * int(np.nanargmin(self.factors)) / len(self.factors)
 
 
-def half_turn_symmetric(column, n_bricks: int | None = None, tol_m: float = 1e-9) -> bool:
-    """The first ``n_bricks`` bricks (all when None) map onto themselves turned half a turn about
-    the vertical axis through their mean centre: every brick has a twin in its layer at the
-    mirrored centre, turned the same way (yaw modulo a half turn). Then a load in direction d
-    and one in -d meet the same structure, and the load factor in opposite directions is equal.
-    (Parallel rows, the plus sign, the square and the polynomial loop are; the triangle and the
-    5-point star are not.)"""
+def turn_symmetric(column, turns: int = 2, n_bricks: int | None = None, tol_m: float = 1e-9) -> bool:
+    """The first ``n_bricks`` bricks (all when None) map onto themselves turned by 1 / ``turns``
+    of a turn about the vertical axis through their mean centre: every brick has a twin in its
+    layer at the turned centre, turned the same way (yaw modulo a half turn: a brick's footprint
+    maps onto itself turned half a turn). Then a load in direction d and one turned by that much
+    meet the same structure, and their load factors are equal. (Half a turn: parallel rows, the
+    plus sign and the square; a quarter turn: the square; neither: the triangle, the 5-point
+    star and the polynomial loop.)"""
     from scipy.spatial import cKDTree
 
     n = len(column) if n_bricks is None else n_bricks
@@ -74,15 +76,29 @@ def half_turn_symmetric(column, n_bricks: int | None = None, tol_m: float = 1e-9
         return False
     xy = column.positions_m[:n, :2]
     centre = xy.mean(axis=0)
-    yaw = np.mod(column.yaw_rad[:n], np.pi)
+    turn = 2 * np.pi / turns
+    c, s = np.cos(turn), np.sin(turn)
+    turned = centre + (xy - centre) @ np.array([[c, s], [-s, c]])
     scale = float(column.brick_dims_m[0])
+
     # One point per brick: xy, the layer far apart, the yaw as a direction (a half turn maps a
     # brick's axis onto itself), all in metres.
-    def points(p):
+    def points(p, yaw):
         return np.column_stack([p, 1e3 * scale * column.layer[:n], scale * np.cos(2 * yaw), scale * np.sin(2 * yaw)])
-    tree = cKDTree(points(xy))
-    d, _ = tree.query(points(2 * centre - xy), distance_upper_bound=1e3 * tol_m + 1e-12)
+
+    tree = cKDTree(points(xy, column.yaw_rad[:n]))
+    d, _ = tree.query(points(turned, column.yaw_rad[:n] + turn), distance_upper_bound=1e3 * tol_m + 1e-12)
     return bool(np.all(d <= max(tol_m * 10, 1e-9)))
+
+
+def symmetry_period(column, n_bricks: int | None = None, directions: int = LOAD_DIRECTIONS) -> int | None:
+    """The fewest of ``directions`` evenly spaced load directions after which the first
+    ``n_bricks`` bricks meet the same loads again by their symmetry (:func:`turn_symmetric`): a
+    quarter or half of them, or None."""
+    for turns in (4, 2):
+        if directions % turns == 0 and turn_symmetric(column, turns, n_bricks):
+            return directions // turns
+    return None
 
 
 def narrowest_first(column, which, directions: int = LOAD_DIRECTIONS) -> tuple[int, ...]:
@@ -150,10 +166,12 @@ def load_factors(system: EquilibriumSystem, n_bricks: int | None = None, directi
     out = np.full(directions, np.nan)
     t0 = time.perf_counter()
     order = list(range(directions) if which is None else which)
-    twin = directions // 2 if directions % 2 == 0 and half_turn_symmetric(system.column, n) else None
+    period = symmetry_period(system.column, n, directions)
     for i in order:
-        if twin is not None and not np.isnan(out[(i + twin) % directions]):
-            out[i] = out[(i + twin) % directions]  # the opposite direction, on the same structure
+        twins = [] if period is None else [(i + j * period) % directions for j in range(1, directions // period)]
+        done = [j for j in twins if not np.isnan(out[j])]
+        if done:
+            out[i] = out[done[0]]  # a direction the column's symmetry turns onto one already computed
             continue
         if cancelled is not None and cancelled():
             raise AnalysisCancelled()

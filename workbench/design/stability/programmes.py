@@ -103,11 +103,39 @@ class StateResult:
 
 
 
+@dataclass(frozen=True, eq=False)
+class VertexColumns:
+    """The compression columns of a dry programme, by their geometry: a unit force along one of
+    ``directions`` at a contact vertex, on its upper brick and, reversed, on its lower one.
+
+    directions : (E, 3) float, unit forces per vertex (the friction pyramid's edges, or vertical);
+        vertex v's columns are ``E v`` to ``E v + E - 1``.
+    rows : (r,) int, the equations kept of each brick's six (force, then moment about its centre).
+    first_vertex : (n + 1,) int, brick b rests on vertices ``first_vertex[b]`` to
+        ``first_vertex[b + 1] - 1``.
+    lower : (V,) int, each vertex's lower brick (GROUND: none).
+    offset_upper, offset_lower : (V, 3) float, the vertex from its upper and lower brick's centre,
+        brick lengths (0 on the ground).
+    """
+
+    directions: np.ndarray
+    rows: np.ndarray
+    first_vertex: np.ndarray
+    lower: np.ndarray
+    offset_upper: np.ndarray
+    offset_lower: np.ndarray
+
+
 def _vertex_blocks(directions, r):
     """(V, K, 6) contributions of unit forces along ``directions`` (K, 3) applied at offsets
     ``r`` (V, 3) from a brick's centre: force rows then moment rows (r x F)."""
     f = np.broadcast_to(directions, (len(r), len(directions), 3))
     return np.concatenate([f, np.cross(r[:, None, :], f)], axis=2)
+
+
+def _rows(friction: bool) -> np.ndarray:
+    """The equations kept of a brick's six: all with friction; Fz, Mx, My without."""
+    return np.arange(6) if friction else np.array([2, 3, 4])
 
 
 @dataclass(frozen=True, eq=False)
@@ -170,7 +198,7 @@ class EquilibriumSystem:
         gens, dirs = self._directions(friction)
         kinds = np.r_[np.zeros(len(gens), int), [1] * (not self.model.dry), 2]
         n_dir = len(dirs)
-        rows = np.arange(6) if friction else np.array([2, 3, 4])  # Fz, Mx, My without friction
+        rows = _rows(friction)
         n_rows = len(rows)
         v = len(upper)
         col = np.broadcast_to((np.arange(v)[:, None] * n_dir + np.arange(n_dir))[:, :, None], (v, n_dir, n_rows))
@@ -194,6 +222,13 @@ class EquilibriumSystem:
         rhs = np.zeros((self.contacts.n_bricks, n_rows))
         rhs[:, list(rows).index(2)] = self.column.relative_mass()  # the contacts carry the brick's weight
         return a, cost, ub, kind, rhs.ravel(), n_rows, n_dir
+
+    def vertex_columns(self, friction: bool) -> VertexColumns:
+        """The geometry of the compression columns of the friction (or vertical-force)
+        programme: those of :attr:`friction` (or :attr:`vertical`) of kind 0, in their order."""
+        upper, lower, r_up, r_low, _ = self._geometry
+        first = np.searchsorted(upper, np.arange(self.contacts.n_bricks + 1))
+        return VertexColumns(self._directions(friction)[0], _rows(friction), first, lower, r_up, r_low)
 
     @cached_property
     def vertical(self):
