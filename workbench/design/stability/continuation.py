@@ -114,6 +114,9 @@ class Continuation:
         n_c = a.shape[1]
         if n_c != n_e * (len(columns.lower)) or len(columns.first_vertex) != self.n_bricks + 1:
             raise ValueError(f"columns must describe the {n_c} columns of a_force on {self.n_bricks} bricks")
+        vertical = list(columns.rows) == [2, 3, 4] and np.array_equal(columns.directions, [[0.0, 0.0, 1.0]])
+        if list(columns.rows) != [0, 1, 2, 3, 4, 5] and not vertical:
+            raise ValueError("columns must keep all six rows, or rows (2, 3, 4) with one vertical direction")
         self.first_column = n_e * np.asarray(columns.first_vertex, np.int64)
         #: (C,) int: the brick each column carries, and the brick under it (-1: the ground).
         self.column_upper = np.repeat(np.arange(self.n_bricks), np.diff(self.first_column))

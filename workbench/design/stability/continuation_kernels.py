@@ -59,19 +59,27 @@ def _column(c, offset, directions, rows, out) -> None:
     """Column ``c``'s rows ``out`` (r,) on a brick its vertex is at ``offset`` (V, 3) from."""
     n_e = directions.shape[0]
     v, e = c // n_e, c % n_e
-    d0, d1, d2 = directions[e, 0], directions[e, 1], directions[e, 2]
-    p0, p1, p2 = offset[v, 0], offset[v, 1], offset[v, 2]
-    full = (d0, d1, d2, p1 * d2 - p2 * d1, p2 * d0 - p0 * d2, p0 * d1 - p1 * d0)
     for i in range(rows.shape[0]):
-        out[i] = full[rows[i]]
+        out[i] = 0.0
+    _add_wrench(directions[e, 0], directions[e, 1], directions[e, 2], offset[v, 0], offset[v, 1], offset[v, 2], rows,
+                out)
 
 
 @njit(cache=True, nogil=True)
 def _add_wrench(f0, f1, f2, p0, p1, p2, rows, out) -> None:
-    """``out`` (r,) += the rows of force f at offset p: (f, p x f)."""
-    full = (f0, f1, f2, p1 * f2 - p2 * f1, p2 * f0 - p0 * f2, p0 * f1 - p1 * f0)
-    for i in range(rows.shape[0]):
-        out[i] += full[rows[i]]
+    """``out`` (r,) += the rows of force f at offset p: (f, p x f). ``rows``: all six, or the
+    vertical force and the two tipping moments (2, 3, 4), the two kinds of programme."""
+    if rows.shape[0] == 6:
+        out[0] += f0
+        out[1] += f1
+        out[2] += f2
+        out[3] += p1 * f2 - p2 * f1
+        out[4] += p2 * f0 - p0 * f2
+        out[5] += p0 * f1 - p1 * f0
+    else:
+        out[0] += f2
+        out[1] += p1 * f2 - p2 * f1
+        out[2] += p2 * f0 - p0 * f2
 
 
 @njit(cache=True, nogil=True)
@@ -96,25 +104,29 @@ def _split(inc, x, new, v0, v1, offset, directions, rows, l, wt, held, target, l
             _add_wrench(f0, f1, f2, offset[v, 0], offset[v, 1], offset[v, 2], rows, target)
     _cholesky_solve(l, target, lam)
     # A column's row sum with lam is direction . (lam_force + lam_moment x offset).
-    m0 = m1 = m2 = m3 = m4 = m5 = 0.0
-    for i in range(r):
-        k = rows[i]
-        if k == 0:
-            m0 = lam[i]
-        elif k == 1:
-            m1 = lam[i]
-        elif k == 2:
-            m2 = lam[i]
-        elif k == 3:
-            m3 = lam[i]
-        elif k == 4:
-            m4 = lam[i]
-        else:
-            m5 = lam[i]
+    if r == 6:
+        m0, m1, m2, m3, m4, m5 = lam[0], lam[1], lam[2], lam[3], lam[4], lam[5]
+    else:  # the vertical force and the two tipping moments (:func:`_add_wrench`)
+        m0, m1, m2, m3, m4, m5 = 0.0, 0.0, lam[0], lam[1], lam[2], 0.0
     for i in range(r):
         carried[i] = 0.0
     for v in range(v0, v1):
         p0, p1, p2 = offset[v, 0], offset[v, 1], offset[v, 2]
+        if r == 3:  # one vertical column a vertex (as Continuation checks): the same, shorter
+            if held[v]:
+                value = 0.0
+            else:
+                value = x[v] + wt[v] * (m2 + m3 * p1 - m4 * p0)
+                if value < -1e-12 * (1.0 + x[v]):
+                    return False
+                value = max(value, 0.0)
+            new[v] = value
+            d = value - x[v]
+            force[v - v0, 0], force[v - v0, 1], force[v - v0, 2] = 0.0, 0.0, d
+            carried[0] += d
+            carried[1] += p1 * d
+            carried[2] -= p0 * d
+            continue
         q0 = m0 + m4 * p2 - m5 * p1
         q1 = m1 + m5 * p0 - m3 * p2
         q2 = m2 + m3 * p1 - m4 * p0
@@ -196,14 +208,16 @@ def _brick_step(b, inc, x, new, first_vertex, offset, directions, rows, share, r
     m = c1 - c0
     if m == 0:
         return False
-    total, total_ref = 0.0, 0.0
+    total = 0.0
     for c in range(c0, c1):
         total += x[c]
-        total_ref += ref[c]
     kept = factor_total[b]
     if kept > 0.0 and abs(total - kept) <= drift * kept:
         if _split(inc, x, new, v0, v1, offset, directions, rows, factor[b], wt, held, target, lam, carried, force):
             return True
+    total_ref = 0.0
+    for c in range(c0, c1):
+        total_ref += ref[c]
     mean = total / m
     # the reference's shape, at the size of what the brick carries now (its own shape if new)
     to_ref = blend * (total / total_ref if total > 0.0 else 1.0) if total_ref > 0.0 else 0.0
