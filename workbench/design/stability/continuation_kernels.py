@@ -3,8 +3,8 @@ carried down the bricks under it, each brick's increment shared among its suppor
 weighted normal equations (a Cholesky solve of r x r), a support that would pull held at zero.
 Arrays in, arrays changed in place; no Python objects, so numba compiles it once (cached).
 
-A column is a unit force along one of ``directions`` (E, 3) at a contact vertex; vertex v's
-columns are ``E v`` to ``E v + E - 1``. What it does to a brick is the force and its moment
+A column is a force along one of ``directions`` (E, 3; unit normal part) at a contact vertex;
+vertex v's columns are ``E v`` to ``E v + E - 1``. What it does to a brick is the force and its moment
 ``offset x direction`` about the brick's centre, of which the programme keeps the rows ``rows``
 (r,) (all six with friction; vertical force and the two tipping moments without). The kernel
 works from the vertices' offsets rather than the programme's matrix: a sixteenth of the memory
@@ -84,11 +84,11 @@ def _add_wrench(f0, f1, f2, p0, p1, p2, rows, out) -> None:
 
 @njit(cache=True, nogil=True)
 def _split(inc, x, new, v0, v1, offset, directions, rows, l, wt, held, target, lam, carried, force) -> bool:
-    """``new`` = ``x`` plus the increment ``inc`` (r,) of a brick's load split by the weights ``wt`` over the free
-    columns of vertices ``v0`` to ``v1`` - 1 (``l``: the factor of their weighted normal matrix),
-    the ``held`` ones set to zero (what they carried taken by the others); ``carried`` (r,): what
-    the change does to the brick's equations, ``force`` (v1 - v0, 3): the change of each vertex's
-    force. False where a free column would pull."""
+    """``new`` = ``x`` plus the increment ``inc`` (r,) of a brick's load split by the weights
+    ``wt`` over the free columns of vertices ``v0`` to ``v1`` - 1 (``l``: the factor of their
+    weighted normal matrix), the ``held`` ones set to zero (what they carried taken by the
+    others); ``carried`` (r,): what the change does to the brick's equations, ``force``
+    (v1 - v0, 3): the change of each vertex's force. False where a free column would pull."""
     r, n_e = rows.shape[0], directions.shape[0]
     for i in range(r):
         target[i] = inc[i]

@@ -102,14 +102,13 @@ class StateResult:
     least_tension: bool = True
 
 
-
 @dataclass(frozen=True, eq=False)
 class VertexColumns:
     """The compression columns of a dry programme, by their geometry: a unit force along one of
     ``directions`` at a contact vertex, on its upper brick and, reversed, on its lower one.
 
-    directions : (E, 3) float, unit forces per vertex (the friction pyramid's edges, or vertical);
-        vertex v's columns are ``E v`` to ``E v + E - 1``.
+    directions : (E, 3) float, the force of each column of a vertex, of unit normal part (the
+        friction pyramid's edges, or vertical); vertex v's columns are ``E v`` to ``E v + E - 1``.
     rows : (r,) int, the equations kept of each brick's six (force, then moment about its centre).
     first_vertex : (n + 1,) int, brick b rests on vertices ``first_vertex[b]`` to
         ``first_vertex[b + 1] - 1``.
