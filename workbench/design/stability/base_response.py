@@ -52,6 +52,13 @@ class BaseResponse:
         times ``max |dF|``.
     column_scale : the largest entry of ``A``: a force set to zero from ``-v`` leaves at most
         ``v`` times this in an equation.
+    lowest : the base's first brick (0: it rests on the ground; otherwise a *slab* of a chain,
+        :mod:`~workbench.design.stability.slab_chain`, resting on the bricks under it too); its
+        columns are ``first_column[lowest]`` up to ``first_column[floor]``.
+    out_dofs : (d_out,) int, the dofs (r brick + row) of the bricks under ``lowest`` it rests on.
+    weights : (n_columns,) float >= 0, ``W``.
+    out : (d_out, d) float, what the increments hand on to ``out_dofs`` (what those bricks must
+        carry more: ``-A_below E``); (0, d) for a base on the ground.
     """
 
     floor: int
@@ -60,6 +67,10 @@ class BaseResponse:
     e: np.ndarray
     residual_per_dof_w: float
     column_scale: float
+    lowest: int = 0
+    out_dofs: np.ndarray | None = None
+    out: np.ndarray | None = None
+    weights: np.ndarray | None = None
 
     @property
     def n_columns(self) -> int:
@@ -69,42 +80,68 @@ class BaseResponse:
         """The base columns that could pull while every ``dF`` lies in the box ``low_w`` <= dF
         <= ``high_w`` (d,) each, which holds 0: those whose margin does not cover the least
         ``E`` dF over the box."""
-        least = np.minimum(self.e * low_w, self.e * high_w).sum(axis=1)
-        return np.flatnonzero(self.x0 + least * (1 + 1e-9) <= 1e-300)
+        from workbench.design.stability.continuation_kernels import tight_columns
+
+        # a force whose map is zero (a weight of zero: held where it is) cannot change
+        return np.flatnonzero(tight_columns(self.x0, np.ascontiguousarray(self.e), np.asarray(low_w, float),
+                                            np.asarray(high_w, float)))
 
     def forces(self, d_f) -> np.ndarray:
         """The base's forces (n_columns,) for the increments ``d_f`` (d,), negatives as they are."""
         return self.x0 + self.e @ d_f
 
 
-def base_response(a_force, rows_per_brick: int, first_column, x, floor: int, dofs) -> BaseResponse | None:
+def base_response(a_force, rows_per_brick: int, first_column, x, floor: int, dofs, lowest: int = 0,
+                  out_dofs=None, share: float = BASE_SHARE, light: float = 0.0) -> BaseResponse | None:
     """The base under ``floor`` of the programme's compression columns ``a_force`` (r n, C) CSC
     (columns sorted by upper brick, ``first_column`` (n + 1,) the first of each brick's), with its
     certificate ``x`` (C,) >= 0 of the current state, answering the increments at ``dofs``; None
-    where its equations are too ill-conditioned for the residual bound (supports on a line)."""
+    where its equations are too ill-conditioned for the residual bound (supports on a line).
+    With ``lowest`` > 0, the bricks from ``lowest`` up to ``floor`` only (a slab), handing on to
+    the ``out_dofs`` under them (None: every dof of a brick its columns rest on). Weights: each
+    force plus ``share`` of its brick's mean force; a force under ``light`` times that mean gets
+    none (it stays where it is)."""
     import scipy.sparse.linalg as spla
 
+    from workbench.design.stability.continuation_kernels import weighted_response
+
     r = rows_per_brick
-    n_cols = int(first_column[floor])
-    # A base column touches only base rows: its lower brick is below its upper one.
-    a = sp.csc_matrix((a_force.data[:a_force.indptr[n_cols]], a_force.indices[:a_force.indptr[n_cols]],
-                       a_force.indptr[:n_cols + 1]), shape=(r * floor, n_cols))
-    x0 = np.asarray(x[:n_cols], float).copy()
-    per_brick = np.diff(first_column[:floor + 1])
-    brick = np.repeat(np.arange(floor), per_brick)
-    mean = np.bincount(brick, weights=x0, minlength=floor) / np.maximum(per_brick, 1)
-    w = x0 + BASE_SHARE * mean[brick] + 1e-300
+    c0, c1 = int(first_column[lowest]), int(first_column[floor])
+    # A column touches its upper brick's rows and its lower brick's: in the base or under it.
+    cols = a_force[:, c0:c1]
+    cols.sort_indices()
+    first_row = r * lowest
+    a = cols[first_row:r * floor].tocsc()
+    x0 = np.asarray(x[c0:c1], float).copy()
+    per_brick = np.diff(first_column[lowest:floor + 1])
+    brick = np.repeat(np.arange(floor - lowest), per_brick)
+    mean = np.bincount(brick, weights=x0, minlength=floor - lowest) / np.maximum(per_brick, 1)
+    w = x0 + share * mean[brick]  # a column of weight zero stays where it is
+    w[x0 < light * mean[brick]] = 0.0
     g = (a @ sp.diags(w) @ a.T).tocsc()
     try:
         lu = spla.splu(g, permc_spec="MMD_AT_PLUS_A")
     except RuntimeError:  # exactly singular: a brick whose loaded supports span too little
         return None
     dofs = np.asarray(dofs, np.int64)
-    p = np.zeros((r * floor, len(dofs)))
-    p[dofs, np.arange(len(dofs))] = 1.0
-    e = w[:, None] * (a.T @ lu.solve(p))
-    residual = float(np.abs(a @ e - p).sum(axis=1).max(initial=0.0))
+    p = np.zeros((r * (floor - lowest), len(dofs)))
+    p[dofs - first_row, np.arange(len(dofs))] = 1.0
+    y = np.ascontiguousarray(lu.solve(p))
+    below = cols.indices[cols.indices < first_row]
+    touched = np.unique(below)
+    if out_dofs is None:
+        out_dofs = (r * np.unique(touched // r)[:, None] + np.arange(r)).ravel()
+    out_dofs = np.asarray(out_dofs, np.int64)
+    if not np.isin(touched, out_dofs).all():
+        raise ValueError("out_dofs must hold every row under the slab that its columns touch")
+    out_map = np.full(max(first_row, 1), -1, np.int64)
+    out_map[out_dofs] = np.arange(len(out_dofs))
+    e = np.empty((c1 - c0, len(dofs)))
+    left = np.zeros_like(p)
+    out = np.zeros((len(out_dofs), len(dofs)))
+    weighted_response(cols.indptr, cols.indices, cols.data, first_row, y, w, dofs - first_row, out_map, e, left, out)
+    residual = float(np.abs(left).sum(axis=1).max(initial=0.0))
     if not np.isfinite(residual) or residual > BASE_RESIDUAL_W:
         return None
-    return BaseResponse(floor, dofs, x0, e, residual,
-                        float(np.abs(a.data).max(initial=0.0)))
+    return BaseResponse(floor, dofs, x0, e, residual, float(np.abs(a.data).max(initial=0.0)), lowest,
+                        out_dofs, out, w)

@@ -227,6 +227,12 @@ def _by_interior_point(system: EquilibriumSystem, k: int, with_friction: bool):
 #: 100-course `concave-decagon`, a base answered 20 to 35 states before a friction force of it
 #: would have pulled, which its factorisation (0.1 to 0.7 s) does not repay.
 BASE_FROM_BRICKS = 600
+#: From this many bricks on, the friction continuation carries each state down to a floor a few
+#: courses under the top, a chain of slabs under it answering
+#: (:mod:`~workbench.design.stability.slab_chain`; measured on a 200-course `concave-decagon`,
+#: 2,000 states in 2.7 s either way; carried brick by brick alone, a 300-course one went to a
+#: programme at nearly every state past 230 courses).
+SLABS_FROM_BRICKS = 600
 
 
 def continued_load_paths(system: EquilibriumSystem, friction: bool) -> Continuation:
@@ -235,4 +241,5 @@ def continued_load_paths(system: EquilibriumSystem, friction: bool) -> Continuat
     a, _, _, kind, rhs, _, _ = system.friction if friction else system.vertical
     reference = system.friction_reference if friction else system.reference_forces
     return Continuation(a[:, kind == 0], system.vertex_columns(friction), rhs, reference, layer=system.column.layer,
-                        base_from_bricks=None if friction else BASE_FROM_BRICKS)
+                        base_from_bricks=None if friction else BASE_FROM_BRICKS,
+                        slabs_from_bricks=SLABS_FROM_BRICKS if friction else None)

@@ -38,9 +38,11 @@ friction pyramid).
 Two things keep a tall column's carrying going where brick by brick alone would pull: under a
 floor a few courses below the top, a *base* answers what reaches it as one body
 (:mod:`~workbench.design.stability.base_response`; vertical forces, from
-``base_from_bricks``), and a pull in the bottom few courses is repaired by solving the bricks
-under a floor just above it at once, the ground under them (their compression-only programme).
-Both keep every force >= 0 and state their residual.
+``base_from_bricks``) or, with friction, a chain of slabs of a few courses each
+(:mod:`~workbench.design.stability.slab_chain`, from ``slabs_from_bricks``); and a pull in the
+bottom few courses is repaired by solving the bricks under a floor just above it at once, the
+ground under them (their compression-only programme). All keep every force >= 0 and state their
+residual.
 """
 
 from __future__ import annotations
@@ -53,6 +55,7 @@ from workbench.design.stability.continuation_kernels import add_brick
 from workbench.design.stability.load_paths import RESIDUAL_TOLERANCE_W
 from workbench.design.stability.lp import interior_point
 from workbench.design.stability.programmes import VertexColumns
+from workbench.design.stability.slab_chain import SlabChain
 
 #: Weights: each column's force plus this share of the mean force of its brick's columns, so a
 #: support carrying nothing yet can take a share of the increment, plus the reference's shape
@@ -105,7 +108,7 @@ class Continuation:
     """
 
     def __init__(self, a_force, columns: VertexColumns, brick_rhs, reference=None, layer=None,
-                 base_from_bricks: int | None = None):
+                 base_from_bricks: int | None = None, slabs_from_bricks: int | None = None):
         a = a_force.tocsc()
         a.sort_indices()
         self._a = a
@@ -144,6 +147,8 @@ class Continuation:
         self.base_from_bricks = base_from_bricks if layer is not None else None
         self._base = None
         self._base_until = self._base_started = self._no_base_until = 0
+        self.slabs_from_bricks = slabs_from_bricks if layer is not None else None
+        self._chain: SlabChain | None = None
         self._box, self._tight, self._clipped_w = None, None, 0.0
         #: Bases laid, the states proven over one, and repairs near the ground.
         self.bases = self.over_base = self.ground_repairs = 0
@@ -151,6 +156,8 @@ class Continuation:
     @property
     def x(self) -> np.ndarray:
         """(C,) float >= 0: the current state's certificate (a copy while a base answers)."""
+        if self._chain is not None:
+            self._chain.write()
         if self._base is None:
             return self._x
         out = self._x.copy()
@@ -160,8 +167,9 @@ class Continuation:
     @property
     def residual_w(self) -> float:
         """Bound of the current certificate's largest equation residual, brick weights."""
+        chain = 0.0 if self._chain is None else self._chain.residual_w
         if self._base is None:
-            return self._residual_w
+            return self._residual_w + chain
         return self._residual_w + self._base_residual_w()
 
     def restart(self, k: int, x, residual_w: float) -> None:
@@ -170,7 +178,7 @@ class Continuation:
         x = np.asarray(x, float)
         if x.shape != self._x.shape or np.any(x < 0):
             raise ValueError(f"x must be {len(self._x)} forces >= 0")
-        self._base = None
+        self._base = self._chain = None
         self._x[:] = x
         self._x[self.first_column[k]:] = 0.0
         self.k, self._residual_w = int(k), float(residual_w)
@@ -181,6 +189,12 @@ class Continuation:
         and the certificate is left as it was (of the state before)."""
         if self.k >= self.n_bricks:
             raise ValueError("every brick is already placed")
+        if self._chain is None and self._chain_due():
+            self._lay_chain()
+        if self._chain is not None:
+            if self._add_over_chain():
+                return True
+            self._lift_chain()  # the whole column's certificate of this state, carried anew
         for _ in range(2):
             if self._base is None and self._base_due():
                 self._lay_base()
@@ -246,6 +260,50 @@ class Continuation:
         self._residual_w += error
         self.ground_repairs += 1
         return True
+
+    # ----- over a chain of slabs (with friction) --------------------------------------------
+    def _chain_due(self) -> bool:
+        return (self.slabs_from_bricks is not None and self.k >= max(self.slabs_from_bricks, self._no_base_until)
+                and self.k < self.n_bricks)
+
+    def _lay_chain(self) -> None:
+        floor = int(np.searchsorted(self._layer, self._layer[self.k - 1] - BASE_DEPTH_COURSES))
+        chain = SlabChain(self._a, self.r, self.first_column, self.low_brick, self._layer, self._x)
+        if floor < 1 or not chain.lay(floor):
+            self._no_base_until = self.k + BASE_PAUSE_STATES
+            return
+        self._chain, self._base_started = chain, self.k
+        self._pending[:] = 0.0
+        self.bases += 1
+
+    def _add_over_chain(self) -> bool:
+        """One brick more, carried down to the chain's floor, the slabs answering: False
+        (nothing changed) where that would pull in a slab or above them."""
+        chain = self._chain
+        floor = chain.floor
+        c0, c1 = self.first_column[floor], self.first_column[self.k + 1]
+        above, residual = self._x[c0:c1].copy(), self._residual_w
+        if not self._add(floor):
+            return False
+        d_f = self._pending[chain.dofs].copy()
+        self._pending[chain.dofs] = 0.0
+        if not chain.carry(d_f):
+            self.k -= 1
+            self._x[c0:c1], self._residual_w = above, residual
+            return False
+        self.over_base += 1
+        if self._layer[self.k - 1] - self._layer[floor] >= chain.courses + BASE_DEPTH_COURSES:
+            # a new top slab out of the bricks carried one by one (where it cannot be laid, they
+            # are carried so a while longer)
+            chain.push(int(np.searchsorted(self._layer, self._layer[floor] + chain.courses)))
+        return True
+
+    def _lift_chain(self) -> None:
+        self._residual_w += self._chain.write()
+        if self.k - self._base_started < BASE_MIN_STATES:
+            self._no_base_until = self.k + BASE_PAUSE_STATES
+        self._chain = None
+        self._pending[:] = 0.0
 
     # ----- over a base ----------------------------------------------------------------------
     def _base_due(self) -> bool:

@@ -301,3 +301,102 @@ def add_brick(b_new, x, du, new, first_vertex, offset, offset_low, vertex_lower,
     if failed_at >= 0:
         return -1.0 - failed_at
     return worst
+
+
+@njit(cache=True, nogil=True, fastmath={"reassoc", "contract"})
+def tight_columns(x0, e, low, high):
+    """The rows ``i`` of ``x0 + e dF`` (``x0`` (m,), ``e`` (m, d)) that could be negative for
+    some ``dF`` in the box ``low`` <= dF <= ``high`` (d,), which holds 0: those whose least value
+    over the box, ``x0_i + sum_k min(e_ik low_k, e_ik high_k)``, is negative (a tenth of a
+    billionth of the least added for round-off) and not all zero. (m,) bool."""
+    m, d = e.shape
+    out = np.zeros(m, np.bool_)
+    for i in range(m):
+        least = 0.0
+        for k in range(d):
+            v = e[i, k]
+            least += v * low[k] if v > 0.0 else v * high[k]
+        out[i] = least < 0.0 and x0[i] + least * (1.0 + 1e-9) <= 1e-300
+    return out
+
+
+@njit(cache=True, nogil=True, fastmath={"reassoc", "contract"})
+def anchor_radius(x0, e, inp, scale, radius):
+    """Every row's force ``x0 + e inp`` over its ``|e| scale`` (inf where that is 0) into
+    ``radius`` (m,): (the least force, its row, the sum of the negatives' sizes)."""
+    m, d = e.shape
+    least, where, negative = np.inf, -1, 0.0
+    for i in range(m):
+        f = x0[i]
+        rho = 0.0
+        for k in range(d):
+            v = e[i, k]
+            f += v * inp[k]
+            rho += abs(v) * scale[k]
+        radius[i] = f / rho if rho > 0.0 else np.inf
+        if f < least:
+            least, where = f, i
+        if f < 0.0:
+            negative -= f
+    return least, where, negative
+
+
+@njit(cache=True, nogil=True, fastmath={"reassoc", "contract"})
+def weighted_response(indptr, indices, data, first_row, y, w, p_rows, out_map, e, residual, out):
+    """A base's response (:func:`~workbench.design.stability.base_response.base_response`) from
+    ``y = (A W A^T)^-1 P`` (rows, d): ``e = W A^T y`` (m, d), what ``A e - P`` leaves into
+    ``residual`` (rows, d; ``P`` has a 1 at row ``p_rows[k]`` of column k) and ``-A_below e``
+    into ``out`` (d_out, d). ``indptr``, ``indices``, ``data``: the base's m columns (CSC, rows of
+    the whole programme); a row from ``first_row`` on is the base's (row - first_row), a row
+    under it goes to ``out`` at ``out_map[row]`` (-1: none)."""
+    m, d = e.shape
+    for i in range(m):
+        for k in range(d):
+            e[i, k] = 0.0
+        for j in range(indptr[i], indptr[i + 1]):
+            row = indices[j]
+            if row >= first_row:
+                a = data[j]
+                for k in range(d):
+                    e[i, k] += a * y[row - first_row, k]
+        for k in range(d):
+            e[i, k] *= w[i]
+        for j in range(indptr[i], indptr[i + 1]):
+            row = indices[j]
+            a = data[j]
+            if row >= first_row:
+                for k in range(d):
+                    residual[row - first_row, k] += a * e[i, k]
+            elif out_map[row] >= 0:
+                for k in range(d):
+                    out[out_map[row], k] -= a * e[i, k]
+    for k in range(d):
+        residual[p_rows[k], k] -= 1.0
+
+
+@njit(cache=True, nogil=True, fastmath={"reassoc", "contract"})
+def near_forces(x0, e, inp, anchor, scale, radius, order, reach_limit, extra, n_extra):
+    """A slab's check from its anchor (:class:`~workbench.design.stability.slab_chain`): how far
+    ``inp`` (d,) is from ``anchor`` in the largest change over ``scale``; where that is short of
+    ``reach_limit``, the forces ``x0 + e inp`` of the rows in ``order`` whose ``radius`` it
+    reaches and of the first ``n_extra`` of ``extra``: (True, the least, its row, the sum of the
+    negatives' sizes). (False, ...) where it is not short (the anchor must move)."""
+    d = e.shape[1]
+    reach = 0.0
+    for k in range(d):
+        reach = max(reach, abs(inp[k] - anchor[k]) / scale[k])
+    reach *= 1.0 + 1e-9
+    if not reach < reach_limit:
+        return False, 0.0, -1, 0.0
+    least, where, negative = np.inf, -1, 0.0
+    n = np.searchsorted(radius, reach, side="right")
+    for j in range(n + n_extra):
+        i = order[j] if j < n else extra[j - n]
+        f = x0[i]
+        for k in range(d):
+            f += e[i, k] * inp[k]
+        if f < least:
+            least, where = f, i
+        if f < 0.0:
+            negative -= f
+    return True, least, where, negative

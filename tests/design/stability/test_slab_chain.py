@@ -1,0 +1,171 @@
+"""A tall column's base as a chain of slabs (friction): a slab takes exactly the increments handed
+to it and hands the rest on, a hold keeps the slab's equations, the anchor's bound covers every
+force it does not evaluate, and certificates carried over a chain balance every brick within
+their stated residual and agree with fresh solves."""
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from workbench.design import generate_column, preset
+from workbench.design.stability import JointModel
+from workbench.design.stability.base_response import base_response
+from workbench.design.stability.build_states import continued_load_paths, sweep_build_states
+from workbench.design.stability.contacts import column_contacts
+from workbench.design.stability.programmes import EquilibriumSystem
+from workbench.design.stability.slab_chain import SlabChain
+
+
+def _system(column):
+    return EquilibriumSystem(column, column_contacts(column), JointModel())
+
+
+@pytest.fixture(scope="module")
+def carried():
+    """A 12-course star column carried with friction to its last state, and its programme."""
+    c = generate_column(preset("concave-decagon", layers=12))
+    s = _system(c)
+    cont = continued_load_paths(s, friction=True)
+    while cont.k < len(c) and cont.add():
+        pass
+    assert cont.k == len(c)
+    a, _, _, kind, rhs, r, _ = s.friction
+    return c, cont, a[:, kind == 0], rhs, r
+
+
+def _chain(c, cont, courses=3):
+    chain = SlabChain(cont._a, cont.r, cont.first_column, cont.low_brick, c.layer, cont.x.copy())
+    assert chain.lay(int(np.searchsorted(c.layer, 10)), courses)
+    return chain
+
+
+def test_a_slab_takes_its_increments_exactly_and_hands_the_rest_on(carried):
+    c, cont, a, _, r = carried
+    lowest, floor = int(np.searchsorted(c.layer, 4)), int(np.searchsorted(c.layer, 8))
+    bricks = np.unique(cont.low_brick[cont.first_column[floor]:cont.first_column[floor + 10]])
+    dofs = (r * bricks[:, None] + np.arange(r)).ravel()
+    slab = base_response(cont._a, r, cont.first_column, cont.x, floor, dofs, lowest, share=0.0, light=0.5)
+    d_f = np.random.default_rng(1).normal(size=len(dofs))
+    dx = np.zeros(a.shape[1])
+    dx[cont.first_column[lowest]:cont.first_column[floor]] = slab.forces(d_f) - slab.x0
+    change = a @ dx
+    # its own bricks take exactly the increments at their dofs, and nothing elsewhere
+    wanted = np.zeros(a.shape[0])
+    wanted[dofs] = d_f
+    own = slice(r * lowest, r * floor)
+    assert np.abs(change[own] - wanted[own]).max() <= slab.residual_per_dof_w * np.abs(d_f).max() + 1e-14
+    # the bricks under it carry what it hands on, and none above it changes
+    below = np.zeros(a.shape[0])
+    below[slab.out_dofs] = slab.out @ d_f
+    assert np.allclose(-change[:r * lowest], below[:r * lowest], atol=1e-12)
+    assert np.abs(change[r * floor:]).max() == 0
+    # forces under half their brick's mean do not move
+    light = slab.weights == 0
+    assert light.any() and np.all(slab.e[light] == 0)
+
+
+def test_a_held_column_stays_where_it_is_and_the_slab_keeps_its_equations(carried):
+    c, cont, a, _, r = carried
+    chain = _chain(c, cont)
+    slab = chain.slabs[1]
+    base = slab.response
+    cols = slice(cont.first_column[base.lowest], cont.first_column[base.floor])
+    rng = np.random.default_rng(2)
+    slab.inp = 0.01 * rng.normal(size=len(base.dofs))
+    before = slab.x0 + slab.e @ slab.inp
+    loaded = np.flatnonzero(base.weights > 0)
+    held = []
+    for column in rng.choice(loaded, 5, replace=False):
+        if slab.hold(int(column)):
+            held.append(int(column))
+    assert len(held) >= 3 and slab.holds == len(held)
+    # the forces now are unchanged; from now on the held ones do not move
+    assert np.allclose(slab.x0 + slab.e @ slab.inp, before, atol=1e-12)
+    later = slab.inp + rng.normal(size=len(base.dofs))
+    after = slab.x0 + slab.e @ later
+    assert np.allclose(after[held], before[held], atol=1e-12)
+    # and the slab's equations take the increments as before, within the stated residual
+    dx = np.zeros(a.shape[1])
+    dx[cols] = after - base.x0
+    wanted = np.zeros(a.shape[0])
+    wanted[base.dofs] = later
+    own = slice(r * base.lowest, r * base.floor)
+    error = np.abs((a @ dx)[own] - wanted[own]).max()
+    slab.inp, slab.clipped_w = later, 0.0
+    assert error <= slab.stated_residual_w() + 1e-12 < 1e-8
+
+
+@settings(max_examples=25, deadline=None)
+@given(seed=st.integers(0, 2**31 - 1), size=st.floats(1e-3, 0.5))
+def test_the_forces_an_anchor_leaves_unevaluated_cannot_pull(carried, seed, size):
+    c, cont, *_ = carried
+    chain = _chain(c, cont)
+    rng = np.random.default_rng(seed)
+    for slab in chain.slabs:
+        d = len(slab.response.dofs)
+        first = size * rng.normal(size=d)
+        slab.check(first)  # anchors here
+        for _ in range(5):
+            inp = first + size * rng.normal(size=d) * rng.uniform(0, 1, size=d)
+            clipped, column = slab.check(inp)
+            forces = slab.x0 + slab.e @ inp
+            if clipped is not None:  # nothing evaluated pulls, and so nothing at all
+                assert forces.min() >= -1e-12
+                assert clipped == pytest.approx(-forces[forces < 0].sum(), abs=1e-12)
+            else:
+                assert forces[column] == forces.min() < -1e-12
+
+
+@pytest.fixture
+def small_slabs(monkeypatch):
+    """Chains from 60 bricks on, slabs of 3 courses: a 30-course star column lays a chain, cuts
+    new slabs from the top as it grows and holds forces, as a column of thousands does."""
+    import workbench.design.stability.build_states as build_states
+    import workbench.design.stability.continuation as continuation
+    import workbench.design.stability.slab_chain as slab_chain
+
+    monkeypatch.setattr(build_states, "SLABS_FROM_BRICKS", 60)
+    monkeypatch.setattr(continuation, "BASE_PAUSE_STATES", 16)
+    monkeypatch.setattr(slab_chain, "SLAB_COURSES", 3)
+
+
+def test_certificates_over_a_chain_balance_every_brick_within_their_stated_residual(small_slabs):
+    c = generate_column(preset("concave-decagon", layers=30))
+    s = _system(c)
+    a, _, _, kind, rhs, r, _ = s.friction
+    a = a[:, kind == 0]
+    cont = continued_load_paths(s, friction=True)
+    over = 0
+    while cont.k < len(c) and cont.add():
+        chain = cont._chain
+        over += chain is not None
+        if chain is not None and cont.k % 7 == 0:
+            k, x = cont.k, cont.x
+            assert x.min() >= 0 and np.all(x[cont.column_upper >= k] == 0)
+            error = np.abs(a[:r * k] @ x - rhs[:r * k]).max()
+            assert error <= cont.residual_w + 1e-12 and cont.residual_w < 1e-8
+    assert cont.k == len(c) and over >= 200
+    # slabs were cut from the top as the column grew: the chain's floor follows it up
+    assert c.layer[cont._chain.floor] >= c.layer[-1] - 6
+    assert all(c.layer[slab.response.floor] - c.layer[slab.response.lowest] == 3 for slab in cont._chain.slabs[:-1])
+
+
+def test_a_sweep_over_a_chain_agrees_with_fresh_solves_of_sampled_states(small_slabs):
+    c = generate_column(preset("concave-decagon", layers=30))
+    sweep = sweep_build_states(_system(c), friction_column=True)
+    assert sweep.failing is None and sweep.by_load_paths == len(c)
+    fresh = _system(c)
+    for k in (75, 150, 233, 299):
+        assert fresh.solve_state(k).stands
+
+
+@pytest.mark.slow
+def test_every_state_of_a_300_course_star_column_stands_over_a_chain():
+    # Carried brick by brick alone, nearly every state past 230 courses went to its programme.
+    c = generate_column(preset("concave-decagon", layers=300))
+    sweep = sweep_build_states(_system(c), friction_column=True)
+    assert sweep.failing is None and sweep.by_programme <= 3
+    fresh = _system(c)
+    for k in (2400, 2750, 2999):
+        assert fresh.solve_state(k).stands

@@ -1,0 +1,316 @@
+"""The base of a tall column as a chain of slabs, each answering what the one above hands it.
+
+Carried brick by brick with friction, a column of a few hundred courses stops standing in the
+carrying long before it stops standing in fact (measured on a 300-course `concave-decagon`: from
+about 230 courses on, nearly every state): each brick splits its increment by itself, so a change
+that sums to nothing over a course (one brick more, its neighbour less) grows on its way down,
+where an elastic body would let it die out. One body for the whole base, as the vertical forces
+have (:mod:`~workbench.design.stability.base_response`), spreads a change as it should, but with
+friction a lightly loaded pyramid edge soon pulls (20 to 35 states), and a new factorisation of
+the whole base each time costs more than the states it answers.
+
+So the base is cut into *slabs* of :data:`SLAB_COURSES` courses. Each slab answers the
+increments ``dF`` handed to its top course by the weighted least-norm solution of its own
+equations (``dx = E dF``, weighted by its forces when it was laid, the lightest of them held
+where they are), and hands on ``out dF`` to the slab under it (what the bricks under it must
+carry more, exactly ``-A_below E dF``); the lowest slab rests on the ground. Where a force of a
+slab would pull, it is *held* where it is and the other columns of its contact take its share
+(the least change, in the slab's weights, that leaves the contact's wrench as it is: a change of
+a few rows of ``E``); where that is not enough, the slab is laid anew from its forces now (its
+weights follow its load, a few milliseconds), and only where it pulls even then is the chain
+given up. New slabs are cut from the courses carried brick by brick as the column grows.
+
+Every state's forces are exact algebra up to each slab's stated residual (``E``'s, computed when
+it was laid, times the increments since; what each hold's change leaves, computed; and what was
+set to zero within round-off), summed over the slabs and their earlier layings. Each slab
+evaluates only the forces that could have reached zero since it last evaluated them all (its
+*anchor*): a force moves by at most its row's ``|E| s`` per unit of the increments' largest
+change over their scales ``s``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from workbench.design.stability.base_response import ROUND_OFF_W, BaseResponse, base_response
+from workbench.design.stability.continuation_kernels import anchor_radius, near_forces
+
+#: Courses of a slab (the lowest one takes up to half as many more rather than leave a thin one).
+#: Measured on a 500-course `concave-decagon` carried three courses deep: slabs of 16 courses
+#: failed at state 1,212 (its top slab, under rough increments from 17 courses carried brick by
+#: brick), of 4 at state 2,255 (a slab deep down); of 8, all 5,000 states stood.
+SLAB_COURSES = 8
+#: A force under this share of its brick's mean force when its slab is laid is held where it is
+#: (weight zero): the lightest forces are the ones that pull first, and a force that cannot move
+#: need not be checked (measured, 3,000 states of a 500-course `concave-decagon`: 7.6 -> 6.1 s;
+#: at 0.2 the carrying failed at state 1,203).
+SLAB_LIGHT = 0.05
+#: A slab's forces that would pull are held, up to this many a state and this many since it was
+#: laid; then it is laid anew.
+HOLDS_PER_STATE = 8
+SLAB_HOLDS = 1024
+#: A slab keeps the forces this many nearest zero from its anchor in order; where the increments
+#: reach further, or as many rows were changed by holds, every force is evaluated and the anchor
+#: moves (measured on that column's 3,000 states: 256 rows 5.8 s, 512 rows 5.3 s, 1,024 6.1 s).
+ANCHOR_ROWS = 512
+#: The increments' scales: the changes from one anchor to the next, at least this share of the
+#: largest, and at least this share of the scales before (so that an increment that paused does
+#: not make the next anchor's bound tight; measured on a 100-course column's 400 states over its
+#: base, full evaluations 1,062 with the changes alone, 792 so).
+SCALE_FLOOR = 0.2
+SCALE_MEMORY = 0.9
+
+
+class _Slab:
+    """One slab: its map (laid at some state, changed by the columns held since) and the
+    increments handed to it since it was laid.
+
+    response : the slab as it was laid (``response.x0``: its forces then).
+    contact : (m,) int, each column's contact (a label per upper and lower brick).
+    wrench : (m, 2, r) float, what a unit force along each column does to its upper brick and
+        to its lower brick (zero on the ground)."""
+
+    __slots__ = ("response", "x0", "e", "inp", "contact", "members", "starts", "wrench", "held", "anchor", "scale",
+                 "reach", "order", "radius", "extra", "clipped_w", "residual_w", "_hold_residual_w", "holds")
+
+    def __init__(self, response: BaseResponse, contact, wrench, residual_w: float = 0.0):
+        self.response = response
+        self.x0, self.e = response.x0.copy(), response.e.copy()
+        self.inp = np.zeros(len(response.dofs))
+        self.contact, self.wrench = contact, wrench
+        self.members = np.argsort(contact, kind="stable")
+        self.starts = np.searchsorted(contact[self.members], np.arange(contact.max(initial=-1) + 2))
+        self.held = np.zeros(len(self.x0), bool)
+        self.anchor, self.scale, self.reach = None, None, 0.0
+        self.extra = np.zeros(0, np.int64)
+        self.clipped_w = 0.0
+        #: what its earlier layings and holds left in its equations, brick weights
+        self.residual_w = residual_w
+        #: what the holds' changes of ``E`` leave per unit increment
+        self._hold_residual_w = 0.0
+        self.holds = 0
+
+    def _anchor_at(self, inp):
+        """Every force at ``inp``, and the anchor moved there: (the least force, its column, the
+        sum of the negatives' sizes).
+
+        How far the increments may go from the anchor before a force could reach zero,
+        measured in the largest change of one over its scale ``s`` (d,), is the force over its
+        row's ``|E| s``. The scales follow the changes from one anchor to the next (the next are
+        likely to be alike; any positive scales bound it); the :data:`ANCHOR_ROWS` nearest rows
+        are kept in order."""
+        step = np.abs(inp - self.anchor) if self.anchor is not None else np.ones(len(inp))
+        floor_w = SCALE_FLOOR * max(float(step.max(initial=0.0)), 1e-12)
+        self.scale = np.maximum(step, floor_w) if self.scale is None else np.maximum(
+            np.maximum(step, floor_w), SCALE_MEMORY * self.scale)
+        radius = np.empty(len(self.x0))
+        least = anchor_radius(self.x0, self.e, inp, self.scale, radius)
+        k = min(ANCHOR_ROWS, len(radius) - 1)
+        near = np.argpartition(radius, k)[:k + 1] if k > 0 else np.arange(len(radius))
+        near = near[np.argsort(radius[near], kind="stable")]
+        self.order, self.radius = near[:-1], radius[near[:-1]]
+        self.reach = float(radius[near[-1]])  # beyond this, some row not kept could pull
+        self.anchor, self.extra = inp.copy(), np.zeros(0, np.int64)
+        return least
+
+    def check(self, inp) -> tuple[float | None, int]:
+        """What setting the slab's round-off negatives to zero at the increments ``inp`` (d,)
+        leaves (None where a force pulls beyond round-off there), and the column that pulls
+        most (-1: none). Only the forces that could have reached zero since the anchor are
+        evaluated, and those changed by a hold since; where more could, every force, and the
+        anchor moves here."""
+        near = False
+        if self.anchor is not None and len(self.extra) <= ANCHOR_ROWS:
+            near, least, worst, negative = near_forces(self.x0, self.e, inp, self.anchor, self.scale, self.radius,
+                                                       self.order, self.reach, self.extra, len(self.extra))
+        if not near:
+            least, worst, negative = self._anchor_at(inp)
+        if least >= -ROUND_OFF_W:
+            return negative, -1
+        return None, worst
+
+    def hold(self, column: int) -> bool:
+        """Hold ``column`` at its force now, the other free columns of its contact taking its
+        share from here on (their least change weighted by the slab's weights that leaves the
+        contact's wrench as it is): False where they cannot (too few, or on a line)."""
+        c = int(column)
+        label = self.contact[c]
+        group = self.members[self.starts[label]:self.starts[label + 1]]
+        group = group[~self.held[group] & (group != c)]
+        r = self.wrench.shape[2]
+        if len(group) < r:
+            return False
+        w = self.response.weights[group]
+        a_k = self.wrench[group, 0].T  # (r, k): on the upper brick
+        g = (a_k * w) @ a_k.T
+        try:
+            lam = np.linalg.solve(g, self.wrench[c, 0])
+        except np.linalg.LinAlgError:
+            return False
+        v = -w * (a_k.T @ lam)  # with a unit force more at c, no change of the contact's wrench
+        # what the change leaves on both bricks (zero but for round-off)
+        left_w = float(np.abs(np.tensordot(v, self.wrench[group], 1) + self.wrench[c]).max())
+        if not left_w <= 1e-9:
+            return False
+        e_c = self.e[c].copy()
+        shift = float(e_c @ self.inp)
+        self.e[group] -= v[:, None] * e_c
+        self.x0[group] += v * shift
+        self.x0[c] += shift
+        self.e[c] = 0.0
+        self.held[c] = True
+        if self.anchor is not None:
+            # the changed rows are checked from now on where they could reach zero from the anchor
+            f = self.x0[group] + self.e[group] @ self.anchor
+            near = group[f < self.reach * (np.abs(self.e[group]) @ self.scale)]
+            if len(near):
+                self.extra = np.union1d(self.extra, near)
+        self.residual_w += left_w * abs(shift)
+        self._hold_residual_w += left_w * float(np.abs(e_c).sum())
+        self.holds += 1
+        return True
+
+    def stated_residual_w(self) -> float:
+        base = self.response
+        size = float(np.abs(self.inp).max(initial=0.0))
+        return (self.residual_w + (base.residual_per_dof_w + self._hold_residual_w) * size
+                + base.column_scale * self.clipped_w)
+
+    def forces(self) -> np.ndarray:
+        """(its columns,) float >= 0: the slab's forces now (round-off negatives set to zero)."""
+        return np.maximum(self.x0 + self.e @ self.inp, 0.0)
+
+
+class SlabChain:
+    """The slabs under ``floor``, top first, of the compression columns ``a_force`` (r n, C) CSC
+    (see :func:`~workbench.design.stability.base_response.base_response`); ``x`` (C,) is the
+    continuation's certificate, whose slab columns the chain writes when a slab is laid anew or
+    the chain is given up (:meth:`write`), ``low_brick`` (C,) each column's lower brick (-1: the
+    ground) and ``layer`` (n,) each brick's course."""
+
+    def __init__(self, a_force, r: int, first_column, low_brick, layer, x):
+        self._a, self.r, self._first_column = a_force, r, first_column
+        self._low_brick, self._layer, self._x = low_brick, layer, x
+        self.slabs: list[_Slab] = []
+        #: Courses of a slab (:meth:`lay`), and of one cut from the top (:meth:`push`).
+        self.courses = SLAB_COURSES
+        #: Slabs laid anew because a force would have pulled, and slabs laid in all.
+        self.relaid = self.laid = 0
+
+    @property
+    def floor(self) -> int:
+        """The first brick above the chain."""
+        return self.slabs[0].response.floor
+
+    @property
+    def dofs(self) -> np.ndarray:
+        """The dofs (r brick + row) the bricks above the chain hand their increments to."""
+        return self.slabs[0].response.dofs
+
+    @property
+    def residual_w(self) -> float:
+        """Bound of the largest equation residual the slabs' forces leave, brick weights."""
+        return sum(slab.stated_residual_w() for slab in self.slabs)
+
+    def _dofs_under(self, floor: int) -> np.ndarray:
+        """Every dof under ``floor`` that a column of a brick from ``floor`` on touches."""
+        lower = self._low_brick[self._first_column[floor]:]
+        bricks = np.unique(lower[(lower >= 0) & (lower < floor)])
+        return (self.r * bricks[:, None] + np.arange(self.r)).ravel()
+
+    def _slab(self, lowest: int, floor: int, dofs, out_dofs=None, residual_w: float = 0.0) -> _Slab | None:
+        """A slab of the bricks ``lowest`` to ``floor`` from the forces in ``x`` now."""
+        response = base_response(self._a, self.r, self._first_column, self._x, floor, dofs, lowest, out_dofs,
+                                 share=0.0, light=SLAB_LIGHT)
+        if response is None:
+            return None
+        self.laid += 1
+        fc, r = self._first_column, self.r
+        upper = np.repeat(np.arange(floor - lowest), np.diff(fc[lowest:floor + 1]))
+        lower = self._low_brick[fc[lowest]:fc[floor]]
+        contact = np.unique(upper * (len(self._layer) + 1) + lower + 1, return_inverse=True)[1]
+        a = self._a[:, fc[lowest]:fc[floor]]
+        column = np.repeat(np.arange(a.shape[1]), np.diff(a.indptr))
+        on_lower = (a.indices // r != upper[column] + lowest).astype(np.int64)
+        wrench = np.zeros((a.shape[1], 2, r))
+        wrench[column, on_lower, a.indices % r] = a.data
+        return _Slab(response, contact, wrench, residual_w)
+
+    def lay(self, floor: int, courses: int | None = None) -> bool:
+        """Slabs of ``courses`` courses (:data:`SLAB_COURSES`) from ``floor`` down to the ground,
+        from the forces in ``x`` now: False (no chain) where a slab's equations are too
+        ill-conditioned."""
+        courses = courses or SLAB_COURSES
+        self.slabs, dofs, self.courses = [], self._dofs_under(floor), courses
+        while floor > 0:
+            lowest = int(np.searchsorted(self._layer, self._layer[floor - 1] + 1 - courses))
+            if self._layer[lowest] < courses // 2:
+                lowest = 0  # the lowest slab takes what is left rather than leave a thin one
+            slab = self._slab(lowest, floor, dofs)
+            if slab is None:
+                self.slabs = []
+                return False
+            self.slabs.append(slab)
+            dofs, floor = slab.response.out_dofs, lowest
+        return True
+
+    def push(self, floor: int) -> bool:
+        """A new top slab of the bricks from :attr:`floor` up to ``floor``, from their forces in
+        ``x`` now: False (the chain as it was) where its equations are too ill-conditioned."""
+        slab = self._slab(self.floor, floor, self._dofs_under(floor), out_dofs=self.dofs)
+        if slab is None:
+            return False
+        self.slabs.insert(0, slab)
+        return True
+
+    def carry(self, d_f) -> bool:
+        """Hand the increments ``d_f`` (at :attr:`dofs`) down the chain: True where no slab's
+        force pulls (a slab's that would is held, or the slab laid anew), False where one does
+        even then (every slab's forces as they were: only maps may have changed)."""
+        staged = []
+        for j in range(len(self.slabs)):
+            answer = self._answer(j, d_f)
+            if answer is None:
+                return False
+            staged.append(answer)
+            d_f = self.slabs[j].response.out @ d_f
+        for slab, (inp, clipped) in zip(self.slabs, staged):
+            slab.inp, slab.clipped_w = inp, clipped
+        return True
+
+    def _answer(self, j: int, d_f):
+        """Slab ``j``'s increments with ``d_f`` more and what its round-off leaves, holding its
+        forces that would pull (up to :data:`HOLDS_PER_STATE` a state) and, where that is not
+        enough, once more laid anew: None where it pulls even so."""
+        for relaid in (False, True):
+            slab = self.slabs[j]
+            inp = slab.inp + d_f
+            for _ in range(HOLDS_PER_STATE + 1):
+                clipped, column = slab.check(inp)
+                if clipped is not None:
+                    return inp, clipped
+                if slab.holds >= SLAB_HOLDS or not slab.hold(column):
+                    break
+            if relaid or not self._relay(j):
+                return None
+        return None
+
+    def _relay(self, j: int) -> bool:
+        """Slab ``j`` laid anew from its forces now (its weights follow its load)."""
+        old = self.slabs[j]
+        base = old.response
+        c0, c1 = self._first_column[base.lowest], self._first_column[base.floor]
+        self._x[c0:c1] = old.forces()
+        slab = self._slab(base.lowest, base.floor, base.dofs, base.out_dofs, old.stated_residual_w())
+        if slab is None:
+            return False
+        self.slabs[j] = slab
+        self.relaid += 1
+        return True
+
+    def write(self) -> float:
+        """Every slab's forces now into ``x``; returns the residual they leave (:attr:`residual_w`)."""
+        for slab in self.slabs:
+            base = slab.response
+            self._x[self._first_column[base.lowest]:self._first_column[base.floor]] = slab.forces()
+        return self.residual_w
