@@ -259,17 +259,8 @@ def test_joint_gap_known_answers():
     assert "no neighbours in a layer" in str(lonely)
 
 
-def test_the_default_leaves_a_large_friction_columns_states_to_be_asked_for(monkeypatch):
-    import workbench.design.checks as checks
-
-    monkeypatch.setattr(checks, "FRICTION_STATES_MAX_BRICKS", 300)
+def test_the_default_verifies_every_state_of_a_column_that_only_friction_holds_up():
     star = generate_column(preset("concave-decagon", layers=40))  # 400 bricks: "states" by size
     r = check_column(star)
-    assert r.equilibrium.proof == "friction model" and r.stability_scope == "column"
-    assert r.equilibrium.states_checked == 0 and "build states      not checked" in str(r)
-    assert "only friction holds up: the default verifies its build states up to 300 bricks" in str(r)
-    asked = check_column(star, stability="states")
-    assert asked.stability_scope == "states" and asked.equilibrium.states_checked == len(star)
-    # a column that stands without friction is swept by default
-    square = check_column(generate_column(preset("square", layers=27)))
-    assert square.stability_scope == "states" and square.equilibrium.states_checked == 216
+    assert r.equilibrium.proof == "friction model" and r.stability_scope == "states"
+    assert r.equilibrium.states_checked == len(star) and r.equilibrium.first_failing_state is None

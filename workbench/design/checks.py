@@ -44,12 +44,9 @@ JOINT_HORIZON_M = 0.02
 #: 2-core machine, docs/stability.md): "full" = the complete column, every build state and the
 #: load factor (under a second for the 17-layer presets); "states" = without the load factor (a
 #: 10,000-brick `square` in 6 s); "column" = the complete column only; above the last limit only
-#: the centre-of-mass screen. A column that only friction holds up has its build states verified
-#: up to :data:`FRICTION_STATES_MAX_BRICKS` by default: they are carried with friction down the
-#: whole column, a cost that grows with the square of the bricks (a 2,000-brick
-#: `concave-decagon` 10 s).
+#: the centre-of-mass screen. A column that only friction holds up takes longest: every state of
+#: a 10,000-brick `concave-decagon` in 49 s, of a 5,000-brick one in 15 s.
 STABILITY_SCOPES = (("full", 200), ("states", 10_000), ("column", 20_000))
-FRICTION_STATES_MAX_BRICKS = 2000
 STABILITY_CHOICES = ("auto", "full", "states", "column", "screen")
 
 
@@ -377,11 +374,6 @@ def check_column(
 
     equilibrium = None
     if scope != "screen" and n:
-        if (stability == "auto" and scope == "states" and n > FRICTION_STATES_MAX_BRICKS
-                and analysis.column_verdict().proof == "friction model"):
-            scope, reason = "column", (f"a column of {n} bricks that only friction holds up: the default verifies "
-                                       f"its build states up to {FRICTION_STATES_MAX_BRICKS} bricks; use "
-                                       "stability='states'")
         equilibrium = analysis.report(build_states=scope in ("full", "states"), load_factor=scope == "full")
 
     if n:
