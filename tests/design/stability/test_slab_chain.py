@@ -72,7 +72,7 @@ def test_a_held_column_stays_where_it_is_and_the_slab_keeps_its_equations(carrie
     base = slab.response
     cols = slice(cont.first_column[base.lowest], cont.first_column[base.floor])
     rng = np.random.default_rng(2)
-    slab.inp = 0.01 * rng.normal(size=len(base.dofs))
+    slab.inp[:] = 0.01 * rng.normal(size=len(base.dofs))
     before = slab.x0 + slab.e @ slab.inp
     loaded = np.flatnonzero(base.weights > 0)
     held = []
@@ -92,8 +92,7 @@ def test_a_held_column_stays_where_it_is_and_the_slab_keeps_its_equations(carrie
     wanted[base.dofs] = later
     own = slice(r * base.lowest, r * base.floor)
     error = np.abs((a @ dx)[own] - wanted[own]).max()
-    slab.inp, slab.clipped_w = later, 0.0
-    assert error <= slab.stated_residual_w() + 1e-12 < 1e-8
+    assert error <= slab.residual_w + slab.residual_per_dof_w * np.abs(later).max() + 1e-12 < 1e-8
 
 
 @settings(max_examples=25, deadline=None)

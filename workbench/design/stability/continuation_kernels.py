@@ -400,3 +400,54 @@ def near_forces(x0, e, inp, anchor, scale, radius, order, reach_limit, extra, n_
         if f < 0.0:
             negative -= f
     return True, least, where, negative
+
+
+@njit(cache=True, nogil=True, fastmath={"reassoc", "contract"})
+def chain_step(j, d_f, c0s, ms, ds, vecs, d_outs, n_nears, n_extras, reaches, cap, x0, e, out, inp, anchor, scale,
+               staged, radius, order, extra, round_off, negatives, sizes):
+    """Hand ``d_f`` down a chain of slabs (:class:`~workbench.design.stability.slab_chain.SlabChain`)
+    from slab ``j`` on, their arrays in flat buffers (each slab's place: ``c0s``, ``vecs``; its
+    columns, increments and rows handed on: ``ms``, ``ds``, ``d_outs``; ``cap``: see
+    :class:`~workbench.design.stability.slab_chain._Buffers`). Each slab's increments
+    ``inp + d_f`` go into ``staged``, what its round-off negatives leave into ``negatives[j]``
+    and its largest increment into ``sizes[j]``, while its anchor covers them
+    (:func:`near_forces`; ``n_extras[j]`` < 0: it has none) and no force it evaluates pulls
+    beyond ``round_off``; ``d_f`` then becomes what the slab hands on. Returns the first slab
+    that needs more (an anchor to move, a force to hold), ``len(c0s)`` where none does, and the
+    increments handed to it."""
+    n = len(c0s)
+    d = d_f.copy()
+    while j < n:
+        if n_extras[j] < 0:
+            return j, d
+        c0, m, dd, v = c0s[j], ms[j], ds[j], vecs[j]
+        size = 0.0
+        for k in range(dd):
+            staged[v + k] = inp[v + k] + d[k]
+            size = max(size, abs(staged[v + k]))
+        near, least, _, negative = near_forces(x0[c0:c0 + m], e[c0 * cap:c0 * cap + m * dd].reshape((m, dd)),
+                                               staged[v:v + dd], anchor[v:v + dd], scale[v:v + dd],
+                                               radius[c0:c0 + n_nears[j]], order[c0:c0 + m], reaches[j],
+                                               extra[c0:c0 + m], n_extras[j])
+        if not near or least < -round_off:
+            return j, d
+        negatives[j], sizes[j] = negative, size
+        d_out = d_outs[j]
+        nxt = np.zeros(d_out)
+        base = c0 * cap
+        for i in range(d_out):
+            acc = 0.0
+            for k in range(dd):
+                acc += out[base + i * dd + k] * d[k]
+            nxt[i] = acc
+        d = nxt
+        j += 1
+    return j, d
+
+
+@njit(cache=True, nogil=True)
+def commit_staged(vecs, ds, inp, staged) -> None:
+    """Each slab's staged increments (:func:`chain_step`) become its increments."""
+    for j in range(len(vecs)):
+        for k in range(vecs[j], vecs[j] + ds[j]):
+            inp[k] = staged[k]

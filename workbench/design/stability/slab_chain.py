@@ -33,7 +33,7 @@ from __future__ import annotations
 import numpy as np
 
 from workbench.design.stability.base_response import ROUND_OFF_W, BaseResponse, base_response
-from workbench.design.stability.continuation_kernels import anchor_radius, near_forces
+from workbench.design.stability.continuation_kernels import anchor_radius, chain_step, commit_staged, near_forces
 
 #: Courses of a slab (the lowest one takes up to half as many more rather than leave a thin one).
 #: Measured on a 500-course `concave-decagon` carried three courses deep: slabs of 16 courses
@@ -61,29 +61,60 @@ SCALE_FLOOR = 0.2
 SCALE_MEMORY = 0.9
 
 
+class _Buffers:
+    """Every slab's arrays of one chain, as flat arrays with each slab's place in them, so that
+    one compiled step reads them all (:func:`~workbench.design.stability.continuation_kernels.chain_step`).
+
+    A slab of the columns ``c0`` to ``c1`` on the bricks ``lowest`` to ``floor`` keeps its
+    forces at ``x0[c0:c1]``, its map and what it hands on from ``e[c0 * cap]`` and
+    ``out[c0 * cap]`` (at most ``cap`` increments, and no more bricks under it than columns),
+    its increments and anchor at ``vec[r * lowest]`` (no more increments than its bricks' rows)
+    and its nearest rows and held changes at ``[c0]``: places no two slabs share, and a slab laid
+    anew keeps its own. Pages are only touched where a slab writes."""
+
+    def __init__(self, n_columns: int, n_rows: int, cap: int):
+        self.cap = cap
+        self.x0 = np.zeros(n_columns)
+        self.e = np.zeros(n_columns * cap)
+        self.out = np.zeros(n_columns * cap)
+        self.inp, self.anchor, self.scale, self.staged = (np.zeros(n_rows) for _ in range(4))
+        self.radius = np.zeros(n_columns)
+        self.order = np.zeros(n_columns, np.int64)
+        self.extra = np.zeros(n_columns, np.int64)
+
+
 class _Slab:
     """One slab: its map (laid at some state, changed by the columns held since) and the
-    increments handed to it since it was laid.
+    increments handed to it since it was laid, its arrays in the chain's :class:`_Buffers`.
 
     response : the slab as it was laid (``response.x0``: its forces then).
-    contact : (m,) int, each column's contact (a label per upper and lower brick).
-    wrench : (m, 2, r) float, what a unit force along each column does to its upper brick and
-        to its lower brick (zero on the ground)."""
+    contacts : its columns' contacts: ``contact`` (m,) int, each column's (a label per upper and
+        lower brick), ``members`` and ``starts`` (the columns of each, in order), and ``wrench``
+        (m, 2, r) float, what a unit force along each column does to its upper brick and to its
+        lower brick (zero on the ground)."""
 
-    __slots__ = ("response", "x0", "e", "inp", "contact", "members", "starts", "wrench", "held", "anchor", "scale",
-                 "reach", "order", "radius", "extra", "clipped_w", "residual_w", "_hold_residual_w", "holds")
+    __slots__ = ("response", "c0", "vec", "x0", "e", "out", "inp", "anchor", "scale", "staged", "radius", "order",
+                 "extra", "n_near", "n_extra", "anchored", "reach", "contact", "members", "starts", "wrench", "held",
+                 "residual_w", "_hold_residual_w", "holds")
 
-    def __init__(self, response: BaseResponse, contact, wrench, residual_w: float = 0.0):
-        self.response = response
-        self.x0, self.e = response.x0.copy(), response.e.copy()
-        self.inp = np.zeros(len(response.dofs))
-        self.contact, self.wrench = contact, wrench
-        self.members = np.argsort(contact, kind="stable")
-        self.starts = np.searchsorted(contact[self.members], np.arange(contact.max(initial=-1) + 2))
-        self.held = np.zeros(len(self.x0), bool)
-        self.anchor, self.scale, self.reach = None, None, 0.0
-        self.extra = np.zeros(0, np.int64)
-        self.clipped_w = 0.0
+    def __init__(self, response: BaseResponse, buffers: _Buffers, c0: int, vec: int, contacts,
+                 residual_w: float = 0.0):
+        self.response, self.c0, self.vec = response, c0, vec
+        m, d, cap = len(response.x0), len(response.dofs), buffers.cap
+        if d > cap or len(response.out_dofs) > m or d > len(buffers.inp) - vec:
+            raise ValueError(f"a slab of {m} columns and {d} increments does not fit its place")
+        self.x0 = buffers.x0[c0:c0 + m]
+        self.e = buffers.e[c0 * cap:c0 * cap + m * d].reshape(m, d)
+        self.out = buffers.out[c0 * cap:c0 * cap + len(response.out_dofs) * d].reshape(-1, d)
+        self.inp, self.anchor, self.scale, self.staged = (b[vec:vec + d] for b in (
+            buffers.inp, buffers.anchor, buffers.scale, buffers.staged))
+        self.radius, self.order, self.extra = (b[c0:c0 + m] for b in (buffers.radius, buffers.order, buffers.extra))
+        self.x0[:], self.e[:], self.out[:] = response.x0, response.e, response.out
+        self.inp[:] = 0.0
+        self.n_near = self.n_extra = 0
+        self.anchored, self.reach = False, 0.0
+        self.contact, self.members, self.starts, self.wrench = contacts
+        self.held = np.zeros(m, bool)
         #: what its earlier layings and holds left in its equations, brick weights
         self.residual_w = residual_w
         #: what the holds' changes of ``E`` leave per unit increment
@@ -99,18 +130,19 @@ class _Slab:
         row's ``|E| s``. The scales follow the changes from one anchor to the next (the next are
         likely to be alike; any positive scales bound it); the :data:`ANCHOR_ROWS` nearest rows
         are kept in order."""
-        step = np.abs(inp - self.anchor) if self.anchor is not None else np.ones(len(inp))
+        step = np.abs(inp - self.anchor) if self.anchored else np.ones(len(inp))
         floor_w = SCALE_FLOOR * max(float(step.max(initial=0.0)), 1e-12)
-        self.scale = np.maximum(step, floor_w) if self.scale is None else np.maximum(
-            np.maximum(step, floor_w), SCALE_MEMORY * self.scale)
+        scale = np.maximum(step, floor_w)
+        self.scale[:] = np.maximum(scale, SCALE_MEMORY * self.scale) if self.anchored else scale
         radius = np.empty(len(self.x0))
         least = anchor_radius(self.x0, self.e, inp, self.scale, radius)
         k = min(ANCHOR_ROWS, len(radius) - 1)
         near = np.argpartition(radius, k)[:k + 1] if k > 0 else np.arange(len(radius))
         near = near[np.argsort(radius[near], kind="stable")]
-        self.order, self.radius = near[:-1], radius[near[:-1]]
+        self.n_near = len(near) - 1
+        self.order[:self.n_near], self.radius[:self.n_near] = near[:-1], radius[near[:-1]]
         self.reach = float(radius[near[-1]])  # beyond this, some row not kept could pull
-        self.anchor, self.extra = inp.copy(), np.zeros(0, np.int64)
+        self.anchor[:], self.n_extra, self.anchored = inp, 0, True
         return least
 
     def check(self, inp) -> tuple[float | None, int]:
@@ -120,9 +152,10 @@ class _Slab:
         evaluated, and those changed by a hold since; where more could, every force, and the
         anchor moves here."""
         near = False
-        if self.anchor is not None and len(self.extra) <= ANCHOR_ROWS:
-            near, least, worst, negative = near_forces(self.x0, self.e, inp, self.anchor, self.scale, self.radius,
-                                                       self.order, self.reach, self.extra, len(self.extra))
+        if self.anchored and self.n_extra <= ANCHOR_ROWS:
+            near, least, worst, negative = near_forces(self.x0, self.e, inp, self.anchor, self.scale,
+                                                       self.radius[:self.n_near], self.order, self.reach, self.extra,
+                                                       self.n_extra)
         if not near:
             least, worst, negative = self._anchor_at(inp)
         if least >= -ROUND_OFF_W:
@@ -159,22 +192,23 @@ class _Slab:
         self.x0[c] += shift
         self.e[c] = 0.0
         self.held[c] = True
-        if self.anchor is not None:
+        if self.anchored:
             # the changed rows are checked from now on where they could reach zero from the anchor
             f = self.x0[group] + self.e[group] @ self.anchor
             near = group[f < self.reach * (np.abs(self.e[group]) @ self.scale)]
             if len(near):
-                self.extra = np.union1d(self.extra, near)
+                extra = np.union1d(self.extra[:self.n_extra], near)
+                self.n_extra = len(extra)
+                self.extra[:self.n_extra] = extra
         self.residual_w += left_w * abs(shift)
         self._hold_residual_w += left_w * float(np.abs(e_c).sum())
         self.holds += 1
         return True
 
-    def stated_residual_w(self) -> float:
-        base = self.response
-        size = float(np.abs(self.inp).max(initial=0.0))
-        return (self.residual_w + (base.residual_per_dof_w + self._hold_residual_w) * size
-                + base.column_scale * self.clipped_w)
+    @property
+    def residual_per_dof_w(self) -> float:
+        """What the slab's map leaves per unit increment: ``E``'s when laid, and its holds'."""
+        return self.response.residual_per_dof_w + self._hold_residual_w
 
     def forces(self) -> np.ndarray:
         """(its columns,) float >= 0: the slab's forces now (round-off negatives set to zero)."""
@@ -191,7 +225,11 @@ class SlabChain:
     def __init__(self, a_force, r: int, first_column, low_brick, layer, x):
         self._a, self.r, self._first_column = a_force, r, first_column
         self._low_brick, self._layer, self._x = low_brick, layer, x
+        # a slab's increments are r per brick of a course (two, where a course is not whole)
+        cap = 2 * r * int(np.bincount(np.asarray(layer, np.int64)).max(initial=1))
+        self._buffers = _Buffers(a_force.shape[1], a_force.shape[0], cap)
         self.slabs: list[_Slab] = []
+        self._meta: dict[str, np.ndarray] = {}
         #: Courses of a slab (:meth:`lay`), and of one cut from the top (:meth:`push`).
         self.courses = SLAB_COURSES
         #: Slabs laid anew because a force would have pulled, and slabs laid in all.
@@ -210,7 +248,8 @@ class SlabChain:
     @property
     def residual_w(self) -> float:
         """Bound of the largest equation residual the slabs' forces leave, brick weights."""
-        return sum(slab.stated_residual_w() for slab in self.slabs)
+        m = self._meta
+        return float(m["fixed"].sum() + m["rate"] @ m["size"] + m["scale_w"] @ m["negative"])
 
     def _dofs_under(self, floor: int) -> np.ndarray:
         """Every dof under ``floor`` that a column of a brick from ``floor`` on touches."""
@@ -218,23 +257,36 @@ class SlabChain:
         bricks = np.unique(lower[(lower >= 0) & (lower < floor)])
         return (self.r * bricks[:, None] + np.arange(self.r)).ravel()
 
-    def _slab(self, lowest: int, floor: int, dofs, out_dofs=None, residual_w: float = 0.0) -> _Slab | None:
-        """A slab of the bricks ``lowest`` to ``floor`` from the forces in ``x`` now."""
+    def _slab(self, lowest: int, floor: int, dofs, out_dofs=None, residual_w: float = 0.0,
+              like: _Slab | None = None) -> _Slab | None:
+        """A slab of the bricks ``lowest`` to ``floor`` from the forces in ``x`` now (in its place
+        in the buffers: a slab laid anew replaces the one there, ``like``, whose contacts it
+        shares)."""
         response = base_response(self._a, self.r, self._first_column, self._x, floor, dofs, lowest, out_dofs,
                                  share=0.0, light=SLAB_LIGHT)
         if response is None:
             return None
-        self.laid += 1
         fc, r = self._first_column, self.r
-        upper = np.repeat(np.arange(floor - lowest), np.diff(fc[lowest:floor + 1]))
-        lower = self._low_brick[fc[lowest]:fc[floor]]
-        contact = np.unique(upper * (len(self._layer) + 1) + lower + 1, return_inverse=True)[1]
-        a = self._a[:, fc[lowest]:fc[floor]]
-        column = np.repeat(np.arange(a.shape[1]), np.diff(a.indptr))
-        on_lower = (a.indices // r != upper[column] + lowest).astype(np.int64)
-        wrench = np.zeros((a.shape[1], 2, r))
-        wrench[column, on_lower, a.indices % r] = a.data
-        return _Slab(response, contact, wrench, residual_w)
+        if like is not None:
+            contacts = like.contact, like.members, like.starts, like.wrench
+        else:
+            upper = np.repeat(np.arange(floor - lowest), np.diff(fc[lowest:floor + 1]))
+            lower = self._low_brick[fc[lowest]:fc[floor]]
+            contact = np.unique(upper * (len(self._layer) + 1) + lower + 1, return_inverse=True)[1]
+            members = np.argsort(contact, kind="stable")
+            starts = np.searchsorted(contact[members], np.arange(contact.max(initial=-1) + 2))
+            a = self._a[:, fc[lowest]:fc[floor]]
+            column = np.repeat(np.arange(a.shape[1]), np.diff(a.indptr))
+            on_lower = (a.indices // r != upper[column] + lowest).astype(np.int64)
+            wrench = np.zeros((a.shape[1], 2, r))
+            wrench[column, on_lower, a.indices % r] = a.data
+            contacts = contact, members, starts, wrench
+        try:
+            slab = _Slab(response, self._buffers, int(fc[lowest]), r * lowest, contacts, residual_w)
+        except ValueError:
+            return None
+        self.laid += 1
+        return slab
 
     def lay(self, floor: int, courses: int | None = None) -> bool:
         """Slabs of ``courses`` courses (:data:`SLAB_COURSES`) from ``floor`` down to the ground,
@@ -252,6 +304,7 @@ class SlabChain:
                 return False
             self.slabs.append(slab)
             dofs, floor = slab.response.out_dofs, lowest
+        self._rebuild()
         return True
 
     def push(self, floor: int) -> bool:
@@ -261,21 +314,56 @@ class SlabChain:
         if slab is None:
             return False
         self.slabs.insert(0, slab)
+        size, negative = self._meta["size"], self._meta["negative"]
+        self._rebuild()
+        self._meta["size"][1:], self._meta["negative"][1:] = size, negative
         return True
+
+    _META = ("c0", "m", "d", "vec", "d_out", "n_near", "n_extra", "reach", "fixed", "rate", "scale_w", "size",
+             "negative")
+
+    def _rebuild(self) -> None:
+        """Each slab's place and numbers, in chain order, as the compiled step reads them."""
+        n = len(self.slabs)
+        self._meta = {name: np.zeros(n, np.int64 if name in self._META[:7] else float) for name in self._META}
+        for j in range(n):
+            self._sync(j)
+
+    def _sync(self, j: int) -> None:
+        """Slab ``j``'s numbers into the compiled step's (after its anchor moved, a force of it
+        was held or it was laid anew)."""
+        m, slab = self._meta, self.slabs[j]
+        anchored = slab.anchored and slab.n_extra <= ANCHOR_ROWS
+        for name, value in (("c0", slab.c0), ("m", len(slab.x0)), ("d", len(slab.inp)), ("vec", slab.vec),
+                            ("d_out", len(slab.out)), ("n_near", slab.n_near),
+                            ("n_extra", slab.n_extra if anchored else -1), ("reach", slab.reach),
+                            ("fixed", slab.residual_w), ("rate", slab.residual_per_dof_w),
+                            ("scale_w", slab.response.column_scale)):
+            m[name][j] = value
 
     def carry(self, d_f) -> bool:
         """Hand the increments ``d_f`` (at :attr:`dofs`) down the chain: True where no slab's
         force pulls (a slab's that would is held, or the slab laid anew), False where one does
         even then (every slab's forces as they were: only maps may have changed)."""
-        staged = []
-        for j in range(len(self.slabs)):
-            answer = self._answer(j, d_f)
+        m, b, n, j = self._meta, self._buffers, len(self.slabs), 0
+        size, negative = m["size"].copy(), m["negative"].copy()
+        while True:
+            j, d_f = chain_step(j, d_f, m["c0"], m["m"], m["d"], m["vec"], m["d_out"], m["n_near"], m["n_extra"],
+                                m["reach"], b.cap, b.x0, b.e, b.out, b.inp, b.anchor, b.scale, b.staged, b.radius,
+                                b.order, b.extra, ROUND_OFF_W, m["negative"], m["size"])
+            if j == n:
+                break
+            answer = self._answer(j, d_f)  # an anchor to move, a force to hold, a slab to lay anew
+            self._sync(j)
             if answer is None:
+                m["size"], m["negative"] = size, negative  # as they were
                 return False
-            staged.append(answer)
-            d_f = self.slabs[j].response.out @ d_f
-        for slab, (inp, clipped) in zip(self.slabs, staged):
-            slab.inp, slab.clipped_w = inp, clipped
+            slab = self.slabs[j]
+            slab.staged[:], m["negative"][j] = answer
+            m["size"][j] = float(np.abs(answer[0]).max(initial=0.0))
+            d_f = slab.out @ d_f
+            j += 1
+        commit_staged(m["vec"], m["d"], b.inp, b.staged)
         return True
 
     def _answer(self, j: int, d_f):
@@ -300,11 +388,15 @@ class SlabChain:
         old = self.slabs[j]
         base = old.response
         c0, c1 = self._first_column[base.lowest], self._first_column[base.floor]
+        residual_w = old.residual_w + old.residual_per_dof_w * float(np.abs(old.inp).max(initial=0.0)) \
+            + base.column_scale * self._meta["negative"][j]
         self._x[c0:c1] = old.forces()
-        slab = self._slab(base.lowest, base.floor, base.dofs, base.out_dofs, old.stated_residual_w())
+        slab = self._slab(base.lowest, base.floor, base.dofs, base.out_dofs, residual_w, like=old)
         if slab is None:
             return False
         self.slabs[j] = slab
+        self._sync(j)
+        self._meta["size"][j] = self._meta["negative"][j] = 0.0
         self.relaid += 1
         return True
 
