@@ -129,7 +129,11 @@ def small_slabs(monkeypatch):
     monkeypatch.setattr(slab_chain, "SLAB_COURSES", 3)
 
 
-def test_certificates_over_a_chain_balance_every_brick_within_their_stated_residual(small_slabs):
+@pytest.mark.parametrize("holds", [8, 0])  # none: a slab whose force would pull is laid anew
+def test_certificates_over_a_chain_balance_every_brick_within_their_stated_residual(small_slabs, monkeypatch, holds):
+    import workbench.design.stability.slab_chain as slab_chain
+
+    monkeypatch.setattr(slab_chain, "HOLDS_PER_STATE", holds)
     c = generate_column(preset("concave-decagon", layers=30))
     s = _system(c)
     a, _, _, kind, rhs, r, _ = s.friction
@@ -139,12 +143,17 @@ def test_certificates_over_a_chain_balance_every_brick_within_their_stated_resid
     while cont.k < len(c) and cont.add():
         chain = cont._chain
         over += chain is not None
+        if chain is not None:
+            # what the compiled step and the anchors did not evaluate does not pull either
+            raw = min(float((slab.x0 + slab.e @ slab.inp).min()) for slab in chain.slabs)
+            assert raw >= -1e-12
         if chain is not None and cont.k % 7 == 0:
             k, x = cont.k, cont.x
             assert x.min() >= 0 and np.all(x[cont.column_upper >= k] == 0)
             error = np.abs(a[:r * k] @ x - rhs[:r * k]).max()
             assert error <= cont.residual_w + 1e-12 and cont.residual_w < 1e-8
     assert cont.k == len(c) and over >= 200
+    assert (cont._chain.relaid > 0) == (holds == 0) and (sum(slab.holds for slab in cont._chain.slabs) > 0) == (holds > 0)
     # slabs were cut from the top as the column grew: the chain's floor follows it up
     assert c.layer[cont._chain.floor] >= c.layer[-1] - 6
     assert all(c.layer[slab.response.floor] - c.layer[slab.response.lowest] == 3 for slab in cont._chain.slabs[:-1])

@@ -373,11 +373,11 @@ class SlabChain:
         for relaid in (False, True):
             slab = self.slabs[j]
             inp = slab.inp + d_f
-            for _ in range(HOLDS_PER_STATE + 1):
+            for attempt in range(HOLDS_PER_STATE + 1):
                 clipped, column = slab.check(inp)
                 if clipped is not None:
                     return inp, clipped
-                if slab.holds >= SLAB_HOLDS or not slab.hold(column):
+                if attempt == HOLDS_PER_STATE or slab.holds >= SLAB_HOLDS or not slab.hold(column):
                     break
             if relaid or not self._relay(j):
                 return None
