@@ -129,11 +129,16 @@ def small_slabs(monkeypatch):
     monkeypatch.setattr(slab_chain, "SLAB_COURSES", 3)
 
 
-@pytest.mark.parametrize("holds", [8, 0])  # none: a slab whose force would pull is laid anew
-def test_certificates_over_a_chain_balance_every_brick_within_their_stated_residual(small_slabs, monkeypatch, holds):
+@pytest.mark.parametrize("mode", ["holds", "laid anew", "own programme"])
+def test_certificates_over_a_chain_balance_every_brick_within_their_stated_residual(small_slabs, monkeypatch, mode):
+    # A slab whose force would pull holds it; without holds it is laid anew; without that, its
+    # forces are made anew by its own programme.
     import workbench.design.stability.slab_chain as slab_chain
 
-    monkeypatch.setattr(slab_chain, "HOLDS_PER_STATE", holds)
+    if mode != "holds":
+        monkeypatch.setattr(slab_chain, "HOLDS_PER_STATE", 0)
+    if mode == "own programme":
+        monkeypatch.setattr(slab_chain.SlabChain, "_relay", lambda self, j: False)
     c = generate_column(preset("concave-decagon", layers=30))
     s = _system(c)
     a, _, _, kind, rhs, r, _ = s.friction
@@ -153,7 +158,9 @@ def test_certificates_over_a_chain_balance_every_brick_within_their_stated_resid
             error = np.abs(a[:r * k] @ x - rhs[:r * k]).max()
             assert error <= cont.residual_w + 1e-12 and cont.residual_w < 1e-8
     assert cont.k == len(c) and over >= 200
-    assert (cont._chain.relaid > 0) == (holds == 0) and (sum(slab.holds for slab in cont._chain.slabs) > 0) == (holds > 0)
+    chain = cont._chain
+    assert (sum(slab.holds for slab in chain.slabs) > 0) == (mode == "holds")
+    assert (chain.relaid > 0) == (mode == "laid anew") and (chain.resolved > 0) == (mode == "own programme")
     # slabs were cut from the top as the column grew: the chain's floor follows it up
     assert c.layer[cont._chain.floor] >= c.layer[-1] - 6
     assert all(c.layer[slab.response.floor] - c.layer[slab.response.lowest] == 3 for slab in cont._chain.slabs[:-1])

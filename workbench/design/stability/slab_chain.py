@@ -17,8 +17,10 @@ carry more, exactly ``-A_below E dF``); the lowest slab rests on the ground. Whe
 slab would pull, it is *held* where it is and the other columns of its contact take its share
 (the least change, in the slab's weights, that leaves the contact's wrench as it is: a change of
 a few rows of ``E``); where that is not enough, the slab is laid anew from its forces now (its
-weights follow its load, a few milliseconds), and only where it pulls even then is the chain
-given up. New slabs are cut from the courses carried brick by brick as the column grows.
+weights follow its load, a few milliseconds); where it pulls even then, its forces are made
+anew by its own compression-only programme, the slab under it taken as rigid, and what it hands
+on changes with them. Only where that has no solution is the chain given up. New slabs are cut
+from the courses carried brick by brick as the column grows.
 
 Every state's forces are exact algebra up to each slab's stated residual (``E``'s, computed when
 it was laid, times the increments since; what each hold's change leaves, computed; and what was
@@ -31,9 +33,12 @@ change over their scales ``s``.
 from __future__ import annotations
 
 import numpy as np
+import scipy.sparse as sp
 
 from workbench.design.stability.base_response import ROUND_OFF_W, BaseResponse, base_response
 from workbench.design.stability.continuation_kernels import anchor_radius, chain_step, commit_staged, near_forces
+from workbench.design.stability.load_paths import RESIDUAL_TOLERANCE_W
+from workbench.design.stability.lp import interior_point
 
 #: Courses of a slab (the lowest one takes up to half as many more rather than leave a thin one).
 #: Measured on a 500-course `concave-decagon` carried three courses deep: slabs of 16 courses
@@ -49,6 +54,10 @@ SLAB_LIGHT = 0.05
 #: laid; then it is laid anew.
 HOLDS_PER_STATE = 8
 SLAB_HOLDS = 1024
+#: A slab's forces are made anew by its own programme at most once in this many states (measured
+#: on a 1,000-course `concave-decagon`: the bottom slabs, so solved, failed again at nearly every
+#: state from 3,077 to 3,158, at 50 to 100 ms each).
+RESOLVE_PAUSE = 64
 #: A slab keeps the forces this many nearest zero from its anchor in order; where the increments
 #: reach further, or as many rows were changed by holds, every force is evaluated and the anchor
 #: moves (measured on that column's 3,000 states: 256 rows 5.8 s, 512 rows 5.3 s, 1,024 6.1 s).
@@ -232,8 +241,12 @@ class SlabChain:
         self._meta: dict[str, np.ndarray] = {}
         #: Courses of a slab (:meth:`lay`), and of one cut from the top (:meth:`push`).
         self.courses = SLAB_COURSES
-        #: Slabs laid anew because a force would have pulled, and slabs laid in all.
-        self.relaid = self.laid = 0
+        #: Slabs laid anew because a force would have pulled, slabs whose forces were made anew
+        #: by their own programme, and slabs laid in all.
+        self.relaid = self.resolved = self.laid = 0
+        #: States carried, and the state each slab (by its lowest brick) was last solved at.
+        self.carried = 0
+        self._resolved_at: dict[int, int] = {}
 
     @property
     def floor(self) -> int:
@@ -343,10 +356,12 @@ class SlabChain:
 
     def carry(self, d_f) -> bool:
         """Hand the increments ``d_f`` (at :attr:`dofs`) down the chain: True where no slab's
-        force pulls (a slab's that would is held, or the slab laid anew), False where one does
-        even then (every slab's forces as they were: only maps may have changed)."""
+        force pulls (a slab's that would is held, or the slab laid anew, or its forces made anew
+        by its own programme), False where one does even then (every slab's forces as they
+        were: only maps may have changed)."""
         m, b, n, j = self._meta, self._buffers, len(self.slabs), 0
         size, negative = m["size"].copy(), m["negative"].copy()
+        restores: list = []
         while True:
             j, d_f = chain_step(j, d_f, m["c0"], m["m"], m["d"], m["vec"], m["d_out"], m["n_near"], m["n_extra"],
                                 m["reach"], b.cap, b.x0, b.e, b.out, b.inp, b.anchor, b.scale, b.staged, b.radius,
@@ -355,16 +370,81 @@ class SlabChain:
                 break
             answer = self._answer(j, d_f)  # an anchor to move, a force to hold, a slab to lay anew
             self._sync(j)
-            if answer is None:
-                m["size"], m["negative"] = size, negative  # as they were
-                return False
             slab = self.slabs[j]
-            slab.staged[:], m["negative"][j] = answer
-            m["size"][j] = float(np.abs(answer[0]).max(initial=0.0))
-            d_f = slab.out @ d_f
+            if answer is not None:
+                slab.staged[:], m["negative"][j] = answer
+                m["size"][j] = float(np.abs(answer[0]).max(initial=0.0))
+                d_f = slab.out @ d_f
+            else:
+                d_f = self._resolve(j, d_f, restores)
+                if d_f is None:
+                    for i, old, saved in reversed(restores):  # every slab as it was
+                        self._restore(i, old, saved)
+                    m["size"], m["negative"] = size, negative
+                    return False
             j += 1
         commit_staged(m["vec"], m["d"], b.inp, b.staged)
+        self.carried += 1
         return True
+
+    def _resolve(self, j: int, d_f, restores: list):
+        """Slab ``j``'s forces made anew for its load with ``d_f`` more, by its own
+        compression-only programme, the bricks under it taken as rigid; the slab is laid anew from
+        them, and what it hands on changes with them. Returns those changes (at its ``out_dofs``),
+        or None where no such forces exist (the slab as it was). ``restores`` gets what puts the
+        slab back as it was."""
+        old = self.slabs[j]
+        base, fc, r = old.response, self._first_column, self.r
+        if self._resolved_at.get(base.lowest, -RESOLVE_PAUSE) > self.carried - RESOLVE_PAUSE:
+            return None  # its programme's forces did not last: the state is decided another way
+        self._resolved_at[base.lowest] = self.carried
+        c0, c1 = fc[base.lowest], fc[base.floor]
+        cols = self._a[:, c0:c1]
+        a = cols[r * base.lowest:r * base.floor].tocsc()
+        before = old.forces()
+        load = a @ before
+        load[base.dofs - r * base.lowest] += d_f
+        # the least change of what it hands on: x_b - p + q = before_b for its columns on the
+        # bricks under it, p + q as small as can be
+        lower = self._low_brick[c0:c1]
+        bottom = np.flatnonzero((lower >= 0) & (lower < base.lowest))
+        m, k = c1 - c0, len(bottom)
+        pick = sp.csr_matrix((np.ones(k), (np.arange(k), bottom)), shape=(k, m))
+        eye = sp.identity(k, format="csr")
+        programme = sp.vstack([sp.hstack([a, sp.csr_matrix((a.shape[0], 2 * k))]), sp.hstack([pick, -eye, eye])])
+        cost = np.concatenate([np.zeros(m), np.ones(2 * k)])
+        x = interior_point(programme.tocsc(), cost, np.full(m + 2 * k, np.inf), np.concatenate([load, before[bottom]]),
+                           f"compression forces of bricks {base.lowest} to {base.floor}", allow_infeasible=True)
+        if x is None:
+            return None
+        x = np.maximum(x[:m], 0.0)
+        error = float(np.abs(a @ x - load).max(initial=0.0))
+        if error > RESIDUAL_TOLERANCE_W * (base.floor - base.lowest):
+            return None
+        saved = tuple(v.copy() for v in (old.x0, old.e, old.out, old.inp, old.anchor, old.scale, old.radius,
+                                         old.order, old.extra))
+        residual_w = old.residual_w + old.residual_per_dof_w * float(np.abs(old.inp).max(initial=0.0)) \
+            + base.column_scale * self._meta["negative"][j] + error
+        self._x[c0:c1] = x
+        slab = self._slab(base.lowest, base.floor, base.dofs, base.out_dofs, residual_w, like=old)
+        if slab is None:
+            self._restore(j, old, saved)
+            return None
+        restores.append((j, old, saved))
+        self.slabs[j] = slab
+        self._sync(j)
+        self._meta["size"][j] = self._meta["negative"][j] = 0.0
+        slab.staged[:] = 0.0
+        self.resolved += 1
+        return -(cols[base.out_dofs] @ (x - before))
+
+    def _restore(self, j: int, old: _Slab, saved) -> None:
+        """Slab ``j`` put back as ``old`` was, its arrays ``saved``."""
+        for view, value in zip((old.x0, old.e, old.out, old.inp, old.anchor, old.scale, old.radius, old.order,
+                                old.extra), saved):
+            view[:] = value
+        self.slabs[j] = old
+        self._sync(j)
 
     def _answer(self, j: int, d_f):
         """Slab ``j``'s increments with ``d_f`` more and what its round-off leaves, holding its
