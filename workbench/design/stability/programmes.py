@@ -295,9 +295,10 @@ class EquilibriumSystem:
         itself, and "stands" is never taken from it."""
         return float(np.sum(x[kind == 2])) > 1e3 * STANDS_TOLERANCE_W * max(n_bricks, 1)
 
-    def top_layers_fail(self, n_bricks: int) -> StateResult | None:
+    def top_layers_fail(self, n_bricks: int, deepest: int | None = None) -> StateResult | None:
         """A proof that the first ``n_bricks`` bricks do not stand, from their top layers alone,
-        or None.
+        or None. ``deepest``: windows deeper than twice this many layers are not tried (see
+        :meth:`solve_state`).
 
         The top 3, 6, 12, ... layers of the state stand on the layer under them as if it were
         rigid and fixed: the friction programme of those bricks alone, their contacts with that
@@ -313,7 +314,9 @@ class EquilibriumSystem:
         tops = np.unique(layer)[::-1]
         vertex_upper = self.contacts.upper[self.contacts.vertex_contact]
         depth = FIRST_WINDOW_LAYERS
-        while 2 * depth <= len(tops) and (depth <= 2 * FIRST_WINDOW_LAYERS or 4 * depth <= len(tops)):
+        deepest = len(tops) if deepest is None else max(deepest, FIRST_WINDOW_LAYERS)
+        while (2 * depth <= len(tops) and (depth <= 2 * FIRST_WINDOW_LAYERS or 4 * depth <= len(tops))
+               and depth <= 2 * deepest):
             t0 = time.perf_counter()
             bricks = np.flatnonzero(layer >= tops[depth - 1])
             vertices = np.flatnonzero(np.isin(vertex_upper, bricks))
@@ -358,7 +361,16 @@ class EquilibriumSystem:
         if quick.stands and (self.model.dry or not least_tension):
             return quick
         if not least_tension:
-            top = self.top_layers_fail(n_bricks)
+            # The windows only make "falls" quick. Where the vertical forces need tension only in
+            # the top few layers, deeper windows are not tried: measured, the columns that fall
+            # need it in every layer (a 333-course `triangle`, which fails in its top 48, and the
+            # stack-bond presets), the 200-course star column only in its top 6, and its windows
+            # of 24 and 48 layers cost 0.3 s and stood.
+            tension = quick.contact_tension_w > TENSION_RESOLUTION * max(quick.tension_w, 1.0)
+            layer = self.column.layer
+            upper = self.contacts.upper[:len(tension)][tension]
+            deepest = int(layer[n_bricks - 1] - layer[upper].min() + 1) if len(upper) else None
+            top = self.top_layers_fail(n_bricks, deepest)
             if top is not None:
                 return top
         return self.solve_programme(n_bricks, friction=True)
