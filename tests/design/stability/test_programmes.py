@@ -54,6 +54,16 @@ def test_top_layers_alone_prove_a_fall_and_bound_the_tension(tower):
     assert _system(tower.stack([0.0, 0.0, 0.0, 0.0, 0.01, 0.03])).top_layers_fail(6) is None
 
 
+def test_windows_go_as_deep_as_the_vertical_forces_need_tension():
+    # A 200-course triangle falls in its top 48 layers; its vertical forces need tension in every
+    # layer, so the verdict still tries that window. Limited to twice 12 layers, it is not tried.
+    c = generate_column(preset("triangle", layers=200))
+    s = _system(c)
+    assert s.top_layers_fail(len(c)).proof == "the top 48 layers alone"
+    assert s.top_layers_fail(len(c), deepest=12) is None
+    assert s.solve_state(len(c)).proof == "the top 48 layers alone"
+
+
 def test_the_report_takes_the_verdict_from_the_window_and_the_map_from_the_full_programme(tower):
     from workbench.design.stability import StabilityAnalysis
 
