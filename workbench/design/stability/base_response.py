@@ -80,7 +80,7 @@ class BaseResponse:
         """The base columns that could pull while every ``dF`` lies in the box ``low_w`` <= dF
         <= ``high_w`` (d,) each, which holds 0: those whose margin does not cover the least
         ``E`` dF over the box."""
-        from workbench.design.stability.continuation_kernels import tight_columns
+        from workbench.design.stability.slab_kernels import tight_columns
 
         # a force whose map is zero (a weight of zero: held where it is) cannot change
         return np.flatnonzero(tight_columns(self.x0, np.ascontiguousarray(self.e), np.asarray(low_w, float),
@@ -103,7 +103,7 @@ def base_response(a_force, rows_per_brick: int, first_column, x, floor: int, dof
     none (it stays where it is)."""
     import scipy.sparse.linalg as spla
 
-    from workbench.design.stability.continuation_kernels import weighted_response
+    from workbench.design.stability.slab_kernels import weighted_response
 
     r = rows_per_brick
     c0, c1 = int(first_column[lowest]), int(first_column[floor])

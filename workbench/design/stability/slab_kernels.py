@@ -1,0 +1,162 @@
+"""The compiled pieces of a tall column's base (:mod:`~workbench.design.stability.base_response`,
+:mod:`~workbench.design.stability.slab`, :mod:`~workbench.design.stability.slab_chain`): a base's
+weighted least-norm response from its factor, the forces that could pull within a box, a slab's
+anchor and the forces near it, and one state's step down a chain of slabs. Arrays in, arrays
+changed in place; numba compiles them once (cached). Sums may be reordered by the compiler
+(``reassoc``): they are certificates' forces, checked with their own residuals, not their last
+bits."""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+
+@njit(cache=True, nogil=True, fastmath={"reassoc", "contract"})
+def tight_columns(x0, e, low, high):
+    """The rows ``i`` of ``x0 + e dF`` (``x0`` (m,), ``e`` (m, d)) that could be negative for
+    some ``dF`` in the box ``low`` <= dF <= ``high`` (d,), which holds 0: those whose least value
+    over the box, ``x0_i + sum_k min(e_ik low_k, e_ik high_k)``, is negative (a tenth of a
+    billionth of the least added for round-off) and not all zero. (m,) bool."""
+    m, d = e.shape
+    out = np.zeros(m, np.bool_)
+    for i in range(m):
+        least = 0.0
+        for k in range(d):
+            v = e[i, k]
+            least += v * low[k] if v > 0.0 else v * high[k]
+        out[i] = least < 0.0 and x0[i] + least * (1.0 + 1e-9) <= 1e-300
+    return out
+
+
+@njit(cache=True, nogil=True, fastmath={"reassoc", "contract"})
+def anchor_radius(x0, e, inp, scale, radius):
+    """Every row's force ``x0 + e inp`` over its ``|e| scale`` (inf where that is 0) into
+    ``radius`` (m,): (the least force, its row, the sum of the negatives' sizes)."""
+    m, d = e.shape
+    least, where, negative = np.inf, -1, 0.0
+    for i in range(m):
+        f = x0[i]
+        rho = 0.0
+        for k in range(d):
+            v = e[i, k]
+            f += v * inp[k]
+            rho += abs(v) * scale[k]
+        radius[i] = f / rho if rho > 0.0 else np.inf
+        if f < least:
+            least, where = f, i
+        if f < 0.0:
+            negative -= f
+    return least, where, negative
+
+
+@njit(cache=True, nogil=True, fastmath={"reassoc", "contract"})
+def weighted_response(indptr, indices, data, first_row, y, w, p_rows, out_map, e, residual, out):
+    """A base's response (:func:`~workbench.design.stability.base_response.base_response`) from
+    ``y = (A W A^T)^-1 P`` (rows, d): ``e = W A^T y`` (m, d), what ``A e - P`` leaves into
+    ``residual`` (rows, d; ``P`` has a 1 at row ``p_rows[k]`` of column k) and ``-A_below e``
+    into ``out`` (d_out, d). ``indptr``, ``indices``, ``data``: the base's m columns (CSC, rows of
+    the whole programme); a row from ``first_row`` on is the base's (row - first_row), a row
+    under it goes to ``out`` at ``out_map[row]`` (-1: none)."""
+    m, d = e.shape
+    for i in range(m):
+        for k in range(d):
+            e[i, k] = 0.0
+        for j in range(indptr[i], indptr[i + 1]):
+            row = indices[j]
+            if row >= first_row:
+                a = data[j]
+                for k in range(d):
+                    e[i, k] += a * y[row - first_row, k]
+        for k in range(d):
+            e[i, k] *= w[i]
+        for j in range(indptr[i], indptr[i + 1]):
+            row = indices[j]
+            a = data[j]
+            if row >= first_row:
+                for k in range(d):
+                    residual[row - first_row, k] += a * e[i, k]
+            elif out_map[row] >= 0:
+                for k in range(d):
+                    out[out_map[row], k] -= a * e[i, k]
+    for k in range(d):
+        residual[p_rows[k], k] -= 1.0
+
+
+@njit(cache=True, nogil=True, fastmath={"reassoc", "contract"})
+def near_forces(x0, e, inp, anchor, scale, radius, order, reach_limit, extra, n_extra):
+    """A slab's check from its anchor (:class:`~workbench.design.stability.slab_chain`): how far
+    ``inp`` (d,) is from ``anchor`` in the largest change over ``scale``; where that is short of
+    ``reach_limit``, the forces ``x0 + e inp`` of the rows in ``order`` whose ``radius`` it
+    reaches and of the first ``n_extra`` of ``extra``: (True, the least, its row, the sum of the
+    negatives' sizes). (False, ...) where it is not short (the anchor must move)."""
+    d = e.shape[1]
+    reach = 0.0
+    for k in range(d):
+        reach = max(reach, abs(inp[k] - anchor[k]) / scale[k])
+    reach *= 1.0 + 1e-9
+    if not reach < reach_limit:
+        return False, 0.0, -1, 0.0
+    least, where, negative = np.inf, -1, 0.0
+    n = np.searchsorted(radius, reach, side="right")
+    for j in range(n + n_extra):
+        i = order[j] if j < n else extra[j - n]
+        f = x0[i]
+        for k in range(d):
+            f += e[i, k] * inp[k]
+        if f < least:
+            least, where = f, i
+        if f < 0.0:
+            negative -= f
+    return True, least, where, negative
+
+
+@njit(cache=True, nogil=True, fastmath={"reassoc", "contract"})
+def chain_step(j, d_f, c0s, ms, ds, vecs, d_outs, n_nears, n_extras, reaches, cap, x0, e, out, inp, anchor, scale,
+               staged, radius, order, extra, round_off, negatives, sizes):
+    """Hand ``d_f`` down a chain of slabs (:class:`~workbench.design.stability.slab_chain.SlabChain`)
+    from slab ``j`` on, their arrays in flat buffers (each slab's place: ``c0s``, ``vecs``; its
+    columns, increments and rows handed on: ``ms``, ``ds``, ``d_outs``; ``cap``: see
+    :class:`~workbench.design.stability.slab.SlabBuffers`). Each slab's increments
+    ``inp + d_f`` go into ``staged``, what its round-off negatives leave into ``negatives[j]``
+    and its largest increment into ``sizes[j]``, while its anchor covers them
+    (:func:`near_forces`; ``n_extras[j]`` < 0: it has none) and no force it evaluates pulls
+    beyond ``round_off``; ``d_f`` then becomes what the slab hands on. Returns the first slab
+    that needs more (an anchor to move, a force to hold), ``len(c0s)`` where none does, and the
+    increments handed to it."""
+    n = len(c0s)
+    d = d_f.copy()
+    while j < n:
+        if n_extras[j] < 0:
+            return j, d
+        c0, m, dd, v = c0s[j], ms[j], ds[j], vecs[j]
+        size = 0.0
+        for k in range(dd):
+            staged[v + k] = inp[v + k] + d[k]
+            size = max(size, abs(staged[v + k]))
+        near, least, _, negative = near_forces(x0[c0:c0 + m], e[c0 * cap:c0 * cap + m * dd].reshape((m, dd)),
+                                               staged[v:v + dd], anchor[v:v + dd], scale[v:v + dd],
+                                               radius[c0:c0 + n_nears[j]], order[c0:c0 + m], reaches[j],
+                                               extra[c0:c0 + m], n_extras[j])
+        if not near or least < -round_off:
+            return j, d
+        negatives[j], sizes[j] = negative, size
+        d_out = d_outs[j]
+        nxt = np.zeros(d_out)
+        base = c0 * cap
+        for i in range(d_out):
+            acc = 0.0
+            for k in range(dd):
+                acc += out[base + i * dd + k] * d[k]
+            nxt[i] = acc
+        d = nxt
+        j += 1
+    return j, d
+
+
+@njit(cache=True, nogil=True)
+def commit_staged(vecs, ds, inp, staged) -> None:
+    """Each slab's staged increments (:func:`chain_step`) become its increments."""
+    for j in range(len(vecs)):
+        for k in range(vecs[j], vecs[j] + ds[j]):
+            inp[k] = staged[k]
