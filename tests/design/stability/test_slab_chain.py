@@ -11,7 +11,10 @@ from hypothesis import strategies as st
 from workbench.design import generate_column, preset
 from workbench.design.stability import JointModel
 from workbench.design.stability.base_response import base_response
-from workbench.design.stability.build_states import continued_load_paths, sweep_build_states
+from workbench.design.stability.build_states import (
+    continued_load_paths,
+    sweep_build_states,
+)
 from workbench.design.stability.contacts import column_contacts
 from workbench.design.stability.programmes import EquilibriumSystem
 from workbench.design.stability.slab_chain import SlabChain

@@ -36,10 +36,10 @@ import numpy as np
 import scipy.sparse as sp
 
 from workbench.design.stability.base_response import ROUND_OFF_W, base_response
-from workbench.design.stability.slab import ANCHOR_ROWS, Slab, SlabBuffers
-from workbench.design.stability.slab_kernels import chain_step, commit_staged
 from workbench.design.stability.load_paths import RESIDUAL_TOLERANCE_W
 from workbench.design.stability.lp import interior_point
+from workbench.design.stability.slab import ANCHOR_ROWS, Slab, SlabBuffers
+from workbench.design.stability.slab_kernels import chain_step, commit_staged
 
 #: Courses of a slab (the lowest one takes up to half as many more rather than leave a thin one).
 #: Measured on a 500-course `concave-decagon` carried three courses deep: slabs of 16 courses
@@ -59,6 +59,8 @@ SLAB_HOLDS = 1024
 #: on a 1,000-course `concave-decagon`: the bottom slabs, so solved, failed again at nearly every
 #: state from 3,077 to 3,158, at 50 to 100 ms each).
 RESOLVE_PAUSE = 64
+
+
 class SlabChain:
     """The slabs under ``floor``, top first, of the compression columns ``a_force`` (r n, C) CSC
     (see :func:`~workbench.design.stability.base_response.base_response`); ``x`` (C,) is the
