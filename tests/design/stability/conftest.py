@@ -32,3 +32,19 @@ def tower():
     """``tower.column(xy, yaw, layer)`` and ``tower.stack(offsets_x)``: columns of L x W x H
     bricks (``tower.dims``)."""
     return SimpleNamespace(column=_column, stack=_stack, dims=(L, W, H))
+
+
+def _friction_error(system, cont) -> float:
+    """The largest imbalance of the continuation ``cont``'s current friction certificate in the
+    assembled friction programme of ``system`` (which the kernels do not read), brick weights,
+    after checking that every force is a compression and the bricks not yet placed carry none."""
+    a, _, _, kind, rhs, r, _ = system.friction
+    k, x = cont.k, cont.x
+    assert x.min() >= 0 and np.all(x[cont.column_upper >= k] == 0)
+    return float(np.abs(a[:r * k][:, kind == 0] @ x - rhs[:r * k]).max())
+
+
+@pytest.fixture(scope="session")
+def friction_error():
+    """``friction_error(system, cont)``: see :func:`_friction_error`."""
+    return _friction_error

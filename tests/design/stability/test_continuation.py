@@ -231,18 +231,13 @@ def test_vertex_columns_are_the_programme_columns(friction):
     assert np.allclose(made, a, atol=1e-12)
 
 
-def test_friction_certificates_balance_the_friction_programme_within_their_residual():
+def test_friction_certificates_balance_the_friction_programme_within_their_residual(friction_error):
     # Checked against the assembled programme, which the kernel does not read.
     c = generate_column(preset("concave-decagon", layers=8))
     s = _system(c)
-    a, _, _, kind, rhs, r, _ = s.friction
-    a = a[:, kind == 0]
     cont = continued_load_paths(s, friction=True)
     proven = 0
     while cont.k < len(c) and cont.add():
-        k, x = cont.k, cont.x
-        assert x.min() >= 0 and np.all(x[cont.column_upper >= k] == 0)
-        error = np.abs(a[:r * k] @ x - rhs[:r * k]).max()
-        assert error <= cont.residual_w + 1e-12 and cont.residual_w < 1e-9
+        assert friction_error(s, cont) <= cont.residual_w + 1e-12 and cont.residual_w < 1e-9
         proven += 1
     assert proven >= len(c) // 2

@@ -133,7 +133,8 @@ def small_slabs(monkeypatch):
 
 
 @pytest.mark.parametrize("mode", ["holds", "laid anew", "own programme"])
-def test_certificates_over_a_chain_balance_every_brick_within_their_stated_residual(small_slabs, monkeypatch, mode):
+def test_certificates_over_a_chain_balance_every_brick_within_their_stated_residual(small_slabs, monkeypatch, mode,
+                                                                                  friction_error):
     # A slab whose force would pull holds it; without holds it is laid anew; without that, its
     # forces are made anew by its own programme.
     import workbench.design.stability.slab_chain as slab_chain
@@ -144,8 +145,6 @@ def test_certificates_over_a_chain_balance_every_brick_within_their_stated_resid
         monkeypatch.setattr(slab_chain.SlabChain, "_relay", lambda self, j: False)
     c = generate_column(preset("concave-decagon", layers=30))
     s = _system(c)
-    a, _, _, kind, rhs, r, _ = s.friction
-    a = a[:, kind == 0]
     cont = continued_load_paths(s, friction=True)
     over = 0
     while cont.k < len(c) and cont.add():
@@ -156,10 +155,7 @@ def test_certificates_over_a_chain_balance_every_brick_within_their_stated_resid
             raw = min(float((slab.x0 + slab.e @ slab.inp).min()) for slab in chain.slabs)
             assert raw >= -1e-12
         if chain is not None and cont.k % 7 == 0:
-            k, x = cont.k, cont.x
-            assert x.min() >= 0 and np.all(x[cont.column_upper >= k] == 0)
-            error = np.abs(a[:r * k] @ x - rhs[:r * k]).max()
-            assert error <= cont.residual_w + 1e-12 and cont.residual_w < 1e-8
+            assert friction_error(s, cont) <= cont.residual_w + 1e-12 and cont.residual_w < 1e-8
     assert cont.k == len(c) and over >= 200
     chain = cont._chain
     assert (sum(slab.holds for slab in chain.slabs) > 0) == (mode == "holds")
