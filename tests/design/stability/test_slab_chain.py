@@ -17,6 +17,7 @@ from workbench.design.stability.build_states import (
 )
 from workbench.design.stability.contacts import column_contacts
 from workbench.design.stability.programmes import EquilibriumSystem
+from workbench.design.stability.slab import HUGE_PAGES_FROM_BYTES, TAU_FLOOR, SlabBuffers, _zeros
 from workbench.design.stability.slab_chain import SlabChain
 
 
@@ -99,17 +100,21 @@ def test_a_held_column_stays_where_it_is_and_the_slab_keeps_its_equations(carrie
 
 
 @settings(max_examples=25, deadline=None)
-@given(seed=st.integers(0, 2**31 - 1), size=st.floats(1e-3, 0.5))
-def test_the_forces_an_anchor_leaves_unevaluated_cannot_pull(carried, seed, size):
+@given(seed=st.integers(0, 2**31 - 1), size=st.floats(1e-3, 0.5), stray=st.floats(0.0, 1.0))
+def test_the_forces_an_anchor_leaves_unevaluated_cannot_pull(carried, seed, size, stray):
+    """Along the anchor's direction (the change from the anchor before) and off it, by as much
+    as ``stray`` of the change: whatever the bound leaves unevaluated stays >= 0."""
     c, cont, *_ = carried
     chain = _chain(c, cont)
     rng = np.random.default_rng(seed)
     for slab in chain.slabs:
         d = len(slab.response.dofs)
-        first = size * rng.normal(size=d)
-        slab.check(first)  # anchors here
+        first, step = size * rng.normal(size=d), size * rng.normal(size=d)
+        slab._anchor_at(first)
+        slab._anchor_at(first + step)
+        assert np.allclose(slab.direction, step, rtol=0, atol=1e-12) and TAU_FLOOR <= slab.tau <= 1.0
         for _ in range(5):
-            inp = first + size * rng.normal(size=d) * rng.uniform(0, 1, size=d)
+            inp = first + step + rng.uniform(-3.0, 3.0) * step + stray * size * rng.normal(size=d)
             clipped, column = slab.check(inp)
             forces = slab.x0 + slab.e @ inp
             if clipped is not None:  # nothing evaluated pulls, and so nothing at all
@@ -117,6 +122,17 @@ def test_the_forces_an_anchor_leaves_unevaluated_cannot_pull(carried, seed, size
                 assert clipped == pytest.approx(-forces[forces < 0].sum(), abs=1e-12)
             else:
                 assert forces[column] == forces.min() < -1e-12
+
+
+def test_a_chains_buffers_start_at_zero_and_place_slabs_one_after_the_other():
+    big = _zeros((3, HUGE_PAGES_FROM_BYTES // 8), np.int64)  # in huge pages where the system has them
+    assert big.shape == (3, HUGE_PAGES_FROM_BYTES // 8) and big.dtype == np.int64 and not big.any()
+    big[2, -1] = 7
+    assert big.sum() == 7
+    buffers = SlabBuffers(n_columns=10, n_rows=6, cap=4)
+    assert buffers.place(12, 8) == (0, 0) and buffers.place(20, 4) == (12, 8)
+    with pytest.raises(ValueError, match="full"):
+        buffers.place(9, 0)
 
 
 @pytest.fixture

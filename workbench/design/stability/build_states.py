@@ -28,6 +28,7 @@ import time
 from dataclasses import dataclass
 
 import numpy as np
+from threadpoolctl import threadpool_limits
 
 from workbench.design.stability.continuation import Continuation
 from workbench.design.stability.load_paths import RESIDUAL_TOLERANCE_W, LoadPaths, weights_from
@@ -116,6 +117,14 @@ def sweep_build_states(system: EquilibriumSystem, cancelled=None, start: int = 1
     :class:`~workbench.design.stability.model.AnalysisCancelled` is raised. ``friction_column``:
     whether the complete column stands with friction only, where the caller knows it from its
     verdict (None: asked here of columns from :data:`INTERIOR_FROM_BRICKS` bricks)."""
+    # One BLAS thread: the sweep's factorisations and solves are small (a slab's: 480 rows, 60
+    # right-hand sides, about 1 ms), and threads that wait for a busy core made them 10 to 50
+    # times slower (measured, 2 cores, another process running).
+    with threadpool_limits(limits=1, user_api="blas"):
+        return _sweep(system, cancelled, start, friction_column)
+
+
+def _sweep(system: EquilibriumSystem, cancelled, start: int, friction_column: bool | None) -> Sweep:
     t0 = time.perf_counter()
     n = system.contacts.n_bricks
     proofs = DryProofs(system)

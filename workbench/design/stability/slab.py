@@ -7,10 +7,12 @@ slab's."""
 
 from __future__ import annotations
 
+import mmap
+
 import numpy as np
 
 from workbench.design.stability.base_response import ROUND_OFF_W, BaseResponse
-from workbench.design.stability.slab_kernels import anchor_radius, near_forces
+from workbench.design.stability.slab_kernels import anchor_bounds, near_forces
 
 #: A slab keeps the forces this many nearest zero from its anchor in order; where the increments
 #: reach further, or as many rows were changed by holds, every force is evaluated and the anchor
@@ -22,6 +24,30 @@ ANCHOR_ROWS = 512
 #: base, full evaluations 1,062 with the changes alone, 792 so).
 SCALE_FLOOR = 0.2
 SCALE_MEMORY = 0.9
+#: The increments' change from one anchor to the next is the next anchor's *direction*; how far
+#: the change strayed from the direction before (its part off that direction over its part
+#: along it) is the next anchor's ``tau``, at least this.
+TAU_FLOOR = 0.02
+
+
+#: Buffers from this size on are mapped in huge pages where the system offers them: a slab's map
+#: is written to pages never touched before, and on this machine a first touch of a 4 KB page
+#: cost 17 microseconds (a new slab's 2.4 MB map 10 ms; in 2 MB pages, 0.2 to 0.6 ms).
+HUGE_PAGES_FROM_BYTES = 1 << 24
+
+
+def _zeros(shape, dtype=float) -> np.ndarray:
+    """``np.zeros(shape, dtype)``; a large one in anonymous memory advised into huge pages
+    (Linux; elsewhere, or where the advice is refused, as numpy allocates it)."""
+    size = int(np.prod(shape)) * np.dtype(dtype).itemsize
+    if size < HUGE_PAGES_FROM_BYTES or not hasattr(mmap, "MADV_HUGEPAGE"):
+        return np.zeros(shape, dtype)
+    memory = mmap.mmap(-1, size, flags=mmap.MAP_PRIVATE | mmap.MAP_ANONYMOUS)
+    try:
+        memory.madvise(mmap.MADV_HUGEPAGE)
+    except OSError:
+        pass  # the pages stay small: still zeros
+    return np.frombuffer(memory, dtype).reshape(shape)  # the array keeps the mapping alive
 
 
 class SlabBuffers:
@@ -29,21 +55,34 @@ class SlabBuffers:
     one compiled step reads them all (:func:`~workbench.design.stability.slab_kernels.chain_step`).
 
     A slab of the columns ``c0`` to ``c1`` on the bricks ``lowest`` to ``floor`` keeps its
-    forces at ``x0[c0:c1]``, its map and what it hands on from ``e[c0 * cap]`` and
-    ``out[c0 * cap]`` (at most ``cap`` increments, and no more bricks under it than columns),
-    its increments and anchor at ``vec[r * lowest]`` (no more increments than its bricks' rows)
-    and its nearest rows and held changes at ``[c0]``: places no two slabs share, and a slab laid
-    anew keeps its own. Pages are only touched where a slab writes."""
+    forces at ``x0[c0:c1]``, its increments and anchor at ``vec[r * lowest]`` (no more
+    increments than its bricks' rows) and its nearest rows and held changes at ``[c0]``: places
+    no two slabs share. Its map and what it hands on (at most ``cap`` increments, and no more
+    bricks under it than columns) are placed one after the other in ``e`` and ``out`` as slabs
+    are made (:meth:`place`), so that the pages touched are the maps' own; a slab laid anew
+    keeps its places."""
 
     def __init__(self, n_columns: int, n_rows: int, cap: int):
         self.cap = cap
-        self.x0 = np.zeros(n_columns)
-        self.e = np.zeros(n_columns * cap)
-        self.out = np.zeros(n_columns * cap)
-        self.inp, self.anchor, self.scale, self.staged = (np.zeros(n_rows) for _ in range(4))
-        self.radius = np.zeros(n_columns)
-        self.order = np.zeros(n_columns, np.int64)
-        self.extra = np.zeros(n_columns, np.int64)
+        #: the first free place in ``e`` and ``out``
+        self.e_end = self.out_end = 0
+        self.x0 = _zeros(n_columns)
+        self.e = _zeros(n_columns * cap)
+        self.out = _zeros(n_columns * cap)
+        self.inp, self.anchor, self.scale, self.direction, self.staged = (_zeros(n_rows) for _ in range(5))
+        self.radius = _zeros(n_columns)
+        self.order = _zeros(n_columns, np.int64)
+        self.near = _zeros((n_columns, 3))
+        self.extra = _zeros(n_columns, np.int64)
+
+    def place(self, e_size: int, out_size: int) -> tuple[int, int]:
+        """Places for a new slab's map of ``e_size`` numbers and what it hands on, ``out_size``."""
+        if self.e_end + e_size > len(self.e) or self.out_end + out_size > len(self.out):
+            raise ValueError("the chain's buffers are full")
+        at = self.e_end, self.out_end
+        self.e_end += e_size
+        self.out_end += out_size
+        return at
 
 
 class Slab:
@@ -56,26 +95,31 @@ class Slab:
         (m, 2, r) float, what a unit force along each column does to its upper brick and to its
         lower brick (zero on the ground)."""
 
-    __slots__ = ("response", "c0", "vec", "x0", "e", "out", "inp", "anchor", "scale", "staged", "radius", "order",
-                 "extra", "n_near", "n_extra", "anchored", "reach", "contact", "members", "starts", "wrench", "held",
-                 "residual_w", "_hold_residual_w", "holds")
+    __slots__ = ("response", "c0", "vec", "e_at", "out_at", "x0", "e", "out", "inp", "anchor", "scale", "direction", "staged",
+                 "radius", "order", "near", "extra", "n_near", "n_extra", "anchored", "reach", "tau", "contact",
+                 "members", "starts", "wrench", "held", "residual_w", "_hold_residual_w", "holds")
 
     def __init__(self, response: BaseResponse, buffers: SlabBuffers, c0: int, vec: int, contacts,
-                 residual_w: float = 0.0):
+                 residual_w: float = 0.0, like: Slab | None = None):
         self.response, self.c0, self.vec = response, c0, vec
-        m, d, cap = len(response.x0), len(response.dofs), buffers.cap
-        if d > cap or len(response.out_dofs) > m or d > len(buffers.inp) - vec:
+        m, d, d_out = len(response.x0), len(response.dofs), len(response.out_dofs)
+        if d > buffers.cap or d_out > m or d > len(buffers.inp) - vec:
             raise ValueError(f"a slab of {m} columns and {d} increments does not fit its place")
+        if like is not None and like.e.shape == (m, d) and like.out.shape == (d_out, d):
+            self.e_at, self.out_at = like.e_at, like.out_at
+        else:
+            self.e_at, self.out_at = buffers.place(m * d, d_out * d)
         self.x0 = buffers.x0[c0:c0 + m]
-        self.e = buffers.e[c0 * cap:c0 * cap + m * d].reshape(m, d)
-        self.out = buffers.out[c0 * cap:c0 * cap + len(response.out_dofs) * d].reshape(-1, d)
-        self.inp, self.anchor, self.scale, self.staged = (b[vec:vec + d] for b in (
-            buffers.inp, buffers.anchor, buffers.scale, buffers.staged))
-        self.radius, self.order, self.extra = (b[c0:c0 + m] for b in (buffers.radius, buffers.order, buffers.extra))
+        self.e = buffers.e[self.e_at:self.e_at + m * d].reshape(m, d)
+        self.out = buffers.out[self.out_at:self.out_at + d_out * d].reshape(d_out, d)
+        self.inp, self.anchor, self.scale, self.direction, self.staged = (b[vec:vec + d] for b in (
+            buffers.inp, buffers.anchor, buffers.scale, buffers.direction, buffers.staged))
+        self.radius, self.order, self.near, self.extra = (b[c0:c0 + m] for b in (
+            buffers.radius, buffers.order, buffers.near, buffers.extra))
         self.x0[:], self.e[:], self.out[:] = response.x0, response.e, response.out
         self.inp[:] = 0.0
         self.n_near = self.n_extra = 0
-        self.anchored, self.reach = False, 0.0
+        self.anchored, self.reach, self.tau = False, 0.0, 1.0
         self.contact, self.members, self.starts, self.wrench = contacts
         self.held = np.zeros(m, bool)
         #: what its earlier layings and holds left in its equations, brick weights
@@ -88,22 +132,36 @@ class Slab:
         """Every force at ``inp``, and the anchor moved there: (the least force, its column, the
         sum of the negatives' sizes).
 
-        How far the increments may go from the anchor before a force could reach zero,
-        measured in the largest change of one over its scale ``s`` (d,), is the force over its
-        row's ``|E| s``. The scales follow the changes from one anchor to the next (the next are
-        likely to be alike; any positive scales bound it); the :data:`ANCHOR_ROWS` nearest rows
-        are kept in order."""
-        step = np.abs(inp - self.anchor) if self.anchored else np.ones(len(inp))
-        floor_w = SCALE_FLOOR * max(float(step.max(initial=0.0)), 1e-12)
-        scale = np.maximum(step, floor_w)
-        self.scale[:] = np.maximum(scale, SCALE_MEMORY * self.scale) if self.anchored else scale
-        radius = np.empty(len(self.x0))
-        least = anchor_radius(self.x0, self.e, inp, self.scale, radius)
-        k = min(ANCHOR_ROWS, len(radius) - 1)
-        near = np.argpartition(radius, k)[:k + 1] if k > 0 else np.arange(len(radius))
+        How far the increments may go from the anchor before a force could reach zero is
+        bounded from three numbers a row (:func:`~workbench.design.stability.slab_kernels.near_forces`):
+        its force, its change along the *direction* (the change from the anchor before to this
+        one: the next is likely to be alike, as a slab deep in a column sees its load grow in
+        one pattern) and its ``|E| s``, the most the rest of the change can move it, measured in
+        the largest change of an increment over its scale ``s`` (d,). The scales follow the
+        changes from one anchor to the next (any positive scales bound it); the
+        :data:`ANCHOR_ROWS` rows nearest zero are kept in order."""
+        if self.anchored:
+            step = inp - self.anchor
+            size = np.abs(step)
+            scale = np.maximum(size, SCALE_FLOOR * max(float(size.max(initial=0.0)), 1e-12))
+            self.scale[:] = np.maximum(scale, SCALE_MEMORY * self.scale)
+            gg = float(self.direction @ self.direction)
+            along = float(step @ self.direction) / gg if gg > 0.0 else 0.0
+            stray = float(np.max(np.abs(step - along * self.direction) / self.scale, initial=0.0))
+            self.tau = min(1.0, max(TAU_FLOOR, stray / along)) if along > 0.0 else 1.0
+            self.direction[:] = step
+        else:
+            self.scale[:], self.direction[:], self.tau = 1.0, 0.0, 1.0
+        m = len(self.x0)
+        radius, force, along_e, spread = np.empty(m), np.empty(m), np.empty(m), np.empty(m)
+        least = anchor_bounds(self.x0, self.e, inp, self.scale, self.direction, self.tau, radius, force, along_e,
+                              spread)
+        k = min(ANCHOR_ROWS, m - 1)
+        near = np.argpartition(radius, k)[:k + 1] if k > 0 else np.arange(m)
         near = near[np.argsort(radius[near], kind="stable")]
-        self.n_near = len(near) - 1
-        self.order[:self.n_near], self.radius[:self.n_near] = near[:-1], radius[near[:-1]]
+        self.n_near = n = len(near) - 1
+        self.order[:n], self.radius[:n] = near[:-1], radius[near[:-1]]
+        self.near[:n, 0], self.near[:n, 1], self.near[:n, 2] = force[near[:-1]], along_e[near[:-1]], spread[near[:-1]]
         self.reach = float(radius[near[-1]])  # beyond this, some row not kept could pull
         self.anchor[:], self.n_extra, self.anchored = inp, 0, True
         return least
@@ -116,9 +174,9 @@ class Slab:
         anchor moves here."""
         near = False
         if self.anchored and self.n_extra <= ANCHOR_ROWS:
-            near, least, worst, negative = near_forces(self.x0, self.e, inp, self.anchor, self.scale,
-                                                       self.radius[:self.n_near], self.order, self.reach, self.extra,
-                                                       self.n_extra)
+            near, least, worst, negative = near_forces(self.x0, self.e, inp, self.anchor, self.scale, self.direction,
+                                                       self.tau, self.radius[:self.n_near], self.order, self.near,
+                                                       self.reach, self.extra, self.n_extra)
         if not near:
             least, worst, negative = self._anchor_at(inp)
         if least >= -ROUND_OFF_W:
@@ -157,8 +215,12 @@ class Slab:
         self.held[c] = True
         if self.anchored:
             # the changed rows are checked from now on where they could reach zero from the anchor
-            f = self.x0[group] + self.e[group] @ self.anchor
-            near = group[f < self.reach * (np.abs(self.e[group]) @ self.scale)]
+            e_group = self.e[group]
+            f, along = self.x0[group] + e_group @ self.anchor, e_group @ self.direction
+            rate = np.maximum(-along, 0.0) + self.tau * (np.maximum(along, 0.0) + np.abs(e_group) @ self.scale)
+            near = group[f < self.reach * rate * (1.0 + 1e-9)]
+            if self.x0[c] < 0.0:  # held at a round-off negative: counted at every state
+                near = np.append(near, c)
             if len(near):
                 extra = np.union1d(self.extra[:self.n_extra], near)
                 self.n_extra = len(extra)

@@ -132,7 +132,7 @@ class SlabChain:
             wrench[column, on_lower, a.indices % r] = a.data
             contacts = contact, members, starts, wrench
         try:
-            slab = Slab(response, self._buffers, int(fc[lowest]), r * lowest, contacts, residual_w)
+            slab = Slab(response, self._buffers, int(fc[lowest]), r * lowest, contacts, residual_w, like)
         except ValueError:
             return None
         self.laid += 1
@@ -169,13 +169,13 @@ class SlabChain:
         self._meta["size"][1:], self._meta["negative"][1:] = size, negative
         return True
 
-    _META = ("c0", "m", "d", "vec", "d_out", "n_near", "n_extra", "reach", "fixed", "rate", "scale_w", "size",
+    _META = ("c0", "e_at", "out_at", "m", "d", "vec", "d_out", "n_near", "n_extra", "reach", "tau", "fixed", "rate", "scale_w", "size",
              "negative")
 
     def _rebuild(self) -> None:
         """Each slab's place and numbers, in chain order, as the compiled step reads them."""
         n = len(self.slabs)
-        self._meta = {name: np.zeros(n, np.int64 if name in self._META[:7] else float) for name in self._META}
+        self._meta = {name: np.zeros(n, np.int64 if name in self._META[:9] else float) for name in self._META}
         for j in range(n):
             self._sync(j)
 
@@ -184,9 +184,9 @@ class SlabChain:
         was held or it was laid anew)."""
         m, slab = self._meta, self.slabs[j]
         anchored = slab.anchored and slab.n_extra <= ANCHOR_ROWS
-        for name, value in (("c0", slab.c0), ("m", len(slab.x0)), ("d", len(slab.inp)), ("vec", slab.vec),
+        for name, value in (("c0", slab.c0), ("e_at", slab.e_at), ("out_at", slab.out_at), ("m", len(slab.x0)), ("d", len(slab.inp)), ("vec", slab.vec),
                             ("d_out", len(slab.out)), ("n_near", slab.n_near),
-                            ("n_extra", slab.n_extra if anchored else -1), ("reach", slab.reach),
+                            ("n_extra", slab.n_extra if anchored else -1), ("reach", slab.reach), ("tau", slab.tau),
                             ("fixed", slab.residual_w), ("rate", slab.residual_per_dof_w),
                             ("scale_w", slab.response.column_scale)):
             m[name][j] = value
@@ -200,9 +200,9 @@ class SlabChain:
         size, negative = m["size"].copy(), m["negative"].copy()
         restores: list = []
         while True:
-            j, d_f = chain_step(j, d_f, m["c0"], m["m"], m["d"], m["vec"], m["d_out"], m["n_near"], m["n_extra"],
-                                m["reach"], b.cap, b.x0, b.e, b.out, b.inp, b.anchor, b.scale, b.staged, b.radius,
-                                b.order, b.extra, ROUND_OFF_W, m["negative"], m["size"])
+            j, d_f = chain_step(j, d_f, m["c0"], m["e_at"], m["out_at"], m["m"], m["d"], m["vec"], m["d_out"],
+                                m["n_near"], m["n_extra"], m["reach"], m["tau"], b.x0, b.e, b.out, b.inp, b.anchor, b.scale, b.direction,
+                                b.staged, b.radius, b.order, b.near, b.extra, ROUND_OFF_W, m["negative"], m["size"])
             if j == n:
                 break
             answer = self._answer(j, d_f)  # an anchor to move, a force to hold, a slab to lay anew
@@ -258,8 +258,8 @@ class SlabChain:
         error = float(np.abs(a @ x - load).max(initial=0.0))
         if error > RESIDUAL_TOLERANCE_W * (base.floor - base.lowest):
             return None
-        saved = tuple(v.copy() for v in (old.x0, old.e, old.out, old.inp, old.anchor, old.scale, old.radius,
-                                         old.order, old.extra))
+        saved = tuple(v.copy() for v in (old.x0, old.e, old.out, old.inp, old.anchor, old.scale, old.direction,
+                                         old.radius, old.order, old.near, old.extra))
         residual_w = old.residual_w + old.residual_per_dof_w * float(np.abs(old.inp).max(initial=0.0)) \
             + base.column_scale * self._meta["negative"][j] + error
         self._x[c0:c1] = x
@@ -277,8 +277,8 @@ class SlabChain:
 
     def _restore(self, j: int, old: Slab, saved) -> None:
         """Slab ``j`` put back as ``old`` was, its arrays ``saved``."""
-        for view, value in zip((old.x0, old.e, old.out, old.inp, old.anchor, old.scale, old.radius, old.order,
-                                old.extra), saved):
+        for view, value in zip((old.x0, old.e, old.out, old.inp, old.anchor, old.scale, old.direction, old.radius,
+                                old.order, old.near, old.extra), saved):
             view[:] = value
         self.slabs[j] = old
         self._sync(j)

@@ -30,19 +30,27 @@ def tight_columns(x0, e, low, high):
 
 
 @njit(cache=True, nogil=True, fastmath={"reassoc", "contract"})
-def anchor_radius(x0, e, inp, scale, radius):
-    """Every row's force ``x0 + e inp`` over its ``|e| scale`` (inf where that is 0) into
-    ``radius`` (m,): (the least force, its row, the sum of the negatives' sizes)."""
+def anchor_bounds(x0, e, inp, scale, direction, tau, radius, force, along, spread):
+    """Every row's force ``x0 + e inp`` into ``force`` (m,), its change per unit along
+    ``direction`` (d,), ``e direction``, into ``along`` and its ``|e| scale`` into ``spread``;
+    into ``radius`` how far the increments may go from ``inp`` before it could reach zero,
+    measured by :func:`near_forces`' reach: the force over ``along``'s decreasing part plus
+    ``tau`` times its increasing part and ``spread`` (inf where that is 0). Returns (the least
+    force, its row, the sum of the negatives' sizes)."""
     m, d = e.shape
     least, where, negative = np.inf, -1, 0.0
     for i in range(m):
         f = x0[i]
-        rho = 0.0
+        c = 0.0
+        b = 0.0
         for k in range(d):
             v = e[i, k]
             f += v * inp[k]
-            rho += abs(v) * scale[k]
-        radius[i] = f / rho if rho > 0.0 else np.inf
+            c += v * direction[k]
+            b += abs(v) * scale[k]
+        force[i], along[i], spread[i] = f, c, b
+        rate = (max(-c, 0.0) + tau * (max(c, 0.0) + b)) * (1.0 + 1e-9)
+        radius[i] = f / rate if rate > 0.0 else np.inf
         if f < least:
             least, where = f, i
         if f < 0.0:
@@ -84,23 +92,41 @@ def weighted_response(indptr, indices, data, first_row, y, w, p_rows, out_map, e
 
 
 @njit(cache=True, nogil=True, fastmath={"reassoc", "contract"})
-def near_forces(x0, e, inp, anchor, scale, radius, order, reach_limit, extra, n_extra):
-    """A slab's check from its anchor (:class:`~workbench.design.stability.slab_chain`): how far
-    ``inp`` (d,) is from ``anchor`` in the largest change over ``scale``; where that is short of
-    ``reach_limit``, the forces ``x0 + e inp`` of the rows in ``order`` whose ``radius`` it
-    reaches and of the first ``n_extra`` of ``extra``: (True, the least, its row, the sum of the
-    negatives' sizes). (False, ...) where it is not short (the anchor must move)."""
+def near_forces(x0, e, inp, anchor, scale, direction, tau, radius, order, near, reach_limit, extra, n_extra):
+    """A slab's check from its anchor (:class:`~workbench.design.stability.slab.Slab`): the
+    increments' change since the anchor, ``inp - anchor`` (d,), split as ``a direction + rho``
+    (``a`` its least-squares share), and its *reach*, the largest of ``a``, ``-a / tau`` and
+    ``rho``'s largest part over ``scale`` divided by ``tau``. Where that is short of
+    ``reach_limit``, the rows in ``order`` whose ``radius`` it reaches are bounded from their
+    force at the anchor, change along the direction and spread (``near`` (n, 3): each row's, in
+    that order): ``force + a along - |rho / scale| spread``; only where that bound is not clearly
+    positive, and for the first ``n_extra`` rows of ``extra``, is the force ``x0 + e inp``
+    evaluated. Returns (True, the least evaluated force, its row, the sum of the negatives'
+    sizes); (False, ...) where the reach is not short (the anchor must move)."""
     d = e.shape[1]
-    reach = 0.0
+    gg = 0.0
+    dg = 0.0
     for k in range(d):
-        reach = max(reach, abs(inp[k] - anchor[k]) / scale[k])
-    reach *= 1.0 + 1e-9
+        gg += direction[k] * direction[k]
+        dg += (inp[k] - anchor[k]) * direction[k]
+    a = dg / gg if gg > 0.0 else 0.0
+    rho = 0.0
+    for k in range(d):
+        rho = max(rho, abs(inp[k] - anchor[k] - a * direction[k]) / scale[k])
+    rho *= 1.0 + 1e-9
+    reach = max(a, max(-a, rho) / tau)
     if not reach < reach_limit:
         return False, 0.0, -1, 0.0
     least, where, negative = np.inf, -1, 0.0
     n = np.searchsorted(radius, reach, side="right")
     for j in range(n + n_extra):
-        i = order[j] if j < n else extra[j - n]
+        if j < n:
+            f0, c, b = near[j, 0], a * near[j, 1], rho * near[j, 2]
+            if f0 + c - b > 1e-9 * (abs(f0) + abs(c) + b):
+                continue  # its bound is positive: it cannot pull
+            i = order[j]
+        else:
+            i = extra[j - n]
         f = x0[i]
         for k in range(d):
             f += e[i, k] * inp[k]
@@ -112,12 +138,12 @@ def near_forces(x0, e, inp, anchor, scale, radius, order, reach_limit, extra, n_
 
 
 @njit(cache=True, nogil=True, fastmath={"reassoc", "contract"})
-def chain_step(j, d_f, c0s, ms, ds, vecs, d_outs, n_nears, n_extras, reaches, cap, x0, e, out, inp, anchor, scale,
-               staged, radius, order, extra, round_off, negatives, sizes):
+def chain_step(j, d_f, c0s, e_ats, out_ats, ms, ds, vecs, d_outs, n_nears, n_extras, reaches, taus, x0, e, out, inp,
+               anchor, scale, direction, staged, radius, order, near, extra, round_off, negatives, sizes):
     """Hand ``d_f`` down a chain of slabs (:class:`~workbench.design.stability.slab_chain.SlabChain`)
-    from slab ``j`` on, their arrays in flat buffers (each slab's place: ``c0s``, ``vecs``; its
-    columns, increments and rows handed on: ``ms``, ``ds``, ``d_outs``; ``cap``: see
-    :class:`~workbench.design.stability.slab.SlabBuffers`). Each slab's increments
+    from slab ``j`` on, their arrays in flat buffers (each slab's places: ``c0s``, ``e_ats``,
+    ``out_ats``, ``vecs``; its columns, increments and rows handed on: ``ms``, ``ds``, ``d_outs``;
+    see :class:`~workbench.design.stability.slab.SlabBuffers`). Each slab's increments
     ``inp + d_f`` go into ``staged``, what its round-off negatives leave into ``negatives[j]``
     and its largest increment into ``sizes[j]``, while its anchor covers them
     (:func:`near_forces`; ``n_extras[j]`` < 0: it has none) and no force it evaluates pulls
@@ -134,16 +160,17 @@ def chain_step(j, d_f, c0s, ms, ds, vecs, d_outs, n_nears, n_extras, reaches, ca
         for k in range(dd):
             staged[v + k] = inp[v + k] + d[k]
             size = max(size, abs(staged[v + k]))
-        near, least, _, negative = near_forces(x0[c0:c0 + m], e[c0 * cap:c0 * cap + m * dd].reshape((m, dd)),
-                                               staged[v:v + dd], anchor[v:v + dd], scale[v:v + dd],
-                                               radius[c0:c0 + n_nears[j]], order[c0:c0 + m], reaches[j],
-                                               extra[c0:c0 + m], n_extras[j])
-        if not near or least < -round_off:
+        covered, least, _, negative = near_forces(x0[c0:c0 + m], e[e_ats[j]:e_ats[j] + m * dd].reshape((m, dd)),
+                                                  staged[v:v + dd], anchor[v:v + dd], scale[v:v + dd],
+                                                  direction[v:v + dd], taus[j], radius[c0:c0 + n_nears[j]],
+                                                  order[c0:c0 + m], near[c0:c0 + m], reaches[j], extra[c0:c0 + m],
+                                                  n_extras[j])
+        if not covered or least < -round_off:
             return j, d
         negatives[j], sizes[j] = negative, size
         d_out = d_outs[j]
         nxt = np.zeros(d_out)
-        base = c0 * cap
+        base = out_ats[j]
         for i in range(d_out):
             acc = 0.0
             for k in range(dd):
