@@ -18,7 +18,7 @@ from workbench.design.stability.build_states import (
 from workbench.design.stability.contacts import column_contacts
 from workbench.design.stability.programmes import EquilibriumSystem
 from workbench.design.stability.slab import HUGE_PAGES_FROM_BYTES, TAU_FLOOR, SlabBuffers, _zeros
-from workbench.design.stability.slab_chain import SlabChain
+from workbench.design.stability.slab_chain import SLAB_BLEND, SlabChain
 
 
 def _system(column):
@@ -44,12 +44,21 @@ def _chain(c, cont, courses=3):
     return chain
 
 
-def test_a_slab_takes_its_increments_exactly_and_hands_the_rest_on(carried):
+@pytest.mark.parametrize("blend", [0.0, SLAB_BLEND, 3.0])
+def test_a_slab_takes_its_increments_exactly_and_hands_the_rest_on(carried, blend):
     c, cont, a, _, r = carried
     lowest, floor = int(np.searchsorted(c.layer, 4)), int(np.searchsorted(c.layer, 8))
     bricks = np.unique(cont.low_brick[cont.first_column[floor]:cont.first_column[floor + 10]])
     dofs = (r * bricks[:, None] + np.arange(r)).ravel()
-    slab = base_response(cont._a, r, cont.first_column, cont.x, floor, dofs, lowest, share=0.0, light=0.5)
+    slab = base_response(cont._a, r, cont.first_column, cont.x, floor, dofs, lowest, share=0.0, light=0.5,
+                         reference=cont.reference, blend=blend)
+    # weights: each force, and the reference's shape at the size of what its brick carries
+    c0, c1 = cont.first_column[lowest], cont.first_column[floor]
+    brick = cont.column_upper[c0:c1]
+    x, ref = cont.x[c0:c1], cont.reference[c0:c1]
+    size = np.bincount(brick - lowest, weights=x) / np.bincount(brick - lowest, weights=ref)
+    heavy = slab.weights > 0
+    assert np.allclose(slab.weights[heavy], (x + blend * size[brick - lowest] * ref)[heavy], rtol=1e-12, atol=0)
     d_f = np.random.default_rng(1).normal(size=len(dofs))
     dx = np.zeros(a.shape[1])
     dx[cont.first_column[lowest]:cont.first_column[floor]] = slab.forces(d_f) - slab.x0
@@ -148,7 +157,7 @@ def small_slabs(monkeypatch):
     monkeypatch.setattr(slab_chain, "SLAB_COURSES", 3)
 
 
-@pytest.mark.parametrize("mode", ["holds", "laid anew", "own programme"])
+@pytest.mark.parametrize("mode", ["holds", "laid anew", "own programme", "with the slab above"])
 def test_certificates_over_a_chain_balance_every_brick_within_their_stated_residual(small_slabs, monkeypatch, mode,
                                                                                   friction_error):
     # A slab whose force would pull holds it; without holds it is laid anew; without that, its
@@ -157,8 +166,18 @@ def test_certificates_over_a_chain_balance_every_brick_within_their_stated_resid
 
     if mode != "holds":
         monkeypatch.setattr(slab_chain, "HOLDS_PER_STATE", 0)
-    if mode == "own programme":
+    if mode in ("own programme", "with the slab above"):
         monkeypatch.setattr(slab_chain.SlabChain, "_relay", lambda self, j: False)
+    windows = []
+    if mode == "with the slab above":
+        # a slab's own programme refused: the slab above it shares what it is handed
+        solve_slabs = slab_chain.SlabChain._solve_slabs
+
+        def two_or_more(self, first, j, d_f, restores):
+            windows.append(j - first)
+            return None if first == j else solve_slabs(self, first, j, d_f, restores)
+
+        monkeypatch.setattr(slab_chain.SlabChain, "_solve_slabs", two_or_more)
     c = generate_column(preset("concave-decagon", layers=30))
     s = _system(c)
     cont = continued_load_paths(s, friction=True)
@@ -175,10 +194,30 @@ def test_certificates_over_a_chain_balance_every_brick_within_their_stated_resid
     assert cont.k == len(c) and over >= 200
     chain = cont._chain
     assert (sum(slab.holds for slab in chain.slabs) > 0) == (mode == "holds")
-    assert (chain.relaid > 0) == (mode == "laid anew") and (chain.resolved > 0) == (mode == "own programme")
+    assert (chain.relaid > 0) == (mode == "laid anew")
+    assert (chain.resolved > 0) == (mode in ("own programme", "with the slab above"))
+    assert (mode == "with the slab above") == (max(windows, default=0) > 0)
     # slabs were cut from the top as the column grew: the chain's floor follows it up
     assert c.layer[cont._chain.floor] >= c.layer[-1] - 6
     assert all(c.layer[slab.response.floor] - c.layer[slab.response.lowest] == 3 for slab in cont._chain.slabs[:-1])
+
+
+def test_a_state_decided_by_its_programme_lays_a_chain_again_at_once(small_slabs):
+    # a chain given up soon pauses chains while carrying brick by brick goes on; a restart from a
+    # state's own programme ends the pause
+    c = generate_column(preset("concave-decagon", layers=30))
+    s = _system(c)
+    cont = continued_load_paths(s, friction=True)
+    while cont.k < 100:
+        assert cont.add()
+    assert cont._chain is not None
+    cont._base_started = cont.k - 1  # as if it had answered one state
+    cont._lift_chain()
+    assert cont._chain is None and cont._no_base_until > cont.k + 1
+    cont.add()
+    assert cont._chain is None  # paused
+    cont.restart(cont.k, cont.x.copy(), cont.residual_w)
+    assert cont.add() and cont._chain is not None
 
 
 def test_a_sweep_over_a_chain_agrees_with_fresh_solves_of_sampled_states(small_slabs):

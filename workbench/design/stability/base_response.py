@@ -92,15 +92,18 @@ class BaseResponse:
 
 
 def base_response(a_force, rows_per_brick: int, first_column, x, floor: int, dofs, lowest: int = 0,
-                  out_dofs=None, share: float = BASE_SHARE, light: float = 0.0) -> BaseResponse | None:
+                  out_dofs=None, share: float = BASE_SHARE, light: float = 0.0, reference=None,
+                  blend: float = 0.0) -> BaseResponse | None:
     """The base under ``floor`` of the programme's compression columns ``a_force`` (r n, C) CSC
     (columns sorted by upper brick, ``first_column`` (n + 1,) the first of each brick's), with its
     certificate ``x`` (C,) >= 0 of the current state, answering the increments at ``dofs``; None
     where its equations are too ill-conditioned for the residual bound (supports on a line).
     With ``lowest`` > 0, the bricks from ``lowest`` up to ``floor`` only (a slab), handing on to
     the ``out_dofs`` under them (None: every dof of a brick its columns rest on). Weights: each
-    force plus ``share`` of its brick's mean force; a force under ``light`` times that mean gets
-    none (it stays where it is)."""
+    force plus ``share`` of its brick's mean force, plus ``blend`` times ``reference`` (C,) >= 0
+    at the size of what its brick carries (each brick's reference forces scaled to the sum of
+    its forces); a force under ``light`` times its brick's mean gets none (it stays where it
+    is)."""
     import scipy.sparse.linalg as spla
 
     from workbench.design.stability.slab_kernels import weighted_response
@@ -117,6 +120,11 @@ def base_response(a_force, rows_per_brick: int, first_column, x, floor: int, dof
     brick = np.repeat(np.arange(floor - lowest), per_brick)
     mean = np.bincount(brick, weights=x0, minlength=floor - lowest) / np.maximum(per_brick, 1)
     w = x0 + share * mean[brick]  # a column of weight zero stays where it is
+    if reference is not None and blend > 0.0:
+        ref = np.asarray(reference[c0:c1], float)
+        ref_sum = np.bincount(brick, weights=ref, minlength=floor - lowest)
+        size = np.divide(mean * per_brick, ref_sum, out=np.zeros_like(ref_sum), where=ref_sum > 0)
+        w = w + blend * size[brick] * ref
     w[x0 < light * mean[brick]] = 0.0
     g = (a @ sp.diags(w) @ a.T).tocsc()
     try:

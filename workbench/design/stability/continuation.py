@@ -179,6 +179,11 @@ class Continuation:
         if x.shape != self._x.shape or np.any(x < 0):
             raise ValueError(f"x must be {len(self._x)} forces >= 0")
         self._base = self._chain = None
+        # a base or chain that failed soon paused them while carrying brick by brick was the
+        # cheaper way on; a state decided by its programme shows it is not: lay them again at
+        # once (measured on a 150-course 6-point star: 160 of its 1,800 states to their
+        # programmes, 0.4 s each, during such pauses)
+        self._no_base_until = 0
         self._x[:] = x
         self._x[self.first_column[k]:] = 0.0
         self.k, self._residual_w = int(k), float(residual_w)
@@ -269,6 +274,7 @@ class Continuation:
     def _lay_chain(self) -> None:
         floor = int(np.searchsorted(self._layer, self._layer[self.k - 1] - BASE_DEPTH_COURSES))
         chain = SlabChain(self._a, self.r, self.first_column, self.low_brick, self._layer, self._x)
+        chain.reference = self.reference
         if floor < 1 or not chain.lay(floor):
             self._no_base_until = self.k + BASE_PAUSE_STATES
             return

@@ -11,23 +11,26 @@ the whole base each time costs more than the states it answers.
 
 So the base is cut into *slabs* of :data:`SLAB_COURSES` courses. Each slab answers the
 increments ``dF`` handed to its top course by the weighted least-norm solution of its own
-equations (``dx = E dF``, weighted by its forces when it was laid, the lightest of them held
-where they are), and hands on ``out dF`` to the slab under it (what the bricks under it must
+equations (``dx = E dF``, weighted by its forces when it was laid and a little of the complete
+column's spread shape, the lightest of them held where they are), and hands on ``out dF`` to the slab under it (what the bricks under it must
 carry more, exactly ``-A_below E dF``); the lowest slab rests on the ground. Where a force of a
 slab would pull, it is *held* where it is and the other columns of its contact take its share
 (the least change, in the slab's weights, that leaves the contact's wrench as it is: a change of
 a few rows of ``E``); where that is not enough, the slab is laid anew from its forces now (its
 weights follow its load, a few milliseconds); where it pulls even then, its forces are made
 anew by its own compression-only programme, the slab under it taken as rigid, and what it hands
-on changes with them. Only where that has no solution is the chain given up. New slabs are cut
+on changes with them; where it cannot carry its load so, it and the slabs above it (one, then
+three) are solved at once, the load on the top one's as the chain handed it. Only where that
+has no solution is the chain given up. New slabs are cut
 from the courses carried brick by brick as the column grows.
 
 Every state's forces are exact algebra up to each slab's stated residual (``E``'s, computed when
 it was laid, times the increments since; what each hold's change leaves, computed; and what was
 set to zero within round-off), summed over the slabs and their earlier layings. Each slab
 evaluates only the forces that could have reached zero since it last evaluated them all (its
-*anchor*): a force moves by at most its row's ``|E| s`` per unit of the increments' largest
-change over their scales ``s``.
+*anchor*): from there, a force moves by its row's change along the increments' last
+direction, and by at most its row's ``|E| s`` per unit of the rest's largest part over its
+scales ``s``.
 """
 
 from __future__ import annotations
@@ -59,6 +62,13 @@ SLAB_HOLDS = 1024
 #: on a 1,000-course `concave-decagon`: the bottom slabs, so solved, failed again at nearly every
 #: state from 3,077 to 3,158, at 50 to 100 ms each).
 RESOLVE_PAUSE = 64
+#: A slab's weights: its forces when laid plus this many times the reference's shape at the size
+#: of what each brick carries (the continuation's reference, the complete column's interior
+#: solution), so that its answers keep near that spread shape rather than drift with its own
+#: forces. Measured on a 1,000-course `concave-decagon` (10,000 states): relays 661 -> 381 and
+#: no state left to its programme (2 without); 0.1 and 0.3 alike, but 0.5 left 35 states to
+#: their programmes, and 1.0 20 of a 500-course one.
+SLAB_BLEND = 0.2
 
 
 class SlabChain:
@@ -71,6 +81,7 @@ class SlabChain:
     def __init__(self, a_force, r: int, first_column, low_brick, layer, x):
         self._a, self.r, self._first_column = a_force, r, first_column
         self._low_brick, self._layer, self._x = low_brick, layer, x
+        self.reference = None
         # a slab's increments are r per brick of a course (two, where a course is not whole)
         cap = 2 * r * int(np.bincount(np.asarray(layer, np.int64)).max(initial=1))
         self._buffers = SlabBuffers(a_force.shape[1], a_force.shape[0], cap)
@@ -81,9 +92,10 @@ class SlabChain:
         #: Slabs laid anew because a force would have pulled, slabs whose forces were made anew
         #: by their own programme, and slabs laid in all.
         self.relaid = self.resolved = self.laid = 0
-        #: States carried, and the state each slab (by its lowest brick) was last solved at.
+        #: States carried, and the state each run of slabs (by its floor and lowest brick) was last
+        #: solved at.
         self.carried = 0
-        self._resolved_at: dict[int, int] = {}
+        self._resolved_at: dict[tuple[int, int], int] = {}
 
     @property
     def floor(self) -> int:
@@ -113,7 +125,7 @@ class SlabChain:
         in the buffers: a slab laid anew replaces the one there, ``like``, whose contacts it
         shares)."""
         response = base_response(self._a, self.r, self._first_column, self._x, floor, dofs, lowest, out_dofs,
-                                 share=0.0, light=SLAB_LIGHT)
+                                 share=0.0, light=SLAB_LIGHT, reference=self.reference, blend=SLAB_BLEND)
         if response is None:
             return None
         fc, r = self._first_column, self.r
@@ -226,54 +238,78 @@ class SlabChain:
 
     def _resolve(self, j: int, d_f, restores: list):
         """Slab ``j``'s forces made anew for its load with ``d_f`` more, by its own
-        compression-only programme, the bricks under it taken as rigid; the slab is laid anew from
-        them, and what it hands on changes with them. Returns those changes (at its ``out_dofs``),
-        or None where no such forces exist (the slab as it was). ``restores`` gets what puts the
-        slab back as it was."""
-        old = self.slabs[j]
-        base, fc, r = old.response, self._first_column, self.r
-        if self._resolved_at.get(base.lowest, -RESOLVE_PAUSE) > self.carried - RESOLVE_PAUSE:
+        compression-only programme, the bricks under it taken as rigid; where that has no
+        solution or was made too recently (:data:`RESOLVE_PAUSE`), slab ``j`` and the one above
+        it at once, the load on that one's top as the chain handed it this state (the slab
+        above shares the change, where slab ``j`` alone cannot carry what it is handed). The
+        slabs are laid anew from those forces, and what ``j`` hands on changes with them.
+        Returns those changes (at its ``out_dofs``), or None where no such forces exist (the
+        slabs as they were). ``restores`` gets what puts each slab back as it was."""
+        for first in (j, j - 1, j - 3):
+            if first >= 0:
+                handed = self._solve_slabs(first, j, d_f, restores)
+                if handed is not None:
+                    return handed
+        return None
+
+    def _solve_slabs(self, first: int, j: int, d_f, restores: list):
+        """Slabs ``first`` to ``j`` made anew by their compression-only programme (see
+        :meth:`_resolve`): the changes ``j`` hands on, or None."""
+        window = self.slabs[first:j + 1]
+        top, bottom, fc, r = window[0].response, window[-1].response, self._first_column, self.r
+        key = (top.floor, bottom.lowest)
+        if self._resolved_at.get(key, -RESOLVE_PAUSE) > self.carried - RESOLVE_PAUSE:
             return None  # its programme's forces did not last: the state is decided another way
-        self._resolved_at[base.lowest] = self.carried
-        c0, c1 = fc[base.lowest], fc[base.floor]
+        self._resolved_at[key] = self.carried
+        c0, c1 = fc[bottom.lowest], fc[top.floor]
         cols = self._a[:, c0:c1]
-        a = cols[r * base.lowest:r * base.floor].tocsc()
-        before = old.forces()
+        a = cols[r * bottom.lowest:r * top.floor].tocsc()
+        before = np.concatenate([slab.forces() for slab in reversed(window)])  # columns by upper brick
         load = a @ before
-        load[base.dofs - r * base.lowest] += d_f
+        # what the slabs carry more this state: handed to the top one (those above j have taken
+        # theirs in: their staged increments)
+        load[top.dofs - r * bottom.lowest] += d_f if first == j else window[0].staged - window[0].inp
         # the least change of what it hands on: x_b - p + q = before_b for its columns on the
         # bricks under it, p + q as small as can be
         lower = self._low_brick[c0:c1]
-        bottom = np.flatnonzero((lower >= 0) & (lower < base.lowest))
-        m, k = c1 - c0, len(bottom)
-        pick = sp.csr_matrix((np.ones(k), (np.arange(k), bottom)), shape=(k, m))
+        below = np.flatnonzero((lower >= 0) & (lower < bottom.lowest))
+        m, k = c1 - c0, len(below)
+        pick = sp.csr_matrix((np.ones(k), (np.arange(k), below)), shape=(k, m))
         eye = sp.identity(k, format="csr")
         programme = sp.vstack([sp.hstack([a, sp.csr_matrix((a.shape[0], 2 * k))]), sp.hstack([pick, -eye, eye])])
         cost = np.concatenate([np.zeros(m), np.ones(2 * k)])
-        x = interior_point(programme.tocsc(), cost, np.full(m + 2 * k, np.inf), np.concatenate([load, before[bottom]]),
-                           f"compression forces of bricks {base.lowest} to {base.floor}", allow_infeasible=True)
+        x = interior_point(programme.tocsc(), cost, np.full(m + 2 * k, np.inf), np.concatenate([load, before[below]]),
+                           f"compression forces of bricks {bottom.lowest} to {top.floor}", allow_infeasible=True)
         if x is None:
             return None
         x = np.maximum(x[:m], 0.0)
         error = float(np.abs(a @ x - load).max(initial=0.0))
-        if error > RESIDUAL_TOLERANCE_W * (base.floor - base.lowest):
+        if error > RESIDUAL_TOLERANCE_W * (top.floor - bottom.lowest):
             return None
-        saved = tuple(v.copy() for v in (old.x0, old.e, old.out, old.inp, old.anchor, old.scale, old.direction,
-                                         old.radius, old.order, old.near, old.extra))
-        residual_w = old.residual_w + old.residual_per_dof_w * float(np.abs(old.inp).max(initial=0.0)) \
-            + base.column_scale * self._meta["negative"][j] + error
-        self._x[c0:c1] = x
-        slab = self._slab(base.lowest, base.floor, base.dofs, base.out_dofs, residual_w, like=old)
-        if slab is None:
-            self._restore(j, old, saved)
-            return None
-        restores.append((j, old, saved))
-        self.slabs[j] = slab
-        self._sync(j)
-        self._meta["size"][j] = self._meta["negative"][j] = 0.0
-        slab.staged[:] = 0.0
+        done = []
+        for i in range(j, first - 1, -1):  # the bottom slab first: it states the programme's error
+            old = self.slabs[i]
+            base = old.response
+            saved = tuple(v.copy() for v in (old.x0, old.e, old.out, old.inp, old.anchor, old.scale, old.direction,
+                                             old.radius, old.order, old.near, old.extra))
+            residual_w = old.residual_w + old.residual_per_dof_w * float(np.abs(old.inp).max(initial=0.0)) \
+                + base.column_scale * self._meta["negative"][i] + (error if i == j else 0.0)
+            lo, hi = fc[base.lowest], fc[base.floor]
+            self._x[lo:hi] = x[lo - c0:hi - c0]
+            slab = self._slab(base.lowest, base.floor, base.dofs, base.out_dofs, residual_w, like=old)
+            if slab is None:
+                self._restore(i, old, saved)
+                for i_done, old_done, saved_done in reversed(done):
+                    self._restore(i_done, old_done, saved_done)
+                return None
+            done.append((i, old, saved))
+            self.slabs[i] = slab
+            self._sync(i)
+            self._meta["size"][i] = self._meta["negative"][i] = 0.0
+            slab.staged[:] = 0.0
+        restores.extend(done)
         self.resolved += 1
-        return -(cols[base.out_dofs] @ (x - before))
+        return -(cols[bottom.out_dofs] @ (x - before))
 
     def _restore(self, j: int, old: Slab, saved) -> None:
         """Slab ``j`` put back as ``old`` was, its arrays ``saved``."""
