@@ -21,8 +21,10 @@ ANCHOR_ROWS = 512
 #: The increments' scales: the changes from one anchor to the next, at least this share of the
 #: largest, and at least this share of the scales before (so that an increment that paused does
 #: not make the next anchor's bound tight; measured on a 100-course column's 400 states over its
-#: base, full evaluations 1,062 with the changes alone, 792 so).
-SCALE_FLOOR = 0.2
+#: base, full evaluations 1,062 with the changes alone, 792 so; with the anchors' directions, a
+#: share of 0.1 rather than 0.2 moved them 20 % less often: 2,704 -> 2,162 times in the 2,000
+#: states of a 200-course `concave-decagon`, 18,677 -> 15,131 in 10,000).
+SCALE_FLOOR = 0.1
 SCALE_MEMORY = 0.9
 #: The increments' change from one anchor to the next is the next anchor's *direction*; how far
 #: the change strayed from the direction before (its part off that direction over its part
