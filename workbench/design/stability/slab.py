@@ -97,9 +97,9 @@ class Slab:
         (m, 2, r) float, what a unit force along each column does to its upper brick and to its
         lower brick (zero on the ground)."""
 
-    __slots__ = ("response", "c0", "vec", "e_at", "out_at", "x0", "e", "out", "inp", "anchor", "scale", "direction", "staged",
-                 "radius", "order", "near", "extra", "n_near", "n_extra", "anchored", "reach", "tau", "contact",
-                 "members", "starts", "wrench", "held", "residual_w", "_hold_residual_w", "holds")
+    __slots__ = ("response", "c0", "vec", "e_at", "out_at", "x0", "e", "out", "inp", "anchor", "scale", "direction",
+                 "staged", "radius", "order", "near", "extra", "n_near", "n_extra", "anchored", "reach", "tau",
+                 "contact", "members", "starts", "wrench", "held", "residual_w", "_hold_residual_w", "holds")
 
     def __init__(self, response: BaseResponse, buffers: SlabBuffers, c0: int, vec: int, contacts,
                  residual_w: float = 0.0, like: Slab | None = None):
@@ -231,6 +231,11 @@ class Slab:
         self._hold_residual_w += left_w * float(np.abs(e_c).sum())
         self.holds += 1
         return True
+
+    def arrays(self) -> tuple[np.ndarray, ...]:
+        """Its places in the chain's buffers (a slab laid anew in them overwrites them)."""
+        return (self.x0, self.e, self.out, self.inp, self.anchor, self.scale, self.direction, self.radius, self.order,
+                self.near, self.extra)
 
     @property
     def residual_per_dof_w(self) -> float:

@@ -12,8 +12,9 @@ the whole base each time costs more than the states it answers.
 So the base is cut into *slabs* of :data:`SLAB_COURSES` courses. Each slab answers the
 increments ``dF`` handed to its top course by the weighted least-norm solution of its own
 equations (``dx = E dF``, weighted by its forces when it was laid and a little of the complete
-column's spread shape, the lightest of them held where they are), and hands on ``out dF`` to the slab under it (what the bricks under it must
-carry more, exactly ``-A_below E dF``); the lowest slab rests on the ground. Where a force of a
+column's spread shape, the lightest of them held where they are), and hands on ``out dF`` to
+the slab under it (what the bricks under it must carry more, exactly ``-A_below E dF``); the
+lowest slab rests on the ground. Where a force of a
 slab would pull, it is *held* where it is and the other columns of its contact take its share
 (the least change, in the slab's weights, that leaves the contact's wrench as it is: a change of
 a few rows of ``E``); where that is not enough, the slab is laid anew from its forces now (its
@@ -21,8 +22,8 @@ weights follow its load, a few milliseconds); where it pulls even then, its forc
 anew by its own compression-only programme, the slab under it taken as rigid, and what it hands
 on changes with them; where it cannot carry its load so, it and the slabs above it (one, then
 three) are solved at once, the load on the top one's as the chain handed it. Only where that
-has no solution is the chain given up. New slabs are cut
-from the courses carried brick by brick as the column grows.
+has no solution is the chain given up. New slabs are cut from the courses carried brick by
+brick as the column grows.
 
 Every state's forces are exact algebra up to each slab's stated residual (``E``'s, computed when
 it was laid, times the increments since; what each hold's change leaves, computed; and what was
@@ -181,8 +182,8 @@ class SlabChain:
         self._meta["size"][1:], self._meta["negative"][1:] = size, negative
         return True
 
-    _META = ("c0", "e_at", "out_at", "m", "d", "vec", "d_out", "n_near", "n_extra", "reach", "tau", "fixed", "rate", "scale_w", "size",
-             "negative")
+    _META = ("c0", "e_at", "out_at", "m", "d", "vec", "d_out", "n_near", "n_extra", "reach", "tau", "fixed", "rate",
+             "scale_w", "size", "negative")
 
     def _rebuild(self) -> None:
         """Each slab's place and numbers, in chain order, as the compiled step reads them."""
@@ -196,8 +197,8 @@ class SlabChain:
         was held or it was laid anew)."""
         m, slab = self._meta, self.slabs[j]
         anchored = slab.anchored and slab.n_extra <= ANCHOR_ROWS
-        for name, value in (("c0", slab.c0), ("e_at", slab.e_at), ("out_at", slab.out_at), ("m", len(slab.x0)), ("d", len(slab.inp)), ("vec", slab.vec),
-                            ("d_out", len(slab.out)), ("n_near", slab.n_near),
+        for name, value in (("c0", slab.c0), ("e_at", slab.e_at), ("out_at", slab.out_at), ("m", len(slab.x0)),
+                            ("d", len(slab.inp)), ("vec", slab.vec), ("d_out", len(slab.out)), ("n_near", slab.n_near),
                             ("n_extra", slab.n_extra if anchored else -1), ("reach", slab.reach), ("tau", slab.tau),
                             ("fixed", slab.residual_w), ("rate", slab.residual_per_dof_w),
                             ("scale_w", slab.response.column_scale)):
@@ -213,8 +214,9 @@ class SlabChain:
         restores: list = []
         while True:
             j, d_f = chain_step(j, d_f, m["c0"], m["e_at"], m["out_at"], m["m"], m["d"], m["vec"], m["d_out"],
-                                m["n_near"], m["n_extra"], m["reach"], m["tau"], b.x0, b.e, b.out, b.inp, b.anchor, b.scale, b.direction,
-                                b.staged, b.radius, b.order, b.near, b.extra, ROUND_OFF_W, m["negative"], m["size"])
+                                m["n_near"], m["n_extra"], m["reach"], m["tau"], b.x0, b.e, b.out, b.inp, b.anchor,
+                                b.scale, b.direction, b.staged, b.radius, b.order, b.near, b.extra, ROUND_OFF_W,
+                                m["negative"], m["size"])
             if j == n:
                 break
             answer = self._answer(j, d_f)  # an anchor to move, a force to hold, a slab to lay anew
@@ -240,9 +242,9 @@ class SlabChain:
         """Slab ``j``'s forces made anew for its load with ``d_f`` more, by its own
         compression-only programme, the bricks under it taken as rigid; where that has no
         solution or was made too recently (:data:`RESOLVE_PAUSE`), slab ``j`` and the one above
-        it at once, the load on that one's top as the chain handed it this state (the slab
-        above shares the change, where slab ``j`` alone cannot carry what it is handed). The
-        slabs are laid anew from those forces, and what ``j`` hands on changes with them.
+        it at once, then the three above it, the load on the top one's top as the chain handed
+        it this state (the slabs above share the change, where slab ``j`` alone cannot carry
+        what it is handed). The slabs are laid anew from those forces, and what ``j`` hands on changes with them.
         Returns those changes (at its ``out_dofs``), or None where no such forces exist (the
         slabs as they were). ``restores`` gets what puts each slab back as it was."""
         for first in (j, j - 1, j - 3):
@@ -290,8 +292,7 @@ class SlabChain:
         for i in range(j, first - 1, -1):  # the bottom slab first: it states the programme's error
             old = self.slabs[i]
             base = old.response
-            saved = tuple(v.copy() for v in (old.x0, old.e, old.out, old.inp, old.anchor, old.scale, old.direction,
-                                             old.radius, old.order, old.near, old.extra))
+            saved = tuple(v.copy() for v in old.arrays())
             residual_w = old.residual_w + old.residual_per_dof_w * float(np.abs(old.inp).max(initial=0.0)) \
                 + base.column_scale * self._meta["negative"][i] + (error if i == j else 0.0)
             lo, hi = fc[base.lowest], fc[base.floor]
@@ -313,8 +314,7 @@ class SlabChain:
 
     def _restore(self, j: int, old: Slab, saved) -> None:
         """Slab ``j`` put back as ``old`` was, its arrays ``saved``."""
-        for view, value in zip((old.x0, old.e, old.out, old.inp, old.anchor, old.scale, old.direction, old.radius,
-                                old.order, old.near, old.extra), saved):
+        for view, value in zip(old.arrays(), saved):
             view[:] = value
         self.slabs[j] = old
         self._sync(j)
