@@ -12,8 +12,8 @@ default (issue 13: near-linear, 2,000 versus 16,000 layers within 1.5x per brick
     python benchmarks/bench_stability.py --building-scale [--sizes 500 1000 2000 5000 10000]
 
 ``--building-scale`` (issue 26): every build state with the complete column's verdict, per
-preset family at about 2,000 bricks (targets < 3 s; the tension map of one that falls and the
-load factor of one that stands timed apart, target < 5 s), then how the cost grows with the
+preset family and a 6-point star at about 2,000 bricks (targets < 3 s; the tension map of one
+that falls and the load factor of one that stands timed apart, target < 5 s), then how the cost grows with the
 number of bricks (`square`, `concave-decagon` and `triangle` at each of ``--sizes``; the goal
 is close to linear). Each column runs in a process of its own, so its peak memory (target
 < 4 GB) is its own; ``--budget-s`` stops a column that takes longer.
@@ -59,11 +59,17 @@ def analyse(label, column, margins=True, states=True):
           f"{verdict:<46} {sweep:<42} {tension:>9} {lf}", flush=True)
 
 
+#: Columns of the building-scale run beside the presets: (the preset, its changed parameters).
+#: The first other star tried, whose chain of slabs gives up far more often than the preset's.
+VARIANTS = {"6-point-star": ("concave-decagon", {"points": 6})}
+
+
 def one_column(name: str, bricks: int, load_factor: bool) -> dict:
-    """The verdict and every build state of the preset ``name`` at about ``bricks`` bricks, in
-    this process: the figures of one row of the building-scale tables."""
-    per_course = len(generate_column(preset(name, layers=10))) / 10
-    column = generate_column(preset(name, layers=max(1, round(bricks / per_course))))
+    """The verdict and every build state of the preset (or :data:`VARIANTS`) ``name`` at about
+    ``bricks`` bricks, in this process: the figures of one row of the building-scale tables."""
+    base, changes = VARIANTS.get(name, (name, {}))
+    per_course = len(generate_column(preset(base, layers=10, **changes))) / 10
+    column = generate_column(preset(base, layers=max(1, round(bricks / per_course)), **changes))
     StabilityAnalysis(generate_column(preset("square", layers=3))).report()  # solvers and kernels loaded
     t0 = time.perf_counter()
     analysis = StabilityAnalysis(column, JointModel())
@@ -108,7 +114,7 @@ def _print_row(row: dict) -> None:
 
 def building_scale(sizes, budget_s: float) -> None:
     print("every build state with the complete column's verdict, about 2,000 bricks (target < 3 s):")
-    for name in PRESETS:
+    for name in (*PRESETS, *VARIANTS):
         _print_row(_in_process(name, 2000, load_factor=name == "square", budget_s=budget_s))
     print("\nhow it grows with the number of bricks:")
     for name in ("square", "concave-decagon", "triangle"):
