@@ -45,7 +45,7 @@ JOINT_HORIZON_M = 0.02
 #: load factor (under a second for the 17-layer presets); "states" = without the load factor (a
 #: 10,000-brick `square` in 4 to 6 s); "column" = the complete column only; above the last limit only
 #: the centre-of-mass screen. A column that only friction holds up takes longest: every state of
-#: a 10,000-brick `concave-decagon` in 15 to 23 s, of a 5,000-brick one in 6 to 10 s.
+#: a 10,000-brick `concave-decagon` in 15 to 26 s, of a 5,000-brick one in 6 to 10 s.
 STABILITY_SCOPES = (("full", 200), ("states", 10_000), ("column", 20_000))
 STABILITY_CHOICES = ("auto", "full", "states", "column", "screen")
 
