@@ -78,7 +78,8 @@ def test_a_slab_takes_its_increments_exactly_and_hands_the_rest_on(carried, blen
     assert light.any() and np.all(slab.e[light] == 0)
 
 
-def test_a_held_column_stays_where_it_is_and_the_slab_keeps_its_equations(carried):
+@pytest.mark.parametrize("few_weighted", [False, True])
+def test_a_held_column_stays_where_it_is_and_the_slab_keeps_its_equations(carried, few_weighted):
     c, cont, a, _, r = carried
     chain = _chain(c, cont)
     slab = chain.slabs[1]
@@ -88,8 +89,17 @@ def test_a_held_column_stays_where_it_is_and_the_slab_keeps_its_equations(carrie
     slab.inp[:] = 0.01 * rng.normal(size=len(base.dofs))
     before = slab.x0 + slab.e @ slab.inp
     loaded = np.flatnonzero(base.weights > 0)
+    chosen = rng.choice(loaded, 5, replace=False)
+    if few_weighted:
+        # each contact's other columns weighted but three: they span less than a held column
+        # needs, so its contact's lightest columns take a share too
+        for column in chosen:
+            label = slab.contact[column]
+            group = slab.members[slab.starts[label]:slab.starts[label + 1]]
+            others = group[group != column]
+            base.weights[others[3:]] = 0.0
     held = []
-    for column in rng.choice(loaded, 5, replace=False):
+    for column in chosen:
         if slab.hold(int(column)):
             held.append(int(column))
     assert len(held) >= 3 and slab.holds == len(held)

@@ -196,17 +196,23 @@ class Slab:
         r = self.wrench.shape[2]
         if len(group) < r:
             return False
-        w = self.response.weights[group]
         a_k = self.wrench[group, 0].T  # (r, k): on the upper brick
-        g = (a_k * w) @ a_k.T
-        try:
-            lam = np.linalg.solve(g, self.wrench[c, 0])
-        except np.linalg.LinAlgError:
-            return False
-        v = -w * (a_k.T @ lam)  # with a unit force more at c, no change of the contact's wrench
-        # what the change leaves on both bricks (zero but for round-off)
-        left_w = float(np.abs(np.tensordot(v, self.wrench[group], 1) + self.wrench[c]).max())
-        if not left_w <= 1e-9:
+        w = self.response.weights[group]
+        # Where the free columns with weights span less than the held one needs (measured, a
+        # 2,004-brick 6-point star: 186 of 8,600 holds, each a slab laid anew), its lightest
+        # columns, held where they were when it was laid, take a share too, by their forces.
+        for w in (w, np.where(w > 0.0, w, self.response.x0[group])):
+            g = (a_k * w) @ a_k.T
+            try:
+                lam = np.linalg.solve(g, self.wrench[c, 0])
+            except np.linalg.LinAlgError:
+                lam = np.linalg.lstsq(g, self.wrench[c, 0], rcond=None)[0]
+            v = -w * (a_k.T @ lam)  # with a unit force more at c, no change of the contact's wrench
+            # what the change leaves on both bricks (zero but for round-off)
+            left_w = float(np.abs(np.tensordot(v, self.wrench[group], 1) + self.wrench[c]).max())
+            if left_w <= 1e-9:
+                break
+        else:
             return False
         e_c = self.e[c].copy()
         shift = float(e_c @ self.inp)
