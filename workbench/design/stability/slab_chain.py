@@ -244,7 +244,8 @@ class SlabChain:
         solution or was made too recently (:data:`RESOLVE_PAUSE`), slab ``j`` and the one above
         it at once, then the three above it, the load on the top one's top as the chain handed
         it this state (the slabs above share the change, where slab ``j`` alone cannot carry
-        what it is handed). The slabs are laid anew from those forces, and what ``j`` hands on changes with them.
+        what it is handed). The slabs are laid anew from those forces, and what ``j`` hands on
+        changes with them.
         Returns those changes (at its ``out_dofs``), or None where no such forces exist (the
         slabs as they were). ``restores`` gets what puts each slab back as it was."""
         for first in (j, j - 1, j - 3):
