@@ -273,8 +273,7 @@ class Continuation:
 
     def _lay_chain(self) -> None:
         floor = int(np.searchsorted(self._layer, self._layer[self.k - 1] - BASE_DEPTH_COURSES))
-        chain = SlabChain(self._a, self.r, self.first_column, self.low_brick, self._layer, self._x)
-        chain.reference = self.reference
+        chain = SlabChain(self._a, self.r, self.first_column, self.low_brick, self._layer, self._x, self.reference)
         if floor < 1 or not chain.lay(floor):
             self._no_base_until = self.k + BASE_PAUSE_STATES
             return

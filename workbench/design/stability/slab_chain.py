@@ -77,12 +77,13 @@ class SlabChain:
     (see :func:`~workbench.design.stability.base_response.base_response`); ``x`` (C,) is the
     continuation's certificate, whose slab columns the chain writes when a slab is laid anew or
     the chain is given up (:meth:`write`), ``low_brick`` (C,) each column's lower brick (-1: the
-    ground) and ``layer`` (n,) each brick's course."""
+    ground), ``layer`` (n,) each brick's course and ``reference`` (C,) >= 0 the shape a slab's
+    weights take :data:`SLAB_BLEND` of (None: none)."""
 
-    def __init__(self, a_force, r: int, first_column, low_brick, layer, x):
+    def __init__(self, a_force, r: int, first_column, low_brick, layer, x, reference=None):
         self._a, self.r, self._first_column = a_force, r, first_column
         self._low_brick, self._layer, self._x = low_brick, layer, x
-        self.reference = None
+        self._reference = reference
         # a slab's increments are r per brick of a course (two, where a course is not whole)
         cap = 2 * r * int(np.bincount(np.asarray(layer, np.int64)).max(initial=1))
         self._buffers = SlabBuffers(a_force.shape[1], a_force.shape[0], cap)
@@ -126,7 +127,7 @@ class SlabChain:
         in the buffers: a slab laid anew replaces the one there, ``like``, whose contacts it
         shares)."""
         response = base_response(self._a, self.r, self._first_column, self._x, floor, dofs, lowest, out_dofs,
-                                 share=0.0, light=SLAB_LIGHT, reference=self.reference, blend=SLAB_BLEND)
+                                 share=0.0, light=SLAB_LIGHT, reference=self._reference, blend=SLAB_BLEND)
         if response is None:
             return None
         fc, r = self._first_column, self.r
