@@ -295,8 +295,7 @@ class SlabChain:
             old = self.slabs[i]
             base = old.response
             saved = tuple(v.copy() for v in old.arrays())
-            residual_w = old.residual_w + old.residual_per_dof_w * float(np.abs(old.inp).max(initial=0.0)) \
-                + base.column_scale * self._meta["negative"][i] + (error if i == j else 0.0)
+            residual_w = self._residual_before(i) + (error if i == j else 0.0)
             lo, hi = fc[base.lowest], fc[base.floor]
             self._x[lo:hi] = x[lo - c0:hi - c0]
             slab = self._slab(base.lowest, base.floor, base.dofs, base.out_dofs, residual_w, like=old)
@@ -313,6 +312,13 @@ class SlabChain:
         restores.extend(done)
         self.resolved += 1
         return -(cols[bottom.out_dofs] @ (x - before))
+
+    def _residual_before(self, j: int) -> float:
+        """What slab ``j``'s forces now leave in its equations, carried into a slab laid anew
+        from them: its layings' and holds', its map's at its increments, its round-off's."""
+        slab = self.slabs[j]
+        return (slab.residual_w + slab.residual_per_dof_w * float(np.abs(slab.inp).max(initial=0.0))
+                + slab.response.column_scale * self._meta["negative"][j])
 
     def _restore(self, j: int, old: Slab, saved) -> None:
         """Slab ``j`` put back as ``old`` was, its arrays ``saved``."""
@@ -343,8 +349,7 @@ class SlabChain:
         old = self.slabs[j]
         base = old.response
         c0, c1 = self._first_column[base.lowest], self._first_column[base.floor]
-        residual_w = old.residual_w + old.residual_per_dof_w * float(np.abs(old.inp).max(initial=0.0)) \
-            + base.column_scale * self._meta["negative"][j]
+        residual_w = self._residual_before(j)
         self._x[c0:c1] = old.forces()
         slab = self._slab(base.lowest, base.floor, base.dofs, base.out_dofs, residual_w, like=old)
         if slab is None:
