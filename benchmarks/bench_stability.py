@@ -13,7 +13,8 @@ default (issue 13: near-linear, 2,000 versus 16,000 layers within 1.5x per brick
 
 ``--building-scale`` (issue 26): every build state with the complete column's verdict, per
 preset family and a 6-point star at about 2,000 bricks (targets < 3 s; the tension map of one
-that falls and the load factor of one that stands timed apart, target < 5 s), then how the cost grows with the
+that falls and the load factor of two that stand timed apart, target < 5 s: on one thread and on
+every core, the ratio between them), then how the cost grows with the
 number of bricks (`square`, `concave-decagon` and `triangle` at each of ``--sizes``; the goal
 is close to linear). Each column runs in a process of its own, so its peak memory (target
 < 4 GB) is its own; ``--budget-s`` stops a column that takes longer.
@@ -31,6 +32,7 @@ import time
 from workbench.design import PRESETS, generate_column, preset
 from workbench.design.checks import check_column
 from workbench.design.stability import JointModel, StabilityAnalysis
+from workbench.design.stability.load_factor import parallel_workers
 
 
 def _time(fn):
@@ -64,6 +66,11 @@ def analyse(label, column, margins=True, states=True):
 VARIANTS = {"6-point-star": ("concave-decagon", {"points": 6})}
 
 
+#: The columns whose load factor the building-scale run times: one that its quarter-turn symmetry
+#: halves twice, and one that no symmetry helps (all 8 directions).
+LOAD_FACTOR_COLUMNS = ("square", "concave-decagon")
+
+
 def one_column(name: str, bricks: int, load_factor: bool) -> dict:
     """The verdict and every build state of the preset (or :data:`VARIANTS`) ``name`` at about
     ``bricks`` bricks, in this process: the figures of one row of the building-scale tables."""
@@ -84,9 +91,14 @@ def one_column(name: str, bricks: int, load_factor: bool) -> dict:
     analysis.tension_map()
     row["tension_map_s"] = time.perf_counter() - t1
     if load_factor and verdict.stands:
-        t1 = time.perf_counter()
-        factor = analysis.load_factor()
-        row.update(load_factor_s=time.perf_counter() - t1, load_factor=factor.worst if factor else None)
+        # one thread, then every core (the default), on fresh analyses of the same column
+        for key, workers in (("load_factor_serial_s", 1), ("load_factor_s", None)):
+            again = StabilityAnalysis(column, JointModel(), workers=workers)
+            again.tension_map()
+            t1 = time.perf_counter()
+            factor = again.load_factor()
+            row[key] = time.perf_counter() - t1
+        row.update(load_factor=factor.worst if factor else None, workers=parallel_workers())
     row["peak_memory_gb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1e6
     return row
 
@@ -105,7 +117,9 @@ def _print_row(row: dict) -> None:
         print(f"  {row['name']:<16} ~{row['bricks']:>6} bricks: not finished in {row['timed_out']:.0f} s", flush=True)
         return
     states = "all stand" if row["first_failing"] is None else f"falls at {row['first_failing']}"
-    extra = f", load factor {row['load_factor']:.3f} g in {row['load_factor_s']:.2f} s" if "load_factor_s" in row else ""
+    extra = (f", load factor {row['load_factor']:.3f} g in {row['load_factor_s']:.2f} s on {row['workers']} threads "
+             f"({row['load_factor_serial_s']:.2f} s on one, {row['load_factor_serial_s'] / row['load_factor_s']:.2f}x)"
+             if "load_factor_s" in row else "")
     print(f"  {row['name']:<16} {row['courses']:>5} courses {row['bricks']:>6} bricks: verdict and every state "
           f"{row['states_s']:6.2f} s (verdict {row['verdict_s']:.2f} s, {row['verdict']}; {states}; "
           f"{row['by_paths']} continued or by load paths, {row['by_programme']} by a programme), tension map "
@@ -115,7 +129,7 @@ def _print_row(row: dict) -> None:
 def building_scale(sizes, budget_s: float) -> None:
     print("every build state with the complete column's verdict, about 2,000 bricks (target < 3 s):")
     for name in (*PRESETS, *VARIANTS):
-        _print_row(_in_process(name, 2000, load_factor=name == "square", budget_s=budget_s))
+        _print_row(_in_process(name, 2000, load_factor=name in LOAD_FACTOR_COLUMNS, budget_s=budget_s))
     print("\nhow it grows with the number of bricks:")
     for name in ("square", "concave-decagon", "triangle"):
         last = None

@@ -47,6 +47,11 @@ def _init_remedy_worker(counter) -> None:
     _init_worker(counter)
 
 
+#: The worker's threads for an analysis: one, so that the kernel's main thread keeps a core for
+#: the sliders on a machine of two.
+WORKER_THREADS = 1
+
+
 def _stale(slot: int, generation: int):
     return lambda: _job_generation[slot] != generation
 
@@ -55,7 +60,7 @@ def verdict_in_worker(column, slot: int, generation: int, model: JointModel | No
     """Runs in the worker process: (stands, what decided) for the complete column alone, or None
     when a newer request of the same panel made it stale. ``model``: the panel's joints (dry)."""
     global _last
-    analysis = StabilityAnalysis(column, model or JointModel())
+    analysis = StabilityAnalysis(column, model or JointModel(), workers=WORKER_THREADS)
     try:
         verdict = analysis.column_verdict(cancelled=_stale(slot, generation))
     except AnalysisCancelled:
@@ -70,7 +75,7 @@ def analyse_in_worker(column, margins: bool, slot: int, generation: int, model: 
     between programmes through the shared array)."""
     global _last
     same = _last is not None and _last[:2] == (slot, generation)
-    analysis = _last[2] if same else StabilityAnalysis(column, model or JointModel())
+    analysis = _last[2] if same else StabilityAnalysis(column, model or JointModel(), workers=WORKER_THREADS)
     _last = None
     try:
         return analysis.report(build_states=True, load_factor=margins, cancelled=_stale(slot, generation))

@@ -123,3 +123,69 @@ def test_a_preset_s_friction_programme_and_its_load_factor_match_the_simplex(nam
     r = banded_interior_point(a_load, c_load, u_load, rhs)
     exact = c_load @ simplex(a_load, c_load, u_load, rhs, name)
     assert r is not None and c_load @ r.x == pytest.approx(exact, abs=1e-7)
+
+
+@settings(max_examples=25, deadline=None)
+@given(seed=st.integers(0, 2**31), m=st.integers(1, 60), kd=st.integers(0, 8), k=st.integers(1, 3))
+def test_the_band_factor_and_its_solves_are_lapacks_own(seed, m, kd, k):
+    import scipy.linalg as la
+
+    rng = np.random.default_rng(seed)
+    kd = min(kd, m - 1)
+    g = np.zeros((m, m))
+    for i in range(1, kd + 1):  # a symmetric band, diagonally dominant: positive definite
+        off = rng.normal(size=m - i)
+        g += np.diag(off, -i) + np.diag(off, i)
+    g += np.diag(np.abs(g).sum(axis=1) + 1.0)
+    ab = np.asfortranarray(np.array([np.r_[np.diag(g, -i), np.zeros(i)] for i in range(kd + 1)]))
+    factor = ab.copy(order="F")
+    assert ne.band_cholesky(factor)
+    assert np.allclose(factor, la.cholesky_banded(ab, lower=True), rtol=1e-13, atol=1e-13)
+    b = rng.normal(size=(m, k))
+    assert np.allclose(ne.band_solve(factor, b), np.linalg.solve(g, b), rtol=1e-9, atol=1e-9)
+    assert np.allclose(ne.band_solve(factor, b[:, 0]), np.linalg.solve(g, b[:, 0]), rtol=1e-9, atol=1e-9)
+    not_definite = ab.copy(order="F")
+    not_definite[0, m // 2] = -1.0
+    assert not ne.band_cholesky(not_definite)
+
+
+def test_a_row_order_the_caller_knows_is_taken_only_where_it_is_narrower():
+    a, cost, ub, b = _banded_programme(3, 40, 4)
+    perm = np.random.default_rng(1).permutation(a.shape[0])
+    scrambled = a[perm].tocsc()
+    scrambled.sort_indices()
+    back = np.argsort(perm)  # the build order of the scrambled rows: a band of two blocks
+    order, kd = banded_order(scrambled, back)
+    assert kd <= 7 and np.array_equal(order, back)
+    # a worse hint for rows already in build order is not taken
+    a.sort_indices()
+    _, natural = banded_order(a)
+    order, kd = banded_order(a, perm)
+    assert kd <= natural and (order is None or not np.array_equal(order, perm))
+
+
+def test_courses_folded_flat_give_a_star_column_a_narrower_band():
+    from workbench.design import generate_column, preset
+    from workbench.design.stability import JointModel
+    from workbench.design.stability.contacts import column_contacts
+    from workbench.design.stability.programmes import EquilibriumSystem, folded_courses
+
+    c = generate_column(preset("concave-decagon", layers=20))
+    order = folded_courses(c.positions_m[:, :2], c.layer)
+    assert np.array_equal(np.sort(order), np.arange(len(c)))
+    assert np.all(np.diff(c.layer[order]) >= 0)  # course by course
+    centre = c.positions_m[:, :2].mean(axis=0)
+    angle = np.arctan2(*(c.positions_m[order, :2] - centre).T[::-1])
+    for k in range(c.n_layers):  # in a course, by the size of the angle from +x
+        assert np.all(np.diff(np.abs(angle[c.layer[order] == k])) >= 0)
+    s = EquilibriumSystem(c, column_contacts(c), JointModel())
+    for friction in (True, False):
+        a = s.programme(len(c), friction)[0].tocsc()
+        a.sort_indices()
+        _, natural = banded_order(a)
+        order, folded = banded_order(a, s.row_order(len(c), friction))
+        assert order is not None and folded < 0.8 * natural
+        # a build state's rows, its top course partial, folded the same way
+        k = len(c) - 4
+        rows = s.row_order(k, friction)
+        assert np.array_equal(np.sort(rows), np.arange(s.state_size(k, friction)[0]))

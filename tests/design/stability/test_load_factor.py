@@ -99,3 +99,70 @@ def test_a_brick_moved_off_its_twin_breaks_the_symmetry():
     pos[5, 0] += 1e-4
     moved = Column(positions_m=pos, yaw_rad=c.yaw_rad, layer=c.layer, index=c.index, brick_dims_m=c.brick_dims_m)
     assert turn_symmetric(c) and not turn_symmetric(moved)
+
+
+def _star_system(layers=10):
+    from workbench.design import generate_column, preset
+
+    c = generate_column(preset("concave-decagon", layers=layers))
+    return EquilibriumSystem(c, column_contacts(c), JointModel())
+
+
+def test_directions_solved_side_by_side_are_the_ones_solved_in_turn():
+    import numpy as np
+
+    s = _star_system()
+    one = load_factors(s, workers=1).factors
+    assert np.isfinite(one).all() and np.ptp(one) > 1e-4  # no symmetry maps these directions onto each other
+    assert np.array_equal(load_factors(s, workers=2).factors, one)  # bit for bit: one BLAS thread each
+    assert np.array_equal(load_factors(s, workers=3, which=[5, 1]).factors[[5, 1]], one[[5, 1]])
+    assert np.isnan(np.delete(load_factors(s, workers=3, which=[5, 1]).factors, [5, 1])).all()
+
+
+@pytest.mark.parametrize("workers", [1, 2])
+def test_a_search_for_a_margin_starts_no_direction_after_one_below_it(monkeypatch, workers):
+    import numpy as np
+
+    from workbench.design.stability import load_factor as module
+
+    s = _star_system()
+    started = []
+    factor_in = module._factor_in
+    monkeypatch.setattr(module, "_factor_in", lambda *a: started.append(1) or factor_in(*a))
+    f = load_factors(s, stop_below=10.0, workers=workers)  # every direction is below 10 g
+    assert len(started) == workers and np.sum(np.isfinite(f.factors)) == workers
+    assert f.worst < 10.0
+
+
+@pytest.mark.parametrize("workers", [1, 2])
+def test_a_cancelled_load_factor_raises_and_starts_nothing_more(monkeypatch, workers):
+    from workbench.design.stability import load_factor as module
+    from workbench.design.stability.model import AnalysisCancelled
+
+    s = _star_system()
+    started = []
+    factor_in = module._factor_in
+    monkeypatch.setattr(module, "_factor_in", lambda *a: started.append(1) or factor_in(*a))
+    checks = []  # asked before each direction starts: cancelled at the second
+
+    def cancelled():
+        checks.append(1)
+        return len(checks) >= 2
+
+    with pytest.raises(AnalysisCancelled):
+        load_factors(s, cancelled=cancelled, workers=workers)
+    assert len(started) == 1 and len(checks) == 2
+
+
+def test_the_threads_are_the_cores_unless_the_environment_says_fewer(monkeypatch):
+    from workbench.design.stability.load_factor import parallel_workers
+
+    monkeypatch.delenv("OMP_NUM_THREADS", raising=False)
+    cores = parallel_workers()
+    assert cores >= 1
+    monkeypatch.setenv("OMP_NUM_THREADS", "1")  # as Dask tells its workers
+    assert parallel_workers() == 1
+    monkeypatch.setenv("OMP_NUM_THREADS", "1000")
+    assert parallel_workers() == cores
+    monkeypatch.setenv("OMP_NUM_THREADS", "many")
+    assert parallel_workers() == cores

@@ -41,11 +41,14 @@ def _check(cancelled) -> None:
 class StabilityAnalysis:
     """The stages of the stability analysis of ``column`` under ``model`` (dry, mu = 0.6 by
     default), each computed on first use and kept (see the module docstring). The contacts are
-    computed once, for the screen and the programmes alike."""
+    computed once, for the screen and the programmes alike. ``workers``: the threads the load
+    factor's directions may run on (None: every core this process may use,
+    :func:`~workbench.design.stability.load_factor.parallel_workers`)."""
 
-    def __init__(self, column: Column, model: JointModel | None = None):
+    def __init__(self, column: Column, model: JointModel | None = None, *, workers: int | None = None):
         self.column = column
         self.model = model or JointModel()
+        self.workers = workers
         self._timings_s: dict[str, float] = {}
         self._screen: ComScreen | None = None
         self._verdict: StateResult | None = None
@@ -130,7 +133,8 @@ class StabilityAnalysis:
         if self._load_factor is None:
             if not len(self.column) or not self.tension_map(cancelled).stands:
                 return None
-            factor = load_factors(self._system, cancelled=cancelled, stop_below=stop_below, which=which)
+            factor = load_factors(self._system, cancelled=cancelled, stop_below=stop_below, which=which,
+                                  workers=self.workers)
             if not np.isnan(factor.factors).any():
                 self._load_factor = factor
                 self._timings_s["load_factor"] = factor.time_s

@@ -74,12 +74,13 @@ class InteriorPointResult:
 
 
 def banded_interior_point(a, cost, ub, rhs, tol_feas: float = TOL_FEAS, tol_gap: float = TOL_GAP,
-                          max_iterations: int = MAX_ITERATIONS, band: Band | None = None) -> InteriorPointResult | None:
+                          max_iterations: int = MAX_ITERATIONS, band: Band | None = None,
+                          order: np.ndarray | None = None) -> InteriorPointResult | None:
     """min cost.x subject to a x = rhs, 0 <= x <= ub (a: (m, n) sparse; ub may be infinite) by
     the banded predictor-corrector method (see the module docstring); None where its band is too
     wide or it does not converge. ``band``: :func:`band_of` this programme (or one with the same
-    sparse columns and bounds), made here if None."""
-    band = band or band_of(a, ub)
+    sparse columns and bounds), made here if None, trying the row order ``order``."""
+    band = band or band_of(a, ub, order)
     if band is None:
         return None
     # One BLAS thread: a band this narrow gains nothing from more, and threads that wait for a

@@ -222,7 +222,8 @@ def _by_interior_point(system: EquilibriumSystem, k: int, with_friction: bool):
     for friction in ((True,) if with_friction else (False, True)):
         t1 = time.perf_counter()
         block, cost, ub, kind, rhs, n_dir, n_v = system.programme(k, friction=friction)
-        x = interior_point(block, cost, ub, rhs, f"equilibrium programme of {k} bricks")
+        x = interior_point(block, cost, ub, rhs, f"equilibrium programme of {k} bricks",
+                           order=system.row_order(k, friction))
         r = system.state_result(k, x, kind, n_dir, n_v, "friction model" if friction else "vertical forces",
                                 block.shape, time.perf_counter() - t1, least_tension=friction)
         if r.stands:

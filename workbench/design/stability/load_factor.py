@@ -10,16 +10,19 @@ quarter turn in directions a quarter turn apart: half or a quarter of the progra
 
 from __future__ import annotations
 
+import os
 import time
+from concurrent.futures import FIRST_COMPLETED, ThreadPoolExecutor, wait
 from dataclasses import dataclass
 
 import numpy as np
 import scipy.sparse as sp
+from threadpoolctl import threadpool_limits
 
 from workbench.design.stability.banded_interior_point import banded_interior_point
 from workbench.design.stability.lp import interior_point
 from workbench.design.stability.model import MORTAR_COST, AnalysisCancelled
-from workbench.design.stability.normal_equations import band_of
+from workbench.design.stability.normal_equations import Band, band_of
 from workbench.design.stability.programmes import EquilibriumSystem
 
 #: Horizontal load directions tried for the load factor (every 45 degrees).
@@ -114,28 +117,43 @@ def narrowest_first(column, which, directions: int = LOAD_DIRECTIONS) -> tuple[i
     return tuple(int(which[i]) for i in np.argsort(width, kind="stable"))
 
 
-def _factor_in(a_used, cost_used, ub_used, rhs, load_x, load_y, bands: dict) -> float | None:
+def _load_column(n: int, load_x, load_y) -> sp.csc_matrix:
+    """The sideways loads ``load_x``, ``load_y`` (n,) on the horizontal rows of n bricks, one
+    column (6n, 1)."""
+    bricks = np.arange(n)
+    rows = np.r_[6 * bricks, 6 * bricks + 1]
+    return sp.csc_matrix((np.r_[load_x, load_y], (rows, np.zeros(2 * n, int))), shape=(6 * n, 1))
+
+
+def _shared_band(a_used, ub_used, n: int, order) -> Band | None:
+    """The band every direction's programme shares: the load column is dense (more than a few
+    bricks), the rest the same; None where there is none to share."""
+    ones = np.ones(n)
+    band = band_of(sp.hstack([a_used, _load_column(n, ones, ones)], format="csc"), np.r_[ub_used, MAX_LOAD_FACTOR],
+                   order)
+    return band if band is not None and band.n_sparse == len(band.columns) - 1 else None
+
+
+def _factor_in(a_used, cost_used, ub_used, rhs, load_x, load_y, band: Band | None, order) -> float | None:
     """The largest factor f for which the contact forces ``a_used`` (6n rows, compressions and
     mortar) carry the weights ``rhs`` plus f times the sideways loads ``load_x``, ``load_y`` (n,)
     at the bricks' centres (brick weights); None where not even the weights alone are carried.
 
     One load-factor column on every brick's horizontal rows, which the banded interior point
-    method keeps out of its band. Where it does not converge, one variable per brick chained
+    method keeps out of its band (``band``: :func:`_shared_band`, made here if None, trying the
+    row order ``order``). Where it does not converge, one variable per brick chained
     equal instead, for Clarabel: a dense column makes its KKT factor dense (measured 2x slower)
     and its answer, almost solved, 3.5 % low on a 250-course `square`.
     """
     n = len(load_x)
-    bricks = np.arange(n)
-    rows = np.r_[6 * bricks, 6 * bricks + 1]
-    load = sp.csc_matrix((np.r_[load_x, load_y], (rows, np.zeros(2 * n, int))), shape=(6 * n, 1))
-    a, upper = sp.hstack([a_used, load], format="csc"), np.r_[ub_used, MAX_LOAD_FACTOR]
-    band = bands.get("dense") or band_of(a, upper)
-    if band is not None and band.n_sparse == len(band.columns) - 1:
-        bands["dense"] = band  # the load column is dense: the directions differ only there, one band
+    a, upper = sp.hstack([a_used, _load_column(n, load_x, load_y)], format="csc"), np.r_[ub_used, MAX_LOAD_FACTOR]
+    band = band or band_of(a, upper, order)
     r = None if band is None else banded_interior_point(
         a, np.r_[cost_used, -1.0], upper, rhs, tol_feas=LOAD_FACTOR_FEASIBILITY, tol_gap=LOAD_FACTOR_GAP, band=band)
     if r is not None:
         return float(r.x[-1])
+    bricks = np.arange(n)
+    rows = np.r_[6 * bricks, 6 * bricks + 1]
     loads = sp.csc_matrix((np.r_[load_x, load_y], (rows, np.r_[bricks, bricks])), shape=(6 * n, n))
     chain = sp.csc_matrix((np.r_[np.ones(n - 1), -np.ones(n - 1)], (np.r_[bricks[:-1], bricks[:-1]],
                           np.r_[bricks[:-1], bricks[1:]])), shape=(max(n - 1, 0), n))
@@ -148,37 +166,81 @@ def _factor_in(a_used, cost_used, ub_used, rhs, load_x, load_y, bands: dict) -> 
     return None if x is None else float(x[a_used.shape[1]])
 
 
+def parallel_workers() -> int:
+    """The threads a load factor's directions may run on: the cores this process may use, or
+    fewer where ``OMP_NUM_THREADS`` says so (Dask's workers, one thread each, are told 1)."""
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+    try:
+        return max(1, min(cores, int(os.environ.get("OMP_NUM_THREADS", cores))))
+    except ValueError:
+        return cores
+
+
 def load_factors(system: EquilibriumSystem, n_bricks: int | None = None, directions: int = LOAD_DIRECTIONS,
-                 cancelled=None, stop_below: float | None = None, which=None) -> LoadFactor:
+                 cancelled=None, stop_below: float | None = None, which=None,
+                 workers: int | None = None) -> LoadFactor:
     """The load factor of the first ``n_bricks`` bricks (all when None) in each of ``directions``
     directions. ``cancelled``: a callable checked between directions; when it returns True,
-    :class:`~workbench.design.stability.model.AnalysisCancelled` is raised. ``stop_below``: stop
-    at the first direction whose factor is below it (the directions not computed are NaN; the
-    worst is then that direction's, an upper bound of the true worst). ``which``: the indices of
-    the directions to compute, in that order (None: all); the others are NaN."""
+    :class:`~workbench.design.stability.model.AnalysisCancelled` is raised. ``stop_below``: start
+    no direction after the first whose factor is below it (those not computed are NaN; the worst
+    is then an upper bound of the true worst). ``which``: the indices of the directions to
+    compute, in that order (None: all); the others are NaN. ``workers``: threads, each solving
+    one direction at a time (None: :func:`parallel_workers`); a direction's answer does not
+    depend on them (one BLAS thread each)."""
     n = system.contacts.n_bricks if n_bricks is None else n_bricks
     block, cost, ub, kind, rhs, n_dir, n_v = system.programme(n, friction=True)
     used = np.flatnonzero(kind < 2)  # no tension beyond the mortar's capacity
-    a_used = block[:, used]
+    a_used, ub_used = block[:, used], ub[used]
     cost_used = np.where(kind[used] == 1, MORTAR_COST, 0.0)
-    bands: dict = {}
+    order = system.row_order(n, friction=True)
     mass = system.column.relative_mass()[:n]  # the load is a fraction of each brick's own weight
     out = np.full(directions, np.nan)
     t0 = time.perf_counter()
-    order = list(range(directions) if which is None else which)
     period = symmetry_period(system.column, n, directions)
-    for i in order:
-        twins = [] if period is None else [(i + j * period) % directions for j in range(1, directions // period)]
-        done = [j for j in twins if not np.isnan(out[j])]
-        if done:
-            out[i] = out[done[0]]  # a direction the column's symmetry turns onto one already computed
-            continue
+    todo: list[int] = []  # one direction of each class the column's symmetry turns onto each other
+    for i in (range(directions) if which is None else which):
+        if period is None or all((i + j * period) % directions not in todo for j in range(1, directions // period)):
+            todo.append(int(i))
+    band = _shared_band(a_used, ub_used, n, order)
+
+    def factor(i: int) -> float:
+        ang = 2 * np.pi * i / directions
+        f = _factor_in(a_used, cost_used, ub_used, rhs, mass * np.cos(ang), mass * np.sin(ang), band, order)
+        return 0.0 if f is None else max(f, 0.0)
+
+    def check():
         if cancelled is not None and cancelled():
             raise AnalysisCancelled()
-        ang = 2 * np.pi * i / directions
-        factor = _factor_in(a_used, cost_used, ub[used], rhs, mass * np.cos(ang), mass * np.sin(ang), bands)
-        out[i] = 0.0 if factor is None else max(factor, 0.0)
-        if stop_below is not None and out[i] < stop_below:
-            break
+
+    workers = min(parallel_workers() if workers is None else max(1, int(workers)), len(todo))
+    if workers <= 1:
+        for i in todo:
+            check()
+            out[i] = factor(i)
+            if stop_below is not None and out[i] < stop_below:
+                break
+    else:
+        # One BLAS thread for all: each solver's own limit, entered and left by threads in turn,
+        # would otherwise restore the library's threads under another.
+        with threadpool_limits(limits=1, user_api="blas"), ThreadPoolExecutor(workers) as pool:
+            running: dict = {}
+            queue = list(todo)
+            while queue or running:
+                stop = stop_below is not None and np.nanmin(out, initial=np.inf) < stop_below
+                while queue and len(running) < workers and not stop:
+                    check()
+                    i = queue.pop(0)
+                    running[pool.submit(factor, i)] = i
+                if not running:
+                    break
+                done, _ = wait(running, return_when=FIRST_COMPLETED)
+                for future in done:
+                    out[running.pop(future)] = future.result()
+    for i in range(directions):  # the directions the column's symmetry turns onto one computed
+        if np.isnan(out[i]) and period is not None and (which is None or i in which):
+            twins = [(i + j * period) % directions for j in range(1, directions // period)]
+            done_twins = [j for j in twins if not np.isnan(out[j])]
+            if done_twins:
+                out[i] = out[done_twins[0]]
     out.setflags(write=False)
     return LoadFactor(out, time.perf_counter() - t0)

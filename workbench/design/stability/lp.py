@@ -54,7 +54,7 @@ def simplex(a, cost, ub, rhs, what: str, presolve: bool = True) -> np.ndarray:
 
 
 def interior_point(a, cost, ub, rhs, what: str, allow_infeasible: bool = False, almost=None,
-                   gap: float | None = None) -> np.ndarray | None:
+                   gap: float | None = None, order: np.ndarray | None = None) -> np.ndarray | None:
     """The same programme by an interior point method: the banded one of
     :mod:`~workbench.design.stability.banded_interior_point` (measured on 2,000-brick columns'
     friction programmes: 0.35 to 0.88 s, against Clarabel's 1.8 to 4.4 s), where it does not converge
@@ -68,7 +68,8 @@ def interior_point(a, cost, ub, rhs, what: str, allow_infeasible: bool = False, 
     (and by default) the next method solves it. Measured: a 2,000-brick `polynomial`'s
     friction programme, almost solved in 4.2 s, took the simplex 102 s more. ``gap``: the
     relative and absolute objective gap to stop at (Clarabel's default 1e-8), for an answer that
-    is a figure rather than a proof.
+    is a figure rather than a proof. ``order``: a row order for the banded method to try (a
+    column's programme: :meth:`~workbench.design.stability.programmes.EquilibriumSystem.row_order`).
 
     The friction programmes are large and degenerate: HiGHS's simplex and its interior point
     method (which solves its normal equations iteratively) took 17 to 50 s on a 600-brick
@@ -78,7 +79,7 @@ def interior_point(a, cost, ub, rhs, what: str, allow_infeasible: bool = False, 
     """
     import clarabel
 
-    banded = banded_interior_point(a, cost, ub, rhs, tol_gap=TOL_GAP if gap is None else gap)
+    banded = banded_interior_point(a, cost, ub, rhs, tol_gap=TOL_GAP if gap is None else gap, order=order)
     if banded is not None and (banded.solved or (almost is not None and almost(banded.x))):
         return banded.x
     m, n = a.shape

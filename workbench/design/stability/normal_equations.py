@@ -10,17 +10,22 @@ the row order, the columns taken in runs of a contact's rows (summed densely, th
 the dense columns (a load on every brick) kept out of the band. :class:`NormalEquations` builds
 the band at each step's ``D``, scales it to a unit diagonal, factors it by LAPACK's ``pbtrf``
 and solves with it, the dense columns added by the Sherman-Morrison-Woodbury formula.
+
+The factor and its solves call LAPACK through ``ctypes``, which lets go of the GIL for the call
+(SciPy's wrappers of ``pbtrf`` and ``pbtrs`` hold it: two threads factoring at once took 1.25
+times as long as one after the other, measured), so that threads can solve programmes side by
+side (the load factor's directions).
 """
 
 from __future__ import annotations
 
+import ctypes
 from dataclasses import dataclass
 
 import numpy as np
 import scipy.linalg as la
 import scipy.sparse as sp
 from numba import njit
-from scipy.linalg.lapack import dpbtrs
 
 #: Most half-width (rows) the band is built for: beyond it a general sparse solver is cheaper.
 MAX_HALF_WIDTH = 400
@@ -33,9 +38,12 @@ DENSE_COLUMN_ROWS = GROUP_ROWS
 MAX_DENSE_COLUMNS = 16
 
 
-def banded_order(a: sp.csc_matrix) -> tuple[np.ndarray | None, int]:
-    """The row order that gives ``a a^T`` the narrower band, build order (None) or reverse
-    Cuthill-McKee, and its half-width."""
+def banded_order(a: sp.csc_matrix, hint: np.ndarray | None = None) -> tuple[np.ndarray | None, int]:
+    """The row order that gives ``a a^T`` the narrowest band, and its half-width: build order
+    (None), ``hint`` (an order of the rows the caller knows to suit them: a column's courses,
+    each folded flat, :func:`~workbench.design.stability.programmes.folded_courses`) or
+    reverse Cuthill-McKee. An order is a permutation of the rows: the first row of the band is
+    row ``order[0]``."""
     from scipy.sparse.csgraph import reverse_cuthill_mckee
 
     def half_width(indptr, indices):
@@ -47,16 +55,23 @@ def banded_order(a: sp.csc_matrix) -> tuple[np.ndarray | None, int]:
         hi = np.maximum.reduceat(indices, starts[used])
         return int((hi - lo).max())
 
-    natural = half_width(a.indptr, a.indices)
-    if natural <= 16:  # a band this narrow is not worth the reordering's cost
-        return None, natural
+    def permuted(order):
+        rank = np.empty_like(order)
+        rank[order] = np.arange(len(order))
+        return half_width(a.indptr, rank[a.indices].astype(a.indices.dtype))
+
+    best: tuple[np.ndarray | None, int] = (None, half_width(a.indptr, a.indices))
+    if best[1] <= 16:  # a band this narrow is not worth the reordering's cost
+        return best
+    if hint is not None:
+        hinted = permuted(hint)
+        if hinted < best[1]:
+            best = (hint, hinted)
     pattern = sp.csr_matrix((np.ones(a.nnz), a.indices, a.indptr), shape=a.shape[::-1])  # a^T, by rows
     g = (pattern.T @ pattern).tocsr()
     order = reverse_cuthill_mckee(g, symmetric_mode=True)
-    rank = np.empty_like(order)
-    rank[order] = np.arange(len(order))
-    permuted = half_width(a.indptr, rank[a.indices].astype(a.indices.dtype))
-    return (order, permuted) if permuted < natural else (None, natural)
+    width = permuted(order)
+    return (order, width) if width < best[1] else best
 
 
 @njit(cache=True, nogil=True)
@@ -179,11 +194,12 @@ class Band:
     groups: tuple
 
 
-def band_of(a, ub) -> Band | None:
+def band_of(a, ub, order: np.ndarray | None = None) -> Band | None:
     """The band of the programme with matrix ``a`` (m, n) and upper bounds ``ub`` (n,); valid for
     every programme with the same sparse columns and bounds (a load factor's directions differ
-    only in their dense column). None where it has more than :data:`MAX_DENSE_COLUMNS` dense
-    columns or its band is wider than :data:`MAX_HALF_WIDTH`."""
+    only in their dense column). ``order``: a row order to try (:func:`banded_order`'s hint).
+    None where it has more than :data:`MAX_DENSE_COLUMNS` dense columns or its band is wider
+    than :data:`MAX_HALF_WIDTH`."""
     a = sp.csc_matrix(a, dtype=float)
     keep = np.flatnonzero(np.asarray(ub, float) > 0)  # a column with no room is 0
     counts = np.diff(a.indptr)[keep]
@@ -191,7 +207,7 @@ def band_of(a, ub) -> Band | None:
     if len(dense) > MAX_DENSE_COLUMNS or not a.shape[0] or not len(keep):
         return None
     a_sparse = a[:, sparse]
-    order, kd = banded_order(a_sparse)
+    order, kd = banded_order(a_sparse, order)
     if kd > MAX_HALF_WIDTH:
         return None
     if order is not None:
@@ -200,6 +216,46 @@ def band_of(a, ub) -> Band | None:
     a_sparse.sort_indices()
     return Band(np.r_[sparse, dense], len(sparse), order, kd, a_sparse, a_sparse.T.tocsr(),
                 column_groups(a_sparse))
+
+
+def _lapack(name: str, n_args: int):
+    """SciPy's LAPACK routine ``name`` as a ctypes function of ``n_args`` pointers (Fortran's
+    calling convention: every argument by reference)."""
+    from scipy.linalg import cython_lapack
+
+    capsule = cython_lapack.__pyx_capi__[name]
+    api = ctypes.pythonapi
+    api.PyCapsule_GetName.restype, api.PyCapsule_GetName.argtypes = ctypes.c_char_p, [ctypes.py_object]
+    api.PyCapsule_GetPointer.restype = ctypes.c_void_p
+    api.PyCapsule_GetPointer.argtypes = [ctypes.py_object, ctypes.c_char_p]
+    address = api.PyCapsule_GetPointer(capsule, api.PyCapsule_GetName(capsule))
+    return ctypes.CFUNCTYPE(None, *[ctypes.c_void_p] * n_args)(address)
+
+
+_DPBTRF, _DPBTRS = _lapack("dpbtrf", 6), _lapack("dpbtrs", 9)
+
+
+def _int(v: int):
+    return ctypes.byref(ctypes.c_int(int(v)))
+
+
+def band_cholesky(ab: np.ndarray) -> bool:
+    """Factors the lower band ``ab`` (kd + 1, m), Fortran order, in place (LAPACK's ``dpbtrf``):
+    False where it is not positive definite."""
+    info = ctypes.c_int(0)
+    _DPBTRF(b"L", _int(ab.shape[1]), _int(ab.shape[0] - 1), ab.ctypes.data, _int(ab.shape[0]), ctypes.byref(info))
+    return info.value == 0
+
+
+def band_solve(factor: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """The solution of ``L L^T y = b`` for the lower band factor ``factor`` (:func:`band_cholesky`)
+    and ``b`` (m,) or (m, k): a new array (LAPACK's ``dpbtrs``)."""
+    y = np.array(b, dtype=float, order="F")
+    info = ctypes.c_int(0)
+    m = factor.shape[1]
+    _DPBTRS(b"L", _int(m), _int(factor.shape[0] - 1), _int(1 if y.ndim == 1 else y.shape[1]), factor.ctypes.data,
+            _int(factor.shape[0]), y.ctypes.data, _int(m), ctypes.byref(info))
+    return y
 
 
 class NormalEquations:
@@ -231,11 +287,9 @@ class NormalEquations:
         for reg in (1e-13, 1e-10, 1e-7):
             work = self.band_t.T.copy(order="F")
             work[0] += reg
-            try:
-                self.factor = la.cholesky_banded(work, lower=True, overwrite_ab=True, check_finite=False)
+            if band_cholesky(work):
+                self.factor = work
                 break
-            except la.LinAlgError:
-                continue
         else:
             return False
         if self.a_dense.shape[1]:
@@ -249,8 +303,7 @@ class NormalEquations:
 
     def _band_inverse(self, r):
         scale = self.scale if r.ndim == 1 else self.scale[:, None]
-        y, info = dpbtrs(self.factor, scale * r, lower=1, overwrite_b=1)
-        return scale * y.reshape(r.shape)
+        return scale * band_solve(self.factor, scale * r)
 
     def _apply_inverse(self, r):
         y = self._band_inverse(r)

@@ -137,6 +137,25 @@ def _rows(friction: bool) -> np.ndarray:
     return np.arange(6) if friction else np.array([2, 3, 4])
 
 
+def folded_courses(xy: np.ndarray, layer: np.ndarray) -> np.ndarray:
+    """The bricks course by course, each course's ring folded flat: ordered by the size of their
+    angle about the column's axis (from +x, either way), the one above +x before the one below.
+
+    xy : (n, 2) float, the bricks' centres, metres; layer : (n,) int. Returns (n,) int, the
+    bricks in that order.
+
+    Why: in build order a course goes round its ring, so its first and last bricks touch and the
+    brick above its first comes a whole course later: a programme's band (its rows in that
+    order) spans two courses. Folded, bricks that touch in a ring are at most about two apart,
+    and one above another about a course apart at any angle, the layers' turn notwithstanding:
+    measured on the friction programme of a 200-course `concave-decagon`, a half-width of 119
+    rows -> 83 (95 -> 65 for a 250-course `square`; a banded factor costs as its square).
+    """
+    centre = xy.mean(axis=0)
+    angle = np.arctan2(xy[:, 1] - centre[1], xy[:, 0] - centre[0])
+    return np.lexsort((angle < 0, np.abs(angle), layer))
+
+
 @dataclass(frozen=True, eq=False)
 class EquilibriumSystem:
     """A column, its contacts and a joint model, with the programmes' matrices assembled once.
@@ -237,6 +256,17 @@ class EquilibriumSystem:
     def friction(self):
         return self._assemble(friction=True)
 
+    @cached_property
+    def _folded(self) -> np.ndarray:
+        return folded_courses(self.column.positions_m[:, :2], self.column.layer)
+
+    def row_order(self, n_bricks: int, friction: bool) -> np.ndarray:
+        """(rows,) int: the rows of the state's friction (or vertical-force) programme with its
+        bricks in the order of :func:`folded_courses`, for the banded solver to try."""
+        bricks = self._folded[self._folded < n_bricks]
+        n_rows = len(_rows(friction))
+        return (n_rows * bricks[:, None] + np.arange(n_rows)).ravel()
+
     def state_size(self, n_bricks: int, friction: bool = True) -> tuple[int, int]:
         """(rows, columns) of the state's friction (or vertical-force) programme."""
         _, n_v = self.contacts.n_in_state(n_bricks)
@@ -282,7 +312,8 @@ class EquilibriumSystem:
             x = self.friction_solution  # the same programme, by the same method
         elif large or (friction and self.model.dry):
             x = interior_point(block, cost, ub, rhs, f"equilibrium programme of {n_bricks} bricks",
-                               almost=lambda x: self._clearly_falls(x, kind, n_bricks))
+                               almost=lambda x: self._clearly_falls(x, kind, n_bricks),
+                               order=self.row_order(n_bricks, friction))
         else:
             x = simplex(block, cost, ub, rhs, f"equilibrium programme of {n_bricks} bricks")
         return self.state_result(n_bricks, x, kind, n_dir, n_v, "friction model" if friction else "vertical forces",
@@ -381,8 +412,10 @@ class EquilibriumSystem:
         (2V or 3V,) float, brick weights. An interior solution spreads the load over every
         support it can, where the simplex stops at a vertex with most forces zero: it is the
         load paths' reference, and a large column's verdict."""
-        block, cost, ub, _, rhs, _, _ = self.programme(self.contacts.n_bricks, friction=False)
-        return interior_point(block, cost, ub, rhs, "vertical-force programme of the column")
+        n = self.contacts.n_bricks
+        block, cost, ub, _, rhs, _, _ = self.programme(n, friction=False)
+        return interior_point(block, cost, ub, rhs, "vertical-force programme of the column",
+                              order=self.row_order(n, friction=False))
 
     @property
     def _reference_bricks(self) -> int:
@@ -397,7 +430,7 @@ class EquilibriumSystem:
         n = self._reference_bricks
         block, cost, ub, kind, rhs, _, _ = self.programme(n, friction=True)
         return interior_point(block, cost, ub, rhs, f"equilibrium programme of {n} bricks",
-                              almost=lambda x: self._clearly_falls(x, kind, n))
+                              almost=lambda x: self._clearly_falls(x, kind, n), order=self.row_order(n, friction=True))
 
     @cached_property
     def friction_reference(self) -> np.ndarray:
@@ -422,7 +455,8 @@ class EquilibriumSystem:
             x = self.column_vertical_forces
         else:
             block, cost, ub, _, rhs, _, _ = self.programme(n, friction=False)
-            x = interior_point(block, cost, ub, rhs, f"vertical-force programme of {n} bricks")
+            x = interior_point(block, cost, ub, rhs, f"vertical-force programme of {n} bricks",
+                               order=self.row_order(n, friction=False))
         kind = self.vertical[3][:len(x)]  # per column: 0 contact force, 1 mortar, 2 beyond
         out = np.zeros(self.contacts.n_vertices)
         size = x[kind == 0] + (x[kind == 1] if not self.model.dry else 0.0)  # one of the two is ~0 at a vertex
