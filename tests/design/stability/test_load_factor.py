@@ -119,30 +119,32 @@ def test_directions_solved_side_by_side_are_the_ones_solved_in_turn():
     assert np.isnan(np.delete(load_factors(s, workers=3, which=[5, 1]).factors, [5, 1])).all()
 
 
-@pytest.mark.parametrize("workers", [1, 2])
-def test_a_search_for_a_margin_starts_no_direction_after_one_below_it(monkeypatch, workers):
-    import numpy as np
-
+@pytest.fixture
+def started(monkeypatch):
+    """The directions whose programme has started, one entry each."""
     from workbench.design.stability import load_factor as module
 
-    s = _star_system()
-    started = []
+    out = []
     factor_in = module._factor_in
-    monkeypatch.setattr(module, "_factor_in", lambda *a: started.append(1) or factor_in(*a))
+    monkeypatch.setattr(module, "_factor_in", lambda *a: out.append(1) or factor_in(*a))
+    return out
+
+
+@pytest.mark.parametrize("workers", [1, 2])
+def test_a_search_for_a_margin_starts_no_direction_after_one_below_it(started, workers):
+    import numpy as np
+
+    s = _star_system()
     f = load_factors(s, stop_below=10.0, workers=workers)  # every direction is below 10 g
     assert len(started) == workers and np.sum(np.isfinite(f.factors)) == workers
     assert f.worst < 10.0
 
 
 @pytest.mark.parametrize("workers", [1, 2])
-def test_a_cancelled_load_factor_raises_and_starts_nothing_more(monkeypatch, workers):
-    from workbench.design.stability import load_factor as module
+def test_a_cancelled_load_factor_raises_and_starts_nothing_more(started, workers):
     from workbench.design.stability.model import AnalysisCancelled
 
     s = _star_system()
-    started = []
-    factor_in = module._factor_in
-    monkeypatch.setattr(module, "_factor_in", lambda *a: started.append(1) or factor_in(*a))
     checks = []  # asked before each direction starts: cancelled at the second
 
     def cancelled():
