@@ -197,10 +197,10 @@ def load_factors(system: EquilibriumSystem, n_bricks: int | None = None, directi
     out = np.full(directions, np.nan)
     t0 = time.perf_counter()
     period = symmetry_period(system.column, n, directions)
-    todo: list[int] = []  # one direction of each class the column's symmetry turns onto each other
+    to_solve: list[int] = []  # one direction of each class the column's symmetry turns onto each other
     for i in (range(directions) if which is None else which):
-        if period is None or all((i + j * period) % directions not in todo for j in range(1, directions // period)):
-            todo.append(int(i))
+        if period is None or all((i + j * period) % directions not in to_solve for j in range(1, directions // period)):
+            to_solve.append(int(i))
     band = _shared_band(a_used, ub_used, n, order)
 
     def factor(i: int) -> float:
@@ -212,9 +212,9 @@ def load_factors(system: EquilibriumSystem, n_bricks: int | None = None, directi
         if cancelled is not None and cancelled():
             raise AnalysisCancelled()
 
-    workers = min(parallel_workers() if workers is None else max(1, int(workers)), len(todo))
+    workers = min(parallel_workers() if workers is None else max(1, int(workers)), len(to_solve))
     if workers <= 1:
-        for i in todo:
+        for i in to_solve:
             check()
             out[i] = factor(i)
             if stop_below is not None and out[i] < stop_below:
@@ -224,7 +224,7 @@ def load_factors(system: EquilibriumSystem, n_bricks: int | None = None, directi
         # would otherwise restore the library's threads under another.
         with threadpool_limits(limits=1, user_api="blas"), ThreadPoolExecutor(workers) as pool:
             running: dict = {}
-            queue = list(todo)
+            queue = list(to_solve)
             while queue or running:
                 stop = stop_below is not None and np.nanmin(out, initial=np.inf) < stop_below
                 while queue and len(running) < workers and not stop:
