@@ -96,3 +96,32 @@ def test_every_shortcut_agrees_with_the_full_friction_programme_on_random_towers
     s = _system(tower.column(xy, yaw, np.arange(len(yaw))))
     n = s.contacts.n_bricks
     assert s.solve_state(n).stands == s.solve_programme(n, friction=True).stands
+
+
+@pytest.mark.parametrize("name, joint_mpa", [("concave-decagon", 0.0), ("orthogonal", 0.1)])
+def test_the_assembled_matrix_is_every_vertex_force_s_push_on_its_two_bricks(name, joint_mpa):
+    """A x against the forces summed vertex by vertex: each column a unit force along its
+    direction at its vertex, pushing its upper brick (force, and moment about the brick's
+    centre) and its lower brick the other way, the ground taking what is under the first
+    course."""
+    from workbench.design.stability.contacts import GROUND
+
+    c = generate_column(preset(name, layers=4))
+    s = _system(c, JointModel(joint_tensile_mpa=joint_mpa))
+    upper, lower, r_up, r_low, _ = s._geometry
+    rng = np.random.default_rng(0)
+    for friction in (True, False):
+        a, _, _, _, _, n_rows, n_dir = s.friction if friction else s.vertical
+        assert a.has_sorted_indices and all(np.all(np.diff(a.indices[a.indptr[j]:a.indptr[j + 1]]) > 0)
+                                            for j in range(a.shape[1]))
+        dirs = s._directions(friction)[1]
+        x = rng.random(a.shape[1])
+        expected = np.zeros((len(c), 6))
+        for vtx in range(len(upper)):
+            f = x[vtx * n_dir:(vtx + 1) * n_dir] @ dirs
+            expected[upper[vtx]] += np.r_[f, np.cross(r_up[vtx], f)]
+            if lower[vtx] != GROUND:
+                expected[lower[vtx]] -= np.r_[f, np.cross(r_low[vtx], f)]
+        rows = np.arange(6) if friction else np.array([2, 3, 4])
+        assert np.allclose(a @ x, expected[:, rows].ravel(), rtol=1e-12, atol=1e-12)
+        assert a.shape == (n_rows * len(c), n_dir * len(upper))

@@ -219,19 +219,22 @@ class EquilibriumSystem:
         rows = _rows(friction)
         n_rows = len(rows)
         v = len(upper)
-        col = np.broadcast_to((np.arange(v)[:, None] * n_dir + np.arange(n_dir))[:, :, None], (v, n_dir, n_rows))
         up = _vertex_blocks(dirs, r_up)[:, :, rows]
-        on_brick = np.flatnonzero(lower != GROUND)
-        low = -_vertex_blocks(dirs, r_low[on_brick])[:, :, rows]  # the reaction on the lower brick
-        data = np.concatenate([up.ravel(), low.ravel()])
-        row_idx = np.concatenate([
-            np.broadcast_to(n_rows * upper[:, None, None] + np.arange(n_rows), up.shape).ravel(),
-            np.broadcast_to(n_rows * lower[on_brick][:, None, None] + np.arange(n_rows), low.shape).ravel()])
-        col_idx = np.concatenate([col.ravel(), col[on_brick].ravel()])
+        low = -_vertex_blocks(dirs, r_low)[:, :, rows]  # the reaction on the lower brick
+        low[lower == GROUND] = 0.0  # the ground takes it
+        # Built column by column (no sort: 0.4 of 0.7 s at 5,000 bricks went to one): a
+        # column's rows are its lower brick's, then its upper brick's (a brick rests only on
+        # earlier ones), each brick's in order.
+        data = np.concatenate([low, up], axis=2).ravel()
+        brick_rows = np.concatenate([n_rows * lower[:, None] + np.arange(n_rows),
+                                     n_rows * upper[:, None] + np.arange(n_rows)], axis=1)
         keep = data != 0
-        a = sp.csc_matrix((data[keep], (row_idx[keep], col_idx[keep])),
-                          shape=(n_rows * self.contacts.n_bricks, v * n_dir))
-        a.sort_indices()
+        m, n = n_rows * self.contacts.n_bricks, v * n_dir
+        index = np.int32 if max(m, int(keep.sum())) < 2**31 else np.int64
+        indices = np.broadcast_to(brick_rows[:, None, :], (v, n_dir, 2 * n_rows)).ravel()[keep].astype(index)
+        indptr = np.r_[0, np.cumsum(keep.reshape(n, 2 * n_rows).sum(axis=1))].astype(index)
+        a = sp.csc_matrix((data[keep], indices, indptr), shape=(m, n))
+        a.has_sorted_indices = True
         kind = np.tile(kinds, v)
         cost = np.where(kind == 2, 1.0, np.where(kind == 1, MORTAR_COST, 0.0))
         ub = np.full(v * n_dir, np.inf)
