@@ -9,7 +9,7 @@ from hypothesis import strategies as st
 
 from workbench.design.stability import normal_equations as ne
 from workbench.design.stability.banded_interior_point import banded_interior_point
-from workbench.design.stability.normal_equations import banded_order, column_groups
+from workbench.design.stability.normal_equations import banded_order, column_runs
 from workbench.design.stability.lp import simplex
 
 
@@ -51,20 +51,107 @@ def test_the_least_cost_is_the_simplex_one_and_the_solution_is_feasible(seed, bl
     assert np.abs(a @ r.x - b).max() <= 1e-6 * (1 + np.abs(b).max())
 
 
-@settings(max_examples=25, deadline=None)
-@given(seed=st.integers(0, 2**31), blocks=st.integers(1, 10), rows=st.integers(1, 6))
-def test_the_normal_band_is_a_diag_d_a_transpose(seed, blocks, rows):
-    a, _, _, _ = _banded_programme(seed, blocks, rows)
+def _runs_products(a, rng):
+    """a x, a^T y and the normal band a D a^T through :func:`column_runs`, and scipy's."""
+    a = sp.csc_matrix(a)
     a.sort_indices()
-    d = np.random.default_rng(seed).random(a.shape[1])
-    kd = banded_order(a)[1]
+    runs = column_runs(a)
+    args = (runs.starts, runs.pivot_rows, runs.other_rows, runs.coefficients, runs.values)
+    x, y, d = rng.normal(size=a.shape[1]), rng.normal(size=a.shape[0]), rng.random(a.shape[1])
+    ax = ne._times(*args, x, np.empty(a.shape[0]))
+    aty = ne._transpose_times(*args, y, np.empty(a.shape[1]))
+    spans = [a.indices[p:q].max() - a.indices[p:q].min() for p, q in zip(a.indptr[:-1], a.indptr[1:]) if q > p]
+    kd = int(max(spans, default=0))  # in the rows' own order
     band_t = np.zeros((a.shape[0], kd + 1))
-    scale = ne._normal_band(*column_groups(a), d, band_t)
+    scale = ne._normal_band(*args, d, band_t)
     g = (a @ sp.diags(d) @ a.T).toarray()
+    big = np.abs(a.data).max(initial=1.0)
+    assert np.allclose(ax, a @ x, rtol=1e-12, atol=1e-12 * big * np.abs(x).sum())
+    assert np.allclose(aty, a.T @ y, rtol=1e-12, atol=1e-12 * big * np.abs(y).sum())
     for k in range(kd + 1):  # band_t[j, k] = scaled G[j + k, j]
         j = np.arange(a.shape[0] - k)
-        assert np.allclose(band_t[j, k] / (scale[j + k] * scale[j]), g[j + k, j], rtol=1e-12, atol=1e-12)
+        assert np.allclose(band_t[j, k] / (scale[j + k] * scale[j]), g[j + k, j], rtol=1e-11,
+                           atol=1e-11 * np.abs(g).max(initial=1.0))
     assert np.all(np.abs(np.tril(g, -(kd + 1))) == 0)  # nothing outside the band
+    return runs
+
+
+def _contact_columns(rng, bricks: int, vertices: int, friction: bool = True):
+    """Columns shaped like a column's contacts: bricks on top of one another, each on the one under
+    it (the first on the ground) at ``vertices`` points, a force along each of 8 pyramid edges (or
+    only vertical) at each: its wrench on the upper brick about its centre, minus it on the lower
+    brick about its own."""
+    centres = np.c_[rng.normal(size=(bricks, 2)) * 0.3, np.arange(bricks) + 0.5]
+    ang = 2 * np.pi * np.arange(8) / 8
+    edges = np.c_[0.6 * np.cos(ang), 0.6 * np.sin(ang), np.ones(8)] if friction else np.array([[0.0, 0.0, 1.0]])
+    cols = []
+    for b in range(bricks):
+        points = np.c_[centres[b, :2] + rng.normal(size=(vertices, 2)) * 0.5, np.full(vertices, float(b))]
+        for p in points:
+            for f in edges:
+                col = np.zeros(6 * bricks)
+                col[6 * b:6 * b + 6] = np.r_[f, np.cross(p - centres[b], f)]
+                if b:
+                    col[6 * (b - 1):6 * b] = -np.r_[f, np.cross(p - centres[b - 1], f)]
+                cols.append(col)
+    return np.column_stack(cols)
+
+
+@settings(max_examples=25, deadline=None)
+@given(seed=st.integers(0, 2**31), blocks=st.integers(1, 10), rows=st.integers(1, 6))
+def test_the_runs_multiply_as_the_matrix_does(seed, blocks, rows):
+    a, _, _, _ = _banded_programme(seed, blocks, rows)
+    runs = _runs_products(a, np.random.default_rng(seed))
+    # random columns: no run needs more pivots than the constant, and every column is in one run
+    assert np.all((runs.pivot_rows >= 0).sum(axis=1) <= ne.PIVOT_ROWS)
+    assert runs.starts[0] == 0 and runs.starts[-1] == a.shape[1] and np.all(np.diff(runs.starts) > 0)
+
+
+@settings(max_examples=25, deadline=None)
+@given(seed=st.integers(0, 2**31), bricks=st.integers(1, 6), vertices=st.integers(1, 6), friction=st.booleans())
+def test_a_contact_s_columns_are_held_by_six_numbers_each(seed, bricks, vertices, friction):
+    rng = np.random.default_rng(seed)
+    a = _contact_columns(rng, bricks, vertices, friction)
+    runs = _runs_products(a, rng)
+    pivots = (runs.pivot_rows >= 0).sum(axis=1)
+    # a run's pivots are as many as its columns' rank: the wrenches of a contact's forces on its
+    # upper brick hold them on both, so 6 (a contact on a line has no moment about it: 5;
+    # vertical forces: 3, and runs of contacts whose rank stays within 6 are not split)
+    for r, q in enumerate(pivots):
+        assert q == np.linalg.matrix_rank(a[:, runs.starts[r]:runs.starts[r + 1]]) <= ne.PIVOT_ROWS
+    assert len(pivots) <= bricks
+    if friction and vertices >= 3:
+        assert np.all(pivots == 6) and len(pivots) == bricks  # one run a contact
+
+
+def test_a_run_that_needs_more_pivots_is_split():
+    # two bricks on the ground side by side: one greedy run of 12 rows, 12 pivots: split in two
+    rng = np.random.default_rng(4)
+    ground = [_contact_columns(rng, 1, 4) for _ in range(2)]
+    a = np.zeros((12, 64))
+    a[:6, :32], a[6:, 32:] = ground
+    runs = _runs_products(a, rng)
+    assert np.array_equal(runs.starts, [0, 32, 64])
+    assert np.array_equal(np.sort(runs.pivot_rows, axis=1), [[0, 1, 2, 3, 4, 5], [6, 7, 8, 9, 10, 11]])
+
+
+def test_a_preset_s_programmes_multiply_through_their_runs():
+    from workbench.design import generate_column, preset
+    from workbench.design.stability import JointModel
+    from workbench.design.stability.contacts import column_contacts
+    from workbench.design.stability.programmes import EquilibriumSystem
+
+    c = generate_column(preset("concave-decagon", layers=6))
+    s = EquilibriumSystem(c, column_contacts(c), JointModel(joint_tensile_mpa=0.05))
+    for friction in (True, False):
+        a = s.programme(len(c), friction)[0]
+        runs = _runs_products(a, np.random.default_rng(0))
+        pivots = (runs.pivot_rows >= 0).sum(axis=1)
+        dense = a.toarray()
+        for r, q in enumerate(pivots):
+            assert q == np.linalg.matrix_rank(dense[:, runs.starts[r]:runs.starts[r + 1]]) <= ne.PIVOT_ROWS
+        if friction:  # a run a contact, mostly: its wrenches on its upper brick
+            assert np.mean(pivots == 6) > 0.8
 
 
 def test_rows_out_of_build_order_are_put_back_in_a_narrow_band():

@@ -18,6 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import scipy.sparse as sp
+from numba import njit
 from threadpoolctl import threadpool_limits
 
 from workbench.design.stability.normal_equations import Band, NormalEquations, band_of
@@ -92,6 +93,17 @@ def banded_interior_point(a, cost, ub, rhs, tol_feas: float = TOL_FEAS, tol_gap:
                       np.asarray(rhs, float), tol_feas, tol_gap, max_iterations)
 
 
+@njit(cache=True, nogil=True)
+def _step_to_boundary(v, dv) -> float:
+    """The largest t with v + t dv >= 0 (inf where dv >= 0): one pass, no temporaries (as numpy
+    it took a tenth of a 2,000-brick column's step)."""
+    t = np.inf
+    for i in range(len(v)):
+        if dv[i] < 0.0:
+            t = min(t, -v[i] / dv[i])
+    return t
+
+
 def _solve(band, a, c, u, b, tol_feas, tol_gap, max_iterations):
     m, n = a.shape
     order, columns = band.order, band.columns
@@ -148,10 +160,6 @@ def _solve(band, a, c, u, b, tol_feas, tol_gap, max_iterations):
         dw = (r_sw - w * ds) / s
         return dx, dy, dz, ds, dw
 
-    def step_to_boundary(v, dv):
-        neg = dv < 0
-        return float(np.min(-v[neg] / dv[neg], initial=np.inf))
-
     def stalled(history, its):
         return len(history) > its and min(history[-(its // 2):]) > 0.5 * min(history[:-(its // 2)])
 
@@ -196,13 +204,13 @@ def _solve(band, a, c, u, b, tol_feas, tol_gap, max_iterations):
             return None
         # predictor (affine scaling), then the corrector: centring and the second-order term
         dx, dy, dz, ds, dw = directions(rb, ru, rc, -x * z, -s * w, PREDICTOR_REFINEMENTS)
-        ap = min(1.0, step_to_boundary(x, dx), step_to_boundary(s, ds))
-        ad = min(1.0, step_to_boundary(z, dz), step_to_boundary(w, dw))
+        ap = min(1.0, _step_to_boundary(x, dx), _step_to_boundary(s, ds))
+        ad = min(1.0, _step_to_boundary(z, dz), _step_to_boundary(w, dw))
         mu_aff = (float((x + ap * dx) @ (z + ad * dz)) + float((s + ap * ds) @ (w + ad * dw))) / n_comp
         sigma = (mu_aff / mu) ** 3
         dx, dy, dz, ds, dw = directions(rb, ru, rc, sigma * mu - x * z - dx * dz, sigma * mu - s * w - ds * dw)
-        ap = min(1.0, STEP_FRACTION * step_to_boundary(x, dx), STEP_FRACTION * step_to_boundary(s, ds))
-        ad = min(1.0, STEP_FRACTION * step_to_boundary(z, dz), STEP_FRACTION * step_to_boundary(w, dw))
+        ap = min(1.0, STEP_FRACTION * _step_to_boundary(x, dx), STEP_FRACTION * _step_to_boundary(s, ds))
+        ad = min(1.0, STEP_FRACTION * _step_to_boundary(z, dz), STEP_FRACTION * _step_to_boundary(w, dw))
         x, s = x + ap * dx, s + ap * ds
         y, z, w = y + ad * dy, z + ad * dz, w + ad * dw
     return None

@@ -6,10 +6,15 @@ lower brick); in build order those are at most a course or two apart, so ``A D A
 of half-width a course's rows or two (measured on 2,000-brick columns: 26 to 119 rows in build
 order, 5 to 18 for `parallel`, `triangle` and `polynomial` after a reverse Cuthill-McKee
 ordering), whatever the column's height. :func:`band_of` prepares a programme's columns once:
-the row order, the columns taken in runs of a contact's rows (summed densely, then added), and
-the dense columns (a load on every brick) kept out of the band. :class:`NormalEquations` builds
-the band at each step's ``D``, scales it to a unit diagonal, factors it by LAPACK's ``pbtrf``
-and solves with it, the dense columns added by the Sherman-Morrison-Woodbury formula.
+the row order, the columns taken in runs of a contact's rows, and the dense columns (a load on
+every brick) kept out of the band. A contact's columns are the wrenches of forces between two
+bricks: what its upper brick gets is the lower one's, negated and moved, so 6 of each column's
+12 values hold it (its run's pivot rows, :class:`ColumnRuns`), and ``A x``, ``A^T y`` and the
+normal matrix are computed from those (measured on a 2,000-brick `concave-decagon`'s load
+factor: ``A x`` 3x, ``A^T y`` 2x and the normal matrix 1.6x faster than from all 12).
+:class:`NormalEquations` builds the band at each step's ``D``, scales it to a unit diagonal,
+factors it in place by LAPACK's ``pbtrf`` and solves with it, the dense columns added by the
+Sherman-Morrison-Woodbury formula.
 
 The factor and its solves call LAPACK through ``ctypes``, which lets go of the GIL for the call
 (SciPy's wrappers of ``pbtrf`` and ``pbtrs`` hold it: two threads factoring at once took 1.25
@@ -32,6 +37,13 @@ MAX_HALF_WIDTH = 400
 #: Columns are taken in runs whose rows together are at most this many (a contact's columns: the
 #: rows of its two bricks), each run's part of the normal matrix summed densely, then added.
 GROUP_ROWS = 16
+#: A run's columns are kept by their values on at most this many of its rows (:class:`ColumnRuns`).
+PIVOT_ROWS = 6
+#: A run's values left over after its pivots (a column of them, its norm) count as none below
+#: this times its largest value times the square root of its columns; rebuilt from its pivots, a
+#: run's values may differ from its own by this times its largest value at most, or it is split.
+RANK_TOL = 1e-11
+REBUILD_TOL = 1e-13
 #: A column with more entries than this (a load on every brick) is *dense*: kept out of the band
 #: and added to its factor by the Sherman-Morrison-Woodbury formula; at most this many.
 DENSE_COLUMN_ROWS = GROUP_ROWS
@@ -109,63 +121,286 @@ def _runs(indptr, indices, width):
     return run_of, rows[:g]
 
 
-def column_groups(a: sp.csc_matrix):
-    """Runs of consecutive columns of ``a`` (CSC, row indices sorted, at most
-    :data:`GROUP_ROWS` entries a column) whose rows together are at most :data:`GROUP_ROWS`:
-    (starts (g + 1,), rows (g, GROUP_ROWS) int, -1 padded, each column's values over its run's
-    rows (n, GROUP_ROWS))."""
-    run_of, group_rows = _runs(a.indptr, a.indices, GROUP_ROWS)
-    starts = np.searchsorted(run_of, np.arange(len(group_rows) + 1)).astype(np.int64)
-    return starts, group_rows, _run_values(a.indptr, a.indices, a.data, run_of, group_rows)
+@njit(cache=True, nogil=True)
+def _pivots(v, n_rows, piv, rest, x):
+    """Pivot columns of ``v`` (k, n_rows; a run's values on its rows) by Gram-Schmidt with column
+    pivoting: writes their indices into ``piv``, the others into ``rest`` and the coefficients
+    into ``x`` (v[:, rest[b]] = sum_a v[:, piv[a]] x[a, b]); returns their number q, or -1 where
+    the run needs more than ``len(piv)`` or its values are not rebuilt within
+    :data:`REBUILD_TOL` of its largest."""
+    k = v.shape[0]
+    w = v[:, :n_rows].copy()
+    top = 0.0
+    for j in range(k):
+        for t in range(n_rows):
+            top = max(top, abs(v[j, t]))
+    if top == 0.0:
+        for t in range(n_rows):
+            rest[t] = t
+        x[:, :] = 0.0
+        return 0
+    basis = np.zeros((k, n_rows))
+    r = np.zeros((n_rows, n_rows))
+    chosen = np.zeros(n_rows, np.bool_)
+    order = np.empty(n_rows, np.int64)
+    q = 0
+    while q < n_rows:
+        best, p = -1.0, -1
+        for t in range(n_rows):
+            if not chosen[t]:
+                norm = 0.0
+                for j in range(k):
+                    norm += w[j, t] * w[j, t]
+                if norm > best:
+                    best, p = norm, t
+        if np.sqrt(best) <= RANK_TOL * top * np.sqrt(k):
+            break
+        if q == len(piv):
+            return -1
+        norm = np.sqrt(best)
+        chosen[p] = True
+        order[q] = p
+        for j in range(k):
+            basis[j, q] = w[j, p] / norm
+        for t in range(n_rows):  # twice, so that the basis stays orthogonal to working precision
+            if not chosen[t]:
+                for _ in range(2):
+                    c = 0.0
+                    for j in range(k):
+                        c += basis[j, q] * w[j, t]
+                    r[q, t] += c
+                    for j in range(k):
+                        w[j, t] -= c * basis[j, q]
+        r[q, p] = norm
+        q += 1
+    b = 0
+    for t in range(n_rows):
+        if not chosen[t]:
+            rest[b] = t
+            # the pivots' triangle: r[i, order[i]] on its diagonal, r[i, order[a]] above it
+            for a in range(q - 1, -1, -1):
+                c = r[a, t]
+                for e in range(a + 1, q):
+                    c -= r[a, order[e]] * x[e, b]
+                x[a, b] = c / r[a, order[a]]
+            b += 1
+    for a in range(q):
+        piv[a] = order[a]
+    for j in range(k):
+        for bb in range(b):
+            c = v[j, rest[bb]]
+            for a in range(q):
+                c -= v[j, piv[a]] * x[a, bb]
+            if abs(c) > REBUILD_TOL * top:
+                return -1
+    return q
 
 
 @njit(cache=True, nogil=True)
-def _run_values(indptr, indices, data, run_of, rows):
-    """Each column's values over its run's rows (n, width)."""
-    values = np.zeros((len(indptr) - 1, rows.shape[1]))
-    for j in range(len(indptr) - 1):
-        g = run_of[j]
-        for p in range(indptr[j], indptr[j + 1]):
-            t = 0
-            while rows[g, t] != indices[p]:
-                t += 1
-            values[j, t] = data[p]
-    return values
+def _compressed_runs(indptr, indices, data, width, n_piv):
+    """The columns of a CSC matrix (row indices sorted, at most ``width`` entries a column) in runs
+    (see :class:`ColumnRuns`): greedy runs of at most ``width`` rows, each split in halves until
+    its values have at most ``n_piv`` pivots (a single column has one)."""
+    n = len(indptr) - 1
+    run_of, group_rows = _runs(indptr, indices, width)
+    g0 = len(group_rows)
+    first = np.searchsorted(run_of, np.arange(g0 + 1))
+    cap = g0 + 16
+    starts = np.empty(cap + 1, np.int64)
+    piv_rows = np.full((cap, n_piv), -1, np.int64)
+    rest_rows = np.full((cap, width), -1, np.int64)
+    coef = np.zeros((cap, n_piv, width))
+    values = np.zeros((max(n, 1), n_piv))
+    piv = np.empty(n_piv, np.int64)
+    rest = np.empty(width, np.int64)
+    x = np.zeros((n_piv, width))
+    stack = np.empty((64, 2), np.int64)
+    g = 0
+    for run in range(g0):
+        n_rows = 0
+        while n_rows < width and group_rows[run, n_rows] >= 0:
+            n_rows += 1
+        j0 = first[run]
+        v = np.zeros((first[run + 1] - j0, n_rows))  # each column's values over its run's rows
+        for j in range(j0, first[run + 1]):
+            for p in range(indptr[j], indptr[j + 1]):
+                t = 0
+                while group_rows[run, t] != indices[p]:
+                    t += 1
+                v[j - j0, t] = data[p]
+        stack[0, 0], stack[0, 1] = 0, len(v)
+        depth = 1
+        while depth:
+            depth -= 1
+            lo, hi = stack[depth, 0], stack[depth, 1]
+            x[:, :] = 0.0
+            q = _pivots(v[lo:hi], n_rows, piv, rest, x)
+            if q < 0:
+                if hi - lo == 1:
+                    raise ValueError("a programme's column is not finite")
+                mid = (lo + hi) // 2
+                stack[depth, 0], stack[depth, 1] = mid, hi  # the first half first
+                stack[depth + 1, 0], stack[depth + 1, 1] = lo, mid
+                depth += 2
+                continue
+            if g == cap:  # more runs than greedy ones: room for twice as many
+                cap *= 2
+                starts = np.concatenate((starts, np.empty(cap - len(starts) + 1, np.int64)))
+                grown = np.full((cap, n_piv), -1, np.int64)
+                grown[:g] = piv_rows
+                piv_rows = grown
+                grown_rest = np.full((cap, width), -1, np.int64)
+                grown_rest[:g] = rest_rows
+                rest_rows = grown_rest
+                grown_coef = np.zeros((cap, n_piv, width))
+                grown_coef[:g] = coef
+                coef = grown_coef
+            starts[g] = j0 + lo
+            for a in range(q):
+                piv_rows[g, a] = group_rows[run, piv[a]]
+                for j in range(lo, hi):
+                    values[j0 + j, a] = v[j, piv[a]]
+            for b in range(n_rows - q):
+                rest_rows[g, b] = group_rows[run, rest[b]]
+                for a in range(q):
+                    coef[g, a, b] = x[a, b]
+            g += 1
+    starts[g] = n
+    return starts[:g + 1].copy(), piv_rows[:g].copy(), rest_rows[:g].copy(), coef[:g].copy(), values[:n].copy()
+
+
+@dataclass(frozen=True, eq=False)
+class ColumnRuns:
+    """A programme's sparse columns in runs of consecutive columns over a few rows (a contact's
+    columns: its two bricks' rows), each run's columns kept as their values on its *pivot* rows,
+    its other rows' values fixed combinations of those. A contact's columns are the wrenches of
+    forces between two bricks: the upper brick gets the lower one's wrench, negated and moved,
+    so 6 numbers of each column's 12 hold it (a friction contact of 4 vertices: 32 columns, 12
+    rows, 6 pivots); ``A x``, ``A^T y`` and ``A D A^T`` then cost about half.
+
+    starts : (g + 1,) int, run r's columns are starts[r] to starts[r + 1] - 1.
+    pivot_rows : (g, P) int, its pivot rows (-1 padded); other_rows (g, R) int, the others.
+    coefficients : (g, P, R) float, other row b of a column = sum_a coefficients[r, a, b] times
+        its value on pivot row a.
+    values : (n, P) float, each column's values on its run's pivot rows (0 padded).
+    """
+
+    starts: np.ndarray
+    pivot_rows: np.ndarray
+    other_rows: np.ndarray
+    coefficients: np.ndarray
+    values: np.ndarray
+
+
+def column_runs(a: sp.csc_matrix) -> ColumnRuns:
+    """:class:`ColumnRuns` of ``a`` (CSC, row indices sorted, at most :data:`GROUP_ROWS` entries
+    a column)."""
+    return ColumnRuns(*_compressed_runs(a.indptr, a.indices, a.data, GROUP_ROWS, PIVOT_ROWS))
 
 
 @njit(cache=True, nogil=True)
-def _normal_band(starts, group_rows, values, d, band_t):
+def _times(starts, pivot_rows, other_rows, coefficients, values, x, out):
+    """out (m,) := a x (:class:`ColumnRuns`)."""
+    out[:] = 0.0
+    t = np.empty(PIVOT_ROWS)
+    for g in range(len(starts) - 1):
+        for a in range(PIVOT_ROWS):
+            t[a] = 0.0
+        for j in range(starts[g], starts[g + 1]):
+            xj = x[j]
+            for a in range(PIVOT_ROWS):
+                t[a] += xj * values[j, a]
+        for a in range(PIVOT_ROWS):
+            i = pivot_rows[g, a]
+            if i < 0:
+                break
+            out[i] += t[a]
+        for b in range(other_rows.shape[1]):
+            i = other_rows[g, b]
+            if i < 0:
+                break
+            c = 0.0
+            for a in range(PIVOT_ROWS):
+                c += coefficients[g, a, b] * t[a]
+            out[i] += c
+    return out
+
+
+@njit(cache=True, nogil=True)
+def _transpose_times(starts, pivot_rows, other_rows, coefficients, values, y, out):
+    """out (n,) := a^T y (:class:`ColumnRuns`)."""
+    e = np.empty(PIVOT_ROWS)
+    for g in range(len(starts) - 1):
+        for a in range(PIVOT_ROWS):
+            i = pivot_rows[g, a]
+            e[a] = y[i] if i >= 0 else 0.0
+        for b in range(other_rows.shape[1]):
+            i = other_rows[g, b]
+            if i < 0:
+                break
+            yi = y[i]
+            for a in range(PIVOT_ROWS):
+                e[a] += coefficients[g, a, b] * yi
+        for j in range(starts[g], starts[g + 1]):
+            c = 0.0
+            for a in range(PIVOT_ROWS):
+                c += values[j, a] * e[a]
+            out[j] = c
+    return out
+
+
+@njit(cache=True, nogil=True)
+def _normal_band(starts, pivot_rows, other_rows, coefficients, values, d, band_t):
     """``band_t`` (m, kd + 1) := the lower band of G = a diag(d) a^T, row j holding G[j + k, j]
     at k (the transpose of LAPACK's lower band storage, so ``band_t.T`` is it in Fortran order),
-    scaled to a unit diagonal: returns the scale s (m,), G = S^-1 band S^-1. ``a`` as its column
-    runs (:func:`column_groups`)."""
+    scaled to a unit diagonal: returns the scale s (m,), G = S^-1 band S^-1. ``a`` as its
+    :class:`ColumnRuns`: each run's part is S = C^T D C on its pivot rows (C its columns' values
+    there), X^T S between its other rows and those, X^T S X among its other rows (X its
+    coefficients)."""
     band_t[:, :] = 0.0
-    width = values.shape[1]
-    buf = np.empty((width, width))
-    w = np.empty(width)
+    n_other = other_rows.shape[1]
+    # loops of PIVOT_ROWS, a constant (padded with zeros): the compiler unrolls and vectorises them
+    s = np.empty((PIVOT_ROWS, PIVOT_ROWS))
+    xs = np.empty((n_other, PIVOT_ROWS))
     for g in range(len(starts) - 1):
-        r = 0
-        while r < width and group_rows[g, r] >= 0:
-            r += 1
-        for t in range(r):
-            for u in range(r):
-                buf[t, u] = 0.0
+        s[:, :] = 0.0
         for j in range(starts[g], starts[g + 1]):
             dj = d[j]
-            for t in range(r):
-                w[t] = values[j, t]
-            # the whole square, though only its lower half is used: loops of one length, which
-            # the compiler vectorises (measured on a 2,000-brick star's load factor, 7.4 to 10.8
-            # -> 5.5 to 6.6 ms a step; each entry's sum in the same order, so the same band)
-            for t in range(r):
-                vt = dj * w[t]
-                for u in range(r):
-                    buf[t, u] += vt * w[u]
-        for t in range(r):
-            i = group_rows[g, t]
-            for u in range(t + 1):
-                iq = group_rows[g, u]
-                band_t[iq, i - iq] += buf[t, u]
+            for a in range(PIVOT_ROWS):
+                va = dj * values[j, a]
+                for c in range(PIVOT_ROWS):
+                    s[a, c] += va * values[j, c]
+        q = 0
+        while q < PIVOT_ROWS and pivot_rows[g, q] >= 0:
+            q += 1
+        for a in range(q):
+            i = pivot_rows[g, a]
+            for c in range(a + 1):
+                k = pivot_rows[g, c]
+                lo, hi = min(i, k), max(i, k)
+                band_t[lo, hi - lo] += s[a, c]
+        o = 0
+        while o < n_other and other_rows[g, o] >= 0:
+            o += 1
+        for b in range(o):
+            for c in range(PIVOT_ROWS):
+                xs[b, c] = 0.0
+            for a in range(PIVOT_ROWS):
+                xa = coefficients[g, a, b]
+                for c in range(PIVOT_ROWS):
+                    xs[b, c] += xa * s[a, c]
+            i = other_rows[g, b]
+            for c in range(q):
+                k = pivot_rows[g, c]
+                lo, hi = min(i, k), max(i, k)
+                band_t[lo, hi - lo] += xs[b, c]
+            for e in range(b + 1):
+                acc = 0.0
+                for c in range(PIVOT_ROWS):
+                    acc += xs[b, c] * coefficients[g, c, e]
+                k = other_rows[g, e]
+                lo, hi = min(i, k), max(i, k)
+                band_t[lo, hi - lo] += acc
     m = band_t.shape[0]
     kd1 = band_t.shape[1]
     scale = np.empty(m)
@@ -186,8 +421,8 @@ class Band:
         0): the sparse ones first, then the dense ones (a load on every brick), which stay out of
         the band.
     order : (m,) int or None, the row order of the band (None: as given); kd its half-width.
-    a_sparse : (m, n_sparse) CSC, the sparse columns, rows in that order; at_sparse its transpose.
-    groups : their runs (:func:`column_groups`).
+    a_sparse : (m, n_sparse) CSC, the sparse columns, rows in that order.
+    runs : their runs (:func:`column_runs`), through which they are multiplied.
     """
 
     columns: np.ndarray
@@ -195,8 +430,7 @@ class Band:
     order: np.ndarray | None
     kd: int
     a_sparse: sp.csc_matrix
-    at_sparse: sp.csr_matrix
-    groups: tuple
+    runs: ColumnRuns
 
 
 def band_of(a, ub, order: np.ndarray | None = None) -> Band | None:
@@ -219,8 +453,7 @@ def band_of(a, ub, order: np.ndarray | None = None) -> Band | None:
         a_sparse = a_sparse[order]
     a_sparse = a_sparse.tocsc()
     a_sparse.sort_indices()
-    return Band(np.r_[sparse, dense], len(sparse), order, kd, a_sparse, a_sparse.T.tocsr(),
-                column_groups(a_sparse))
+    return Band(np.r_[sparse, dense], len(sparse), order, kd, a_sparse, column_runs(a_sparse))
 
 
 def _lapack(name: str, n_args: int):
@@ -280,20 +513,32 @@ class NormalEquations:
 
     def times(self, v):
         """a v, v (n_sparse + k,)."""
-        return self.band.a_sparse @ v[:self.ns] + self.a_dense @ v[self.ns:]
+        runs = self.band.runs
+        out = _times(runs.starts, runs.pivot_rows, runs.other_rows, runs.coefficients, runs.values,
+                     np.ascontiguousarray(v[:self.ns]), np.empty(self.band_t.shape[0]))
+        return out + self.a_dense @ v[self.ns:] if self.a_dense.shape[1] else out
 
     def transpose_times(self, y):
         """a^T y, y (m,)."""
-        return np.concatenate([self.band.at_sparse @ y, self.a_dense.T @ y])
+        runs = self.band.runs
+        out = np.empty(self.ns + self.a_dense.shape[1])
+        _transpose_times(runs.starts, runs.pivot_rows, runs.other_rows, runs.coefficients, runs.values,
+                         np.ascontiguousarray(y), out)
+        out[self.ns:] = self.a_dense.T @ y
+        return out
 
     def factor_at(self, d) -> bool:
-        self.scale = _normal_band(*self.band.groups, d[:self.ns], self.band_t)
+        runs = self.band.runs
+        d_sparse = np.ascontiguousarray(d[:self.ns])
         self.d = d
+        # factored where it is built (band_t.T is LAPACK's storage, in Fortran order), built
+        # anew for a larger regularisation, which few steps need: no copy of the band a step
         for reg in (1e-13, 1e-10, 1e-7):
-            work = self.band_t.T.copy(order="F")
-            work[0] += reg
-            if band_cholesky(work):
-                self.factor = work
+            self.scale = _normal_band(runs.starts, runs.pivot_rows, runs.other_rows, runs.coefficients, runs.values,
+                                      d_sparse, self.band_t)
+            self.band_t[:, 0] += reg
+            if band_cholesky(self.band_t.T):
+                self.factor = self.band_t.T
                 break
         else:
             return False
