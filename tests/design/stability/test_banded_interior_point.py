@@ -251,13 +251,14 @@ def test_a_row_order_the_caller_knows_is_taken_only_where_it_is_narrower():
     assert kd <= natural and (order is None or not np.array_equal(order, perm))
 
 
-def test_courses_folded_flat_give_a_star_column_a_narrower_band():
+@pytest.mark.parametrize("points", [5, 6])
+def test_courses_folded_flat_and_stacked_give_a_star_column_a_narrower_band(points):
     from workbench.design import generate_column, preset
     from workbench.design.stability import JointModel
-    from workbench.design.stability.contacts import column_contacts
-    from workbench.design.stability.programmes import EquilibriumSystem, folded_courses
+    from workbench.design.stability.contacts import GROUND, column_contacts
+    from workbench.design.stability.programmes import EquilibriumSystem, folded_courses, stacked_courses
 
-    c = generate_column(preset("concave-decagon", layers=20))
+    c = generate_column(preset("concave-decagon", layers=20, points=points))
     order = folded_courses(c.positions_m[:, :2], c.layer)
     assert np.array_equal(np.sort(order), np.arange(len(c)))
     assert np.all(np.diff(c.layer[order]) >= 0)  # course by course
@@ -265,13 +266,31 @@ def test_courses_folded_flat_give_a_star_column_a_narrower_band():
     angle = np.arctan2(*(c.positions_m[order, :2] - centre).T[::-1])
     for k in range(c.n_layers):  # in a course, by the size of the angle from +x
         assert np.all(np.diff(np.abs(angle[c.layer[order] == k])) >= 0)
-    s = EquilibriumSystem(c, column_contacts(c), JointModel())
+    contacts = column_contacts(c)
+    stacked = stacked_courses(c.positions_m[:, :2], c.layer, contacts.upper, contacts.lower)
+    assert np.array_equal(np.sort(stacked), np.arange(len(c))) and np.all(np.diff(c.layer[stacked]) >= 0)
+    assert np.array_equal(stacked[c.layer[stacked] == 0], order[c.layer[order] == 0])  # the first course folded
+    place = np.empty(len(c), int)  # each brick's place in its course
+    for k in range(c.n_layers):
+        place[stacked[c.layer[stacked] == k]] = np.arange(np.sum(c.layer == k))
+    on = contacts.lower != GROUND
+    spread = np.abs(place[contacts.upper[on]] - place[contacts.lower[on]]).max()
+    folded_place = np.empty(len(c), int)
+    for k in range(c.n_layers):
+        folded_place[order[c.layer[order] == k]] = np.arange(np.sum(c.layer == k))
+    folded_spread = np.abs(folded_place[contacts.upper[on]] - folded_place[contacts.lower[on]]).max()
+    # stacked, a brick is at most one place from those it rests on, folded two or three
+    assert spread == 1 < folded_spread
+    s = EquilibriumSystem(c, contacts, JointModel())
     for friction in (True, False):
         a = s.programme(len(c), friction)[0].tocsc()
         a.sort_indices()
         _, natural = banded_order(a)
-        order, folded = banded_order(a, s.row_order(len(c), friction))
-        assert order is not None and folded < 0.8 * natural
+        rows = len(s.row_order(1, friction))
+        hint = (rows * order[:, None] + np.arange(rows)).ravel()
+        _, folded = banded_order(a, hint)
+        order_used, width = banded_order(a, s.row_order(len(c), friction))
+        assert order_used is not None and width < folded < 0.8 * natural
         # a build state's rows, its top course partial, folded the same way
         k = len(c) - 4
         rows = s.row_order(k, friction)
