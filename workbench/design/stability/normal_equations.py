@@ -87,33 +87,34 @@ def banded_order(a: sp.csc_matrix, hint: np.ndarray | None = None) -> tuple[np.n
 
 
 @njit(cache=True, nogil=True)
-def _runs(indptr, indices, width):
-    """Greedy runs of consecutive columns whose rows together are at most ``width``: the run of
-    each column (n,) and each run's rows (runs, width), -1 padded."""
+def _runs(indptr, indices, n_rows, width):
+    """Greedy runs of consecutive columns whose rows (of ``n_rows``) together are at most
+    ``width``: the run of each column (n,) and each run's rows (runs, width), -1 padded."""
     n = len(indptr) - 1
     run_of = np.empty(n, np.int64)
-    rows = np.full((max(n, 1), width), -1, np.int64)
-    union = np.empty(2 * width, np.int64)
+    rows = np.full((n // 16 + 16, width), -1, np.int64)  # grown as needed (a contact: 32 columns)
+    union = np.empty(width, np.int64)
+    in_run = np.full(n_rows, -1, np.int64)  # the run a row was last put in
     size, g = 0, 0
     for j in range(n):
-        merged = size
+        new = 0
         for p in range(indptr[j], indptr[j + 1]):
-            found = False
-            for t in range(merged):
-                if union[t] == indices[p]:
-                    found = True
-                    break
-            if not found:
-                union[merged] = indices[p]
-                merged += 1
-        if merged > width and size > 0:
+            if in_run[indices[p]] != g:
+                new += 1
+        if size + new > width and size > 0:
             rows[g, :size] = np.sort(union[:size])
             g += 1
-            merged = 0
-            for p in range(indptr[j], indptr[j + 1]):
-                union[merged] = indices[p]
-                merged += 1
-        size = merged
+            size = 0
+            if g == len(rows):
+                grown = np.full((2 * len(rows), width), -1, np.int64)
+                grown[:g] = rows
+                rows = grown
+        for p in range(indptr[j], indptr[j + 1]):
+            i = indices[p]
+            if in_run[i] != g:
+                in_run[i] = g
+                union[size] = i
+                size += 1
         run_of[j] = g
     if n:
         rows[g, :size] = np.sort(union[:size])
@@ -121,88 +122,85 @@ def _runs(indptr, indices, width):
     return run_of, rows[:g]
 
 
-@njit(cache=True, nogil=True)
-def _pivots(v, n_rows, piv, rest, x):
-    """Pivot columns of ``v`` (k, n_rows; a run's values on its rows) by Gram-Schmidt with column
-    pivoting: writes their indices into ``piv``, the others into ``rest`` and the coefficients
-    into ``x`` (v[:, rest[b]] = sum_a v[:, piv[a]] x[a, b]); returns their number q, or -1 where
-    the run needs more than ``len(piv)`` or its values are not rebuilt within
-    :data:`REBUILD_TOL` of its largest."""
-    k = v.shape[0]
-    w = v[:, :n_rows].copy()
+@njit(cache=True, nogil=True, fastmath={"reassoc", "contract"})
+def _pivots(vt, piv, rest, x, basis, r):
+    """Pivot rows of ``vt`` (n_rows, k; a run's values, a row a row of the programme), taken in
+    their order by Gram-Schmidt: a row is a pivot where what is left of it after the pivots
+    before is more than :data:`RANK_TOL` of the run's largest value (times the root of k).
+    Writes their indices into ``piv``, the others' into ``rest`` and the coefficients into ``x``
+    (vt[rest[b]] = sum_a x[a, b] vt[piv[a]]); returns their number q, or -1 where the run needs
+    more than ``len(piv)`` or its values are not rebuilt within :data:`REBUILD_TOL` of its
+    largest. ``basis`` (len(piv), >= k) and ``r`` (len(piv), >= n_rows): scratch. In order
+    rather than by the largest: a contact's rows are its two bricks' in turn, and the first
+    brick's six hold the rest (a pivoted choice cost twice as much). Sums in any order (the
+    rebuilt values are checked)."""
+    n_rows, k = vt.shape
     top = 0.0
-    for j in range(k):
-        for t in range(n_rows):
-            top = max(top, abs(v[j, t]))
-    if top == 0.0:
-        for t in range(n_rows):
-            rest[t] = t
-        x[:, :] = 0.0
-        return 0
-    basis = np.zeros((k, n_rows))
-    r = np.zeros((n_rows, n_rows))
-    chosen = np.zeros(n_rows, np.bool_)
-    order = np.empty(n_rows, np.int64)
-    q = 0
-    while q < n_rows:
-        best, p = -1.0, -1
-        for t in range(n_rows):
-            if not chosen[t]:
-                norm = 0.0
-                for j in range(k):
-                    norm += w[j, t] * w[j, t]
-                if norm > best:
-                    best, p = norm, t
-        if np.sqrt(best) <= RANK_TOL * top * np.sqrt(k):
-            break
-        if q == len(piv):
-            return -1
-        norm = np.sqrt(best)
-        chosen[p] = True
-        order[q] = p
-        for j in range(k):
-            basis[j, q] = w[j, p] / norm
-        for t in range(n_rows):  # twice, so that the basis stays orthogonal to working precision
-            if not chosen[t]:
-                for _ in range(2):
-                    c = 0.0
-                    for j in range(k):
-                        c += basis[j, q] * w[j, t]
-                    r[q, t] += c
-                    for j in range(k):
-                        w[j, t] -= c * basis[j, q]
-        r[q, p] = norm
-        q += 1
-    b = 0
     for t in range(n_rows):
-        if not chosen[t]:
-            rest[b] = t
-            # the pivots' triangle: r[i, order[i]] on its diagonal, r[i, order[a]] above it
-            for a in range(q - 1, -1, -1):
-                c = r[a, t]
-                for e in range(a + 1, q):
-                    c -= r[a, order[e]] * x[e, b]
-                x[a, b] = c / r[a, order[a]]
-            b += 1
-    for a in range(q):
-        piv[a] = order[a]
-    for j in range(k):
-        for bb in range(b):
-            c = v[j, rest[bb]]
+        for j in range(k):
+            top = max(top, abs(vt[t, j]))
+    limit2 = (RANK_TOL * top) ** 2 * k
+    w = np.empty(k)
+    q, o = 0, 0
+    for t in range(n_rows):
+        for j in range(k):
+            w[j] = vt[t, j]
+        for a in range(len(piv)):  # a row before a pivot has none of it
+            r[a, t] = 0.0
+        last = 0.0
+        for j in range(k):
+            last += w[j] * w[j]
+        for _ in range(2):
             for a in range(q):
-                c -= v[j, piv[a]] * x[a, bb]
+                c = 0.0
+                for j in range(k):
+                    c += basis[a, j] * w[j]
+                r[a, t] += c
+                for j in range(k):
+                    w[j] -= c * basis[a, j]
+            after = 0.0
+            for j in range(k):
+                after += w[j] * w[j]
+            # once more only for a new pivot that lost much of its size: twice is enough
+            if q == 0 or after <= limit2 or after > 0.25 * last:
+                break
+            last = after
+        if after > limit2:
+            if q == len(piv):
+                return -1
+            norm = np.sqrt(after)
+            for j in range(k):
+                basis[q, j] = w[j] / norm
+            r[q, t] = norm
+            piv[q] = t
+            q += 1
+        else:
+            rest[o] = t
+            o += 1
+    for b in range(o):  # the pivots' triangle, r[a, piv[a]] on its diagonal
+        t = rest[b]
+        for a in range(q - 1, -1, -1):
+            c = r[a, t]
+            for e in range(a + 1, q):
+                c -= r[a, piv[e]] * x[e, b]
+            x[a, b] = c / r[a, piv[a]]
+    for b in range(o):
+        for j in range(k):
+            c = vt[rest[b], j]
+            for a in range(q):
+                c -= x[a, b] * vt[piv[a], j]
             if abs(c) > REBUILD_TOL * top:
                 return -1
     return q
 
 
 @njit(cache=True, nogil=True)
-def _compressed_runs(indptr, indices, data, width, n_piv):
+def _compressed_runs(indptr, indices, data, n_rows_all, width, n_piv):
     """The columns of a CSC matrix (row indices sorted, at most ``width`` entries a column) in runs
     (see :class:`ColumnRuns`): greedy runs of at most ``width`` rows, each split in halves until
     its values have at most ``n_piv`` pivots (a single column has one)."""
     n = len(indptr) - 1
-    run_of, group_rows = _runs(indptr, indices, width)
+    run_of, group_rows = _runs(indptr, indices, n_rows_all, width)
     g0 = len(group_rows)
     first = np.searchsorted(run_of, np.arange(g0 + 1))
     cap = g0 + 16
@@ -214,6 +212,8 @@ def _compressed_runs(indptr, indices, data, width, n_piv):
     piv = np.empty(n_piv, np.int64)
     rest = np.empty(width, np.int64)
     x = np.zeros((n_piv, width))
+    r = np.zeros((n_piv, width))
+    basis = np.empty((n_piv, max(1, int(np.max(np.diff(first)))) if g0 else 1))
     stack = np.empty((64, 2), np.int64)
     g = 0
     for run in range(g0):
@@ -221,20 +221,20 @@ def _compressed_runs(indptr, indices, data, width, n_piv):
         while n_rows < width and group_rows[run, n_rows] >= 0:
             n_rows += 1
         j0 = first[run]
-        v = np.zeros((first[run + 1] - j0, n_rows))  # each column's values over its run's rows
+        vt = np.zeros((n_rows, first[run + 1] - j0))  # the run's values, its rows by its columns
         for j in range(j0, first[run + 1]):
             for p in range(indptr[j], indptr[j + 1]):
                 t = 0
                 while group_rows[run, t] != indices[p]:
                     t += 1
-                v[j - j0, t] = data[p]
-        stack[0, 0], stack[0, 1] = 0, len(v)
+                vt[t, j - j0] = data[p]
+        stack[0, 0], stack[0, 1] = 0, vt.shape[1]
         depth = 1
         while depth:
             depth -= 1
             lo, hi = stack[depth, 0], stack[depth, 1]
             x[:, :] = 0.0
-            q = _pivots(v[lo:hi], n_rows, piv, rest, x)
+            q = _pivots(vt[:, lo:hi], piv, rest, x, basis, r)
             if q < 0:
                 if hi - lo == 1:
                     raise ValueError("a programme's column is not finite")
@@ -259,14 +259,14 @@ def _compressed_runs(indptr, indices, data, width, n_piv):
             for a in range(q):
                 piv_rows[g, a] = group_rows[run, piv[a]]
                 for j in range(lo, hi):
-                    values[j0 + j, a] = v[j, piv[a]]
+                    values[j0 + j, a] = vt[piv[a], j]
             for b in range(n_rows - q):
                 rest_rows[g, b] = group_rows[run, rest[b]]
                 for a in range(q):
                     coef[g, a, b] = x[a, b]
             g += 1
     starts[g] = n
-    return starts[:g + 1].copy(), piv_rows[:g].copy(), rest_rows[:g].copy(), coef[:g].copy(), values[:n].copy()
+    return starts[:g + 1].copy(), piv_rows[:g].copy(), rest_rows[:g].copy(), coef[:g].copy(), values[:n]
 
 
 @dataclass(frozen=True, eq=False)
@@ -295,7 +295,7 @@ class ColumnRuns:
 def column_runs(a: sp.csc_matrix) -> ColumnRuns:
     """:class:`ColumnRuns` of ``a`` (CSC, row indices sorted, at most :data:`GROUP_ROWS` entries
     a column)."""
-    return ColumnRuns(*_compressed_runs(a.indptr, a.indices, a.data, GROUP_ROWS, PIVOT_ROWS))
+    return ColumnRuns(*_compressed_runs(a.indptr, a.indices, a.data, a.shape[0], GROUP_ROWS, PIVOT_ROWS))
 
 
 @njit(cache=True, nogil=True)
