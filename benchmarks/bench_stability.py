@@ -62,8 +62,11 @@ def analyse(label, column, margins=True, states=True):
 
 
 #: Columns of the building-scale run beside the presets: (the preset, its changed parameters).
-#: The first other star tried, whose chain of slabs gives up far more often than the preset's.
-VARIANTS = {"6-point-star": ("concave-decagon", {"points": 6})}
+#: Other stars than the preset: 6 and 7 points, whose chains of slabs give up far more often
+#: than the preset's, and the preset turned 8 degrees a course (its vertical-force carrying
+#: fails 10 to 25 courses down from about 17 courses on).
+VARIANTS = {"6-point-star": ("concave-decagon", {"points": 6}), "7-point-star": ("concave-decagon", {"points": 7}),
+            "star-turned-8deg": ("concave-decagon", {"phi_deg": 8.0})}
 
 
 #: The columns whose load factor the building-scale run times: one that its quarter-turn symmetry

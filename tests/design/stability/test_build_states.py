@@ -38,3 +38,29 @@ def test_a_sweep_stops_between_states_when_cancelled():
     with pytest.raises(AnalysisCancelled):
         sweep_build_states(s, cancelled=lambda: asked.append(1) or len(asked) > 5)
     assert len(asked) == 6  # once per state, up to the sixth
+
+
+def test_a_vertical_certificate_that_does_not_carry_hands_over_to_friction(monkeypatch):
+    # a 5-point star turned 8 degrees a course: its vertical-force carrying fails 10 to 25
+    # courses down, one or two states after every restart from a state's programme
+    import workbench.design.stability.build_states as bs
+
+    c = generate_column(preset("concave-decagon", layers=40, phi_deg=8.0))
+    s = EquilibriumSystem(c, column_contacts(c), JointModel())
+    calls = []
+    decide = bs._by_interior_point
+
+    def spy(system, k, with_friction):
+        calls.append((k, with_friction))
+        return decide(system, k, with_friction)
+
+    monkeypatch.setattr(bs, "_by_interior_point", spy)
+    sweep = sweep_build_states(s)
+    assert sweep.failing is None and sweep.by_load_paths + sweep.by_programme == len(c)
+    # restarted with vertical forces once; failing again within a few states, it goes on with
+    # friction (before: every state from the 300th on by its programme, 198 in all)
+    assert calls[0] == (bs.INTERIOR_FROM_BRICKS, False)
+    assert calls[1][0] - calls[0][0] <= bs.VERTICAL_RESTART_STATES and all(f for _, f in calls[1:])
+    assert len(calls) <= 8 and sweep.by_programme < 150
+    for k in (calls[1][0] + 1, len(c)):  # carried with friction: they stand, as fresh solves say
+        assert s.solve_state(k).stands

@@ -107,6 +107,15 @@ class DryProofs:
 #: spread solution the continuation restarts from; in smaller states the fixed rules and the
 #: programmes grown state by state (a few simplex pivots each) are cheaper.
 INTERIOR_FROM_BRICKS = 300
+#: A vertical-force certificate restarted from a state's programme that could not be carried this
+#: many states further is not restarted so again: the state is decided by its friction
+#: programme, and the friction continuation carries on from there (friction gives the carrying
+#: room that vertical forces alone do not; the verdict is the friction model's either way).
+#: Measured on a 5-point star turned 8 degrees a course: its vertical-force carrying failed 10
+#: to 25 courses down from about 17 courses on, one or two states after every restart, and 416
+#: of a 60-course column's 600 states went to their programmes (10 s), 1,816 of a 200-course
+#: one's 2,000 (161 s); so, 137 (4 s) and 174 (30 s).
+VERTICAL_RESTART_STATES = 16
 
 
 def sweep_build_states(system: EquilibriumSystem, cancelled=None, start: int = 1,
@@ -134,6 +143,7 @@ def _sweep(system: EquilibriumSystem, cancelled, start: int, friction_column: bo
     modes: dict[bool, Continuation] = {}
     with_friction = False  # dry: from the first state that needs friction, the friction continuation
     checked = by_continuation = 0
+    restarted_at: dict[bool, int] = {}  # the state each continuation last restarted from
 
     def sweep(failing=None):
         proven = proofs.by_load_paths + by_continuation
@@ -145,6 +155,7 @@ def _sweep(system: EquilibriumSystem, cancelled, start: int, friction_column: bo
         comp = np.flatnonzero(kind == 0)
         residual = float(np.abs(block[:, comp] @ x[comp] - rhs).max(initial=0.0))
         if residual <= RESIDUAL_TOLERANCE_W * k:
+            restarted_at[friction_mode] = k
             cont = modes.get(friction_mode) or modes.setdefault(friction_mode,
                                                                 continued_load_paths(system, friction_mode))
             certificate = np.zeros(len(cont.x))
@@ -174,6 +185,8 @@ def _sweep(system: EquilibriumSystem, cancelled, start: int, friction_column: bo
             by_continuation += 1
             continue
         if continued and (k >= INTERIOR_FROM_BRICKS or friction_column):
+            if not with_friction and k - restarted_at.get(False, -VERTICAL_RESTART_STATES) <= VERTICAL_RESTART_STATES:
+                with_friction = True
             r, x, kind, block, rhs = _by_interior_point(system, k, with_friction)
             if not r.stands:
                 return sweep(r)

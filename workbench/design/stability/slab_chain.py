@@ -273,20 +273,25 @@ class SlabChain:
         # what the slabs carry more this state: handed to the top one (those above j have taken
         # theirs in: their staged increments)
         load[top.dofs - r * bottom.lowest] += d_f if first == j else window[0].staged - window[0].inp
-        # the least change of what it hands on: x_b - p + q = before_b for its columns on the
-        # bricks under it, p + q as small as can be
+        # the least change of what it hands on: a column on the bricks under it is its force
+        # before, plus p >= 0, less q in [0, before] (so never below zero), p + q as small as can
+        # be. As bounds, not as rows x - p + q = before: those rows, one a column, made the
+        # programme's band 2 to 3 times as wide (measured on a 7-point star's slabs, half-widths
+        # up to 295 rows)
         lower = self._low_brick[c0:c1]
         below = np.flatnonzero((lower >= 0) & (lower < bottom.lowest))
         m, k = c1 - c0, len(below)
-        pick = sp.csr_matrix((np.ones(k), (np.arange(k), below)), shape=(k, m))
-        eye = sp.identity(k, format="csr")
-        programme = sp.vstack([sp.hstack([a, sp.csr_matrix((a.shape[0], 2 * k))]), sp.hstack([pick, -eye, eye])])
-        cost = np.concatenate([np.zeros(m), np.ones(2 * k)])
-        x = interior_point(programme.tocsc(), cost, np.full(m + 2 * k, np.inf), np.concatenate([load, before[below]]),
+        programme = sp.hstack([a, -a[:, below]], format="csc")  # x (p where below), then q
+        cost = np.zeros(m + k)
+        cost[below], cost[m:] = 1.0, 1.0
+        upper = np.concatenate([np.full(m, np.inf), before[below]])
+        x = interior_point(programme, cost, upper, load - a[:, below] @ before[below],
                            f"compression forces of bricks {bottom.lowest} to {top.floor}", allow_infeasible=True)
         if x is None:
             return None
+        change = x[below] - x[m:]
         x = np.maximum(x[:m], 0.0)
+        x[below] = np.maximum(before[below] + change, 0.0)
         error = float(np.abs(a @ x - load).max(initial=0.0))
         if error > RESIDUAL_TOLERANCE_W * (top.floor - bottom.lowest):
             return None
