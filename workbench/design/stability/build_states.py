@@ -116,6 +116,14 @@ INTERIOR_FROM_BRICKS = 300
 #: of a 60-course column's 600 states went to their programmes (10 s), 1,816 of a 200-course
 #: one's 2,000 (161 s); so, 137 (4 s) and 174 (30 s).
 VERTICAL_RESTART_STATES = 16
+#: Under :data:`INTERIOR_FROM_BRICKS` bricks, from this many on, a state whose vertical-force
+#: carrying failed at least this many courses under its top (a change grown on its way down, not
+#: a brick that cannot stand), or whose friction carrying failed, and that no load-path rule
+#: proves is decided by its friction programme, whose solution the friction continuation carries
+#: on from; the grown programmes would decide every state after it one by one (the 8-degree
+#: star above: 108 states, 172 to 299).
+HANDOVER_FROM_BRICKS = 100
+HANDOVER_DEPTH_COURSES = 4
 
 
 def sweep_build_states(system: EquilibriumSystem, cancelled=None, start: int = 1,
@@ -144,6 +152,7 @@ def _sweep(system: EquilibriumSystem, cancelled, start: int, friction_column: bo
     with_friction = False  # dry: from the first state that needs friction, the friction continuation
     checked = by_continuation = 0
     restarted_at: dict[bool, int] = {}  # the state each continuation last restarted from
+    layer = system.column.layer
 
     def sweep(failing=None):
         proven = proofs.by_load_paths + by_continuation
@@ -197,6 +206,16 @@ def _sweep(system: EquilibriumSystem, cancelled, start: int, friction_column: bo
             if continued and not with_friction:
                 block, _, _, kind, rhs, _, _ = system.programme(k, friction=False)
                 restart(k, False, proofs.proven_forces(k), kind[kind == 0], block[:, kind == 0], rhs)
+            continue
+        if (continued and k >= HANDOVER_FROM_BRICKS and cont is not None and cont.k == k - 1
+                and (with_friction or layer[k - 1] - layer[max(cont.failed_brick, 0)] >= HANDOVER_DEPTH_COURSES)):
+            # the carrying failed (the vertical forces' deep down), where the grown programmes
+            # would decide every state from here on: friction carries on from this one's own
+            r, x, kind, block, rhs = _by_interior_point(system, k, True)
+            if not r.stands:
+                return sweep(r)
+            with_friction = True
+            restart(k, True, x, kind, block, rhs)
             continue
         if proofs.by_vertical_forces(k):
             continue
