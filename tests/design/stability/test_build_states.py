@@ -40,11 +40,15 @@ def test_a_sweep_stops_between_states_when_cancelled():
     assert len(asked) == 6  # once per state, up to the sixth
 
 
-def test_a_vertical_certificate_that_does_not_carry_hands_over_to_friction(monkeypatch):
-    # a 5-point star turned 8 degrees a course: its vertical-force carrying fails 10 to 25
-    # courses down, one or two states after every restart from a state's programme
+def _turned_star_sweep(monkeypatch, **changes):
+    """A 5-point star turned 8 degrees a course, 40 courses: its vertical-force carrying fails 10
+    to 25 courses down, one or two states after every restart from a state's programme. Its
+    system, its sweep (``changes``: constants of the sweep changed) and the states its
+    programmes decided, with whether by friction."""
     import workbench.design.stability.build_states as bs
 
+    for name, value in changes.items():
+        monkeypatch.setattr(bs, name, value)
     c = generate_column(preset("concave-decagon", layers=40, phi_deg=8.0))
     s = EquilibriumSystem(c, column_contacts(c), JointModel())
     calls = []
@@ -57,33 +61,28 @@ def test_a_vertical_certificate_that_does_not_carry_hands_over_to_friction(monke
     monkeypatch.setattr(bs, "_by_interior_point", spy)
     sweep = sweep_build_states(s)
     assert sweep.failing is None and sweep.by_load_paths + sweep.by_programme == len(c)
+    return s, sweep, calls
+
+
+def test_a_vertical_certificate_that_does_not_carry_hands_over_to_friction(monkeypatch):
+    from workbench.design.stability import build_states as bs
+
+    s, sweep, calls = _turned_star_sweep(monkeypatch)
     # where the vertical forces' carrying first fails deep down, friction carries on from that
     # state's own friction programme, and from each state its carrying leaves after (before:
     # every state from the 172nd on by its programme, 198 in all)
     assert calls and calls[0][0] >= bs.HANDOVER_FROM_BRICKS and all(f for _, f in calls)
     assert len(calls) <= 8 and sweep.by_programme <= 10
-    for k in (calls[0][0] + 1, len(c)):  # carried with friction: they stand, as fresh solves say
+    for k in (calls[0][0] + 1, s.contacts.n_bricks):  # carried with friction: they stand, as fresh solves say
         assert s.solve_state(k).stands
 
 
 def test_a_vertical_certificate_restarted_that_does_not_carry_hands_over_to_friction(monkeypatch):
-    # the same column from the first state that its programme decides: restarted once with
-    # vertical forces, failing again within a few states, it goes on with friction
-    import workbench.design.stability.build_states as bs
+    from workbench.design.stability import build_states as bs
 
-    c = generate_column(preset("concave-decagon", layers=40, phi_deg=8.0))
-    s = EquilibriumSystem(c, column_contacts(c), JointModel())
-    monkeypatch.setattr(bs, "HANDOVER_FROM_BRICKS", len(c) + 1)
-    calls = []
-    decide = bs._by_interior_point
-
-    def spy(system, k, with_friction):
-        calls.append((k, with_friction))
-        return decide(system, k, with_friction)
-
-    monkeypatch.setattr(bs, "_by_interior_point", spy)
-    sweep = sweep_build_states(s)
-    assert sweep.failing is None
+    # without the handover under 300 bricks: restarted once with vertical forces from the first
+    # state its programme decides, failing again within a few states, it goes on with friction
+    _, sweep, calls = _turned_star_sweep(monkeypatch, HANDOVER_FROM_BRICKS=10**9)
     assert calls[0] == (bs.INTERIOR_FROM_BRICKS, False)
     assert calls[1][0] - calls[0][0] <= bs.VERTICAL_RESTART_STATES and all(f for _, f in calls[1:])
     assert len(calls) <= 8 and sweep.by_programme < 150
