@@ -114,7 +114,8 @@ INTERIOR_FROM_BRICKS = 300
 #: Measured on a 5-point star turned 8 degrees a course: its vertical-force carrying failed 10
 #: to 25 courses down from about 17 courses on, one or two states after every restart, and 416
 #: of a 60-course column's 600 states went to their programmes (10 s), 1,816 of a 200-course
-#: one's 2,000 (161 s); so, 137 (4 s) and 174 (30 s).
+#: one's 2,000 (161 s); so, 137 (4 s) and 174 (30 s), and with the handover under 300 bricks
+#: (below) 11 (2.6 s) and 51 (22 s).
 VERTICAL_RESTART_STATES = 16
 #: Under :data:`INTERIOR_FROM_BRICKS` bricks, from this many on, a state whose vertical-force
 #: carrying failed at least this many courses under its top (a change grown on its way down, not
