@@ -7,10 +7,12 @@ import scipy.sparse as sp
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from workbench.design.stability import column_runs as cr
 from workbench.design.stability import normal_equations as ne
 from workbench.design.stability.banded_interior_point import banded_interior_point
-from workbench.design.stability.normal_equations import banded_order, column_runs
+from workbench.design.stability.column_runs import column_runs
 from workbench.design.stability.lp import simplex
+from workbench.design.stability.normal_equations import banded_order
 
 
 def _banded_programme(seed: int, blocks: int, rows: int, dense: int = 0):
@@ -58,8 +60,8 @@ def _runs_products(a, rng):
     runs = column_runs(a)
     args = (runs.starts, runs.pivot_rows, runs.other_rows, runs.coefficients, runs.values)
     x, y, d = rng.normal(size=a.shape[1]), rng.normal(size=a.shape[0]), rng.random(a.shape[1])
-    ax = ne._times(*args, x, np.empty(a.shape[0]))
-    aty = ne._transpose_times(*args, y, np.empty(a.shape[1]))
+    ax = cr.times(*args, x, np.empty(a.shape[0]))
+    aty = cr.transpose_times(*args, y, np.empty(a.shape[1]))
     spans = [a.indices[p:q].max() - a.indices[p:q].min() for p, q in zip(a.indptr[:-1], a.indptr[1:]) if q > p]
     kd = int(max(spans, default=0))  # in the rows' own order
     band_t = np.zeros((a.shape[0], kd + 1))
@@ -103,7 +105,7 @@ def test_the_runs_multiply_as_the_matrix_does(seed, blocks, rows):
     a, _, _, _ = _banded_programme(seed, blocks, rows)
     runs = _runs_products(a, np.random.default_rng(seed))
     # random columns: no run needs more pivots than the constant, and every column is in one run
-    assert np.all((runs.pivot_rows >= 0).sum(axis=1) <= ne.PIVOT_ROWS)
+    assert np.all((runs.pivot_rows >= 0).sum(axis=1) <= cr.PIVOT_ROWS)
     assert runs.starts[0] == 0 and runs.starts[-1] == a.shape[1] and np.all(np.diff(runs.starts) > 0)
 
 
@@ -118,7 +120,7 @@ def test_a_contact_s_columns_are_held_by_six_numbers_each(seed, bricks, vertices
     # upper brick hold them on both, so 6 (a contact on a line has no moment about it: 5;
     # vertical forces: 3, and runs of contacts whose rank stays within 6 are not split)
     for r, q in enumerate(pivots):
-        assert q == np.linalg.matrix_rank(a[:, runs.starts[r]:runs.starts[r + 1]]) <= ne.PIVOT_ROWS
+        assert q == np.linalg.matrix_rank(a[:, runs.starts[r]:runs.starts[r + 1]]) <= cr.PIVOT_ROWS
     assert len(pivots) <= bricks
     if friction and vertices >= 3:
         assert np.all(pivots == 6) and len(pivots) == bricks  # one run a contact
@@ -149,7 +151,7 @@ def test_a_preset_s_programmes_multiply_through_their_runs():
         pivots = (runs.pivot_rows >= 0).sum(axis=1)
         dense = a.toarray()
         for r, q in enumerate(pivots):
-            assert q == np.linalg.matrix_rank(dense[:, runs.starts[r]:runs.starts[r + 1]]) <= ne.PIVOT_ROWS
+            assert q == np.linalg.matrix_rank(dense[:, runs.starts[r]:runs.starts[r + 1]]) <= cr.PIVOT_ROWS
         if friction:  # a run a contact, mostly: its wrenches on its upper brick
             assert np.mean(pivots == 6) > 0.8
 
@@ -256,7 +258,11 @@ def test_courses_folded_flat_and_stacked_give_a_star_column_a_narrower_band(poin
     from workbench.design import generate_column, preset
     from workbench.design.stability import JointModel
     from workbench.design.stability.contacts import GROUND, column_contacts
-    from workbench.design.stability.programmes import EquilibriumSystem, folded_courses, stacked_courses
+    from workbench.design.stability.programmes import (
+        EquilibriumSystem,
+        folded_courses,
+        stacked_courses,
+    )
 
     c = generate_column(preset("concave-decagon", layers=20, points=points))
     order = folded_courses(c.positions_m[:, :2], c.layer)
