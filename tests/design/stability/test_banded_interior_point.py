@@ -258,11 +258,8 @@ def test_courses_folded_flat_and_stacked_give_a_star_column_a_narrower_band(poin
     from workbench.design import generate_column, preset
     from workbench.design.stability import JointModel
     from workbench.design.stability.contacts import GROUND, column_contacts
-    from workbench.design.stability.programmes import (
-        EquilibriumSystem,
-        folded_courses,
-        stacked_courses,
-    )
+    from workbench.design.stability.course_order import folded_courses, stacked_courses
+    from workbench.design.stability.programmes import EquilibriumSystem
 
     c = generate_column(preset("concave-decagon", layers=20, points=points))
     order = folded_courses(c.positions_m[:, :2], c.layer)

@@ -53,7 +53,7 @@ MAX_DENSE_COLUMNS = 16
 def banded_order(a: sp.csc_matrix, hint: np.ndarray | None = None) -> tuple[np.ndarray | None, int]:
     """The row order that gives ``a a^T`` the narrowest band, and its half-width: build order
     (None), ``hint`` (an order of the rows the caller knows to suit them: a column's courses,
-    folded flat and stacked, :func:`~workbench.design.stability.programmes.stacked_courses`) or
+    folded flat and stacked, :func:`~workbench.design.stability.course_order.stacked_courses`) or
     reverse Cuthill-McKee. An order is a permutation of the rows: the first row of the band is
     row ``order[0]``."""
     from scipy.sparse.csgraph import reverse_cuthill_mckee
