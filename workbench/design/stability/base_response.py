@@ -26,7 +26,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.sparse as sp
 
 #: Each base force's weight: its force plus this share of its brick's mean, so a support that
 #: carries nothing takes (almost) no share of a change. Measured on a 100-course `concave-decagon`
@@ -104,9 +103,8 @@ def base_response(a_force, rows_per_brick: int, first_column, x, floor: int, dof
     at the size of what its brick carries (each brick's reference forces scaled to the sum of
     its forces); a force under ``light`` times its brick's mean gets none (it stays where it
     is)."""
-    import scipy.sparse.linalg as spla
-
-    from workbench.design.stability.slab_kernels import weighted_response
+    from workbench.design.stability.normal_equations import band_cholesky, band_solve
+    from workbench.design.stability.slab_kernels import weighted_normal_band, weighted_response
 
     r = rows_per_brick
     c0, c1 = int(first_column[lowest]), int(first_column[floor])
@@ -114,7 +112,6 @@ def base_response(a_force, rows_per_brick: int, first_column, x, floor: int, dof
     cols = a_force[:, c0:c1]
     cols.sort_indices()
     first_row = r * lowest
-    a = cols[first_row:r * floor].tocsc()
     x0 = np.asarray(x[c0:c1], float).copy()
     per_brick = np.diff(first_column[lowest:floor + 1])
     brick = np.repeat(np.arange(floor - lowest), per_brick)
@@ -126,15 +123,16 @@ def base_response(a_force, rows_per_brick: int, first_column, x, floor: int, dof
         size = np.divide(mean * per_brick, ref_sum, out=np.zeros_like(ref_sum), where=ref_sum > 0)
         w = w + blend * size[brick] * ref
     w[x0 < light * mean[brick]] = 0.0
-    g = (a @ sp.diags(w) @ a.T).tocsc()
-    try:
-        lu = spla.splu(g, permc_spec="MMD_AT_PLUS_A")
-    except RuntimeError:  # exactly singular: a brick whose loaded supports span too little
+    # A W A^T is banded in build order (a column's rows are its two bricks'): its band Cholesky
+    # factor and solve cost a third of a sparse LU's (measured, a 6-point star's slabs)
+    n_rows = r * (floor - lowest)
+    band = weighted_normal_band(cols.indptr, cols.indices, cols.data, first_row, n_rows, w).T
+    if not band_cholesky(band):  # singular: a brick whose loaded supports span too little
         return None
     dofs = np.asarray(dofs, np.int64)
-    p = np.zeros((r * (floor - lowest), len(dofs)))
+    p = np.zeros((n_rows, len(dofs)))
     p[dofs - first_row, np.arange(len(dofs))] = 1.0
-    y = np.ascontiguousarray(lu.solve(p))
+    y = np.ascontiguousarray(band_solve(band, p))
     below = cols.indices[cols.indices < first_row]
     touched = np.unique(below)
     if out_dofs is None:
@@ -151,5 +149,5 @@ def base_response(a_force, rows_per_brick: int, first_column, x, floor: int, dof
     residual = float(np.abs(left).sum(axis=1).max(initial=0.0))
     if not np.isfinite(residual) or residual > BASE_RESIDUAL_W:
         return None
-    return BaseResponse(floor, dofs, x0, e, residual, float(np.abs(a.data).max(initial=0.0)), lowest,
+    return BaseResponse(floor, dofs, x0, e, residual, float(np.abs(cols.data[cols.indices >= first_row]).max(initial=0.0)), lowest,
                         out_dofs, out, w)

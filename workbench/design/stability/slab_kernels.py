@@ -58,6 +58,41 @@ def anchor_bounds(x0, e, inp, scale, direction, tau, radius, force, along, sprea
     return least, where, negative
 
 
+@njit(cache=True, nogil=True)
+def weighted_normal_band(indptr, indices, data, first_row, n_rows, w):
+    """``A W A^T`` of a base's rows ``first_row`` to ``first_row + n_rows - 1`` as a lower band:
+    (n_rows, kd + 1), row j holding ``g[j + i, j]`` at i, so that its transpose is LAPACK's
+    band (:func:`~workbench.design.stability.normal_equations.band_cholesky`). ``indptr``,
+    ``indices``, ``data``: the base's columns (CSC, rows of the whole programme, sorted); ``w``
+    (m,): their weights (0: left out). A column's rows are its upper and its lower brick's, so
+    the band is as wide as a brick's rows from those of the bricks it rests on (a few courses'
+    bricks at most, in build order)."""
+    m = len(indptr) - 1
+    last = first_row + n_rows
+    kd = 0
+    for c in range(m):
+        if w[c] > 0.0:
+            low, high = last, first_row - 1
+            for j in range(indptr[c], indptr[c + 1]):
+                row = indices[j]
+                if first_row <= row < last:
+                    low, high = min(low, row), max(high, row)
+            kd = max(kd, high - low)
+    band = np.zeros((n_rows, kd + 1))
+    for c in range(m):
+        wc = w[c]
+        if wc > 0.0:
+            for p in range(indptr[c], indptr[c + 1]):
+                row_p = indices[p]
+                if first_row <= row_p < last:
+                    v = wc * data[p]
+                    for q in range(indptr[c], indptr[c + 1]):
+                        row_q = indices[q]
+                        if first_row <= row_q <= row_p:
+                            band[row_q - first_row, row_p - row_q] += v * data[q]
+    return band
+
+
 @njit(cache=True, nogil=True, fastmath={"reassoc", "contract"})
 def weighted_response(indptr, indices, data, first_row, y, w, p_rows, out_map, e, residual, out):
     """A base's response (:func:`~workbench.design.stability.base_response.base_response`) from
