@@ -86,3 +86,37 @@ def test_a_vertical_certificate_restarted_that_does_not_carry_hands_over_to_fric
     assert calls[0] == (bs.INTERIOR_FROM_BRICKS, False)
     assert calls[1][0] - calls[0][0] <= bs.VERTICAL_RESTART_STATES and all(f for _, f in calls[1:])
     assert len(calls) <= 8 and sweep.by_programme < 150
+
+
+def test_a_tall_column_that_falls_early_solves_only_the_programmes_of_the_states_it_reaches():
+    # The triangle falls at state 163 whatever its height; its friction continuation, started
+    # near there, takes its reference from the first 1,000 bricks, not the column's 1,800
+    c = generate_column(preset("triangle", layers=300))
+    analysis = StabilityAnalysis(c, JointModel())
+    sweep, s = analysis.build_states(), analysis._system
+    assert analysis.column_verdict().proof.startswith("the top")
+    assert "friction_solution" not in s.__dict__ and "friction_reference" not in s.__dict__
+    fresh = EquilibriumSystem(c, column_contacts(c), JointModel())
+    k = sweep.failing.n_bricks
+    assert not fresh.solve_state(k).stands and fresh.solve_state(k - 1).stands
+
+
+def test_a_friction_reference_of_the_first_states_grows_as_the_states_reach_it(monkeypatch):
+    asked = []
+    reference_of = EquilibriumSystem.friction_reference_of
+
+    def spy(self, n_bricks):
+        out = reference_of(self, n_bricks)
+        asked.append((n_bricks, out[1]))
+        return out
+
+    monkeypatch.setattr(EquilibriumSystem, "friction_reference_of", spy)
+    # the 8-degree star hands over to friction at its first deep failure (over 100 bricks): its
+    # reference from twice as many bricks, then four times, then the whole column's 400
+    s, sweep, calls = _turned_star_sweep(monkeypatch, REFERENCE_FROM_BRICKS=10, REFERENCE_GROWTH=2)
+    first = calls[0][0]
+    assert asked[0] == (2 * first, 2 * first)
+    assert [held for _, held in asked] == sorted(set(held for _, held in asked)) and asked[-1][1] == len(s.column)
+    assert all(b == 2 * a for (_, a), (b, _) in zip(asked, asked[1:]))
+    for k in (2 * first + 1, len(s.column)):  # carried on with the grown reference: they stand, as fresh solves say
+        assert s.solve_state(k).stands

@@ -167,7 +167,7 @@ def _sweep(system: EquilibriumSystem, cancelled, start: int, friction_column: bo
         if residual <= RESIDUAL_TOLERANCE_W * k:
             restarted_at[friction_mode] = k
             cont = modes.get(friction_mode) or modes.setdefault(friction_mode,
-                                                                continued_load_paths(system, friction_mode))
+                                                                continued_load_paths(system, friction_mode, k))
             certificate = np.zeros(len(cont.x))
             certificate[:len(comp)] = x[comp]
             cont.restart(k, certificate, residual)
@@ -191,6 +191,9 @@ def _sweep(system: EquilibriumSystem, cancelled, start: int, friction_column: bo
             return sweep(system.solve_state(k))
         checked += 1
         cont = modes.get(with_friction)
+        if cont is not None and cont.k == k - 1 and cont.k >= cont.reference_bricks:
+            cont.reference[:], cont.reference_bricks = system.friction_reference_of(
+                REFERENCE_GROWTH * cont.reference_bricks)
         if cont is not None and cont.k == k - 1 and cont.add() and cont.residual_w <= RESIDUAL_TOLERANCE_W * k:
             by_continuation += 1
             continue
@@ -278,11 +281,27 @@ BASE_FROM_BRICKS = 600
 SLABS_FROM_BRICKS = 600
 
 
-def continued_load_paths(system: EquilibriumSystem, friction: bool) -> Continuation:
+#: A friction continuation started at state k of a column whose complete friction programme is
+#: not solved takes its reference from the programme of the first ``max(REFERENCE_FROM_BRICKS,
+#: REFERENCE_GROWTH k)`` bricks, solved again for this many times as many when the states reach
+#: them (:meth:`~workbench.design.stability.programmes.EquilibriumSystem.friction_reference_of`).
+REFERENCE_FROM_BRICKS = 1000
+REFERENCE_GROWTH = 4
+
+
+def continued_load_paths(system: EquilibriumSystem, friction: bool, start: int | None = None) -> Continuation:
     """The continuation of the dry vertical-force (or friction) programme's compression columns,
-    weighted towards the complete column's interior solution."""
+    weighted towards the complete column's interior solution (with friction and a ``start``
+    state, that of the states up to :data:`REFERENCE_GROWTH` times as far, at least
+    :data:`REFERENCE_FROM_BRICKS`, where the complete column's is not known)."""
     a, _, _, kind, rhs, _, _ = system.friction if friction else system.vertical
-    reference = system.friction_reference if friction else system.reference_forces
+    held = None
+    if not friction:
+        reference = system.reference_forces
+    elif start is None:
+        reference = system.friction_reference
+    else:
+        reference, held = system.friction_reference_of(max(REFERENCE_FROM_BRICKS, REFERENCE_GROWTH * start))
     return Continuation(a[:, kind == 0], system.vertex_columns(friction), rhs, reference, layer=system.column.layer,
                         base_from_bricks=None if friction else BASE_FROM_BRICKS,
-                        slabs_from_bricks=SLABS_FROM_BRICKS if friction else None)
+                        slabs_from_bricks=SLABS_FROM_BRICKS if friction else None, reference_bricks=held)

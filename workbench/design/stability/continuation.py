@@ -100,6 +100,8 @@ class Continuation:
     brick_rhs : (r n,) float, each brick's loads (its weight, no moment).
     reference : (C,) float >= 0, the reference equilibrium's forces (None: none, the weights are
         the forces alone).
+    reference_bricks : the bricks ``reference`` holds (None: all); a caller may write a larger
+        one into :attr:`reference` in place as the states reach them.
     layer : (n,) int, each brick's course, non-decreasing; with ``base_from_bricks``, states of
         that many bricks and more are carried down to a floor :data:`BASE_DEPTH_COURSES` courses
         under the top only, the base under it answering as one body
@@ -108,7 +110,8 @@ class Continuation:
     """
 
     def __init__(self, a_force, columns: VertexColumns, brick_rhs, reference=None, layer=None,
-                 base_from_bricks: int | None = None, slabs_from_bricks: int | None = None):
+                 base_from_bricks: int | None = None, slabs_from_bricks: int | None = None,
+                 reference_bricks: int | None = None):
         a = a_force.tocsc()
         a.sort_indices()
         self._a = a
@@ -126,6 +129,7 @@ class Continuation:
         self.low_brick = np.repeat(np.asarray(columns.lower, np.int64), n_e)
         self.rhs = np.asarray(brick_rhs, float).reshape(self.n_bricks, r).copy()
         self.reference = np.zeros(n_c) if reference is None else np.asarray(reference, float)
+        self.reference_bricks = self.n_bricks if reference_bricks is None else int(reference_bricks)
         self._x = np.zeros(n_c)
         self.k = 0
         self._residual_w = 0.0

@@ -221,8 +221,12 @@ def _brick_step(b, inc, x, new, first_vertex, offset, directions, rows, share, r
     mean = total / m
     # the reference's shape, at the size of what the brick carries now (its own shape if new)
     to_ref = blend * (total / total_ref if total > 0.0 else 1.0) if total_ref > 0.0 else 0.0
+    # a new brick's weights are the reference's shape alone: a share of its mean too, so that a
+    # support the complete column hardly loads can take the new brick's own weight (a 7-point
+    # star of 100 courses: from state 200 on, every new brick failed without it)
+    floor_ref = share * to_ref * total_ref / m if total == 0.0 else 0.0
     for c in range(c0, c1):
-        wt[c] = x[c] + share * mean + to_ref * ref[c] + 1e-12
+        wt[c] = x[c] + share * mean + to_ref * ref[c] + floor_ref + 1e-12
         held[c] = False
     factor_total[b] = 0.0
     for _ in range(m):

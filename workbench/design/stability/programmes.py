@@ -409,14 +409,37 @@ class EquilibriumSystem:
         nothing under it."""
         return int(self.contacts.floating[0]) if len(self.contacts.floating) else self.contacts.n_bricks
 
+    def _friction_solution_of(self, n: int) -> np.ndarray:
+        """The friction programme of the first ``n`` bricks solved by the interior point method:
+        every column, brick weights."""
+        block, cost, ub, kind, rhs, _, _ = self.programme(n, friction=True)
+        return interior_point(block, cost, ub, rhs, f"equilibrium programme of {n} bricks",
+                              almost=lambda x: self._clearly_falls(x, kind, n), order=self.row_order(n, friction=True))
+
     @cached_property
     def friction_solution(self) -> np.ndarray:
         """The friction programme of the bricks the references hold (:attr:`friction_reference`),
         solved by the interior point method: every column, brick weights."""
-        n = self._reference_bricks
-        block, cost, ub, kind, rhs, _, _ = self.programme(n, friction=True)
-        return interior_point(block, cost, ub, rhs, f"equilibrium programme of {n} bricks",
-                              almost=lambda x: self._clearly_falls(x, kind, n), order=self.row_order(n, friction=True))
+        return self._friction_solution_of(self._reference_bricks)
+
+    def friction_reference_of(self, n_bricks: int) -> tuple[np.ndarray, int]:
+        """The friction load paths' reference for the states up to ``n_bricks`` bricks, and the
+        bricks it holds: (V x edges,) float, the interior least-tension solution of the friction
+        programme of those bricks (later bricks 0), or of the complete column's where that is
+        known or asked for (:attr:`friction_reference`). A tall column that falls early asks
+        only of the states it reaches (measured: a 1,000-course `triangle`, which falls at state
+        163, asked its 10,000 bricks' programme, 3 s, at state 100)."""
+        n_ref = self._reference_bricks
+        if n_bricks >= n_ref or "friction_solution" in self.__dict__:
+            return self.friction_reference, n_ref
+        return self._reference_from(self._friction_solution_of(n_bricks)), n_bricks
+
+    def _reference_from(self, x) -> np.ndarray:
+        kind = self.friction[3]
+        out = np.zeros(int(np.sum(kind == 0)))
+        size = x[kind[:len(x)] == 0]
+        out[:len(size)] = size
+        return out
 
     @cached_property
     def friction_reference(self) -> np.ndarray:
@@ -424,12 +447,7 @@ class EquilibriumSystem:
         solution of the complete column's friction programme (of the bricks before the first
         with nothing under it; later bricks 0), along every edge of every vertex's friction
         pyramid, brick weights. Dry joints."""
-        x = self.friction_solution
-        kind = self.friction[3]
-        out = np.zeros(int(np.sum(kind == 0)))
-        size = x[kind[:len(x)] == 0]
-        out[:len(size)] = size
-        return out
+        return self._reference_from(self.friction_solution)
 
     @cached_property
     def reference_forces(self) -> np.ndarray:
