@@ -17,7 +17,8 @@ from workbench.design.stability.build_states import (
 )
 from workbench.design.stability.contacts import column_contacts
 from workbench.design.stability.programmes import EquilibriumSystem
-from workbench.design.stability.slab import HUGE_PAGES_FROM_BYTES, TAU_FLOOR, SlabBuffers, _zeros
+from workbench.design.stability.slab import HUGE_PAGES_FROM_BYTES, SlabBuffers, _zeros
+from workbench.design.stability.slab_kernels import TAU_FLOOR
 from workbench.design.stability.slab_chain import SLAB_BLEND, SlabChain
 
 
@@ -210,6 +211,38 @@ def test_certificates_over_a_chain_balance_every_brick_within_their_stated_resid
     # slabs were cut from the top as the column grew: the chain's floor follows it up
     assert c.layer[cont._chain.floor] >= c.layer[-1] - 6
     assert all(c.layer[slab.response.floor] - c.layer[slab.response.lowest] == 3 for slab in cont._chain.slabs[:-1])
+
+
+def test_the_top_slab_evaluates_every_force_and_decides_as_an_anchored_one_would(small_slabs, monkeypatch):
+    from workbench.design.stability.slab import Slab
+
+    def carry(anchored_top: bool):
+        c = generate_column(preset("concave-decagon", layers=30))
+        cont = continued_load_paths(_system(c), friction=True)
+        tops, first_anchors = set(), []
+        while cont.k < len(c) and cont.add():
+            chain = cont._chain
+            if chain is not None:
+                assert [slab.explicit for slab in chain.slabs] == [not anchored_top] + [False] * (len(chain.slabs) - 1)
+                assert (chain._meta["n_extra"][0] == -2) != anchored_top
+                if id(chain.slabs[0]) not in tops and len(chain.slabs) > 1 and id(chain.slabs[1]) in tops:
+                    # the top slab before a push: anchored from its last state's increments, its
+                    # scales followed them while it had no anchor
+                    below = chain.slabs[1]
+                    first_anchors.append(below.anchored and not np.allclose(below.scale, 1.0))
+                tops.add(id(chain.slabs[0]))
+        assert cont.k == len(c)
+        chain = cont._chain
+        return cont.x, sum(s.holds for s in chain.slabs), chain.relaid, chain.resolved, first_anchors
+
+    explicit = carry(False)
+    monkeypatch.setattr(Slab, "set_explicit", lambda self, explicit: None)
+    anchored = carry(True)
+    # every force evaluated decides as the anchor's bounds and its nearest forces do: the same
+    # holds, slabs laid anew and certificate
+    assert explicit[1:4] == anchored[1:4] and explicit[1] > 0
+    np.testing.assert_allclose(explicit[0], anchored[0], rtol=0, atol=1e-12)
+    assert explicit[4] and all(explicit[4])
 
 
 def test_a_state_decided_by_its_programme_lays_a_chain_again_at_once(small_slabs):

@@ -12,24 +12,12 @@ import mmap
 import numpy as np
 
 from workbench.design.stability.base_response import ROUND_OFF_W, BaseResponse
-from workbench.design.stability.slab_kernels import anchor_bounds, near_forces
+from workbench.design.stability.slab_kernels import adapt_scales, anchor_bounds, every_force, near_forces
 
 #: A slab keeps the forces this many nearest zero from its anchor in order; where the increments
 #: reach further, or as many rows were changed by holds, every force is evaluated and the anchor
 #: moves (measured on that column's 3,000 states: 256 rows 5.8 s, 512 rows 5.3 s, 1,024 6.1 s).
 ANCHOR_ROWS = 512
-#: The increments' scales: the changes from one anchor to the next, at least this share of the
-#: largest, and at least this share of the scales before (so that an increment that paused does
-#: not make the next anchor's bound tight; measured on a 100-course column's 400 states over its
-#: base, full evaluations 1,062 with the changes alone, 792 so; with the anchors' directions, a
-#: share of 0.1 rather than 0.2 moved them 20 % less often: 2,704 -> 2,162 times in the 2,000
-#: states of a 200-course `concave-decagon`, 18,677 -> 15,131 in 10,000).
-SCALE_FLOOR = 0.1
-SCALE_MEMORY = 0.9
-#: The increments' change from one anchor to the next is the next anchor's *direction*; how far
-#: the change strayed from the direction before (its part off that direction over its part
-#: along it) is the next anchor's ``tau``, at least this.
-TAU_FLOOR = 0.02
 
 
 #: Buffers from this size on are mapped in huge pages where the system offers them: a slab's map
@@ -99,7 +87,8 @@ class Slab:
 
     __slots__ = ("response", "c0", "vec", "e_at", "out_at", "x0", "e", "out", "inp", "anchor", "scale", "direction",
                  "staged", "radius", "order", "near", "extra", "n_near", "n_extra", "anchored", "reach", "tau",
-                 "contact", "members", "starts", "wrench", "held", "residual_w", "_hold_residual_w", "holds")
+                 "contact", "members", "starts", "wrench", "held", "residual_w", "_hold_residual_w", "holds",
+                 "explicit")
 
     def __init__(self, response: BaseResponse, buffers: SlabBuffers, c0: int, vec: int, contacts,
                  residual_w: float = 0.0, like: Slab | None = None):
@@ -119,9 +108,10 @@ class Slab:
         self.radius, self.order, self.near, self.extra = (b[c0:c0 + m] for b in (
             buffers.radius, buffers.order, buffers.near, buffers.extra))
         self.x0[:], self.e[:], self.out[:] = response.x0, response.e, response.out
-        self.inp[:] = 0.0
+        self.inp[:], self.anchor[:], self.scale[:], self.direction[:] = 0.0, 0.0, 1.0, 0.0
         self.n_near = self.n_extra = 0
         self.anchored, self.reach, self.tau = False, 0.0, 1.0
+        self.explicit = False
         self.contact, self.members, self.starts, self.wrench = contacts
         self.held = np.zeros(m, bool)
         #: what its earlier layings and holds left in its equations, brick weights
@@ -143,15 +133,7 @@ class Slab:
         changes from one anchor to the next (any positive scales bound it); the
         :data:`ANCHOR_ROWS` rows nearest zero are kept in order."""
         if self.anchored:
-            step = inp - self.anchor
-            size = np.abs(step)
-            scale = np.maximum(size, SCALE_FLOOR * max(float(size.max(initial=0.0)), 1e-12))
-            self.scale[:] = np.maximum(scale, SCALE_MEMORY * self.scale)
-            gg = float(self.direction @ self.direction)
-            along = float(step @ self.direction) / gg if gg > 0.0 else 0.0
-            stray = float(np.max(np.abs(step - along * self.direction) / self.scale, initial=0.0))
-            self.tau = min(1.0, max(TAU_FLOOR, stray / along)) if along > 0.0 else 1.0
-            self.direction[:] = step
+            self.tau = adapt_scales(inp, self.anchor, self.scale, self.direction)
         else:
             self.scale[:], self.direction[:], self.tau = 1.0, 0.0, 1.0
         m = len(self.x0)
@@ -168,14 +150,28 @@ class Slab:
         self.anchor[:], self.n_extra, self.anchored = inp, 0, True
         return least
 
+    def set_explicit(self, explicit: bool) -> None:
+        """With no anchor, every force evaluated at every check (the chain's top slab, whose
+        increments turn with each brick around the course above); its scales and direction
+        still follow its increments state by state (the chain step keeps them, taking each
+        state's increments as its anchor), so that once it is not, its first anchor's bounds are
+        as good as if it had moved its anchor at every state."""
+        if self.explicit and not explicit:
+            # the anchor moves at the next check, from the last state's increments
+            self.anchored, self.n_extra = True, ANCHOR_ROWS + 1
+        self.explicit = explicit
+
     def check(self, inp) -> tuple[float | None, int]:
         """What setting the slab's round-off negatives to zero at the increments ``inp`` (d,)
         leaves (None where a force pulls beyond round-off there), and the column that pulls
         most (-1: none). Only the forces that could have reached zero since the anchor are
         evaluated, and those changed by a hold since; where more could, every force, and the
-        anchor moves here."""
+        anchor moves here. Every force, and no anchor, where the slab is :attr:`explicit`."""
         near = False
-        if self.anchored and self.n_extra <= ANCHOR_ROWS:
+        if self.explicit:
+            least, worst, negative = every_force(self.x0, self.e, inp)
+            near = True
+        elif self.anchored and self.n_extra <= ANCHOR_ROWS:
             near, least, worst, negative = near_forces(self.x0, self.e, inp, self.anchor, self.scale, self.direction,
                                                        self.tau, self.radius[:self.n_near], self.order, self.near,
                                                        self.reach, self.extra, self.n_extra)

@@ -197,10 +197,14 @@ class SlabChain:
         """Slab ``j``'s numbers into the compiled step's (after its anchor moved, a force of it
         was held or it was laid anew)."""
         m, slab = self._meta, self.slabs[j]
+        # The top slab's increments come from the courses carried brick by brick above it and
+        # turn with each brick around the course: measured on a 500-course `concave-decagon`, its
+        # anchor moved at 4,175 of its 4,369 states (the next slab's every 1 to 4), so it has none
+        slab.set_explicit(j == 0)
         anchored = slab.anchored and slab.n_extra <= ANCHOR_ROWS
         for name, value in (("c0", slab.c0), ("e_at", slab.e_at), ("out_at", slab.out_at), ("m", len(slab.x0)),
                             ("d", len(slab.inp)), ("vec", slab.vec), ("d_out", len(slab.out)), ("n_near", slab.n_near),
-                            ("n_extra", slab.n_extra if anchored else -1), ("reach", slab.reach), ("tau", slab.tau),
+                            ("n_extra", -2 if slab.explicit else slab.n_extra if anchored else -1), ("reach", slab.reach), ("tau", slab.tau),
                             ("fixed", slab.residual_w), ("rate", slab.residual_per_dof_w),
                             ("scale_w", slab.response.column_scale)):
             m[name][j] = value

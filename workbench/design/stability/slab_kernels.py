@@ -29,6 +29,45 @@ def tight_columns(x0, e, low, high):
     return out
 
 
+#: The increments' scales: the changes from one anchor to the next, at least this share of the
+#: largest, and at least this share of the scales before (so that an increment that paused does
+#: not make the next anchor's bound tight; measured on a 100-course column's 400 states over its
+#: base, full evaluations 1,062 with the changes alone, 792 so; with the anchors' directions, a
+#: share of 0.1 rather than 0.2 moved them 20 % less often: 2,704 -> 2,162 times in the 2,000
+#: states of a 200-course `concave-decagon`, 18,677 -> 15,131 in 10,000).
+SCALE_FLOOR = 0.1
+SCALE_MEMORY = 0.9
+#: The increments' change from one anchor to the next is the next anchor's *direction*; how far
+#: the change strayed from the direction before (its part off that direction over its part
+#: along it) is the next anchor's ``tau``, at least this.
+TAU_FLOOR = 0.02
+
+
+@njit(cache=True, nogil=True)
+def adapt_scales(inp, anchor, scale, direction) -> float:
+    """An anchor moved from ``anchor`` to ``inp`` (d,): the increments' ``scale`` and
+    ``direction`` (d,) follow the change (in place, see :data:`SCALE_FLOOR`,
+    :data:`TAU_FLOOR`); returns the new anchor's ``tau``."""
+    d = len(inp)
+    largest = 0.0
+    for k in range(d):
+        largest = max(largest, abs(inp[k] - anchor[k]))
+    gg = 0.0
+    along = 0.0
+    for k in range(d):
+        step = inp[k] - anchor[k]
+        scale[k] = max(abs(step), SCALE_FLOOR * max(largest, 1e-12), SCALE_MEMORY * scale[k])
+        gg += direction[k] * direction[k]
+        along += step * direction[k]
+    along = along / gg if gg > 0.0 else 0.0
+    stray = 0.0
+    for k in range(d):
+        step = inp[k] - anchor[k]
+        stray = max(stray, abs(step - along * direction[k]) / scale[k])
+        direction[k] = step
+    return min(1.0, max(TAU_FLOOR, stray / along)) if along > 0.0 else 1.0
+
+
 @njit(cache=True, nogil=True, fastmath={"reassoc", "contract"})
 def anchor_bounds(x0, e, inp, scale, direction, tau, radius, force, along, spread):
     """Every row's force ``x0 + e inp`` into ``force`` (m,), its change per unit along
@@ -173,6 +212,23 @@ def near_forces(x0, e, inp, anchor, scale, direction, tau, radius, order, near, 
 
 
 @njit(cache=True, nogil=True, fastmath={"reassoc", "contract"})
+def every_force(x0, e, inp):
+    """Every row's force ``x0 + e inp`` (``x0`` (m,), ``e`` (m, d)), evaluated: (the least, its
+    row, the sum of the negatives' sizes)."""
+    m, d = e.shape
+    least, where, negative = np.inf, -1, 0.0
+    for i in range(m):
+        f = x0[i]
+        for k in range(d):
+            f += e[i, k] * inp[k]
+        if f < least:
+            least, where = f, i
+        if f < 0.0:
+            negative -= f
+    return least, where, negative
+
+
+@njit(cache=True, nogil=True, fastmath={"reassoc", "contract"})
 def chain_step(j, d_f, c0s, e_ats, out_ats, ms, ds, vecs, d_outs, n_nears, n_extras, reaches, taus, x0, e, out, inp,
                anchor, scale, direction, staged, radius, order, near, extra, round_off, negatives, sizes):
     """Hand ``d_f`` down a chain of slabs (:class:`~workbench.design.stability.slab_chain.SlabChain`)
@@ -182,24 +238,35 @@ def chain_step(j, d_f, c0s, e_ats, out_ats, ms, ds, vecs, d_outs, n_nears, n_ext
     ``inp + d_f`` go into ``staged``, what its round-off negatives leave into ``negatives[j]``
     and its largest increment into ``sizes[j]``, while its anchor covers them
     (:func:`near_forces`; ``n_extras[j]`` < 0: it has none) and no force it evaluates pulls
-    beyond ``round_off``; ``d_f`` then becomes what the slab hands on. Returns the first slab
-    that needs more (an anchor to move, a force to hold), ``len(c0s)`` where none does, and the
-    increments handed to it."""
+    beyond ``round_off``; ``d_f`` then becomes what the slab hands on. A slab whose ``n_extras``
+    is -2 has no anchor: every force of it is evaluated (:func:`every_force`), and its scales
+    follow its increments (:func:`adapt_scales`, each state's its anchor). Returns the first
+    slab that needs more (an anchor to move, a force to hold), ``len(c0s)`` where none does, and
+    the increments handed to it."""
     n = len(c0s)
     d = d_f.copy()
     while j < n:
-        if n_extras[j] < 0:
+        if n_extras[j] == -1:
             return j, d
         c0, m, dd, v = c0s[j], ms[j], ds[j], vecs[j]
         size = 0.0
         for k in range(dd):
             staged[v + k] = inp[v + k] + d[k]
             size = max(size, abs(staged[v + k]))
-        covered, least, _, negative = near_forces(x0[c0:c0 + m], e[e_ats[j]:e_ats[j] + m * dd].reshape((m, dd)),
-                                                  staged[v:v + dd], anchor[v:v + dd], scale[v:v + dd],
-                                                  direction[v:v + dd], taus[j], radius[c0:c0 + n_nears[j]],
-                                                  order[c0:c0 + m], near[c0:c0 + m], reaches[j], extra[c0:c0 + m],
-                                                  n_extras[j])
+        if n_extras[j] == -2:
+            covered = True
+            least, _, negative = every_force(x0[c0:c0 + m], e[e_ats[j]:e_ats[j] + m * dd].reshape((m, dd)),
+                                             staged[v:v + dd])
+            if least >= -round_off:  # this state's increments its anchor, for the scales
+                taus[j] = adapt_scales(staged[v:v + dd], anchor[v:v + dd], scale[v:v + dd], direction[v:v + dd])
+                for k in range(dd):
+                    anchor[v + k] = staged[v + k]
+        else:
+            e_j = e[e_ats[j]:e_ats[j] + m * dd].reshape((m, dd))
+            covered, least, _, negative = near_forces(x0[c0:c0 + m], e_j, staged[v:v + dd], anchor[v:v + dd],
+                                                      scale[v:v + dd], direction[v:v + dd], taus[j], radius[c0:c0 + n_nears[j]],
+                                                      order[c0:c0 + m], near[c0:c0 + m], reaches[j],
+                                                      extra[c0:c0 + m], n_extras[j])
         if not covered or least < -round_off:
             return j, d
         negatives[j], sizes[j] = negative, size
