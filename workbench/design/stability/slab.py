@@ -12,7 +12,7 @@ import mmap
 import numpy as np
 
 from workbench.design.stability.base_response import ROUND_OFF_W, BaseResponse
-from workbench.design.stability.slab_kernels import adapt_scales, anchor_bounds, every_force, near_forces
+from workbench.design.stability.slab_kernels import adapt_scales, anchor_bounds, every_force, hold_column, near_forces
 
 #: A slab keeps the forces this many nearest zero from its anchor in order; where the increments
 #: reach further, or as many rows were changed by holds, every force is evaluated and the anchor
@@ -88,7 +88,7 @@ class Slab:
     __slots__ = ("response", "c0", "vec", "e_at", "out_at", "x0", "e", "out", "inp", "anchor", "scale", "direction",
                  "staged", "radius", "order", "near", "extra", "n_near", "n_extra", "anchored", "reach", "tau",
                  "contact", "members", "starts", "wrench", "held", "residual_w", "_hold_residual_w", "holds",
-                 "explicit")
+                 "explicit", "_group")
 
     def __init__(self, response: BaseResponse, buffers: SlabBuffers, c0: int, vec: int, contacts,
                  residual_w: float = 0.0, like: Slab | None = None):
@@ -114,6 +114,7 @@ class Slab:
         self.explicit = False
         self.contact, self.members, self.starts, self.wrench = contacts
         self.held = np.zeros(m, bool)
+        self._group = np.empty(int(np.diff(self.starts).max(initial=0)), np.int64)  # a hold's scratch
         #: what its earlier layings and holds left in its equations, brick weights
         self.residual_w = residual_w
         #: what the holds' changes of ``E`` leave per unit increment
@@ -187,36 +188,12 @@ class Slab:
         contact's wrench as it is): False where they cannot (too few, or on a line)."""
         c = int(column)
         label = self.contact[c]
-        group = self.members[self.starts[label]:self.starts[label + 1]]
-        group = group[~self.held[group] & (group != c)]
-        r = self.wrench.shape[2]
-        if len(group) < r:
+        k, left_w, shift, e_sum = hold_column(c, self.members[self.starts[label]:self.starts[label + 1]], self.held,
+                                              self.wrench, self.response.weights, self.response.x0, self.e, self.x0,
+                                              self.inp, self._group)
+        if k < 0:
             return False
-        a_k = self.wrench[group, 0].T  # (r, k): on the upper brick
-        w = self.response.weights[group]
-        # Where the free columns with weights span less than the held one needs (measured, a
-        # 2,004-brick 6-point star: 186 of 8,600 holds, each a slab laid anew), its lightest
-        # columns, held where they were when it was laid, take a share too, by their forces.
-        for w in (w, np.where(w > 0.0, w, self.response.x0[group])):
-            g = (a_k * w) @ a_k.T
-            try:
-                lam = np.linalg.solve(g, self.wrench[c, 0])
-            except np.linalg.LinAlgError:
-                lam = np.linalg.lstsq(g, self.wrench[c, 0], rcond=None)[0]
-            v = -w * (a_k.T @ lam)  # with a unit force more at c, no change of the contact's wrench
-            # what the change leaves on both bricks (zero but for round-off)
-            left_w = float(np.abs(np.tensordot(v, self.wrench[group], 1) + self.wrench[c]).max())
-            if left_w <= 1e-9:
-                break
-        else:
-            return False
-        e_c = self.e[c].copy()
-        shift = float(e_c @ self.inp)
-        self.e[group] -= v[:, None] * e_c
-        self.x0[group] += v * shift
-        self.x0[c] += shift
-        self.e[c] = 0.0
-        self.held[c] = True
+        group = self._group[:k]
         if self.anchored:
             # the changed rows are checked from now on where they could reach zero from the anchor
             e_group = self.e[group]
@@ -230,7 +207,7 @@ class Slab:
                 self.n_extra = len(extra)
                 self.extra[:self.n_extra] = extra
         self.residual_w += left_w * abs(shift)
-        self._hold_residual_w += left_w * float(np.abs(e_c).sum())
+        self._hold_residual_w += left_w * e_sum
         self.holds += 1
         return True
 

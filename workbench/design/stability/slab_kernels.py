@@ -11,6 +11,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from workbench.design.stability.continuation_kernels import _cholesky, _cholesky_solve
+
 
 @njit(cache=True, nogil=True, fastmath={"reassoc", "contract"})
 def tight_columns(x0, e, low, high):
@@ -226,6 +228,76 @@ def every_force(x0, e, inp):
         if f < 0.0:
             negative -= f
     return least, where, negative
+
+
+@njit(cache=True, nogil=True)
+def hold_column(c, members, held, wrench, weights, x_laid, e, x0, inp, group):
+    """A slab's column ``c`` held at its force now (:meth:`~workbench.design.stability.slab.Slab.hold`):
+    the other free columns of its contact, ``members`` (its columns), take its share by the
+    least change weighted by ``weights`` (where those span less than it needs, the columns of
+    weight zero too, by their forces ``x_laid`` when the slab was laid) that leaves the
+    contact's wrench as it is, from ``wrench`` (m, 2, r): a change of their rows of ``e`` (m, d)
+    and of ``x0`` (m,) so that ``x0 + e inp`` is as before. Returns (the free columns, written
+    into ``group``; -1 where they cannot take it), what the change leaves on the contact's
+    bricks per unit force, the force held and the row sum of ``|e|`` it had."""
+    k = 0
+    for g in members:
+        if not held[g] and g != c:
+            group[k] = g
+            k += 1
+    r = wrench.shape[2]
+    if k < r:
+        return -1, 0.0, 0.0, 0.0
+    normal, lam, w, v = np.zeros((r, r)), np.empty(r), np.empty(k), np.empty(k)
+    left_w = np.inf
+    for attempt in range(2):
+        for i in range(k):
+            g = group[i]
+            w[i] = weights[g] if attempt == 0 or weights[g] > 0.0 else x_laid[g]
+        for p in range(r):
+            for q in range(p + 1):
+                t = 0.0
+                for i in range(k):
+                    t += w[i] * wrench[group[i], 0, p] * wrench[group[i], 0, q]
+                normal[p, q] = t
+                normal[q, p] = t
+        full = normal.copy()
+        if _cholesky(normal):
+            _cholesky_solve(normal, wrench[c, 0], lam)
+        else:
+            lam[:] = np.linalg.lstsq(full, wrench[c, 0].copy())[0]
+        for i in range(k):
+            t = 0.0
+            for p in range(r):
+                t += wrench[group[i], 0, p] * lam[p]
+            v[i] = -w[i] * t  # with a unit force more at c, no change of the contact's wrench
+        left_w = 0.0  # what the change leaves on both bricks (zero but for round-off)
+        for side in range(2):
+            for p in range(r):
+                t = wrench[c, side, p]
+                for i in range(k):
+                    t += v[i] * wrench[group[i], side, p]
+                left_w = max(left_w, abs(t))
+        if left_w <= 1e-9:
+            break
+    if not left_w <= 1e-9:
+        return -1, 0.0, 0.0, 0.0
+    d = e.shape[1]
+    shift = 0.0
+    e_sum = 0.0
+    for j in range(d):
+        shift += e[c, j] * inp[j]
+        e_sum += abs(e[c, j])
+    for i in range(k):
+        g = group[i]
+        for j in range(d):
+            e[g, j] -= v[i] * e[c, j]
+        x0[g] += v[i] * shift
+    x0[c] += shift
+    for j in range(d):
+        e[c, j] = 0.0
+    held[c] = True
+    return k, left_w, shift, e_sum
 
 
 @njit(cache=True, nogil=True, fastmath={"reassoc", "contract"})
