@@ -149,5 +149,5 @@ def base_response(a_force, rows_per_brick: int, first_column, x, floor: int, dof
     residual = float(np.abs(left).sum(axis=1).max(initial=0.0))
     if not np.isfinite(residual) or residual > BASE_RESIDUAL_W:
         return None
-    return BaseResponse(floor, dofs, x0, e, residual, float(np.abs(cols.data[cols.indices >= first_row]).max(initial=0.0)), lowest,
-                        out_dofs, out, w)
+    column_scale = float(np.abs(cols.data[cols.indices >= first_row]).max(initial=0.0))
+    return BaseResponse(floor, dofs, x0, e, residual, column_scale, lowest, out_dofs, out, w)

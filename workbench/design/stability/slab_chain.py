@@ -204,7 +204,8 @@ class SlabChain:
         anchored = slab.anchored and slab.n_extra <= ANCHOR_ROWS
         for name, value in (("c0", slab.c0), ("e_at", slab.e_at), ("out_at", slab.out_at), ("m", len(slab.x0)),
                             ("d", len(slab.inp)), ("vec", slab.vec), ("d_out", len(slab.out)), ("n_near", slab.n_near),
-                            ("n_extra", -2 if slab.explicit else slab.n_extra if anchored else -1), ("reach", slab.reach), ("tau", slab.tau),
+                            ("n_extra", -2 if slab.explicit else slab.n_extra if anchored else -1),
+                            ("reach", slab.reach), ("tau", slab.tau),
                             ("fixed", slab.residual_w), ("rate", slab.residual_per_dof_w),
                             ("scale_w", slab.response.column_scale)):
             m[name][j] = value

@@ -309,7 +309,7 @@ def chain_step(j, d_f, c0s, e_ats, out_ats, ms, ds, vecs, d_outs, n_nears, n_ext
     see :class:`~workbench.design.stability.slab.SlabBuffers`). Each slab's increments
     ``inp + d_f`` go into ``staged``, what its round-off negatives leave into ``negatives[j]``
     and its largest increment into ``sizes[j]``, while its anchor covers them
-    (:func:`near_forces`; ``n_extras[j]`` < 0: it has none) and no force it evaluates pulls
+    (:func:`near_forces`; ``n_extras[j]`` -1: it has none) and no force it evaluates pulls
     beyond ``round_off``; ``d_f`` then becomes what the slab hands on. A slab whose ``n_extras``
     is -2 has no anchor: every force of it is evaluated (:func:`every_force`), and its scales
     follow its increments (:func:`adapt_scales`, each state's its anchor). Returns the first
@@ -325,20 +325,19 @@ def chain_step(j, d_f, c0s, e_ats, out_ats, ms, ds, vecs, d_outs, n_nears, n_ext
         for k in range(dd):
             staged[v + k] = inp[v + k] + d[k]
             size = max(size, abs(staged[v + k]))
+        e_j = e[e_ats[j]:e_ats[j] + m * dd].reshape((m, dd))
         if n_extras[j] == -2:
             covered = True
-            least, _, negative = every_force(x0[c0:c0 + m], e[e_ats[j]:e_ats[j] + m * dd].reshape((m, dd)),
-                                             staged[v:v + dd])
+            least, _, negative = every_force(x0[c0:c0 + m], e_j, staged[v:v + dd])
             if least >= -round_off:  # this state's increments its anchor, for the scales
                 taus[j] = adapt_scales(staged[v:v + dd], anchor[v:v + dd], scale[v:v + dd], direction[v:v + dd])
                 for k in range(dd):
                     anchor[v + k] = staged[v + k]
         else:
-            e_j = e[e_ats[j]:e_ats[j] + m * dd].reshape((m, dd))
             covered, least, _, negative = near_forces(x0[c0:c0 + m], e_j, staged[v:v + dd], anchor[v:v + dd],
-                                                      scale[v:v + dd], direction[v:v + dd], taus[j], radius[c0:c0 + n_nears[j]],
-                                                      order[c0:c0 + m], near[c0:c0 + m], reaches[j],
-                                                      extra[c0:c0 + m], n_extras[j])
+                                                      scale[v:v + dd], direction[v:v + dd], taus[j],
+                                                      radius[c0:c0 + n_nears[j]], order[c0:c0 + m], near[c0:c0 + m],
+                                                      reaches[j], extra[c0:c0 + m], n_extras[j])
         if not covered or least < -round_off:
             return j, d
         negatives[j], sizes[j] = negative, size
