@@ -203,9 +203,7 @@ def near_forces(x0, e, inp, anchor, scale, direction, tau, radius, order, near, 
             i = order[j]
         else:
             i = extra[j - n]
-        f = x0[i]
-        for k in range(d):
-            f += e[i, k] * inp[k]
+        f = _row_force(x0, e, inp, i)
         if f < least:
             least, where = f, i
         if f < 0.0:
@@ -213,16 +211,22 @@ def near_forces(x0, e, inp, anchor, scale, direction, tau, radius, order, near, 
     return True, least, where, negative
 
 
+@njit(cache=True, nogil=True, fastmath={"reassoc", "contract"}, inline="always")
+def _row_force(x0, e, inp, i) -> float:
+    """Row ``i``'s force ``x0[i] + e[i] inp``."""
+    f = x0[i]
+    for k in range(e.shape[1]):
+        f += e[i, k] * inp[k]
+    return f
+
+
 @njit(cache=True, nogil=True, fastmath={"reassoc", "contract"})
 def every_force(x0, e, inp):
     """Every row's force ``x0 + e inp`` (``x0`` (m,), ``e`` (m, d)), evaluated: (the least, its
     row, the sum of the negatives' sizes)."""
-    m, d = e.shape
     least, where, negative = np.inf, -1, 0.0
-    for i in range(m):
-        f = x0[i]
-        for k in range(d):
-            f += e[i, k] * inp[k]
+    for i in range(e.shape[0]):
+        f = _row_force(x0, e, inp, i)
         if f < least:
             least, where = f, i
         if f < 0.0:
