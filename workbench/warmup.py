@@ -50,7 +50,35 @@ def warm_up() -> float:
     system = StabilityAnalysis(generate_column(preset("square", layers=2)))._system
     for friction in (False, True):
         continued_load_paths(system, friction).add()
+    _warm_slab_chain()
     return time.perf_counter() - t0
+
+
+def _warm_slab_chain() -> None:
+    """A tall column's chain of slabs (its kernels took 15 s to compile on their first use): laid
+    under a 12-course star column carried with friction, carried twice (the top slab evaluated,
+    the next anchored and checked from its anchor), both checked from Python, and a force
+    held."""
+    import numpy as np
+
+    from workbench.design import generate_column, preset
+    from workbench.design.stability import StabilityAnalysis
+    from workbench.design.stability.build_states import continued_load_paths
+    from workbench.design.stability.slab_chain import SlabChain
+
+    column = generate_column(preset("concave-decagon", layers=12))
+    cont = continued_load_paths(StabilityAnalysis(column)._system, True)
+    while cont.k < len(column) and cont.add():
+        pass
+    chain = SlabChain(cont._a, cont.r, cont.first_column, cont.low_brick, column.layer, cont.x.copy(), cont.reference)
+    if chain.lay(int(np.searchsorted(column.layer, 10)), 3):
+        for _ in range(2):
+            chain.carry(np.zeros(len(chain.dofs)))
+        for slab in chain.slabs[:2]:  # checked from Python too, as where a force must be held
+            slab.check(slab.inp)
+        chain.slabs[1].check(chain.slabs[1].inp + 1.0)  # beyond its anchor's reach: it moves
+        slab = chain.slabs[-1]
+        slab.hold(int(np.argmin(np.where(slab.held, np.inf, slab.forces()))))
 
 
 if __name__ == "__main__":

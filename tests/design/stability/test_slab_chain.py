@@ -281,3 +281,15 @@ def test_every_state_of_a_300_course_star_column_stands_over_a_chain():
     fresh = _system(c)
     for k in (2400, 2750, 2999):
         assert fresh.solve_state(k).stands
+
+
+def test_the_warm_up_compiles_every_kernel_of_a_chain():
+    # their first use compiled them for 15 s: the set-up's warm-up does it once
+    from workbench import warmup
+    from workbench.design.stability import slab_kernels
+
+    warmup._warm_slab_chain()
+    for kernel in (slab_kernels.chain_step, slab_kernels.every_force, slab_kernels.near_forces,
+                   slab_kernels.anchor_bounds, slab_kernels.adapt_scales, slab_kernels.hold_column,
+                   slab_kernels.weighted_normal_band, slab_kernels.weighted_response, slab_kernels.commit_staged):
+        assert kernel.signatures, kernel.__name__
