@@ -58,6 +58,7 @@ from workbench.design.stability.model import (
     STANDS_TOLERANCE_W,
     JointModel,
 )
+from workbench.design.stability.references import InteriorSolutions
 
 #: Tension at a vertex within this share of the state's total (at least one brick weight) is
 #: counted as none: the interior point method stops at a relative gap of 1e-8.
@@ -139,7 +140,7 @@ def _rows(friction: bool) -> np.ndarray:
 
 
 @dataclass(frozen=True, eq=False)
-class EquilibriumSystem:
+class EquilibriumSystem(InteriorSolutions):
     """A column, its contacts and a joint model, with the programmes' matrices assembled once.
 
     The matrices are built lazily; the state of the first k bricks uses the first rows of k
@@ -391,78 +392,3 @@ class EquilibriumSystem:
             if top is not None:
                 return top
         return self.solve_programme(n_bricks, friction=True)
-
-    @cached_property
-    def column_vertical_forces(self) -> np.ndarray:
-        """The complete column's vertical-force programme solved by the interior point method:
-        (2V or 3V,) float, brick weights. An interior solution spreads the load over every
-        support it can, where the simplex stops at a vertex with most forces zero: it is the
-        load paths' reference, and a large column's verdict."""
-        n = self.contacts.n_bricks
-        block, cost, ub, _, rhs, _, _ = self.programme(n, friction=False)
-        return interior_point(block, cost, ub, rhs, "vertical-force programme of the column",
-                              order=self.row_order(n, friction=False))
-
-    @property
-    def _reference_bricks(self) -> int:
-        """The bricks the load paths' references hold: all, or those before the first brick with
-        nothing under it."""
-        return int(self.contacts.floating[0]) if len(self.contacts.floating) else self.contacts.n_bricks
-
-    def _friction_solution_of(self, n: int) -> np.ndarray:
-        """The friction programme of the first ``n`` bricks solved by the interior point method:
-        every column, brick weights."""
-        block, cost, ub, kind, rhs, _, _ = self.programme(n, friction=True)
-        return interior_point(block, cost, ub, rhs, f"equilibrium programme of {n} bricks",
-                              almost=lambda x: self._clearly_falls(x, kind, n), order=self.row_order(n, friction=True))
-
-    @cached_property
-    def friction_solution(self) -> np.ndarray:
-        """The friction programme of the bricks the references hold (:attr:`friction_reference`),
-        solved by the interior point method: every column, brick weights."""
-        return self._friction_solution_of(self._reference_bricks)
-
-    def friction_reference_of(self, n_bricks: int) -> tuple[np.ndarray, int]:
-        """The friction load paths' reference for the states up to ``n_bricks`` bricks, and the
-        bricks it holds: (V x edges,) float, the interior least-tension solution of the friction
-        programme of those bricks (later bricks 0), or of the complete column's where that is
-        known or asked for (:attr:`friction_reference`). A tall column that falls early asks
-        only of the states it reaches (measured: a 1,000-course `triangle`, which falls at state
-        163, asked its 10,000 bricks' programme, 3 s, at state 100)."""
-        n_ref = self._reference_bricks
-        if n_bricks >= n_ref or "friction_solution" in self.__dict__:
-            return self.friction_reference, n_ref
-        return self._reference_from(self._friction_solution_of(n_bricks)), n_bricks
-
-    def _reference_from(self, x) -> np.ndarray:
-        kind = self.friction[3]
-        out = np.zeros(int(np.sum(kind == 0)))
-        size = x[kind[:len(x)] == 0]
-        out[:len(size)] = size
-        return out
-
-    @cached_property
-    def friction_reference(self) -> np.ndarray:
-        """(V x edges,) float: the friction load paths' reference, the interior least-tension
-        solution of the complete column's friction programme (of the bricks before the first
-        with nothing under it; later bricks 0), along every edge of every vertex's friction
-        pyramid, brick weights. Dry joints."""
-        return self._reference_from(self.friction_solution)
-
-    @cached_property
-    def reference_forces(self) -> np.ndarray:
-        """(V,) float: the load paths' reference, the interior vertical forces of the complete
-        column, or of the bricks before the first with nothing under it (later bricks 0): the
-        compression at each vertex, or with mortar its size, compression or the mortar's pull."""
-        n = self._reference_bricks
-        if n == self.contacts.n_bricks:
-            x = self.column_vertical_forces
-        else:
-            block, cost, ub, _, rhs, _, _ = self.programme(n, friction=False)
-            x = interior_point(block, cost, ub, rhs, f"vertical-force programme of {n} bricks",
-                               order=self.row_order(n, friction=False))
-        kind = self.vertical[3][:len(x)]  # per column: 0 contact force, 1 mortar, 2 beyond
-        out = np.zeros(self.contacts.n_vertices)
-        size = x[kind == 0] + (x[kind == 1] if not self.model.dry else 0.0)  # one of the two is ~0 at a vertex
-        out[:len(size)] = size
-        return out
