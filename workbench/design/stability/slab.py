@@ -88,7 +88,7 @@ class Slab:
     __slots__ = ("response", "c0", "vec", "e_at", "out_at", "x0", "e", "out", "inp", "anchor", "scale", "direction",
                  "staged", "radius", "order", "near", "extra", "n_near", "n_extra", "anchored", "reach", "tau",
                  "contact", "members", "starts", "wrench", "held", "residual_w", "_hold_residual_w", "holds",
-                 "explicit", "_group")
+                 "explicit")
 
     def __init__(self, response: BaseResponse, buffers: SlabBuffers, c0: int, vec: int, contacts,
                  residual_w: float = 0.0, like: Slab | None = None):
@@ -114,7 +114,6 @@ class Slab:
         self.explicit = False
         self.contact, self.members, self.starts, self.wrench = contacts
         self.held = np.zeros(m, bool)
-        self._group = np.empty(int(np.diff(self.starts).max(initial=0)), np.int64)  # a hold's scratch
         #: what its earlier layings and holds left in its equations, brick weights
         self.residual_w = residual_w
         #: what the holds' changes of ``E`` leave per unit increment
@@ -188,12 +187,11 @@ class Slab:
         contact's wrench as it is): False where they cannot (too few, or on a line)."""
         c = int(column)
         label = self.contact[c]
-        k, left_w, shift, e_sum = hold_column(c, self.members[self.starts[label]:self.starts[label + 1]], self.held,
-                                              self.wrench, self.response.weights, self.response.x0, self.e, self.x0,
-                                              self.inp, self._group)
-        if k < 0:
+        group, left_w, shift, e_sum = hold_column(c, self.members[self.starts[label]:self.starts[label + 1]],
+                                                  self.held, self.wrench, self.response.weights, self.response.x0,
+                                                  self.e, self.x0, self.inp)
+        if group is None:
             return False
-        group = self._group[:k]
         if self.anchored:
             # the changed rows are checked from now on where they could reach zero from the anchor
             e_group = self.e[group]

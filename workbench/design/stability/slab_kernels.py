@@ -235,15 +235,17 @@ def every_force(x0, e, inp):
 
 
 @njit(cache=True, nogil=True)
-def hold_column(c, members, held, wrench, weights, x_laid, e, x0, inp, group):
+def hold_column(c, members, held, wrench, weights, x_laid, e, x0, inp):
     """A slab's column ``c`` held at its force now (:meth:`~workbench.design.stability.slab.Slab.hold`):
     the other free columns of its contact, ``members`` (its columns), take its share by the
-    least change weighted by ``weights`` (where those span less than it needs, the columns of
-    weight zero too, by their forces ``x_laid`` when the slab was laid) that leaves the
-    contact's wrench as it is, from ``wrench`` (m, 2, r): a change of their rows of ``e`` (m, d)
-    and of ``x0`` (m,) so that ``x0 + e inp`` is as before. Returns (the free columns, written
-    into ``group``; -1 where they cannot take it), what the change leaves on the contact's
-    bricks per unit force, the force held and the row sum of ``|e|`` it had."""
+    least change weighted by ``weights`` that leaves the contact's wrench as it is, from
+    ``wrench`` (m, 2, r): a change of their rows of ``e`` (m, d) and of ``x0`` (m,) so that
+    ``x0 + e inp`` is as before. Where the weighted columns span less than the held one needs,
+    the columns of weight zero take a share too, by their forces ``x_laid`` when the slab was
+    laid (measured, a 2,004-brick 6-point star: 186 of 8,600 holds, each a slab laid anew
+    before). Returns (the free columns, None where they cannot take it), what the change leaves
+    on the contact's bricks per unit force, the force held and the row sum of ``|e|`` it had."""
+    group = np.empty(len(members), np.int64)
     k = 0
     for g in members:
         if not held[g] and g != c:
@@ -251,7 +253,7 @@ def hold_column(c, members, held, wrench, weights, x_laid, e, x0, inp, group):
             k += 1
     r = wrench.shape[2]
     if k < r:
-        return -1, 0.0, 0.0, 0.0
+        return None, 0.0, 0.0, 0.0
     normal, lam, w, v = np.zeros((r, r)), np.empty(r), np.empty(k), np.empty(k)
     left_w = np.inf
     for attempt in range(2):
@@ -285,7 +287,7 @@ def hold_column(c, members, held, wrench, weights, x_laid, e, x0, inp, group):
         if left_w <= 1e-9:
             break
     if not left_w <= 1e-9:
-        return -1, 0.0, 0.0, 0.0
+        return None, 0.0, 0.0, 0.0
     d = e.shape[1]
     shift = 0.0
     e_sum = 0.0
@@ -301,7 +303,7 @@ def hold_column(c, members, held, wrench, weights, x_laid, e, x0, inp, group):
     for j in range(d):
         e[c, j] = 0.0
     held[c] = True
-    return k, left_w, shift, e_sum
+    return group[:k], left_w, shift, e_sum
 
 
 @njit(cache=True, nogil=True, fastmath={"reassoc", "contract"})
