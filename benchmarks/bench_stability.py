@@ -17,7 +17,10 @@ that falls and the load factor of two that stand timed apart, target < 5 s: on o
 every core, the ratio between them), then how the cost grows with the
 number of bricks (`square`, `concave-decagon` and `triangle` at each of ``--sizes``; the goal
 is close to linear). Each column runs in a process of its own, so its peak memory (target
-< 4 GB) is its own; ``--budget-s`` stops a column that takes longer.
+< 4 GB) is its own, with its sweep's second process; ``--budget-s`` stops a column that takes
+longer. Where a second process swept the later states
+(:mod:`workbench.design.stability.parallel_sweep`), the same states are swept again on one
+process in the same run, and the ratio is printed.
 """
 
 from __future__ import annotations
@@ -32,6 +35,7 @@ import time
 from workbench.design import PRESETS, generate_column, preset
 from workbench.design.checks import check_column
 from workbench.design.stability import JointModel, StabilityAnalysis
+from workbench.design.stability.build_states import sweep_build_states
 from workbench.design.stability.load_factor import parallel_workers
 
 
@@ -89,7 +93,11 @@ def one_column(name: str, bricks: int, load_factor: bool) -> dict:
     row = dict(name=name, courses=column.n_layers, bricks=len(column), states_s=states_s,
                verdict_s=analysis._timings_s["column_verdict"], verdict=verdict.proof, stands=verdict.stands,
                first_failing=None if sweep.failing is None else sweep.failing.n_bricks,
-               by_paths=sweep.by_load_paths, by_programme=sweep.by_programme)
+               by_paths=sweep.by_load_paths, by_programme=sweep.by_programme, split_at=sweep.split_at)
+    if sweep.split_at is not None:
+        # the baseline in the same run: the same states on one process, from the same verdict
+        one = sweep_build_states(analysis._system, friction_column=verdict.stands and verdict.proof == "friction model")
+        row["states_one_process_s"] = states_s - sweep.time_s + one.time_s
     t1 = time.perf_counter()
     analysis.tension_map()
     row["tension_map_s"] = time.perf_counter() - t1
@@ -102,7 +110,9 @@ def one_column(name: str, bricks: int, load_factor: bool) -> dict:
             factor = again.load_factor()
             row[key] = time.perf_counter() - t1
         row.update(load_factor=factor.worst if factor else None, workers=parallel_workers())
-    row["peak_memory_gb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1e6
+    # with the sweep's second process (an upper bound: pages it shares with this one count twice)
+    row["peak_memory_gb"] = sum(resource.getrusage(who).ru_maxrss for who in (resource.RUSAGE_SELF,
+                                                                             resource.RUSAGE_CHILDREN)) / 1e6
     return row
 
 
@@ -123,6 +133,9 @@ def _print_row(row: dict) -> None:
     extra = (f", load factor {row['load_factor']:.3f} g in {row['load_factor_s']:.2f} s on {row['workers']} threads "
              f"({row['load_factor_serial_s']:.2f} s on one, {row['load_factor_serial_s'] / row['load_factor_s']:.2f}x)"
              if "load_factor_s" in row else "")
+    if row.get("split_at") is not None:
+        states += (f"; from state {row['split_at']} on a second process: on one, "
+                   f"{row['states_one_process_s']:.2f} s, {row['states_one_process_s'] / row['states_s']:.2f}x")
     print(f"  {row['name']:<16} {row['courses']:>5} courses {row['bricks']:>6} bricks: verdict and every state "
           f"{row['states_s']:6.2f} s (verdict {row['verdict_s']:.2f} s, {row['verdict']}; {states}; "
           f"{row['by_paths']} continued or by load paths, {row['by_programme']} by a programme), tension map "

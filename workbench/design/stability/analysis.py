@@ -26,7 +26,7 @@ from workbench.design.column import Column
 from workbench.design.stability.build_states import Sweep, sweep_build_states
 from workbench.design.stability.contacts import ContactPieces, Contacts, column_contacts, contact_pieces
 from workbench.design.stability.least_mortar import LeastMortar, least_mortar
-from workbench.design.stability.load_factor import LoadFactor, load_factors
+from workbench.design.stability.load_factor import LoadFactor, load_factors, parallel_workers
 from workbench.design.stability.model import AnalysisCancelled, JointModel
 from workbench.design.stability.programmes import EquilibriumSystem, StateResult
 from workbench.design.stability.report import EquilibriumReport, tension_joints
@@ -42,7 +42,8 @@ class StabilityAnalysis:
     """The stages of the stability analysis of ``column`` under ``model`` (dry, mu = 0.6 by
     default), each computed on first use and kept (see the module docstring). The contacts are
     computed once, for the screen and the programmes alike. ``workers``: the threads the load
-    factor's directions may run on (None: every core this process may use,
+    factor's directions may run on, and the processes a tall column's build states may be swept
+    by (None: every core this process may use,
     :func:`~workbench.design.stability.load_factor.parallel_workers`)."""
 
     def __init__(self, column: Column, model: JointModel | None = None, *, workers: int | None = None):
@@ -119,7 +120,8 @@ class StabilityAnalysis:
         if self._sweep is None:
             verdict = self.column_verdict(cancelled)
             self._sweep = sweep_build_states(self._system, cancelled,
-                                             friction_column=verdict.stands and verdict.proof == "friction model")
+                                             friction_column=verdict.stands and verdict.proof == "friction model",
+                                             workers=self.workers or parallel_workers())
             self._timings_s["build_states"] = self._sweep.time_s
         return self._sweep
 

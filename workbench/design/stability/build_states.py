@@ -34,6 +34,7 @@ from workbench.design.stability.continuation import Continuation
 from workbench.design.stability.load_paths import RESIDUAL_TOLERANCE_W, LoadPaths, weights_from
 from workbench.design.stability.lp import GrowingProgramme, interior_point
 from workbench.design.stability.model import STANDS_TOLERANCE_W, AnalysisCancelled
+from workbench.design.stability.parallel_sweep import split_state, sweep_in_two
 from workbench.design.stability.programmes import EquilibriumSystem, StateResult
 
 #: The load-path rules of the build-state sweep, tried in this order: each weights a brick's
@@ -47,12 +48,15 @@ LOAD_PATH_SHARES = (1e-3, 0.1, 1.0)
 class Sweep:
     """Every build state in build order: the first that does not stand (None: none), how many
     states their load paths proved (a fixed rule's, or the certificate of the state before
-    carried one brick further) and how many a programme decided, and the wall time in s."""
+    carried one brick further) and how many a programme decided, the wall time in s, and the
+    first state a second process swept (None: this one swept them all;
+    :mod:`~workbench.design.stability.parallel_sweep`)."""
 
     failing: StateResult | None
     by_load_paths: int
     by_programme: int
     time_s: float
+    split_at: int | None = None
 
 
 def load_path_rule(system: EquilibriumSystem, share: float) -> LoadPaths:
@@ -128,29 +132,44 @@ HANDOVER_DEPTH_COURSES = 4
 
 
 def sweep_build_states(system: EquilibriumSystem, cancelled=None, start: int = 1,
-                       friction_column: bool | None = None) -> Sweep:
+                       friction_column: bool | None = None, workers: int = 1) -> Sweep:
     """Every build state of ``system``'s column in build order from the first ``start`` bricks,
     up to the first that does not stand (see the module docstring). ``cancelled``: a callable
     checked between states; when it returns True,
     :class:`~workbench.design.stability.model.AnalysisCancelled` is raised. ``friction_column``:
     whether the complete column stands with friction only, where the caller knows it from its
-    verdict (None: asked here of columns from :data:`INTERIOR_FROM_BRICKS` bricks)."""
+    verdict (None: asked here of columns from :data:`INTERIOR_FROM_BRICKS` bricks). ``workers``:
+    the processes the states may be swept by (two split a tall dry column's,
+    :mod:`~workbench.design.stability.parallel_sweep`; the answer is the same)."""
+    n = system.contacts.n_bricks
     # One BLAS thread: the sweep's factorisations and solves are small (a slab's: 480 rows, 60
     # right-hand sides, about 1 ms), and threads that wait for a busy core made them 10 to 50
     # times slower (measured, 2 cores, another process running).
     with threadpool_limits(limits=1, user_api="blas"):
-        return _sweep(system, cancelled, start, friction_column)
+        if system.model.dry and start == 1 and friction_column is None:
+            # A column that only friction holds up has most states that only friction does
+            # either: carried with friction from the start, its states decided by the interior
+            # point method at every size (the grown programmes' answers, at a vertex, give the
+            # continuation nothing to restart from). Measured: the 60-course `concave-decagon`'s
+            # 600 states 7.2 -> 3.6 s, the 100-course one's 1,000 15.3 -> 4.6 s. Small columns
+            # skip the question: it costs a friction programme of the whole column.
+            friction_column = n >= INTERIOR_FROM_BRICKS and _stands_only_with_friction(system)
+        friction_column = bool(friction_column) and system.model.dry
+        split = split_state(start, n, workers, system.model.dry)
+        if split is None:
+            return _sweep(system, cancelled, start, n, friction_column)
+        return sweep_in_two(_sweep, system, cancelled, start, split, n, friction_column)
 
 
-def _sweep(system: EquilibriumSystem, cancelled, start: int, friction_column: bool | None) -> Sweep:
+def _sweep(system: EquilibriumSystem, cancelled, start: int, last: int, friction_column: bool) -> Sweep:
+    """The states ``start`` to ``last`` (see :func:`sweep_build_states`)."""
     t0 = time.perf_counter()
-    n = system.contacts.n_bricks
     proofs = DryProofs(system)
     friction = None
     floating = set(int(b) for b in system.contacts.floating)
     continued = system.model.dry
     modes: dict[bool, Continuation] = {}
-    with_friction = False  # dry: from the first state that needs friction, the friction continuation
+    with_friction = friction_column  # dry: from the first state that needs friction, the friction continuation
     checked = by_continuation = 0
     restarted_at: dict[bool, int] = {}  # the state each continuation last restarted from
     layer = system.column.layer
@@ -173,18 +192,8 @@ def _sweep(system: EquilibriumSystem, cancelled, start: int, friction_column: bo
             cont.restart(k, certificate, residual)
 
     if continued and start == 1:
-        # A column that only friction holds up has most states that only friction does either:
-        # carried with friction from the start, its states decided by the interior point method
-        # at every size (the grown programmes' answers, at a vertex, give the continuation
-        # nothing to restart from). Measured: the 60-course `concave-decagon`'s 600 states 7.2
-        # -> 3.6 s, the 100-course one's 1,000 15.3 -> 4.6 s. Small columns skip the question:
-        # it costs a friction programme of the whole column.
-        if friction_column is None:
-            friction_column = n >= INTERIOR_FROM_BRICKS and _stands_only_with_friction(system)
-        with_friction = friction_column
         modes[with_friction] = continued_load_paths(system, with_friction)
-    friction_column = bool(friction_column) and continued
-    for k in range(start, n + 1):
+    for k in range(start, last + 1):
         if cancelled is not None and cancelled():
             raise AnalysisCancelled()
         if k - 1 in floating:
