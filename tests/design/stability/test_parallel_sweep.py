@@ -25,6 +25,7 @@ def _system(name, layers, **changes):
 def small_splits(monkeypatch):
     """Columns of a few hundred bricks split as a tall one would be."""
     monkeypatch.setattr(ps, "SPLIT_FROM_STATES", 50)
+    monkeypatch.setattr(ps, "FORK_AFTER_STATES", 10)
 
 
 @pytest.fixture
@@ -83,7 +84,7 @@ def test_the_first_state_that_falls_is_found_in_either_range(small_splits, monke
     one = sweep_build_states(s)
     two = sweep_build_states(_system("triangle", 28), workers=2)
     assert one.failing.n_bricks == two.failing.n_bricks == 163
-    assert (two.split_at <= 163) == (fraction < 0.9)
+    assert two.split_at == (ps.split_state(1, 168, 2, True) if fraction < 0.9 else None)
     assert two.failing.tension_w == pytest.approx(one.failing.tension_w, rel=1e-6)
     assert two.by_load_paths + two.by_programme == 163
     assert not s.solve_state(163).stands and s.solve_state(162).stands
@@ -156,12 +157,14 @@ from workbench.design.stability.programmes import EquilibriumSystem
 c = generate_column(preset("square", layers=5))
 s = EquilibriumSystem(c, column_contacts(c), JointModel())
 parent, made = os.getpid(), []
+ps.FORK_AFTER_STATES = 1
 init = ps._Child.__init__
 ps._Child.__init__ = lambda self, *a: (init(self, *a), made.append(self))[0]
 
 def sweep_range(system, cancelled, first, last, friction_column):
     if os.getpid() != parent:
         time.sleep(600)  # the child hangs...
+    cancelled()  # the child is forked at the first state decided here
     print(made[0].pid, flush=True)
     os._exit(0)  # ...and its parent dies without stopping it
 
@@ -187,3 +190,9 @@ def _running(pid: int) -> bool:
             return f.read().rsplit(")", 1)[1].split()[0] != "Z"  # a zombie has ended
     except FileNotFoundError:
         return False
+
+
+def test_a_column_that_falls_before_the_fork_forks_no_child(small_splits, monkeypatch, children):
+    monkeypatch.setattr(ps, "FORK_AFTER_STATES", 200)  # the triangle falls at state 163
+    two = sweep_build_states(_system("triangle", 28), workers=2)
+    assert two.failing.n_bricks == 163 and two.split_at is None and not children

@@ -2,8 +2,9 @@
 
 The sweep (:mod:`~workbench.design.stability.build_states`) decides one state after the other on
 one core. With two cores to use and from :data:`SPLIT_FROM_STATES` states on, the states from
-:data:`SPLIT_FRACTION` of them on are swept by a child process, forked from this one, from that
-state's own programme, while this process sweeps the states before it. The child inherits the
+:data:`SPLIT_FRACTION` of them on are swept by a child process, forked from this one once its
+first :data:`FORK_AFTER_STATES` states stand, from that state's own programme, while this
+process sweeps the states before it. The child inherits the
 system as it stands: its programmes, and the complete column's solutions that the verdict
 solved and the continuations weight towards, so it starts at once. Each range is decided by the
 same proofs as one sweep (every "stands" a checked certificate, every "falls" a programme's),
@@ -41,10 +42,16 @@ from workbench.design.stability.model import AnalysisCancelled
 log = logging.getLogger(__name__)
 
 #: From this many states on, a dry column's sweep is split between two processes (fewer: the
-#: child's first programme and the fork cost more than they save).
-SPLIT_FROM_STATES = 1000
+#: child's first programme and the fork cost about what they save; measured, 1,000 states of
+#: `square` and `concave-decagon` 1.02 to 1.04 times faster, 2,000 of them 1.07 to 1.12).
+SPLIT_FROM_STATES = 1500
 #: The share of the states this process sweeps; the child sweeps the rest.
 SPLIT_FRACTION = 0.65
+#: The child is forked once this process has decided this many states: a column that falls
+#: before, as the stack bonds and `triangle` do (at 28 to 163 states), pays neither the fork
+#: nor a child solving large programmes beside it (measured: a 10,002-brick `triangle`'s
+#: states 3.38 -> 4.24 s with the child forked at the start).
+FORK_AFTER_STATES = 250
 #: A child whose count of states decided has not moved for this long (or for as long as this
 #: process took for its own range, if longer) is taken to hang, killed, and its states swept here.
 STALL_S = 60.0
@@ -71,10 +78,40 @@ def split_state(start: int, n_states: int, workers: int, dry: bool) -> int | Non
 def sweep_in_two(sweep_range, system, cancelled, start: int, split: int, last: int, friction_column: bool):
     """The states ``start`` to ``last`` of ``system``, those from ``split`` on swept by a child
     process: ``sweep_range(system, cancelled, first, last, friction_column) -> Sweep`` sweeps
-    one range (in either process). Returns the whole range's Sweep, with the ``split_at`` the
-    child swept from (None where its states were swept here after all, see the module
+    one range (in either process). The child is forked once this process has decided
+    :data:`FORK_AFTER_STATES` states. Returns the whole range's Sweep, with the ``split_at`` the
+    child's answer starts from (None where every answer is this process' own: a state before
+    the split fell, or the child failed and its states were swept here, see the module
     docstring)."""
     t0 = time.perf_counter()
+    forked: list[_Child] = []
+    asked = 0
+
+    def head_cancelled():
+        nonlocal asked
+        asked += 1
+        if asked == FORK_AFTER_STATES:
+            forked.extend(_fork(sweep_range, system, split, last, friction_column))
+        return cancelled is not None and cancelled()
+
+    try:
+        head = sweep_range(system, head_cancelled, start, split - 1, friction_column)
+        if head.failing is not None:
+            return replace(head, time_s=time.perf_counter() - t0)
+        tail = forked[0].result(cancelled, max(STALL_S, time.perf_counter() - t0)) if forked else None
+        split_at = split if tail is not None else None
+        if tail is None:
+            tail = sweep_range(system, cancelled, split, last, friction_column)
+        return replace(tail, by_load_paths=head.by_load_paths + tail.by_load_paths,
+                       by_programme=head.by_programme + tail.by_programme, time_s=time.perf_counter() - t0,
+                       split_at=split_at)
+    finally:
+        for child in forked:
+            child.stop()
+
+
+def _fork(sweep_range, system, first: int, last: int, friction_column: bool) -> list[_Child]:
+    """The child that sweeps the states ``first`` to ``last``, forked (none where it cannot be)."""
     progress = np.frombuffer(mmap.mmap(-1, 8), dtype=np.int64)  # shared with the child: its states decided
     read_fd, write_fd = os.pipe()
     parent = os.getpid()
@@ -85,25 +122,13 @@ def sweep_in_two(sweep_range, system, cancelled, start: int, split: int, last: i
         gc.unfreeze()
         os.close(read_fd), os.close(write_fd)
         log.warning("the build-state sweep could not fork its second process (%s): one process sweeps", e)
-        return sweep_range(system, cancelled, start, last, friction_column)
+        return []
     if pid == 0:  # the child: never returns into the caller's frames
         os.close(read_fd)
-        _child(write_fd, progress, sweep_range, system, split, last, friction_column, parent)
+        _child(write_fd, progress, sweep_range, system, first, last, friction_column, parent)
     gc.unfreeze()
     os.close(write_fd)
-    child = _Child(pid, read_fd, progress)
-    try:
-        head = sweep_range(system, cancelled, start, split - 1, friction_column)
-        if head.failing is not None:
-            return replace(head, time_s=time.perf_counter() - t0, split_at=split)
-        tail, split_at = child.result(cancelled, max(STALL_S, time.perf_counter() - t0)), split
-        if tail is None:
-            tail, split_at = sweep_range(system, cancelled, split, last, friction_column), None
-        return replace(tail, by_load_paths=head.by_load_paths + tail.by_load_paths,
-                       by_programme=head.by_programme + tail.by_programme, time_s=time.perf_counter() - t0,
-                       split_at=split_at)
-    finally:
-        child.stop()
+    return [_Child(pid, read_fd, progress)]
 
 
 def _child(write_fd: int, progress, sweep_range, system, first: int, last: int, friction_column: bool,
