@@ -1,11 +1,14 @@
-"""The build-state sweep on two processes: the same answers as one, whatever the child does."""
+"""The analysis' second process (the later build states, the verdict's friction programme): the
+same answers as one process, whatever the child does."""
 
 import logging
 import os
 import time
 
+import numpy as np
 import pytest
 
+import workbench.design.stability.forked as forked
 import workbench.design.stability.parallel_sweep as ps
 from workbench.design import generate_column, preset
 from workbench.design.stability import AnalysisCancelled, JointModel, StabilityAnalysis
@@ -13,7 +16,7 @@ from workbench.design.stability.build_states import _sweep, sweep_build_states
 from workbench.design.stability.contacts import column_contacts
 from workbench.design.stability.programmes import EquilibriumSystem
 
-pytestmark = pytest.mark.skipif(not ps.can_fork(), reason="the sweep forks on Linux only")
+pytestmark = pytest.mark.skipif(not forked.can_fork(), reason="the sweep forks on Linux only")
 
 
 def _system(name, layers, **changes):
@@ -32,13 +35,13 @@ def small_splits(monkeypatch):
 def children(monkeypatch):
     """The children the sweeps of a test forked (their parent-side holds)."""
     made = []
-    init = ps._Child.__init__
+    init = forked.Forked.__init__
 
     def spy(self, *args):
         init(self, *args)
         made.append(self)
 
-    monkeypatch.setattr(ps._Child, "__init__", spy)
+    monkeypatch.setattr(forked.Forked, "__init__", spy)
     return made
 
 
@@ -95,16 +98,16 @@ def _expect_fallback(caplog, children, why: str, **sweep):
     """The sweep of a 40-course decagon, whose child fails: the one-process answer, from here."""
     s = _system("concave-decagon", 40)
     one = sweep_build_states(_system("concave-decagon", 40), friction_column=True)
-    with caplog.at_level(logging.WARNING, logger=ps.__name__):
+    with caplog.at_level(logging.WARNING, logger=forked.__name__):
         two = sweep_build_states(s, friction_column=True, workers=2, **sweep)
     assert two.split_at is None and two.failing is None and one.failing is None
     assert two.by_load_paths + two.by_programme == len(s.column)
-    assert any(why in r.getMessage() and "swept in this one" in r.getMessage() for r in caplog.records)
+    assert any(why in r.getMessage() and "done in this one" in r.getMessage() for r in caplog.records)
     assert len(children) == 1 and _reaped(children[0].pid)
 
 
 def test_a_child_that_dies_leaves_its_states_to_this_process(small_splits, monkeypatch, caplog, children):
-    monkeypatch.setattr(ps, "_child", lambda *args: os._exit(3))
+    monkeypatch.setattr(forked, "_child", lambda *args: os._exit(3))
     _expect_fallback(caplog, children, "ended with status")
 
 
@@ -117,7 +120,7 @@ def test_a_child_whose_sweep_raises_leaves_its_states_to_this_process(small_spli
         return _sweep(system, cancelled, first, last, friction_column)
 
     s = _system("concave-decagon", 40)
-    with caplog.at_level(logging.WARNING, logger=ps.__name__):
+    with caplog.at_level(logging.WARNING, logger=forked.__name__):
         two = ps.sweep_in_two(sweep_range, s, None, 1, 300, len(s.column), True)
     assert two.split_at is None and two.failing is None and two.by_load_paths + two.by_programme == len(s.column)
     assert any("MemoryError: out of memory" in r.getMessage() for r in caplog.records)
@@ -131,12 +134,12 @@ def test_a_child_that_hangs_is_killed_and_its_states_swept_here(small_splits, mo
         time.sleep(600)
         os._exit(0)
 
-    monkeypatch.setattr(ps, "_child", hang)
-    _expect_fallback(caplog, children, "no state decided in")
+    monkeypatch.setattr(forked, "_child", hang)
+    _expect_fallback(caplog, children, "no progress in")
 
 
 def test_a_sweep_cancelled_while_it_waits_for_its_child_kills_it(small_splits, monkeypatch, children):
-    monkeypatch.setattr(ps, "_child", lambda *args: (time.sleep(600), os._exit(0)))
+    monkeypatch.setattr(forked, "_child", lambda *args: (time.sleep(600), os._exit(0)))
     s = _system("concave-decagon", 40)
     split = ps.split_state(1, len(s.column), 2, True)
     asked = []
@@ -148,6 +151,7 @@ def test_a_sweep_cancelled_while_it_waits_for_its_child_kills_it(small_splits, m
 
 _ORPHANED = """
 import os, sys, time
+import workbench.design.stability.forked as forked
 import workbench.design.stability.parallel_sweep as ps
 from workbench.design import generate_column, preset
 from workbench.design.stability import JointModel
@@ -158,8 +162,9 @@ c = generate_column(preset("square", layers=5))
 s = EquilibriumSystem(c, column_contacts(c), JointModel())
 parent, made = os.getpid(), []
 ps.FORK_AFTER_STATES = 1
-init = ps._Child.__init__
-ps._Child.__init__ = lambda self, *a: (init(self, *a), made.append(self))[0]
+import workbench.design.stability.forked as forked
+init = forked.Forked.__init__
+forked.Forked.__init__ = lambda self, *a: (init(self, *a), made.append(self))[0]
 
 def sweep_range(system, cancelled, first, last, friction_column):
     if os.getpid() != parent:
@@ -196,3 +201,55 @@ def test_a_column_that_falls_before_the_fork_forks_no_child(small_splits, monkey
     monkeypatch.setattr(ps, "FORK_AFTER_STATES", 200)  # the triangle falls at state 163
     two = sweep_build_states(_system("triangle", 28), workers=2)
     assert two.failing.n_bricks == 163 and two.split_at is None and not children
+
+
+@pytest.fixture
+def friction_beside(monkeypatch):
+    """Columns of a few hundred bricks whose verdict solves friction beside, as a tall one's."""
+    import workbench.design.stability.analysis as analysis
+
+    monkeypatch.setattr(analysis, "FRICTION_BESIDE_FROM_BRICKS", 100)
+    solved_here = []
+    of = EquilibriumSystem._friction_solution_of
+
+    def spy(self, n):  # what this process solves itself (the child's calls stay in the child)
+        solved_here.append(n)
+        return of(self, n)
+
+    monkeypatch.setattr(EquilibriumSystem, "_friction_solution_of", spy)
+    return solved_here
+
+
+def test_a_verdict_that_needs_friction_takes_it_from_the_second_process(friction_beside, children):
+    c = generate_column(preset("concave-decagon", layers=40))
+    one = StabilityAnalysis(c, JointModel(), workers=1)
+    v1 = one.column_verdict()
+    assert friction_beside == [len(c)]
+    two = StabilityAnalysis(c, JointModel(), workers=2)
+    v2 = two.column_verdict()
+    assert friction_beside == [len(c)]  # not solved again here: the child's answer
+    assert v1.proof == v2.proof == "friction model" and v1.stands and v2.stands
+    assert v2.tension_w == pytest.approx(v1.tension_w, abs=1e-9)
+    np.testing.assert_allclose(two._system.friction_solution, one._system.friction_solution, rtol=0, atol=1e-12)
+    assert len(children) == 1 and _reaped(children[0].pid)
+
+
+@pytest.mark.parametrize("name, layers, proof", [("square", 40, "vertical forces"), ("triangle", 200, "the top")])
+def test_a_verdict_decided_without_friction_kills_the_second_process(friction_beside, children, name, layers,
+                                                                       proof):
+    c = generate_column(preset(name, layers=layers))
+    analysis = StabilityAnalysis(c, JointModel(), workers=2)
+    verdict = analysis.column_verdict()
+    assert verdict.proof.startswith(proof) and verdict.stands == (name == "square")
+    assert not friction_beside and "friction_solution" not in analysis._system.__dict__
+    assert len(children) == 1 and _reaped(children[0].pid)
+
+
+def test_a_verdict_whose_second_process_dies_solves_friction_itself(friction_beside, monkeypatch, caplog, children):
+    monkeypatch.setattr(forked, "_child", lambda *args: os._exit(3))
+    c = generate_column(preset("concave-decagon", layers=40))
+    with caplog.at_level(logging.WARNING, logger=forked.__name__):
+        verdict = StabilityAnalysis(c, JointModel(), workers=2).column_verdict()
+    assert verdict.stands and verdict.proof == "friction model" and friction_beside == [len(c)]
+    assert any("friction programme in a second process failed" in r.getMessage() for r in caplog.records)
+    assert len(children) == 1 and _reaped(children[0].pid)
