@@ -18,9 +18,9 @@ every core, the ratio between them), then how the cost grows with the
 number of bricks (`square`, `concave-decagon` and `triangle` at each of ``--sizes``; the goal
 is close to linear). Each column runs in a process of its own, so its peak memory (target
 < 4 GB) is its own, with its sweep's second process; ``--budget-s`` stops a column that takes
-longer. Where a second process swept the later states
-(:mod:`workbench.design.stability.parallel_sweep`), the same states are swept again on one
-process in the same run, and the ratio is printed.
+longer. Where a second process may sweep the later states
+(:mod:`workbench.design.stability.parallel_sweep`), the verdict and every state are analysed
+again on one process in the same run, and the ratio is printed.
 """
 
 from __future__ import annotations
@@ -35,7 +35,8 @@ import time
 from workbench.design import PRESETS, generate_column, preset
 from workbench.design.checks import check_column
 from workbench.design.stability import JointModel, StabilityAnalysis
-from workbench.design.stability.build_states import sweep_build_states
+from workbench.design.stability.parallel_sweep import SPLIT_FROM_STATES
+from workbench.warmup import warm_up
 from workbench.design.stability.load_factor import parallel_workers
 
 
@@ -84,7 +85,10 @@ def one_column(name: str, bricks: int, load_factor: bool) -> dict:
     base, changes = VARIANTS.get(name, (name, {}))
     per_course = len(generate_column(preset(base, layers=10, **changes))) / 10
     column = generate_column(preset(base, layers=max(1, round(bricks / per_course)), **changes))
-    StabilityAnalysis(generate_column(preset("square", layers=3))).report()  # solvers and kernels loaded
+    # solvers and kernels loaded (a tall column's chain too: otherwise its first analysis in a
+    # process loads them, about 0.4 s, and the baseline after it does not)
+    StabilityAnalysis(generate_column(preset("square", layers=3))).report()
+    warm_up()
     t0 = time.perf_counter()
     analysis = StabilityAnalysis(column, JointModel())
     verdict = analysis.column_verdict()
@@ -94,10 +98,12 @@ def one_column(name: str, bricks: int, load_factor: bool) -> dict:
                verdict_s=analysis._timings_s["column_verdict"], verdict=verdict.proof, stands=verdict.stands,
                first_failing=None if sweep.failing is None else sweep.failing.n_bricks,
                by_paths=sweep.by_load_paths, by_programme=sweep.by_programme, split_at=sweep.split_at)
-    if sweep.split_at is not None:
-        # the baseline in the same run: the same states on one process, from the same verdict
-        one = sweep_build_states(analysis._system, friction_column=verdict.stands and verdict.proof == "friction model")
-        row["states_one_process_s"] = states_s - sweep.time_s + one.time_s
+    if len(column) >= SPLIT_FROM_STATES:
+        # the baseline in the same run: the verdict and every state on one process
+        t1 = time.perf_counter()
+        one = StabilityAnalysis(column, JointModel(), workers=1)
+        one.column_verdict(), one.build_states()
+        row["states_one_process_s"] = time.perf_counter() - t1
     t1 = time.perf_counter()
     analysis.tension_map()
     row["tension_map_s"] = time.perf_counter() - t1
@@ -133,9 +139,9 @@ def _print_row(row: dict) -> None:
     extra = (f", load factor {row['load_factor']:.3f} g in {row['load_factor_s']:.2f} s on {row['workers']} threads "
              f"({row['load_factor_serial_s']:.2f} s on one, {row['load_factor_serial_s'] / row['load_factor_s']:.2f}x)"
              if "load_factor_s" in row else "")
-    if row.get("split_at") is not None:
-        states += (f"; from state {row['split_at']} on a second process: on one, "
-                   f"{row['states_one_process_s']:.2f} s, {row['states_one_process_s'] / row['states_s']:.2f}x")
+    if "states_one_process_s" in row:
+        states += (f"; {'from state ' + str(row['split_at']) if row['split_at'] else 'no state'} on a second process;"
+                   f" on one, {row['states_one_process_s']:.2f} s, {row['states_one_process_s'] / row['states_s']:.2f}x")
     print(f"  {row['name']:<16} {row['courses']:>5} courses {row['bricks']:>6} bricks: verdict and every state "
           f"{row['states_s']:6.2f} s (verdict {row['verdict_s']:.2f} s, {row['verdict']}; {states}; "
           f"{row['by_paths']} continued or by load paths, {row['by_programme']} by a programme), tension map "

@@ -1,11 +1,9 @@
-"""The analysis' second process (the later build states, the verdict's friction programme): the
-same answers as one process, whatever the child does."""
+"""The build-state sweep on two processes: the same answers as one, whatever the child does."""
 
 import logging
 import os
 import time
 
-import numpy as np
 import pytest
 
 import workbench.design.stability.forked as forked
@@ -201,55 +199,3 @@ def test_a_column_that_falls_before_the_fork_forks_no_child(small_splits, monkey
     monkeypatch.setattr(ps, "FORK_AFTER_STATES", 200)  # the triangle falls at state 163
     two = sweep_build_states(_system("triangle", 28), workers=2)
     assert two.failing.n_bricks == 163 and two.split_at is None and not children
-
-
-@pytest.fixture
-def friction_beside(monkeypatch):
-    """Columns of a few hundred bricks whose verdict solves friction beside, as a tall one's."""
-    import workbench.design.stability.analysis as analysis
-
-    monkeypatch.setattr(analysis, "FRICTION_BESIDE_FROM_BRICKS", 100)
-    solved_here = []
-    of = EquilibriumSystem._friction_solution_of
-
-    def spy(self, n):  # what this process solves itself (the child's calls stay in the child)
-        solved_here.append(n)
-        return of(self, n)
-
-    monkeypatch.setattr(EquilibriumSystem, "_friction_solution_of", spy)
-    return solved_here
-
-
-def test_a_verdict_that_needs_friction_takes_it_from_the_second_process(friction_beside, children):
-    c = generate_column(preset("concave-decagon", layers=40))
-    one = StabilityAnalysis(c, JointModel(), workers=1)
-    v1 = one.column_verdict()
-    assert friction_beside == [len(c)]
-    two = StabilityAnalysis(c, JointModel(), workers=2)
-    v2 = two.column_verdict()
-    assert friction_beside == [len(c)]  # not solved again here: the child's answer
-    assert v1.proof == v2.proof == "friction model" and v1.stands and v2.stands
-    assert v2.tension_w == pytest.approx(v1.tension_w, abs=1e-9)
-    np.testing.assert_allclose(two._system.friction_solution, one._system.friction_solution, rtol=0, atol=1e-12)
-    assert len(children) == 1 and _reaped(children[0].pid)
-
-
-@pytest.mark.parametrize("name, layers, proof", [("square", 40, "vertical forces"), ("triangle", 200, "the top")])
-def test_a_verdict_decided_without_friction_kills_the_second_process(friction_beside, children, name, layers,
-                                                                       proof):
-    c = generate_column(preset(name, layers=layers))
-    analysis = StabilityAnalysis(c, JointModel(), workers=2)
-    verdict = analysis.column_verdict()
-    assert verdict.proof.startswith(proof) and verdict.stands == (name == "square")
-    assert not friction_beside and "friction_solution" not in analysis._system.__dict__
-    assert len(children) == 1 and _reaped(children[0].pid)
-
-
-def test_a_verdict_whose_second_process_dies_solves_friction_itself(friction_beside, monkeypatch, caplog, children):
-    monkeypatch.setattr(forked, "_child", lambda *args: os._exit(3))
-    c = generate_column(preset("concave-decagon", layers=40))
-    with caplog.at_level(logging.WARNING, logger=forked.__name__):
-        verdict = StabilityAnalysis(c, JointModel(), workers=2).column_verdict()
-    assert verdict.stands and verdict.proof == "friction model" and friction_beside == [len(c)]
-    assert any("friction programme in a second process failed" in r.getMessage() for r in caplog.records)
-    assert len(children) == 1 and _reaped(children[0].pid)

@@ -25,19 +25,12 @@ import numpy as np
 from workbench.design.column import Column
 from workbench.design.stability.build_states import Sweep, sweep_build_states
 from workbench.design.stability.contacts import ContactPieces, Contacts, column_contacts, contact_pieces
-from workbench.design.stability.forked import Forked, can_fork
 from workbench.design.stability.least_mortar import LeastMortar, least_mortar
 from workbench.design.stability.load_factor import LoadFactor, load_factors, parallel_workers
 from workbench.design.stability.model import AnalysisCancelled, JointModel
 from workbench.design.stability.programmes import EquilibriumSystem, StateResult
 from workbench.design.stability.report import EquilibriumReport, tension_joints
 from workbench.design.stability.screen import ComScreen, com_screen
-
-
-#: From this many bricks on, the verdict of a dry column solves its friction programme in a second
-#: process while it solves the vertical forces (:meth:`StabilityAnalysis._friction_beside`): a
-#: column that needs friction then waits for the longer of the two rather than both.
-FRICTION_BESIDE_FROM_BRICKS = 1500
 
 
 def _check(cancelled) -> None:
@@ -104,30 +97,10 @@ class StabilityAnalysis:
         if self._verdict is None:
             _check(cancelled)
             t0 = time.perf_counter()
-            beside = self._friction_beside()
-            n = len(self.column)
-            try:  # a hang of the second process is a wait far beyond its programme's time
-                self._verdict = self._system.solve_state(n, friction_solved=beside and (
-                    lambda: beside.result(cancelled, stall_s=60.0 + 5e-3 * n)))
-            finally:
-                if beside is not None:  # not needed where the vertical forces or the top layers decided
-                    beside.stop()
+            self._verdict = self._system.solve_state(len(self.column))
             # What a caller waits for from the start: the contacts, then the verdict.
             self._timings_s["column_verdict"] = self._timings_s["contacts"] + time.perf_counter() - t0
         return self._verdict
-
-    def _friction_beside(self) -> Forked | None:
-        """From :data:`FRICTION_BESIDE_FROM_BRICKS` bricks of a dry column, with two cores: the
-        complete column's friction programme
-        (:attr:`~workbench.design.stability.programmes.EquilibriumSystem.friction_solution`)
-        solved by a second process while this one solves its vertical forces; None where this
-        process alone solves what the verdict needs."""
-        system = self._system
-        if (len(self.column) < FRICTION_BESIDE_FROM_BRICKS or not self.model.dry or len(self.contacts.floating)
-                or (self.workers or parallel_workers()) < 2 or not can_fork()
-                or "friction_solution" in system.__dict__):
-            return None
-        return Forked.start(lambda progress: system.friction_solution, "the complete column's friction programme")
 
     def tension_map(self, cancelled=None) -> StateResult:
         """The complete column's least-tension solution (friction credited): where tension or

@@ -1,12 +1,10 @@
 """Work handed to a forked child process: the analysis' second core.
 
 The analysis' solvers run on one core each (their bands are too narrow for threads to pay, and
-part of their time holds the interpreter's lock). Two pieces of it can run beside the rest: the
-later build states (:mod:`~workbench.design.stability.parallel_sweep`) and the complete column's
-friction programme while its vertical forces are solved (the verdict,
-:class:`~workbench.design.stability.analysis.StabilityAnalysis`). A fork inherits the system as
-it stands (its programmes, its solutions so far), so the child starts at once, and its answer
-comes back pickled through a pipe.
+part of their time holds the interpreter's lock). The later build states can be swept beside
+the earlier ones (:mod:`~workbench.design.stability.parallel_sweep`). A fork inherits the system
+as it stands (its programmes, its solutions so far), so the child starts at once, and its
+answer comes back pickled through a pipe.
 
 What can go wrong is bounded. A child that dies, raises, or shows no progress for ``stall_s``
 seconds (a fork can inherit a lock that another thread held: it would never finish) is killed

@@ -357,15 +357,13 @@ class EquilibriumSystem(InteriorSolutions):
             depth *= 2
         return None
 
-    def solve_state(self, n_bricks: int, *, least_tension: bool = False, friction_solved=None) -> StateResult:
+    def solve_state(self, n_bricks: int, *, least_tension: bool = False) -> StateResult:
         """Equilibrium of the first ``n_bricks`` bricks, by the quickest exact proof.
 
         A friction-free solution decides "stands" when there is one; else the top layers alone
         may prove "falls" (:meth:`top_layers_fail`); else the friction programme decides. With
         ``least_tension`` the answer always carries the least-tension map of the whole state
-        (friction credited): where tension or mortar must go. ``friction_solved``: where the
-        friction programme decides the complete column, a callable that waits for its solution
-        solved elsewhere (:meth:`take_friction_solution`).
+        (friction credited): where tension or mortar must go.
         """
         if not 0 <= n_bricks <= self.contacts.n_bricks:
             raise DesignError(f"n_bricks must be an integer in [0, {self.contacts.n_bricks}], got {n_bricks!r}")
@@ -393,6 +391,4 @@ class EquilibriumSystem(InteriorSolutions):
             top = self.top_layers_fail(n_bricks, deepest)
             if top is not None:
                 return top
-        if friction_solved is not None and n_bricks == self._reference_bricks:
-            self.take_friction_solution(friction_solved)
         return self.solve_programme(n_bricks, friction=True)

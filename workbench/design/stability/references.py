@@ -52,15 +52,6 @@ class InteriorSolutions:
         solved by the interior point method: every column, brick weights."""
         return self._friction_solution_of(self._reference_bricks)
 
-    def take_friction_solution(self, solved) -> None:
-        """:attr:`friction_solution` from ``solved()``, the same programme solved by the same
-        method elsewhere (a second process, :mod:`~workbench.design.stability.forked`), where it
-        is not known yet and ``solved()`` is not None (it failed: solved here when asked)."""
-        if "friction_solution" not in self.__dict__:
-            x = solved()
-            if x is not None:
-                self.__dict__["friction_solution"] = x  # as the cached property keeps it
-
     def friction_reference_of(self, n_bricks: int) -> tuple[np.ndarray, int]:
         """The friction load paths' reference for the states up to ``n_bricks`` bricks, and the
         bricks it holds: (V x edges,) float, the interior least-tension solution of the friction
