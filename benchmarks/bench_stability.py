@@ -19,8 +19,8 @@ number of bricks (`square`, `concave-decagon` and `triangle` at each of ``--size
 is close to linear). Each column runs in a process of its own, so its peak memory (target
 < 4 GB) is its own, with its sweep's second process; ``--budget-s`` stops a column that takes
 longer. Where a second process may sweep the later states
-(:mod:`workbench.design.stability.parallel_sweep`), the verdict and every state are analysed
-again on one process in the same run, and the ratio is printed.
+(:mod:`workbench.design.stability.parallel_sweep`), the column is analysed again on one
+process, in a process of its own too, and the ratio is printed.
 """
 
 from __future__ import annotations
@@ -79,9 +79,10 @@ VARIANTS = {"6-point-star": ("concave-decagon", {"points": 6}), "7-point-star": 
 LOAD_FACTOR_COLUMNS = ("square", "concave-decagon")
 
 
-def one_column(name: str, bricks: int, load_factor: bool) -> dict:
+def one_column(name: str, bricks: int, load_factor: bool, workers: int | None = None) -> dict:
     """The verdict and every build state of the preset (or :data:`VARIANTS`) ``name`` at about
-    ``bricks`` bricks, in this process: the figures of one row of the building-scale tables."""
+    ``bricks`` bricks, in this process: the figures of one row of the building-scale tables.
+    ``workers``: the analysis' (None: every core)."""
     base, changes = VARIANTS.get(name, (name, {}))
     per_course = len(generate_column(preset(base, layers=10, **changes))) / 10
     column = generate_column(preset(base, layers=max(1, round(bricks / per_course)), **changes))
@@ -90,7 +91,7 @@ def one_column(name: str, bricks: int, load_factor: bool) -> dict:
     StabilityAnalysis(generate_column(preset("square", layers=3))).report()
     warm_up()
     t0 = time.perf_counter()
-    analysis = StabilityAnalysis(column, JointModel())
+    analysis = StabilityAnalysis(column, JointModel(), workers=workers)
     verdict = analysis.column_verdict()
     sweep = analysis.build_states()
     states_s = time.perf_counter() - t0
@@ -98,12 +99,6 @@ def one_column(name: str, bricks: int, load_factor: bool) -> dict:
                verdict_s=analysis._timings_s["column_verdict"], verdict=verdict.proof, stands=verdict.stands,
                first_failing=None if sweep.failing is None else sweep.failing.n_bricks,
                by_paths=sweep.by_load_paths, by_programme=sweep.by_programme, split_at=sweep.split_at)
-    if len(column) >= SPLIT_FROM_STATES:
-        # the baseline in the same run: the verdict and every state on one process
-        t1 = time.perf_counter()
-        one = StabilityAnalysis(column, JointModel(), workers=1)
-        one.column_verdict(), one.build_states()
-        row["states_one_process_s"] = time.perf_counter() - t1
     t1 = time.perf_counter()
     analysis.tension_map()
     row["tension_map_s"] = time.perf_counter() - t1
@@ -122,13 +117,25 @@ def one_column(name: str, bricks: int, load_factor: bool) -> dict:
     return row
 
 
-def _in_process(name: str, bricks: int, load_factor: bool, budget_s: float) -> dict:
-    cmd = [sys.executable, __file__, "--one", name, str(bricks)] + (["--load-factor"] if load_factor else [])
+def _in_process(name: str, bricks: int, load_factor: bool, budget_s: float, workers: int | None = None) -> dict:
+    cmd = ([sys.executable, __file__, "--one", name, str(bricks)] + (["--load-factor"] if load_factor else [])
+           + ([] if workers is None else ["--workers", str(workers)]))
     try:
         out = subprocess.run(cmd, capture_output=True, text=True, timeout=budget_s, check=True).stdout
     except subprocess.TimeoutExpired:
         return dict(name=name, bricks=bricks, timed_out=budget_s)
     return json.loads(out.strip().splitlines()[-1])
+
+
+def _row(name: str, bricks: int, load_factor: bool, budget_s: float) -> dict:
+    """One row, and where a second process may sweep its later states, the baseline: the same
+    column on one process, in a fresh process too (the second analysis in a process finds its
+    memory already mapped: measured, a 10,002-brick `triangle` 6.0 s first, 3.5 s second)."""
+    row = _in_process(name, bricks, load_factor, budget_s)
+    if "timed_out" not in row and row["bricks"] >= SPLIT_FROM_STATES:
+        one = _in_process(name, bricks, False, budget_s, workers=1)
+        row["states_one_process_s"] = one.get("states_s", float("nan"))
+    return row
 
 
 def _print_row(row: dict) -> None:
@@ -151,12 +158,12 @@ def _print_row(row: dict) -> None:
 def building_scale(sizes, budget_s: float) -> None:
     print("every build state with the complete column's verdict, about 2,000 bricks (target < 3 s):")
     for name in (*PRESETS, *VARIANTS):
-        _print_row(_in_process(name, 2000, load_factor=name in LOAD_FACTOR_COLUMNS, budget_s=budget_s))
+        _print_row(_row(name, 2000, load_factor=name in LOAD_FACTOR_COLUMNS, budget_s=budget_s))
     print("\nhow it grows with the number of bricks:")
     for name in ("square", "concave-decagon", "triangle"):
         last = None
         for bricks in sizes:
-            row = _in_process(name, bricks, load_factor=False, budget_s=budget_s)
+            row = _row(name, bricks, load_factor=False, budget_s=budget_s)
             _print_row(row)
             if last is not None and "timed_out" not in row and "timed_out" not in last:
                 print(f"    per brick, against {last['bricks']} bricks: "
@@ -173,9 +180,10 @@ def main(argv=None):
     ap.add_argument("--budget-s", type=float, default=600.0, help="stop a column after this long")
     ap.add_argument("--one", nargs=2, metavar=("PRESET", "BRICKS"), help=argparse.SUPPRESS)
     ap.add_argument("--load-factor", action="store_true", help=argparse.SUPPRESS)
+    ap.add_argument("--workers", type=int, help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
     if args.one:
-        print(json.dumps(one_column(args.one[0], int(args.one[1]), args.load_factor)))
+        print(json.dumps(one_column(args.one[0], int(args.one[1]), args.load_factor, args.workers)))
         return
     if args.building_scale:
         building_scale(args.sizes, args.budget_s)
