@@ -35,9 +35,9 @@ import time
 from workbench.design import PRESETS, generate_column, preset
 from workbench.design.checks import check_column
 from workbench.design.stability import JointModel, StabilityAnalysis
+from workbench.design.stability.load_factor import parallel_workers
 from workbench.design.stability.parallel_sweep import SPLIT_FROM_STATES
 from workbench.warmup import warm_up
-from workbench.design.stability.load_factor import parallel_workers
 
 
 def _time(fn):

@@ -5,6 +5,8 @@ import os
 import time
 
 import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 
 import workbench.design.stability.forked as forked
 import workbench.design.stability.parallel_sweep as ps
@@ -199,3 +201,16 @@ def test_a_column_that_falls_before_the_fork_forks_no_child(small_splits, monkey
     monkeypatch.setattr(ps, "FORK_AFTER_STATES", 200)  # the triangle falls at state 163
     two = sweep_build_states(_system("triangle", 28), workers=2)
     assert two.failing.n_bricks == 163 and two.split_at is None and not children
+
+
+@settings(max_examples=8, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(fraction=st.floats(0.05, 0.99), fork_after=st.integers(1, 120))
+def test_wherever_the_split_and_the_fork_the_first_state_that_falls_is_the_same(monkeypatch, fraction, fork_after):
+    monkeypatch.setattr(ps, "SPLIT_FROM_STATES", 50)
+    monkeypatch.setattr(ps, "SPLIT_FRACTION", fraction)
+    monkeypatch.setattr(ps, "FORK_AFTER_STATES", fork_after)
+    two = sweep_build_states(_system("triangle", 28), workers=2)
+    split = ps.split_state(1, 168, 2, True)
+    assert two.failing.n_bricks == 163 and two.by_load_paths + two.by_programme == 163
+    # the child's answer counts where it swept the state that fell: forked before the split, split before 163
+    assert two.split_at == (split if fork_after < split and split <= 163 else None)

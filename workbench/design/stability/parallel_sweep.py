@@ -25,7 +25,8 @@ from workbench.design.stability.forked import Forked, can_fork
 
 #: From this many states on, a dry column's sweep is split between two processes (fewer: the
 #: child's first programme and the fork cost about what they save; measured, 1,000 states of
-#: `square` and `concave-decagon` 1.02 to 1.04 times faster, 2,000 of them 1.07 to 1.12).
+#: `square` and `concave-decagon` 1.02 to 1.04 times as fast, 2,000 of them 0.9 to 1.5, the
+#: 2,000-brick stars 1.4 to 1.7).
 SPLIT_FROM_STATES = 1500
 #: The share of the states this process sweeps; the child sweeps the rest.
 SPLIT_FRACTION = 0.65
@@ -72,7 +73,9 @@ def sweep_in_two(sweep_range, system, cancelled, start: int, split: int, last: i
         nonlocal asked
         asked += 1
         if asked == FORK_AFTER_STATES:
-            forked.extend(filter(None, [Forked.start(tail, f"the build states from state {split}")]))
+            child = Forked.start(tail, f"the build states from state {split}")
+            if child is not None:
+                forked.append(child)
         return cancelled is not None and cancelled()
 
     try:
