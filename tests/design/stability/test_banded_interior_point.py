@@ -9,7 +9,7 @@ from hypothesis import strategies as st
 
 from workbench.design.stability import column_runs as cr
 from workbench.design.stability import normal_equations as ne
-from workbench.design.stability.banded_interior_point import banded_interior_point
+from workbench.design.stability.banded_interior_point import STALL_ITERATIONS, banded_interior_point, not_converging
 from workbench.design.stability.column_runs import column_runs
 from workbench.design.stability.lp import simplex
 from workbench.design.stability.normal_equations import banded_order
@@ -179,6 +179,37 @@ def test_an_infeasible_programme_has_no_answer():
     # x >= 0 with x1 + x2 = -1
     a = sp.csc_matrix(np.array([[1.0, 1.0]]))
     assert banded_interior_point(a, np.zeros(2), np.full(2, np.inf), np.array([-1.0])) is None
+
+
+def test_steady_progress_of_the_gap_itself_is_not_given_up():
+    # A tension programme's least is 0, its two costs closing in from either side: the relative
+    # gap stays near 2 while the gap itself halves every 10 iterations (as measured on a
+    # 7-point star's state near its fall). Nothing that moves is given up; what does not is.
+    relative = [2.0 + 0.5 * np.sin(it) for it in range(80)]
+    closing = [1e4 * 0.5 ** (it / 10) for it in range(80)]
+    assert not any(not_converging(relative[:it], closing[:it]) for it in range(1, 81))
+    flat = [3.0] * 80
+    given_up = [it for it in range(1, 81) if not_converging(relative[:it], flat[:it])]
+    assert given_up[0] == 2 * STALL_ITERATIONS + 1
+    # and the relative measure halving alone keeps it going, as before
+    halving = [0.5 ** (it / 4) for it in range(80)]
+    assert not any(not_converging(halving[:it], flat[:it]) for it in range(1, 81))
+
+
+def test_a_tight_state_of_a_tall_star_column_is_solved_by_the_banded_method():
+    # State 1,077 of a 7-point star (it falls at 1,148 of a taller one): the relative gap stayed
+    # above 2 for 16 iterations and the method gave it up to Clarabel (2.5 s); it converges in
+    # 23. Its answer is its own certificate: every force >= 0, its equations balanced, no tension.
+    from workbench.design import generate_column, preset
+    from workbench.design.stability import JointModel, StabilityAnalysis
+
+    system = StabilityAnalysis(generate_column(preset("concave-decagon", layers=77, points=7)), JointModel())._system
+    block, cost, ub, kind, rhs, _, _ = system.programme(1077, friction=True)
+    result = banded_interior_point(block, cost, ub, rhs, order=system.row_order(1077, True))
+    assert result is not None and result.solved
+    x = result.x
+    assert x.min() >= 0.0 and np.abs(block @ x - rhs).max() <= 1e-7
+    assert float(x[kind == 2].sum()) <= 1e-6
 
 
 def test_too_many_dense_columns_or_too_wide_a_band_are_left_to_another_solver(monkeypatch):

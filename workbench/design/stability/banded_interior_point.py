@@ -27,8 +27,15 @@ from workbench.design.stability.normal_equations import Band, NormalEquations, b
 TOL_FEAS = 1e-8
 TOL_GAP = 1e-8
 MAX_ITERATIONS = 80
-#: Given up where the worst of the residuals and the gap has not halved over the last half of
-#: this many iterations.
+#: Given up where the worst of the residuals and the relative gap has not halved over the last
+#: half of this many iterations, and neither has the worst of the primal residual and the gap
+#: itself (in the equations' units) over the last half of twice as many. A tension programme's
+#: least is 0: while its two costs close in on it from either side, their relative gap stays
+#: near 2 however far they have come. Measured on states of a 7-point star near the one that
+#: falls: at 1,077 bricks the gap went 6e4 -> 64 brick weights and the relative gap 2.6 -> 2.2
+#: over 16 iterations, given up there and solved by Clarabel in 2.5 s; let run, 7 iterations
+#: more to 7e-9, 0.95 s in all. At 1,140 bricks, 47 iterations (0.9 s, against Clarabel's 5.5 s),
+#: the gap halving every 8 to 15 of them from the 15th on.
 STALL_ITERATIONS = 16
 #: Where round-off stops the gap short of ``tol_gap`` (the dual residual times forces of
 #: thousands of brick weights: a 200-course `concave-decagon`'s vertical-force programme stalls
@@ -104,6 +111,20 @@ def _step_to_boundary(v, dv) -> float:
     return t
 
 
+def _stalled(history, iterations: int) -> bool:
+    """The least of the last half of ``iterations`` values of ``history`` is not half the
+    least before them."""
+    half = iterations // 2
+    return len(history) > iterations and min(history[-half:]) > 0.5 * min(history[:-half])
+
+
+def not_converging(history, progress) -> bool:
+    """Given up (:data:`STALL_ITERATIONS`): ``history``, each iteration's worst of the residuals
+    and the relative gap, and ``progress``, its worst of the primal residual and the gap in the
+    equations' units, both stalled."""
+    return _stalled(history, STALL_ITERATIONS) and _stalled(progress, 2 * STALL_ITERATIONS)
+
+
 def _solve(band, a, c, u, b, tol_feas, tol_gap, max_iterations):
     m, n = a.shape
     order, columns = band.order, band.columns
@@ -160,10 +181,8 @@ def _solve(band, a, c, u, b, tol_feas, tol_gap, max_iterations):
         dw = (r_sw - w * ds) / s
         return dx, dy, dz, ds, dw
 
-    def stalled(history, its):
-        return len(history) > its and min(history[-(its // 2):]) > 0.5 * min(history[:-(its // 2)])
-
     history: list[float] = []
+    progress: list[float] = []
     for it in range(max_iterations + 1):
         rb = b - times(x)
         ru = ub_b - x[bounded] - s
@@ -182,18 +201,19 @@ def _solve(band, a, c, u, b, tol_feas, tol_gap, max_iterations):
         if not (np.isfinite(p_res) and np.isfinite(d_res) and np.isfinite(gap)):
             return None
         history.append(max(p_res, d_res, gap))
+        progress.append(max(p_res, abs(primal_obj - dual_obj) / b_scale))
         last = it == max_iterations
-        stopped = last or stalled(history, STALLED_GAP_ITERATIONS)
+        stopped = last or _stalled(history, STALLED_GAP_ITERATIONS)
         feasible = p_res <= tol_feas and d_res <= tol_feas
         solved = feasible and (gap <= tol_gap or (gap <= STALLED_GAP and stopped))
-        if solved or (feasible and gap <= ALMOST_GAP and (last or stalled(history, STALL_ITERATIONS))):
+        if solved or (feasible and gap <= ALMOST_GAP and (last or _stalled(history, STALL_ITERATIONS))):
             x_out = np.zeros(n)
             x_out[columns] = np.clip(x, 0.0, u)
             y_out = y if order is None else np.empty(m)
             if order is not None:
                 y_out[order] = y
             return InteriorPointResult(x_out, y_out, it, p_res, d_res, gap, solved)
-        if last or stalled(history, STALL_ITERATIONS):
+        if last or not_converging(history, progress):
             return None  # not converging (an infeasible programme, or steps the round-off blocks)
         mu = (float(x @ z) + float(s @ w)) / n_comp
         dinv = z / x
