@@ -53,6 +53,57 @@ def test_the_least_cost_is_the_simplex_one_and_the_solution_is_feasible(seed, bl
     assert np.abs(a @ r.x - b).max() <= 1e-6 * (1 + np.abs(b).max())
 
 
+@settings(max_examples=30, deadline=None)
+@given(seed=st.integers(0, 2**31), blocks=st.integers(2, 12), rows=st.integers(1, 6), cut=st.floats(0.2, 0.9))
+def test_a_programme_started_from_a_leading_block_s_solution_has_the_simplex_least(seed, blocks, rows, cut):
+    # As a sweep's states are: the state before's rows and columns come first in the next's. A
+    # start may converge slower than Mehrotra's point (or not at all: then from that point), but
+    # the answer is the least either way.
+    from workbench.design.stability.lp import WarmStart, interior_point
+
+    a, cost, ub, b = _banded_programme(seed, blocks, rows)
+    lead_rows = max(1, int(cut * blocks)) * rows
+    lead_cols = int(np.searchsorted(np.asarray([a.indices[a.indptr[j]:a.indptr[j + 1]].max(initial=-1)
+                                                for j in range(a.shape[1])]) >= lead_rows, True))
+    lead = a[:lead_rows, :lead_cols].tocsc()
+    # a right-hand side the leading block can balance: what the whole one's solution puts there
+    exact = simplex(a, cost, ub, b, "test")
+    warm = WarmStart()
+    interior_point(lead, cost[:lead_cols], ub[:lead_cols], lead @ exact[:lead_cols], "test", warm=warm)
+    assert len(warm.x) == lead_cols and len(warm.y) == lead_rows
+    x = interior_point(a, cost, ub, b, "test", warm=warm)
+    assert cost @ x == pytest.approx(cost @ exact, rel=1e-6, abs=1e-6)
+    assert np.all(x >= 0) and np.all(x <= ub)
+    assert np.abs(a @ x - b).max() <= 1e-6 * (1 + np.abs(b).max())
+
+
+def test_a_sweep_s_interior_point_programmes_start_from_the_state_before_s(monkeypatch):
+    # The vertical forces of a column's states: each the one before's start, and the same
+    # answer as from Mehrotra's point (where the start does not converge, from there).
+    from workbench.design import generate_column, preset
+    from workbench.design.stability import JointModel, StabilityAnalysis
+    from workbench.design.stability import lp
+
+    system = StabilityAnalysis(generate_column(preset("concave-decagon", layers=12)), JointModel())._system
+    starts = []
+    banded = lp.banded_interior_point
+
+    def recorded(*args, start=None, **kwargs):
+        starts.append(start is not None)
+        return banded(*args, start=start, **kwargs)
+
+    monkeypatch.setattr(lp, "banded_interior_point", recorded)
+    warm = lp.WarmStart()
+    for k in (40, 80, 120):
+        block, cost, ub, kind, rhs, _, _ = system.programme(k, friction=True)
+        x = lp.interior_point(block, cost, ub, rhs, "test", warm=warm)
+        cold = lp.interior_point(block, cost, ub, rhs, "test")
+        assert np.abs(block @ x - rhs).max() <= 1e-7 and x.min() >= 0.0
+        assert cost @ x == pytest.approx(cost @ cold, abs=1e-6)
+        assert len(warm.x) == block.shape[1] and len(warm.y) == block.shape[0]
+    assert starts == [False, False, True, False, True, False]
+
+
 def _runs_products(a, rng):
     """a x, a^T y and the normal band a D a^T through :func:`column_runs`, and scipy's."""
     a = sp.csc_matrix(a)

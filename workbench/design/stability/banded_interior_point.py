@@ -62,6 +62,11 @@ REFINEMENTS = 3
 PREDICTOR_REFINEMENTS = 0
 #: Fraction of the step to the boundary taken (keeps the iterates strictly interior).
 STEP_FRACTION = 0.995
+#: A warm start's forces and reduced costs are lifted to at least this hundredth of their
+#: largest, and this thousandth more. Measured on states of a 7-point star of 143 courses, from
+#: the solution of a state 1 to 50 bricks before: iterations 50 -> 31, 10 -> 6, 13 -> 9 and
+#: 29 -> 14 at 0.1, against 30, 14, 32 and 13 at 0.01 (too close to the boundary).
+WARM_START_SHIFT = 0.1
 
 
 @dataclass(frozen=True)
@@ -83,11 +88,13 @@ class InteriorPointResult:
 
 def banded_interior_point(a, cost, ub, rhs, tol_feas: float = TOL_FEAS, tol_gap: float = TOL_GAP,
                           max_iterations: int = MAX_ITERATIONS, band: Band | None = None,
-                          order: np.ndarray | None = None) -> InteriorPointResult | None:
+                          order: np.ndarray | None = None, start=None) -> InteriorPointResult | None:
     """min cost.x subject to a x = rhs, 0 <= x <= ub (a: (m, n) sparse; ub may be infinite) by
     the banded predictor-corrector method (see the module docstring); None where its band is too
     wide or it does not converge. ``band``: :func:`band_of` this programme (or one with the same
-    sparse columns and bounds), made here if None, trying the row order ``order``."""
+    sparse columns and bounds), made here if None, trying the row order ``order``. ``start``:
+    (x (n,), y (m,)), a solution of a programme like it (a leading block of it, the rest NaN), to
+    start from (:data:`WARM_START_SHIFT`) rather than from Mehrotra's point."""
     band = band or band_of(a, ub, order)
     if band is None:
         return None
@@ -97,7 +104,7 @@ def banded_interior_point(a, cost, ub, rhs, tol_feas: float = TOL_FEAS, tol_gap:
     with threadpool_limits(limits=1, user_api="blas"), np.errstate(over="ignore", invalid="ignore",
                                                                    divide="ignore"):
         return _solve(band, sp.csc_matrix(a, dtype=float), np.asarray(cost, float), np.asarray(ub, float),
-                      np.asarray(rhs, float), tol_feas, tol_gap, max_iterations)
+                      np.asarray(rhs, float), tol_feas, tol_gap, max_iterations, start)
 
 
 @njit(cache=True, nogil=True)
@@ -109,6 +116,26 @@ def _step_to_boundary(v, dv) -> float:
         if dv[i] < 0.0:
             t = min(t, -v[i] / dv[i])
     return t
+
+
+def _shifted_inside(start, columns, order, c, transpose_times):
+    """The warm start (x, y) in the solver's columns and rows (NaN: a column or row it does not
+    know, started at the median of the others' values, and 0), every x and z = c - A^T y lifted
+    to at least a thousandth of its largest and a ten-thousandth more (:data:`WARM_START_SHIFT`):
+    a solution's own point lies on the boundary, where Newton's steps are blocked at once."""
+    x0, y0 = start
+    x = np.asarray(x0, float)[columns]
+    y = np.nan_to_num(np.asarray(y0, float))
+    if order is not None:
+        y = y[order]
+    unknown = np.isnan(x)
+    x[unknown] = float(np.median(x[~unknown])) if np.any(~unknown) else 1.0
+    z = c - transpose_times(y)
+    for v in (x, z):
+        size = max(float(np.abs(v).max(initial=0.0)), 1.0)
+        np.maximum(v, WARM_START_SHIFT * 1e-2 * size, out=v)
+        v += WARM_START_SHIFT * 1e-3 * size
+    return x, y, z
 
 
 def _stalled(history, iterations: int) -> bool:
@@ -125,7 +152,7 @@ def not_converging(history, progress) -> bool:
     return _stalled(history, STALL_ITERATIONS) and _stalled(progress, 2 * STALL_ITERATIONS)
 
 
-def _solve(band, a, c, u, b, tol_feas, tol_gap, max_iterations):
+def _solve(band, a, c, u, b, tol_feas, tol_gap, max_iterations, start=None):
     m, n = a.shape
     order, columns = band.order, band.columns
     a_dense = a[:, columns[band.n_sparse:]].toarray()
@@ -138,20 +165,23 @@ def _solve(band, a, c, u, b, tol_feas, tol_gap, max_iterations):
 
     normal = NormalEquations(band, a_dense)
     times, transpose_times = normal.times, normal.transpose_times
-    # Mehrotra's starting point: least-norm x and least-squares dual, shifted inside.
-    if not normal.factor_at(np.ones(nk)):
-        return None
-    x = transpose_times(normal.solve(b, REFINEMENTS))
-    y = normal.solve(times(c), REFINEMENTS)
-    z = c - transpose_times(y)
-    x += max(-1.5 * float(x.min(initial=0.0)), 0.0)
-    z += max(-1.5 * float(z.min(initial=0.0)), 0.0)
-    x[bounded] = np.minimum(x[bounded], 0.9 * ub_b)
-    x = np.maximum(x, 1e-8)
-    z = np.maximum(z, 1e-8)
-    xz = float(x @ z)
-    x += 0.5 * xz / float(z.sum())
-    z += 0.5 * xz / float(x.sum())
+    if start is not None:
+        x, y, z = _shifted_inside(start, columns, order, c, transpose_times)
+    else:
+        # Mehrotra's starting point: least-norm x and least-squares dual, shifted inside.
+        if not normal.factor_at(np.ones(nk)):
+            return None
+        x = transpose_times(normal.solve(b, REFINEMENTS))
+        y = normal.solve(times(c), REFINEMENTS)
+        z = c - transpose_times(y)
+        x += max(-1.5 * float(x.min(initial=0.0)), 0.0)
+        z += max(-1.5 * float(z.min(initial=0.0)), 0.0)
+        x[bounded] = np.minimum(x[bounded], 0.9 * ub_b)
+        x = np.maximum(x, 1e-8)
+        z = np.maximum(z, 1e-8)
+        xz = float(x @ z)
+        x += 0.5 * xz / float(z.sum())
+        z += 0.5 * xz / float(x.sum())
     if len(bounded):
         x[bounded] = np.minimum(x[bounded], 0.9 * ub_b)
     s = np.maximum(ub_b - x[bounded], 1e-8 * (1.0 + ub_b))

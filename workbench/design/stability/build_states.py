@@ -32,7 +32,7 @@ from threadpoolctl import threadpool_limits
 
 from workbench.design.stability.continuation import Continuation
 from workbench.design.stability.load_paths import RESIDUAL_TOLERANCE_W, LoadPaths, weights_from
-from workbench.design.stability.lp import GrowingProgramme, interior_point
+from workbench.design.stability.lp import GrowingProgramme, WarmStart, interior_point
 from workbench.design.stability.model import STANDS_TOLERANCE_W, AnalysisCancelled
 from workbench.design.stability.parallel_sweep import split_state, sweep_in_two
 from workbench.design.stability.programmes import EquilibriumSystem, StateResult
@@ -172,6 +172,7 @@ def _sweep(system: EquilibriumSystem, cancelled, start: int, last: int, friction
     with_friction = friction_column  # dry: from the first state that needs friction, the friction continuation
     checked = by_continuation = 0
     restarted_at: dict[bool, int] = {}  # the state each continuation last restarted from
+    warm = {True: WarmStart(), False: WarmStart()}  # the last state's programme solved, by friction
     layer = system.column.layer
 
     def sweep(failing=None):
@@ -209,7 +210,7 @@ def _sweep(system: EquilibriumSystem, cancelled, start: int, last: int, friction
         if continued and (k >= INTERIOR_FROM_BRICKS or friction_column):
             if not with_friction and k - restarted_at.get(False, -VERTICAL_RESTART_STATES) <= VERTICAL_RESTART_STATES:
                 with_friction = True
-            r, x, kind, block, rhs = _by_interior_point(system, k, with_friction)
+            r, x, kind, block, rhs = _by_interior_point(system, k, with_friction, warm)
             if not r.stands:
                 return sweep(r)
             with_friction = r.proof == "friction model"
@@ -224,7 +225,7 @@ def _sweep(system: EquilibriumSystem, cancelled, start: int, last: int, friction
                 and (with_friction or layer[k - 1] - layer[max(cont.failed_brick, 0)] >= HANDOVER_DEPTH_COURSES)):
             # the carrying failed (the vertical forces' deep down), where the grown programmes
             # would decide every state from here on: friction carries on from this one's own
-            r, x, kind, block, rhs = _by_interior_point(system, k, True)
+            r, x, kind, block, rhs = _by_interior_point(system, k, True, warm)
             if not r.stands:
                 return sweep(r)
             with_friction = True
@@ -260,15 +261,34 @@ def _stands_only_with_friction(system: EquilibriumSystem) -> bool:
     return tension(system.friction_solution, system.friction[3]) <= STANDS_TOLERANCE_W * n
 
 
-def _by_interior_point(system: EquilibriumSystem, k: int, with_friction: bool):
+#: A state decided by its programme within this many states of the last one so decided starts
+#: from that one's solution (:func:`_by_interior_point`).
+WARM_START_STATES = 8
+
+
+def _by_interior_point(system: EquilibriumSystem, k: int, with_friction: bool, warm: dict[bool, WarmStart]):
     """State ``k`` decided by its vertical-force programme (unless ``with_friction``), else its
-    friction programme, both by the interior point method: (the StateResult, the solution, its
-    columns' kinds, the programme's matrix and right-hand side)."""
+    friction programme, both by the interior point method, started from the last state's
+    solution of the same programme decided so (``warm``, by friction): (the StateResult, the
+    solution, its columns' kinds, the programme's matrix and right-hand side).
+
+    A state's programme is a leading block of every later one's, and where states go to their
+    programmes one after another, the one before's solution is a good start (measured on a
+    7-point star of 143 courses, whose states from about 370 on go to them every second to fourth
+    state: iterations 29 -> 14 two states on; its states 1,000 to 1,148 72 to 80 -> 47 to 53 s).
+    Only within :data:`WARM_START_STATES` states: a solution so started is not the optimal face's
+    centre that a cold start tends to, and the carrying that restarts from it fails sooner
+    (measured on a 6-point star of 167 courses, whose 12 to 14 programmes lie far apart: 15.6 ->
+    19.6 s with every one started so)."""
     for friction in ((True,) if with_friction else (False, True)):
         t1 = time.perf_counter()
         block, cost, ub, kind, rhs, n_dir, n_v = system.programme(k, friction=friction)
+        start = warm[friction]
+        if k - start.at > WARM_START_STATES:
+            start.forget()
         x = interior_point(block, cost, ub, rhs, f"equilibrium programme of {k} bricks",
-                           order=system.row_order(k, friction))
+                           order=system.row_order(k, friction), warm=start)
+        start.at = k
         r = system.state_result(k, x, kind, n_dir, n_v, "friction model" if friction else "vertical forces",
                                 block.shape, time.perf_counter() - t1, least_tension=friction)
         if r.stands:

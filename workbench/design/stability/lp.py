@@ -53,8 +53,34 @@ def simplex(a, cost, ub, rhs, what: str, presolve: bool = True) -> np.ndarray:
     return np.clip(np.asarray(h.getSolution().col_value), 0.0, None)
 
 
+class WarmStart:
+    """The last solution of a run of programmes each a leading block of the next (a sweep's
+    states: their rows and columns come first in the next's), for the next one's interior point
+    method to start from (:func:`interior_point`)."""
+
+    def __init__(self):
+        self.x: np.ndarray | None = None
+        self.y: np.ndarray | None = None
+        #: the caller's mark of the programme solved (a sweep's: its state)
+        self.at = -1
+
+    def forget(self) -> None:
+        """No start for the next programme (its solution is kept as ever)."""
+        self.x = self.y = None
+
+    def start(self, shape) -> tuple[np.ndarray, np.ndarray] | None:
+        """The last solution padded with NaN (unknown) to a programme of ``shape`` (rows,
+        columns), or None (none yet, or it does not fit)."""
+        if self.x is None or len(self.x) > shape[1] or len(self.y) > shape[0]:
+            return None
+        x, y = np.full(shape[1], np.nan), np.full(shape[0], np.nan)
+        x[:len(self.x)], y[:len(self.y)] = self.x, self.y
+        return x, y
+
+
 def interior_point(a, cost, ub, rhs, what: str, allow_infeasible: bool = False, almost=None,
-                   gap: float | None = None, order: np.ndarray | None = None) -> np.ndarray | None:
+                   gap: float | None = None, order: np.ndarray | None = None,
+                   warm: WarmStart | None = None) -> np.ndarray | None:
     """The same programme by an interior point method: the banded one of
     :mod:`~workbench.design.stability.banded_interior_point` (measured on 2,000-brick columns'
     friction programmes: 0.35 to 0.88 s, against Clarabel's 1.8 to 4.4 s), where it does not converge
@@ -70,6 +96,8 @@ def interior_point(a, cost, ub, rhs, what: str, allow_infeasible: bool = False, 
     relative and absolute objective gap to stop at (Clarabel's default 1e-8), for an answer that
     is a figure rather than a proof. ``order``: a row order for the banded method to try (a
     column's programme: :meth:`~workbench.design.stability.programmes.EquilibriumSystem.row_order`).
+    ``warm``: the banded method starts from its solution (where it fits; from Mehrotra's point
+    where that does not converge) and keeps its own there.
 
     The friction programmes are large and degenerate: HiGHS's simplex and its interior point
     method (which solves its normal equations iteratively) took 17 to 50 s on a 600-brick
@@ -79,8 +107,14 @@ def interior_point(a, cost, ub, rhs, what: str, allow_infeasible: bool = False, 
     """
     import clarabel
 
-    banded = banded_interior_point(a, cost, ub, rhs, tol_gap=TOL_GAP if gap is None else gap, order=order)
+    tol_gap = TOL_GAP if gap is None else gap
+    start = None if warm is None else warm.start(a.shape)
+    banded = banded_interior_point(a, cost, ub, rhs, tol_gap=tol_gap, order=order, start=start)
+    if start is not None and (banded is None or not banded.solved):
+        banded = banded_interior_point(a, cost, ub, rhs, tol_gap=tol_gap, order=order)
     if banded is not None and (banded.solved or (almost is not None and almost(banded.x))):
+        if warm is not None:
+            warm.x, warm.y = banded.x, banded.y
         return banded.x
     m, n = a.shape
     bounded = np.flatnonzero(np.isfinite(ub))
