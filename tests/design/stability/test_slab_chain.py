@@ -247,14 +247,14 @@ def test_the_top_slab_evaluates_every_force_and_decides_as_an_anchored_one_would
 
 def test_a_state_decided_by_its_programme_lays_a_chain_again_at_once(small_slabs):
     # a chain given up soon pauses chains while carrying brick by brick goes on; a restart from a
-    # state's own programme ends the pause
+    # state's own programme ends the pause (unless the chain was given up sooner still, below)
     c = generate_column(preset("concave-decagon", layers=30))
     s = _system(c)
     cont = continued_load_paths(s, friction=True)
     while cont.k < 100:
         assert cont.add()
     assert cont._chain is not None
-    cont._base_started = cont.k - 1  # as if it had answered one state
+    cont._base_started = cont.k - 8  # as if it had answered eight states
     cont._lift_chain()
     assert cont._chain is None and cont._no_base_until > cont.k + 1
     cont.add()
@@ -293,3 +293,25 @@ def test_the_warm_up_compiles_every_kernel_of_a_chain():
                    slab_kernels.anchor_bounds, slab_kernels.adapt_scales, slab_kernels.hold_column,
                    slab_kernels.weighted_normal_band, slab_kernels.weighted_response, slab_kernels.commit_staged):
         assert kernel.signatures, kernel.__name__
+
+
+def test_a_chain_given_up_soon_after_a_programme_is_not_laid_again_by_the_next_one_close_by(small_slabs):
+    # Near a fall, states go to their programmes every few states and a chain laid after each
+    # fails within one or two: a programme's state then does not end the pause of chains,
+    # unless it comes more than CHAIN_AFTER_PROGRAMME_STATES after.
+    import workbench.design.stability.continuation as continuation
+
+    c = generate_column(preset("concave-decagon", layers=30))
+    cont = continued_load_paths(_system(c), friction=True)
+    while cont.k < 120 and cont.add():
+        pass
+    assert cont.k == 120 and cont._chain is not None
+    k, x, residual = cont.k, cont.x.copy(), cont.residual_w
+    cont._base_started = k - 1  # given up one state after it was laid
+    cont._lift_chain()
+    for since, due in ((0, False), (continuation.CHAIN_AFTER_PROGRAMME_STATES, False),
+                       (continuation.CHAIN_AFTER_PROGRAMME_STATES + 1, True)):
+        cont._lifted_at = k - since
+        cont._no_base_until = k + continuation.BASE_PAUSE_STATES
+        cont.restart(k, x, residual)
+        assert cont._chain_due() == due

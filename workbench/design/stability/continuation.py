@@ -85,6 +85,11 @@ GROUND_WINDOW_ABOVE = 3
 #: :data:`BASE_PAUSE_STATES` states are carried through the whole column.
 BASE_MIN_STATES = 16
 BASE_PAUSE_STATES = 256
+#: A state decided by its programme ends such a pause, unless a chain laid after a programme
+#: was given up within this many states, this many states before (near a fall, where states go
+#: to their programmes every second to fourth state, a chain laid after each failed within one
+#: or two: measured on a 7-point star of 143 courses, 0.1 to 0.2 s a chain).
+CHAIN_AFTER_PROGRAMME_STATES = 4
 
 
 class Continuation:
@@ -151,6 +156,7 @@ class Continuation:
         self.base_from_bricks = base_from_bricks if layer is not None else None
         self._base = None
         self._base_until = self._base_started = self._no_base_until = 0
+        self._lifted_at = -CHAIN_AFTER_PROGRAMME_STATES - 1  # a chain last given up within that many states
         self.slabs_from_bricks = slabs_from_bricks if layer is not None else None
         self._chain: SlabChain | None = None
         self._box, self._tight, self._clipped_w = None, None, 0.0
@@ -187,7 +193,8 @@ class Continuation:
         # cheaper way on; a state decided by its programme shows it is not: lay them again at
         # once (measured on a 150-course 6-point star: 160 of its 1,800 states to their
         # programmes, 0.4 s each, during such pauses)
-        self._no_base_until = 0
+        if k - self._lifted_at > CHAIN_AFTER_PROGRAMME_STATES:
+            self._no_base_until = 0
         self._x[:] = x
         self._x[self.first_column[k]:] = 0.0
         self.k, self._residual_w = int(k), float(residual_w)
@@ -311,6 +318,8 @@ class Continuation:
         self._residual_w += self._chain.write()
         if self.k - self._base_started < BASE_MIN_STATES:
             self._no_base_until = self.k + BASE_PAUSE_STATES
+        if self.k - self._base_started < CHAIN_AFTER_PROGRAMME_STATES:
+            self._lifted_at = self.k
         self._chain = None
         self._pending[:] = 0.0
 
