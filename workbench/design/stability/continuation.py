@@ -85,10 +85,10 @@ GROUND_WINDOW_ABOVE = 3
 #: :data:`BASE_PAUSE_STATES` states are carried through the whole column.
 BASE_MIN_STATES = 16
 BASE_PAUSE_STATES = 256
-#: A state decided by its programme ends such a pause, unless a chain laid after a programme
-#: was given up within this many states, this many states before (near a fall, where states go
-#: to their programmes every second to fourth state, a chain laid after each failed within one
-#: or two: measured on a 7-point star of 143 courses, 0.1 to 0.2 s a chain).
+#: A state decided by its programme ends such a pause, unless a chain was given up within this
+#: many states of being laid, this many states before or fewer (near a fall, where states go to
+#: their programmes every second to fourth state, a chain laid after each failed within one or
+#: two: measured on a 7-point star of 143 courses, 0.1 to 0.2 s a chain).
 CHAIN_AFTER_PROGRAMME_STATES = 4
 
 
@@ -156,7 +156,8 @@ class Continuation:
         self.base_from_bricks = base_from_bricks if layer is not None else None
         self._base = None
         self._base_until = self._base_started = self._no_base_until = 0
-        self._lifted_at = -CHAIN_AFTER_PROGRAMME_STATES - 1  # a chain last given up within that many states
+        # the state a chain was last given up at within CHAIN_AFTER_PROGRAMME_STATES of being laid
+        self._lifted_at = -CHAIN_AFTER_PROGRAMME_STATES - 1
         self.slabs_from_bricks = slabs_from_bricks if layer is not None else None
         self._chain: SlabChain | None = None
         self._box, self._tight, self._clipped_w = None, None, 0.0
@@ -192,7 +193,7 @@ class Continuation:
         # a base or chain that failed soon paused them while carrying brick by brick was the
         # cheaper way on; a state decided by its programme shows it is not: lay them again at
         # once (measured on a 150-course 6-point star: 160 of its 1,800 states to their
-        # programmes, 0.4 s each, during such pauses)
+        # programmes, 0.4 s each, during such pauses), unless one laid so just failed at once
         if k - self._lifted_at > CHAIN_AFTER_PROGRAMME_STATES:
             self._no_base_until = 0
         self._x[:] = x
