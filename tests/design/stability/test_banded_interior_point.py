@@ -78,7 +78,7 @@ def test_a_programme_started_from_a_leading_block_s_solution_has_the_simplex_lea
 
 
 def test_a_sweep_s_interior_point_programmes_start_from_the_state_before_s(monkeypatch):
-    # The vertical forces of a column's states: each the one before's start, and the same
+    # The friction programmes of a column's states: each the one before's start, and the same
     # answer as from Mehrotra's point (where the start does not converge, from there).
     from workbench.design import generate_column, preset
     from workbench.design.stability import JointModel, StabilityAnalysis
