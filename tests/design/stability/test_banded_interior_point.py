@@ -380,3 +380,74 @@ def test_courses_folded_flat_and_stacked_give_a_star_column_a_narrower_band(poin
         k = len(c) - 4
         rows = s.row_order(k, friction)
         assert np.array_equal(np.sort(rows), np.arange(s.state_size(k, friction)[0]))
+
+
+def _same_band(lead, own):
+    """Two bands of one programme are the same: columns, order, half-width, matrix and runs."""
+    assert np.array_equal(lead.columns, own.columns) and lead.n_sparse == own.n_sparse and lead.kd == own.kd
+    assert (lead.order is None) == (own.order is None)
+    if own.order is not None:
+        assert np.array_equal(lead.order, own.order)
+    assert (lead.a_sparse != own.a_sparse).nnz == 0
+    for name in ("starts", "pivot_rows", "other_rows", "coefficients", "values"):
+        assert np.array_equal(getattr(lead.runs, name), getattr(own.runs, name)), name
+
+
+@settings(max_examples=25, deadline=None)
+@given(seed=st.integers(0, 2**31), blocks=st.integers(2, 10), rows=st.integers(1, 6), cut=st.integers(1, 9))
+def test_a_leading_block_s_band_is_the_one_made_for_it(seed, blocks, rows, cut):
+    a, cost, ub, _ = _banded_programme(seed, blocks, rows)
+    lead_blocks = min(cut, blocks - 1)
+    # the columns' upper block (each touches its own block and the one before), in order
+    upper = np.maximum.accumulate([a.indices[a.indptr[j]:a.indptr[j + 1]].max(initial=0) // rows
+                                   for j in range(a.shape[1])])
+    whole = ne.band_of(a, ub, groups=upper)
+    n_rows, n_cols = lead_blocks * rows, int(np.searchsorted(upper, lead_blocks))
+    lead = ne.leading_band(whole, n_rows, n_cols)
+    _same_band(lead, ne.band_of(a[:n_rows, :n_cols], ub[:n_cols], groups=upper[:n_cols]))
+
+
+@pytest.mark.parametrize("friction", [True, False])
+def test_a_build_state_s_band_is_the_leading_block_of_a_taller_state_s(friction):
+    # a star's courses folded and stacked: the rows are not in build order, and the leading
+    # block's order is the taller one's restricted to its rows
+    from workbench.design import generate_column, preset
+    from workbench.design.stability import JointModel
+    from workbench.design.stability.build_states import LEADING_BAND_FROM_BRICKS, StateBands
+    from workbench.design.stability.contacts import column_contacts
+    from workbench.design.stability.programmes import EquilibriumSystem
+
+    c = generate_column(preset("concave-decagon", layers=50, points=7))
+    s = EquilibriumSystem(c, column_contacts(c), JointModel())
+    upper = s.contacts.upper[s.contacts.vertex_contact]
+    bands = StateBands(s)
+    assert bands(LEADING_BAND_FROM_BRICKS - 1, friction) is None  # a short state makes its own
+    for k in (LEADING_BAND_FROM_BRICKS, 301, 333, len(c)):
+        block, cost, ub, _, rhs, n_dir, n_v = s.programme(k, friction=friction)
+        own = ne.band_of(block, ub, s.row_order(k, friction), groups=np.repeat(upper[:n_v], n_dir))
+        lead = bands(k, friction)
+        assert own.order is not None
+        _same_band(lead, own)
+        x = banded_interior_point(block, cost, ub, rhs, band=lead).x
+        assert np.abs(block @ x - rhs).max() <= 1e-7 and x.min() >= 0.0
+    # one band made, for the column's every brick (500 more than the first state that asked)
+    assert list(bands._made) == [friction] and bands._made[friction][0] == len(c)
+
+
+def test_a_leading_block_must_end_where_a_run_does_and_touch_only_its_rows():
+    from workbench.design import generate_column, preset
+    from workbench.design.stability import JointModel
+    from workbench.design.stability.contacts import column_contacts
+    from workbench.design.stability.programmes import EquilibriumSystem
+
+    c = generate_column(preset("concave-decagon", layers=8))
+    s = EquilibriumSystem(c, column_contacts(c), JointModel())
+    block, _, ub, _, _, n_dir, _ = s.programme(len(c), friction=False)
+    # vertical forces (3 rows a brick): runs hold contacts of two upper bricks unless told not to
+    whole = ne.band_of(block, ub)
+    cuts = [s.state_size(k, friction=False) for k in range(2, len(c))]
+    assert any(ne.leading_band(whole, *cut) is None for cut in cuts)
+    with pytest.raises(ValueError, match="n_rows"):
+        rows, cols = s.state_size(40, friction=False)
+        ne.leading_band(ne.band_of(block, ub, groups=np.repeat(s.contacts.upper[s.contacts.vertex_contact], n_dir)),
+                        rows - 3, cols)

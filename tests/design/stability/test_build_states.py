@@ -54,9 +54,9 @@ def _turned_star_sweep(monkeypatch, **changes):
     calls = []
     decide = bs._by_interior_point
 
-    def spy(system, k, with_friction, warm):
+    def spy(system, k, with_friction, *args):
         calls.append((k, with_friction))
-        return decide(system, k, with_friction, warm)
+        return decide(system, k, with_friction, *args)
 
     monkeypatch.setattr(bs, "_by_interior_point", spy)
     sweep = sweep_build_states(s)

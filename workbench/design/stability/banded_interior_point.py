@@ -19,9 +19,8 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.sparse as sp
 from numba import njit
-from threadpoolctl import threadpool_limits
 
-from workbench.design.stability.normal_equations import Band, NormalEquations, band_of
+from workbench.design.stability.normal_equations import Band, NormalEquations, band_of, one_blas_thread
 
 #: Stopping tolerances (as Clarabel's defaults).
 TOL_FEAS = 1e-8
@@ -101,8 +100,7 @@ def banded_interior_point(a, cost, ub, rhs, tol_feas: float = TOL_FEAS, tol_gap:
     # One BLAS thread: a band this narrow gains nothing from more, and threads that wait for a
     # busy core made a factorisation 9 to 100 times slower (measured, 2 cores, another process).
     # An infeasible programme drives the iterates to infinity: caught as non-finite residuals.
-    with threadpool_limits(limits=1, user_api="blas"), np.errstate(over="ignore", invalid="ignore",
-                                                                   divide="ignore"):
+    with one_blas_thread(), np.errstate(over="ignore", invalid="ignore", divide="ignore"):
         return _solve(band, sp.csc_matrix(a, dtype=float), np.asarray(cost, float), np.asarray(ub, float),
                       np.asarray(rhs, float), tol_feas, tol_gap, max_iterations, start)
 

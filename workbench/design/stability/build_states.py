@@ -28,12 +28,12 @@ import time
 from dataclasses import dataclass
 
 import numpy as np
-from threadpoolctl import threadpool_limits
 
 from workbench.design.stability.continuation import Continuation
 from workbench.design.stability.load_paths import RESIDUAL_TOLERANCE_W, LoadPaths, weights_from
 from workbench.design.stability.lp import GrowingProgramme, WarmStart, interior_point
 from workbench.design.stability.model import STANDS_TOLERANCE_W, AnalysisCancelled
+from workbench.design.stability.normal_equations import Band, band_of, leading_band, one_blas_thread
 from workbench.design.stability.parallel_sweep import split_state, sweep_in_two
 from workbench.design.stability.programmes import EquilibriumSystem, StateResult
 
@@ -145,7 +145,7 @@ def sweep_build_states(system: EquilibriumSystem, cancelled=None, start: int = 1
     # One BLAS thread: the sweep's factorisations and solves are small (a slab's: 480 rows, 60
     # right-hand sides, about 1 ms), and threads that wait for a busy core made them 10 to 50
     # times slower (measured, 2 cores, another process running).
-    with threadpool_limits(limits=1, user_api="blas"):
+    with one_blas_thread():
         if system.model.dry and start == 1 and friction_column is None:
             # A column that only friction holds up has most states that only friction does
             # either: carried with friction from the start, its states decided by the interior
@@ -173,6 +173,7 @@ def _sweep(system: EquilibriumSystem, cancelled, start: int, last: int, friction
     checked = by_continuation = 0
     restarted_at: dict[bool, int] = {}  # the state each continuation last restarted from
     warm = {True: WarmStart(), False: WarmStart()}  # the last state's programme solved, by friction
+    bands = StateBands(system)
     layer = system.column.layer
 
     def sweep(failing=None):
@@ -210,7 +211,7 @@ def _sweep(system: EquilibriumSystem, cancelled, start: int, last: int, friction
         if continued and (k >= INTERIOR_FROM_BRICKS or friction_column):
             if not with_friction and k - restarted_at.get(False, -VERTICAL_RESTART_STATES) <= VERTICAL_RESTART_STATES:
                 with_friction = True
-            r, x, kind, block, rhs = _by_interior_point(system, k, with_friction, warm)
+            r, x, kind, block, rhs = _by_interior_point(system, k, with_friction, warm, bands)
             if not r.stands:
                 return sweep(r)
             with_friction = r.proof == "friction model"
@@ -225,7 +226,7 @@ def _sweep(system: EquilibriumSystem, cancelled, start: int, last: int, friction
                 and (with_friction or layer[k - 1] - layer[max(cont.failed_brick, 0)] >= HANDOVER_DEPTH_COURSES)):
             # the carrying failed (the vertical forces' deep down), where the grown programmes
             # would decide every state from here on: friction carries on from this one's own
-            r, x, kind, block, rhs = _by_interior_point(system, k, True, warm)
+            r, x, kind, block, rhs = _by_interior_point(system, k, True, warm, bands)
             if not r.stands:
                 return sweep(r)
             with_friction = True
@@ -264,9 +265,55 @@ def _stands_only_with_friction(system: EquilibriumSystem) -> bool:
 #: A state decided by its programme within this many states of the last one so decided starts
 #: from that one's solution (:func:`_by_interior_point`).
 WARM_START_STATES = 8
+#: :class:`StateBands` makes a band for at least this many bricks more than the state that asks,
+#: and answers states from this many bricks on.
+BAND_AHEAD_BRICKS = 500
+LEADING_BAND_FROM_BRICKS = 300
 
 
-def _by_interior_point(system: EquilibriumSystem, k: int, with_friction: bool, warm: dict[bool, WarmStart]):
+class StateBands:
+    """The bands of the states' programmes for the banded interior point method, each the
+    leading block of one made for a taller state (:func:`~workbench.design.stability.
+    normal_equations.leading_band`): a state's programme is a leading block of every later
+    state's. That one is made for twice the bricks of the state that asks, or
+    :data:`BAND_AHEAD_BRICKS` more, when a state beyond it asks: for every state of the column, at
+    most twice the cost of one band of the complete column, where each state's own cost as much
+    as a third of its solve (measured on a 200-course star turned 8 degrees a course: a
+    1,900-brick friction programme's band 0.15 s, its leading block's 7 ms).
+
+    Only from :data:`LEADING_BAND_FROM_BRICKS` bricks on, and only where the taller state's rows
+    are in build order or in the stacked courses' order: then the leading block's order is the
+    state's own (a reverse Cuthill-McKee order of a taller state does not keep its band narrow in
+    a shorter one). A short state's own reverse Cuthill-McKee order, across its few courses, can
+    be narrower than its stacked courses (measured on friction programmes: a 7-point star's up
+    to 100 bricks, 23 to 83 rows against 101; a 6-point star's up to 60, a star turned 8 degrees
+    a course up to 30), so short states make their own."""
+
+    def __init__(self, system: EquilibriumSystem):
+        self.system = system
+        self._made: dict[bool, tuple[int, Band | None]] = {}
+
+    def __call__(self, k: int, friction: bool) -> Band | None:
+        """The band of state ``k``'s friction (or vertical-force) programme; None where the
+        state makes its own."""
+        system = self.system
+        if k < LEADING_BAND_FROM_BRICKS:
+            return None
+        bricks, band = self._made.get(friction, (0, None))
+        if bricks < k:
+            bricks = min(system.contacts.n_bricks, max(2 * k, k + BAND_AHEAD_BRICKS))
+            block, _, ub, _, _, n_dir, n_v = system.programme(bricks, friction=friction)
+            upper = system.contacts.upper[system.contacts.vertex_contact[:n_v]]
+            hint = system.row_order(bricks, friction)
+            band = band_of(block, ub, hint, groups=np.repeat(upper, n_dir))
+            if band is not None and band.order is not None and not np.array_equal(band.order, hint):
+                band = None
+            self._made[friction] = (bricks, band)
+        return None if band is None else leading_band(band, *system.state_size(k, friction))
+
+
+def _by_interior_point(system: EquilibriumSystem, k: int, with_friction: bool, warm: dict[bool, WarmStart],
+                       bands: StateBands):
     """State ``k`` decided by its vertical-force programme (unless ``with_friction``), else its
     friction programme, both by the interior point method, started from the last state's
     solution of the same programme decided so (``warm``, by friction): (the StateResult, the
@@ -287,7 +334,7 @@ def _by_interior_point(system: EquilibriumSystem, k: int, with_friction: bool, w
         if k - start.at > WARM_START_STATES:
             start.forget()
         x = interior_point(block, cost, ub, rhs, f"equilibrium programme of {k} bricks",
-                           order=system.row_order(k, friction), warm=start)
+                           order=system.row_order(k, friction), warm=start, band=bands(k, friction))
         start.at = k
         r = system.state_result(k, x, kind, n_dir, n_v, "friction model" if friction else "vertical forces",
                                 block.shape, time.perf_counter() - t1, least_tension=friction)

@@ -29,9 +29,10 @@ REBUILD_TOL = 1e-13
 
 
 @njit(cache=True, nogil=True)
-def _runs(indptr, indices, n_rows, width):
+def _runs(indptr, indices, n_rows, width, groups):
     """Greedy runs of consecutive columns whose rows (of ``n_rows``) together are at most
-    ``width``: the run of each column (n,) and each run's rows (runs, width), -1 padded."""
+    ``width``, a new one begun wherever ``groups`` (n,) changes: the run of each column (n,) and
+    each run's rows (runs, width), -1 padded."""
     n = len(indptr) - 1
     run_of = np.empty(n, np.int64)
     rows = np.full((n // 16 + 16, width), -1, np.int64)  # grown as needed (a contact: 32 columns)
@@ -43,7 +44,7 @@ def _runs(indptr, indices, n_rows, width):
         for p in range(indptr[j], indptr[j + 1]):
             if in_run[indices[p]] != g:
                 new += 1
-        if size + new > width and size > 0:
+        if size > 0 and (size + new > width or groups[j] != groups[j - 1]):
             rows[g, :size] = np.sort(union[:size])
             g += 1
             size = 0
@@ -137,12 +138,12 @@ def _pivots(vt, piv, rest, x, basis, r):
 
 
 @njit(cache=True, nogil=True)
-def _compressed_runs(indptr, indices, data, n_rows_all, width, n_piv):
+def _compressed_runs(indptr, indices, data, n_rows_all, width, n_piv, groups):
     """The columns of a CSC matrix (row indices sorted, at most ``width`` entries a column) in runs
-    (see :class:`ColumnRuns`): greedy runs of at most ``width`` rows, each split in halves until
-    its values have at most ``n_piv`` pivots (a single column has one)."""
+    (see :class:`ColumnRuns`): greedy runs of at most ``width`` rows within a group, each split in
+    halves until its values have at most ``n_piv`` pivots (a single column has one)."""
     n = len(indptr) - 1
-    run_of, group_rows = _runs(indptr, indices, n_rows_all, width)
+    run_of, group_rows = _runs(indptr, indices, n_rows_all, width, groups)
     g0 = len(group_rows)
     first = np.searchsorted(run_of, np.arange(g0 + 1))
     cap = g0 + 16
@@ -234,10 +235,11 @@ class ColumnRuns:
     values: np.ndarray
 
 
-def column_runs(a: sp.csc_matrix) -> ColumnRuns:
+def column_runs(a: sp.csc_matrix, groups: np.ndarray | None = None) -> ColumnRuns:
     """:class:`ColumnRuns` of ``a`` (CSC, row indices sorted, at most :data:`GROUP_ROWS` entries
-    a column)."""
-    return ColumnRuns(*_compressed_runs(a.indptr, a.indices, a.data, a.shape[0], GROUP_ROWS, PIVOT_ROWS))
+    a column), no run holding columns of two ``groups`` (n,) int (None: one group)."""
+    groups = np.zeros(a.shape[1], np.int64) if groups is None else np.ascontiguousarray(groups, np.int64)
+    return ColumnRuns(*_compressed_runs(a.indptr, a.indices, a.data, a.shape[0], GROUP_ROWS, PIVOT_ROWS, groups))
 
 
 @njit(cache=True, nogil=True)

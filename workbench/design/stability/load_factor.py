@@ -17,12 +17,11 @@ from dataclasses import dataclass
 
 import numpy as np
 import scipy.sparse as sp
-from threadpoolctl import threadpool_limits
 
 from workbench.design.stability.banded_interior_point import banded_interior_point
 from workbench.design.stability.lp import interior_point
 from workbench.design.stability.model import MORTAR_COST, AnalysisCancelled
-from workbench.design.stability.normal_equations import Band, band_of
+from workbench.design.stability.normal_equations import Band, band_of, one_blas_thread
 from workbench.design.stability.programmes import EquilibriumSystem
 
 #: Horizontal load directions tried for the load factor (every 45 degrees).
@@ -222,7 +221,7 @@ def load_factors(system: EquilibriumSystem, n_bricks: int | None = None, directi
     else:
         # One BLAS thread for all: each solver's own limit, entered and left by threads in turn,
         # would otherwise restore the library's threads under another.
-        with threadpool_limits(limits=1, user_api="blas"), ThreadPoolExecutor(workers) as pool:
+        with one_blas_thread(), ThreadPoolExecutor(workers) as pool:
             running: dict = {}
             queue = list(to_solve)
             while queue or running:

@@ -50,6 +50,18 @@ DENSE_COLUMN_ROWS = GROUP_ROWS
 MAX_DENSE_COLUMNS = 16
 
 
+def _half_width(indptr, indices) -> int:
+    """The half-width of ``a a^T`` for the CSC structure ``indptr``, ``indices``: the widest span
+    of one column's rows."""
+    starts, ends = indptr[:-1], indptr[1:]
+    used = ends > starts
+    if not used.any():
+        return 0
+    lo = np.minimum.reduceat(indices, starts[used])
+    hi = np.maximum.reduceat(indices, starts[used])
+    return int((hi - lo).max())
+
+
 def banded_order(a: sp.csc_matrix, hint: np.ndarray | None = None) -> tuple[np.ndarray | None, int]:
     """The row order that gives ``a a^T`` the narrowest band, and its half-width: build order
     (None), ``hint`` (an order of the rows the caller knows to suit them: a column's courses,
@@ -58,21 +70,12 @@ def banded_order(a: sp.csc_matrix, hint: np.ndarray | None = None) -> tuple[np.n
     row ``order[0]``."""
     from scipy.sparse.csgraph import reverse_cuthill_mckee
 
-    def half_width(indptr, indices):
-        starts, ends = indptr[:-1], indptr[1:]
-        used = ends > starts
-        if not used.any():
-            return 0
-        lo = np.minimum.reduceat(indices, starts[used])
-        hi = np.maximum.reduceat(indices, starts[used])
-        return int((hi - lo).max())
-
     def permuted(order):
         rank = np.empty_like(order)
         rank[order] = np.arange(len(order))
-        return half_width(a.indptr, rank[a.indices].astype(a.indices.dtype))
+        return _half_width(a.indptr, rank[a.indices].astype(a.indices.dtype))
 
-    best: tuple[np.ndarray | None, int] = (None, half_width(a.indptr, a.indices))
+    best: tuple[np.ndarray | None, int] = (None, _half_width(a.indptr, a.indices))
     if best[1] <= 16:  # a band this narrow is not worth the reordering's cost
         return best
     if hint is not None:
@@ -170,12 +173,14 @@ class Band:
     runs: ColumnRuns
 
 
-def band_of(a, ub, order: np.ndarray | None = None) -> Band | None:
+def band_of(a, ub, order: np.ndarray | None = None, groups: np.ndarray | None = None) -> Band | None:
     """The band of the programme with matrix ``a`` (m, n) and upper bounds ``ub`` (n,); valid for
     every programme with the same sparse columns and bounds (a load factor's directions differ
     only in their dense column). ``order``: a row order to try (:func:`banded_order`'s hint).
-    None where it has more than :data:`MAX_DENSE_COLUMNS` dense columns or its band is wider
-    than :data:`MAX_HALF_WIDTH`."""
+    ``groups`` (n,) int: no run of columns (:func:`column_runs`) holds two groups' (a build
+    state's leading block, :func:`leading_band`, must end where a run does). None where it has
+    more than :data:`MAX_DENSE_COLUMNS` dense columns or its band is wider than
+    :data:`MAX_HALF_WIDTH`."""
     a = sp.csc_matrix(a, dtype=float)
     keep = np.flatnonzero(np.asarray(ub, float) > 0)  # a column with no room is 0
     counts = np.diff(a.indptr)[keep]
@@ -190,7 +195,55 @@ def band_of(a, ub, order: np.ndarray | None = None) -> Band | None:
         a_sparse = a_sparse[order]
     a_sparse = a_sparse.tocsc()
     a_sparse.sort_indices()
-    return Band(np.r_[sparse, dense], len(sparse), order, kd, a_sparse, column_runs(a_sparse))
+    runs = column_runs(a_sparse, None if groups is None else np.asarray(groups)[sparse])
+    return Band(np.r_[sparse, dense], len(sparse), order, kd, a_sparse, runs)
+
+
+def leading_band(band: Band, n_rows: int, n_columns: int) -> Band | None:
+    """The band of the leading block of ``band``'s programme: its first ``n_rows`` rows and
+    ``n_columns`` columns, which touch no other row (a build state's programme within a taller
+    one's, :meth:`~workbench.design.stability.programmes.EquilibriumSystem.programme`). Its row
+    order is ``band``'s restricted to those rows, its runs the leading ones: what :func:`band_of`
+    would make of it with that order, without its cost (a 1,900-brick friction programme's: 0.15
+    s, about a third of its solve). None where the block ends inside a run of columns (made
+    without ``groups`` there) or ``band`` has dense columns."""
+    runs = band.runs
+    n_sparse = int(np.searchsorted(band.columns, n_columns))
+    n_runs = int(np.searchsorted(runs.starts, n_sparse))
+    if band.n_sparse != len(band.columns) or runs.starts[n_runs] != n_sparse:
+        return None
+    order = band.order
+    if order is not None:
+        kept = order < n_rows
+        rank = np.where(kept, np.cumsum(kept) - 1, -1)  # a row's place in the block's band, by its place in band's
+        order = order[kept]
+
+    def ranked(rows):
+        return rows if order is None else np.where(rows >= 0, rank[np.maximum(rows, 0)], -1)
+
+    indptr = band.a_sparse.indptr[:n_sparse + 1]
+    indices = ranked(band.a_sparse.indices[:indptr[-1]])
+    if indices.min(initial=0) < 0 or indices.max(initial=-1) >= n_rows:
+        raise ValueError(f"the block's columns touch rows beyond its n_rows={n_rows}")
+    a_sparse = sp.csc_matrix((band.a_sparse.data[:indptr[-1]], indices.astype(band.a_sparse.indices.dtype), indptr),
+                             shape=(n_rows, n_sparse))
+    block_runs = ColumnRuns(runs.starts[:n_runs + 1], ranked(runs.pivot_rows[:n_runs]),
+                            ranked(runs.other_rows[:n_runs]), runs.coefficients[:n_runs], runs.values[:n_sparse])
+    return Band(band.columns[:n_sparse], n_sparse, order, _half_width(indptr, indices), a_sparse, block_runs)
+
+
+_CONTROLLER = []
+
+
+def one_blas_thread():
+    """A context in which BLAS and LAPACK use one thread. The libraries are looked up once (the
+    first time): ``threadpoolctl.threadpool_limits`` looks them up at each call, 1.6 ms, where a
+    sweep's programme may take 20 ms."""
+    from threadpoolctl import ThreadpoolController
+
+    if not _CONTROLLER:
+        _CONTROLLER.append(ThreadpoolController())
+    return _CONTROLLER[0].limit(limits=1, user_api="blas")
 
 
 def _lapack(name: str, n_args: int):
