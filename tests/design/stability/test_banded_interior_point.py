@@ -451,3 +451,44 @@ def test_a_leading_block_must_end_where_a_run_does_and_touch_only_its_rows():
         rows, cols = s.state_size(40, friction=False)
         ne.leading_band(ne.band_of(block, ub, groups=np.repeat(s.contacts.upper[s.contacts.vertex_contact], n_dir)),
                         rows - 3, cols)
+
+
+def _state_programme(name: str, layers: int, k: int, **kw):
+    from workbench.design import generate_column, preset
+    from workbench.design.stability import JointModel
+    from workbench.design.stability.contacts import column_contacts
+    from workbench.design.stability.programmes import EquilibriumSystem
+
+    c = generate_column(preset(name, layers=layers, **kw))
+    s = EquilibriumSystem(c, column_contacts(c), JointModel())
+    return s, s.programme(k, friction=True), s.row_order(k, True)
+
+
+def test_an_iterate_of_compressions_alone_that_balances_the_state_is_its_answer():
+    from workbench.design.stability.build_states import _certificate_test
+    from workbench.design.stability.load_paths import RESIDUAL_TOLERANCE_W
+
+    k = 300
+    s, (block, cost, ub, kind, rhs, _, _), order = _state_programme("concave-decagon", 40, k, phi_deg=8.0)
+    test = _certificate_test(block, kind, rhs, k)
+    full = banded_interior_point(block, cost, ub, rhs, order=order)
+    early = banded_interior_point(block, cost, ub, rhs, order=order, accept=test, keep=kind == 0)
+    assert full.solved and not full.accepted
+    assert early.accepted and not early.solved and early.iterations < full.iterations
+    # the answer is a certificate: compressions alone, >= 0, the equations within the tolerance
+    assert np.all(early.x[kind != 0] == 0.0) and early.x.min() >= 0.0
+    assert np.abs(block @ early.x - rhs).max() <= 0.1 * RESIDUAL_TOLERANCE_W * k
+    assert s.state_result(k, early.x, kind, 8, len(early.x) // 8, "friction model", block.shape, 0.0, True).stands
+    # and the test refuses what is not one
+    assert not test(np.where(kind == 0, full.x, 0.0) * 1.01)  # unbalanced by 1 %
+    assert not test(full.x + (kind == 2))  # tension
+
+
+def test_a_state_that_falls_is_not_accepted_before_its_programme_is_solved():
+    # even a caller that takes any iterate rid of its tension gets none: each would be a
+    # compression-only equilibrium, which a state that falls does not have
+    k = 170  # the triangle falls at state 163
+    s, (block, cost, ub, kind, rhs, n_dir, n_v), order = _state_programme("triangle", 30, k)
+    r = banded_interior_point(block, cost, ub, rhs, order=order, accept=lambda x: True, keep=kind == 0)
+    assert r.solved and not r.accepted
+    assert not s.state_result(k, r.x, kind, n_dir, n_v, "friction model", block.shape, 0.0, True).stands

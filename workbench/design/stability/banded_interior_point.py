@@ -74,7 +74,8 @@ class InteriorPointResult:
     iterations; primal_residual, dual_residual : relative, at the end; gap : how far the cost
     of x can be above the least, relative to 1 + |cost|: the duality gap plus what the residuals
     could hide (within ``tol_gap``, or within :data:`STALLED_GAP` where round-off stopped it).
-    solved : within those; else only *almost* solved, stalled within :data:`ALMOST_GAP`."""
+    solved : within those; else only *almost* solved, stalled within :data:`ALMOST_GAP`, or
+    accepted : stopped before, where the caller's test took the iterate as its answer."""
 
     x: np.ndarray
     y: np.ndarray
@@ -83,17 +84,25 @@ class InteriorPointResult:
     dual_residual: float
     gap: float
     solved: bool = True
+    accepted: bool = False
 
 
 def banded_interior_point(a, cost, ub, rhs, tol_feas: float = TOL_FEAS, tol_gap: float = TOL_GAP,
                           max_iterations: int = MAX_ITERATIONS, band: Band | None = None,
-                          order: np.ndarray | None = None, start=None) -> InteriorPointResult | None:
+                          order: np.ndarray | None = None, start=None, accept=None,
+                          keep=None) -> InteriorPointResult | None:
     """min cost.x subject to a x = rhs, 0 <= x <= ub (a: (m, n) sparse; ub may be infinite) by
     the banded predictor-corrector method (see the module docstring); None where its band is too
     wide or it does not converge. ``band``: :func:`band_of` this programme (or one with the same
     sparse columns and bounds), made here if None, trying the row order ``order``. ``start``:
     (x (n,), y (m,)), a solution of a programme like it (a leading block of it, the rest NaN), to
-    start from (:data:`WARM_START_SHIFT`) rather than from Mehrotra's point."""
+    start from (:data:`WARM_START_SHIFT`) rather than from Mehrotra's point. ``accept``: a test of
+    an iterate whose equations balance to ``tol_feas`` (x (n,), within [0, u]), True where it
+    answers what the caller asks already (a build state's: it needs no tension, a certificate the
+    caller checks); the method stops there, ``solved`` False and ``accepted`` True. ``keep``: (n,)
+    bool, the columns such an answer may use alone (a certificate's compressions): each iterate
+    is tested without the others, the equations balanced again by the kept columns' least-norm
+    change weighted as the last step's (:func:`_kept_only`)."""
     band = band or band_of(a, ub, order)
     if band is None:
         return None
@@ -102,7 +111,7 @@ def banded_interior_point(a, cost, ub, rhs, tol_feas: float = TOL_FEAS, tol_gap:
     # An infeasible programme drives the iterates to infinity: caught as non-finite residuals.
     with one_blas_thread(), np.errstate(over="ignore", invalid="ignore", divide="ignore"):
         return _solve(band, sp.csc_matrix(a, dtype=float), np.asarray(cost, float), np.asarray(ub, float),
-                      np.asarray(rhs, float), tol_feas, tol_gap, max_iterations, start)
+                      np.asarray(rhs, float), tol_feas, tol_gap, max_iterations, start, accept, keep)
 
 
 @njit(cache=True, nogil=True)
@@ -150,7 +159,38 @@ def not_converging(history, progress) -> bool:
     return _stalled(history, STALL_ITERATIONS) and _stalled(progress, 2 * STALL_ITERATIONS)
 
 
-def _solve(band, a, c, u, b, tol_feas, tol_gap, max_iterations, start=None):
+#: An iterate rid of the columns an answer may not use (:func:`_kept_only`) is balanced again
+#: only where they leave at most this share of the largest load unbalanced (before, the kept
+#: columns' change pulls: measured on a star turned 8 degrees a course, state 442, the
+#: iterations that left 0.57 to 23 brick weights), by at most this many refinements.
+KEPT_UNBALANCED = 0.1
+KEPT_REFINEMENTS = 4
+
+
+def _kept_only(x, kept, d, normal, b, b_scale, target):
+    """The iterate ``x`` (solver's columns) without the columns not ``kept``, its equations
+    ``a x = b`` balanced again to ``target`` by the kept columns' change weighted by ``d`` (the
+    last step's): ``dx = d_kept a^T (a d a^T)^-1 r``, refined up to :data:`KEPT_REFINEMENTS`
+    times. The factor of ``a d a^T`` is the last step's, whose dropped columns' weights ``x / z``
+    are small once they near zero (where it matters): each refinement leaves a few hundredths.
+    None where the dropped columns leave more than :data:`KEPT_UNBALANCED` of ``b_scale``, a
+    kept column would go below zero or the target is not reached."""
+    xk = np.where(kept, x, 0.0)
+    dk = np.where(kept, d, 0.0)
+    r = b - normal.times(xk)
+    if float(np.abs(r).max(initial=0.0)) > KEPT_UNBALANCED * b_scale:
+        return None
+    for _ in range(KEPT_REFINEMENTS):
+        if float(np.abs(r).max(initial=0.0)) <= target:
+            return xk
+        xk = xk + dk * normal.transpose_times(normal.solve(r))
+        if float(xk.min(initial=0.0)) < 0.0:
+            return None
+        r = b - normal.times(xk)
+    return xk if float(np.abs(r).max(initial=0.0)) <= target else None
+
+
+def _solve(band, a, c, u, b, tol_feas, tol_gap, max_iterations, start=None, accept=None, keep=None):
     m, n = a.shape
     order, columns = band.order, band.columns
     a_dense = a[:, columns[band.n_sparse:]].toarray()
@@ -163,6 +203,7 @@ def _solve(band, a, c, u, b, tol_feas, tol_gap, max_iterations, start=None):
 
     normal = NormalEquations(band, a_dense)
     times, transpose_times = normal.times, normal.transpose_times
+    kept = None if keep is None else np.asarray(keep, bool)[columns]
     if start is not None:
         x, y, z = _shifted_inside(start, columns, order, c, transpose_times)
     else:
@@ -209,8 +250,20 @@ def _solve(band, a, c, u, b, tol_feas, tol_gap, max_iterations, start=None):
         dw = (r_sw - w * ds) / s
         return dx, dy, dz, ds, dw
 
+    def in_callers(v):
+        out = np.zeros(n)
+        out[columns] = np.clip(v, 0.0, u)
+        return out
+
+    def answer(v, *figures, accepted=False):
+        y_out = y if order is None else np.empty(m)
+        if order is not None:
+            y_out[order] = y
+        return InteriorPointResult(in_callers(v), y_out, *figures, accepted=accepted)
+
     history: list[float] = []
     progress: list[float] = []
+    d = None  # the last step's weights, once there is one
     for it in range(max_iterations + 1):
         rb = b - times(x)
         ru = ub_b - x[bounded] - s
@@ -235,12 +288,12 @@ def _solve(band, a, c, u, b, tol_feas, tol_gap, max_iterations, start=None):
         feasible = p_res <= tol_feas and d_res <= tol_feas
         solved = feasible and (gap <= tol_gap or (gap <= STALLED_GAP and stopped))
         if solved or (feasible and gap <= ALMOST_GAP and (last or _stalled(history, STALL_ITERATIONS))):
-            x_out = np.zeros(n)
-            x_out[columns] = np.clip(x, 0.0, u)
-            y_out = y if order is None else np.empty(m)
-            if order is not None:
-                y_out[order] = y
-            return InteriorPointResult(x_out, y_out, it, p_res, d_res, gap, solved)
+            return answer(x, it, p_res, d_res, gap, solved)
+        # rid of the columns not kept, an iterate's equations are balanced again, feasible or not
+        if accept is not None and (p_res <= tol_feas if kept is None else d is not None):
+            candidate = x if kept is None else _kept_only(x, kept, d, normal, b, b_scale, 0.1 * tol_feas * p_scale)
+            if candidate is not None and accept(in_callers(candidate)):
+                return answer(candidate, it, p_res, d_res, gap, False, accepted=True)
         if last or not_converging(history, progress):
             return None  # not converging (an infeasible programme, or steps the round-off blocks)
         mu = (float(x @ z) + float(s @ w)) / n_comp

@@ -81,7 +81,7 @@ class WarmStart:
 
 def interior_point(a, cost, ub, rhs, what: str, allow_infeasible: bool = False, almost=None,
                    gap: float | None = None, order: np.ndarray | None = None,
-                   warm: WarmStart | None = None, band=None) -> np.ndarray | None:
+                   warm: WarmStart | None = None, band=None, accept=None, keep=None) -> np.ndarray | None:
     """The same programme by an interior point method: the banded one of
     :mod:`~workbench.design.stability.banded_interior_point` (measured on 2,000-brick columns'
     friction programmes: 0.35 to 0.88 s, against Clarabel's 1.8 to 4.4 s), where it does not converge
@@ -100,7 +100,9 @@ def interior_point(a, cost, ub, rhs, what: str, allow_infeasible: bool = False, 
     ``warm``: the banded method starts from its solution (where it fits; from Mehrotra's point
     where that does not converge) and keeps its own there. ``band``: the banded method's
     :class:`~workbench.design.stability.normal_equations.Band` of this programme (made there
-    where None).
+    where None). ``accept`` and ``keep``: a test of the banded method's iterates (rid of the
+    columns not kept), which stops it at one that answers what the caller asks
+    (:func:`~workbench.design.stability.banded_interior_point.banded_interior_point`).
 
     The friction programmes are large and degenerate: HiGHS's simplex and its interior point
     method (which solves its normal equations iteratively) took 17 to 50 s on a 600-brick
@@ -113,10 +115,11 @@ def interior_point(a, cost, ub, rhs, what: str, allow_infeasible: bool = False, 
     tol_gap = TOL_GAP if gap is None else gap
     start = None if warm is None else warm.start(a.shape)
     band = band or band_of(a, ub, order)
-    banded = None if band is None else banded_interior_point(a, cost, ub, rhs, tol_gap=tol_gap, band=band, start=start)
-    if band is not None and start is not None and (banded is None or not banded.solved):
-        banded = banded_interior_point(a, cost, ub, rhs, tol_gap=tol_gap, band=band)
-    if banded is not None and (banded.solved or (almost is not None and almost(banded.x))):
+    banded = None if band is None else banded_interior_point(a, cost, ub, rhs, tol_gap=tol_gap, band=band, start=start,
+                                                             accept=accept, keep=keep)
+    if band is not None and start is not None and (banded is None or not (banded.solved or banded.accepted)):
+        banded = banded_interior_point(a, cost, ub, rhs, tol_gap=tol_gap, band=band, accept=accept, keep=keep)
+    if banded is not None and (banded.solved or banded.accepted or (almost is not None and almost(banded.x))):
         if warm is not None:
             warm.x, warm.y = banded.x, banded.y
         return banded.x
