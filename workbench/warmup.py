@@ -67,10 +67,12 @@ def _warm_slab_chain() -> None:
     from workbench.design.stability.slab_chain import SlabChain
 
     column = generate_column(preset("concave-decagon", layers=12))
-    cont = continued_load_paths(StabilityAnalysis(column)._system, True)
+    system = StabilityAnalysis(column)._system
+    cont = continued_load_paths(system, True)
     while cont.k < len(column) and cont.add():
         pass
-    chain = SlabChain(cont._a, cont.r, cont.first_column, cont.low_brick, column.layer, cont.x.copy(), cont.reference)
+    chain = SlabChain(cont._a, cont.r, cont.first_column, cont.low_brick, column.layer, cont.x.copy(), cont.reference,
+                      system.stacked_bricks)
     if chain.lay(int(np.searchsorted(column.layer, 10)), 3):
         for _ in range(2):
             chain.carry(np.zeros(len(chain.dofs)))

@@ -315,6 +315,10 @@ def test_the_band_factor_and_its_solves_are_lapacks_own(seed, m, kd, k):
     b = rng.normal(size=(m, k))
     assert np.allclose(ne.band_solve(factor, b), np.linalg.solve(g, b), rtol=1e-9, atol=1e-9)
     assert np.allclose(ne.band_solve(factor, b[:, 0]), np.linalg.solve(g, b[:, 0]), rtol=1e-9, atol=1e-9)
+    # right-hand sides zero above a row: the forward substitution starts there, the answer the same
+    first = int(rng.integers(0, m + 1))
+    b[:first] = 0.0
+    assert np.allclose(ne.band_solve(factor, b, first=first), np.linalg.solve(g, b), rtol=1e-9, atol=1e-9)
     not_definite = ab.copy(order="F")
     not_definite[0, m // 2] = -1.0
     assert not ne.band_cholesky(not_definite)

@@ -77,6 +77,13 @@ def test_a_slab_takes_its_increments_exactly_and_hands_the_rest_on(carried, blen
     # forces under half their brick's mean do not move
     light = slab.weights == 0
     assert light.any() and np.all(slab.e[light] == 0)
+    # its rows taken in the stacked courses' order, the same map (the least-norm solution is
+    # unique), to round-off
+    stacked = base_response(cont._a, r, cont.first_column, cont.x, floor, dofs, lowest, share=0.0, light=0.5,
+                            reference=cont.reference, blend=blend, brick_order=_system(c).stacked_bricks)
+    assert np.allclose(stacked.e, slab.e, rtol=0, atol=1e-10 * np.abs(slab.e).max())
+    assert np.allclose(stacked.out, slab.out, rtol=0, atol=1e-10 * np.abs(slab.out).max())
+    assert np.array_equal(stacked.out_dofs, slab.out_dofs) and stacked.residual_per_dof_w <= 1e-9
 
 
 @pytest.mark.parametrize("few_weighted", [False, True])

@@ -26,6 +26,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+import scipy.sparse as sp
 
 #: Each base force's weight: its force plus this share of its brick's mean, so a support that
 #: carries nothing takes (almost) no share of a change. Measured on a 100-course `concave-decagon`
@@ -92,7 +93,7 @@ class BaseResponse:
 
 def base_response(a_force, rows_per_brick: int, first_column, x, floor: int, dofs, lowest: int = 0,
                   out_dofs=None, share: float = BASE_SHARE, light: float = 0.0, reference=None,
-                  blend: float = 0.0) -> BaseResponse | None:
+                  blend: float = 0.0, brick_order=None) -> BaseResponse | None:
     """The base under ``floor`` of the programme's compression columns ``a_force`` (r n, C) CSC
     (columns sorted by upper brick, ``first_column`` (n + 1,) the first of each brick's), with its
     certificate ``x`` (C,) >= 0 of the current state, answering the increments at ``dofs``; None
@@ -102,16 +103,31 @@ def base_response(a_force, rows_per_brick: int, first_column, x, floor: int, dof
     force plus ``share`` of its brick's mean force, plus ``blend`` times ``reference`` (C,) >= 0
     at the size of what its brick carries (each brick's reference forces scaled to the sum of
     its forces); a force under ``light`` times its brick's mean gets none (it stays where it
-    is)."""
+    is). ``brick_order`` (n,) int: the column's bricks course by course in an order that keeps
+    ``A W A^T`` narrow (:func:`~workbench.design.stability.course_order.stacked_courses`), in
+    which the base's rows are taken (None: build order). Measured on a 6-point star's slabs of 8
+    courses: half-width 143 -> 83 rows."""
     from workbench.design.stability.normal_equations import band_cholesky, band_solve
     from workbench.design.stability.slab_kernels import weighted_normal_band, weighted_response
 
     r = rows_per_brick
     c0, c1 = int(first_column[lowest]), int(first_column[floor])
     # A column touches its upper brick's rows and its lower brick's: in the base or under it.
-    cols = a_force[:, c0:c1]
-    cols.sort_indices()
+    s0, s1 = int(a_force.indptr[c0]), int(a_force.indptr[c1])  # its columns, without scipy's slicing
+    cols = sp.csc_matrix((a_force.data[s0:s1], a_force.indices[s0:s1], a_force.indptr[c0:c1 + 1] - s0),
+                         shape=(a_force.shape[0], c1 - c0))
     first_row = r * lowest
+    place = None  # each base row's place in the band (None: its own)
+    if brick_order is not None:
+        bricks = np.asarray(brick_order)
+        bricks = bricks[(bricks >= lowest) & (bricks < floor)] - lowest
+        place = np.empty(r * (floor - lowest), np.int64)
+        place[(r * bricks[:, None] + np.arange(r)).ravel()] = np.arange(len(place))
+        rows = cols.indices.copy()  # of the same type: the compiled kernels' own
+        inside = rows >= first_row
+        rows[inside] = first_row + place[rows[inside] - first_row]
+        cols = sp.csc_matrix((cols.data, rows, cols.indptr), shape=cols.shape)
+    cols.sort_indices()
     x0 = np.asarray(x[c0:c1], float).copy()
     per_brick = np.diff(first_column[lowest:floor + 1])
     brick = np.repeat(np.arange(floor - lowest), per_brick)
@@ -123,16 +139,19 @@ def base_response(a_force, rows_per_brick: int, first_column, x, floor: int, dof
         size = np.divide(mean * per_brick, ref_sum, out=np.zeros_like(ref_sum), where=ref_sum > 0)
         w = w + blend * size[brick] * ref
     w[x0 < light * mean[brick]] = 0.0
-    # A W A^T is banded in build order (a column's rows are its two bricks'): its band Cholesky
-    # factor and solve cost a third of a sparse LU's (measured, a 6-point star's slabs)
+    # A W A^T is banded (a column's rows are its two bricks', a course or so apart): its band
+    # Cholesky factor and solve cost a third of a sparse LU's (measured, a 6-point star's slabs)
     n_rows = r * (floor - lowest)
     band = weighted_normal_band(cols.indptr, cols.indices, cols.data, first_row, n_rows, w).T
     if not band_cholesky(band):  # singular: a brick whose loaded supports span too little
         return None
     dofs = np.asarray(dofs, np.int64)
+    p_rows = dofs - first_row if place is None else place[dofs - first_row]
     p = np.zeros((n_rows, len(dofs)))
-    p[dofs - first_row, np.arange(len(dofs))] = 1.0
-    y = np.ascontiguousarray(band_solve(band, p))
+    p[p_rows, np.arange(len(dofs))] = 1.0
+    # the increments' rows are the top course's, last in either order: the forward substitution
+    # starts at the first of them
+    y = np.ascontiguousarray(band_solve(band, p, first=int(p_rows.min(initial=n_rows))))
     below = cols.indices[cols.indices < first_row]
     touched = np.unique(below)
     if out_dofs is None:
@@ -145,7 +164,7 @@ def base_response(a_force, rows_per_brick: int, first_column, x, floor: int, dof
     e = np.empty((c1 - c0, len(dofs)))
     left = np.zeros_like(p)
     out = np.zeros((len(out_dofs), len(dofs)))
-    weighted_response(cols.indptr, cols.indices, cols.data, first_row, y, w, dofs - first_row, out_map, e, left, out)
+    weighted_response(cols.indptr, cols.indices, cols.data, first_row, y, w, p_rows, out_map, e, left, out)
     residual = float(np.abs(left).sum(axis=1).max(initial=0.0))
     if not np.isfinite(residual) or residual > BASE_RESIDUAL_W:
         return None

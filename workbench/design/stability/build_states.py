@@ -404,4 +404,5 @@ def continued_load_paths(system: EquilibriumSystem, friction: bool, start: int |
         reference, held = system.friction_reference_of(max(REFERENCE_FROM_BRICKS, REFERENCE_GROWTH * start))
     return Continuation(a[:, kind == 0], system.vertex_columns(friction), rhs, reference, layer=system.column.layer,
                         base_from_bricks=None if friction else BASE_FROM_BRICKS,
-                        slabs_from_bricks=SLABS_FROM_BRICKS if friction else None, reference_bricks=held)
+                        slabs_from_bricks=SLABS_FROM_BRICKS if friction else None, reference_bricks=held,
+                        brick_order=system.stacked_bricks)

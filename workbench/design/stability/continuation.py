@@ -112,11 +112,13 @@ class Continuation:
         under the top only, the base under it answering as one body
         (:mod:`~workbench.design.stability.base_response`), a new floor laid every
         :data:`BASE_STATES` states or where the base would pull.
+    brick_order : (n,) int, the bricks in the order a chain's slabs take their rows in
+        (:class:`~workbench.design.stability.slab_chain.SlabChain`; None: build order).
     """
 
     def __init__(self, a_force, columns: VertexColumns, brick_rhs, reference=None, layer=None,
                  base_from_bricks: int | None = None, slabs_from_bricks: int | None = None,
-                 reference_bricks: int | None = None):
+                 reference_bricks: int | None = None, brick_order=None):
         a = a_force.tocsc()
         a.sort_indices()
         self._a = a
@@ -153,6 +155,7 @@ class Continuation:
         self._new = np.zeros(n_c)
         self._pending = np.zeros(self.n_bricks * r)
         self._layer = None if layer is None else np.asarray(layer, np.int64)
+        self._brick_order = brick_order
         self.base_from_bricks = base_from_bricks if layer is not None else None
         self._base = None
         self._base_until = self._base_started = self._no_base_until = 0
@@ -285,7 +288,8 @@ class Continuation:
 
     def _lay_chain(self) -> None:
         floor = int(np.searchsorted(self._layer, self._layer[self.k - 1] - BASE_DEPTH_COURSES))
-        chain = SlabChain(self._a, self.r, self.first_column, self.low_brick, self._layer, self._x, self.reference)
+        chain = SlabChain(self._a, self.r, self.first_column, self.low_brick, self._layer, self._x, self.reference,
+                          self._brick_order)
         if floor < 1 or not chain.lay(floor):
             self._no_base_until = self.k + BASE_PAUSE_STATES
             return

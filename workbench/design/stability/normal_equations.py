@@ -260,7 +260,7 @@ def _lapack(name: str, n_args: int):
     return ctypes.CFUNCTYPE(None, *[ctypes.c_void_p] * n_args)(address)
 
 
-_DPBTRF, _DPBTRS = _lapack("dpbtrf", 6), _lapack("dpbtrs", 9)
+_DPBTRF, _DPBTRS, _DTBTRS = _lapack("dpbtrf", 6), _lapack("dpbtrs", 9), _lapack("dtbtrs", 11)
 
 
 def _int(v: int):
@@ -275,14 +275,26 @@ def band_cholesky(ab: np.ndarray) -> bool:
     return info.value == 0
 
 
-def band_solve(factor: np.ndarray, b: np.ndarray) -> np.ndarray:
+def band_solve(factor: np.ndarray, b: np.ndarray, first: int = 0) -> np.ndarray:
     """The solution of ``L L^T y = b`` for the lower band factor ``factor`` (:func:`band_cholesky`)
-    and ``b`` (m,) or (m, k): a new array (LAPACK's ``dpbtrs``)."""
+    and ``b`` (m,) or (m, k): a new array (LAPACK's ``dpbtrs``). ``first``: the rows of ``b``
+    above it are zero, so the forward substitution starts there (``L`` is lower triangular:
+    what it leaves above is zero too) and only the backward one goes over every row (LAPACK's
+    ``dtbtrs`` for each; a slab's answers to its top course, whose rows come last: 2.75 -> 1.5
+    ms, measured on a 6-point star's slabs of 576 rows)."""
     y = np.array(b, dtype=float, order="F")
     info = ctypes.c_int(0)
-    m = factor.shape[1]
-    _DPBTRS(b"L", _int(m), _int(factor.shape[0] - 1), _int(1 if y.ndim == 1 else y.shape[1]), factor.ctypes.data,
-            _int(factor.shape[0]), y.ctypes.data, _int(m), ctypes.byref(info))
+    m, kd, ld = factor.shape[1], factor.shape[0] - 1, factor.shape[0]
+    k = 1 if y.ndim == 1 else y.shape[1]
+    if first <= 0:
+        _DPBTRS(b"L", _int(m), _int(kd), _int(k), factor.ctypes.data, _int(ld), y.ctypes.data, _int(m),
+                ctypes.byref(info))
+        return y
+    if first < m:  # the trailing block of L, and of y, from row ``first``: Fortran order, by columns
+        _DTBTRS(b"L", b"N", b"N", _int(m - first), _int(kd), _int(k), factor.ctypes.data + 8 * ld * first, _int(ld),
+                y.ctypes.data + 8 * first, _int(m), ctypes.byref(info))
+    _DTBTRS(b"L", b"T", b"N", _int(m), _int(kd), _int(k), factor.ctypes.data, _int(ld), y.ctypes.data, _int(m),
+            ctypes.byref(info))
     return y
 
 

@@ -243,14 +243,17 @@ class EquilibriumSystem(InteriorSolutions):
         return self._assemble(friction=True)
 
     @cached_property
-    def _folded(self) -> np.ndarray:
+    def stacked_bricks(self) -> np.ndarray:
+        """(n,) int: the bricks course by course, each course folded flat and stacked on the one
+        under it (:func:`stacked_courses`): an order of their rows that keeps a programme's
+        normal equations narrow."""
         c = self.contacts
         return stacked_courses(self.column.positions_m[:, :2], self.column.layer, c.upper, c.lower)
 
     def row_order(self, n_bricks: int, friction: bool) -> np.ndarray:
         """(rows,) int: the rows of the state's friction (or vertical-force) programme with its
         bricks in the order of :func:`stacked_courses`, for the banded solver to try."""
-        bricks = self._folded[self._folded < n_bricks]
+        bricks = self.stacked_bricks[self.stacked_bricks < n_bricks]
         n_rows = len(_rows(friction))
         return (n_rows * bricks[:, None] + np.arange(n_rows)).ravel()
 

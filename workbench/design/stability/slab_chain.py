@@ -78,12 +78,14 @@ class SlabChain:
     continuation's certificate, whose slab columns the chain writes when a slab is laid anew or
     the chain is given up (:meth:`write`), ``low_brick`` (C,) each column's lower brick (-1: the
     ground), ``layer`` (n,) each brick's course and ``reference`` (C,) >= 0 the shape a slab's
-    weights take :data:`SLAB_BLEND` of (None: none)."""
+    weights take :data:`SLAB_BLEND` of (None: none). ``brick_order`` (n,) int: the bricks in the
+    order a slab's rows are taken in (:func:`~workbench.design.stability.base_response.
+    base_response`; None: build order)."""
 
-    def __init__(self, a_force, r: int, first_column, low_brick, layer, x, reference=None):
+    def __init__(self, a_force, r: int, first_column, low_brick, layer, x, reference=None, brick_order=None):
         self._a, self.r, self._first_column = a_force, r, first_column
         self._low_brick, self._layer, self._x = low_brick, layer, x
-        self._reference = reference
+        self._reference, self._brick_order = reference, brick_order
         # a slab's increments are r per brick of a course (two, where a course is not whole)
         cap = 2 * r * int(np.bincount(np.asarray(layer, np.int64)).max(initial=1))
         self._buffers = SlabBuffers(a_force.shape[1], a_force.shape[0], cap)
@@ -127,7 +129,8 @@ class SlabChain:
         in the buffers: a slab laid anew replaces the one there, ``like``, whose contacts it
         shares)."""
         response = base_response(self._a, self.r, self._first_column, self._x, floor, dofs, lowest, out_dofs,
-                                 share=0.0, light=SLAB_LIGHT, reference=self._reference, blend=SLAB_BLEND)
+                                 share=0.0, light=SLAB_LIGHT, reference=self._reference, blend=SLAB_BLEND,
+                                 brick_order=self._brick_order)
         if response is None:
             return None
         fc, r = self._first_column, self.r
