@@ -108,16 +108,16 @@ def _expect_fallback(caplog, children, why: str, **sweep):
 
 def test_a_child_that_dies_leaves_its_states_to_this_process(small_splits, monkeypatch, caplog, children):
     monkeypatch.setattr(forked, "_child", lambda *args: os._exit(3))
-    _expect_fallback(caplog, children, "ended with status")
+    _expect_fallback(caplog, children, "ended with status", cancelled=lambda: time.sleep(0.01))
 
 
 def test_a_child_whose_sweep_raises_leaves_its_states_to_this_process(small_splits, monkeypatch, caplog, children):
     parent = os.getpid()
 
-    def sweep_range(system, cancelled, first, last, friction_column):
+    def sweep_range(system, cancelled, first, last, friction_column, stop=None):
         if os.getpid() != parent:
             raise MemoryError("out of memory")
-        return _sweep(system, cancelled, first, last, friction_column)
+        return _sweep(system, cancelled, first, last, friction_column, stop)
 
     s = _system("concave-decagon", 40)
     with caplog.at_level(logging.WARNING, logger=forked.__name__):
@@ -166,7 +166,7 @@ import workbench.design.stability.forked as forked
 init = forked.Forked.__init__
 forked.Forked.__init__ = lambda self, *a: (init(self, *a), made.append(self))[0]
 
-def sweep_range(system, cancelled, first, last, friction_column):
+def sweep_range(system, cancelled, first, last, friction_column, stop=None):
     if os.getpid() != parent:
         time.sleep(600)  # the child hangs...
     cancelled()  # the child is forked at the first state decided here
@@ -214,3 +214,35 @@ def test_wherever_the_split_and_the_fork_the_first_state_that_falls_is_the_same(
     assert two.failing.n_bricks == 163 and two.by_load_paths + two.by_programme == 163
     # the child's answer counts where it swept the state that fell: forked before the split, split before 163
     assert two.split_at == (split if fork_after < split and split <= 163 else None)
+
+
+@pytest.mark.parametrize("name, layers, falls_at", [("concave-decagon", 40, None), ("triangle", 28, 163)])
+def test_a_child_that_is_done_takes_the_top_of_this_process_range(small_splits, monkeypatch, children, name,
+                                                                  layers, falls_at):
+    # the first child's range is short and this process slow (10 ms a state): the child is done
+    # long before, and the second core goes on to children that take the top of what is left here
+    monkeypatch.setattr(ps, "SPLIT_FRACTION", 0.95)
+    monkeypatch.setattr(ps, "TAKE_FROM_STATES", 20)
+    one = sweep_build_states(_system(name, layers), friction_column=name != "triangle")
+    s = _system(name, layers)
+    split = ps.split_state(1, len(s.column), 2, True)
+    two = sweep_build_states(s, cancelled=lambda: time.sleep(0.01), friction_column=name != "triangle", workers=2)
+    assert len(children) >= 2 and all(_reaped(child.pid) for child in children)
+    assert (two.failing is None) == (one.failing is None) == (falls_at is None)
+    if falls_at is None:
+        assert two.by_load_paths + two.by_programme == len(s.column)  # every state proven once
+        assert two.split_at is not None and two.split_at < split  # a child's answer from below the split
+        for k in (two.split_at - 1, two.split_at):  # either side of where a child took over
+            assert s.solve_state(k).stands
+    else:
+        assert two.failing.n_bricks == one.failing.n_bricks == falls_at
+        assert two.by_load_paths + two.by_programme == falls_at
+        assert two.failing.tension_w == pytest.approx(one.failing.tension_w, rel=1e-6)
+
+
+def test_a_child_that_failed_is_not_followed_by_another(small_splits, monkeypatch, caplog, children):
+    # as slow here and as quickly done as where children take over (above), but it failed
+    monkeypatch.setattr(ps, "SPLIT_FRACTION", 0.95)
+    monkeypatch.setattr(ps, "TAKE_FROM_STATES", 20)
+    monkeypatch.setattr(forked, "_child", lambda *args: os._exit(3))
+    _expect_fallback(caplog, children, "ended with status", cancelled=lambda: time.sleep(0.01))

@@ -161,8 +161,10 @@ def sweep_build_states(system: EquilibriumSystem, cancelled=None, start: int = 1
         return sweep_in_two(_sweep, system, cancelled, start, split, n, friction_column)
 
 
-def _sweep(system: EquilibriumSystem, cancelled, start: int, last: int, friction_column: bool) -> Sweep:
-    """The states ``start`` to ``last`` (see :func:`sweep_build_states`)."""
+def _sweep(system: EquilibriumSystem, cancelled, start: int, last: int, friction_column: bool, stop=None) -> Sweep:
+    """The states ``start`` to ``last`` (see :func:`sweep_build_states`); ``stop(k)``: True where
+    the range ends before state k (another process takes the rest,
+    :func:`~workbench.design.stability.parallel_sweep.sweep_in_two`)."""
     t0 = time.perf_counter()
     proofs = DryProofs(system)
     friction = None
@@ -196,6 +198,8 @@ def _sweep(system: EquilibriumSystem, cancelled, start: int, last: int, friction
     if continued and start == 1:
         modes[with_friction] = continued_load_paths(system, with_friction)
     for k in range(start, last + 1):
+        if stop is not None and stop(k):
+            break
         if cancelled is not None and cancelled():
             raise AnalysisCancelled()
         if k - 1 in floating:

@@ -72,6 +72,10 @@ class Forked:
         os.close(write_fd)
         return cls(pid, read_fd, progress, what)
 
+    def ready(self) -> bool:
+        """Whether the child has ended its work: its answer (or its end) waits in the pipe."""
+        return not self.alive or bool(select.select([self.read_fd], [], [], 0)[0])
+
     def result(self, cancelled=None, stall_s: float = 60.0):
         """The child's answer, or None (logged) where it failed, or made no progress (its count
         unchanged) for ``stall_s`` s. ``cancelled``: checked while waiting; when it returns True

@@ -35,6 +35,9 @@ SPLIT_FRACTION = 0.65
 #: nor a child solving large programmes beside it (measured: a 10,002-brick `triangle`'s
 #: states 3.38 -> 4.24 s with the child forked at the start).
 FORK_AFTER_STATES = 250
+#: A child that is done takes the top of this process' range where at least this many of its
+#: states are left (fewer: a child's first programme and chain cost about what it saves).
+TAKE_FROM_STATES = 200
 #: A child whose count of states decided has not moved for this long (or for as long as this
 #: process took for its own range, if longer) is taken to hang, killed, and its states swept here.
 STALL_S = 60.0
@@ -53,42 +56,73 @@ def split_state(start: int, n_states: int, workers: int, dry: bool) -> int | Non
 
 def sweep_in_two(sweep_range, system, cancelled, start: int, split: int, last: int, friction_column: bool):
     """The states ``start`` to ``last`` of ``system``, those from ``split`` on swept by a child
-    process: ``sweep_range(system, cancelled, first, last, friction_column) -> Sweep`` sweeps
-    one range (in either process). The child is forked once this process has decided
-    :data:`FORK_AFTER_STATES` states. Returns the whole range's Sweep, with the ``split_at`` the
-    child's answer starts from (None where every answer is this process' own: a state before
-    the split fell, or the child failed and its states were swept here)."""
+    process: ``sweep_range(system, cancelled, first, last, friction_column, stop=None) -> Sweep``
+    sweeps one range (in either process; ``stop(k)``, where given, True where the range ends
+    before state k). The child is forked once this process has decided
+    :data:`FORK_AFTER_STATES` states. Where a child is done while this process has at least
+    :data:`TAKE_FROM_STATES` states of its range left, a new child takes the top of them (from
+    :data:`SPLIT_FRACTION` of them on), and so on: the second core works until the end. Returns
+    the whole range's Sweep, with the ``split_at`` the children's answers start from (None where
+    every answer is this process' own: a state before them fell, or they failed and their
+    states were swept here)."""
     t0 = time.perf_counter()
-    forked: list[Forked] = []
+    children: list[tuple[int, int, Forked]] = []  # (first, last, child), highest range first
+    answers: dict[int, object] = {}  # a child's answer by its first state, once read (None: it failed)
     asked = 0
+    own_last = split - 1  # this process' range ends here; lowered as children take its top
 
-    def tail(progress):  # in the child: its states decided, counted for the parent
-        def decided():
-            progress[0] += 1
-            return False
+    def in_child(first: int, end: int) -> None:
+        def work(progress):  # in the child: its states decided, counted for the parent
+            def decided():
+                progress[0] += 1
+                return False
 
-        return sweep_range(system, decided, split, last, friction_column)
+            return sweep_range(system, decided, first, end, friction_column)
 
-    def head_cancelled():
-        nonlocal asked
+        child = Forked.start(work, f"the build states {first} to {end}")
+        if child is not None:
+            children.append((first, end, child))
+
+    def answer(first: int, child: Forked):
+        if first not in answers:
+            answers[first] = child.result(cancelled, max(STALL_S, time.perf_counter() - t0))
+        return answers[first]
+
+    def own_cancelled():
+        nonlocal asked, own_last
         asked += 1
+        k = start + asked - 1  # the state about to be decided here
         if asked == FORK_AFTER_STATES:
-            child = Forked.start(tail, f"the build states from state {split}")
-            if child is not None:
-                forked.append(child)
+            in_child(split, last)
+        elif children and own_last - k + 1 >= TAKE_FROM_STATES:
+            first, _, child = children[-1]
+            # the second core is free; a child that failed is not followed by another
+            if child.ready() and answer(first, child) is not None:
+                first = k + int(round(SPLIT_FRACTION * (own_last - k + 1)))
+                in_child(first, own_last)
+                if children[-1][0] == first:
+                    own_last = first - 1
         return cancelled is not None and cancelled()
 
     try:
-        head = sweep_range(system, head_cancelled, start, split - 1, friction_column)
-        if head.failing is not None:
-            return replace(head, time_s=time.perf_counter() - t0)
-        rest = forked[0].result(cancelled, max(STALL_S, time.perf_counter() - t0)) if forked else None
-        split_at = split if rest is not None else None
-        if rest is None:
-            rest = sweep_range(system, cancelled, split, last, friction_column)
-        return replace(rest, by_load_paths=head.by_load_paths + rest.by_load_paths,
-                       by_programme=head.by_programme + rest.by_programme, time_s=time.perf_counter() - t0,
-                       split_at=split_at)
+        own = sweep_range(system, own_cancelled, start, split - 1, friction_column, stop=lambda k: k > own_last)
+        if own.failing is not None:
+            return replace(own, time_s=time.perf_counter() - t0)
+        done, split_at = own, None
+        # the states after this process' own: the children's ranges (the first child's is the
+        # last states), or all of them here where no child was forked
+        ranges = sorted(children, key=lambda r: r[0]) if children else [(split, last, None)]
+        for first, end, child in ranges:
+            rest = answer(first, child) if child is not None else None
+            if rest is None:
+                rest = sweep_range(system, cancelled, first, end, friction_column)
+            elif split_at is None:
+                split_at = first
+            done = replace(rest, by_load_paths=done.by_load_paths + rest.by_load_paths,
+                           by_programme=done.by_programme + rest.by_programme)
+            if rest.failing is not None:
+                break
+        return replace(done, time_s=time.perf_counter() - t0, split_at=split_at)
     finally:
-        for child in forked:
+        for _, _, child in children:
             child.stop()

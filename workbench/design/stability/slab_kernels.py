@@ -146,6 +146,8 @@ def weighted_response(indptr, indices, data, first_row, y, w, p_rows, out_map, e
     for i in range(m):
         for k in range(d):
             e[i, k] = 0.0
+        if w[i] == 0.0:  # held where it is: no change, nothing to hand on
+            continue
         for j in range(indptr[i], indptr[i + 1]):
             row = indices[j]
             if row >= first_row:
