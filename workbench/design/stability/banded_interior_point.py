@@ -97,8 +97,9 @@ def banded_interior_point(a, cost, ub, rhs, tol_feas: float = TOL_FEAS, tol_gap:
     sparse columns and bounds), made here if None, trying the row order ``order``. ``start``:
     (x (n,), y (m,)), a solution of a programme like it (a leading block of it, the rest NaN), to
     start from (:data:`WARM_START_SHIFT`) rather than from Mehrotra's point. ``accept``: a test of
-    an iterate whose equations balance to ``tol_feas`` (x (n,), within [0, u]), True where it
-    answers what the caller asks already (a build state's: it needs no tension, a certificate the
+    an iterate whose equations balance to ``tol_feas`` (x (n,), within [0, u]; with ``keep``,
+    of every iterate after the first step, rid of the other columns), True where it answers what
+    the caller asks already (a build state's: it needs no tension, a certificate the
     caller checks); the method stops there, ``solved`` False and ``accepted`` True. ``keep``: (n,)
     bool, the columns such an answer may use alone (a certificate's compressions): each iterate
     is tested without the others, the equations balanced again by the kept columns' least-norm
