@@ -469,12 +469,12 @@ def _state_programme(name: str, layers: int, k: int, **kw):
 
 
 def test_an_iterate_of_compressions_alone_that_balances_the_state_is_its_answer():
-    from workbench.design.stability.build_states import _certificate_test
+    from workbench.design.stability.references import certificate_test
     from workbench.design.stability.load_paths import RESIDUAL_TOLERANCE_W
 
     k = 300
     s, (block, cost, ub, kind, rhs, _, _), order = _state_programme("concave-decagon", 40, k, phi_deg=8.0)
-    test = _certificate_test(block, kind, rhs, k)
+    test = certificate_test(block, kind, rhs, k)
     full = banded_interior_point(block, cost, ub, rhs, order=order)
     early = banded_interior_point(block, cost, ub, rhs, order=order, accept=test, keep=kind == 0)
     assert full.solved and not full.accepted
@@ -496,3 +496,18 @@ def test_a_state_that_falls_is_not_accepted_before_its_programme_is_solved():
     r = banded_interior_point(block, cost, ub, rhs, order=order, accept=lambda x: True, keep=kind == 0)
     assert r.solved and not r.accepted
     assert not s.state_result(k, r.x, kind, n_dir, n_v, "friction model", block.shape, 0.0, True).stands
+
+
+def test_a_dry_column_s_friction_solution_is_its_first_certificate():
+    # the verdict's and the references' interior solution of a dry column that stands: the first
+    # iterate whose compressions alone balance it (its tension columns exactly zero)
+    from workbench.design.stability.load_paths import RESIDUAL_TOLERANCE_W
+
+    s, (block, cost, ub, kind, rhs, n_dir, n_v), order = _state_programme("concave-decagon", 40, 400)
+    x = s.friction_solution
+    assert np.all(x[kind != 0] == 0.0) and x.min() >= 0.0
+    assert np.abs(block @ x - rhs).max() <= 0.1 * RESIDUAL_TOLERANCE_W * 400
+    verdict = s.solve_state(400)
+    assert verdict.stands and verdict.proof == "friction model"
+    full = banded_interior_point(block, cost, ub, rhs, order=order)
+    assert full.solved and cost @ full.x <= 1e-6  # the least tension, solved to the end: none either

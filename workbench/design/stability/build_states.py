@@ -36,6 +36,7 @@ from workbench.design.stability.model import STANDS_TOLERANCE_W, AnalysisCancell
 from workbench.design.stability.normal_equations import Band, band_of, leading_band, one_blas_thread
 from workbench.design.stability.parallel_sweep import split_state, sweep_in_two
 from workbench.design.stability.programmes import EquilibriumSystem, StateResult
+from workbench.design.stability.references import certificate_test
 
 #: The load-path rules of the build-state sweep, tried in this order: each weights a brick's
 #: supports by the complete column's interior vertical forces plus this share of their mean.
@@ -316,29 +317,6 @@ class StateBands:
         return None if band is None else leading_band(band, *system.state_size(k, friction))
 
 
-#: An interior point iterate is a state's answer once its compressions alone balance the state's
-#: equations to this share of what a restart allows (:data:`~workbench.design.stability.
-#: load_paths.RESIDUAL_TOLERANCE_W` a brick), the rest left to the states carried from it.
-ACCEPT_RESIDUAL_SHARE = 0.1
-
-
-def _certificate_test(block, kind, rhs, k: int):
-    """The test of an interior point iterate x of state ``k``'s programme (``block``, ``kind``,
-    ``rhs``) that stops the method there (:func:`~workbench.design.stability.banded_interior_point.
-    banded_interior_point`'s ``accept``): the state stands by it, its tension within the verdict's
-    tolerance and its compressions alone a certificate (equations within
-    :data:`ACCEPT_RESIDUAL_SHARE` of a restart's tolerance)."""
-    compression = kind == 0
-
-    def accept(x) -> bool:
-        if float(np.sum(x[kind == 2])) > STANDS_TOLERANCE_W * k:
-            return False
-        residual = block @ np.where(compression, x, 0.0) - rhs
-        return float(np.abs(residual).max(initial=0.0)) <= ACCEPT_RESIDUAL_SHARE * RESIDUAL_TOLERANCE_W * k
-
-    return accept
-
-
 def _by_interior_point(system: EquilibriumSystem, k: int, with_friction: bool, warm: dict[bool, WarmStart],
                        bands: StateBands):
     """State ``k`` decided by its vertical-force programme (unless ``with_friction``), else its
@@ -362,7 +340,7 @@ def _by_interior_point(system: EquilibriumSystem, k: int, with_friction: bool, w
             start.forget()
         x = interior_point(block, cost, ub, rhs, f"equilibrium programme of {k} bricks",
                            order=system.row_order(k, friction), warm=start, band=bands(k, friction),
-                           accept=_certificate_test(block, kind, rhs, k), keep=kind == 0)
+                           accept=certificate_test(block, kind, rhs, k), keep=kind == 0)
         start.at = k
         r = system.state_result(k, x, kind, n_dir, n_v, "friction model" if friction else "vertical forces",
                                 block.shape, time.perf_counter() - t1, least_tension=friction)

@@ -14,7 +14,32 @@ from functools import cached_property
 
 import numpy as np
 
+from workbench.design.stability.load_paths import RESIDUAL_TOLERANCE_W
 from workbench.design.stability.lp import interior_point
+from workbench.design.stability.model import STANDS_TOLERANCE_W
+
+#: An interior point iterate is a dry state's answer once its compressions alone balance its
+#: equations to this share of what a continuation restarts from.
+ACCEPT_RESIDUAL_SHARE = 0.1
+
+
+def certificate_test(block, kind, rhs, k: int):
+    """The test of an interior point iterate x of the friction (or vertical-force) programme of
+    the first ``k`` bricks (``block``, ``kind``, ``rhs``; dry joints) that stops the method there
+    (:func:`~workbench.design.stability.banded_interior_point.banded_interior_point`'s
+    ``accept``): they stand by it, its tension within the verdict's tolerance and its
+    compressions alone a certificate (equations within :data:`ACCEPT_RESIDUAL_SHARE` of what a
+    continuation restarts from, :data:`~workbench.design.stability.load_paths.
+    RESIDUAL_TOLERANCE_W` a brick)."""
+    compression = kind == 0
+
+    def accept(x) -> bool:
+        if float(np.sum(x[kind == 2])) > STANDS_TOLERANCE_W * k:
+            return False
+        residual = block @ np.where(compression, x, 0.0) - rhs
+        return float(np.abs(residual).max(initial=0.0)) <= ACCEPT_RESIDUAL_SHARE * RESIDUAL_TOLERANCE_W * k
+
+    return accept
 
 
 class InteriorSolutions:
@@ -43,8 +68,12 @@ class InteriorSolutions:
         """The friction programme of the first ``n`` bricks solved by the interior point method:
         every column, brick weights."""
         block, cost, ub, kind, rhs, _, _ = self.programme(n, friction=True)
+        # dry, an iterate that proves they stand is their answer: a load paths' reference as
+        # spread (measured: a 200-course `concave-decagon`'s 11 -> 7 iterations, 0.77 -> 0.55 s)
+        accept, keep = (certificate_test(block, kind, rhs, n), kind == 0) if self.model.dry else (None, None)
         return interior_point(block, cost, ub, rhs, f"equilibrium programme of {n} bricks",
-                              almost=lambda x: self._clearly_falls(x, kind, n), order=self.row_order(n, friction=True))
+                              almost=lambda x: self._clearly_falls(x, kind, n), order=self.row_order(n, friction=True),
+                              accept=accept, keep=keep)
 
     @cached_property
     def friction_solution(self) -> np.ndarray:
