@@ -9,7 +9,9 @@ the system as it stands: its programmes, and the complete column's solutions tha
 solved and the continuations weight towards, so it starts at once. Each range is decided by
 the same proofs as one sweep (every "stands" a checked certificate, every "falls" a
 programme's), and the first state that falls is the first of this process' range, else of the
-child's. A child that fails or hangs leaves its states to this process.
+child's. A child that fails or hangs leaves its states to this process. A child that is done
+while this process has :data:`TAKE_FROM_STATES` or more states left is followed by another that
+takes the top of them, and so on: the ranges' answers are read in state order.
 
 The later states cost more (their chains are longer) and the child starts with a programme, so
 the split lies past the middle. Measured on this 2-core machine, each run side by side with
