@@ -322,3 +322,64 @@ def test_a_chain_given_up_soon_after_a_programme_is_not_laid_again_by_the_next_o
         cont._no_base_until = k + continuation.BASE_PAUSE_STATES
         cont.restart(k, x, residual)
         assert cont._chain_due() == due
+
+
+@pytest.mark.parametrize("failed_slab", [0, 1, 2])
+def test_a_pull_in_the_top_slab_is_answered_by_the_programme_of_the_top_courses(small_slabs, monkeypatch,
+                                                                                failed_slab, friction_error):
+    # Every ninth state's carrying is made to fail in slab ``failed_slab``: in the top two, the
+    # courses above the floor and the top slab (or two) get new forces at once and the state is
+    # proven by them, its certificate balancing every brick within its stated residual; deeper,
+    # the chain is given up, as before.
+    import workbench.design.stability.slab_chain as slab_chain
+
+    carry = slab_chain.SlabChain.carry
+    failed = []
+
+    def failing(self, d_f):
+        if len(self.slabs) > 2 and self.carried % 9 == 8 and self.carried not in failed:
+            failed.append(self.carried)
+            self.failed_slab = failed_slab
+            return False
+        return carry(self, d_f)
+
+    monkeypatch.setattr(slab_chain.SlabChain, "carry", failing)
+    c = generate_column(preset("concave-decagon", layers=30))
+    s = _system(c)
+    cont = continued_load_paths(s, friction=True)
+    windows = 0
+    while cont.k < len(c) and cont.add():
+        chain = cont._chain
+        if chain is not None:
+            if chain.top_windows > windows:
+                windows = chain.top_windows
+                assert friction_error(s, cont) <= cont.residual_w + 1e-12 and cont.residual_w < 1e-8
+    assert cont.k == len(c) and len(failed) >= 5
+    if failed_slab < slab_chain.TOP_WINDOW_SLABS:
+        assert cont.bases == 1 and cont._chain.top_windows == len(failed)
+    else:
+        assert cont.bases >= 2 and windows == 0  # given up, and laid anew
+
+
+def test_a_star_turned_8_degrees_a_course_is_carried_over_its_top_courses_programmes(monkeypatch, small_slabs):
+    # its top slab cannot take the pattern of load that the courses carried brick by brick
+    # hand it, every few courses: the top courses' programmes answer it, not the states'
+    import workbench.design.stability.slab_chain as slab_chain
+
+    monkeypatch.setattr(slab_chain, "SLAB_COURSES", 4)
+    windows = []
+    carry_top = slab_chain.SlabChain.carry_top
+
+    def counted(self, top, rhs):
+        windows.append(carry_top(self, top, rhs))
+        return windows[-1]
+
+    monkeypatch.setattr(slab_chain.SlabChain, "carry_top", counted)
+    c = generate_column(preset("concave-decagon", layers=60, phi_deg=8.0))
+    s = _system(c)
+    sweep = sweep_build_states(s, friction_column=False)
+    assert sweep.failing is None and sweep.by_programme <= 2
+    assert len(windows) >= 3 and all(windows)
+    fresh = _system(c)
+    for k in (395, 426, 466, 599):
+        assert fresh.solve_state(k).stands

@@ -55,7 +55,7 @@ from workbench.design.stability.continuation_kernels import add_brick
 from workbench.design.stability.load_paths import RESIDUAL_TOLERANCE_W
 from workbench.design.stability.lp import interior_point
 from workbench.design.stability.programmes import VertexColumns
-from workbench.design.stability.slab_chain import SlabChain
+from workbench.design.stability.slab_chain import TOP_WINDOW_SLABS, SlabChain
 
 #: Weights: each column's force plus this share of the mean force of its brick's columns, so a
 #: support carrying nothing yet can take a share of the increment, plus the reference's shape
@@ -304,14 +304,25 @@ class Continuation:
         floor = chain.floor
         c0, c1 = self.first_column[floor], self.first_column[self.k + 1]
         above, residual = self._x[c0:c1].copy(), self._residual_w
-        if not self._add(floor):
-            return False
-        d_f = self._pending[chain.dofs].copy()
-        self._pending[chain.dofs] = 0.0
-        if not chain.carry(d_f):
-            self.k -= 1
-            self._x[c0:c1], self._residual_w = above, residual
-            return False
+        carried = self._add(floor)
+        chain.failed_slab = -1
+        if carried:
+            d_f = self._pending[chain.dofs].copy()
+            self._pending[chain.dofs] = 0.0
+            carried = chain.carry(d_f)
+            if not carried:
+                self.k -= 1
+                self._x[c0:c1], self._residual_w = above, residual
+        if not carried:
+            # a pull in the top courses or the top slab: their own programme, the top slab's (or
+            # two's) with them. Not deeper down: the programme of a whole state and a new chain
+            # answer more states then (measured on a 6-point star of 167 courses: its bottom slab
+            # failed again at nearly every state, where a new chain answered 140)
+            if chain.failed_slab >= TOP_WINDOW_SLABS or not chain.carry_top(self.k + 1, self.rhs.ravel()):
+                self._x[c0:c1] = above
+                return False
+            self.k += 1
+            self._factor_total[floor:self.k] = 0.0  # their forces are new: so are their splits
         self.over_base += 1
         if self._layer[self.k - 1] - self._layer[floor] >= chain.courses + BASE_DEPTH_COURSES:
             # a new top slab out of the bricks carried one by one (where it cannot be laid, they

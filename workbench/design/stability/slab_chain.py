@@ -42,6 +42,7 @@ import scipy.sparse as sp
 from workbench.design.stability.base_response import ROUND_OFF_W, base_response
 from workbench.design.stability.load_paths import RESIDUAL_TOLERANCE_W
 from workbench.design.stability.lp import interior_point
+from workbench.design.stability.references import ACCEPT_RESIDUAL_SHARE
 from workbench.design.stability.slab import ANCHOR_ROWS, Slab, SlabBuffers
 from workbench.design.stability.slab_kernels import chain_step, commit_staged
 
@@ -70,6 +71,9 @@ RESOLVE_PAUSE = 64
 #: no state left to its programme (2 without); 0.1 and 0.3 alike, but 0.5 left 35 states to
 #: their programmes, and 1.0 20 of a 500-course one.
 SLAB_BLEND = 0.2
+#: Where the top courses would make a force pull, the programme of those above the floor and of
+#: the top slab is tried, then of the top two (:meth:`SlabChain.carry_top`).
+TOP_WINDOW_SLABS = 2
 
 
 class SlabChain:
@@ -96,6 +100,9 @@ class SlabChain:
         #: Slabs laid anew because a force would have pulled, slabs whose forces were made anew
         #: by their own programme, and slabs laid in all.
         self.relaid = self.resolved = self.laid = 0
+        #: States carried by the programme of their top courses (:meth:`carry_top`), and the slab
+        #: whose force would have pulled at the last :meth:`carry` that failed.
+        self.top_windows, self.failed_slab = 0, -1
         #: States carried, and the state each run of slabs (by its floor and lowest brick) was last
         #: solved at.
         self.carried = 0
@@ -218,9 +225,14 @@ class SlabChain:
         force pulls (a slab's that would is held, or the slab laid anew, or its forces made anew
         by its own programme), False where one does even then (every slab's forces as they
         were: only maps may have changed)."""
-        m, b, n, j = self._meta, self._buffers, len(self.slabs), 0
-        size, negative = m["size"].copy(), m["negative"].copy()
-        restores: list = []
+        m = self._meta
+        return self._carry_from(0, d_f, [], (m["size"].copy(), m["negative"].copy()))
+
+    def _carry_from(self, j: int, d_f, restores: list, before) -> bool:
+        """:meth:`carry` from slab ``j`` on (the slabs above it have their increments staged);
+        on failure every slab is put back as ``restores`` and ``before`` (the slabs' sizes and
+        negatives) had them."""
+        m, b, n = self._meta, self._buffers, len(self.slabs)
         while True:
             j, d_f = chain_step(j, d_f, m["c0"], m["e_at"], m["out_at"], m["m"], m["d"], m["vec"], m["d_out"],
                                 m["n_near"], m["n_extra"], m["reach"], m["tau"], b.x0, b.e, b.out, b.inp, b.anchor,
@@ -238,9 +250,9 @@ class SlabChain:
             else:
                 d_f = self._resolve(j, d_f, restores)
                 if d_f is None:
-                    for i, old, saved in reversed(restores):  # every slab as it was
-                        self._restore(i, old, saved)
-                    m["size"], m["negative"] = size, negative
+                    self.failed_slab = j
+                    self._undo(restores)
+                    m["size"][:], m["negative"][:] = before
                     return False
             j += 1
         commit_staged(m["vec"], m["d"], b.inp, b.staged)
@@ -268,41 +280,104 @@ class SlabChain:
         """Slabs ``first`` to ``j`` made anew by their compression-only programme (see
         :meth:`_resolve`): the changes ``j`` hands on, or None."""
         window = self.slabs[first:j + 1]
-        top, bottom, fc, r = window[0].response, window[-1].response, self._first_column, self.r
+        top, bottom, r = window[0].response, window[-1].response, self.r
         key = (top.floor, bottom.lowest)
         if self._resolved_at.get(key, -RESOLVE_PAUSE) > self.carried - RESOLVE_PAUSE:
             return None  # its programme's forces did not last: the state is decided another way
         self._resolved_at[key] = self.carried
-        c0, c1 = fc[bottom.lowest], fc[top.floor]
-        cols = self._a[:, c0:c1]
-        a = cols[r * bottom.lowest:r * top.floor].tocsc()
         before = np.concatenate([slab.forces() for slab in reversed(window)])  # columns by upper brick
+        cols, a = self._window(bottom.lowest, top.floor)
         load = a @ before
         # what the slabs carry more this state: handed to the top one (those above j have taken
         # theirs in: their staged increments)
         load[top.dofs - r * bottom.lowest] += d_f if first == j else window[0].staged - window[0].inp
+        x = self._least_change(bottom.lowest, top.floor, a, before, load)
+        if x is None or not self._lay_window(first, j, x[0], x[1], restores):
+            return None
+        self.resolved += 1
+        return -(cols[bottom.out_dofs] @ (x[0] - before))
+
+    def carry_top(self, top: int, rhs) -> bool:
+        """The state of the first ``top`` bricks where its new brick, carried brick by brick to
+        :attr:`floor` and down the chain, would make a force pull: the bricks above the floor
+        and the top slab (then the top :data:`TOP_WINDOW_SLABS`) given new forces at once by
+        their compression-only programme, their loads their own (``rhs`` (r n,) float, each
+        brick's), what rests on the slab under them changed as little as can be and that
+        change carried down the rest of the chain. The forces above the floor are written into
+        ``x``. False where none of these stands (every slab as it was; ``x`` above the floor
+        may have changed: the caller puts it back).
+
+        Measured on 2,000-brick stars (a 6-point one and the preset turned 8 degrees a course):
+        13 and 28 of their chains given up, nearly all in their top slab, under a pattern of load
+        the courses carried brick by brick hand it that a least-norm map of the slab alone
+        cannot take, and each such state went to the programme of all its bricks and a new
+        chain (0.2 to 0.5 s)."""
+        m, fc, r, floor = self._meta, self._first_column, self.r, self.floor
+        sizes = m["size"].copy(), m["negative"].copy()
+        above = self._x[fc[floor]:fc[top]]
+        for j in range(min(TOP_WINDOW_SLABS, len(self.slabs))):
+            bottom = self.slabs[j].response
+            before = np.concatenate([slab.forces() for slab in reversed(self.slabs[:j + 1])] + [above])
+            cols, a = self._window(bottom.lowest, top)
+            x = self._least_change(bottom.lowest, top, a, before, np.asarray(rhs[r * bottom.lowest:r * top], float))
+            restores: list = []
+            if x is None or not self._lay_window(0, j, x[0], x[1], restores):
+                continue
+            self._x[fc[floor]:fc[top]] = x[0][fc[floor] - fc[bottom.lowest]:]
+            if self._carry_from(j + 1, -(cols[bottom.out_dofs] @ (x[0] - before)), restores, sizes):
+                self.top_windows += 1
+                return True
+        return False
+
+    def _window(self, lowest: int, top: int):
+        """The columns of the bricks ``lowest`` to ``top`` - 1: on every row, and on theirs."""
+        fc, r = self._first_column, self.r
+        cols = self._a[:, fc[lowest]:fc[top]]
+        return cols, cols[r * lowest:r * top].tocsc()
+
+    def _least_change(self, lowest: int, top: int, a, before, load):
+        """Compression forces (their columns,) of the bricks ``lowest`` to ``top`` - 1 that carry
+        ``load`` at their rows (``a``: their columns there), those resting on the bricks under
+        them changed least from ``before``; and their largest residual. None where there are
+        none within the tolerance."""
+        c0, c1 = self._first_column[lowest], self._first_column[top]
         # the least change of what it hands on: a column on the bricks under it is its force
         # before, plus p >= 0, less q in [0, before] (so never below zero), p + q as small as can
         # be. As bounds, not as rows x - p + q = before: those rows, one a column, made the
         # programme's band 2 to 3 times as wide (measured on a 7-point star's slabs, half-widths
         # up to 295 rows)
         lower = self._low_brick[c0:c1]
-        below = np.flatnonzero((lower >= 0) & (lower < bottom.lowest))
+        below = np.flatnonzero((lower >= 0) & (lower < lowest))
         m, k = c1 - c0, len(below)
         programme = sp.hstack([a, -a[:, below]], format="csc")  # x (p where below), then q
         cost = np.zeros(m + k)
         cost[below], cost[m:] = 1.0, 1.0
         upper = np.concatenate([np.full(m, np.inf), before[below]])
-        x = interior_point(programme, cost, upper, load - a[:, below] @ before[below],
-                           f"compression forces of bricks {bottom.lowest} to {top.floor}", allow_infeasible=True)
+        rhs = load - a[:, below] @ before[below]
+        tolerance_w = ACCEPT_RESIDUAL_SHARE * RESIDUAL_TOLERANCE_W * (top - lowest)
+
+        def accept(y) -> bool:
+            # any compressions that balance prove the state: the least change is only the
+            # gentlest for the slab under them (measured on a star turned 8 degrees a course of
+            # 200 courses: 12 -> 6 iterations a programme, its 2,000 states 5.6 -> 4.7 s)
+            return bool(np.all(y[m:] <= upper[m:])
+                        and float(np.abs(programme @ y - rhs).max(initial=0.0)) <= tolerance_w)
+
+        x = interior_point(programme, cost, upper, rhs, f"compression forces of bricks {lowest} to {top}",
+                           allow_infeasible=True, accept=accept, keep=np.ones(m + k, bool))
         if x is None:
             return None
         change = x[below] - x[m:]
         x = np.maximum(x[:m], 0.0)
         x[below] = np.maximum(before[below] + change, 0.0)
         error = float(np.abs(a @ x - load).max(initial=0.0))
-        if error > RESIDUAL_TOLERANCE_W * (top.floor - bottom.lowest):
-            return None
+        return None if error > RESIDUAL_TOLERANCE_W * (top - lowest) else (x, error)
+
+    def _lay_window(self, first: int, j: int, x, error: float, restores: list) -> bool:
+        """Slabs ``first`` to ``j`` laid anew from their forces in ``x`` (from the first column
+        of slab ``j``'s lowest brick on), the bottom one stating the ``error`` they leave: False
+        where one cannot be (each as it was). ``restores`` gets what puts each back."""
+        fc, c0 = self._first_column, self._first_column[self.slabs[j].response.lowest]
         done = []
         for i in range(j, first - 1, -1):  # the bottom slab first: it states the programme's error
             old = self.slabs[i]
@@ -314,17 +389,20 @@ class SlabChain:
             slab = self._slab(base.lowest, base.floor, base.dofs, base.out_dofs, residual_w, like=old)
             if slab is None:
                 self._restore(i, old, saved)
-                for i_done, old_done, saved_done in reversed(done):
-                    self._restore(i_done, old_done, saved_done)
-                return None
+                self._undo(done)
+                return False
             done.append((i, old, saved))
             self.slabs[i] = slab
             self._sync(i)
             self._meta["size"][i] = self._meta["negative"][i] = 0.0
             slab.staged[:] = 0.0
         restores.extend(done)
-        self.resolved += 1
-        return -(cols[bottom.out_dofs] @ (x - before))
+        return True
+
+    def _undo(self, restores: list) -> None:
+        """Every slab in ``restores`` put back as it was, the last laid first."""
+        for i, old, saved in reversed(restores):
+            self._restore(i, old, saved)
 
     def _residual_before(self, j: int) -> float:
         """What slab ``j``'s forces now leave in its equations, carried into a slab laid anew
