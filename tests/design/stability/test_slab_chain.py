@@ -324,14 +324,19 @@ def test_a_chain_given_up_soon_after_a_programme_is_not_laid_again_by_the_next_o
         assert cont._chain_due() == due
 
 
-@pytest.mark.parametrize("failed_slab", [0, 1, 2])
+@pytest.mark.parametrize("failed_slab, drifted", [(0, False), (1, False), (2, False), (0, True)])
 def test_a_pull_in_the_top_slab_is_answered_by_the_programme_of_the_top_courses(small_slabs, monkeypatch,
-                                                                                failed_slab, friction_error):
+                                                                                failed_slab, drifted, friction_error):
     # Every ninth state's carrying is made to fail in slab ``failed_slab``: in the top two, the
     # courses above the floor and the top slab (or two) get new forces at once and the state is
     # proven by them, its certificate balancing every brick within its stated residual; deeper,
-    # the chain is given up, as before.
+    # or where the chain's slabs were laid anew too often (drifted), the chain is given up, as
+    # before.
+    import workbench.design.stability.continuation as continuation
     import workbench.design.stability.slab_chain as slab_chain
+
+    if drifted:
+        monkeypatch.setattr(continuation, "TOP_WINDOW_RELAYS_PER_STATE", -1.0)
 
     carry = slab_chain.SlabChain.carry
     failed = []
@@ -355,7 +360,7 @@ def test_a_pull_in_the_top_slab_is_answered_by_the_programme_of_the_top_courses(
                 windows = chain.top_windows
                 assert friction_error(s, cont) <= cont.residual_w + 1e-12 and cont.residual_w < 1e-8
     assert cont.k == len(c) and len(failed) >= 5
-    if failed_slab < slab_chain.TOP_WINDOW_SLABS:
+    if failed_slab < slab_chain.TOP_WINDOW_SLABS and not drifted:
         assert cont.bases == 1 and cont._chain.top_windows == len(failed)
     else:
         assert cont.bases >= 2 and windows == 0  # given up, and laid anew

@@ -90,6 +90,14 @@ BASE_PAUSE_STATES = 256
 #: their programmes every second to fourth state, a chain laid after each failed within one or
 #: two: measured on a 7-point star of 143 courses, 0.1 to 0.2 s a chain).
 CHAIN_AFTER_PROGRAMME_STATES = 4
+#: A pull in the top slab (:meth:`~workbench.design.stability.slab_chain.SlabChain.carry_top`)
+#: gives the chain up all the same where its slabs were laid anew more than this many times a
+#: state since it was laid: the whole state's programme and a new chain re-centre every slab's
+#: forces, where the top courses' programme leaves the slabs under them as they drifted
+#: (measured on a 167-course 6-point star: with no such limit, slabs laid anew 556 -> 817 and
+#: their own programmes 52 -> 119, the sweep 13.1 -> 15.5 s; with it, 602 and 70, and on a
+#: star turned 8 degrees a course, 156 slabs laid anew in 1,400 states, no change).
+TOP_WINDOW_RELAYS_PER_STATE = 0.2
 
 
 class Continuation:
@@ -305,7 +313,6 @@ class Continuation:
         c0, c1 = self.first_column[floor], self.first_column[self.k + 1]
         above, residual = self._x[c0:c1].copy(), self._residual_w
         carried = self._add(floor)
-        chain.failed_slab = -1
         if carried:
             d_f = self._pending[chain.dofs].copy()
             self._pending[chain.dofs] = 0.0
@@ -313,12 +320,15 @@ class Continuation:
             if not carried:
                 self.k -= 1
                 self._x[c0:c1], self._residual_w = above, residual
+        else:
+            chain.failed_slab = -1  # above the chain
         if not carried:
             # a pull in the top courses or the top slab: their own programme, the top slab's (or
             # two's) with them. Not deeper down: the programme of a whole state and a new chain
             # answer more states then (measured on a 6-point star of 167 courses: its bottom slab
             # failed again at nearly every state, where a new chain answered 140)
-            if chain.failed_slab >= TOP_WINDOW_SLABS or not chain.carry_top(self.k + 1, self.rhs.ravel()):
+            drifted = chain.relaid > TOP_WINDOW_RELAYS_PER_STATE * max(chain.carried, 1)
+            if chain.failed_slab >= TOP_WINDOW_SLABS or drifted or not chain.carry_top(self.k + 1, self.rhs.ravel()):
                 self._x[c0:c1] = above
                 return False
             self.k += 1

@@ -225,7 +225,7 @@ class SlabChain:
         force pulls (a slab's that would is held, or the slab laid anew, or its forces made anew
         by its own programme), False where one does even then (every slab's forces as they
         were: only maps may have changed)."""
-        m = self._meta
+        m, self.failed_slab = self._meta, -1
         return self._carry_from(0, d_f, [], (m["size"].copy(), m["negative"].copy()))
 
     def _carry_from(self, j: int, d_f, restores: list, before) -> bool:
