@@ -240,6 +240,67 @@ def test_a_child_that_is_done_takes_the_top_of_this_process_range(small_splits, 
         assert two.failing.tension_w == pytest.approx(one.failing.tension_w, rel=1e-6)
 
 
+def _slow_child(swept_here: list, heeds_stop: bool = True):
+    """A sweep_range whose child takes 10 ms a state more (and ignores where it is told to stop
+    unless ``heeds_stop``); the ranges this process sweeps go into ``swept_here``."""
+    parent = os.getpid()
+
+    def sweep_range(system, cancelled, first, last, friction_column, stop=None):
+        if os.getpid() == parent:
+            swept_here.append((first, last))
+        else:
+            decided = cancelled
+            stop = stop if heeds_stop else None
+
+            def cancelled():
+                time.sleep(0.01)
+                return decided()
+
+        return _sweep(system, cancelled, first, last, friction_column, stop)
+
+    return sweep_range
+
+
+@pytest.mark.parametrize("name, layers, falls_at", [("concave-decagon", 40, None), ("triangle", 28, 163)])
+def test_this_process_done_takes_the_top_of_a_slow_childs_range(small_splits, monkeypatch, children, name, layers,
+                                                                 falls_at):
+    # the child is slow: this process, done with its own range long before, tells it to stop
+    # below the top of what it has left and sweeps those states itself
+    monkeypatch.setattr(ps, "TAKE_FROM_STATES", 20)
+    swept_here = []
+    sweep_range = _slow_child(swept_here)
+
+    friction = name != "triangle"
+    one = sweep_build_states(_system(name, layers), friction_column=friction)
+    s = _system(name, layers)
+    split = ps.split_state(1, len(s.column), 2, True)
+    two = ps.sweep_in_two(sweep_range, s, None, 1, split, len(s.column), friction)
+    taken = [(first, last) for first, last in swept_here if first > split]
+    assert taken and all(_reaped(child.pid) for child in children) and len(children) == 1
+    assert (two.failing is None) == (one.failing is None) == (falls_at is None)
+    if falls_at is None:
+        assert two.by_load_paths + two.by_programme == len(s.column)  # every state proven once
+        assert two.split_at == split and taken[0][1] == len(s.column)
+        for k in (taken[-1][0] - 1, taken[-1][0]):  # either side of where this process took over
+            assert s.solve_state(k).stands
+    else:
+        assert two.failing.n_bricks == one.failing.n_bricks == falls_at
+        assert two.by_load_paths + two.by_programme == falls_at
+        assert two.failing.tension_w == pytest.approx(one.failing.tension_w, rel=1e-6)
+
+
+def test_a_child_that_goes_on_past_where_it_was_told_to_stop_has_its_range_swept_here(small_splits, monkeypatch,
+                                                                                      children):
+    monkeypatch.setattr(ps, "TAKE_FROM_STATES", 20)
+    swept_here = []
+    s = _system("concave-decagon", 40)
+    split = ps.split_state(1, len(s.column), 2, True)
+    two = ps.sweep_in_two(_slow_child(swept_here, heeds_stop=False), s, None, 1, split, len(s.column), True)
+    # its answer ran to the column's top: not counted, its states swept here below the ones taken
+    assert two.failing is None and two.by_load_paths + two.by_programme == len(s.column)
+    assert two.split_at is None and any(first == split for first, _ in swept_here) and len(swept_here) >= 3
+
+
 def test_a_child_that_failed_is_not_followed_by_another(small_splits, monkeypatch, caplog, children):
     # as slow here and as quickly done as where children take over (above), but it failed
     monkeypatch.setattr(ps, "SPLIT_FRACTION", 0.95)

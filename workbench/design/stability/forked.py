@@ -43,9 +43,11 @@ def can_fork() -> bool:
 
 
 class Forked:
-    """``work(progress)`` run by a forked child: ``progress`` is a shared (1,) int64 array the
-    child may count its steps in (the parent's sign of life), and the value it returns comes
-    back through :meth:`result`. ``what`` names the work in log messages. Use :meth:`start`."""
+    """``work(progress)`` run by a forked child: ``progress`` is a shared (2,) int64 array, zeros
+    at the start: the child may count its steps in ``progress[0]`` (the parent's sign of life),
+    and ``progress[1]`` is the caller's, to tell the child something as it works. The value
+    ``work`` returns comes back through :meth:`result`. ``what`` names the work in log messages.
+    Use :meth:`start`."""
 
     def __init__(self, pid: int, read_fd: int, progress, what: str):
         self.pid, self.read_fd, self.progress, self.what = pid, read_fd, progress, what
@@ -54,7 +56,7 @@ class Forked:
     @classmethod
     def start(cls, work, what: str) -> Forked | None:
         """The child doing ``work``, forked; None (logged) where it cannot be."""
-        progress = np.frombuffer(mmap.mmap(-1, 8), dtype=np.int64)  # shared with the child
+        progress = np.frombuffer(mmap.mmap(-1, 16), dtype=np.int64)  # shared with the child, zeros
         read_fd, write_fd = os.pipe()
         parent = os.getpid()
         gc.freeze()  # the child's collections then leave the pages it shares with this process unwritten

@@ -11,7 +11,10 @@ the same proofs as one sweep (every "stands" a checked certificate, every "falls
 programme's), and the first state that falls is the first of this process' range, else of the
 child's. A child that fails or hangs leaves its states to this process. A child that is done
 while this process has :data:`TAKE_FROM_STATES` or more states left is followed by another that
-takes the top of them, and so on: the ranges' answers are read in state order.
+takes the top of them, and so on; and where this process is done while a child has as many
+left, it takes the top of the child's (measured on a 6-point star of 167 courses: the child's
+last 700 states cost it 10 s alone, its first 1,304 this process 3 to 4 s). The ranges'
+answers are read in state order.
 
 The later states cost more (their chains are longer) and the child starts with a programme, so
 the split lies past the middle. Measured on this 2-core machine, each run side by side with
@@ -63,7 +66,11 @@ def sweep_in_two(sweep_range, system, cancelled, start: int, split: int, last: i
     before state k). The child is forked once this process has decided
     :data:`FORK_AFTER_STATES` states. Where a child is done while this process has at least
     :data:`TAKE_FROM_STATES` states of its range left, a new child takes the top of them (from
-    :data:`SPLIT_FRACTION` of them on), and so on: the second core works until the end. Returns
+    :data:`SPLIT_FRACTION` of them on), and so on: the second core works until the end. Where
+    this process is done while a child has as many left, it tells the child to stop below the
+    top of them (the shared ``progress[1]``: the first state not to decide) and sweeps those
+    itself, and so on: this core works until the end too. A child that went on past where it
+    was told to stop (it had passed there already) has its range swept here again. Returns
     the whole range's Sweep, with the ``split_at`` the children's answers start from (None where
     every answer is this process' own: a state before them fell, or they failed and their
     states were swept here)."""
@@ -79,7 +86,8 @@ def sweep_in_two(sweep_range, system, cancelled, start: int, split: int, last: i
                 progress[0] += 1
                 return False
 
-            return sweep_range(system, decided, first, end, friction_column)
+            # progress[1]: where this process took the top of its range from, 0 where it did not
+            return sweep_range(system, decided, first, end, friction_column, stop=lambda k: 0 < progress[1] <= k)
 
         child = Forked.start(work, f"the build states {first} to {end}")
         if child is not None:
@@ -106,19 +114,42 @@ def sweep_in_two(sweep_range, system, cancelled, start: int, split: int, last: i
                     own_last = first - 1
         return cancelled is not None and cancelled()
 
+    def take_from_child() -> bool:
+        # the child with the most states left, where they are TAKE_FROM_STATES or more: the top
+        # of them are swept here, the child told to stop below them (True: one more range here
+        # that stands)
+        left, i = max(((end - first - int(child.progress[0]) + 1, i) for i, (first, end, child) in enumerate(children)
+                       if not child.ready()), default=(0, -1))
+        if left < TAKE_FROM_STATES:
+            return False
+        first, end, child = children[i]
+        cut = end - left + int(round(SPLIT_FRACTION * left))  # the child's last state now
+        child.progress[1] = cut + 1
+        children[i] = (first, cut, child)
+        taken[cut + 1] = sweep_range(system, cancelled, cut + 1, end, friction_column), end
+        return taken[cut + 1][0].failing is None
+
+    taken: dict[int, tuple] = {}  # a range this process took from a child: its answer and last state
     try:
         own = sweep_range(system, own_cancelled, start, split - 1, friction_column, stop=lambda k: k > own_last)
         if own.failing is not None:
             return replace(own, time_s=time.perf_counter() - t0)
+        while take_from_child():
+            pass
         done, split_at = own, None
         # the states after this process' own: the children's ranges (the first child's is the
         # last states), or all of them here where no child was forked
-        ranges = sorted(children, key=lambda r: r[0]) if children else [(split, last, None)]
+        ranges = children + [(first, end, None) for first, (_, end) in taken.items()] if children else [
+            (split, last, None)]
+        ranges.sort(key=lambda r: r[0])
         for first, end, child in ranges:
-            rest = answer(first, child) if child is not None else None
+            rest = answer(first, child) if child is not None else taken.get(first, (None,))[0]
+            if rest is not None and child is not None and rest.failing is None and (
+                    first + rest.by_load_paths + rest.by_programme - 1 != end):
+                rest = None  # it went on past where it was told to stop: its range is swept here
             if rest is None:
                 rest = sweep_range(system, cancelled, first, end, friction_column)
-            elif split_at is None:
+            elif child is not None and split_at is None:
                 split_at = first
             done = replace(rest, by_load_paths=done.by_load_paths + rest.by_load_paths,
                            by_programme=done.by_programme + rest.by_programme)
