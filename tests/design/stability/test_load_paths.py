@@ -113,3 +113,16 @@ def test_a_state_its_load_paths_prove_with_mortar_stands_by_its_programme(tower,
     for k in range(1, len(c) + 1):
         if paths.stands(k):
             assert s.solve_state(k).stands
+
+
+@pytest.mark.parametrize("name, layers, changes", [("concave-decagon", 14, {"phi_deg": 8.0}), ("triangle", 30, {})])
+def test_each_block_of_states_is_what_the_whole_column_gives_for_each_state(name, layers, changes):
+    # a block is solved over the bricks its states hold only: each state's pull is the one its
+    # forces from the whole column's rule have (states that stand and states that do not)
+    c = generate_column(preset(name, layers=layers, **changes))
+    paths = load_path_rule(_system(c), 1e-3)
+    stands = [paths.stands(k) for k in range(1, len(c) + 1)]
+    assert any(stands) and not all(stands)
+    for k in range(1, len(c) + 1):
+        f = paths.state_forces(k)
+        assert paths.tension_w[k - 1] == pytest.approx(np.maximum(-f, 0.0).sum(), rel=1e-9, abs=1e-12)
