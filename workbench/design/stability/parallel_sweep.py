@@ -12,9 +12,10 @@ programme's), and the first state that falls is the first of this process' range
 child's. A child that fails or hangs leaves its states to this process. A child that is done
 while this process has :data:`TAKE_FROM_STATES` or more states left is followed by another that
 takes the top of them, and so on; and where this process is done while a child has as many
-left, it takes the top of the child's (measured on a 6-point star of 167 courses: the child's
-last 700 states cost it 10 s alone, its first 1,304 this process 3 to 4 s). The ranges'
-answers are read in state order.
+left, it takes the top of the child's where that pays: as many as would have both end at once,
+by the child's pace and what its start cost it (measured on a 6-point star of 167 courses: the
+child's last 700 states cost it 10 s alone, its first 1,304 this process 3 to 4 s; two
+processes 11.5 -> 8.8 to 9.8 s). The ranges' answers are read in state order.
 
 The later states cost more (their chains are longer) and the child starts with a programme, so
 the split lies past the middle. Measured on this 2-core machine, each run side by side with
@@ -27,6 +28,7 @@ import time
 from dataclasses import replace
 
 from workbench.design.stability.forked import Forked, can_fork
+from workbench.design.stability.model import AnalysisCancelled
 
 #: From this many states on, a dry column's sweep is split between two processes (fewer: the
 #: child's first programme and the fork cost about what they save; measured, 1,000 states of
@@ -43,6 +45,9 @@ FORK_AFTER_STATES = 250
 #: A child that is done takes the top of this process' range where at least this many of its
 #: states are left (fewer: a child's first programme and chain cost about what it saves).
 TAKE_FROM_STATES = 200
+#: This process, done with its own range, takes the top of a child's where that pays, from the
+#: child's pace over at least this many of its states.
+PACE_STATES = 8
 #: A child whose count of states decided has not moved for this long (or for as long as this
 #: process took for its own range, if longer) is taken to hang, killed, and its states swept here.
 STALL_S = 60.0
@@ -67,9 +72,10 @@ def sweep_in_two(sweep_range, system, cancelled, start: int, split: int, last: i
     :data:`FORK_AFTER_STATES` states. Where a child is done while this process has at least
     :data:`TAKE_FROM_STATES` states of its range left, a new child takes the top of them (from
     :data:`SPLIT_FRACTION` of them on), and so on: the second core works until the end. Where
-    this process is done while a child has as many left, it tells the child to stop below the
-    top of them (the shared ``progress[1]``: the first state not to decide) and sweeps those
-    itself, and so on: this core works until the end too. A child that went on past where it
+    this process is done while a child has as many left and taking some pays (by the child's
+    pace over :data:`PACE_STATES` states and what its first state cost it), it tells the child
+    to stop below the top of them (the shared ``progress[1]``: the first state not to decide)
+    and sweeps those itself, and so on. A child that went on past where it
     was told to stop (it had passed there already) has its range swept here again. Returns
     the whole range's Sweep, with the ``split_at`` the children's answers start from (None where
     every answer is this process' own: a state before them fell, or they failed and their
@@ -89,9 +95,16 @@ def sweep_in_two(sweep_range, system, cancelled, start: int, split: int, last: i
             # progress[1]: where this process took the top of its range from, 0 where it did not
             return sweep_range(system, decided, first, end, friction_column, stop=lambda k: 0 < progress[1] <= k)
 
+        forked_at = time.perf_counter()
         child = Forked.start(work, f"the build states {first} to {end}")
         if child is not None:
             children.append((first, end, child))
+            started[first] = [forked_at, None]
+
+    def watch() -> None:  # when each child decided its first state: its own programme's and chain's cost
+        for first, _, child in children:
+            if started[first][1] is None and int(child.progress[0]) >= 2:
+                started[first][1] = time.perf_counter()
 
     def answer(first: int, child: Forked):
         if first not in answers:
@@ -101,6 +114,7 @@ def sweep_in_two(sweep_range, system, cancelled, start: int, split: int, last: i
     def own_cancelled():
         nonlocal asked, own_last
         asked += 1
+        watch()
         k = start + asked - 1  # the state about to be decided here
         if asked == FORK_AFTER_STATES:
             in_child(split, last)
@@ -115,21 +129,47 @@ def sweep_in_two(sweep_range, system, cancelled, start: int, split: int, last: i
         return cancelled is not None and cancelled()
 
     def take_from_child() -> bool:
-        # the child with the most states left, where they are TAKE_FROM_STATES or more: the top
-        # of them are swept here, the child told to stop below them (True: one more range here
-        # that stands)
-        left, i = max(((end - first - int(child.progress[0]) + 1, i) for i, (first, end, child) in enumerate(children)
-                       if not child.ready()), default=(0, -1))
-        if left < TAKE_FROM_STATES:
+        # the child with the most time left, where it has TAKE_FROM_STATES states or more left
+        # and taking some pays: the top of them are swept here, the child told to stop below
+        # them (True: one more range here that stands)
+        waited_from = time.perf_counter()
+        # a child that has not yet decided a few states gives no pace to go by: wait for it
+        while any(not child.ready() and int(child.progress[0]) < PACE_STATES for _, _, child in children):
+            if cancelled is not None and cancelled():
+                raise AnalysisCancelled()
+            if time.perf_counter() - waited_from > STALL_S:
+                return False
+            watch()
+            time.sleep(0.005)
+        watch()
+        now, best = time.perf_counter(), None
+        for i, (first, end, child) in enumerate(children):
+            forked_at, first_done = started[first]
+            done = int(child.progress[0])
+            if child.ready() or first_done is None or done < PACE_STATES:
+                continue
+            left = end - first - done + 1
+            left_s = left * (now - first_done) / (done - 1)  # at its pace since its first state
+            if left >= TAKE_FROM_STATES and left_s > 0.0 and (best is None or left_s > best[0]):
+                # a range's start (its first state's programme and chain) costs about in
+                # proportion to the state's bricks
+                best = left_s, i, left, (first_done - forked_at) * end / first
+        if best is None:
+            return False
+        left_s, i, left, start_s = best
+        # both done at once: this process' start and share of the time left against the child's
+        share = int(0.5 * (1.0 - start_s / left_s) * left)
+        if share < TAKE_FROM_STATES // 2:
             return False
         first, end, child = children[i]
-        cut = end - left + int(round(SPLIT_FRACTION * left))  # the child's last state now
+        cut = end - share  # the child's last state now
         child.progress[1] = cut + 1
         children[i] = (first, cut, child)
         taken[cut + 1] = sweep_range(system, cancelled, cut + 1, end, friction_column), end
         return taken[cut + 1][0].failing is None
 
     taken: dict[int, tuple] = {}  # a range this process took from a child: its answer and last state
+    started: dict[int, list] = {}  # by a child's first state: when it was forked, when it decided that one
     try:
         own = sweep_range(system, own_cancelled, start, split - 1, friction_column, stop=lambda k: k > own_last)
         if own.failing is not None:
