@@ -314,7 +314,7 @@ class SlabChain:
         chain (0.2 to 0.5 s)."""
         m, fc, r, floor = self._meta, self._first_column, self.r, self.floor
         sizes = m["size"].copy(), m["negative"].copy()
-        above = self._x[fc[floor]:fc[top]]
+        above = self._x[fc[floor]:fc[top]].copy()  # the state before's: written over below
         for j in range(min(TOP_WINDOW_SLABS, len(self.slabs))):
             bottom = self.slabs[j].response
             before = np.concatenate([slab.forces() for slab in reversed(self.slabs[:j + 1])] + [above])
