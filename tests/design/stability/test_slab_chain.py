@@ -17,6 +17,7 @@ from workbench.design.stability.build_states import (
 )
 from workbench.design.stability.contacts import column_contacts
 from workbench.design.stability.programmes import EquilibriumSystem
+from workbench.design.stability.normal_equations import band_of
 from workbench.design.stability.slab import HUGE_PAGES_FROM_BYTES, SlabBuffers, _zeros
 from workbench.design.stability.slab_kernels import TAU_FLOOR
 from workbench.design.stability.slab_chain import SLAB_BLEND, SlabChain
@@ -380,11 +381,21 @@ def test_a_star_turned_8_degrees_a_course_is_carried_over_its_top_courses_progra
         return windows[-1]
 
     monkeypatch.setattr(slab_chain.SlabChain, "carry_top", counted)
+    widths = []  # each window programme's half-width, and without the slabs' order of the bricks
+    window_band = slab_chain.SlabChain._window_band
+
+    def banded(self, lowest, top, programme, upper):
+        widths.append((window_band(self, lowest, top, programme, upper).kd, band_of(programme, upper).kd))
+        return window_band(self, lowest, top, programme, upper)
+
+    monkeypatch.setattr(slab_chain.SlabChain, "_window_band", banded)
     c = generate_column(preset("concave-decagon", layers=60, phi_deg=8.0))
     s = _system(c)
     sweep = sweep_build_states(s, friction_column=False)
     assert sweep.failing is None and sweep.by_programme <= 2
     assert len(windows) >= 3 and all(windows)
+    # never wider for the slabs' order tried, and narrower in some
+    assert widths and all(ours <= other for ours, other in widths) and any(ours < other for ours, other in widths)
     fresh = _system(c)
     for k in (395, 426, 466, 599):
         assert fresh.solve_state(k).stands

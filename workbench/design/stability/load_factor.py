@@ -31,9 +31,12 @@ MAX_LOAD_FACTOR = 10.0
 #: The load factor is a figure (shown to a thousandth of g), not a proof: its programmes stop at
 #: this relative gap, and with the equations balanced to this fraction of a brick's weight. The
 #: factor found is a load the column carries (a feasible point, to that residual), at most the
-#: gap below the largest. Measured on a 250-course `square` (2,000 bricks), the banded method's
-#: iterations a direction 37 -> 28 (tolerances of 1e-8), the factor 0.048406 -> 0.048402 g.
-LOAD_FACTOR_GAP = 1e-4
+#: gap below the largest: half the last digit shown, so that the figure shown is the largest's
+#: or one thousandth under it. Measured on a 250-course `square` (2,000 bricks), the banded
+#: method's iterations a direction 37 -> 28 (tolerances of 1e-8 -> 1e-4), the factor 0.048406 ->
+#: 0.048402 g; on a 200-course `concave-decagon`, 37, 38, 35 -> 27, 27, 25 iterations (1e-4 ->
+#: 5e-4, three directions), the factors 0.066540 -> 0.066405 g at most.
+LOAD_FACTOR_GAP = 5e-4
 LOAD_FACTOR_FEASIBILITY = 1e-6
 #: The verdict's default margin: a column whose complete state resists less than this sideways
 #: load (fraction of g) "stands, but only just". 0.1 g is a sideways pull of a tenth of every

@@ -42,6 +42,7 @@ import scipy.sparse as sp
 from workbench.design.stability.base_response import ROUND_OFF_W, base_response
 from workbench.design.stability.load_paths import RESIDUAL_TOLERANCE_W
 from workbench.design.stability.lp import interior_point
+from workbench.design.stability.normal_equations import band_of
 from workbench.design.stability.references import ACCEPT_RESIDUAL_SHARE
 from workbench.design.stability.slab import ANCHOR_ROWS, Slab, SlabBuffers
 from workbench.design.stability.slab_kernels import chain_step, commit_staged
@@ -364,7 +365,8 @@ class SlabChain:
                         and float(np.abs(programme @ y - rhs).max(initial=0.0)) <= tolerance_w)
 
         x = interior_point(programme, cost, upper, rhs, f"compression forces of bricks {lowest} to {top}",
-                           allow_infeasible=True, accept=accept, keep=np.ones(m + k, bool))
+                           allow_infeasible=True, accept=accept, keep=np.ones(m + k, bool),
+                           band=self._window_band(lowest, top, programme, upper))
         if x is None:
             return None
         change = x[below] - x[m:]
@@ -372,6 +374,18 @@ class SlabChain:
         x[below] = np.maximum(before[below] + change, 0.0)
         error = float(np.abs(a @ x - load).max(initial=0.0))
         return None if error > RESIDUAL_TOLERANCE_W * (top - lowest) else (x, error)
+
+    def _window_band(self, lowest: int, top: int, programme, upper):
+        """The band of a programme of the bricks ``lowest`` to ``top`` - 1 (rows ``r`` a brick),
+        trying its rows in the slabs' order of the bricks; None (its own) without one. Measured
+        on 2,000-brick stars' windows: half-widths 71 rows in that order against 119 in build
+        order and reverse Cuthill-McKee's (the star turned 8 degrees a course), 83 against 95 to
+        143 (the 6-point star); reverse Cuthill-McKee's is narrower in windows of a few courses."""
+        if self._brick_order is None:
+            return None
+        bricks = np.asarray(self._brick_order)
+        bricks = bricks[(bricks >= lowest) & (bricks < top)] - lowest
+        return band_of(programme, upper, (self.r * bricks[:, None] + np.arange(self.r)).ravel())
 
     def _lay_window(self, first: int, j: int, x, error: float, restores: list) -> bool:
         """Slabs ``first`` to ``j`` laid anew from their forces in ``x`` (from the first column
