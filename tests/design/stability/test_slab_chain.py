@@ -176,6 +176,17 @@ def small_slabs(monkeypatch):
     monkeypatch.setattr(slab_chain, "SLAB_COURSES", 3)
 
 
+def _carried_with_friction(each_state):
+    """A 30-course `concave-decagon` carried state by state with friction, ``each_state(system,
+    continuation)`` called after each state carried; returns the column and the continuation."""
+    c = generate_column(preset("concave-decagon", layers=30))
+    s = _system(c)
+    cont = continued_load_paths(s, friction=True)
+    while cont.k < len(c) and cont.add():
+        each_state(s, cont)
+    return c, cont
+
+
 @pytest.mark.parametrize("mode", ["holds", "laid anew", "own programme", "with the slab above"])
 def test_certificates_over_a_chain_balance_every_brick_within_their_stated_residual(small_slabs, monkeypatch, mode,
                                                                                   friction_error):
@@ -197,20 +208,20 @@ def test_certificates_over_a_chain_balance_every_brick_within_their_stated_resid
             return None if first == j else solve_slabs(self, first, j, d_f, restores)
 
         monkeypatch.setattr(slab_chain.SlabChain, "_solve_slabs", two_or_more)
-    c = generate_column(preset("concave-decagon", layers=30))
-    s = _system(c)
-    cont = continued_load_paths(s, friction=True)
-    over = 0
-    while cont.k < len(c) and cont.add():
+    over = []
+
+    def each_state(s, cont):
         chain = cont._chain
-        over += chain is not None
         if chain is not None:
+            over.append(cont.k)
             # what the compiled step and the anchors did not evaluate does not pull either
             raw = min(float((slab.x0 + slab.e @ slab.inp).min()) for slab in chain.slabs)
             assert raw >= -1e-12
         if chain is not None and cont.k % 7 == 0:
             assert friction_error(s, cont) <= cont.residual_w + 1e-12 and cont.residual_w < 1e-8
-    assert cont.k == len(c) and over >= 200
+
+    c, cont = _carried_with_friction(each_state)
+    assert cont.k == len(c) and len(over) >= 200
     chain = cont._chain
     assert (sum(slab.holds for slab in chain.slabs) > 0) == (mode == "holds")
     assert (chain.relaid > 0) == (mode == "laid anew")
@@ -350,21 +361,20 @@ def test_a_pull_in_the_top_slab_is_answered_by_the_programme_of_the_top_courses(
         return carry(self, d_f)
 
     monkeypatch.setattr(slab_chain.SlabChain, "carry", failing)
-    c = generate_column(preset("concave-decagon", layers=30))
-    s = _system(c)
-    cont = continued_load_paths(s, friction=True)
-    windows = 0
-    while cont.k < len(c) and cont.add():
+    windows = [0]
+
+    def each_state(s, cont):
         chain = cont._chain
-        if chain is not None:
-            if chain.top_windows > windows:
-                windows = chain.top_windows
-                assert friction_error(s, cont) <= cont.residual_w + 1e-12 and cont.residual_w < 1e-8
+        if chain is not None and chain.top_windows > windows[-1]:
+            windows.append(chain.top_windows)
+            assert friction_error(s, cont) <= cont.residual_w + 1e-12 and cont.residual_w < 1e-8
+
+    c, cont = _carried_with_friction(each_state)
     assert cont.k == len(c) and len(failed) >= 5
     if failed_slab < slab_chain.TOP_WINDOW_SLABS and not drifted:
         assert cont.bases == 1 and cont._chain.top_windows == len(failed)
     else:
-        assert cont.bases >= 2 and windows == 0  # given up, and laid anew
+        assert cont.bases >= 2 and windows == [0]  # given up, and laid anew
 
 
 def test_a_star_turned_8_degrees_a_course_is_carried_over_its_top_courses_programmes(monkeypatch, small_slabs):
