@@ -10,7 +10,7 @@ from hypothesis import strategies as st
 
 from workbench.design import generate_column, preset
 from workbench.design.stability import JointModel
-from workbench.design.stability.base_response import base_response
+from workbench.design.stability.base_response import base_response, recentred
 from workbench.design.stability.build_states import (
     continued_load_paths,
     sweep_build_states,
@@ -20,7 +20,7 @@ from workbench.design.stability.programmes import EquilibriumSystem
 from workbench.design.stability.normal_equations import band_of
 from workbench.design.stability.slab import HUGE_PAGES_FROM_BYTES, SlabBuffers, _zeros
 from workbench.design.stability.slab_kernels import TAU_FLOOR
-from workbench.design.stability.slab_chain import SLAB_BLEND, SlabChain
+from workbench.design.stability.slab_chain import RECENTRED_SHARE, RECENTRED_STEP, SLAB_BLEND, SlabChain
 
 
 def _system(column):
@@ -85,6 +85,38 @@ def test_a_slab_takes_its_increments_exactly_and_hands_the_rest_on(carried, blen
     assert np.allclose(stacked.e, slab.e, rtol=0, atol=1e-10 * np.abs(slab.e).max())
     assert np.allclose(stacked.out, slab.out, rtol=0, atol=1e-10 * np.abs(slab.out).max())
     assert np.array_equal(stacked.out_dofs, slab.out_dofs) and stacked.residual_per_dof_w <= 1e-9
+
+
+@pytest.mark.parametrize("stacked", [False, True])
+def test_a_slab_moved_towards_the_reference_keeps_every_equation_it_touches(carried, stacked):
+    c, cont, a, _, r = carried
+    lowest, floor = int(np.searchsorted(c.layer, 4)), int(np.searchsorted(c.layer, 8))
+    c0, c1 = cont.first_column[lowest], cont.first_column[floor]
+    order = _system(c).stacked_bricks if stacked else None
+    x = cont.x.copy()
+    # drifted: a third of its forces at zero, as a map that brought them there leaves them
+    x[c0:c1][np.random.default_rng(3).random(c1 - c0) < 0.3] = 0.0
+    x[c0:c1] = np.maximum(x[c0:c1], 0.0)
+    moved, change = recentred(cont._a, r, cont.first_column, x, floor, lowest, cont.reference, RECENTRED_SHARE,
+                              RECENTRED_STEP, order)
+    dx = np.zeros(a.shape[1])
+    dx[c0:c1] = moved - x[c0:c1]
+    # every equation, its bricks' and those under and above them, as it was, to round-off
+    assert change <= 1e-13 and np.abs(a @ dx).max() <= 1e-13 and np.abs(dx).max() > 1e-3
+    assert np.all(moved >= 0.0)
+    # nearer the reference's shape (each brick's at the size of what it carries), and a force
+    # its map had left at zero given some of its brick's load where the shape has it
+    brick = cont.column_upper[c0:c1] - lowest
+    ref = cont.reference[c0:c1]
+    target = ref * (np.bincount(brick, weights=x[c0:c1]) / np.bincount(brick, weights=ref))[brick]
+    assert np.linalg.norm(moved - target) < np.linalg.norm(x[c0:c1] - target)
+    lifted = (x[c0:c1] == 0.0) & (target > 0.0)
+    assert lifted.any() and np.all(moved[lifted] > 0.0)
+    # already in that shape, nothing moves
+    x[c0:c1] = target
+    same, change = recentred(cont._a, r, cont.first_column, x, floor, lowest, cont.reference, RECENTRED_SHARE,
+                             RECENTRED_STEP, order)
+    assert np.allclose(same, target, rtol=0, atol=1e-12) and change <= 1e-13
 
 
 @pytest.mark.parametrize("few_weighted", [False, True])
@@ -377,12 +409,21 @@ def test_a_pull_in_the_top_slab_is_answered_by_the_programme_of_the_top_courses(
         assert cont.bases >= 2 and windows == [0]  # given up, and laid anew
 
 
-def test_a_star_turned_8_degrees_a_course_is_carried_over_its_top_courses_programmes(monkeypatch, small_slabs):
-    # its top slab cannot take the pattern of load that the courses carried brick by brick
-    # hand it, every few courses: the top courses' programmes answer it, not the states'
+@pytest.mark.parametrize("recentred_top", [True, False])
+def test_a_star_turned_8_degrees_a_course_is_carried_over_its_top_courses_programmes(monkeypatch, small_slabs,
+                                                                                    recentred_top):
+    # its top slab, laid anew from its forces as they drifted, cannot take the pattern of load
+    # that the courses carried brick by brick hand it, every few courses: the top courses'
+    # programmes answer it, not the states'; moved towards the reference's shape as it is laid
+    # anew, it takes it
     import workbench.design.stability.slab_chain as slab_chain
 
     monkeypatch.setattr(slab_chain, "SLAB_COURSES", 4)
+    if not recentred_top:
+        def as_they_are(a_force, r, first_column, x, floor, lowest, *args):
+            return np.array(x[first_column[lowest]:first_column[floor]], float), 0.0
+
+        monkeypatch.setattr(slab_chain, "recentred", as_they_are)
     windows = []
     carry_top = slab_chain.SlabChain.carry_top
 
@@ -402,10 +443,11 @@ def test_a_star_turned_8_degrees_a_course_is_carried_over_its_top_courses_progra
     c = generate_column(preset("concave-decagon", layers=60, phi_deg=8.0))
     s = _system(c)
     sweep = sweep_build_states(s, friction_column=False)
-    assert sweep.failing is None and sweep.by_programme <= 2
-    assert len(windows) >= 3 and all(windows)
-    # never wider for the slabs' order tried, and narrower in some
-    assert widths and all(ours <= other for ours, other in widths) and any(ours < other for ours, other in widths)
+    assert sweep.failing is None and sweep.by_programme <= 2 and all(windows)
+    if not recentred_top:
+        assert len(windows) >= 3
+        # never wider for the slabs' order tried, and narrower in some
+        assert all(ours <= other for ours, other in widths) and any(ours < other for ours, other in widths)
     fresh = _system(c)
     for k in (395, 426, 466, 599):
         assert fresh.solve_state(k).stands

@@ -35,6 +35,8 @@ import scipy.sparse as sp
 BASE_SHARE = 1e-6
 #: Largest residual of ``A E - P`` (brick weights per unit of ``dF``) a base is used with.
 BASE_RESIDUAL_W = 1e-9
+#: The ridge, relative to the largest, added to the diagonal of :func:`recentred`'s equations.
+RECENTRE_RIDGE = 1e-12
 #: A base force this far below zero counts as round-off: set to zero, its size counted in the
 #: residual; anything more and the state is not proven over this base.
 ROUND_OFF_W = 1e-12
@@ -170,3 +172,77 @@ def base_response(a_force, rows_per_brick: int, first_column, x, floor: int, dof
         return None
     column_scale = float(np.abs(cols.data[cols.indices >= first_row]).max(initial=0.0))
     return BaseResponse(floor, dofs, x0, e, residual, column_scale, lowest, out_dofs, out, w)
+
+
+def recentred(a_force, rows_per_brick: int, first_column, x, floor: int, lowest: int, reference, share: float,
+              step: float, brick_order=None) -> tuple[np.ndarray, float]:
+    """The forces ``x[first_column[lowest]:first_column[floor]]`` of the bricks ``lowest`` to
+    ``floor`` - 1 (a slab, :mod:`~workbench.design.stability.slab_chain`), moved towards the
+    shape of ``reference`` (C,) >= 0 at the size of what each brick carries, every equation
+    their columns touch left as it is: their bricks' and those of the bricks under them (what
+    rests on the bricks around them, above and below, does not change).
+
+    The move is the part of ``t - x`` (``t``: that shape) that leaves those equations alone, in
+    the weights ``x + share t`` (a force's change as large as its force, where it has one), taken
+    ``step`` of the way to where the first force would reach zero, or all the way where none
+    would. Returns (the forces (m,) >= 0, the largest change of an equation they leave, brick
+    weights); ``x``'s own (and 0) where their equations are singular in those weights or that
+    change is over :data:`BASE_RESIDUAL_W`. ``brick_order``: as :func:`base_response`'s.
+
+    Why: laid anew from its forces, a slab's weights are those forces; a force that its map had
+    brought near zero stays near zero, and the slab's next map shares a change among the rest
+    (measured: :data:`~workbench.design.stability.slab_chain.RECENTRED_SHARE`)."""
+    from workbench.design.stability.normal_equations import band_cholesky, band_solve
+    from workbench.design.stability.slab_kernels import weighted_normal_band
+
+    r = rows_per_brick
+    c0, c1 = int(first_column[lowest]), int(first_column[floor])
+    s0, s1 = int(a_force.indptr[c0]), int(a_force.indptr[c1])
+    indptr, data = a_force.indptr[c0:c1 + 1] - s0, a_force.data[s0:s1]
+    # the equations they touch, in the band: those under the slab, then its own (its bricks in
+    # ``brick_order``, where given)
+    touched = np.zeros(r * floor, bool)
+    touched[a_force.indices[s0:s1]] = True
+    bricks = np.arange(floor) if brick_order is None else np.asarray(brick_order)
+    rows_of = r * bricks[bricks < floor][:, None] + np.arange(r)
+    rows_of = rows_of[touched[rows_of].any(axis=1)].ravel()
+    under, own = rows_of[rows_of < r * lowest], rows_of[rows_of >= r * lowest]
+    under = under[touched[under]]
+    n_rows = len(under) + len(own)
+    row_of = np.full(r * floor, -1, a_force.indices.dtype)
+    row_of[under] = np.arange(len(under))
+    row_of[own] = len(under) + np.arange(len(own))
+    rows = row_of[a_force.indices[s0:s1]]
+    column = np.repeat(np.arange(c1 - c0), np.diff(indptr))
+    inside = rows >= 0
+    rows_in, column_in, data_in = rows[inside], column[inside], data[inside]
+    x0 = np.asarray(x[c0:c1], float)
+    per_brick = np.diff(first_column[lowest:floor + 1])
+    brick = np.repeat(np.arange(floor - lowest), per_brick)
+    ref = np.asarray(reference[c0:c1], float)
+    ref_sum = np.bincount(brick, weights=ref, minlength=floor - lowest)
+    size = np.divide(np.bincount(brick, weights=x0, minlength=floor - lowest), ref_sum, out=np.zeros_like(ref_sum),
+                     where=ref_sum > 0)
+    target = size[brick] * ref
+    w = x0 + share * target
+    band = weighted_normal_band(indptr, rows, data, 0, n_rows, w).T
+    # With the bricks under the slab in them, these equations are singular: the slab and those
+    # bricks moved as one rigid body do no work on its forces. A move is in the span of the
+    # others, so a ridge this small changes it only by round-off (its change is measured below).
+    band[0] += RECENTRE_RIDGE * float(band[0].max(initial=0.0))
+    if not band_cholesky(band):
+        return x0.copy(), 0.0
+    def a_times(v):
+        return np.bincount(rows_in, weights=data_in * v[column_in], minlength=n_rows)
+
+    def projected(v):  # v less its weighted least-norm part that changes an equation
+        return v - w * np.bincount(column_in, weights=data_in * band_solve(band, a_times(v))[rows_in],
+                                   minlength=c1 - c0)
+
+    delta = projected(target - x0)
+    delta = projected(delta)  # once more: what the ridge's round-off left (1e-10 -> 1e-15)
+    falling = delta < 0.0
+    alpha = min(1.0, step * float(np.min(x0[falling] / -delta[falling], initial=np.inf)))
+    moved = np.maximum(x0 + alpha * delta, 0.0)
+    change = float(np.abs(a_times(moved - x0)).max(initial=0.0))
+    return (moved, change) if np.isfinite(change) and change <= BASE_RESIDUAL_W else (x0.copy(), 0.0)

@@ -39,7 +39,7 @@ from __future__ import annotations
 import numpy as np
 import scipy.sparse as sp
 
-from workbench.design.stability.base_response import ROUND_OFF_W, base_response
+from workbench.design.stability.base_response import ROUND_OFF_W, base_response, recentred
 from workbench.design.stability.load_paths import RESIDUAL_TOLERANCE_W
 from workbench.design.stability.lp import interior_point
 from workbench.design.stability.normal_equations import band_of
@@ -72,6 +72,22 @@ RESOLVE_PAUSE = 64
 #: no state left to its programme (2 without); 0.1 and 0.3 alike, but 0.5 left 35 states to
 #: their programmes, and 1.0 20 of a 500-course one.
 SLAB_BLEND = 0.2
+#: The top slab, laid anew, is first moved towards the reference's shape (each brick's at the
+#: size of what it carries), what rests on it and what it rests on as they were
+#: (:func:`~workbench.design.stability.base_response.recentred`): in weights of its forces plus
+#: this share of that shape, this much of the way to where a force would reach zero. Its forces
+#: came from the courses carried brick by brick and its own map, and drift from that shape; the
+#: slabs under it, handed what it hands on, drift with it. Measured on a 2,004-brick 6-point
+#: star (97 such layings): slabs laid anew 602 -> 257, chains given up 7 -> 0, its states 15.0
+#: and 12.8 -> 7.7 and 7.9 s on one process (A/B, alternately), 7.5 and 9.4 -> 6.8 and 7.0 s on
+#: two; a 4,000-brick 5-point star of radius ratio 0.4 9.7 -> 4.8 s (513 -> 154); the 10,000-
+#: brick `concave-decagon`, the 7-point star and the preset turned 8 degrees a course as before.
+#: Shares of 0.001, 0.01 and 0.03 alike (262 to 269 layings anew), 0.2 none (598); a step of 0.5
+#: rather than 0.9, 316. The slabs under it so moved as well, or the top slab also as it is cut:
+#: no fewer (269 and 285); towards an even share of each brick's load rather than the
+#: reference's shape: none.
+RECENTRED_SHARE = 0.01
+RECENTRED_STEP = 0.9
 #: Where the top courses would make a force pull, the programme of those above the floor and of
 #: the top slab is tried, then of the top two (:meth:`SlabChain.carry_top`).
 TOP_WINDOW_SLABS = 2
@@ -450,12 +466,17 @@ class SlabChain:
         return None
 
     def _relay(self, j: int) -> bool:
-        """Slab ``j`` laid anew from its forces now (its weights follow its load)."""
+        """Slab ``j`` laid anew from its forces now (its weights follow its load); the top slab's
+        moved towards the reference's shape first (:data:`RECENTRED_SHARE`)."""
         old = self.slabs[j]
         base = old.response
         c0, c1 = self._first_column[base.lowest], self._first_column[base.floor]
         residual_w = self._residual_before(j)
         self._x[c0:c1] = old.forces()
+        if j == 0 and self._reference is not None:
+            self._x[c0:c1], error = recentred(self._a, self.r, self._first_column, self._x, base.floor, base.lowest,
+                                              self._reference, RECENTRED_SHARE, RECENTRED_STEP, self._brick_order)
+            residual_w += error
         slab = self._slab(base.lowest, base.floor, base.dofs, base.out_dofs, residual_w, like=old)
         if slab is None:
             return False
