@@ -207,7 +207,7 @@ def recentred(a_force, rows_per_brick: int, first_column, x, floor: int, lowest:
     rows_of = r * bricks[bricks < floor][:, None] + np.arange(r)
     rows_of = rows_of[touched[rows_of].any(axis=1)].ravel()
     under, own = rows_of[rows_of < r * lowest], rows_of[rows_of >= r * lowest]
-    under = under[touched[under]]
+    under = under[touched[under]]  # a brick under it may be touched on some of its rows only
     n_rows = len(under) + len(own)
     row_of = np.full(r * floor, -1, a_force.indices.dtype)
     row_of[under] = np.arange(len(under))
@@ -232,6 +232,7 @@ def recentred(a_force, rows_per_brick: int, first_column, x, floor: int, lowest:
     band[0] += RECENTRE_RIDGE * float(band[0].max(initial=0.0))
     if not band_cholesky(band):
         return x0.copy(), 0.0
+
     def a_times(v):
         return np.bincount(rows_in, weights=data_in * v[column_in], minlength=n_rows)
 
