@@ -16,11 +16,16 @@ from workbench.design.stability.build_states import (
     sweep_build_states,
 )
 from workbench.design.stability.contacts import column_contacts
-from workbench.design.stability.programmes import EquilibriumSystem
 from workbench.design.stability.normal_equations import band_of
+from workbench.design.stability.programmes import EquilibriumSystem
 from workbench.design.stability.slab import HUGE_PAGES_FROM_BYTES, SlabBuffers, _zeros
+from workbench.design.stability.slab_chain import (
+    RECENTRED_SHARE,
+    RECENTRED_STEP,
+    SLAB_BLEND,
+    SlabChain,
+)
 from workbench.design.stability.slab_kernels import TAU_FLOOR
-from workbench.design.stability.slab_chain import RECENTRED_SHARE, RECENTRED_STEP, SLAB_BLEND, SlabChain
 
 
 def _system(column):
@@ -417,6 +422,7 @@ def test_a_star_turned_8_degrees_a_course_is_carried_over_its_top_courses_progra
     # programmes answer it, not the states'; moved towards the reference's shape as it is laid
     # anew, it takes it
     import workbench.design.stability.slab_chain as slab_chain
+    import workbench.design.stability.window_programme as window_programme
 
     monkeypatch.setattr(slab_chain, "SLAB_COURSES", 4)
     if not recentred_top:
@@ -433,13 +439,13 @@ def test_a_star_turned_8_degrees_a_course_is_carried_over_its_top_courses_progra
 
     monkeypatch.setattr(slab_chain.SlabChain, "carry_top", counted)
     widths = []  # each window programme's half-width, and without the slabs' order of the bricks
-    window_band = slab_chain.SlabChain._window_band
+    window_band = window_programme.window_band
 
-    def banded(self, lowest, top, programme, upper):
-        widths.append((window_band(self, lowest, top, programme, upper).kd, band_of(programme, upper).kd))
-        return window_band(self, lowest, top, programme, upper)
+    def banded(programme, upper, *args):
+        widths.append((window_band(programme, upper, *args).kd, band_of(programme, upper).kd))
+        return window_band(programme, upper, *args)
 
-    monkeypatch.setattr(slab_chain.SlabChain, "_window_band", banded)
+    monkeypatch.setattr(window_programme, "window_band", banded)
     c = generate_column(preset("concave-decagon", layers=60, phi_deg=8.0))
     s = _system(c)
     sweep = sweep_build_states(s, friction_column=False)

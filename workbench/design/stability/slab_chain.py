@@ -37,15 +37,15 @@ scales ``s``.
 from __future__ import annotations
 
 import numpy as np
-import scipy.sparse as sp
 
-from workbench.design.stability.base_response import ROUND_OFF_W, base_response, recentred
-from workbench.design.stability.load_paths import RESIDUAL_TOLERANCE_W
-from workbench.design.stability.lp import interior_point
-from workbench.design.stability.normal_equations import band_of
-from workbench.design.stability.references import ACCEPT_RESIDUAL_SHARE
+from workbench.design.stability.base_response import (
+    ROUND_OFF_W,
+    base_response,
+    recentred,
+)
 from workbench.design.stability.slab import ANCHOR_ROWS, Slab, SlabBuffers
 from workbench.design.stability.slab_kernels import chain_step, commit_staged
+from workbench.design.stability.window_programme import least_change
 
 #: Courses of a slab (the lowest one takes up to half as many more rather than leave a thin one).
 #: Measured on a 500-course `concave-decagon` carried three courses deep: slabs of 16 courses
@@ -308,7 +308,8 @@ class SlabChain:
         # what the slabs carry more this state: handed to the top one (those above j have taken
         # theirs in: their staged increments)
         load[top.dofs - r * bottom.lowest] += d_f if first == j else window[0].staged - window[0].inp
-        x = self._least_change(bottom.lowest, top.floor, a, before, load)
+        x = least_change(a, self._low_brick, self._first_column, self.r, bottom.lowest, top.floor, before, load,
+                         self._brick_order)
         if x is None or not self._lay_window(first, j, x[0], x[1], restores):
             return None
         self.resolved += 1
@@ -336,7 +337,8 @@ class SlabChain:
             bottom = self.slabs[j].response
             before = np.concatenate([slab.forces() for slab in reversed(self.slabs[:j + 1])] + [above])
             cols, a = self._window(bottom.lowest, top)
-            x = self._least_change(bottom.lowest, top, a, before, np.asarray(rhs[r * bottom.lowest:r * top], float))
+            x = least_change(a, self._low_brick, self._first_column, r, bottom.lowest, top, before,
+                             np.asarray(rhs[r * bottom.lowest:r * top], float), self._brick_order)
             restores: list = []
             if x is None or not self._lay_window(0, j, x[0], x[1], restores):
                 continue
@@ -351,57 +353,6 @@ class SlabChain:
         fc, r = self._first_column, self.r
         cols = self._a[:, fc[lowest]:fc[top]]
         return cols, cols[r * lowest:r * top].tocsc()
-
-    def _least_change(self, lowest: int, top: int, a, before, load):
-        """Compression forces (their columns,) of the bricks ``lowest`` to ``top`` - 1 that carry
-        ``load`` at their rows (``a``: their columns there), those resting on the bricks under
-        them changed least from ``before``; and their largest residual. None where there are
-        none within the tolerance."""
-        c0, c1 = self._first_column[lowest], self._first_column[top]
-        # the least change of what it hands on: a column on the bricks under it is its force
-        # before, plus p >= 0, less q in [0, before] (so never below zero), p + q as small as can
-        # be. As bounds, not as rows x - p + q = before: those rows, one a column, made the
-        # programme's band 2 to 3 times as wide (measured on a 7-point star's slabs, half-widths
-        # up to 295 rows)
-        lower = self._low_brick[c0:c1]
-        below = np.flatnonzero((lower >= 0) & (lower < lowest))
-        m, k = c1 - c0, len(below)
-        programme = sp.hstack([a, -a[:, below]], format="csc")  # x (p where below), then q
-        cost = np.zeros(m + k)
-        cost[below], cost[m:] = 1.0, 1.0
-        upper = np.concatenate([np.full(m, np.inf), before[below]])
-        rhs = load - a[:, below] @ before[below]
-        tolerance_w = ACCEPT_RESIDUAL_SHARE * RESIDUAL_TOLERANCE_W * (top - lowest)
-
-        def accept(y) -> bool:
-            # any compressions that balance prove the state: the least change is only the
-            # gentlest for the slab under them (measured on a star turned 8 degrees a course of
-            # 200 courses: 12 -> 6 iterations a programme, its 2,000 states 5.6 -> 4.7 s)
-            return bool(np.all(y[m:] <= upper[m:])
-                        and float(np.abs(programme @ y - rhs).max(initial=0.0)) <= tolerance_w)
-
-        x = interior_point(programme, cost, upper, rhs, f"compression forces of bricks {lowest} to {top}",
-                           allow_infeasible=True, accept=accept, keep=np.ones(m + k, bool),
-                           band=self._window_band(lowest, top, programme, upper))
-        if x is None:
-            return None
-        change = x[below] - x[m:]
-        x = np.maximum(x[:m], 0.0)
-        x[below] = np.maximum(before[below] + change, 0.0)
-        error = float(np.abs(a @ x - load).max(initial=0.0))
-        return None if error > RESIDUAL_TOLERANCE_W * (top - lowest) else (x, error)
-
-    def _window_band(self, lowest: int, top: int, programme, upper):
-        """The band of a programme of the bricks ``lowest`` to ``top`` - 1 (rows ``r`` a brick),
-        trying its rows in the slabs' order of the bricks; None (its own) without one. Measured
-        on 2,000-brick stars' windows: half-widths 71 rows in that order against 119 in build
-        order and reverse Cuthill-McKee's (the star turned 8 degrees a course), 83 against 95 to
-        143 (the 6-point star); reverse Cuthill-McKee's is narrower in windows of a few courses."""
-        if self._brick_order is None:
-            return None
-        bricks = np.asarray(self._brick_order)
-        bricks = bricks[(bricks >= lowest) & (bricks < top)] - lowest
-        return band_of(programme, upper, (self.r * bricks[:, None] + np.arange(self.r)).ravel())
 
     def _lay_window(self, first: int, j: int, x, error: float, restores: list) -> bool:
         """Slabs ``first`` to ``j`` laid anew from their forces in ``x`` (from the first column
