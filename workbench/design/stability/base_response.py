@@ -93,6 +93,17 @@ class BaseResponse:
         return self.x0 + self.e @ d_f
 
 
+def _shape_at_load(reference, x, brick, n_bricks: int) -> np.ndarray:
+    """The forces ``reference`` (m,) >= 0 of some bricks' columns, each brick's scaled so that
+    they sum to what its forces ``x`` (m,) sum to (``brick`` (m,) int: each column's brick, 0 to
+    ``n_bricks`` - 1); 0 for a brick the reference does not load."""
+    ref = np.asarray(reference, float)
+    ref_sum = np.bincount(brick, weights=ref, minlength=n_bricks)
+    size = np.divide(np.bincount(brick, weights=x, minlength=n_bricks), ref_sum, out=np.zeros_like(ref_sum),
+                     where=ref_sum > 0)
+    return size[brick] * ref
+
+
 def base_response(a_force, rows_per_brick: int, first_column, x, floor: int, dofs, lowest: int = 0,
                   out_dofs=None, share: float = BASE_SHARE, light: float = 0.0, reference=None,
                   blend: float = 0.0, brick_order=None) -> BaseResponse | None:
@@ -136,10 +147,7 @@ def base_response(a_force, rows_per_brick: int, first_column, x, floor: int, dof
     mean = np.bincount(brick, weights=x0, minlength=floor - lowest) / np.maximum(per_brick, 1)
     w = x0 + share * mean[brick]  # a column of weight zero stays where it is
     if reference is not None and blend > 0.0:
-        ref = np.asarray(reference[c0:c1], float)
-        ref_sum = np.bincount(brick, weights=ref, minlength=floor - lowest)
-        size = np.divide(mean * per_brick, ref_sum, out=np.zeros_like(ref_sum), where=ref_sum > 0)
-        w = w + blend * size[brick] * ref
+        w = w + blend * _shape_at_load(reference[c0:c1], x0, brick, floor - lowest)
     w[x0 < light * mean[brick]] = 0.0
     # A W A^T is banded (a column's rows are its two bricks', a course or so apart): its band
     # Cholesky factor and solve cost a third of a sparse LU's (measured, a 6-point star's slabs)
@@ -217,13 +225,8 @@ def recentred(a_force, rows_per_brick: int, first_column, x, floor: int, lowest:
     inside = rows >= 0
     rows_in, column_in, data_in = rows[inside], column[inside], data[inside]
     x0 = np.asarray(x[c0:c1], float)
-    per_brick = np.diff(first_column[lowest:floor + 1])
-    brick = np.repeat(np.arange(floor - lowest), per_brick)
-    ref = np.asarray(reference[c0:c1], float)
-    ref_sum = np.bincount(brick, weights=ref, minlength=floor - lowest)
-    size = np.divide(np.bincount(brick, weights=x0, minlength=floor - lowest), ref_sum, out=np.zeros_like(ref_sum),
-                     where=ref_sum > 0)
-    target = size[brick] * ref
+    brick = np.repeat(np.arange(floor - lowest), np.diff(first_column[lowest:floor + 1]))
+    target = _shape_at_load(reference[c0:c1], x0, brick, floor - lowest)
     w = x0 + share * target
     band = weighted_normal_band(indptr, rows, data, 0, n_rows, w).T
     # With the bricks under the slab in them, these equations are singular: the slab and those
