@@ -1,5 +1,10 @@
 """The designer's stability view: analysis in the background, verdict, layer count, colours."""
 
+import subprocess
+import sys
+import textwrap
+import time
+
 import numpy as np
 
 from workbench.design import preset
@@ -160,3 +165,37 @@ def test_a_load_factor_is_explained_and_only_just_is_said(fake_vis):
     assert p.wait_for_analysis(120)
     s = p.summary.value
     assert "stands dry, but only just" in s and "the slightest push or tilt could bring it down" in s
+
+
+def test_a_script_exits_at_once_while_an_answer_is_still_being_searched_for():
+    # the interpreter joins its process pools' threads before atexit's hooks, and they wait for
+    # the call running in the worker: a tall column's search kept a finished script alive for
+    # minutes
+    code = textwrap.dedent(
+        """
+        from workbench.design import preset
+        from workbench.viz.panel import DesignerPanel
+        from workbench.viz.scene import ColumnScene
+
+        class Vis:  # a viewer that takes every command
+            def __getitem__(self, path):
+                return self
+
+            def __getattr__(self, name):
+                return lambda *args, **kwargs: None
+
+        panel = DesignerPanel(ColumnScene(Vis()).setup(), preset("orthogonal", layers=60))
+        assert panel.wait_for_analysis(120)
+        panel.remedy.start(variants=True)
+        assert not panel.remedy.wait(2.0), "the answers came before the exit: nothing to stop"
+        print("exiting", flush=True)
+        """
+    )
+    proc = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, text=True)
+    try:
+        assert proc.stdout.readline().strip() == "exiting"
+        t0 = time.monotonic()
+        assert proc.wait(timeout=60) == 0
+        assert time.monotonic() - t0 < 20
+    finally:
+        proc.kill()

@@ -1,15 +1,19 @@
 """The meshcat server: loopback only, usable, stopped with its owner."""
 
+import os
+import signal
 import subprocess
 import sys
 import textwrap
+import threading
 import time
 
 import psutil
+import pytest
 
 from workbench.design import generate_column, preset
 from workbench.viz.scene import ColumnScene
-from workbench.viz.server import MeshcatServer
+from workbench.viz.server import MeshcatServer, ViewerGone
 
 
 def _listening_addresses(pid):
@@ -49,3 +53,60 @@ def test_server_dies_with_a_killed_parent():
     while psutil.pid_exists(child_pid) and psutil.Process(child_pid).status() != psutil.STATUS_ZOMBIE:
         assert time.monotonic() < deadline, "meshcat server outlived its killed parent"
         time.sleep(0.1)
+
+
+
+def _within(seconds: float, fn, *args):
+    """fn(*args) in a thread: its result or its exception, or a failure where it takes longer
+    (a view that waits for ever would hang the test run rather than fail it)."""
+    out = {}
+
+    def run():
+        try:
+            out["value"] = fn(*args)
+        except BaseException as exc:  # handed to the test
+            out["error"] = exc
+
+    thread = threading.Thread(target=run, daemon=True)
+    thread.start()
+    thread.join(seconds)
+    assert not thread.is_alive(), f"still waiting after {seconds} s"
+    if "error" in out:
+        raise out["error"]
+    return out.get("value")
+
+
+def test_a_view_whose_server_stopped_or_hangs_raises_rather_than_waits_for_ever():
+    # meshcat's request socket waits for each reply without end: a designer's analysis landing
+    # after its server stopped blocked that thread and the interpreter's exit for good
+    column = generate_column(preset("square", layers=2))
+    with MeshcatServer() as server:
+        vis = server.visualizer(timeout_s=0.5)
+        scene = ColumnScene(vis).setup()
+        scene.show_column(column)
+        os.kill(server.proc.pid, signal.SIGSTOP)  # a server that does not answer
+        try:
+            with pytest.raises(ViewerGone, match="did not answer within 0.5 s"):
+                _within(5, scene.show_column, column)
+        finally:
+            os.kill(server.proc.pid, signal.SIGCONT)
+        time.sleep(0.2)
+        scene.show_column(column)  # the request after one that timed out is allowed: it draws again
+        assert "<html" in vis.static_html().lower()
+    with pytest.raises(ViewerGone, match="has stopped"):
+        _within(5, scene.show_column, column)
+
+
+def test_a_designer_whose_view_went_away_says_so_and_still_analyses():
+    from workbench.viz.panel import DesignerPanel
+
+    with MeshcatServer() as server:
+        scene = ColumnScene(server.visualizer()).setup()
+    # its first refresh draws on a stopped server
+    panel = _within(30, DesignerPanel, scene, preset("parallel", layers=6))
+    assert "the 3D view could not be updated" in panel.message.value and "has stopped" in panel.message.value
+    assert panel.wait_for_analysis(60)  # the analysis lands (its colours cannot be drawn) and is shown
+    assert panel.report.equilibrium is not None and "DOES NOT STAND dry" in panel.summary.value
+    panel.controls["layers"].value = 5
+    assert panel.wait_for_analysis(60) and panel.report.n_bricks == 40
+    assert "the 3D view could not be updated" in panel.message.value

@@ -86,6 +86,7 @@ class DesignerPanel(PanelWidgets, PanelExports, PanelHistory, BackgroundAnalysis
         self._lock = threading.Lock()
         self._idle = threading.Event()
         self._idle.set()
+        self._view_error: str | None = None  # why the last refresh could not update the 3D view
 
         def lay():  # one Layout per widget: hiding one must not hide the others
             return w.Layout(width="390px")
@@ -281,6 +282,7 @@ class DesignerPanel(PanelWidgets, PanelExports, PanelHistory, BackgroundAnalysis
         panel) when the values do not make a valid design.
         """
         t0 = time.perf_counter()
+        self._view_error = None
         try:
             design = self._named(design_from_values(self.values()))
             column = generate_column(design)
@@ -289,14 +291,14 @@ class DesignerPanel(PanelWidgets, PanelExports, PanelHistory, BackgroundAnalysis
             self.message.value = error_html(self.error)
             return False
         # Geometry first, so the view follows the slider; the check then recolours failures.
-        self.scene.show_column(column)
+        self._draw(self.scene.show_column, column)
         report = check_column(column, stability="screen")
-        self._show_colours(column, report)
+        self._draw(self._show_colours, column, report)
         self.remedy.stale(design)
         self.dimensions.value = dimensions_html(report)
         self._record(self.design, design)
         self.design, self.column, self.report, self.error = design, column, report, None
-        self.message.value = ""
+        self.message.value = "" if self._view_error is None else error_html(self._view_error)
         self._generation = next(panel_analysis.tokens)
         analyse = 0 < len(column) <= PANEL_ANALYSIS_MAX_BRICKS
         if len(column) > PANEL_ANALYSIS_MAX_BRICKS:
@@ -311,6 +313,16 @@ class DesignerPanel(PanelWidgets, PanelExports, PanelHistory, BackgroundAnalysis
         if analyse:
             self._start_analysis(self._generation, column, report)
         return True
+
+    def _draw(self, draw, *args) -> None:
+        """One update of the 3D view, ``draw(*args)``. Where the viewer went away (its server
+        stopped, or does not answer: :class:`~workbench.viz.server.ViewerGone`), the panel says
+        so and goes on: the design, its checks and its analysis do not need the view."""
+        try:
+            draw(*args)
+        except Exception as exc:  # never a traceback in the notebook
+            self._view_error = f"the 3D view could not be updated: {type(exc).__name__}: {exc}"
+            self.message.value = error_html(self._view_error)
 
     def _show_colours(self, column, report) -> None:
         """The stability colours, the joints that carry tension and the legend of both."""
@@ -346,13 +358,13 @@ class DesignerPanel(PanelWidgets, PanelExports, PanelHistory, BackgroundAnalysis
         if not self.show_robot.value or self.column is None:
             self.layout = None
             self.reach.value = ""
-            self.scene.show_robot_site(None, 0.0, visible=False)
+            self._draw(self.scene.show_robot_site, None, 0.0, False)
             return
         from workbench.sim.robot_cell import RobotCell  # the cell's specs only: no simulator
 
         cell = RobotCell.for_arm(self.robot.value)
         self.layout = cell.layout(self.column.positions_m)
-        self.scene.show_robot_site(self.layout.robot_base_xy_m, max(cell.arm.reach.r_max_m))
+        self._draw(self.scene.show_robot_site, self.layout.robot_base_xy_m, max(cell.arm.reach.r_max_m))
         m = 1e3 * self.layout.reach_margin_m
         colour = "#1a7f37" if m > 0 else "#c62828"
         self.reach.value = (f"<div class='wb-reach' style='color:{colour}'>reach margin {m:.0f} mm"

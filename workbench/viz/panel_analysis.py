@@ -29,6 +29,7 @@ _worker_lock = threading.Lock()
 _job_generation = None  # in the worker process: the shared array of newest tokens
 _last = None  # in the worker process: (slot, token, StabilityAnalysis) of the last verdict, for the rest
 _exiting = False
+_stop_registered = False
 
 
 def _init_worker(counter) -> None:
@@ -92,13 +93,28 @@ def analysis_worker():
         if _exiting:
             raise RuntimeError("the interpreter is exiting")
         if _worker is None:
-            import multiprocessing as mp
-            from concurrent.futures import ProcessPoolExecutor
-
-            ctx = mp.get_context("spawn")  # no fork of a kernel with zmq and widget threads
-            counter = ctx.Array("q", SLOTS, lock=False)
-            _worker = (ProcessPoolExecutor(1, mp_context=ctx, initializer=_init_worker, initargs=(counter,)), counter)
+            _worker = _new_worker(_init_worker)
         return _worker
+
+
+def _new_worker(initializer):
+    """(A pool of one spawned worker process, the shared array of each panel's newest token.)
+
+    At exit the interpreter joins every pool's threads before it runs ``atexit``'s hooks, and a
+    pool's thread waits for the call its worker is running: a remedy search of a tall column
+    kept a finished script from exiting for minutes (measured: ``bench_viz.py``, 5 minutes and
+    more). So the workers are stopped first, by the hook the pools' own is registered with
+    (run in reverse order of registration: ours, registered after, runs before)."""
+    import multiprocessing as mp
+    from concurrent.futures import ProcessPoolExecutor
+
+    global _stop_registered
+    if not _stop_registered and hasattr(threading, "_register_atexit"):
+        threading._register_atexit(_stop_analyses)
+        _stop_registered = True
+    ctx = mp.get_context("spawn")  # no fork of a kernel with zmq and widget threads
+    counter = ctx.Array("q", SLOTS, lock=False)
+    return ProcessPoolExecutor(1, mp_context=ctx, initializer=initializer, initargs=(counter,)), counter
 
 
 @atexit.register
@@ -139,13 +155,7 @@ def remedy_worker():
         if _exiting:
             raise RuntimeError("the interpreter is exiting")
         if _remedy_worker is None:
-            import multiprocessing as mp
-            from concurrent.futures import ProcessPoolExecutor
-
-            ctx = mp.get_context("spawn")
-            counter = ctx.Array("q", SLOTS, lock=False)
-            _remedy_worker = (ProcessPoolExecutor(1, mp_context=ctx, initializer=_init_remedy_worker, initargs=(counter,)),
-                              counter)
+            _remedy_worker = _new_worker(_init_remedy_worker)
         return _remedy_worker
 
 

@@ -17,7 +17,7 @@ from workbench.viz.panel_summary import error_html, summary_html
 
 class BackgroundAnalysis:
     """Uses the panel's ``_lock``, ``_idle``, ``_pending``, ``_running``, ``_slot``,
-    ``_generation``, ``joint_model``, ``summary``, ``message``, ``remedy`` and ``_show_colours``."""
+    ``_generation``, ``joint_model``, ``summary``, ``message``, ``remedy``, ``_draw`` and ``_show_colours``."""
 
     def _start_analysis(self, generation: int, column, screen_report) -> None:
         """Queue the analysis of this design; only the newest request is ever run next."""
@@ -90,10 +90,7 @@ class BackgroundAnalysis:
                 report = with_equilibrium(screen_report, eq, "full" if margins else "states",
                                           "the designer's analysis")
                 self.report = report
-                try:
-                    self._show_colours(column, report)
-                except Exception as exc:  # the viewer went away: say so, never a traceback
-                    self.message.value = error_html(f"the 3D view could not be updated: {type(exc).__name__}: {exc}")
+                self._draw(self._show_colours, column, report)
                 self.summary.value = summary_html(report, time.perf_counter() - t0)
                 self.analysing = False
                 if (eq.swept and not eq.verdict or report.only_just) and self.joint_model.dry:

@@ -15,6 +15,13 @@ import sys
 import time
 
 _SERVER_MODULE = "workbench.viz._meshcat_main"
+#: How long a visualizer waits for the server to take one command: far longer than any scene
+#: takes (a 10,000-brick column's mesh: 15 to 20 ms), so only a server that hangs reaches it.
+VIEW_TIMEOUT_S = 10.0
+
+
+class ViewerGone(RuntimeError):
+    """The meshcat server a visualizer talks to has stopped, or did not answer in time."""
 
 
 def _free_port() -> int:
@@ -63,16 +70,36 @@ class MeshcatServer:
         atexit.register(self.stop)
         return self
 
-    def visualizer(self):
-        """A ``meshcat.Visualizer`` connected to this server."""
+    def visualizer(self, timeout_s: float = VIEW_TIMEOUT_S):
+        """A ``meshcat.Visualizer`` connected to this server whose commands raise
+        :class:`ViewerGone` once the server has stopped, or when it does not answer within
+        ``timeout_s``, rather than wait for it for ever. meshcat's request socket waits for each
+        reply without end: a view updated after its server stopped (a designer's analysis that
+        lands late) blocked that thread, and the interpreter's exit behind it, for good."""
         import io
         from contextlib import redirect_stdout
 
         import meshcat
+        import zmq
 
         self.start()
         with redirect_stdout(io.StringIO()):  # it prints the URL; the panel shows the view instead
-            return meshcat.Visualizer(zmq_url=self.zmq_url)
+            vis = meshcat.Visualizer(zmq_url=self.zmq_url)
+        window, timeout_ms = vis.window, max(1, int(round(1e3 * timeout_s)))
+        for option, value in ((zmq.RCVTIMEO, timeout_ms), (zmq.SNDTIMEO, timeout_ms), (zmq.LINGER, 0),
+                              (zmq.REQ_RELAXED, 1), (zmq.REQ_CORRELATE, 1)):
+            window.zmq_socket.setsockopt(option, value)  # relaxed: a request after one timed out is allowed
+
+        def bounded(command, send=window.send):
+            if not self.running:
+                raise ViewerGone("the meshcat server has stopped")
+            try:
+                return send(command)
+            except zmq.Again:
+                raise ViewerGone(f"the meshcat server did not answer within {timeout_s:g} s") from None
+
+        window.send = bounded
+        return vis
 
     def stop(self) -> None:
         proc, self.proc = self.proc, None
