@@ -16,6 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
+from workbench.cli_progress import SCOPE_WORDS, elapsed
 from workbench.cli_robot import CannotRunError, InputError, add_robot_args, robot_cell, robot_words
 from workbench.design import PRESET_DESCRIPTIONS, PRESETS, ColumnDesign, generate_column, preset
 from workbench.io.run_folder import RUN_FILE_NAMES
@@ -107,6 +108,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="the verdict's margin: a column whose load factor is below G (a fraction of g, in [0, 10]; "
                         "default 0.1) stands, but only just, and fails the check")
     p.add_argument("--json-report", action="store_true", help="print the summary as JSON")
+    p.add_argument("--no-progress", action="store_true", help="no line on the terminal while the analysis runs")
 
     p = sub.add_parser("suggest", help="what makes the design stand: its margin, the least mortar, its dry limits "
                                        "and the nearest standing variants")
@@ -122,6 +124,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="search the variants on an existing Dask scheduler (default: a LocalCluster, one worker "
                         "process per core)")
     p.add_argument("--workers", type=int, metavar="N", help="LocalCluster worker processes (default: one per core)")
+    p.add_argument("--no-progress", action="store_true", help="no line on the terminal while the work runs")
     p.add_argument("--serial", action="store_true", help="search in this process, without Dask")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p = sub.add_parser("simulate", help="build the column in PyBullet and measure every brick")
@@ -304,12 +307,15 @@ def _cmd_design(args) -> int:
 
 
 def _cmd_check(args) -> int:
-    from workbench.design.checks import check_column
+    from workbench.design.checks import check_column, stability_scope
 
     design = _load_design(args)
-    report = check_column(generate_column(design), density_kg_m3=args.density, min_support=args.min_support,
-                          friction=args.friction, joint_tensile_mpa=args.joint_tensile_mpa, stability=args.stability,
-                          min_load_factor=args.min_load_factor)
+    column = generate_column(design)
+    scope, _ = stability_scope(args.stability, len(column))
+    with elapsed(f"checking {len(column):,} bricks ({SCOPE_WORDS[scope]})", enabled=not args.no_progress):
+        report = check_column(column, density_kg_m3=args.density, min_support=args.min_support, friction=args.friction,
+                              joint_tensile_mpa=args.joint_tensile_mpa, stability=args.stability,
+                              min_load_factor=args.min_load_factor)
     if args.json_report:
         print(json.dumps({"design": design.name, **report.summary(), "failures": list(report.failures)}, indent=2))
     else:
@@ -350,11 +356,14 @@ def _cmd_suggest(args) -> int:
             opened = dask_client(args.scheduler, args.workers, dashboard=False)
             cluster = starter.submit(opened.__enter__)
             stack.callback(lambda: cluster.exception() is None and opened.__exit__(None, None, None))
-        remedy = make_it_stand(design, **remedy_args)
+        with elapsed("working out what makes it stand", enabled=not args.no_progress):
+            remedy = make_it_stand(design, **remedy_args)
         search = None  # a design that stands with its margin needs no variant
         if not remedy.stands or remedy.only_just:
-            search = search_standing_variants(design, pinned=args.pin or (), want=args.variants, settings=settings,
-                                              client=None if cluster is None else cluster.result())
+            with elapsed("searching the designs near it", enabled=not args.no_progress):
+                client = None if cluster is None else cluster.result()
+                search = search_standing_variants(design, pinned=args.pin or (), want=args.variants,
+                                                  settings=settings, client=client)
     stands = remedy.stands and not remedy.only_just
     if args.json:
         out = {**remedy.summary(), "stands": remedy.stands,

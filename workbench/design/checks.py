@@ -286,7 +286,7 @@ def _overlaps_from(column: Column, i, j, depth, tolerance_m: float = TOUCH_TOLER
     )
 
 
-def _stability_scope(stability: str, n: int) -> tuple[str, str]:
+def stability_scope(stability: str, n: int) -> tuple[str, str]:
     """What runs for ``stability`` on ``n`` bricks, and why (for the report)."""
     if stability not in STABILITY_CHOICES:
         raise DesignError(f"stability must be one of {', '.join(STABILITY_CHOICES)}, got {stability!r}")
@@ -355,7 +355,7 @@ def check_column(
                           f"got {min_load_factor!r}")
     model = JointModel(friction=friction, joint_tensile_mpa=joint_tensile_mpa, density_kg_m3=density_kg_m3)
     n = len(column)
-    scope, reason = _stability_scope(stability, n)
+    scope, reason = stability_scope(stability, n)
     _, w, h = (float(v) for v in column.brick_dims_m)
     bounds = column.layer_bounds()
     n_layers = column.n_layers
