@@ -16,60 +16,24 @@ from pathlib import Path
 
 import numpy as np
 
+from workbench.cli_design import add_design_args, load_design
+from workbench.cli_explore import add_explore_parser, cmd_explore
 from workbench.cli_progress import SCOPE_WORDS, elapsed
-from workbench.cli_robot import CannotRunError, InputError, add_robot_args, robot_cell, robot_words
-from workbench.design import PRESET_DESCRIPTIONS, PRESETS, ColumnDesign, generate_column, preset
+from workbench.cli_robot import CannotRunError, InputError, add_robot_args, robot_cell
+from workbench.design import PRESET_DESCRIPTIONS, PRESETS, generate_column
 from workbench.io.run_folder import RUN_FILE_NAMES
 from workbench.seeds import MAX_SEED
-from workbench.sim.arms import ARMS, DEFAULT_ARM
 from workbench.io.atomic import (
     OutputPathError, OutputWriteError, atomic_files, file_identity, output_folder, output_target, probe_writable,
 )
 
-#: numpy's generators take any non-negative integer; 32 bits is what people type and what every
-#: other seeded tool (PyBullet, legacy numpy) accepts.
+#: The exit codes of the module docstring.
 EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT, EXIT_CANNOT_RUN, EXIT_INTERRUPTED, EXIT_CLOSED_PIPE = 0, 1, 2, 3, 130, 141
 
 
 class _Parser(argparse.ArgumentParser):
     def error(self, message):  # one line, not usage + traceback-looking noise
         raise InputError(message)
-
-
-def _parse_sets(pairs) -> dict[str, str]:
-    out: dict[str, str] = {}
-    for item in pairs or ():
-        key, sep, value = item.partition("=")
-        if not sep or not key.strip():
-            raise InputError(f"--set expects key=value, got {item!r}")
-        out[key.strip()] = value
-    return out
-
-
-def _load_design(args) -> ColumnDesign:
-    from workbench.io.design_json import read_design_json
-
-    if args.design and args.preset:
-        raise InputError("give a preset name or --design FILE.json, not both")
-    if args.design:
-        design = read_design_json(args.design)
-    elif args.preset:
-        if args.preset not in PRESETS:
-            raise InputError(f"preset must be one of {', '.join(PRESETS)}, got {args.preset!r}")
-        design = preset(args.preset)
-    else:
-        raise InputError(f"give a preset ({', '.join(PRESETS)}) or --design FILE.json")
-    sets = _parse_sets(args.set)
-    return design.with_overrides(sets) if sets else design
-
-
-def _add_design_args(p):
-    p.add_argument("preset", nargs="?", help=f"preset name: {', '.join(PRESETS)}")
-    p.add_argument("--design", metavar="FILE.json", help="a design JSON file instead of a preset")
-    p.add_argument(
-        "--set", action="append", metavar="KEY=VALUE",
-        help="override a parameter, e.g. --set layers=10 --set phi_deg=6 --set segments.0.bricks=3",
-    )
 
 
 def _mesh_help() -> str:
@@ -86,7 +50,7 @@ def build_parser() -> argparse.ArgumentParser:
     sub.add_parser("presets", help="list the preset designs")
 
     p = sub.add_parser("design", help="generate a column and export brick poses, mesh and JSON")
-    _add_design_args(p)
+    add_design_args(p)
     p.add_argument("--out", required=True, metavar="poses.csv", help="brick-pose CSV to write")
     p.add_argument("--mesh", metavar="column.glb", help=_mesh_help())
     p.add_argument("--json", metavar="design.json", help="also write the design JSON")
@@ -95,7 +59,7 @@ def build_parser() -> argparse.ArgumentParser:
                         "interfaces; compas_cra runs on it)")
 
     p = sub.add_parser("check", help="run the design checks and print the report")
-    _add_design_args(p)
+    add_design_args(p)
     p.add_argument("--density", type=float, default=1800.0, help="brick density in kg/m^3 (default 1800)")
     p.add_argument("--min-support", type=float, default=0.5, help="required support share in [0, 1]")
     p.add_argument("--friction", type=float, default=0.6, metavar="MU",
@@ -112,7 +76,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("suggest", help="what makes the design stand: its margin, the least mortar, its dry limits "
                                        "and the nearest standing variants")
-    _add_design_args(p)
+    add_design_args(p)
     p.add_argument("--friction", type=float, default=0.6, metavar="MU",
                    help="Coulomb friction coefficient of the joints, in [0, 5] (default 0.6)")
     p.add_argument("--density", type=float, default=1800.0, help="brick density in kg/m^3 (default 1800)")
@@ -128,7 +92,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--serial", action="store_true", help="search in this process, without Dask")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p = sub.add_parser("simulate", help="build the column in PyBullet and measure every brick")
-    _add_design_args(p)
+    add_design_args(p)
     p.add_argument("--seed", type=int, default=0,
                    help=f"seeds the belt, the sensor noise and the estimator; an integer in [0, {MAX_SEED}]")
     p.add_argument("--out", required=True, metavar="DIR", help=f"folder for the run: {', '.join(RUN_FILE_NAMES)}")
@@ -139,37 +103,10 @@ def build_parser() -> argparse.ArgumentParser:
                    help="mortar (default): finished layers fixed where they settled, as if their mortar had set; "
                         "dry: every brick dynamic, held by friction alone (collapses are recorded)")
     add_robot_args(p)
-    _add_explore_parser(sub)
-    return parser
-
-
-def _add_explore_parser(sub):
-    p = sub.add_parser("explore", help="evaluate a design space on Dask into a Parquet dataset")
-    _add_design_args(p)
-    p.add_argument("--study", metavar="FILE.toml", help="a study file (TOML or JSON) instead of BASE and --vary")
-    p.add_argument("--vary", action="append", metavar="KEY=SPEC",
-                   help="a varied parameter: KEY=START:STOP:COUNT (both ends included), KEY=a,b,c, or "
-                        "KEY=START:STOP with --sample random|sobol")
-    p.add_argument("--sample", choices=["grid", "random", "sobol"], help="how to visit the space (default grid)")
-    p.add_argument("--samples", type=int, metavar="N", help="points for --sample random|sobol")
-    p.add_argument("--seed", type=int, help="seed of the sampling and of the simulate stage (default 0)")
-    p.add_argument("--constraint", action="append", metavar="EXPR", help="keep variants meeting it, e.g. 'height_m <= 2.5'")
-    p.add_argument("--stages", help="comma-separated: geometry[,buildable][,simulate] (default geometry)")
-    p.add_argument("--max-bricks", type=int, metavar="N", help="buildable and simulate: the first N bricks only")
-    p.add_argument("--robot", choices=sorted(ARMS), help=f"buildable and simulate: the arm and its own hand, "
-                                                        f"{robot_words()} (default {DEFAULT_ARM}, or the study file's)")
-    p.add_argument("--stability", metavar="SCOPE", help="geometry: the equilibrium analysis' scope (auto, full, "
-                   "states, column; screen: the centre-of-mass rule alone, a fast first pass)")
-    p.add_argument("--out", required=True, metavar="DIR", help="study folder: study.json and results/ (Parquet); "
-                   "run the same command again to resume")
-    p.add_argument("--scheduler", metavar="tcp://HOST:8786", help="an existing Dask scheduler "
-                   "(default $DASK_SCHEDULER_ADDRESS, else a LocalCluster on this machine)")
-    p.add_argument("--workers", type=int, metavar="N", help="LocalCluster worker processes (default: one per core)")
-    p.add_argument("--serial", action="store_true", help="evaluate in this process, without Dask")
-    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    add_explore_parser(sub)
 
     p = sub.add_parser("report", help="the design report: report.pdf and report.html, the drawings as DXF and SVG")
-    _add_design_args(p)
+    add_design_args(p)
     p.add_argument("--out", required=True, metavar="DIR", help="folder for report.pdf, report.html, plan.dxf, "
                    "plan.svg and elevation.svg")
     p.add_argument("--friction", type=float, default=0.6, metavar="MU", help="Coulomb friction of the joints")
@@ -179,6 +116,7 @@ def _add_explore_parser(sub):
     p.add_argument("--currency", default="EUR", help="the unit costs' currency (default EUR)")
     p.add_argument("--no-robot", action="store_true", help="leave out the robot's planned build (no PyBullet)")
 
+    return parser
 
 def _shown(path) -> str:
     """A path as the terminal can print it: file names that are not valid UTF-8 arrive with
@@ -220,7 +158,7 @@ def _check_run_folder(args) -> None:
 
 
 def _cmd_simulate(args) -> int:
-    design = _load_design(args)
+    design = load_design(args)
     _check_run_folder(args)
     column = generate_column(design)  # a design that cannot be laid fails before PyBullet loads
     # PyBullet (and its banner) loads only now, once every argument has been checked.
@@ -278,7 +216,7 @@ def _cmd_design(args) -> int:
     from workbench.io.exports import EXPORT_FORMATS, ExportFormatError, export_format, export_mesh, suffix_list
     from workbench.io.poses_csv import write_poses_csv
 
-    design = _load_design(args)
+    design = load_design(args)
     if args.mesh:
         try:
             export_format(args.mesh)
@@ -309,7 +247,7 @@ def _cmd_design(args) -> int:
 def _cmd_check(args) -> int:
     from workbench.design.checks import check_column, stability_scope
 
-    design = _load_design(args)
+    design = load_design(args)
     column = generate_column(design)
     scope, _ = stability_scope(args.stability, len(column))
     with elapsed(f"checking {len(column):,} bricks ({SCOPE_WORDS[scope]})", enabled=not args.no_progress):
@@ -331,7 +269,7 @@ def _cmd_suggest(args) -> int:
     from workbench.explore import StageSettings
     from workbench.explore.standing import search_standing_variants, searchable
 
-    design = _load_design(args)
+    design = load_design(args)
     searchable(design, args.pin or ())  # an unknown pin is refused before the analysis
     if args.variants < 1:
         raise InputError(f"--variants must be an integer >= 1, got {args.variants}")
@@ -390,87 +328,10 @@ def _cmd_suggest(args) -> int:
     return 0 if stands else 1
 
 
-def _explore_study(args):
-    from workbench.explore import Space, StageSettings, Study, parse_axis, parse_constraint, read_study_file
-
-    if args.study:
-        if args.preset or args.design or args.vary:
-            raise InputError("give --study FILE or a base with --vary, not both")
-        study = read_study_file(args.study)
-        sets = _parse_sets(args.set)
-        base = study.base.with_overrides(sets) if sets else study.base
-        space, settings, stages = study.space, study.settings, study.stages
-    else:
-        base = _load_design(args)
-        space, settings, stages = Space(), StageSettings(), ("geometry",)
-    if args.samples is not None and args.samples < 1:
-        raise InputError(f"--samples must be an integer >= 1, got {args.samples}")
-    if args.max_bricks is not None and args.max_bricks < 1:
-        raise InputError(f"--max-bricks must be an integer >= 1, got {args.max_bricks}")
-    if args.seed is not None and not 0 <= args.seed <= MAX_SEED:
-        raise InputError(f"--seed must be an integer in [0, {MAX_SEED}], got {args.seed}")
-    if args.stages is not None and not args.stages.strip(" ,"):
-        raise InputError("--stages must name at least one stage: geometry[,buildable][,simulate]")
-    space = Space(
-        axes=tuple(parse_axis(v) for v in args.vary) if args.vary else space.axes,
-        sampling=args.sample or space.sampling,
-        samples=args.samples if args.samples is not None else space.samples,
-        seed=args.seed if args.seed is not None else space.seed,
-        constraints=space.constraints + tuple(parse_constraint(c) for c in args.constraint or ()),
-    )
-    settings = StageSettings(density_kg_m3=settings.density_kg_m3, min_support=settings.min_support,
-                             seed=args.seed if args.seed is not None else settings.seed,
-                             max_bricks=args.max_bricks if args.max_bricks is not None else settings.max_bricks,
-                             stability=args.stability or settings.stability, friction=settings.friction,
-                             min_load_factor=settings.min_load_factor, robot=args.robot or settings.robot)
-    name = study.name if args.study else ""
-    return Study(base=base, space=space, stages=args.stages or stages, settings=settings, name=name)
-
-
-def _cmd_explore(args) -> int:
-    from collections import Counter
-
-    from workbench.explore import load_study, run_study
-
-    study = _explore_study(args)
-    if not args.out.strip():  # Path("") is the current folder
-        raise InputError("--out must name the study's folder, got ''")
-    if Path(args.out).exists() and not Path(args.out).is_dir():
-        raise InputError(f"--out must be a folder, {args.out!r} is a file")
-    try:
-        output_folder(args.out)  # it accepts new files (a read-only mount, /proc, no rights: refused now)
-    except OutputPathError as exc:
-        raise InputError(f"--out {exc}") from None
-    if args.workers is not None and args.workers < 1:
-        raise InputError(f"--workers must be an integer >= 1, got {args.workers}")
-    if not args.serial:
-        from workbench.explore.engine import scheduler_address
-
-        scheduler_address(args.scheduler)  # a malformed address is refused before the folder is made
-    try:
-        results = run_study(study, args.out, scheduler=args.scheduler, workers=args.workers, serial=args.serial,
-                            progress=not args.no_progress)
-    except KeyboardInterrupt:
-        saved = len(load_study(args.out)) if Path(args.out).is_dir() else 0
-        print(f"workbench: {saved} variants saved in {args.out}; run the same command to resume", file=sys.stderr)
-        raise
-    keys = {v.key for v in study.variants()}
-    status = dict(zip(results.keys, results.column("status")))
-    stages = dict(zip(results.keys, results.column("failed_stage")))
-    done = sum(status.get(k) == "ok" for k in keys)
-    failed = Counter(stages[k] for k in keys if status.get(k) == "failed")
-    where = ", ".join(f"{stage} {n}" for stage, n in failed.most_common())
-    print(f"{study.name or study.base.name}: {len(keys)} variants, {done} passed every stage "
-          f"({','.join(study.stages)}), {sum(failed.values())} failed{f' ({where})' if where else ''}")
-    print(f"wrote {Path(args.out) / 'results'} (Parquet, {len(results)} rows); "
-          f"read it with workbench.explore.load_study({str(args.out)!r})")
-    return 0
-
-
 def _cmd_report(args) -> int:
     from workbench.report import REPORT_FILES, UnitCosts, write_report
 
-    design = _load_design(args)
+    design = load_design(args)
     costs = UnitCosts(args.cost_brick, args.cost_half_brick, args.cost_mortar_m2, args.currency)
     try:
         output_folder(args.out, REPORT_FILES)
@@ -482,7 +343,7 @@ def _cmd_report(args) -> int:
 
 
 COMMANDS = {"presets": _cmd_presets, "design": _cmd_design, "check": _cmd_check, "suggest": _cmd_suggest,
-            "simulate": _cmd_simulate, "explore": _cmd_explore, "report": _cmd_report}
+            "simulate": _cmd_simulate, "explore": cmd_explore, "report": _cmd_report}
 
 
 def _first_line(exc: BaseException) -> str:
