@@ -188,16 +188,17 @@ def test_a_repair_near_the_ground_gives_the_next_state_a_certificate(friction):
     while cont.k < 60 and cont.add():
         pass
     assert cont.k == 60
-    cont.failed_brick = 3  # in the first course
-    assert cont._repair_near_ground() and cont.k == 61 and cont.ground_repairs == 1
-    block, _, _, kind, rhs, _, _ = s.programme(61, friction=friction)
-    x = cont.x
-    assert x.min() >= 0 and np.all(x[cont.column_upper >= 61] == 0)
-    comp = block[:, kind == 0]
-    assert np.abs(comp @ x[:comp.shape[1]] - rhs).max() <= cont.residual_w + 1e-12 < 1e-7
+    for k in (61, 62):  # the second under the same floor, whose band the first made
+        cont.failed_brick = 3  # in the first course
+        assert cont._repair_near_ground() and cont.k == k and cont.ground_repairs == k - 60
+        block, _, _, kind, rhs, _, _ = s.programme(k, friction=friction)
+        x = cont.x
+        assert x.min() >= 0 and np.all(x[cont.column_upper >= k] == 0)
+        comp = block[:, kind == 0]
+        assert np.abs(comp @ x[:comp.shape[1]] - rhs).max() <= cont.residual_w + 1e-12 < 1e-7
     # a failure higher up is not repaired here (the caller decides that state)
     cont.failed_brick = int(np.searchsorted(c.layer, 8))
-    assert not cont._repair_near_ground() and cont.k == 61
+    assert not cont._repair_near_ground() and cont.k == 62
 
 
 @pytest.mark.slow

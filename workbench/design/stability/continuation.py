@@ -54,6 +54,7 @@ from workbench.design.stability.base_response import ROUND_OFF_W, base_response
 from workbench.design.stability.continuation_kernels import add_brick
 from workbench.design.stability.load_paths import RESIDUAL_TOLERANCE_W
 from workbench.design.stability.lp import interior_point
+from workbench.design.stability.normal_equations import band_of
 from workbench.design.stability.programmes import VertexColumns
 from workbench.design.stability.slab_chain import TOP_WINDOW_SLABS, SlabChain
 
@@ -174,6 +175,7 @@ class Continuation:
         self._box, self._tight, self._clipped_w = None, None, 0.0
         #: Bases laid, the states proven over one, and repairs near the ground.
         self.bases = self.over_base = self.ground_repairs = 0
+        self._ground_bands: dict[int, object] = {}  # a repair's band by its floor (_repair_near_ground)
 
     @property
     def x(self) -> np.ndarray:
@@ -277,8 +279,11 @@ class Continuation:
         window = sp.csc_matrix((a.data[:a.indptr[c0]], a.indices[:a.indptr[c0]], a.indptr[:c0 + 1]), shape=(rows, c0))
         load = window @ self._x[:c0] + self._pending[:rows]
         self._pending[:rows] = 0.0
-        x = interior_point(window, np.zeros(c0), np.full(c0, np.inf), load,
-                           f"compression forces of the bottom {floor} bricks", allow_infeasible=True)
+        ub = np.full(c0, np.inf)
+        if floor not in self._ground_bands:  # the same bricks' columns each time: their band once
+            self._ground_bands[floor] = band_of(window, ub)
+        x = interior_point(window, np.zeros(c0), ub, load, f"compression forces of the bottom {floor} bricks",
+                           allow_infeasible=True, band=self._ground_bands[floor])
         error = np.inf if x is None else float(np.abs(window @ x - load).max(initial=0.0))
         if error > RESIDUAL_TOLERANCE_W * floor:
             self.k -= 1
