@@ -115,8 +115,8 @@ def build_parser() -> argparse.ArgumentParser:
         p.add_argument(f"--cost-{key}", type=float, default=default, metavar="X", help=f"unit cost of {what}")
     p.add_argument("--currency", default="EUR", help="the unit costs' currency (default EUR)")
     p.add_argument("--no-robot", action="store_true", help="leave out the robot's planned build (no PyBullet)")
-
     return parser
+
 
 def _shown(path) -> str:
     """A path as the terminal can print it: file names that are not valid UTF-8 arrive with
