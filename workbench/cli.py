@@ -198,7 +198,8 @@ def _cmd_simulate(args) -> int:
         if path.is_file() and not path.name.startswith("."):
             print(f"wrote {_shown(path)}")
     if s.get("interrupted"):
-        print(f"interrupted: {s.get('stopped', 0)} brick(s) not built (status 'stopped' in metrics.csv)", file=sys.stderr)
+        print(f"interrupted: {s.get('stopped', 0)} brick(s) not built (status 'stopped' in metrics.csv)",
+              file=sys.stderr)
         return EXIT_INTERRUPTED
     return EXIT_OK if s.get("failed", 0) == 0 else EXIT_FAILED
 

@@ -23,7 +23,8 @@ def add_explore_parser(sub) -> None:
     p.add_argument("--sample", choices=["grid", "random", "sobol"], help="how to visit the space (default grid)")
     p.add_argument("--samples", type=int, metavar="N", help="points for --sample random|sobol")
     p.add_argument("--seed", type=int, help="seed of the sampling and of the simulate stage (default 0)")
-    p.add_argument("--constraint", action="append", metavar="EXPR", help="keep variants meeting it, e.g. 'height_m <= 2.5'")
+    p.add_argument("--constraint", action="append", metavar="EXPR",
+                   help="keep variants meeting it, e.g. 'height_m <= 2.5'")
     p.add_argument("--stages", help="comma-separated: geometry[,buildable][,simulate] (default geometry)")
     p.add_argument("--max-bricks", type=int, metavar="N", help="buildable and simulate: the first N bricks only")
     p.add_argument("--robot", choices=sorted(ARMS), help=f"buildable and simulate: the arm and its own hand, "
