@@ -104,9 +104,12 @@ def test_a_designer_whose_view_went_away_says_so_and_still_analyses():
         scene = ColumnScene(server.visualizer()).setup()
     # its first refresh draws on a stopped server
     panel = _within(30, DesignerPanel, scene, preset("parallel", layers=6))
-    assert "the 3D view could not be updated" in panel.message.value and "has stopped" in panel.message.value
+    message = panel.message.value  # what happened and what to do, without a class name
+    assert "The 3D view could not be updated:</b> the 3D viewer&#x27;s server (meshcat) has stopped" in message
+    assert "up to date; run the designer's cell again" in message
+    assert "ViewerGone" not in message and "Not applied" not in message
     assert panel.wait_for_analysis(60)  # the analysis lands (its colours cannot be drawn) and is shown
     assert panel.report.equilibrium is not None and "DOES NOT STAND dry" in panel.summary.value
     panel.controls["layers"].value = 5
     assert panel.wait_for_analysis(60) and panel.report.n_bricks == 40
-    assert "the 3D view could not be updated" in panel.message.value
+    assert "The 3D view could not be updated" in panel.message.value

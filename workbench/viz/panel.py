@@ -33,6 +33,7 @@ from workbench.viz.panel_analysis import PANEL_ANALYSIS_MAX_BRICKS
 from workbench.viz.panel_background import BackgroundAnalysis
 from workbench.viz.panel_exports import PanelExports
 from workbench.viz.panel_history import PanelHistory
+from workbench.viz.server import ViewerGone
 from workbench.viz.panel_widgets import PanelWidgets
 from workbench.viz.panel_typed import TypedSlider
 from workbench.viz.panel_summary import (
@@ -43,6 +44,7 @@ from workbench.viz.panel_summary import (
     summary_html,
     tension_joints_xy,
     tension_rgb,
+    view_error_html,
 )
 from workbench.viz.panel_values import (
     design_from_values, to_widget, values_from_design,
@@ -86,7 +88,7 @@ class DesignerPanel(PanelWidgets, PanelExports, PanelHistory, BackgroundAnalysis
         self._lock = threading.Lock()
         self._idle = threading.Event()
         self._idle.set()
-        self._view_error: str | None = None  # why the last refresh could not update the 3D view
+        self._view_error: str | None = None  # the message of why the last refresh could not draw the view
 
         def lay():  # one Layout per widget: hiding one must not hide the others
             return w.Layout(width="390px")
@@ -298,7 +300,7 @@ class DesignerPanel(PanelWidgets, PanelExports, PanelHistory, BackgroundAnalysis
         self.dimensions.value = dimensions_html(report)
         self._record(self.design, design)
         self.design, self.column, self.report, self.error = design, column, report, None
-        self.message.value = "" if self._view_error is None else error_html(self._view_error)
+        self.message.value = self._view_error or ""
         self._generation = next(panel_analysis.tokens)
         analyse = 0 < len(column) <= PANEL_ANALYSIS_MAX_BRICKS
         if len(column) > PANEL_ANALYSIS_MAX_BRICKS:
@@ -321,8 +323,9 @@ class DesignerPanel(PanelWidgets, PanelExports, PanelHistory, BackgroundAnalysis
         try:
             draw(*args)
         except Exception as exc:  # never a traceback in the notebook
-            self._view_error = f"the 3D view could not be updated: {type(exc).__name__}: {exc}"
-            self.message.value = error_html(self._view_error)
+            reason = str(exc) if isinstance(exc, ViewerGone) else f"{type(exc).__name__}: {exc}"
+            self._view_error = view_error_html(reason)
+            self.message.value = self._view_error
 
     def _show_colours(self, column, report) -> None:
         """The stability colours, the joints that carry tension and the legend of both."""

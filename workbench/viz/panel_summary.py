@@ -195,6 +195,16 @@ def legend_html(column, report) -> str:
             + "<br>".join(items) + "</div>")
 
 
+def view_error_html(reason: str) -> str:
+    """The 3D view could not be drawn (``reason``), though the design, its checks and its
+    analysis are current: not an input refused, so not :func:`error_html`'s "not applied"."""
+    return (
+        "<div class='wb-error' style='color:#c62828'><b>The 3D view could not be updated:</b> "
+        f"{html.escape(reason)}.<br><span style='color:#777'>The design, its checks and its analysis are up to "
+        "date; run the designer's cell again for a new view.</span></div>"
+    )
+
+
 def error_html(message: str) -> str:
     return (
         "<div class='wb-error' style='color:#c62828'><b>Not applied:</b> "

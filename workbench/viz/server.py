@@ -92,11 +92,11 @@ class MeshcatServer:
 
         def bounded(command, send=window.send):
             if not self.running:
-                raise ViewerGone("the meshcat server has stopped")
+                raise ViewerGone("the 3D viewer's server (meshcat) has stopped")
             try:
                 return send(command)
             except zmq.Again:
-                raise ViewerGone(f"the meshcat server did not answer within {timeout_s:g} s") from None
+                raise ViewerGone(f"the 3D viewer's server (meshcat) did not answer within {timeout_s:g} s") from None
 
         window.send = bounded
         return vis
